@@ -1,0 +1,84 @@
+# track2act: a header-only C++17 library of the Track2Act manipulation pipeline.
+cmake_minimum_required(VERSION 3.25)
+project(track2act VERSION 0.1.0 LANGUAGES CXX
+        DESCRIPTION "Track2Act: point-track prediction, robust PnP and residual policies as C++17 headers")
+
+option(TRACK2ACT_BUILD_TESTS "Build the unit tests" ${PROJECT_IS_TOP_LEVEL})
+option(TRACK2ACT_BUILD_EXAMPLES "Build the example programs" ${PROJECT_IS_TOP_LEVEL})
+option(TRACK2ACT_BUILD_BENCHMARKS "Build the Google Benchmark microbenchmarks" ${PROJECT_IS_TOP_LEVEL})
+option(TRACK2ACT_BUILD_FUZZERS "Build libFuzzer targets (needs clang)" OFF)
+option(TRACK2ACT_BUILD_HEADER_CHECKS "Compile every public header alone as C++17 and C++20" OFF)
+option(TRACK2ACT_WERROR "Treat warnings as errors in the project's own targets" OFF)
+option(TRACK2ACT_NATIVE "Build the project's own targets with -march=native" ON)
+set(TRACK2ACT_SANITIZE "" CACHE STRING "Sanitizers for the project's own targets, e.g. address,undefined")
+
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+list(APPEND CMAKE_MODULE_PATH "${PROJECT_SOURCE_DIR}/cmake")
+
+# Dependencies: all from Debian 12 packages (see tools/setup-debian.sh).
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3.11 REQUIRED)
+find_package(Ceres 2.1 REQUIRED)
+find_package(CGAL 5.5 REQUIRED)
+find_package(Threads REQUIRED)
+include(track2act_stb)   # defines track2act::stb (Debian's libstb has no CMake config)
+
+add_library(track2act INTERFACE)
+add_library(track2act::track2act ALIAS track2act)
+target_compile_features(track2act INTERFACE cxx_std_17)
+target_include_directories(track2act INTERFACE
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(track2act INTERFACE
+  Eigen3::Eigen nlohmann_json::nlohmann_json Ceres::ceres CGAL::CGAL track2act::stb Threads::Threads)
+
+# Flags for the project's own programs (tests, examples, benchmarks); never forced on consumers.
+add_library(track2act_dev_flags INTERFACE)
+target_compile_options(track2act_dev_flags INTERFACE -Wall -Wextra -Wpedantic)
+if(TRACK2ACT_WERROR)
+  target_compile_options(track2act_dev_flags INTERFACE -Werror)
+endif()
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  # GCC 12 reports a false -Wmaybe-uninitialized inside its own avx512fintrin.h (DESIGN.md §8).
+  target_compile_options(track2act_dev_flags INTERFACE -Wno-maybe-uninitialized)
+endif()
+if(TRACK2ACT_NATIVE)
+  target_compile_options(track2act_dev_flags INTERFACE -march=native)
+endif()
+if(TRACK2ACT_SANITIZE)
+  target_compile_options(track2act_dev_flags INTERFACE -fsanitize=${TRACK2ACT_SANITIZE} -fno-omit-frame-pointer
+                                                       -fno-sanitize-recover=all)
+  target_link_options(track2act_dev_flags INTERFACE -fsanitize=${TRACK2ACT_SANITIZE})
+endif()
+
+if(TRACK2ACT_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(TRACK2ACT_BUILD_HEADER_CHECKS)
+  add_subdirectory(tests/headers)
+endif()
+if(TRACK2ACT_BUILD_EXAMPLES AND EXISTS "${PROJECT_SOURCE_DIR}/examples/CMakeLists.txt")
+  add_subdirectory(examples)
+endif()
+if(TRACK2ACT_BUILD_BENCHMARKS AND EXISTS "${PROJECT_SOURCE_DIR}/benchmarks/CMakeLists.txt")
+  add_subdirectory(benchmarks)
+endif()
+if(TRACK2ACT_BUILD_FUZZERS)
+  add_subdirectory(fuzz)
+endif()
+
+# Installation: headers, the INTERFACE target and a package config for find_package(track2act CONFIG).
+install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(TARGETS track2act EXPORT track2actTargets)
+install(EXPORT track2actTargets NAMESPACE track2act:: DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/track2act)
+install(FILES cmake/track2act_stb.cmake DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/track2act)
+configure_package_config_file(cmake/track2actConfig.cmake.in
+  ${PROJECT_BINARY_DIR}/track2actConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/track2act)
+# Header-only: any architecture may consume the package.
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/track2actConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion ARCH_INDEPENDENT)
+install(FILES ${PROJECT_BINARY_DIR}/track2actConfig.cmake ${PROJECT_BINARY_DIR}/track2actConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/track2act)
