@@ -32,6 +32,12 @@ class ShapeError : public Error {
   using Error::Error;
 };
 
+// A name looked up in a container that does not hold it (a tensor in a weights file, ...).
+class NotFoundError : public Error {
+ public:
+  using Error::Error;
+};
+
 // An argument outside its documented domain (negative size, NaN where a number is required, ...).
 class InvalidArgument : public Error {
  public:
