@@ -33,6 +33,9 @@ target_include_directories(track2act INTERFACE
 target_link_libraries(track2act INTERFACE
   Eigen3::Eigen nlohmann_json::nlohmann_json Ceres::ceres CGAL::CGAL track2act::stb Threads::Threads)
 
+# Optional GEMM backend (OpenBLAS through CBLAS), chosen at configure time; Eigen is the fallback.
+include(track2act_blas OPTIONAL)
+
 # Flags for the project's own programs (tests, examples, benchmarks); never forced on consumers.
 add_library(track2act_dev_flags INTERFACE)
 target_compile_options(track2act_dev_flags INTERFACE -Wall -Wextra -Wpedantic)
