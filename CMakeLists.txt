@@ -12,6 +12,10 @@ option(TRACK2ACT_WERROR "Treat warnings as errors in the project's own targets" 
 option(TRACK2ACT_NATIVE "Build the project's own targets with -march=native" ON)
 set(TRACK2ACT_SANITIZE "" CACHE STRING "Sanitizers for the project's own targets, e.g. address,undefined")
 
+if(PROJECT_IS_TOP_LEVEL AND NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 list(APPEND CMAKE_MODULE_PATH "${PROJECT_SOURCE_DIR}/cmake")

@@ -1,0 +1,12 @@
+# Example programs: thin command-line tools over the library.
+function(t2a_add_example name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE track2act::track2act track2act_dev_flags)
+  install(TARGETS ${name} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endfunction()
+
+file(GLOB t2a_example_topics CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cmake")
+t2a_add_example(t2a-inspect t2a_inspect.cpp)
+foreach(topic ${t2a_example_topics})
+  include(${topic})
+endforeach()
