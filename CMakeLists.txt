@@ -57,6 +57,10 @@ if(TRACK2ACT_SANITIZE)
   target_compile_options(track2act_dev_flags INTERFACE -fsanitize=${TRACK2ACT_SANITIZE} -fno-omit-frame-pointer
                                                        -fno-sanitize-recover=all)
   target_link_options(track2act_dev_flags INTERFACE -fsanitize=${TRACK2ACT_SANITIZE})
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+    # With sanitizers GCC 12 also reports a false -Wuninitialized inside avx512fintrin.h.
+    target_compile_options(track2act_dev_flags INTERFACE -Wno-uninitialized)
+  endif()
 endif()
 
 if(TRACK2ACT_BUILD_TESTS)

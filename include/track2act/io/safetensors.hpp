@@ -412,6 +412,7 @@ class SafeTensors {
   void convert(const TensorInfo& t, Out* out) const {
     const std::uint8_t* p = bytes(t);
     const std::size_t n = t.num_elements();
+    if (n == 0) return;  // empty tensors: `out` may be null
     switch (t.dtype) {
       case Dtype::F32:
         if constexpr (std::is_same_v<Out, float>) {
@@ -491,8 +492,10 @@ class SafeTensorsWriter {
     info.shape = shape;
     info.begin = data_.size();
     info.end = data_.size() + num_bytes;
-    const auto* p = static_cast<const std::uint8_t*>(data);
-    data_.insert(data_.end(), p, p + num_bytes);
+    if (num_bytes > 0) {
+      const auto* p = static_cast<const std::uint8_t*>(data);
+      data_.insert(data_.end(), p, p + num_bytes);
+    }
     tensors_.push_back(std::move(info));
   }
   void add_f32(const std::string& name, const std::vector<std::int64_t>& shape, const float* data) {
