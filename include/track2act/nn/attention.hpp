@@ -1,0 +1,147 @@
+// Multi-head self-attention as in timm / DiT: qkv = x W_qkv^T + b, heads of size D/heads, scale 1/sqrt(head_dim),
+// softmax(q k^T * scale) v per head, heads concatenated, then proj. Tokens are rows: x is (P, D).
+// The qkv columns are [q | k | v], each D wide and split into heads (column s*D + h*head_dim + d).
+// Heads run in parallel on the pool; the softmax subtracts the row maximum before exp.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "track2act/core/error.hpp"
+#include "track2act/core/thread_pool.hpp"
+#include "track2act/nn/gemm.hpp"
+#include "track2act/nn/layers.hpp"
+#include "track2act/nn/weights.hpp"
+
+namespace t2a::nn {
+
+// Per-worker scratch of the attention core; grows on first use and is reused afterwards.
+struct AttentionScratch {
+  FloatBuffer q;       // packed Q of one head
+  FloatBuffer s;       // scores / probabilities (P, P)
+  FloatBuffer s_packed;
+  FloatBuffer inv_sum;  // (P)
+  PackedB k;
+  PackedB v;
+
+  // Sizes every buffer for p tokens of head size hd.
+  void reserve(int p, int hd) {
+    const std::size_t ps = static_cast<std::size_t>(p);
+    q.reserve(packed_a_size(p, hd));
+    s.reserve(ps * ps);
+    s_packed.reserve(packed_a_size(p, p));
+    inv_sum.reserve(ps);
+    k.reserve(hd, p);
+    v.reserve(p, hd);
+  }
+};
+
+// softmax(Q K^T / sqrt(hd)) V for every head of qkv (P, 3D) into out (P, D): row-major when `packed_out` is false,
+// packed-A layout (the input of the next Linear) when true. `scratch` has one entry per pool worker.
+inline void attention_core(const float* qkv, int p, int d, int heads, float* out, bool packed_out,
+                           std::vector<AttentionScratch>& scratch, ThreadPool* pool) {
+  if (heads <= 0 || d % heads != 0) {
+    throw InvalidArgument("attention: hidden size " + std::to_string(d) + " does not split into " +
+                          std::to_string(heads) + " heads");
+  }
+  const int hd = d / heads;
+  const std::size_t ld = 3 * static_cast<std::size_t>(d);
+  const std::size_t ps = static_cast<std::size_t>(p);
+  const float scale = 1.f / std::sqrt(static_cast<float>(hd));
+  const std::size_t workers = pool ? static_cast<std::size_t>(pool->num_threads()) : 1;
+  if (scratch.size() < workers) scratch.resize(workers);
+  for (auto& ws : scratch) ws.reserve(p, hd);  // every worker's, so that no later call allocates
+  auto head = [&](std::size_t h, int worker) {
+    AttentionScratch& ws = scratch[static_cast<std::size_t>(worker)];
+    const float* q = qkv + h * static_cast<std::size_t>(hd);
+    const float* k = q + static_cast<std::size_t>(d);
+    const float* v = k + static_cast<std::size_t>(d);
+    float* qp = ws.q.data();
+    float* s = ws.s.data();
+    float* sp = ws.s_packed.data();
+    float* inv = ws.inv_sum.data();
+    pack_a(q, p, hd, ld, qp);
+    ws.k.pack_transposed(k, p, hd, ld);
+    gemm_packed(qp, p, ws.k, [&](int i0, int rows, int j0, int cols, const float* tile) {
+      for (int r = 0; r < rows; ++r) {
+        float* dst = s + static_cast<std::size_t>(i0 + r) * ps + static_cast<std::size_t>(j0);
+        const float* t = tile + r * kGemmNR;
+        for (int c = 0; c < cols; ++c) dst[c] = t[c] * scale;
+      }
+    });
+    for (std::size_t i = 0; i < ps; ++i) {
+      Eigen::Map<Eigen::ArrayXf> row(s + i * ps, p);
+      const float mx = row.maxCoeff();
+      row = (row - mx).exp();
+      inv[i] = 1.f / row.sum();
+    }
+    pack_a(s, p, p, ps, sp);
+    ws.v.pack(v, p, hd, ld);
+    const std::size_t col0 = h * static_cast<std::size_t>(hd);
+    gemm_packed(sp, p, ws.v, [&](int i0, int rows, int j0, int cols, const float* tile) {
+      for (int r = 0; r < rows; ++r) {
+        const int i = i0 + r;
+        const float f = inv[i];
+        const float* t = tile + r * kGemmNR;
+        if (packed_out) {
+          for (int c = 0; c < cols; ++c) out[packed_a_index(i, static_cast<int>(col0) + j0 + c, d)] = t[c] * f;
+        } else {
+          float* dst = out + static_cast<std::size_t>(i) * static_cast<std::size_t>(d) + col0 + static_cast<std::size_t>(j0);
+          for (int c = 0; c < cols; ++c) dst[c] = t[c] * f;
+        }
+      }
+    });
+  };
+  if (pool != nullptr) {
+    pool->parallel_for(static_cast<std::size_t>(heads), head);
+  } else {
+    for (std::size_t h = 0; h < static_cast<std::size_t>(heads); ++h) head(h, 0);
+  }
+  if (packed_out) zero_packed_a_padding(out, p, d);
+}
+
+// timm's Attention: `prefix.qkv` Linear(D -> 3D) with bias, `prefix.proj` Linear(D -> D).
+class MultiHeadSelfAttention {
+ public:
+  void load(WeightStore& w, const std::string& prefix, int dim, int num_heads) {
+    if (num_heads <= 0 || dim % num_heads != 0) {
+      throw InvalidArgument("attention '" + prefix + "': hidden size " + std::to_string(dim) +
+                            " does not split into " + std::to_string(num_heads) + " heads");
+    }
+    dim_ = dim;
+    heads_ = num_heads;
+    qkv_.load(w, prefix + ".qkv", dim, 3 * dim);
+    proj_.load(w, prefix + ".proj", dim, dim);
+  }
+  int dim() const { return dim_; }
+  int num_heads() const { return heads_; }
+  const Linear& qkv() const { return qkv_; }
+  const Linear& proj() const { return proj_; }
+
+  // y (P, D) = attention(x (P, D)); reuses internal scratch (not for concurrent calls).
+  void forward(const float* x, int p, float* y, ThreadPool* pool = nullptr) {
+    const std::size_t ps = static_cast<std::size_t>(p);
+    const std::size_t ds = static_cast<std::size_t>(dim_);
+    float* a = packed_.reserve(packed_a_size(p, dim_));
+    float* qkv = qkv_buf_.reserve(ps * 3 * ds);
+    qkv_.forward(x, p, qkv, a, pool);
+    attention_core(qkv, p, dim_, heads_, a, true, scratch_, pool);
+    gemm_packed(a, p, proj_.packed_weight(), StoreBias{y, ds, proj_.bias()}, pool);
+  }
+
+ private:
+  int dim_ = 0;
+  int heads_ = 0;
+  Linear qkv_;
+  Linear proj_;
+  FloatBuffer packed_;
+  FloatBuffer qkv_buf_;
+  std::vector<AttentionScratch> scratch_;
+};
+
+}  // namespace t2a::nn

@@ -1,0 +1,434 @@
+// Network layers on float32 row-major buffers, PyTorch-order shapes: Linear, LayerNorm, GroupNorm, SiLU, GELU
+// (tanh and exact), Conv2d, MaxPool2d, global average pooling.
+// Token activations are (rows, features) row-major. Image activations inside the encoder are channel-last:
+// (H*W, C) row-major, row = y*W + x; convert PyTorch's NCHW at the input with `chw_to_hwc`.
+// Layers own their (packed) weights; callers pass scratch so that a forward allocates nothing.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "track2act/core/error.hpp"
+#include "track2act/core/thread_pool.hpp"
+#include "track2act/nn/gemm.hpp"
+#include "track2act/nn/weights.hpp"
+
+namespace t2a::nn {
+
+// ---------------------------------------------------------------------------------------------------------------
+// Activations (in place, vectorised through Eigen's packet math).
+
+inline void silu_inplace(float* x, std::size_t n) {
+  Eigen::Map<Eigen::ArrayXf> a(x, static_cast<Eigen::Index>(n));
+  a = a / (1.f + (-a).exp());
+}
+
+// GELU with the tanh approximation: 0.5 x (1 + tanh(sqrt(2/pi) (x + 0.044715 x^3))).
+inline void gelu_tanh_inplace(float* x, std::size_t n) {
+  Eigen::Map<Eigen::ArrayXf> a(x, static_cast<Eigen::Index>(n));
+  constexpr float k0 = 0.7978845608028654f;  // sqrt(2/pi)
+  constexpr float k1 = 0.044715f;
+  a = 0.5f * a * (1.f + (k0 * (a + k1 * a * a * a)).tanh());
+}
+
+// GELU, exact: 0.5 x (1 + erf(x / sqrt(2))).
+inline void gelu_exact_inplace(float* x, std::size_t n) {
+  for (std::size_t i = 0; i < n; ++i) x[i] = 0.5f * x[i] * (1.f + std::erf(x[i] * 0.70710678118654752f));
+}
+
+inline void relu_inplace(float* x, std::size_t n) {
+  for (std::size_t i = 0; i < n; ++i) x[i] = std::max(x[i], 0.f);
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// Linear: y = x W^T + b, W (out, in) as in PyTorch; names `prefix.weight`, `prefix.bias`.
+
+class Linear {
+ public:
+  Linear() = default;
+
+  // Loads `prefix.weight` (out, in) and, when `with_bias`, `prefix.bias` (out).
+  void load(WeightStore& w, const std::string& prefix, int in_features, int out_features, bool with_bias = true) {
+    in_ = in_features;
+    out_ = out_features;
+    const auto weight = w.take(prefix + ".weight", {out_features, in_features});
+    packed_.pack_transposed(weight.data(), out_features, in_features, static_cast<std::size_t>(in_features));
+    bias_.clear();
+    if (with_bias) bias_ = w.take(prefix + ".bias", {out_features});
+  }
+  // Builds from memory (weight (out, in) row-major).
+  void set(const float* weight, const float* bias, int in_features, int out_features) {
+    in_ = in_features;
+    out_ = out_features;
+    packed_.pack_transposed(weight, out_features, in_features, static_cast<std::size_t>(in_features));
+    bias_.assign(bias, bias + (bias ? out_features : 0));
+  }
+
+  int in_features() const { return in_; }
+  int out_features() const { return out_; }
+  const PackedB& packed_weight() const { return packed_; }
+  const float* bias() const { return bias_.empty() ? nullptr : bias_.data(); }
+
+  // y (m, out) = x (m, in) W^T + b; `scratch` holds packed_a_size(m, in) floats.
+  void forward(const float* x, int m, float* y, float* scratch, ThreadPool* pool = nullptr) const {
+    linear_forward(x, m, static_cast<std::size_t>(in_), packed_, bias(), y, static_cast<std::size_t>(out_), scratch,
+                   pool);
+  }
+
+  // y (out) = W x + b for one row, straight from the packed weight (memory bound; panels over the pool).
+  void forward_vector(const float* x, float* y, ThreadPool* pool = nullptr) const {
+    const std::size_t panels = gemm_panels(out_);
+    const std::size_t ks = static_cast<std::size_t>(in_);
+    auto run = [&](std::size_t p, int) {
+      const float* b = packed_.panel(p);
+      float acc[4][kGemmNR] = {};
+      std::size_t kk = 0;
+      for (; kk + 4 <= ks; kk += 4) {
+        for (int u = 0; u < 4; ++u) {
+          const float xv = x[kk + static_cast<std::size_t>(u)];
+          const float* row = b + (kk + static_cast<std::size_t>(u)) * kGemmNR;
+          for (int c = 0; c < kGemmNR; ++c) acc[u][c] += xv * row[c];
+        }
+      }
+      for (; kk < ks; ++kk) {
+        const float* row = b + kk * kGemmNR;
+        for (int c = 0; c < kGemmNR; ++c) acc[0][c] += x[kk] * row[c];
+      }
+      const int j0 = static_cast<int>(p) * kGemmNR;
+      const int cols = std::min(kGemmNR, out_ - j0);
+      for (int c = 0; c < cols; ++c) {
+        const float v = (acc[0][c] + acc[1][c]) + (acc[2][c] + acc[3][c]);
+        y[j0 + c] = v + (bias_.empty() ? 0.f : bias_[static_cast<std::size_t>(j0 + c)]);
+      }
+    };
+    if (pool != nullptr && panels >= 8) {
+      pool->parallel_for(panels, run);
+    } else {
+      for (std::size_t p = 0; p < panels; ++p) run(p, 0);
+    }
+  }
+
+ private:
+  int in_ = 0;
+  int out_ = 0;
+  PackedB packed_;
+  std::vector<float> bias_;
+};
+
+// ---------------------------------------------------------------------------------------------------------------
+// LayerNorm over the last dimension, optional affine (names `prefix.weight`, `prefix.bias`).
+
+// Mean and 1/sqrt(var + eps) of one row (two passes, double accumulation).
+inline void row_moments(const float* x, int d, float eps, float& mean, float& rstd) {
+  double s = 0.0;
+  for (int j = 0; j < d; ++j) s += x[j];
+  const double mu = s / d;
+  double v = 0.0;
+  for (int j = 0; j < d; ++j) {
+    const double e = x[j] - mu;
+    v += e * e;
+  }
+  mean = static_cast<float>(mu);
+  rstd = static_cast<float>(1.0 / std::sqrt(v / d + static_cast<double>(eps)));
+}
+
+class LayerNorm {
+ public:
+  LayerNorm() = default;
+  LayerNorm(int features, float eps) : d_(features), eps_(eps) {}
+  void load(WeightStore& w, const std::string& prefix, int features, float eps) {
+    d_ = features;
+    eps_ = eps;
+    weight_ = w.take(prefix + ".weight", {features});
+    bias_ = w.take(prefix + ".bias", {features});
+  }
+  int features() const { return d_; }
+  float eps() const { return eps_; }
+
+  // y (rows, d) = LayerNorm(x); y may be x.
+  void forward(const float* x, int rows, float* y) const {
+    for (int i = 0; i < rows; ++i) {
+      const float* xi = x + static_cast<std::size_t>(i) * static_cast<std::size_t>(d_);
+      float* yi = y + static_cast<std::size_t>(i) * static_cast<std::size_t>(d_);
+      float mean = 0.f;
+      float rstd = 0.f;
+      row_moments(xi, d_, eps_, mean, rstd);
+      for (int j = 0; j < d_; ++j) {
+        float v = (xi[j] - mean) * rstd;
+        if (!weight_.empty()) v = v * weight_[static_cast<std::size_t>(j)] + bias_[static_cast<std::size_t>(j)];
+        yi[j] = v;
+      }
+    }
+  }
+
+ private:
+  int d_ = 0;
+  float eps_ = 1e-5f;
+  std::vector<float> weight_;
+  std::vector<float> bias_;
+};
+
+// Non-affine LayerNorm of every row of x (rows, d), then modulate: v * (1 + scale[j]) + shift[j], written in
+// packed-A layout (gemm.hpp) so that the next Linear reads it without another pass. Rows are spread over the pool.
+inline void layer_norm_modulate_packed(const float* x, int rows, int d, float eps, const float* shift,
+                                       const float* scale, float* packed, ThreadPool* pool) {
+  const std::size_t strips = gemm_strips(rows);
+  const std::size_t ds = static_cast<std::size_t>(d);
+  auto strip = [&](std::size_t s, int) {
+    float* dst = packed + s * kGemmMR * ds;
+    for (int r = 0; r < kGemmMR; ++r) {
+      const int i = static_cast<int>(s) * kGemmMR + r;
+      if (i >= rows) {
+        for (std::size_t j = 0; j < ds; ++j) dst[j * kGemmMR + static_cast<std::size_t>(r)] = 0.f;
+        continue;
+      }
+      const float* xi = x + static_cast<std::size_t>(i) * ds;
+      float mean = 0.f;
+      float rstd = 0.f;
+      row_moments(xi, d, eps, mean, rstd);
+      for (std::size_t j = 0; j < ds; ++j) {
+        dst[j * kGemmMR + static_cast<std::size_t>(r)] = (xi[j] - mean) * rstd * (1.f + scale[j]) + shift[j];
+      }
+    }
+  };
+  if (pool != nullptr && strips > 1) {
+    pool->parallel_for(strips, strip);
+  } else {
+    for (std::size_t s = 0; s < strips; ++s) strip(s, 0);
+  }
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// GroupNorm on channel-last activations (pixels, C); names `prefix.weight`, `prefix.bias`.
+
+class GroupNorm {
+ public:
+  GroupNorm() = default;
+  void load(WeightStore& w, const std::string& prefix, int groups, int channels, float eps = 1e-5f) {
+    if (groups <= 0 || channels % groups != 0) {
+      throw InvalidArgument("GroupNorm '" + prefix + "': " + std::to_string(channels) + " channels in " +
+                            std::to_string(groups) + " groups");
+    }
+    groups_ = groups;
+    channels_ = channels;
+    eps_ = eps;
+    weight_ = w.take(prefix + ".weight", {channels});
+    bias_ = w.take(prefix + ".bias", {channels});
+  }
+  int channels() const { return channels_; }
+  int groups() const { return groups_; }
+
+  // y = GroupNorm(x) (+ residual) (then ReLU when `relu`); x, y, residual are (pixels, C); y may alias x.
+  // `scratch` holds 2*C floats.
+  void forward(const float* x, int pixels, float* y, const float* residual, bool relu, float* scratch) const {
+    const int c = channels_;
+    const std::size_t cs = static_cast<std::size_t>(c);
+    const int cpg = c / groups_;
+    float* a = scratch;       // per-channel scale
+    float* b = scratch + cs;  // per-channel shift
+    // Group means, then variances around them (double accumulation).
+    for (int g = 0; g < groups_; ++g) {
+      double s = 0.0;
+      for (int p = 0; p < pixels; ++p) {
+        const float* row = x + static_cast<std::size_t>(p) * cs + static_cast<std::size_t>(g * cpg);
+        for (int q = 0; q < cpg; ++q) s += row[q];
+      }
+      const double count = static_cast<double>(pixels) * cpg;
+      const double mu = s / count;
+      double v = 0.0;
+      for (int p = 0; p < pixels; ++p) {
+        const float* row = x + static_cast<std::size_t>(p) * cs + static_cast<std::size_t>(g * cpg);
+        for (int q = 0; q < cpg; ++q) {
+          const double e = row[q] - mu;
+          v += e * e;
+        }
+      }
+      const double rstd = 1.0 / std::sqrt(v / count + static_cast<double>(eps_));
+      for (int q = 0; q < cpg; ++q) {
+        const std::size_t ch = static_cast<std::size_t>(g * cpg + q);
+        a[ch] = static_cast<float>(rstd * weight_[ch]);
+        b[ch] = static_cast<float>(bias_[ch] - mu * rstd * weight_[ch]);
+      }
+    }
+    for (int p = 0; p < pixels; ++p) {
+      const float* xr = x + static_cast<std::size_t>(p) * cs;
+      float* yr = y + static_cast<std::size_t>(p) * cs;
+      const float* rr = residual ? residual + static_cast<std::size_t>(p) * cs : nullptr;
+      for (std::size_t ch = 0; ch < cs; ++ch) {
+        float v = xr[ch] * a[ch] + b[ch];
+        if (rr) v += rr[ch];
+        yr[ch] = relu ? std::max(v, 0.f) : v;
+      }
+    }
+  }
+
+ private:
+  int groups_ = 1;
+  int channels_ = 0;
+  float eps_ = 1e-5f;
+  std::vector<float> weight_;
+  std::vector<float> bias_;
+};
+
+// ---------------------------------------------------------------------------------------------------------------
+// Conv2d on channel-last activations (H*W, Cin) -> (Ho*Wo, Cout) via im2col + GEMM. Weight (Cout, Cin, kh, kw)
+// as in PyTorch (`prefix.weight`, optional `prefix.bias`); it is reordered to (Cout, kh, kw, Cin) and packed.
+
+struct Conv2dShape {
+  int in_channels = 0;
+  int out_channels = 0;
+  int kernel = 1;
+  int stride = 1;
+  int padding = 0;
+};
+
+class Conv2d {
+ public:
+  Conv2d() = default;
+  void load(WeightStore& w, const std::string& prefix, const Conv2dShape& shape, bool with_bias = false) {
+    if (shape.kernel <= 0 || shape.stride <= 0 || shape.padding < 0) {
+      throw InvalidArgument("Conv2d '" + prefix + "': bad kernel/stride/padding");
+    }
+    shape_ = shape;
+    const int k = shape.kernel;
+    const int cin = shape.in_channels;
+    const int cout = shape.out_channels;
+    const auto weight = w.take(prefix + ".weight", {cout, cin, k, k});
+    const std::size_t kdim = static_cast<std::size_t>(k) * k * cin;
+    std::vector<float> reordered(static_cast<std::size_t>(cout) * kdim);
+    for (int o = 0; o < cout; ++o) {
+      for (int ci = 0; ci < cin; ++ci) {
+        for (int ky = 0; ky < k; ++ky) {
+          for (int kx = 0; kx < k; ++kx) {
+            reordered[static_cast<std::size_t>(o) * kdim + static_cast<std::size_t>((ky * k + kx) * cin + ci)] =
+                weight[((static_cast<std::size_t>(o) * cin + ci) * k + ky) * k + kx];
+          }
+        }
+      }
+    }
+    packed_.pack_transposed(reordered.data(), cout, static_cast<int>(kdim), kdim);
+    bias_.clear();
+    if (with_bias) bias_ = w.take(prefix + ".bias", {cout});
+  }
+
+  const Conv2dShape& shape() const { return shape_; }
+  int out_size(int in) const { return (in + 2 * shape_.padding - shape_.kernel) / shape_.stride + 1; }
+  int kernel_dim() const { return shape_.kernel * shape_.kernel * shape_.in_channels; }
+
+  // Scratch floats needed for an input of h x w.
+  std::size_t scratch_size(int h, int w) const {
+    const int pixels = out_size(h) * out_size(w);
+    const std::size_t kd = static_cast<std::size_t>(kernel_dim());
+    const bool direct = shape_.kernel == 1 && shape_.stride == 1 && shape_.padding == 0;
+    return (direct ? 0 : static_cast<std::size_t>(pixels) * kd) + packed_a_size(pixels, kernel_dim());
+  }
+
+  // y (Ho*Wo, Cout) = conv(x (h*w, Cin)); scratch of scratch_size(h, w) floats.
+  void forward(const float* x, int h, int w, float* y, float* scratch, ThreadPool* pool = nullptr) const {
+    const int ho = out_size(h);
+    const int wo = out_size(w);
+    const int pixels = ho * wo;
+    const int k = shape_.kernel;
+    const int cin = shape_.in_channels;
+    const std::size_t kd = static_cast<std::size_t>(kernel_dim());
+    const bool direct = k == 1 && shape_.stride == 1 && shape_.padding == 0;
+    const float* cols = x;
+    float* packed = scratch;
+    if (!direct) {
+      float* im2col = scratch;
+      packed = scratch + static_cast<std::size_t>(pixels) * kd;
+      for (int oy = 0; oy < ho; ++oy) {
+        for (int ox = 0; ox < wo; ++ox) {
+          float* row = im2col + static_cast<std::size_t>(oy * wo + ox) * kd;
+          for (int ky = 0; ky < k; ++ky) {
+            const int iy = oy * shape_.stride - shape_.padding + ky;
+            for (int kx = 0; kx < k; ++kx) {
+              const int ix = ox * shape_.stride - shape_.padding + kx;
+              float* dst = row + static_cast<std::size_t>((ky * k + kx) * cin);
+              if (iy < 0 || iy >= h || ix < 0 || ix >= w) {
+                std::fill(dst, dst + cin, 0.f);
+              } else {
+                const float* src = x + static_cast<std::size_t>(iy * w + ix) * static_cast<std::size_t>(cin);
+                std::copy(src, src + cin, dst);
+              }
+            }
+          }
+        }
+      }
+      cols = im2col;
+    }
+    pack_a(cols, pixels, static_cast<int>(kd), kd, packed, pool);
+    gemm_packed(packed, pixels, packed_, StoreBias{y, static_cast<std::size_t>(shape_.out_channels), bias()}, pool);
+  }
+  const float* bias() const { return bias_.empty() ? nullptr : bias_.data(); }
+
+ private:
+  Conv2dShape shape_;
+  PackedB packed_;
+  std::vector<float> bias_;
+};
+
+// ---------------------------------------------------------------------------------------------------------------
+// Pooling and layout helpers (channel-last).
+
+inline int pool_out_size(int in, int kernel, int stride, int padding) { return (in + 2 * padding - kernel) / stride + 1; }
+
+// MaxPool2d(kernel, stride, padding) with implicit -inf padding: (h*w, C) -> (Ho*Wo, C).
+inline void max_pool2d(const float* x, int h, int w, int c, int kernel, int stride, int padding, float* y) {
+  const int ho = pool_out_size(h, kernel, stride, padding);
+  const int wo = pool_out_size(w, kernel, stride, padding);
+  const std::size_t cs = static_cast<std::size_t>(c);
+  for (int oy = 0; oy < ho; ++oy) {
+    for (int ox = 0; ox < wo; ++ox) {
+      float* dst = y + static_cast<std::size_t>(oy * wo + ox) * cs;
+      std::fill(dst, dst + c, -std::numeric_limits<float>::infinity());
+      for (int ky = 0; ky < kernel; ++ky) {
+        const int iy = oy * stride - padding + ky;
+        if (iy < 0 || iy >= h) continue;
+        for (int kx = 0; kx < kernel; ++kx) {
+          const int ix = ox * stride - padding + kx;
+          if (ix < 0 || ix >= w) continue;
+          const float* src = x + static_cast<std::size_t>(iy * w + ix) * cs;
+          for (std::size_t q = 0; q < cs; ++q) dst[q] = std::max(dst[q], src[q]);
+        }
+      }
+    }
+  }
+}
+
+// Mean over pixels: (pixels, C) -> (C).
+inline void global_avg_pool(const float* x, int pixels, int c, float* y) {
+  const std::size_t cs = static_cast<std::size_t>(c);
+  for (std::size_t q = 0; q < cs; ++q) y[q] = 0.f;
+  for (int p = 0; p < pixels; ++p) {
+    const float* row = x + static_cast<std::size_t>(p) * cs;
+    for (std::size_t q = 0; q < cs; ++q) y[q] += row[q];
+  }
+  const float inv = 1.f / static_cast<float>(pixels);
+  for (std::size_t q = 0; q < cs; ++q) y[q] *= inv;
+}
+
+// (C, H, W) planar -> (H*W, C) channel-last.
+inline void chw_to_hwc(const float* x, int c, int h, int w, float* y) {
+  const std::size_t hw = static_cast<std::size_t>(h) * static_cast<std::size_t>(w);
+  for (std::size_t p = 0; p < hw; ++p) {
+    for (int q = 0; q < c; ++q) y[p * static_cast<std::size_t>(c) + static_cast<std::size_t>(q)] = x[static_cast<std::size_t>(q) * hw + p];
+  }
+}
+
+// (H*W, C) channel-last -> (C, H, W) planar.
+inline void hwc_to_chw(const float* x, int c, int h, int w, float* y) {
+  const std::size_t hw = static_cast<std::size_t>(h) * static_cast<std::size_t>(w);
+  for (std::size_t p = 0; p < hw; ++p) {
+    for (int q = 0; q < c; ++q) y[static_cast<std::size_t>(q) * hw + p] = x[p * static_cast<std::size_t>(c) + static_cast<std::size_t>(q)];
+  }
+}
+
+}  // namespace t2a::nn

@@ -1,0 +1,194 @@
+// The image encoder of Track2Act: torchvision's ResNet18 without fc, every BatchNorm2d replaced by
+// GroupNorm(C/16 groups, C channels, eps 1e-5, affine) under the same names (DESIGN.md §3):
+//   PREFIX conv1, bn1, layer{1..4}.{0,1}.{conv1,bn1,conv2,bn2}, layer{2,3,4}.0.downsample.{0,1}
+// Input: one RGB image (3, H, W) planar, float values 0..255 (no mean/std normalisation; 128x128 for Track2Act).
+// Output: the 512-d embedding after global average pooling. Activations are channel-last inside.
+#pragma once
+
+#include <algorithm>
+#include <cstddef>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "track2act/core/error.hpp"
+#include "track2act/core/thread_pool.hpp"
+#include "track2act/core/types.hpp"
+#include "track2act/io/safetensors.hpp"
+#include "track2act/nn/gemm.hpp"
+#include "track2act/nn/layers.hpp"
+#include "track2act/nn/weights.hpp"
+
+namespace t2a::nn {
+
+// ResNet BasicBlock: relu(bn2(conv2(relu(bn1(conv1(x))))) + downsample(x)).
+class BasicBlock {
+ public:
+  void load(WeightStore& w, const std::string& prefix, int in_channels, int out_channels, int stride) {
+    in_ = in_channels;
+    out_ = out_channels;
+    conv1_.load(w, prefix + ".conv1", {in_channels, out_channels, 3, stride, 1});
+    bn1_.load(w, prefix + ".bn1", out_channels / 16, out_channels);
+    conv2_.load(w, prefix + ".conv2", {out_channels, out_channels, 3, 1, 1});
+    bn2_.load(w, prefix + ".bn2", out_channels / 16, out_channels);
+    has_downsample_ = stride != 1 || in_channels != out_channels;
+    if (has_downsample_) {
+      down_conv_.load(w, prefix + ".downsample.0", {in_channels, out_channels, 1, stride, 0});
+      down_gn_.load(w, prefix + ".downsample.1", out_channels / 16, out_channels);
+    }
+  }
+  int out_size(int in) const { return conv1_.out_size(in); }
+
+  // Floats of scratch for an h x w input.
+  std::size_t scratch_size(int h, int w) const {
+    const int ho = out_size(h);
+    const int wo = out_size(w);
+    const std::size_t out = static_cast<std::size_t>(ho) * wo * out_;
+    std::size_t conv = std::max(conv1_.scratch_size(h, w), conv2_.scratch_size(ho, wo));
+    if (has_downsample_) conv = std::max(conv, down_conv_.scratch_size(h, w));
+    return 2 * out + conv + 2 * static_cast<std::size_t>(out_);
+  }
+
+  // y (Ho*Wo, out) = block(x (h*w, in)).
+  void forward(const float* x, int h, int w, float* y, float* scratch, ThreadPool* pool) const {
+    const int ho = out_size(h);
+    const int wo = out_size(w);
+    const int pixels = ho * wo;
+    const std::size_t out = static_cast<std::size_t>(pixels) * static_cast<std::size_t>(out_);
+    float* t = scratch;             // conv1 / bn1 output
+    float* identity = scratch + out;
+    float* gn = identity + out;     // 2*out_ floats
+    float* conv = gn + 2 * static_cast<std::size_t>(out_);
+    conv1_.forward(x, h, w, t, conv, pool);
+    bn1_.forward(t, pixels, t, nullptr, true, gn);
+    const float* res = x;
+    if (has_downsample_) {
+      down_conv_.forward(x, h, w, identity, conv, pool);
+      down_gn_.forward(identity, pixels, identity, nullptr, false, gn);
+      res = identity;
+    }
+    conv2_.forward(t, ho, wo, y, conv, pool);
+    bn2_.forward(y, pixels, y, res, true, gn);
+  }
+
+ private:
+  int in_ = 0;
+  int out_ = 0;
+  Conv2d conv1_;
+  GroupNorm bn1_;
+  Conv2d conv2_;
+  GroupNorm bn2_;
+  bool has_downsample_ = false;
+  Conv2d down_conv_;
+  GroupNorm down_gn_;
+};
+
+// Channel-last outputs of the stages of one forward, for tests (row = y*W + x).
+struct ResNetTrace {
+  MatrixRowF stem;                 // after conv1, bn1, relu, maxpool: (H/4*W/4, 64)
+  std::vector<MatrixRowF> layers;  // after layer1..layer4
+  std::vector<int> heights, widths;
+};
+
+class ResNet18GN {
+ public:
+  static constexpr int kEmbeddingSize = 512;
+
+  // Loads `prefix` + the torchvision names; the caller checks the store for unused tensors.
+  void load_from(WeightStore& w, const std::string& prefix) {
+    conv1_.load(w, prefix + "conv1", {3, 64, 7, 2, 3});
+    bn1_.load(w, prefix + "bn1", 4, 64);
+    const int widths[4] = {64, 128, 256, 512};
+    int in = 64;
+    for (int l = 0; l < 4; ++l) {
+      const std::string name = prefix + "layer" + std::to_string(l + 1);
+      blocks_[2 * l].load(w, name + ".0", in, widths[l], l == 0 ? 1 : 2);
+      blocks_[2 * l + 1].load(w, name + ".1", widths[l], widths[l], 1);
+      in = widths[l];
+    }
+  }
+
+  // Loads from a file holding only the encoder (under `prefix`), refusing other tensors unless allowed.
+  static ResNet18GN load(const io::SafeTensors& file, const std::string& prefix = "", bool allow_extra = false,
+                         std::shared_ptr<ThreadPool> pool = nullptr) {
+    WeightStore store(file);
+    ResNet18GN net;
+    net.load_from(store, prefix);
+    store.check_all_used(allow_extra, "the ResNet18-GN encoder");
+    net.set_thread_pool(pool ? std::move(pool) : std::make_shared<ThreadPool>());
+    return net;
+  }
+
+  void set_thread_pool(std::shared_ptr<ThreadPool> pool) { pool_ = std::move(pool); }
+  const std::shared_ptr<ThreadPool>& thread_pool() const { return pool_; }
+
+  // embedding (512) = encoder(image (3, h, w) planar, values 0..255).
+  void forward(const float* image_chw, int h, int w, float* embedding, ResNetTrace* trace = nullptr) {
+    if (h < 32 || w < 32) {
+      throw InvalidArgument("ResNet18GN: image of " + std::to_string(w) + "x" + std::to_string(h) +
+                            " is too small (at least 32x32)");
+    }
+    ThreadPool* pool = pool_.get();
+    const int h1 = conv1_.out_size(h);
+    const int w1 = conv1_.out_size(w);
+    const int h2 = pool_out_size(h1, 3, 2, 1);
+    const int w2 = pool_out_size(w1, 3, 2, 1);
+    // Sizes of the ping-pong buffers and the scratch.
+    std::size_t act = static_cast<std::size_t>(h1) * w1 * 64;
+    std::size_t scratch = std::max(conv1_.scratch_size(h, w), static_cast<std::size_t>(2 * 64));
+    {
+      int hh = h2;
+      int ww = w2;
+      for (const auto& b : blocks_) {
+        scratch = std::max(scratch, b.scratch_size(hh, ww));
+        const int ho = b.out_size(hh);
+        const int wo = b.out_size(ww);
+        act = std::max(act, static_cast<std::size_t>(ho) * wo * 512);
+        hh = ho;
+        ww = wo;
+      }
+    }
+    float* input = input_.reserve(static_cast<std::size_t>(h) * w * 3);
+    float* a = act_a_.reserve(act);
+    float* b = act_b_.reserve(act);
+    float* s = scratch_.reserve(scratch);
+    chw_to_hwc(image_chw, 3, h, w, input);
+    conv1_.forward(input, h, w, a, s, pool);
+    bn1_.forward(a, h1 * w1, a, nullptr, true, s);
+    max_pool2d(a, h1, w1, 64, 3, 2, 1, b);
+    if (trace) {
+      trace->stem = Eigen::Map<const MatrixRowF>(b, h2 * w2, 64);
+      trace->layers.clear();
+      trace->heights.assign(1, h2);
+      trace->widths.assign(1, w2);
+    }
+    int hh = h2;
+    int ww = w2;
+    int channels = 64;
+    const int widths[4] = {64, 128, 256, 512};
+    for (int i = 0; i < 8; ++i) {
+      const int ho = blocks_[i].out_size(hh);
+      const int wo = blocks_[i].out_size(ww);
+      blocks_[i].forward(b, hh, ww, a, s, pool);
+      std::swap(a, b);
+      hh = ho;
+      ww = wo;
+      channels = widths[i / 2];
+      if (trace && i % 2 == 1) {
+        trace->layers.push_back(Eigen::Map<const MatrixRowF>(b, hh * ww, channels));
+        trace->heights.push_back(hh);
+        trace->widths.push_back(ww);
+      }
+    }
+    global_avg_pool(b, hh * ww, channels, embedding);
+  }
+
+ private:
+  Conv2d conv1_;
+  GroupNorm bn1_;
+  BasicBlock blocks_[8];
+  std::shared_ptr<ThreadPool> pool_ = nullptr;
+  FloatBuffer input_, act_a_, act_b_, scratch_;
+};
+
+}  // namespace t2a::nn

@@ -1,0 +1,75 @@
+// A forward after the first allocates nothing: global operator new is counted around the second forward.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <new>
+#include <vector>
+
+#include "nn_test_util.hpp"
+#include "track2act/nn/dit.hpp"
+#include "track2act/nn/resnet.hpp"
+
+#if defined(__GNUC__) && !defined(__clang__)
+// GCC sees through the replaced operators below and mistakes free() of their malloc() for a mismatch.
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+#endif
+
+namespace {
+std::atomic<long> g_allocations{0};
+}
+
+void* operator new(std::size_t n) {
+  g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) {
+  g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new(std::size_t n, std::align_val_t al) {
+  g_allocations.fetch_add(1, std::memory_order_relaxed);
+  const std::size_t a = static_cast<std::size_t>(al);
+  if (void* p = std::aligned_alloc(a, (n + a - 1) / a * a)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n, std::align_val_t al) { return operator new(n, al); }
+void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+namespace {
+
+TEST(NoAllocation, DiTForwardAfterTheFirstAllocatesNothing) {
+  const auto weights = t2a::io::SafeTensors::open(t2a_test::nn_data("dit_small.safetensors"));
+  t2a::nn::DiTOptions opt;
+  opt.num_threads = 2;
+  auto model = t2a::nn::DiT::load(weights, opt);
+  std::vector<float> x(16 * 25, 0.25f), y(64, 0.1f), out(32 * 25);
+  model.forward(x.data(), 25, 17.f, y.data(), out.data());
+  const long before = g_allocations.load();
+  for (int i = 0; i < 3; ++i) model.forward(x.data(), 25, 100.f * i, y.data(), out.data());
+  EXPECT_EQ(g_allocations.load() - before, 0);
+}
+
+TEST(NoAllocation, EncoderForwardAfterTheFirstAllocatesNothing) {
+  const auto ref = t2a::io::SafeTensors::open(t2a_test::nn_data("resnet_ref.safetensors"));
+  t2a::io::SafeTensorsWriter w;
+  t2a_test::add_generated_weights(ref, w);
+  const auto file = t2a_test::to_file(w, "resnet");
+  auto net = t2a::nn::ResNet18GN::load(file, "", false, std::make_shared<t2a::ThreadPool>(2));
+  std::vector<float> img(3 * 128 * 128, 100.f), emb(512);
+  net.forward(img.data(), 128, 128, emb.data());
+  const long before = g_allocations.load();
+  net.forward(img.data(), 128, 128, emb.data());
+  EXPECT_EQ(g_allocations.load() - before, 0);
+}
+
+}  // namespace

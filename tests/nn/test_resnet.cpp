@@ -1,0 +1,78 @@
+// ResNet18-GN parity with the PyTorch reference: stem, every layer and both embeddings within 1e-4.
+#include <gtest/gtest.h>
+
+#include <string>
+#include <vector>
+
+#include "nn_test_util.hpp"
+#include "track2act/nn/resnet.hpp"
+
+namespace {
+
+using t2a::io::SafeTensors;
+using t2a::io::SafeTensorsWriter;
+using t2a::nn::ResNet18GN;
+using t2a_test::expect_parity;
+
+// NCHW (C, H, W) reference -> channel-last (H*W, C).
+std::vector<float> to_hwc(const std::vector<float>& chw, int c, int hw) {
+  std::vector<float> out(chw.size());
+  for (int q = 0; q < c; ++q) {
+    for (int p = 0; p < hw; ++p) out[static_cast<std::size_t>(p) * c + q] = chw[static_cast<std::size_t>(q) * hw + p];
+  }
+  return out;
+}
+
+TEST(ResNet18GN, MatchesPyTorchAtEveryStage) {
+  const auto ref = SafeTensors::open(t2a_test::nn_data("resnet_ref.safetensors"));
+  SafeTensorsWriter w;
+  t2a_test::add_generated_weights(ref, w, "vision_encoder.");
+  const auto file = t2a_test::to_file(w, "resnet(generated)");
+  ResNet18GN net = ResNet18GN::load(file, "vision_encoder.", false, std::make_shared<t2a::ThreadPool>(2));
+  const auto images = ref.to_float("images");  // uint8 values 0..255
+  ASSERT_EQ(images.size(), 2u * 3 * 128 * 128);
+  const auto expected = ref.to_float("embedding");
+  for (int i = 0; i < 2; ++i) {
+    std::vector<float> emb(512);
+    t2a::nn::ResNetTrace trace;
+    net.forward(images.data() + static_cast<std::size_t>(i) * 3 * 128 * 128, 128, 128, emb.data(), &trace);
+    const std::vector<float> e(expected.begin() + i * 512, expected.begin() + (i + 1) * 512);
+    expect_parity("resnet.embedding" + std::to_string(i), emb.data(), e);
+    if (i != 1) continue;
+    expect_parity("resnet.stem", trace.stem.data(), to_hwc(ref.to_float("image1.stem"), 64, 32 * 32));
+    const int channels[4] = {64, 128, 256, 512};
+    const int sizes[4] = {32, 16, 8, 4};
+    ASSERT_EQ(trace.layers.size(), 4u);
+    for (int l = 0; l < 4; ++l) {
+      const std::string name = "image1.layer" + std::to_string(l + 1);
+      EXPECT_EQ(trace.heights[static_cast<std::size_t>(l) + 1], sizes[l]);
+      expect_parity("resnet." + name.substr(7), trace.layers[static_cast<std::size_t>(l)].data(),
+                    to_hwc(ref.to_float(name), channels[l], sizes[l] * sizes[l]));
+    }
+  }
+}
+
+TEST(ResNet18GN, RefusesMissingAndExtraTensorsByName) {
+  const auto ref = SafeTensors::open(t2a_test::nn_data("resnet_ref.safetensors"));
+  SafeTensorsWriter w;
+  t2a_test::add_generated_weights(ref, w);
+  const float one = 1.f;
+  w.add_f32("fc.weight", {1}, &one);
+  const auto file = t2a_test::to_file(w, "resnet+fc");
+  try {
+    ResNet18GN::load(file);
+    ADD_FAILURE() << "an unexpected tensor was accepted";
+  } catch (const t2a::FormatError& e) {
+    EXPECT_NE(std::string(e.what()).find("fc.weight"), std::string::npos) << e.what();
+  }
+  EXPECT_NO_THROW(ResNet18GN::load(file, "", true));
+  // Under a prefix that is not there: the missing tensor is named.
+  try {
+    ResNet18GN::load(file, "vision_encoder.", true);
+    ADD_FAILURE() << "a missing tensor was accepted";
+  } catch (const t2a::NotFoundError& e) {
+    EXPECT_NE(std::string(e.what()).find("vision_encoder.conv1.weight"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace

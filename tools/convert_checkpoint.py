@@ -1,0 +1,155 @@
+#!/usr/bin/python3
+"""Converts a Track2Act PyTorch checkpoint (.pt / .pth) to safetensors for the C++ track predictor.
+
+  /usr/bin/python3 tools/convert_checkpoint.py IN.pt OUT.safetensors [--num-heads 16] [--horizon 8]
+
+Accepts a plain state_dict, or a dict holding it under 'ema' (preferred when present) or 'model'; a 'module.'
+prefix (DataParallel) is removed. Every tensor name must belong to the layout of DESIGN.md section 3 (vision_encoder,
+x_embedder, t_embedder, y_embedder, pos_embed, blocks, final_layer); anything else is refused with its name.
+Tensors are written as float32 with metadata: format, architecture, hidden_size, depth, num_heads, horizon,
+learn_sigma, num_points, coord_lo, coord_hi. Defaults are the released configuration (DiT-L/2-NoPosEmb: 16 heads,
+H = 8, 400 points, coordinates normalised over 0..96). The released reference weights are licensed CC-BY-NC 4.0.
+
+The file is read with torch.load(weights_only=True) where this torch supports it; a checkpoint that pickles other
+objects is then refused unless --trust-pickle is given (only for files from a source you trust).
+"""
+
+import argparse
+import inspect
+import os
+import re
+import sys
+
+import torch
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from t2a_reference_model import write_safetensors  # noqa: E402
+
+KNOWN = [
+    r"vision_encoder\.(conv1|bn1)\.(weight|bias)",
+    r"vision_encoder\.layer[1-4]\.[01]\.(conv1|conv2|bn1|bn2)\.(weight|bias)",
+    r"vision_encoder\.layer[1-4]\.0\.downsample\.[01]\.(weight|bias)",
+    r"x_embedder\.(weight|bias)",
+    r"t_embedder\.mlp\.[02]\.(weight|bias)",
+    r"y_embedder\.(weight|bias)",
+    r"pos_embed",
+    r"blocks\.\d+\.(attn\.qkv|attn\.proj|mlp\.fc1|mlp\.fc2|adaLN_modulation\.1)\.(weight|bias)",
+    r"final_layer\.(linear|adaLN_modulation\.1)\.(weight|bias)",
+]
+REQUIRED = ["x_embedder.weight", "t_embedder.mlp.0.weight", "t_embedder.mlp.2.weight", "y_embedder.weight",
+            "blocks.0.attn.qkv.weight", "final_layer.linear.weight", "final_layer.adaLN_modulation.1.weight"]
+
+
+class ConversionError(Exception):
+    pass
+
+
+def load_checkpoint(path, trust_pickle):
+    kwargs = {"map_location": "cpu"}
+    supports_weights_only = "weights_only" in inspect.signature(torch.load).parameters
+    if supports_weights_only and not trust_pickle:
+        kwargs["weights_only"] = True
+    try:
+        return torch.load(path, **kwargs)
+    except Exception as e:  # noqa: BLE001 - torch raises several types here
+        if kwargs.get("weights_only"):
+            raise ConversionError(
+                f"{path}: torch.load(weights_only=True) refused the file ({type(e).__name__}: {e}). It pickles objects "
+                "other than tensors; if you trust its source, run again with --trust-pickle") from e
+        raise ConversionError(f"{path}: cannot be read by torch.load: {type(e).__name__}: {e}") from e
+
+
+def is_state_dict(obj):
+    return isinstance(obj, dict) and len(obj) > 0 and all(isinstance(v, torch.Tensor) for v in obj.values())
+
+
+def find_state_dict(obj, path):
+    if is_state_dict(obj):
+        return obj, "plain state_dict"
+    if isinstance(obj, dict):
+        for key in ("ema", "model"):
+            if key in obj and is_state_dict(obj[key]):
+                return obj[key], f"state_dict under '{key}'"
+        keys = ", ".join(repr(k) for k in list(obj.keys())[:12])
+        raise ConversionError(f"{path}: unknown checkpoint layout: a dict with keys {keys}; expected a state_dict, "
+                              "or one under 'ema' or 'model'")
+    raise ConversionError(f"{path}: unknown checkpoint layout: a {type(obj).__name__}, expected a dict")
+
+
+def convert(state, args):
+    if all(k.startswith("module.") for k in state):
+        state = {k[len("module."):]: v for k, v in state.items()}
+    unknown = [k for k in state if not any(re.fullmatch(p, k) for p in KNOWN)]
+    if unknown:
+        shown = ", ".join(f"'{k}'" for k in unknown[:10])
+        more = f" ({len(unknown)} in all)" if len(unknown) > 10 else ""
+        raise ConversionError(f"{args.input}: tensors outside the Track2Act DiT layout: {shown}{more}")
+    missing = [k for k in REQUIRED if k not in state]
+    if missing:
+        raise ConversionError(f"{args.input}: not a Track2Act DiT checkpoint: missing {', '.join(missing)}")
+    hidden, in_channels = state["x_embedder.weight"].shape
+    depth = 1 + max(int(re.match(r"blocks\.(\d+)\.", k).group(1)) for k in state if k.startswith("blocks."))
+    out_channels = state["final_layer.linear.weight"].shape[0]
+    if in_channels % 2:
+        raise ConversionError(f"{args.input}: x_embedder takes {in_channels} channels, not 2H")
+    horizon = in_channels // 2
+    if args.horizon is not None and args.horizon != horizon:
+        raise ConversionError(f"{args.input}: --horizon {args.horizon}, but x_embedder takes {in_channels} = 2 x "
+                              f"{horizon} channels")
+    if out_channels not in (in_channels, 2 * in_channels):
+        raise ConversionError(f"{args.input}: final_layer.linear gives {out_channels} channels for {in_channels} inputs")
+    if hidden % args.num_heads:
+        raise ConversionError(f"{args.input}: hidden size {hidden} does not split into {args.num_heads} heads")
+    num_points = args.points
+    if "pos_embed" in state:
+        shape = tuple(state["pos_embed"].shape)
+        if len(shape) != 3 or shape[0] != 1 or shape[2] != hidden:
+            raise ConversionError(f"{args.input}: pos_embed has shape {shape}, expected (1, P, {hidden})")
+        num_points = shape[1]
+    tensors = {k: v.detach().to(torch.float32).contiguous() for k, v in state.items()}
+    metadata = {
+        "format": "track2act.dit",
+        "architecture": "DiT-PosEmb" if "pos_embed" in state else "DiT-NoPosEmb",
+        "hidden_size": hidden,
+        "depth": depth,
+        "num_heads": args.num_heads,
+        "horizon": horizon,
+        "learn_sigma": "true" if out_channels == 2 * in_channels else "false",
+        "num_points": num_points,
+        "coord_lo": repr(float(args.coord_lo)),
+        "coord_hi": repr(float(args.coord_hi)),
+        "has_vision_encoder": "true" if any(k.startswith("vision_encoder.") for k in state) else "false",
+        "source": os.path.basename(args.input),
+    }
+    return tensors, metadata
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("input", help="PyTorch checkpoint (.pt / .pth)")
+    parser.add_argument("output", help="safetensors file to write")
+    parser.add_argument("--num-heads", type=int, default=16, help="attention heads (default 16, the released model)")
+    parser.add_argument("--horizon", type=int, default=None, help="track horizon H; checked against the weights")
+    parser.add_argument("--points", type=int, default=400, help="query points (default 400 = 20x20)")
+    parser.add_argument("--coord-lo", type=float, default=0.0, help="lower bound of the coordinate normalisation")
+    parser.add_argument("--coord-hi", type=float, default=96.0, help="upper bound of the coordinate normalisation")
+    parser.add_argument("--trust-pickle", action="store_true",
+                        help="allow full unpickling (arbitrary code!) for checkpoints weights_only cannot read")
+    args = parser.parse_args(argv)
+    if args.num_heads <= 0:
+        parser.error("--num-heads must be positive")
+    try:
+        obj = load_checkpoint(args.input, args.trust_pickle)
+        state, where = find_state_dict(obj, args.input)
+        tensors, metadata = convert(state, args)
+    except ConversionError as e:
+        print(f"convert_checkpoint: {e}", file=sys.stderr)
+        return 2
+    write_safetensors(args.output, tensors, metadata)
+    print(f"{args.input} ({where}): {len(tensors)} tensors, {metadata['architecture']}, depth {metadata['depth']}, "
+          f"hidden {metadata['hidden_size']}, {metadata['num_heads']} heads, H = {metadata['horizon']} -> {args.output}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,336 @@
+"""PyTorch reference of the Track2Act track-prediction network (DESIGN.md section 3), written from the design notes.
+
+Modules carry the exact state_dict names of the reference checkpoints:
+  vision_encoder.*   torchvision ResNet18 without fc, every BatchNorm2d replaced by GroupNorm(C/16, C)
+  x_embedder         Linear(2H -> D)
+  t_embedder.mlp.0/2 Linear(256 -> D), SiLU, Linear(D -> D) on the float32 frequency embedding of t
+  y_embedder         Linear(1024 -> D) on concat(z0, zg)
+  pos_embed          (1, P, D) fixed 2-D sin-cos table (only in the position-embedding variant)
+  blocks.{i}         adaLN-Zero DiT blocks
+  final_layer        adaLN final layer, Linear(D -> 2C)
+
+Model input x is (N, C = 2H, P): channel 2*t + k holds coordinate k of step t; tokens are points.
+The output is (N, 2C, P): eps in the first C channels, the variance interpolation value in the last C.
+
+Also holds the deterministic weight generator shared with the C++ tests (tests/nn/nn_test_util.hpp), so that
+large reference weights need not be committed: see `generated_tensor`.
+Import this module from other tools (the sampler parity tool reuses `TrackDiT`).
+"""
+
+import json
+import math
+import struct
+
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Vision encoder: ResNet18 with GroupNorm (torchvision names).
+
+
+def group_norm(channels):
+    return nn.GroupNorm(channels // 16, channels, eps=1e-5, affine=True)
+
+
+class BasicBlockGN(nn.Module):
+    def __init__(self, in_ch, out_ch, stride):
+        super().__init__()
+        self.conv1 = nn.Conv2d(in_ch, out_ch, 3, stride, 1, bias=False)
+        self.bn1 = group_norm(out_ch)
+        self.conv2 = nn.Conv2d(out_ch, out_ch, 3, 1, 1, bias=False)
+        self.bn2 = group_norm(out_ch)
+        self.downsample = None
+        if stride != 1 or in_ch != out_ch:
+            self.downsample = nn.Sequential(nn.Conv2d(in_ch, out_ch, 1, stride, 0, bias=False), group_norm(out_ch))
+
+    def forward(self, x):
+        identity = x if self.downsample is None else self.downsample(x)
+        out = F.relu(self.bn1(self.conv1(x)))
+        out = self.bn2(self.conv2(out))
+        return F.relu(out + identity)
+
+
+class ResNet18GN(nn.Module):
+    """ResNet18 without fc; input (N, 3, 128, 128) float values 0..255, output (N, 512)."""
+
+    def __init__(self):
+        super().__init__()
+        self.conv1 = nn.Conv2d(3, 64, 7, 2, 3, bias=False)
+        self.bn1 = group_norm(64)
+        widths = [64, 128, 256, 512]
+        in_ch = 64
+        for i, w in enumerate(widths):
+            stride = 1 if i == 0 else 2
+            layer = nn.Sequential(BasicBlockGN(in_ch, w, stride), BasicBlockGN(w, w, 1))
+            setattr(self, f"layer{i + 1}", layer)
+            in_ch = w
+
+    def forward_intermediates(self, x):
+        out = {}
+        x = F.max_pool2d(F.relu(self.bn1(self.conv1(x))), 3, 2, 1)
+        out["stem"] = x
+        for i in range(4):
+            x = getattr(self, f"layer{i + 1}")(x)
+            out[f"layer{i + 1}"] = x
+        out["embedding"] = torch.flatten(F.adaptive_avg_pool2d(x, 1), 1)
+        return out
+
+    def forward(self, x):
+        return self.forward_intermediates(x)["embedding"]
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# DiT
+
+
+def modulate(x, shift, scale):
+    return x * (1 + scale.unsqueeze(1)) + shift.unsqueeze(1)
+
+
+def timestep_frequency_embedding(t, dim=256, max_period=10000):
+    """[cos(t f_i), sin(t f_i)], f_i = exp(-ln(max_period) i / half), all in float32 (cosines first)."""
+    half = dim // 2
+    freqs = torch.exp(-math.log(max_period) * torch.arange(start=0, end=half, dtype=torch.float32) / half)
+    args = t[:, None].float() * freqs[None]
+    return torch.cat([torch.cos(args), torch.sin(args)], dim=-1)
+
+
+class TimestepEmbedder(nn.Module):
+    def __init__(self, hidden, freq_dim=256):
+        super().__init__()
+        self.freq_dim = freq_dim
+        self.mlp = nn.Sequential(nn.Linear(freq_dim, hidden), nn.SiLU(), nn.Linear(hidden, hidden))
+
+    def forward(self, t):
+        return self.mlp(timestep_frequency_embedding(t, self.freq_dim))
+
+
+class Attention(nn.Module):
+    def __init__(self, dim, num_heads):
+        super().__init__()
+        self.num_heads = num_heads
+        self.head_dim = dim // num_heads
+        self.scale = self.head_dim ** -0.5
+        self.qkv = nn.Linear(dim, dim * 3, bias=True)
+        self.proj = nn.Linear(dim, dim)
+
+    def forward(self, x):
+        n, p, d = x.shape
+        qkv = self.qkv(x).reshape(n, p, 3, self.num_heads, self.head_dim).permute(2, 0, 3, 1, 4)
+        q, k, v = qkv[0], qkv[1], qkv[2]
+        attn = ((q * self.scale) @ k.transpose(-2, -1)).softmax(dim=-1)
+        x = (attn @ v).transpose(1, 2).reshape(n, p, d)
+        return self.proj(x)
+
+
+class Mlp(nn.Module):
+    def __init__(self, dim, hidden):
+        super().__init__()
+        self.fc1 = nn.Linear(dim, hidden)
+        self.act = nn.GELU(approximate="tanh")
+        self.fc2 = nn.Linear(hidden, dim)
+
+    def forward(self, x):
+        return self.fc2(self.act(self.fc1(x)))
+
+
+class DiTBlock(nn.Module):
+    def __init__(self, hidden, num_heads, mlp_ratio=4.0):
+        super().__init__()
+        self.norm1 = nn.LayerNorm(hidden, elementwise_affine=False, eps=1e-6)
+        self.attn = Attention(hidden, num_heads)
+        self.norm2 = nn.LayerNorm(hidden, elementwise_affine=False, eps=1e-6)
+        self.mlp = Mlp(hidden, int(hidden * mlp_ratio))
+        self.adaLN_modulation = nn.Sequential(nn.SiLU(), nn.Linear(hidden, 6 * hidden, bias=True))
+
+    def forward(self, x, c):
+        shift_msa, scale_msa, gate_msa, shift_mlp, scale_mlp, gate_mlp = self.adaLN_modulation(c).chunk(6, dim=1)
+        x = x + gate_msa.unsqueeze(1) * self.attn(modulate(self.norm1(x), shift_msa, scale_msa))
+        x = x + gate_mlp.unsqueeze(1) * self.mlp(modulate(self.norm2(x), shift_mlp, scale_mlp))
+        return x
+
+
+class FinalLayer(nn.Module):
+    def __init__(self, hidden, out_channels):
+        super().__init__()
+        self.norm_final = nn.LayerNorm(hidden, elementwise_affine=False, eps=1e-6)
+        self.linear = nn.Linear(hidden, out_channels, bias=True)
+        self.adaLN_modulation = nn.Sequential(nn.SiLU(), nn.Linear(hidden, 2 * hidden, bias=True))
+
+    def forward(self, x, c):
+        shift, scale = self.adaLN_modulation(c).chunk(2, dim=1)
+        return self.linear(modulate(self.norm_final(x), shift, scale))
+
+
+def sincos_pos_embed_2d(dim, grid):
+    """The fixed 2-D sin-cos table of DiT / MAE, (grid*grid, dim), float64."""
+    gh = np.arange(grid, dtype=np.float64)
+    gw = np.arange(grid, dtype=np.float64)
+    mesh = np.meshgrid(gw, gh)
+    mesh = np.stack(mesh, axis=0).reshape(2, 1, grid, grid)
+
+    def one_d(d, pos):
+        omega = np.arange(d // 2, dtype=np.float64) / (d / 2.0)
+        omega = 1.0 / 10000 ** omega
+        out = np.einsum("m,d->md", pos.reshape(-1), omega)
+        return np.concatenate([np.sin(out), np.cos(out)], axis=1)
+
+    return np.concatenate([one_d(dim // 2, mesh[0]), one_d(dim // 2, mesh[1])], axis=1)
+
+
+class TrackDiT(nn.Module):
+    """The track denoiser. horizon H -> in_channels C = 2H; learn_sigma doubles the output channels."""
+
+    def __init__(self, horizon=8, hidden=1024, depth=24, num_heads=16, mlp_ratio=4.0, num_points=400,
+                 learn_sigma=True, pos_embed=False, with_vision_encoder=True, y_dim=1024):
+        super().__init__()
+        self.in_channels = 2 * horizon
+        self.out_channels = 2 * self.in_channels if learn_sigma else self.in_channels
+        self.num_heads = num_heads
+        if with_vision_encoder:
+            self.vision_encoder = ResNet18GN()
+        self.x_embedder = nn.Linear(self.in_channels, hidden)
+        self.t_embedder = TimestepEmbedder(hidden)
+        self.y_embedder = nn.Linear(y_dim, hidden)
+        if pos_embed:
+            grid = int(round(math.sqrt(num_points)))
+            assert grid * grid == num_points, "the sin-cos table needs a square number of points"
+            table = torch.from_numpy(sincos_pos_embed_2d(hidden, grid)).float().unsqueeze(0)
+            self.pos_embed = nn.Parameter(table, requires_grad=False)
+        else:
+            self.pos_embed = None
+        self.blocks = nn.ModuleList([DiTBlock(hidden, num_heads, mlp_ratio) for _ in range(depth)])
+        self.final_layer = FinalLayer(hidden, self.out_channels)
+
+    def encode(self, img0, img_goal):
+        """(N, 3, 128, 128) float 0..255 each -> y embedding input (N, 1024) = concat(z0, zg)."""
+        return torch.cat([self.vision_encoder(img0), self.vision_encoder(img_goal)], dim=1)
+
+    def condition(self, t, z):
+        return self.t_embedder(t) + self.y_embedder(z)
+
+    def forward_with_intermediates(self, x, t, z):
+        """x (N, C, P), t (N,) original timestep indices (float), z (N, 1024) -> (out (N, 2C, P), dict)."""
+        inter = {}
+        h = self.x_embedder(x.transpose(1, 2))
+        if self.pos_embed is not None:
+            h = h + self.pos_embed
+        inter["x_embed"] = h
+        c = self.condition(t, z)
+        inter["condition"] = c
+        for i, block in enumerate(self.blocks):
+            h = block(h, c)
+            inter[f"block{i}"] = h
+        out = self.final_layer(h, c).transpose(1, 2)
+        return out, inter
+
+    def forward(self, x, t, z):
+        return self.forward_with_intermediates(x, t, z)[0]
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Deterministic weights shared with the C++ tests.
+#
+# value_i = float32(u_i * s): u_i = (splitmix64(fnv1a64(name) + (i + 1) * G) >> 40) * 2^-23 - 1, uniform in [-1, 1),
+# G = 0x9E3779B97F4A7C15, s = 1 / sqrt(fan_in) for tensors of two or more dimensions (fan_in = product of all
+# but the first), 0.1 for 1-D biases; 1-D weights (norm affine) are float32(1 + 0.25 u_i). All arithmetic before
+# the final rounding is exact or a single correctly rounded double operation, so C++ reproduces it bit for bit.
+
+_M64 = (1 << 64) - 1
+_GOLDEN = 0x9E3779B97F4A7C15
+
+
+def fnv1a64(text):
+    h = 0xCBF29CE484222325
+    for b in text.encode("utf-8"):
+        h ^= b
+        h = (h * 0x100000001B3) & _M64
+    return h
+
+
+def generated_uniform(name, count):
+    with np.errstate(over="ignore"):
+        seed = np.uint64(fnv1a64(name))
+        idx = np.arange(1, count + 1, dtype=np.uint64)
+        z = seed + idx * np.uint64(_GOLDEN)
+        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        z = z ^ (z >> np.uint64(31))
+    return (z >> np.uint64(40)).astype(np.float64) * (2.0 ** -23) - 1.0
+
+
+def generated_tensor(name, shape):
+    shape = tuple(int(d) for d in shape)
+    count = int(np.prod(shape)) if shape else 1
+    u = generated_uniform(name, count)
+    if len(shape) >= 2:
+        fan_in = int(np.prod(shape[1:]))
+        values = u * (1.0 / math.sqrt(fan_in))
+    elif name.endswith(".bias"):
+        values = u * 0.1
+    elif name.endswith(".weight"):
+        values = 1.0 + 0.25 * u
+    else:
+        values = u
+    return torch.from_numpy(values.astype(np.float32).reshape(shape))
+
+
+def fill_generated(module, skip=()):
+    """Overwrites every parameter (except names in `skip`) with `generated_tensor` values."""
+    with torch.no_grad():
+        for name, p in module.named_parameters():
+            if name in skip:
+                continue
+            p.copy_(generated_tensor(name, p.shape))
+
+
+def fill_random(module, generator, skip=()):
+    """Random non-zero weights of a sensible scale everywhere (for weights that are written to a file)."""
+    with torch.no_grad():
+        for name, p in module.named_parameters():
+            if name in skip:
+                continue
+            u = torch.rand(p.shape, generator=generator, dtype=torch.float64) * 2 - 1
+            if p.dim() >= 2:
+                v = u / math.sqrt(float(np.prod(p.shape[1:])))
+            elif name.endswith(".bias"):
+                v = 0.1 * u
+            else:
+                v = 1.0 + 0.25 * u
+            p.copy_(v.float())
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Minimal safetensors writer (the `safetensors` package is not a dependency).
+
+_DTYPES = {torch.float32: "F32", torch.float64: "F64", torch.float16: "F16", torch.uint8: "U8", torch.int64: "I64",
+           torch.int32: "I32", torch.bfloat16: "BF16"}
+
+
+def write_safetensors(path, tensors, metadata=None):
+    header = {}
+    if metadata:
+        header["__metadata__"] = {str(k): str(v) for k, v in metadata.items()}
+    blobs = []
+    offset = 0
+    for name, t in tensors.items():
+        t = t.detach().contiguous().cpu()
+        if t.dtype not in _DTYPES:
+            raise ValueError(f"tensor '{name}': dtype {t.dtype} cannot be written")
+        if t.dtype == torch.bfloat16:
+            data = t.view(torch.int16).numpy().tobytes()
+        else:
+            data = t.numpy().tobytes()
+        header[name] = {"dtype": _DTYPES[t.dtype], "shape": list(t.shape), "data_offsets": [offset, offset + len(data)]}
+        blobs.append(data)
+        offset += len(data)
+    text = json.dumps(header, separators=(",", ":")).encode("utf-8")
+    text += b" " * ((8 - len(text) % 8) % 8)
+    with open(path, "wb") as f:
+        f.write(struct.pack("<Q", len(text)))
+        f.write(text)
+        for b in blobs:
+            f.write(b)
