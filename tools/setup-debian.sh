@@ -8,7 +8,8 @@ set -euo pipefail
 packages=(
   build-essential cmake pkg-config git clang libclang-rt-14-dev
   libeigen3-dev libceres-dev libcgal-dev nlohmann-json3-dev libstb-dev
-  libgtest-dev googletest libbenchmark-dev libopenblas-dev libmujoco-dev
+  libgtest-dev googletest libbenchmark-dev libopenblas-dev
+  libmujoco-dev libegl-dev libopengl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri
 )
 if [[ "${1:-}" == "--peers" ]]; then
   packages+=(libopencv-dev python3-torch python3-numpy)
