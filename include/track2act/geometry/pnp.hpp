@@ -1,0 +1,450 @@
+// solve_pnp_ransac(): robust absolute pose from 3D-2D correspondences (P3P in LO-RANSAC with MSAC scoring,
+// then inlier reselection and robust LM refinement on SE(3)); solve_pnp(): the same without outliers.
+// Convention: pixels x ~ K (R X + t), the pose maps object/world points X into the camera frame. Eigen only.
+#pragma once
+
+#include <track2act/geometry/camera.hpp>
+#include <track2act/geometry/p3p.hpp>
+#include <track2act/geometry/pnp_linear.hpp>
+#include <track2act/geometry/pnp_refine.hpp>
+#include <track2act/geometry/ransac.hpp>
+#include <track2act/geometry/robust_loss.hpp>
+#include <track2act/geometry/se3.hpp>
+
+#include <Eigen/Core>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+#include <string>
+#include <vector>
+
+namespace t2a::geometry {
+
+enum class PnpStatus {
+  Success,
+  InvalidInput,        // mismatched sizes, invalid camera
+  TooFewPoints,        // fewer than 4 usable correspondences
+  DegenerateGeometry,  // object points coincide or are collinear: the pose is not determined
+  NoConsensus,         // no pose is supported by enough correspondences
+};
+
+inline const char* to_string(PnpStatus status) {
+  switch (status) {
+    case PnpStatus::Success: return "success";
+    case PnpStatus::InvalidInput: return "invalid input";
+    case PnpStatus::TooFewPoints: return "too few points";
+    case PnpStatus::DegenerateGeometry: return "degenerate geometry";
+    case PnpStatus::NoConsensus: return "no consensus";
+  }
+  return "unknown";
+}
+
+struct PnpRansacOptions {
+  double max_reprojection_error = 4.0;  // pixels: MSAC threshold and final inlier threshold
+  RansacOptions ransac;
+  int local_optimization_iterations = 4;  // Gauss-Newton steps per LO (truncated loss on the inliers)
+  int final_refinement_passes = 2;        // inlier reselection + refinement rounds after RANSAC
+  RefineOptions refine;                   // final refinement
+  double loss_scale = 2.0;                // pixels: scale of the final robust loss
+  std::size_t min_num_inliers = 6;        // fewer is NoConsensus (clamped to [4, N]); the bar is raised to
+                                          // what random pixels could not reach (a contrario, 1% risk)
+};
+
+struct PnpResult {
+  PnpStatus status = PnpStatus::NoConsensus;
+  std::string message;        // why it failed, or notes (ignored correspondences) on success
+  Se3d pose;                  // identity unless status == Success; never NaN
+  std::vector<char> inliers;  // (N,) 1 = inlier of the final pose, 0 = outlier or unusable input
+  std::size_t num_inliers = 0;
+  std::size_t num_ignored = 0;  // correspondences with non-finite coordinates, never used
+  double rms_error = 0.0;       // pixels, over the final inliers
+  RansacStats ransac;
+  RefineStats refine;
+
+  bool ok() const { return status == PnpStatus::Success; }
+};
+
+// The RANSAC estimator for absolute pose (see the contract in ransac.hpp). Holds its buffers; never allocates
+// after construction.
+class AbsolutePoseEstimator {
+ public:
+  using Model = Se3d;
+  static constexpr std::size_t sample_size = 3;
+  static constexpr std::size_t max_models = 4;
+
+  AbsolutePoseEstimator(const PnpData& data, double threshold_px, int lo_iterations)
+      : data_(data), t2_(threshold_px * threshold_px), lo_iterations_(lo_iterations) {
+    const std::size_t n = data.size();
+    bx_.resize(n);
+    by_.resize(n);
+    bz_.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      const double inv = 1.0 / std::sqrt(data.u[i] * data.u[i] + data.v[i] * data.v[i] + 1.0);
+      bx_[i] = data.u[i] * inv;
+      by_[i] = data.v[i] * inv;
+      bz_[i] = inv;
+    }
+    idx_.resize(n);
+    compact_.resize(n);
+    compact_.fx = data.fx;
+    compact_.fy = data.fy;
+  }
+
+  std::size_t num_data() const { return data_.size(); }
+
+  int generate_models(const std::uint32_t* sample, std::vector<Model>* models) const {
+    std::array<Eigen::Vector3d, 3> x, X;
+    for (int k = 0; k < 3; ++k) {
+      const std::uint32_t i = sample[k];
+      x[k] = Eigen::Vector3d(bx_[i], by_[i], bz_[i]);
+      X[k] = data_.point(i);
+    }
+    return p3p(x, X, models);
+  }
+
+  double score_model(const Model& model, double bound, std::size_t* num_inliers) const {
+    return msac_score(model, bound, num_inliers);
+  }
+
+  void refine_model(Model* model) {
+    const std::size_t count = gather_inliers(*model);
+    if (count < 4) return;
+    RefineOptions opt;
+    opt.max_iterations = lo_iterations_;
+    opt.initial_lambda = 1e-10;
+    refine_pnp(compact_, nullptr, count, TruncatedLoss(std::sqrt(t2_)), model, opt);
+  }
+
+  // collect_inliers(), then copies those correspondences to the front of inlier_data() (contiguous, for SIMD).
+  std::size_t gather_inliers(const Se3d& pose) {
+    const std::size_t count = collect_inliers(pose);
+    for (std::size_t k = 0; k < count; ++k) {
+      const std::uint32_t i = idx_[k];
+      compact_.X[k] = data_.X[i];
+      compact_.Y[k] = data_.Y[i];
+      compact_.Z[k] = data_.Z[i];
+      compact_.u[k] = data_.u[i];
+      compact_.v[k] = data_.v[i];
+    }
+    return count;
+  }
+  const PnpData& inlier_data() const { return compact_; }
+
+  // Indices of the correspondences within the threshold of pose, into inlier_indices(); returns the count.
+  std::size_t collect_inliers(const Se3d& pose) {
+    const Matrix3<double>& R = pose.rotation();
+    const Vector3<double>& t = pose.translation();
+    std::size_t count = 0;
+    const std::size_t n = data_.size();
+    for (std::size_t i = 0; i < n; ++i) {
+      const double pz = R(2, 0) * data_.X[i] + R(2, 1) * data_.Y[i] + R(2, 2) * data_.Z[i] + t(2);
+      const double px = R(0, 0) * data_.X[i] + R(0, 1) * data_.Y[i] + R(0, 2) * data_.Z[i] + t(0);
+      const double py = R(1, 0) * data_.X[i] + R(1, 1) * data_.Y[i] + R(1, 2) * data_.Z[i] + t(1);
+      const double ex = data_.fx * (px - data_.u[i] * pz), ey = data_.fy * (py - data_.v[i] * pz);
+      // e^2 < t^2 z^2 without the division; z > 0 required.
+      if (pz > 0.0 && ex * ex + ey * ey < t2_ * pz * pz) idx_[count++] = static_cast<std::uint32_t>(i);
+    }
+    return count;
+  }
+  const std::vector<std::uint32_t>& inlier_indices() const { return idx_; }
+
+ private:
+  double msac_score(const Se3d& pose, double bound, std::size_t* num_inliers) const {
+    using A8 = Eigen::Array<double, 8, 1>;
+    using M8 = Eigen::Map<const A8>;
+    const Matrix3<double>& R = pose.rotation();
+    const Vector3<double>& t = pose.translation();
+    const double fx = data_.fx, fy = data_.fy, t2 = t2_;
+    const std::size_t n = data_.size();
+    A8 acc = A8::Zero();
+    A8 cnt = A8::Zero();
+    double score = 0.0;
+    std::size_t i = 0;
+    // Blocks of 32 correspondences, 8 at a time; stop once the partial score exceeds the bound.
+    while (i + 8 <= n) {
+      const std::size_t block_end = std::min(n - n % 8, i + 32);
+      for (; i < block_end; i += 8) {
+        const M8 X(&data_.X[i]), Y(&data_.Y[i]), Z(&data_.Z[i]), u(&data_.u[i]), v(&data_.v[i]);
+        const A8 pz = R(2, 0) * X + R(2, 1) * Y + R(2, 2) * Z + t(2);
+        const A8 px = R(0, 0) * X + R(0, 1) * Y + R(0, 2) * Z + t(0);
+        const A8 py = R(1, 0) * X + R(1, 1) * Y + R(1, 2) * Z + t(1);
+        // Behind the camera: a huge squared error, so min(s, t2) charges t2 (no select(): not SIMD in 3.4).
+        const A8 iz = pz.max(1e-12).inverse();
+        const A8 ex = fx * (px * iz - u), ey = fy * (py * iz - v);
+        const A8 s = ex * ex + ey * ey + (1e-9 - pz).max(0.0) * 1e30;
+        acc += s.min(t2);
+        cnt += detail::positive_indicator<8>(t2 - s);
+      }
+      if (detail::lane_sum(acc) > bound) return detail::lane_sum(acc);
+    }
+    score = detail::lane_sum(acc);
+    double count = detail::lane_sum(cnt);
+    for (; i < n; ++i) {
+      const double s = data_.squared_error(pose, i);
+      if (s < t2) {
+        score += s;
+        count += 1.0;
+      } else {
+        score += t2;
+      }
+    }
+    *num_inliers = static_cast<std::size_t>(std::llround(count));
+    return score;
+  }
+
+  const PnpData& data_;
+  double t2_;
+  int lo_iterations_;
+  std::vector<double> bx_, by_, bz_;
+  std::vector<std::uint32_t> idx_;
+  PnpData compact_;
+};
+
+namespace detail {
+
+inline bool finite_correspondence(const Eigen::Vector3d& X, const Eigen::Vector2d& x) {
+  return X.allFinite() && x.allFinite();
+}
+
+// Shared input checks: fills *usable with the indices of finite correspondences, or sets status/message.
+inline bool pnp_check_input(const std::vector<Eigen::Vector3d>& points3d, const std::vector<Eigen::Vector2d>& pixels,
+                            const PinholeCamera& camera, PnpResult* result, std::vector<std::uint32_t>* usable) {
+  result->inliers.assign(points3d.size(), 0);
+  if (points3d.size() != pixels.size()) {
+    result->status = PnpStatus::InvalidInput;
+    result->message = "points3d has " + std::to_string(points3d.size()) + " entries but pixels has " +
+                      std::to_string(pixels.size());
+    result->inliers.clear();
+    return false;
+  }
+  if (!camera.is_valid()) {
+    result->status = PnpStatus::InvalidInput;
+    result->message = "camera intrinsics must be finite with fx, fy > 0";
+    return false;
+  }
+  usable->clear();
+  for (std::size_t i = 0; i < points3d.size(); ++i) {
+    if (finite_correspondence(points3d[i], pixels[i])) usable->push_back(static_cast<std::uint32_t>(i));
+  }
+  result->num_ignored = points3d.size() - usable->size();
+  if (result->num_ignored > 0) {
+    result->message = "ignored " + std::to_string(result->num_ignored) +
+                      " correspondences with non-finite coordinates (first at index ";
+    for (std::size_t i = 0; i < points3d.size(); ++i) {
+      if (!finite_correspondence(points3d[i], pixels[i])) {
+        result->message += std::to_string(i) + ")";
+        break;
+      }
+    }
+  }
+  if (usable->size() < 4) {
+    result->status = PnpStatus::TooFewPoints;
+    const std::string note = result->message.empty() ? "" : "; " + result->message;
+    result->message = "PnP needs at least 4 usable correspondences, got " + std::to_string(usable->size()) + note;
+    return false;
+  }
+  std::vector<Eigen::Vector3d> pts;
+  pts.reserve(usable->size());
+  for (std::uint32_t i : *usable) pts.push_back(points3d[i]);
+  const PointCloudShape shape = point_cloud_shape(pts);
+  const double extent = shape.centroid.norm() + shape.rms_radius;
+  if (!(shape.rms_radius > 1e-9 * extent) || !(shape.rms_radius > 0.0)) {
+    result->status = PnpStatus::DegenerateGeometry;
+    result->message = "all " + std::to_string(usable->size()) + " object points coincide";
+    return false;
+  }
+  if (shape.thinness() < 1e-6) {
+    result->status = PnpStatus::DegenerateGeometry;
+    result->message = "object points are collinear: rotation about their line is not determined";
+    return false;
+  }
+  return true;
+}
+
+// Smallest inlier count that random pixels would reach with probability below 1% over num_tests models: each of
+// the n - 3 non-sample points lands within the threshold by chance with probability p (a contrario test).
+inline std::size_t min_significant_inliers(std::size_t n, double p, std::size_t num_tests) {
+  if (n <= 3 || !(p > 0.0)) return 3;
+  if (p >= 1.0) return n + 1;
+  const double m = static_cast<double>(n - 3);
+  const double log_budget = std::log(0.01 / static_cast<double>(std::max<std::size_t>(num_tests, 1)));
+  // Walk up from the mean with the term ratio r_k = t(k+1)/t(k) = (m - k) / (k + 1) * p / (1 - p); beyond the
+  // mean the terms fall geometrically, so P(X >= k) <= t(k) / (1 - r_k).
+  std::size_t k = static_cast<std::size_t>(std::ceil(m * p));
+  double kk = static_cast<double>(k);
+  double log_t = kk * std::log(p) + (m - kk) * std::log1p(-p);  // + log C(m, k), without lgamma (not
+  for (std::size_t j = 1; j <= k; ++j) {                           // thread-safe in glibc: it sets signgam)
+    log_t += std::log((m - kk + static_cast<double>(j)) / static_cast<double>(j));
+  }
+  const double log_odds = std::log(p) - std::log1p(-p);
+  while (k < n - 3) {
+    kk = static_cast<double>(k);
+    const double r = std::exp(std::log((m - kk) / (kk + 1.0)) + log_odds);
+    if (r < 1.0 && log_t - std::log1p(-r) <= log_budget) break;
+    log_t += std::log((m - kk) / (kk + 1.0)) + log_odds;
+    ++k;
+  }
+  return k + 3;
+}
+
+// Probability that a uniformly random pixel in the bounding box of the pixels falls within `threshold` of a
+// given projection.
+inline double chance_inlier_probability(const PnpData& data, double threshold) {
+  if (data.size() == 0) return 1.0;
+  double u0 = data.u[0], u1 = u0, v0 = data.v[0], v1 = v0;
+  for (std::size_t i = 1; i < data.size(); ++i) {
+    u0 = std::min(u0, data.u[i]);
+    u1 = std::max(u1, data.u[i]);
+    v0 = std::min(v0, data.v[i]);
+    v1 = std::max(v1, data.v[i]);
+  }
+  const double area = std::max((u1 - u0) * data.fx, 2.0 * threshold) * std::max((v1 - v0) * data.fy, 2.0 * threshold);
+  return std::min(1.0, 3.14159265358979323846 * threshold * threshold / area);
+}
+
+inline void pnp_fill_data(const std::vector<Eigen::Vector3d>& points3d, const std::vector<Eigen::Vector2d>& pixels,
+                          const PinholeCamera& camera, const std::vector<std::uint32_t>& usable, PnpData* data) {
+  data->resize(usable.size());
+  data->fx = camera.fx;
+  data->fy = camera.fy;
+  for (std::size_t k = 0; k < usable.size(); ++k) {
+    data->set(k, points3d[usable[k]], camera.normalize(pixels[usable[k]]));
+  }
+}
+
+}  // namespace detail
+
+// Robust PnP. Bad input and failure come back as a status with a message (no exceptions, never a NaN pose).
+// Loss is the robust loss of the final refinement (robust_loss.hpp), constructed from options.loss_scale.
+template <typename Loss = HuberLoss>
+PnpResult solve_pnp_ransac(const std::vector<Eigen::Vector3d>& points3d, const std::vector<Eigen::Vector2d>& pixels,
+                           const PinholeCamera& camera, const PnpRansacOptions& options = {}) {
+  PnpResult result;
+  std::vector<std::uint32_t> usable;
+  if (!detail::pnp_check_input(points3d, pixels, camera, &result, &usable)) return result;
+  if (!(options.max_reprojection_error > 0.0) || !std::isfinite(options.max_reprojection_error)) {
+    result.status = PnpStatus::InvalidInput;
+    result.message = "max_reprojection_error must be a positive number of pixels";
+    return result;
+  }
+  PnpData data;
+  detail::pnp_fill_data(points3d, pixels, camera, usable, &data);
+  const std::size_t n = data.size();
+
+  AbsolutePoseEstimator estimator(data, options.max_reprojection_error, options.local_optimization_iterations);
+  Se3d pose;
+  result.ransac = lo_ransac(estimator, options.ransac, &pose);
+  // At least min_num_inliers (clamped to [4, N]) and more than random pixels would explain.
+  const std::size_t min_inliers = std::max<std::size_t>(
+      std::max<std::size_t>(4, std::min(options.min_num_inliers, n)),
+      detail::min_significant_inliers(n, detail::chance_inlier_probability(data, options.max_reprojection_error),
+                                      result.ransac.num_models));
+  auto fail = [&](const std::string& why) {
+    result.status = PnpStatus::NoConsensus;
+    result.message = result.message.empty() ? why : why + "; " + result.message;
+    result.pose = Se3d();
+    std::fill(result.inliers.begin(), result.inliers.end(), 0);
+    result.num_inliers = 0;
+    return result;
+  };
+  if (result.ransac.status != RansacStatus::Success) {
+    return fail("no minimal sample gave a pose (degenerate correspondences)");
+  }
+  if (result.ransac.num_inliers < min_inliers) {
+    return fail("the best pose explains only " + std::to_string(result.ransac.num_inliers) + " of " +
+                std::to_string(n) + " correspondences within " + std::to_string(options.max_reprojection_error) +
+                " px (need " + std::to_string(min_inliers) + "; fewer could be chance)");
+  }
+
+  // Final inlier reselection and robust refinement.
+  const Loss loss(options.loss_scale);
+  std::size_t count = estimator.gather_inliers(pose);
+  for (int pass = 0; pass < options.final_refinement_passes && count >= 4; ++pass) {
+    Se3d refined = pose;
+    result.refine = refine_pnp(estimator.inlier_data(), nullptr, count, loss, &refined, options.refine);
+    if (!refined.rotation().allFinite() || !refined.translation().allFinite()) break;
+    const std::size_t new_count = estimator.gather_inliers(refined);
+    if (new_count + 2 < count) {  // refinement lost the consensus: keep the RANSAC pose
+      count = estimator.collect_inliers(pose);
+      break;
+    }
+    pose = refined;
+    count = new_count;
+  }
+  result.ransac.refinement_cost = result.refine.final_cost;
+  if (count < min_inliers || !pose.rotation().allFinite() || !pose.translation().allFinite()) {
+    return fail("refinement left " + std::to_string(count) + " inliers (need " + std::to_string(min_inliers) + ")");
+  }
+  double sum2 = 0.0;
+  for (std::size_t k = 0; k < count; ++k) {
+    const std::uint32_t i = estimator.inlier_indices()[k];
+    result.inliers[usable[i]] = 1;
+    sum2 += data.squared_error(pose, i);
+  }
+  result.num_inliers = count;
+  result.rms_error = std::sqrt(sum2 / static_cast<double>(count));
+  result.pose = pose;
+  result.status = PnpStatus::Success;
+  return result;
+}
+
+// Non-robust PnP for outlier-free correspondences: the linear solvers (DLT / planar), then LM with Loss on all
+// points; the candidate with the lowest cost wins. Same statuses as solve_pnp_ransac.
+template <typename Loss = TrivialLoss>
+PnpResult solve_pnp(const std::vector<Eigen::Vector3d>& points3d, const std::vector<Eigen::Vector2d>& pixels,
+                    const PinholeCamera& camera, const RefineOptions& refine_options = {}, double loss_scale = 2.0) {
+  PnpResult result;
+  std::vector<std::uint32_t> usable;
+  if (!detail::pnp_check_input(points3d, pixels, camera, &result, &usable)) return result;
+  PnpData data;
+  detail::pnp_fill_data(points3d, pixels, camera, usable, &data);
+  std::vector<Eigen::Vector3d> bearings(usable.size()), pts(usable.size());
+  for (std::size_t k = 0; k < usable.size(); ++k) {
+    bearings[k] = Eigen::Vector3d(data.u[k], data.v[k], 1.0);
+    pts[k] = data.point(k);
+  }
+  std::vector<Se3d> candidates;
+  pnp_linear(bearings, pts, &candidates);
+  if (pts.size() < 6) {
+    // Too few points for the DLT: P3P on the first three as well; the cost over all points decides.
+    std::array<Eigen::Vector3d, 3> x{bearings[0].normalized(), bearings[1].normalized(), bearings[2].normalized()};
+    std::array<Eigen::Vector3d, 3> X{pts[0], pts[1], pts[2]};
+    p3p(x, X, &candidates);
+  }
+  const Loss loss(loss_scale);
+  double best = std::numeric_limits<double>::infinity();
+  for (Se3d candidate : candidates) {
+    const RefineStats stats = refine_pnp(data, nullptr, data.size(), loss, &candidate, refine_options);
+    if (stats.final_cost < best && candidate.rotation().allFinite() && candidate.translation().allFinite()) {
+      best = stats.final_cost;
+      result.pose = candidate;
+      result.refine = stats;
+    }
+  }
+  if (!(best < std::numeric_limits<double>::infinity())) {
+    result.status = PnpStatus::NoConsensus;
+    result.message = "no linear solution (degenerate correspondences)";
+    result.pose = Se3d();
+    return result;
+  }
+  double sum2 = 0.0;
+  std::size_t count = 0;
+  for (std::size_t k = 0; k < usable.size(); ++k) {
+    const double s = data.squared_error(result.pose, k);
+    if (std::isfinite(s)) {
+      result.inliers[usable[k]] = 1;
+      sum2 += s;
+      ++count;
+    }
+  }
+  result.num_inliers = count;
+  result.rms_error = count ? std::sqrt(sum2 / static_cast<double>(count)) : 0.0;
+  result.status = PnpStatus::Success;
+  return result;
+}
+
+}  // namespace t2a::geometry
