@@ -10,3 +10,9 @@ t2a_add_example(t2a-inspect t2a_inspect.cpp)
 foreach(topic ${t2a_example_topics})
   include(${topic})
 endforeach()
+
+# The simulated robot (MuJoCo, headless EGL rendering).
+include(${CMAKE_CURRENT_SOURCE_DIR}/sim/sim.cmake)
+t2a_add_example(t2a-sim sim/t2a_sim_main.cpp)
+target_link_libraries(t2a-sim PRIVATE track2act_sim)
+target_compile_definitions(t2a-sim PRIVATE T2A_DEFAULT_TASK_DIR="${CMAKE_CURRENT_SOURCE_DIR}/sim/tasks")

@@ -12,9 +12,12 @@ cat <<'BANNER'
 ==========================================================================================
  track2act main job -- PARTIAL: the full pipeline (track prediction -> rigid transforms ->
  plan -> closed loop on the simulated robot) does not exist yet. What runs below is the most
- complete part there is today: the weights/track file layer that every stage stands on.
+ complete part there is today: the simulated robot's tasks with exact ground-truth tracks,
+ and the weights/track file layer that every stage stands on.
 ==========================================================================================
 BANNER
+echo "--- the simulated robot (MuJoCo, headless EGL): every task's start, goal and ground-truth tracks"
+"$build/examples/t2a-sim" --out t2a-demo-out
 echo "--- tensors written by PyTorch, read back by track2act (tests/data/safetensors/torch.safetensors)"
 "$build/examples/t2a-inspect" tests/data/safetensors/torch.safetensors --values 4
 if [[ -x "$build/examples/t2a-pnp-demo" ]]; then

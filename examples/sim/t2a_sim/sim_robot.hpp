@@ -1,0 +1,178 @@
+// SimRobot: track2act's RobotInterface over a SimWorld. The end effector is the scene's mocap
+// gripper: each command moves it on a straight line (and a slerp) from where it is to the target,
+// arriving after the command's duration or later when the speed limits demand it, while physics
+// steps at the model's 2 ms. Grasping switches on a weld constraint between gripper and object when
+// the gripper closes with the object's handle site within reach (so a drawer still slides and a door
+// still swings only along their joints: the weld pulls, the joints constrain), and off when it opens.
+#pragma once
+
+#include "sim_world.hpp"
+
+#include <track2act/robot/robot_interface.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <optional>
+#include <string>
+
+namespace t2a::sim {
+
+struct SimRobotOptions {
+  double max_speed = 0.5;          // m/s of the gripper
+  double max_angular_speed = 2.0;  // rad/s
+  double grasp_reach = 0.05;       // m between the pinch site and an object's handle site
+};
+
+class SimRobot final : public robot::RobotInterface {
+ public:
+  explicit SimRobot(SimWorld& world, SimRobotOptions options = {})
+      : world_(world), options_(options), mocap_(world.model()->body_mocapid[world.id(mjOBJ_BODY, "gripper")]) {
+    gripper_body_ = world.id(mjOBJ_BODY, "gripper");
+  }
+
+  SimWorld& world() { return world_; }
+
+  void activate() override { active_ = true; }
+  void deactivate() override {
+    stop();
+    active_ = false;
+  }
+  bool is_active() const override { return active_; }
+
+  robot::Observation capture() override {
+    robot::Observation obs;
+    RgbdFrame frame = world_.render();
+    obs.rgb = std::move(frame.rgb);
+    obs.depth = std::move(frame.depth);
+    obs.intrinsics = world_.intrinsics();
+    obs.camera_to_base = world_.camera_to_base();
+    obs.ee_in_base = ee_pose();
+    obs.gripper_opening = gripper_opening();
+    obs.timestamp = world_.time();
+    return obs;
+  }
+
+  robot::CommandId send_ee_pose(const robot::Pose& target, double duration_s) override {
+    if (!active_) return robot::kNoCommand;
+    Motion m;
+    m.start = ee_pose();
+    m.target = target;
+    m.t0 = world_.time();
+    const double distance = (target.translation() - m.start.translation()).norm();
+    const double angle = Eigen::Quaterniond(m.start.linear()).angularDistance(Eigen::Quaterniond(target.linear()));
+    m.duration = std::max({duration_s, distance / options_.max_speed, angle / options_.max_angular_speed, 1e-3});
+    m.id = ++last_id_;
+    motion_ = m;
+    return m.id;
+  }
+
+  robot::WaitResult wait(robot::CommandId id, double timeout_s) override {
+    const double end = world_.time() + timeout_s;
+    while (world_.time() < end - 1e-9) {
+      if (!motion_ || motion_->id != id) return id <= last_id_ && !stopped_id(id) ? robot::WaitResult::kDone
+                                                                                : robot::WaitResult::kStopped;
+      step();
+    }
+    return motion_ && motion_->id == id ? robot::WaitResult::kTimeout : robot::WaitResult::kDone;
+  }
+
+  void set_gripper(double opening) override {
+    if (!active_) return;
+    opening = std::clamp(opening, 0.0, 1.0);
+    const double q = (1.0 - opening) * kFingerTravel;
+    world_.data()->ctrl[0] = q;
+    world_.data()->ctrl[1] = q;
+    if (opening < 0.5) {
+      if (!grasped_) try_grasp();
+    } else {
+      release();
+    }
+  }
+
+  void stop() override {
+    if (motion_) stopped_ = motion_->id;
+    motion_.reset();
+  }
+
+  // Advances physics by one model time step, moving the mocap gripper along the current command.
+  void step() {
+    if (motion_) {
+      const double s = std::clamp((world_.time() - motion_->t0) / motion_->duration, 0.0, 1.0);
+      const Eigen::Vector3d p = (1 - s) * motion_->start.translation() + s * motion_->target.translation();
+      const Eigen::Quaterniond q =
+          Eigen::Quaterniond(motion_->start.linear()).slerp(s, Eigen::Quaterniond(motion_->target.linear()));
+      set_mocap(p, q);
+      if (s >= 1.0) motion_.reset();
+    }
+    world_.step();
+  }
+  // Advances physics by `seconds`.
+  void run_for(double seconds) {
+    const double end = world_.time() + seconds;
+    while (world_.time() < end - 1e-9) step();
+  }
+
+  robot::Pose ee_pose() const { return world_.body_pose(gripper_body_); }
+  double gripper_opening() const {
+    const double q = 0.5 * (world_.joint_value("finger_left") + world_.joint_value("finger_right"));
+    return std::clamp(1.0 - q / kFingerTravel, 0.0, 1.0);
+  }
+  // The object held by the weld, if any.
+  std::optional<std::string> grasped() const { return grasped_; }
+
+ private:
+  struct Motion {
+    robot::CommandId id = 0;
+    robot::Pose start, target;
+    double t0 = 0.0, duration = 0.0;
+  };
+
+  bool stopped_id(robot::CommandId id) const { return stopped_ && *stopped_ == id; }
+
+  void set_mocap(const Eigen::Vector3d& p, const Eigen::Quaterniond& q) {
+    double* pos = world_.data()->mocap_pos + 3 * mocap_;
+    double* quat = world_.data()->mocap_quat + 4 * mocap_;
+    pos[0] = p.x(), pos[1] = p.y(), pos[2] = p.z();
+    quat[0] = q.w(), quat[1] = q.x(), quat[2] = q.y(), quat[3] = q.z();
+  }
+
+  void try_grasp() {
+    const Eigen::Vector3d pinch = world_.site_position("pinch");
+    double best = options_.grasp_reach;
+    const ObjectSpec* chosen = nullptr;
+    for (const auto& o : world_.scene().objects) {
+      const double d = (world_.site_position(o.name + "_handle") - pinch).norm();
+      if (d < best) best = d, chosen = &o;
+    }
+    if (chosen == nullptr) return;
+    // Weld at the current relative pose: relpose = pose of the object in the gripper frame.
+    mjModel* m = world_.model();
+    const int eq = world_.id(mjOBJ_EQUALITY, "grasp_" + chosen->name);
+    const robot::Pose rel = world_.body_pose(gripper_body_).inverse() * world_.body_pose(chosen->name);
+    const Eigen::Quaterniond q(rel.linear());
+    double* data = m->eq_data + mjNEQDATA * eq;
+    data[0] = data[1] = data[2] = 0.0;  // anchor
+    data[3] = rel.translation().x(), data[4] = rel.translation().y(), data[5] = rel.translation().z();
+    data[6] = q.w(), data[7] = q.x(), data[8] = q.y(), data[9] = q.z();
+    data[10] = 1.0;  // torque scale
+    m->eq_active[eq] = 1;
+    grasped_ = chosen->name;
+  }
+
+  void release() {
+    for (int i = 0; i < world_.model()->neq; ++i) world_.model()->eq_active[i] = 0;
+    grasped_.reset();
+  }
+
+  SimWorld& world_;
+  SimRobotOptions options_;
+  int mocap_ = -1;
+  int gripper_body_ = -1;
+  bool active_ = false;
+  std::optional<Motion> motion_;
+  std::optional<robot::CommandId> stopped_;
+  robot::CommandId last_id_ = 0;
+  std::optional<std::string> grasped_;
+};
+
+}  // namespace t2a::sim

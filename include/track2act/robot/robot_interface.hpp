@@ -1,0 +1,67 @@
+// RobotInterface: the only thing a robot adapter implements (simulated robot, Spot, ROS 2).
+// Frames: poses are Eigen::Isometry3d in metres; `ee_in_base` maps end-effector-frame points to the
+// robot base frame, `camera_to_base` maps camera-frame points (x right, y down, z forward) to the base.
+// The library puts SafeRobot (safety.hpp) in front of every adapter; adapters need not re-check limits.
+#pragma once
+
+#include <track2act/geometry/camera.hpp>
+#include <track2act/io/image.hpp>
+
+#include <Eigen/Geometry>
+
+#include <cstdint>
+
+namespace t2a::robot {
+
+using Pose = Eigen::Isometry3d;
+
+// Depth in metres, aligned pixel for pixel with the RGB image; 0 or NaN means no reading.
+using DepthImage = io::BasicImage<float>;
+
+// A 16-bit depth image (as Spot and most RGB-D drivers send it) to metres: d = raw * scale; 0 stays 0.
+inline DepthImage depth_from_u16(const io::Image16& raw, double metres_per_unit) {
+  if (!(metres_per_unit > 0.0)) throw InvalidArgument("depth_from_u16: scale must be positive");
+  DepthImage depth(raw.width, raw.height, 1);
+  for (size_t i = 0; i < raw.pixels.size(); i += static_cast<size_t>(raw.channels)) {
+    depth.pixels[i / static_cast<size_t>(raw.channels)] = static_cast<float>(raw.pixels[i] * metres_per_unit);
+  }
+  return depth;
+}
+
+// One synchronised snapshot of the robot and its camera.
+struct Observation {
+  io::Image rgb;                        // 8-bit RGB
+  DepthImage depth;                     // metres, same size as rgb
+  geometry::PinholeCamera intrinsics;   // of rgb (and depth)
+  Pose camera_to_base = Pose::Identity();
+  Pose ee_in_base = Pose::Identity();
+  double gripper_opening = 1.0;         // 0 closed .. 1 fully open
+  double timestamp = 0.0;               // seconds, the adapter's clock (simulation time in the sim)
+};
+
+using CommandId = std::uint64_t;
+constexpr CommandId kNoCommand = 0;  // returned for a command that was not sent
+
+enum class WaitResult { kDone, kTimeout, kStopped };
+
+class RobotInterface {
+ public:
+  virtual ~RobotInterface() = default;
+
+  // Takes control (lease, power, controllers); commands are refused while inactive.
+  virtual void activate() = 0;
+  virtual void deactivate() = 0;
+  virtual bool is_active() const = 0;
+
+  virtual Observation capture() = 0;
+  // Moves the end effector to `target_in_base`, arriving after `duration_s`; returns at once.
+  virtual CommandId send_ee_pose(const Pose& target_in_base, double duration_s) = 0;
+  // Blocks until command `id` finished, `timeout_s` passed, or the robot was stopped.
+  virtual WaitResult wait(CommandId id, double timeout_s) = 0;
+  // Opening fraction: 0 closed .. 1 fully open.
+  virtual void set_gripper(double opening) = 0;
+  // Stops all motion now (holds the current pose); the robot stays active.
+  virtual void stop() = 0;
+};
+
+}  // namespace t2a::robot

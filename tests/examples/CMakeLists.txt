@@ -1,0 +1,5 @@
+# Tests of the simulated robot (MuJoCo + headless EGL), which lives under examples/sim.
+include(${PROJECT_SOURCE_DIR}/examples/sim/sim.cmake)
+t2a_add_test(t2a_tests_sim test_sim.cpp)
+target_link_libraries(t2a_tests_sim PRIVATE track2act_sim)
+target_compile_definitions(t2a_tests_sim PRIVATE T2A_TASK_DIR="${PROJECT_SOURCE_DIR}/examples/sim/tasks")

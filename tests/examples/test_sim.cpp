@@ -1,0 +1,253 @@
+#include <t2a_sim/sim_robot.hpp>
+#include <t2a_sim/tasks.hpp>
+
+#include <track2act/robot/safety.hpp>
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <vector>
+
+namespace {
+
+using t2a::sim::ObjectKind;
+using t2a::sim::ObjectSpec;
+using t2a::sim::SceneSpec;
+using t2a::sim::SimRobot;
+using t2a::sim::SimWorld;
+
+ObjectSpec object(const std::string& name, ObjectKind kind, Eigen::Vector2d xy, Eigen::Vector3d size) {
+  ObjectSpec o;
+  o.name = name;
+  o.kind = kind;
+  o.position = xy;
+  o.size = size;
+  return o;
+}
+
+// A camera straight above (0.5, 0) looking down from 0.8 m, and one box there.
+SceneSpec top_down_box_scene() {
+  SceneSpec s;
+  s.objects = {object("box", ObjectKind::kBox, {0.5, 0.0}, {0.03, 0.03, 0.03})};
+  s.camera.position = {0.5, 0.0, 0.8};
+  s.camera.target = {0.5, 0.0, 0.0};
+  s.gripper_start = {0.2, 0.3, 0.3};  // out of view
+  return s;
+}
+
+t2a::robot::Pose at(double x, double y, double z) {
+  t2a::robot::Pose p = t2a::robot::Pose::Identity();
+  p.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();  // fingers down
+  p.translation() = Eigen::Vector3d(x, y, z);
+  return p;
+}
+
+// Moves the gripper and waits until the command is done.
+void move(SimRobot& robot, const t2a::robot::Pose& target, double duration) {
+  const auto id = robot.send_ee_pose(target, duration);
+  ASSERT_NE(id, t2a::robot::kNoCommand);
+  robot.wait(id, duration + 5.0);
+}
+
+}  // namespace
+
+TEST(SimRenderer, KnownBoxRendersItsDepthAndSilhouette) {
+  SimWorld world(top_down_box_scene());
+  const auto frame = world.render();
+  const auto K = world.intrinsics();
+  ASSERT_EQ(frame.rgb.width, 256);
+  // The box top (z = 0.06) seen at the image centre, 0.74 m away; the table (z = 0) around it at 0.8 m.
+  EXPECT_NEAR(frame.depth.at(128, 128), 0.74, 0.003);
+  EXPECT_NEAR(frame.depth.at(128, 20), 0.8, 0.005);
+  // The silhouette: the box's 6 cm top spans fx * 0.06 / 0.74 pixels around the centre.
+  const double half = K.fx * 0.03 / 0.74;
+  int inside = 0, outside = 0;
+  for (int x = 0; x < 256; ++x) {
+    const float d = frame.depth.at(x, 128);
+    if (std::abs(x + 0.5 - 128) < half - 1.5) inside += d < 0.75f;
+    if (std::abs(x + 0.5 - 128) > half + 1.5) outside += d > 0.79f;
+  }
+  EXPECT_GE(inside, static_cast<int>(2 * (half - 2)));
+  EXPECT_GE(outside, 256 - static_cast<int>(2 * (half + 2)));
+  // The camera model agrees: the box's top centre projects to the image centre.
+  const Eigen::Vector3d top = world.camera_to_base().inverse() * Eigen::Vector3d(0.5, 0.0, 0.06);
+  EXPECT_NEAR(K.project(top).x(), 128.0, 0.5);
+  EXPECT_NEAR(K.project(top).y(), 128.0, 0.5);
+}
+
+TEST(SimRenderer, GroundTruthTracksFollowTheRenderedTexture) {
+  SimWorld world(top_down_box_scene());
+  const auto start = world.save();
+  const auto frame0 = world.render();
+  t2a::robot::Pose moved = world.body_pose("box");
+  moved.translation() += Eigen::Vector3d(0.02, 0.015, 0.0);
+  moved.linear() = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()).toRotationMatrix() * moved.linear();
+  world.set_free_pose("box", moved);
+  const auto end = world.save();
+  const auto frame1 = world.render();
+
+  // Points on the box top: each track's end must show the same texture the start showed.
+  t2a::Points2f pixels(9, 2);
+  for (int i = 0; i < 9; ++i) pixels.row(i) << 120.5f + 8.0f * (i % 3), 120.5f + 8.0f * (i / 3);
+  const t2a::Tracks tracks = world.ground_truth_tracks(pixels, {start, end});
+  double tracked_error = 0, static_error = 0;
+  for (int i = 0; i < 9; ++i) {
+    const int x0 = static_cast<int>(pixels(i, 0)), y0 = static_cast<int>(pixels(i, 1));
+    const int x1 = static_cast<int>(tracks.x(i, 1)), y1 = static_cast<int>(tracks.y(i, 1));
+    EXPECT_TRUE(tracks.visible(i, 1));
+    EXPECT_GT((tracks.point(i, 1) - tracks.point(i, 0)).norm(), 3.0f);  // the box moved in the image
+    for (int c = 0; c < 3; ++c) {
+      tracked_error += std::abs(frame0.rgb.at(x0, y0, c) - frame1.rgb.at(x1, y1, c));
+      static_error += std::abs(frame0.rgb.at(x0, y0, c) - frame1.rgb.at(x0, y0, c));
+    }
+  }
+  EXPECT_LT(tracked_error, 0.5 * static_error) << "tracked " << tracked_error << " vs static " << static_error;
+  // The world is back in the state it was in.
+  EXPECT_TRUE(world.body_pose("box").isApprox(moved, 1e-9));
+}
+
+TEST(SimRobot, ReachesACommandedPoseWithinItsSpeedLimit) {
+  SceneSpec scene = top_down_box_scene();
+  SimWorld world(scene);
+  t2a::sim::SimRobotOptions options;
+  options.max_speed = 0.2;
+  SimRobot robot(world, options);
+  robot.activate();
+  const double t0 = world.time();
+  const auto target = at(0.4, 0.2, 0.25);
+  const double distance = (target.translation() - robot.ee_pose().translation()).norm();
+  const auto id = robot.send_ee_pose(target, 0.1);  // asks for more than 0.2 m/s
+  EXPECT_EQ(robot.wait(id, 10.0), t2a::robot::WaitResult::kDone);
+  EXPECT_TRUE(robot.ee_pose().isApprox(target, 1e-6));
+  EXPECT_GE(world.time() - t0, distance / 0.2 - 0.01);
+  // Inactive robots do not move.
+  robot.deactivate();
+  EXPECT_EQ(robot.send_ee_pose(at(0.5, 0.0, 0.3), 0.5), t2a::robot::kNoCommand);
+}
+
+TEST(SimRobot, GraspHoldsOnlyWithinReachAndAReleasedObjectFallsAndRests) {
+  SimWorld world(top_down_box_scene());
+  SimRobot robot(world);
+  robot.activate();
+  robot.set_gripper(1.0);
+  // Closing far from the box grasps nothing.
+  move(robot, at(0.3, 0.2, 0.2), 0.5);
+  robot.set_gripper(0.0);
+  robot.run_for(0.3);
+  EXPECT_FALSE(robot.grasped());
+  robot.set_gripper(1.0);
+  // Down around the box (the pinch site sits 6 cm beyond the palm), close, lift 10 cm.
+  move(robot, at(0.5, 0.0, 0.15), 0.8);
+  move(robot, at(0.5, 0.0, 0.09), 0.5);
+  robot.set_gripper(0.0);
+  robot.run_for(0.3);
+  ASSERT_TRUE(robot.grasped());
+  EXPECT_EQ(*robot.grasped(), "box");
+  move(robot, at(0.5, 0.0, 0.19), 0.8);
+  robot.run_for(0.2);
+  EXPECT_NEAR(world.body_pose("box").translation().z(), 0.13, 0.02);
+  // Open: the box falls back and comes to rest on the table.
+  robot.set_gripper(1.0);
+  robot.run_for(1.5);
+  EXPECT_FALSE(robot.grasped());
+  EXPECT_NEAR(world.body_pose("box").translation().z(), 0.03, 0.005);
+  EXPECT_LT(std::abs(world.data()->qvel[0]) + std::abs(world.data()->qvel[2]), 0.01);
+}
+
+TEST(SimRobot, ADrawerSlidesOnlyAlongItsJoint) {
+  SceneSpec scene;
+  scene.objects = {object("drawer", ObjectKind::kDrawer, {0.72, 0.0}, {0.12, 0.15, 0.08})};
+  SimWorld world(scene);
+  SimRobot robot(world);
+  robot.activate();
+  const Eigen::Vector3d handle = world.site_position("drawer_handle");
+  const double z0 = world.body_pose("drawer").translation().z();
+  // Approach the handle from the front with the fingers pointing forward (+x).
+  t2a::robot::Pose grasp = t2a::robot::Pose::Identity();
+  grasp.linear() = Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  grasp.translation() = handle - grasp.linear() * Eigen::Vector3d(0, 0, 0.06);
+  t2a::robot::Pose before = grasp;
+  before.translation().x() -= 0.1;
+  move(robot, before, 1.0);
+  move(robot, grasp, 0.5);
+  robot.set_gripper(0.0);
+  robot.run_for(0.3);
+  ASSERT_TRUE(robot.grasped());
+  // Lifting does not lift the drawer.
+  t2a::robot::Pose up = grasp;
+  up.translation().z() += 0.1;
+  move(robot, up, 1.0);
+  robot.run_for(0.3);
+  EXPECT_NEAR(world.body_pose("drawer").translation().z(), z0, 0.005);
+  EXPECT_LT(world.joint_value("drawer_slide"), 0.02);
+  // Pulling straight back opens it.
+  move(robot, grasp, 1.0);
+  t2a::robot::Pose pulled = grasp;
+  pulled.translation().x() -= 0.15;
+  move(robot, pulled, 1.5);
+  robot.run_for(0.5);
+  EXPECT_NEAR(world.joint_value("drawer_slide"), 0.15, 0.03);
+  EXPECT_NEAR(world.body_pose("drawer").translation().z(), z0, 0.005);
+}
+
+TEST(SimRobot, WorksBehindTheLibrarySafetyLayer) {
+  SimWorld world(top_down_box_scene());
+  SimRobot sim(world);
+  t2a::robot::SafetyLimits limits;
+  limits.max_translation_per_command = 0.03;
+  t2a::robot::SafeRobot robot(sim, limits, [&] { return world.time(); });
+  robot.activate();
+  const auto obs = robot.capture();
+  EXPECT_EQ(obs.rgb.width, 256);
+  EXPECT_EQ(obs.depth.width, 256);
+  EXPECT_NEAR(obs.timestamp, world.time(), 1e-12);
+  const auto report = robot.command_ee_pose(at(0.5, 0.0, 0.2), 0.5);  // 0.32 m away: clamped to 3 cm
+  EXPECT_TRUE(report.tripped(t2a::robot::LimitEvent::kTranslationStep));
+  robot.wait(report.id, 2.0);
+  EXPECT_NEAR((sim.ee_pose().translation() - obs.ee_in_base.translation()).norm(), 0.03, 1e-6);
+}
+
+TEST(SimTasks, EveryShippedTaskLoadsAndItsGoalSatisfiesItsOwnTestButItsStartDoesNot) {
+  int count = 0;
+  std::vector<std::string> levels;
+  std::vector<ObjectKind> kinds;
+  for (const auto& entry : std::filesystem::directory_iterator(T2A_TASK_DIR)) {
+    if (entry.path().extension() != ".json") continue;
+    SCOPED_TRACE(entry.path().string());
+    const auto task = t2a::sim::load_task(entry.path().string());
+    SimWorld world(task.scene);
+    world.step(50);  // let free objects settle on the table
+    const t2a::robot::Pose start = world.body_pose(task.goal.object);
+    EXPECT_FALSE(t2a::sim::evaluate(world, task, start).success);
+    t2a::sim::apply_goal(world, task, start);
+    EXPECT_TRUE(t2a::sim::evaluate(world, task, start).success);
+    levels.push_back(task.level);
+    for (const auto& o : task.scene.objects) kinds.push_back(o.kind);
+    ++count;
+  }
+  EXPECT_GE(count, 8);
+  for (const char* level : {"MG", "G", "CG", "TG"}) EXPECT_NE(std::find(levels.begin(), levels.end(), level), levels.end());
+  for (auto kind : {ObjectKind::kBox, ObjectKind::kCylinder, ObjectKind::kJug, ObjectKind::kDrawer, ObjectKind::kDoor})
+    EXPECT_NE(std::find(kinds.begin(), kinds.end(), kind), kinds.end()) << t2a::sim::to_string(kind);
+}
+
+TEST(SimTasks, BadTaskFilesNameTheProblem) {
+  auto error_of = [](const std::string& text) -> std::string {
+    try {
+      t2a::sim::task_from_json(nlohmann::json::parse(text), "task.json");
+    } catch (const t2a::FormatError& e) {
+      return e.what();
+    }
+    return "";
+  };
+  const std::string scene = R"("scene": {"objects": [{"name": "d", "kind": "drawer", "position": [0.7, 0], "size": [0.1, 0.1, 0.1]}]})";
+  EXPECT_NE(error_of(R"({"name": "x", "level": "XX", )" + scene + "}").find("level"), std::string::npos);
+  EXPECT_NE(error_of(R"({"name": "x", "level": "MG", )" + scene + R"(, "goal": {"object": "zz"}})").find("'zz'"),
+            std::string::npos);
+  EXPECT_NE(error_of(R"({"name": "x", "level": "MG", )" + scene + R"(, "goal": {"object": "d", "joint": 3}})")
+                .find("outside"),
+            std::string::npos);
+  EXPECT_NE(error_of(R"({"name": "x", "level": "MG", "scene": {"objects": [{"name": "d", "kind": "sofa", "position": [0, 0], "size": [1, 1, 1]}]}})")
+                .find("unknown object kind 'sofa'"),
+            std::string::npos);
+}

@@ -1,0 +1,1 @@
+t2a_add_test(t2a_tests_robot test_safety.cpp)
