@@ -112,6 +112,9 @@ inline constexpr int kMR = 4;
 }  // namespace detail
 
 inline constexpr int kGemmMR = detail::kMR;
+#ifndef T2A_NN_GEMM_KC
+#define T2A_NN_GEMM_KC 256  // k block of the GEMM (B block of a panel: KC x NR floats)
+#endif
 inline constexpr int kGemmNR = 2 * detail::Vec::width;
 
 inline std::size_t gemm_strips(int m) { return static_cast<std::size_t>((m + kGemmMR - 1) / kGemmMR); }
@@ -233,14 +236,14 @@ class PackedB {
 
 namespace detail {
 
-// tile (MR x NR, row stride NR) = A strip (k x MR) * B panel (k x NR).
-inline void micro_kernel(const float* a, const float* b, int k, float* tile) {
+// tile (MR x NR, row stride NR) (+)= A strip (k x MR) * B panel (k x NR); adds to the tile when `accumulate`.
+inline void micro_kernel(const float* a, const float* b, int k, float* tile, bool accumulate) {
   constexpr int MR = kMR;
   Vec c0[MR];
   Vec c1[MR];
   for (int r = 0; r < MR; ++r) {
-    c0[r] = Vec::zero();
-    c1[r] = Vec::zero();
+    c0[r] = accumulate ? Vec::load(tile + r * 2 * Vec::width) : Vec::zero();
+    c1[r] = accumulate ? Vec::load(tile + r * 2 * Vec::width + Vec::width) : Vec::zero();
   }
   for (int kk = 0; kk < k; ++kk) {
     const Vec b0 = Vec::load(b);
@@ -274,15 +277,28 @@ void gemm_packed(const float* packed_a, int m, const PackedB& b, Epilogue&& epil
   const std::size_t strips = gemm_strips(m);
   const std::size_t panels = gemm_panels(n);
   const std::size_t ks = static_cast<std::size_t>(k);
+  // k is cut into blocks of kc so that the B block of a panel (kc x NR) stays in L1 while the strips pass over
+  // it; the tiles of up to kTiles strips accumulate on the stack between blocks.
+  constexpr std::size_t kc_max = T2A_NN_GEMM_KC;
+  constexpr std::size_t kTiles = 8;
   auto run_panel = [&](std::size_t p, std::size_t s0, std::size_t s1) {
-    alignas(64) float tile[kGemmMR * kGemmNR];
+    alignas(64) float tiles[kTiles][kGemmMR * kGemmNR];
     const float* bp = b.panel(p);
     const int j0 = static_cast<int>(p) * kGemmNR;
     const int cols = std::min(kGemmNR, n - j0);
-    for (std::size_t s = s0; s < s1; ++s) {
-      detail::micro_kernel(packed_a + s * kGemmMR * ks, bp, k, tile);
-      const int i0 = static_cast<int>(s) * kGemmMR;
-      epilogue(i0, std::min(kGemmMR, m - i0), j0, cols, static_cast<const float*>(tile));
+    for (std::size_t sb = s0; sb < s1; sb += kTiles) {
+      const std::size_t se = std::min(s1, sb + kTiles);
+      for (std::size_t k0 = 0; k0 < ks; k0 += kc_max) {
+        const int kc = static_cast<int>(std::min(kc_max, ks - k0));
+        for (std::size_t s = sb; s < se; ++s) {
+          detail::micro_kernel(packed_a + s * kGemmMR * ks + k0 * kGemmMR, bp + k0 * kGemmNR, kc, tiles[s - sb],
+                               k0 > 0);
+        }
+      }
+      for (std::size_t s = sb; s < se; ++s) {
+        const int i0 = static_cast<int>(s) * kGemmMR;
+        epilogue(i0, std::min(kGemmMR, m - i0), j0, cols, static_cast<const float*>(tiles[s - sb]));
+      }
     }
   };
   const int threads = pool == nullptr ? 1 : pool->num_threads();

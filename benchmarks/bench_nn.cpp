@@ -1,0 +1,242 @@
+// Network benchmarks at the released size (random weights made in memory, no file needed):
+//   BM_Gemm            400x1024 @ 1024x4096, the dominant GEMM shape (the sgemm throughput of the linear layers)
+//   BM_AttentionCore   softmax(QK^T/sqrt(d))V over all heads: 400 tokens x 16 heads x 64, 404 x 8 x 64 (policy)
+//   BM_DiTBlock        one DiT block (hidden 1024, 16 heads, 400 tokens; a depth-1 DiT, embed + final included)
+//   BM_DiTForward      the whole released DiT forward (24 blocks)
+//   BM_Encoder         ResNet18-GN on two 128x128 images
+// The argument is the thread count. Counters: GFLOP/s (multiply-adds count 2).
+// benchmarks/compare_pytorch.py runs this binary and the same shapes in PyTorch.
+#include <benchmark/benchmark.h>
+
+#include <cmath>
+#include <cstdint>
+#include <map>
+#include <cstring>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "track2act/core/thread_pool.hpp"
+#include "track2act/io/safetensors.hpp"
+#include "track2act/nn/attention.hpp"
+#include "track2act/nn/dit.hpp"
+#include "track2act/nn/gemm.hpp"
+#include "track2act/nn/resnet.hpp"
+
+namespace {
+
+using t2a::ThreadPool;
+
+// Uniform values in [-scale, scale) from a xorshift generator.
+void fill(float* p, std::size_t n, std::uint64_t seed, float scale) {
+  std::uint64_t s = seed * 0x9E3779B97F4A7C15ull + 1;
+  for (std::size_t i = 0; i < n; ++i) {
+    s ^= s << 13;
+    s ^= s >> 7;
+    s ^= s << 17;
+    p[i] = (static_cast<float>(s >> 40) * (1.f / 8388608.f) - 1.f) * scale;
+  }
+}
+
+// A safetensors file in memory holding random F32 tensors of the given names and shapes (one copy).
+struct TensorSpec {
+  std::string name;
+  std::vector<std::int64_t> shape;
+};
+
+t2a::io::SafeTensors random_weights(const std::vector<TensorSpec>& specs, const std::map<std::string, std::string>& meta) {
+  nlohmann::json header = nlohmann::json::object();
+  header["__metadata__"] = meta;
+  std::size_t offset = 0;
+  for (const auto& s : specs) {
+    std::size_t n = 1;
+    for (auto d : s.shape) n *= static_cast<std::size_t>(d);
+    header[s.name] = {{"dtype", "F32"}, {"shape", s.shape}, {"data_offsets", {offset, offset + 4 * n}}};
+    offset += 4 * n;
+  }
+  std::string text = header.dump();
+  text.append((8 - text.size() % 8) % 8, ' ');
+  std::vector<std::uint8_t> bytes(8 + text.size() + offset);
+  const std::uint64_t len = text.size();
+  std::memcpy(bytes.data(), &len, 8);
+  std::memcpy(bytes.data() + 8, text.data(), text.size());
+  std::size_t at = 8 + text.size();
+  std::uint64_t seed = 1;
+  std::vector<float> tmp;
+  for (const auto& s : specs) {
+    std::size_t n = 1;
+    for (auto d : s.shape) n *= static_cast<std::size_t>(d);
+    std::size_t fan_in = 1;
+    for (std::size_t i = 1; i < s.shape.size(); ++i) fan_in *= static_cast<std::size_t>(s.shape[i]);
+    const float scale = s.shape.size() >= 2 ? 1.f / std::sqrt(static_cast<float>(fan_in)) : 0.1f;
+    tmp.resize(n);
+    fill(tmp.data(), n, seed++, scale);
+    std::memcpy(bytes.data() + at, tmp.data(), 4 * n);
+    at += 4 * n;
+  }
+  return t2a::io::SafeTensors::from_bytes(std::move(bytes), "random");
+}
+
+std::vector<TensorSpec> dit_specs(int depth, int d, int c) {
+  std::vector<TensorSpec> s;
+  auto lin = [&](const std::string& name, std::int64_t in, std::int64_t out) {
+    s.push_back({name + ".weight", {out, in}});
+    s.push_back({name + ".bias", {out}});
+  };
+  lin("x_embedder", c, d);
+  lin("t_embedder.mlp.0", 256, d);
+  lin("t_embedder.mlp.2", d, d);
+  lin("y_embedder", 1024, d);
+  for (int i = 0; i < depth; ++i) {
+    const std::string b = "blocks." + std::to_string(i) + ".";
+    lin(b + "attn.qkv", d, 3 * d);
+    lin(b + "attn.proj", d, d);
+    lin(b + "mlp.fc1", d, 4 * d);
+    lin(b + "mlp.fc2", 4 * d, d);
+    lin(b + "adaLN_modulation.1", d, 6 * d);
+  }
+  lin("final_layer.adaLN_modulation.1", d, 2 * d);
+  lin("final_layer.linear", d, 2 * c);
+  return s;
+}
+
+std::vector<TensorSpec> resnet_specs() {
+  std::vector<TensorSpec> s;
+  auto conv = [&](const std::string& n, std::int64_t cin, std::int64_t cout, std::int64_t k) {
+    s.push_back({n + ".weight", {cout, cin, k, k}});
+  };
+  auto gn = [&](const std::string& n, std::int64_t c) {
+    s.push_back({n + ".weight", {c}});
+    s.push_back({n + ".bias", {c}});
+  };
+  conv("conv1", 3, 64, 7);
+  gn("bn1", 64);
+  const int widths[4] = {64, 128, 256, 512};
+  int in = 64;
+  for (int l = 0; l < 4; ++l) {
+    for (int b = 0; b < 2; ++b) {
+      const std::string p = "layer" + std::to_string(l + 1) + "." + std::to_string(b);
+      const int cin = b == 0 ? in : widths[l];
+      conv(p + ".conv1", cin, widths[l], 3);
+      gn(p + ".bn1", widths[l]);
+      conv(p + ".conv2", widths[l], widths[l], 3);
+      gn(p + ".bn2", widths[l]);
+      if (b == 0 && l > 0) {
+        conv(p + ".downsample.0", cin, widths[l], 1);
+        gn(p + ".downsample.1", widths[l]);
+      }
+    }
+    in = widths[l];
+  }
+  return s;
+}
+
+void set_gflops(benchmark::State& state, double flops) {
+  state.counters["GFLOP/s"] = benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+}
+
+void BM_Gemm(benchmark::State& state) {
+  const int threads = static_cast<int>(state.range(0));
+  const int m = 400, k = 1024, n = 4096;
+  ThreadPool pool(threads);
+  std::vector<float> a(static_cast<std::size_t>(m) * k), w(static_cast<std::size_t>(n) * k), bias(n),
+      c(static_cast<std::size_t>(m) * n);
+  fill(a.data(), a.size(), 1, 1.f);
+  fill(w.data(), w.size(), 2, 0.03f);
+  fill(bias.data(), bias.size(), 3, 0.1f);
+  t2a::nn::PackedB pw;
+  pw.pack_transposed(w.data(), n, k, k);
+  t2a::nn::FloatBuffer scratch(t2a::nn::packed_a_size(m, k));
+  for (auto _ : state) {
+    t2a::nn::linear_forward(a.data(), m, k, pw, bias.data(), c.data(), n, scratch.data(), &pool);
+    benchmark::DoNotOptimize(c.data());
+  }
+  set_gflops(state, 2.0 * m * k * n);
+}
+
+void BM_AttentionCore(benchmark::State& state) {
+  const int threads = static_cast<int>(state.range(0));
+  const int p = static_cast<int>(state.range(1));
+  const int heads = static_cast<int>(state.range(2));
+  const int d = heads * 64;
+  ThreadPool pool(threads);
+  std::vector<float> qkv(static_cast<std::size_t>(p) * 3 * d), out(static_cast<std::size_t>(p) * d);
+  fill(qkv.data(), qkv.size(), 4, 2.f);
+  std::vector<t2a::nn::AttentionScratch> scratch;
+  for (auto _ : state) {
+    t2a::nn::attention_core(qkv.data(), p, d, heads, out.data(), false, scratch, &pool);
+    benchmark::DoNotOptimize(out.data());
+  }
+  set_gflops(state, 4.0 * heads * static_cast<double>(p) * p * 64);
+}
+
+void run_dit(benchmark::State& state, int depth) {
+  const int threads = static_cast<int>(state.range(0));
+  const int d = 1024, c = 16, p = 400;
+  const auto file = random_weights(dit_specs(depth, d, c), {{"num_heads", "16"}});
+  t2a::nn::DiTOptions opt;
+  opt.pool = std::make_shared<ThreadPool>(threads);
+  auto model = t2a::nn::DiT::load(file, opt);
+  std::vector<float> x(static_cast<std::size_t>(c) * p), cond(d), out(static_cast<std::size_t>(2 * c) * p);
+  fill(x.data(), x.size(), 5, 1.f);
+  fill(cond.data(), cond.size(), 6, 1.f);
+  model.forward(x.data(), p, cond.data(), out.data());  // warm-up: sizes the workspace
+  for (auto _ : state) {
+    model.forward(x.data(), p, cond.data(), out.data());
+    benchmark::DoNotOptimize(out.data());
+  }
+  set_gflops(state, model.flops(p));
+}
+
+void BM_DiTBlock(benchmark::State& state) { run_dit(state, 1); }
+void BM_DiTForward(benchmark::State& state) { run_dit(state, 24); }
+
+double encoder_flops(int size) {
+  double f = 0;
+  auto conv = [&](int hw_out, int cin, int cout, int k) { f += 2.0 * hw_out * hw_out * cin * cout * k * k; };
+  int s = size / 2;
+  conv(s, 3, 64, 7);
+  s /= 2;
+  const int widths[4] = {64, 128, 256, 512};
+  int in = 64;
+  for (int l = 0; l < 4; ++l) {
+    if (l > 0) s /= 2;
+    conv(s, in, widths[l], 3);
+    conv(s, widths[l], widths[l], 3);
+    if (l > 0) conv(s, in, widths[l], 1);
+    conv(s, widths[l], widths[l], 3);
+    conv(s, widths[l], widths[l], 3);
+    in = widths[l];
+  }
+  return f;
+}
+
+void BM_Encoder(benchmark::State& state) {
+  const int threads = static_cast<int>(state.range(0));
+  const auto file = random_weights(resnet_specs(), {});
+  auto net = t2a::nn::ResNet18GN::load(file, "", false, std::make_shared<ThreadPool>(threads));
+  std::vector<float> img(3 * 128 * 128 * 2), z(1024);
+  fill(img.data(), img.size(), 7, 127.f);
+  for (float& v : img) v += 128.f;
+  net.forward(img.data(), 128, 128, z.data());
+  for (auto _ : state) {
+    net.forward(img.data(), 128, 128, z.data());
+    net.forward(img.data() + 3 * 128 * 128, 128, 128, z.data() + 512);
+    benchmark::DoNotOptimize(z.data());
+  }
+  set_gflops(state, 2 * encoder_flops(128));
+}
+
+}  // namespace
+
+BENCHMARK(BM_Gemm)->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_AttentionCore)->ArgNames({"threads", "tokens", "heads"})->Args({1, 400, 16})->Args({2, 400, 16})
+    ->Args({1, 404, 8})->Args({2, 404, 8})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_DiTBlock)->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_DiTForward)->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()
+    ->MinTime(3.0);
+BENCHMARK(BM_Encoder)->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+BENCHMARK_MAIN();

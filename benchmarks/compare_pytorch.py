@@ -1,0 +1,223 @@
+#!/usr/bin/python3
+"""Runs the C++ network benchmark (bench_nn) and the same shapes in PyTorch, at 1 and 2 threads, and prints a table
+of both times, the ratio C++ / PyTorch and the GFLOP/s achieved.
+
+  /usr/bin/python3 benchmarks/compare_pytorch.py [--bench build-nn/benchmarks/bench_nn] [--threads 1 2]
+
+PyTorch is measured at its best: one child process per configuration, with torch.set_num_threads(n) and OpenMP's
+and OpenBLAS's thread counts set explicitly (both "n" and "1" for OpenBLAS are tried at n > 1, the faster is kept),
+OPENBLAS_CORETYPE and OPENBLAS_L2_SIZE removed from the child's environment only (they can force slower kernels),
+glibc malloc told to keep freed memory (MALLOC_MMAP_THRESHOLD_, MALLOC_TRIM_THRESHOLD_, MALLOC_TOP_PAD_) so that
+a forward does not pay first-touch page faults again, under torch.inference_mode, after warm-up runs.
+Times are medians of several runs; the C++ side uses Google Benchmark's repetitions (median).
+"""
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+
+CHILD = r"""
+import json, math, os, statistics, sys, time
+import torch
+sys.path.insert(0, os.path.join(sys.argv[1], "tools"))
+import t2a_reference_model as ref
+threads = int(sys.argv[2])
+only = set(sys.argv[3].split(","))
+torch.set_num_threads(threads)
+torch.manual_seed(0)
+results = {}
+
+def timeit(name, fn, flops, reps, warm=2):
+    for _ in range(warm):
+        fn()
+    times = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    results[name] = {"ms": 1e3 * statistics.median(times), "gflops": flops / statistics.median(times) * 1e-9}
+
+with torch.inference_mode():
+    if "gemm" in only:
+        a = torch.randn(400, 1024)
+        lin = torch.nn.Linear(1024, 4096)
+        timeit("gemm", lambda: lin(a), 2.0 * 400 * 1024 * 4096, 20)
+    for p, heads in ((400, 16), (404, 8)):
+        if f"attn{p}" not in only:
+            continue
+        d = heads * 64
+        qkv = torch.randn(1, p, 3 * d) * 2
+        def attn(qkv=qkv, p=p, heads=heads, d=d):
+            t = qkv.reshape(1, p, 3, heads, 64).permute(2, 0, 3, 1, 4)
+            q, k, v = t[0], t[1], t[2]
+            w = ((q * 0.125) @ k.transpose(-2, -1)).softmax(dim=-1)
+            return (w @ v).transpose(1, 2).reshape(1, p, d)
+        timeit(f"attn{p}", attn, 4.0 * heads * p * p * 64, 20)
+    if "block" in only or "forward" in only:
+        model = ref.TrackDiT(horizon=8, hidden=1024, depth=24, num_heads=16, num_points=400,
+                             with_vision_encoder=False).eval()
+        x = torch.rand(1, 16, 400) * 2 - 1
+        t = torch.tensor([500.0])
+        z = torch.rand(1, 1024)
+        h = model.x_embedder(x.transpose(1, 2))
+        c = model.condition(t, z)
+        D, P, H = 1024.0, 400.0, 4096.0
+        per_block = 2 * P * D * 3 * D + 2 * P * D * D + 4 * P * D * H + 2 * D * 6 * D + 16 * 4 * P * P * 64
+        if "block" in only:
+            timeit("block", lambda: model.blocks[0](h, c), per_block, 10)
+        if "forward" in only:
+            total = 24 * per_block + 2 * P * 16 * D + 4 * D * D + 2 * P * D * 32
+            timeit("forward", lambda: model(x, t, z), total, 5, warm=2)
+    if "encoder" in only:
+        enc = ref.ResNet18GN().eval()
+        imgs = torch.rand(2, 3, 128, 128) * 255
+        flops = float(sys.argv[4])
+        timeit("encoder", lambda: enc(imgs), flops, 20)
+print(json.dumps(results))
+"""
+
+# C++ benchmark name -> (key, thread count)
+def cpp_key(name):
+    base = name.split("/")
+    args = {}
+    for part in base[1:]:
+        if ":" in part:
+            k, v = part.split(":", 1)
+            args[k] = v
+    threads = int(args.get("threads", "1"))
+    kind = base[0]
+    if kind == "BM_Gemm":
+        return "gemm", threads
+    if kind == "BM_AttentionCore":
+        return "attn" + args["tokens"], threads
+    if kind == "BM_DiTBlock":
+        return "block", threads
+    if kind == "BM_DiTForward":
+        return "forward", threads
+    if kind == "BM_Encoder":
+        return "encoder", threads
+    return None, threads
+
+
+LABELS = {
+    "gemm": "sgemm 400x1024x4096 (+bias)",
+    "attn400": "attention core 400 tok, 16x64",
+    "attn404": "attention core 404 tok, 8x64",
+    "block": "DiT block (D 1024, 400 tok)",
+    "forward": "DiT forward (24 blocks)",
+    "encoder": "ResNet18-GN, two 128x128",
+}
+
+
+CPP_NAMES = {"gemm": "BM_Gemm/", "attn400": "BM_AttentionCore/.*tokens:400", "attn404": "BM_AttentionCore/.*tokens:404",
+             "block": "BM_DiTBlock/", "forward": "BM_DiTForward/", "encoder": "BM_Encoder/"}
+
+
+def run_cpp(bench, threads, repetitions, keys):
+    names = "|".join(CPP_NAMES[k] for k in keys)
+    cmd = [bench, "--benchmark_format=json", f"--benchmark_filter=({names})"]
+    if repetitions > 1:
+        cmd += [f"--benchmark_repetitions={repetitions}", "--benchmark_report_aggregates_only=true"]
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+    data = json.loads(out)
+    res = {}
+    use_median = any(b.get("aggregate_name") == "median" for b in data["benchmarks"])
+    for b in data["benchmarks"]:
+        if use_median and b.get("aggregate_name") != "median":
+            continue
+        key, t = cpp_key(b["run_name"])
+        if key is None or t not in threads:
+            continue
+        ms = b["real_time"] * {"ms": 1.0, "us": 1e-3, "ns": 1e-6, "s": 1e3}[b["time_unit"]]
+        res[(key, t)] = {"ms": ms, "gflops": b.get("GFLOP/s", 0.0)}
+    return res, data.get("context", {})
+
+
+def torch_env(threads, blas_threads):
+    env = dict(os.environ)
+    env.pop("OPENBLAS_CORETYPE", None)
+    env.pop("OPENBLAS_L2_SIZE", None)
+    env["OMP_NUM_THREADS"] = str(threads)
+    env["OPENBLAS_NUM_THREADS"] = str(blas_threads)
+    env["MKL_NUM_THREADS"] = str(threads)
+    env["MALLOC_MMAP_THRESHOLD_"] = str(1 << 31)
+    env["MALLOC_TRIM_THRESHOLD_"] = str(1 << 34)
+    env["MALLOC_TOP_PAD_"] = str(1 << 30)
+    return env
+
+
+def run_torch(threads, keys, encoder_flops):
+    best = {}
+    configs = [threads] if threads == 1 else [threads, 1]
+    for blas in configs:
+        cmd = ["/usr/bin/python3", "-c", CHILD, ROOT, str(threads), ",".join(keys), str(encoder_flops)]
+        out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=torch_env(threads, blas)).stdout
+        res = json.loads(out.strip().splitlines()[-1])
+        for k, v in res.items():
+            v["config"] = f"torch {threads} thr, OpenBLAS {blas}"
+            if k not in best or v["ms"] < best[k]["ms"]:
+                best[k] = v
+    return best
+
+
+def encoder_flops(size=128):
+    f = 0.0
+    def conv(hw, cin, cout, k):
+        return 2.0 * hw * hw * cin * cout * k * k
+    s = size // 2
+    f += conv(s, 3, 64, 7)
+    s //= 2
+    widths = [64, 128, 256, 512]
+    cin = 64
+    for i, w in enumerate(widths):
+        if i:
+            s //= 2
+        f += conv(s, cin, w, 3) + conv(s, w, w, 3) + (conv(s, cin, w, 1) if i else 0)
+        f += 2 * conv(s, w, w, 3)
+        cin = w
+    return 2 * f
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--bench", default=os.path.join(ROOT, "build-nn", "benchmarks", "bench_nn"))
+    parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--repetitions", type=int, default=3)
+    parser.add_argument("--only", default="gemm,attn400,attn404,block,forward,encoder")
+    args = parser.parse_args()
+    keys = args.only.split(",")
+    if not os.path.exists(args.bench):
+        sys.exit(f"compare_pytorch: no benchmark binary at {args.bench} (build the bench_nn target)")
+    t0 = time.time()
+    cpp, context = run_cpp(args.bench, args.threads, args.repetitions, keys)
+    have_torch = subprocess.run(["/usr/bin/python3", "-c", "import torch"], capture_output=True).returncode == 0
+    rows = []
+    for t in args.threads:
+        pt = run_torch(t, keys, encoder_flops()) if have_torch else {}
+        for k in keys:
+            c = cpp.get((k, t))
+            p = pt.get(k)
+            if c is None:
+                continue
+            rows.append((k, t, c, p))
+    print(f"# C++: {args.bench}, {context.get('num_cpus', '?')} CPUs; PyTorch: /usr/bin/python3 "
+          f"({'present' if have_torch else 'absent'}); {time.time() - t0:.0f} s")
+    print(f"{'shape':34s} {'thr':>3s} {'C++ ms':>9s} {'GFLOP/s':>8s} {'torch ms':>9s} {'GFLOP/s':>8s} {'ratio':>6s}  "
+          "torch config")
+    for k, t, c, p in rows:
+        if p:
+            print(f"{LABELS[k]:34s} {t:3d} {c['ms']:9.2f} {c['gflops']:8.1f} {p['ms']:9.2f} {p['gflops']:8.1f} "
+                  f"{c['ms'] / p['ms']:6.2f}  {p['config']}")
+        else:
+            print(f"{LABELS[k]:34s} {t:3d} {c['ms']:9.2f} {c['gflops']:8.1f} {'-':>9s} {'-':>8s} {'-':>6s}")
+    print("ratio = C++ time / PyTorch time (below 1: C++ faster)")
+
+
+if __name__ == "__main__":
+    main()
