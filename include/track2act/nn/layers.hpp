@@ -227,14 +227,16 @@ class GroupNorm {
 
   // y = GroupNorm(x) (+ residual) (then ReLU when `relu`); x, y, residual are (pixels, C); y may alias x.
   // `scratch` holds 2*C floats.
-  void forward(const float* x, int pixels, float* y, const float* residual, bool relu, float* scratch) const {
+  void forward(const float* x, int pixels, float* y, const float* residual, bool relu, float* scratch,
+               ThreadPool* pool = nullptr) const {
     const int c = channels_;
     const std::size_t cs = static_cast<std::size_t>(c);
     const int cpg = c / groups_;
     float* a = scratch;       // per-channel scale
     float* b = scratch + cs;  // per-channel shift
     // Group means, then variances around them (double accumulation).
-    for (int g = 0; g < groups_; ++g) {
+    auto group = [&](std::size_t gi, int) {
+      const int g = static_cast<int>(gi);
       double s = 0.0;
       for (int p = 0; p < pixels; ++p) {
         const float* row = x + static_cast<std::size_t>(p) * cs + static_cast<std::size_t>(g * cpg);
@@ -256,16 +258,29 @@ class GroupNorm {
         a[ch] = static_cast<float>(rstd * weight_[ch]);
         b[ch] = static_cast<float>(bias_[ch] - mu * rstd * weight_[ch]);
       }
-    }
-    for (int p = 0; p < pixels; ++p) {
-      const float* xr = x + static_cast<std::size_t>(p) * cs;
-      float* yr = y + static_cast<std::size_t>(p) * cs;
-      const float* rr = residual ? residual + static_cast<std::size_t>(p) * cs : nullptr;
-      for (std::size_t ch = 0; ch < cs; ++ch) {
-        float v = xr[ch] * a[ch] + b[ch];
-        if (rr) v += rr[ch];
-        yr[ch] = relu ? std::max(v, 0.f) : v;
+    };
+    constexpr int kChunk = 64;  // pixels per work item of the normalisation pass
+    auto apply = [&](std::size_t chunk, int) {
+      const int p0 = static_cast<int>(chunk) * kChunk;
+      const int p1 = std::min(pixels, p0 + kChunk);
+      for (int p = p0; p < p1; ++p) {
+        const float* xr = x + static_cast<std::size_t>(p) * cs;
+        float* yr = y + static_cast<std::size_t>(p) * cs;
+        const float* rr = residual ? residual + static_cast<std::size_t>(p) * cs : nullptr;
+        for (std::size_t ch = 0; ch < cs; ++ch) {
+          float v = xr[ch] * a[ch] + b[ch];
+          if (rr) v += rr[ch];
+          yr[ch] = relu ? std::max(v, 0.f) : v;
+        }
       }
+    };
+    const std::size_t chunks = static_cast<std::size_t>((pixels + kChunk - 1) / kChunk);
+    if (pool != nullptr) {
+      pool->parallel_for(static_cast<std::size_t>(groups_), group);
+      pool->parallel_for(chunks, apply);
+    } else {
+      for (std::size_t g = 0; g < static_cast<std::size_t>(groups_); ++g) group(g, 0);
+      for (std::size_t c = 0; c < chunks; ++c) apply(c, 0);
     }
   }
 
@@ -344,7 +359,8 @@ class Conv2d {
     if (!direct) {
       float* im2col = scratch;
       packed = scratch + static_cast<std::size_t>(pixels) * kd;
-      for (int oy = 0; oy < ho; ++oy) {
+      auto output_row = [&](std::size_t oyi, int) {
+        const int oy = static_cast<int>(oyi);
         for (int ox = 0; ox < wo; ++ox) {
           float* row = im2col + static_cast<std::size_t>(oy * wo + ox) * kd;
           for (int ky = 0; ky < k; ++ky) {
@@ -361,6 +377,11 @@ class Conv2d {
             }
           }
         }
+      };
+      if (pool != nullptr) {
+        pool->parallel_for(static_cast<std::size_t>(ho), output_row);
+      } else {
+        for (std::size_t oy = 0; oy < static_cast<std::size_t>(ho); ++oy) output_row(oy, 0);
       }
       cols = im2col;
     }

@@ -60,15 +60,15 @@ class BasicBlock {
     float* gn = identity + out;     // 2*out_ floats
     float* conv = gn + 2 * static_cast<std::size_t>(out_);
     conv1_.forward(x, h, w, t, conv, pool);
-    bn1_.forward(t, pixels, t, nullptr, true, gn);
+    bn1_.forward(t, pixels, t, nullptr, true, gn, pool);
     const float* res = x;
     if (has_downsample_) {
       down_conv_.forward(x, h, w, identity, conv, pool);
-      down_gn_.forward(identity, pixels, identity, nullptr, false, gn);
+      down_gn_.forward(identity, pixels, identity, nullptr, false, gn, pool);
       res = identity;
     }
     conv2_.forward(t, ho, wo, y, conv, pool);
-    bn2_.forward(y, pixels, y, res, true, gn);
+    bn2_.forward(y, pixels, y, res, true, gn, pool);
   }
 
  private:
@@ -154,7 +154,7 @@ class ResNet18GN {
     float* s = scratch_.reserve(scratch);
     chw_to_hwc(image_chw, 3, h, w, input);
     conv1_.forward(input, h, w, a, s, pool);
-    bn1_.forward(a, h1 * w1, a, nullptr, true, s);
+    bn1_.forward(a, h1 * w1, a, nullptr, true, s, pool);
     max_pool2d(a, h1, w1, 64, 3, 2, 1, b);
     if (trace) {
       trace->stem = Eigen::Map<const MatrixRowF>(b, h2 * w2, 64);
