@@ -66,9 +66,14 @@ inline double triple(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const E
 // object points, parallel bearings) give 0. Never allocates if poses has capacity for four more.
 inline int p3p(const std::array<Eigen::Vector3d, 3>& bearings, const std::array<Eigen::Vector3d, 3>& points,
                std::vector<Se3d>* poses) {
-  const Eigen::Vector3d y0 = bearings[0].normalized();
-  const Eigen::Vector3d y1 = bearings[1].normalized();
-  const Eigen::Vector3d y2 = bearings[2].normalized();
+  // Unit bearings (as RANSAC passes them) skip the normalisation.
+  auto unit = [](const Eigen::Vector3d& b) -> Eigen::Vector3d {
+    const double n2 = b.squaredNorm();
+    return std::abs(n2 - 1.0) < 1e-14 ? b : Eigen::Vector3d(b / std::sqrt(n2));
+  };
+  const Eigen::Vector3d y0 = unit(bearings[0]);
+  const Eigen::Vector3d y1 = unit(bearings[1]);
+  const Eigen::Vector3d y2 = unit(bearings[2]);
   const Eigen::Vector3d& X0 = points[0];
   const Eigen::Vector3d& X1 = points[1];
   const Eigen::Vector3d& X2 = points[2];
@@ -162,22 +167,22 @@ inline int p3p(const std::array<Eigen::Vector3d, 3>& bearings, const std::array<
       double l0 = (w0 * tau + w1) * l2;
       if (!(l0 > 0.0)) continue;
 
-      // Gauss-Newton on the three distance equations (the linear/quadratic steps lose a few digits).
+      // Gauss-Newton on the three distance equations (the linear/quadratic steps lose a few digits); the
+      // Jacobian [a b 0; c 0 d; 0 e f] (halved) is solved in closed form.
+      const double tol = 1e-13 * (a01 + a02 + a12);
       for (int it = 0; it < 3; ++it) {
         const double r0 = l0 * l0 + l1 * l1 - 2.0 * c01 * l0 * l1 - a01;
         const double r1 = l0 * l0 + l2 * l2 - 2.0 * c02 * l0 * l2 - a02;
         const double r2 = l1 * l1 + l2 * l2 - 2.0 * c12 * l1 * l2 - a12;
-        if (std::abs(r0) + std::abs(r1) + std::abs(r2) < 1e-15 * (a01 + a02 + a12)) break;
-        Eigen::Matrix3d J;
-        J << l0 - c01 * l1, l1 - c01 * l0, 0.0,  //
-            l0 - c02 * l2, 0.0, l2 - c02 * l0,   //
-            0.0, l1 - c12 * l2, l2 - c12 * l1;
-        const double det = J.determinant();
-        if (std::abs(det) < 1e-300) break;
-        const Eigen::Vector3d step = J.inverse() * Eigen::Vector3d(r0, r1, r2) * 0.5;
-        l0 -= step(0);
-        l1 -= step(1);
-        l2 -= step(2);
+        if (std::abs(r0) + std::abs(r1) + std::abs(r2) < tol) break;
+        const double ja = l0 - c01 * l1, jb = l1 - c01 * l0, jc = l0 - c02 * l2, jd = l2 - c02 * l0;
+        const double je = l1 - c12 * l2, jf = l2 - c12 * l1;
+        const double det = -(ja * jd * je + jb * jc * jf);
+        if (!(std::abs(det) > 1e-300)) break;
+        const double inv = 0.5 / det;
+        l0 -= (-jd * je * r0 - jb * jf * r1 + jb * jd * r2) * inv;
+        l1 -= (-jc * jf * r0 + ja * jf * r1 - ja * jd * r2) * inv;
+        l2 -= (jc * je * r0 - ja * je * r1 - jb * jc * r2) * inv;
       }
       if (!(l0 > 0.0 && l1 > 0.0 && l2 > 0.0)) continue;
 

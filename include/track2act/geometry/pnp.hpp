@@ -46,7 +46,7 @@ inline const char* to_string(PnpStatus status) {
 struct PnpRansacOptions {
   double max_reprojection_error = 4.0;  // pixels: MSAC threshold and final inlier threshold
   RansacOptions ransac;
-  int local_optimization_iterations = 4;  // Gauss-Newton steps per LO (truncated loss on the inliers)
+  int local_optimization_iterations = 2;  // Gauss-Newton steps per LO (truncated loss on the inliers)
   int final_refinement_passes = 2;        // inlier reselection + refinement rounds after RANSAC
   RefineOptions refine;                   // final refinement
   double loss_scale = 2.0;                // pixels: scale of the final robust loss
