@@ -11,7 +11,7 @@ function(t2a_add_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600)
 endfunction()
 
-foreach(folder core io geometry geometry_heavy nn diffusion predict policy robot examples)
+foreach(folder core io geometry geometry_heavy motion nn diffusion predict policy robot examples)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${folder}/CMakeLists.txt")
     add_subdirectory(${folder})
   endif()
