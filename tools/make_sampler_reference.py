@@ -1,0 +1,148 @@
+#!/usr/bin/python3
+"""Writes the reference files for the C++ diffusion tests (tests/data/diffusion/).
+
+Run with Debian's python3-torch:  /usr/bin/python3 tools/make_sampler_reference.py [--out tests/data/diffusion]
+
+Files:
+  schedule_ref.safetensors  float64 schedule quantities of 1000 linear steps (betas, alphas_cumprod, ...), the
+                            cosine betas, and the respaced timestep sets (int64, ascending) for "250", "25",
+                            "ddim50", "10,20,30" with their respaced betas.
+  sampler_ref.safetensors   whole point-conditioned runs of the small DiT (tests/data/nn/dit_small.safetensors)
+                            with every noise tensor: for each run R in ddpm10, ddpm50, ddim10 (eta 0.5),
+                            dpmpp10, and ddpm50clip / dpmpp10clip (x0 clipped): R.initial (C, P), R.noise (N, C, P) in sampling order, R.final (C, P)
+                            normalised (float32 run) and R.final64 (the same run in float64). Shared: z (1024),
+                            points (P, 2) in 128x128 model-image pixels.
+"""
+
+import argparse
+import json
+import os
+import struct
+import sys
+
+import numpy as np
+import torch
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import t2a_reference_model as ref  # noqa: E402
+import t2a_reference_diffusion as diff  # noqa: E402
+
+
+def read_safetensors(path):
+    with open(path, "rb") as f:
+        data = f.read()
+    n = struct.unpack("<Q", data[:8])[0]
+    header = json.loads(data[8:8 + n])
+    out = {}
+    types = {"F32": np.float32, "F64": np.float64, "I64": np.int64, "U8": np.uint8}
+    for name, e in header.items():
+        if name == "__metadata__":
+            continue
+        b, en = e["data_offsets"]
+        arr = np.frombuffer(data[8 + n + b:8 + n + en], dtype=types[e["dtype"]]).reshape(e["shape"])
+        out[name] = torch.from_numpy(arr.copy())
+    return out
+
+
+def make_schedule(out_dir):
+    t = {}
+    d = diff.Diffusion(diff.linear_betas(1000))
+    for k in ["betas", "alphas_cumprod", "alphas_cumprod_prev", "sqrt_recip_alphas_cumprod",
+              "sqrt_recipm1_alphas_cumprod", "posterior_variance", "posterior_log_variance_clipped",
+              "posterior_mean_coef1", "posterior_mean_coef2"]:
+        t["linear1000." + k] = torch.from_numpy(getattr(d, k).copy())
+    t["cosine1000.betas"] = torch.from_numpy(diff.cosine_betas(1000))
+    t["linear100.betas"] = torch.from_numpy(diff.linear_betas(100))
+    for name, spacing in [("s250", "250"), ("s25", "25"), ("ddim50", "ddim50"), ("s10_20_30", "10,20,30")]:
+        r = diff.Diffusion.respaced(diff.linear_betas(1000), spacing)
+        t["timesteps." + name] = torch.tensor(sorted(diff.space_timesteps(1000, spacing)), dtype=torch.int64)
+        t["respaced_betas." + name] = torch.from_numpy(r.betas.copy())
+        t["respaced_posterior_log_variance_clipped." + name] = torch.from_numpy(r.posterior_log_variance_clipped.copy())
+    ref.write_safetensors(os.path.join(out_dir, "schedule_ref.safetensors"), t)
+
+
+def make_samplers(out_dir, nn_dir):
+    weights = read_safetensors(os.path.join(nn_dir, "dit_small.safetensors"))
+    horizon, points = 8, 25
+    model = ref.TrackDiT(horizon=horizon, hidden=64, depth=2, num_heads=4, num_points=points,
+                         with_vision_encoder=False)
+    model.load_state_dict(weights)
+    model.eval()
+    m64 = ref.TrackDiT(horizon=horizon, hidden=64, depth=2, num_heads=4, num_points=points,
+                       with_vision_encoder=False).double()
+    m64.load_state_dict({k: v.double() for k, v in weights.items()})
+    m64.eval()
+
+    g = torch.Generator().manual_seed(31415)
+    C = 2 * horizon
+    z = torch.rand((1, 1024), generator=g) * 4
+    # A 5x5 grid in the 128x128 model image (margin 8 px), as pixel coordinates.
+    xs = torch.linspace(8, 120, 5)
+    pix = torch.stack([xs.repeat(5), xs.repeat_interleave(5)], dim=1)  # (P, 2), x fastest
+    norm = diff_norm(pix)
+
+    def fn32(x, t):
+        return model(x.float(), t, z)
+
+    def fn64(x, t):
+        freq = ref.timestep_frequency_embedding(t).double()  # float32 embedding, as the reference
+        c = m64.t_embedder.mlp(freq) + m64.y_embedder(z.double())
+        h = m64.x_embedder(x.transpose(1, 2))
+        for blk in m64.blocks:
+            h = blk(h, c)
+        return m64.final_layer(h, c).transpose(1, 2)
+
+    pts = norm.t().unsqueeze(0)  # (1, 2, P)
+    tensors = {"z": z[0], "points": pix}
+    report = {}
+    # The random small model predicts eps far from the true noise, so without clipping x0 the tracks leave the
+    # image by hundreds of normalised units; the *clip runs (x0 clipped to [-1, 1]) stay in range and give a
+    # pixel difference of a realistic scale.
+    for name, kind, steps in [("ddpm10", "ddpm", 10), ("ddpm50", "ddpm", 50), ("ddim10", "ddim", 10),
+                              ("dpmpp10", "dpmpp", 10), ("ddpm50clip", "ddpmclip", 50),
+                              ("dpmpp10clip", "dpmppclip", 10)]:
+        d = diff.Diffusion.respaced(diff.linear_betas(1000), str(steps))
+        initial = torch.randn((1, C, points), generator=g)
+        noise = torch.randn((steps, 1, C, points), generator=g)
+        finals = []
+        for fn, dt in [(fn32, torch.float32), (fn64, torch.float64)]:
+            with torch.no_grad():
+                if kind in ("ddpm", "ddpmclip"):
+                    x = diff.ancestral_sample(fn, d, pts.to(dt), initial.to(dt), noise.to(dt),
+                                              clip=kind == "ddpmclip")
+                elif kind == "ddim":
+                    x = diff.ddim_sample(fn, d, pts.to(dt), initial.to(dt), noise.to(dt), eta=0.5)
+                else:
+                    x = diff.dpmpp2m_sample(fn, d, pts.to(dt), initial.to(dt), clip=kind == "dpmppclip")
+            finals.append(x[0])
+        tensors[name + ".initial"] = initial[0]
+        tensors[name + ".noise"] = noise[:, 0]
+        tensors[name + ".final"] = finals[0].float()
+        tensors[name + ".final64"] = finals[1].double()
+        px = (finals[0].double() - finals[1]).abs().max().item() * 48.0  # normalised -> px: (hi - lo) / 2
+        report[name] = px
+        print(f"{name}: float32 vs float64 max difference {px:.4f} px (model image), max |x| {finals[0].abs().max():.2f}")
+    ref.write_safetensors(os.path.join(out_dir, "sampler_ref.safetensors"), tensors,
+                          {"f32_vs_f64_px": json.dumps(report), "model": "nn/dit_small.safetensors"})
+
+
+def diff_norm(pix, lo=0.0, hi=96.0):
+    return 2 * (pix - lo) / (hi - lo) - 1
+
+
+def main():
+    here = os.path.dirname(os.path.abspath(__file__))
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", default=os.path.join(here, "..", "tests", "data", "diffusion"))
+    parser.add_argument("--nn", default=os.path.join(here, "..", "tests", "data", "nn"))
+    args = parser.parse_args()
+    os.makedirs(args.out, exist_ok=True)
+    torch.set_num_threads(1)
+    make_schedule(args.out)
+    make_samplers(args.out, args.nn)
+    for name in sorted(os.listdir(args.out)):
+        print(f"{name}: {os.path.getsize(os.path.join(args.out, name))} bytes")
+
+
+if __name__ == "__main__":
+    main()
