@@ -12,6 +12,8 @@ Files:
                             dpmpp10, and ddpm50clip / dpmpp10clip (x0 clipped): R.initial (C, P), R.noise (N, C, P) in sampling order, R.final (C, P)
                             normalised (float32 run) and R.final64 (the same run in float64). Shared: z (1024),
                             points (P, 2) in 128x128 model-image pixels.
+  resize_ref.safetensors    random RGB images (H, W, 3) uint8 of 200x150, 50x40 and 300x96 and their
+                            PIL Image.resize((128, 128)) (default filter, BICUBIC) results.
 """
 
 import argparse
@@ -126,6 +128,19 @@ def make_samplers(out_dir, nn_dir):
                           {"f32_vs_f64_px": json.dumps(report), "model": "nn/dit_small.safetensors"})
 
 
+def make_resize(out_dir):
+    from PIL import Image  # Debian's python3-pil
+    rng = np.random.RandomState(5)
+    tensors = {}
+    for name, (w, h) in [("down", (200, 150)), ("up", (50, 40)), ("wide", (300, 96))]:
+        img = rng.randint(0, 256, (h, w, 3)).astype(np.uint8)
+        out = np.asarray(Image.fromarray(img, "RGB").resize((128, 128)))
+        tensors[name + ".input"] = torch.from_numpy(img.copy())
+        tensors[name + ".output"] = torch.from_numpy(out.copy())
+    import PIL
+    ref.write_safetensors(os.path.join(out_dir, "resize_ref.safetensors"), tensors, {"pillow": PIL.__version__})
+
+
 def diff_norm(pix, lo=0.0, hi=96.0):
     return 2 * (pix - lo) / (hi - lo) - 1
 
@@ -140,6 +155,7 @@ def main():
     torch.set_num_threads(1)
     make_schedule(args.out)
     make_samplers(args.out, args.nn)
+    make_resize(args.out)
     for name in sorted(os.listdir(args.out)):
         print(f"{name}: {os.path.getsize(os.path.join(args.out, name))} bytes")
 

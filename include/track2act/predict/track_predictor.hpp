@@ -1,0 +1,148 @@
+// predict::TrackPredictor: initial and goal images of any size + query points in input pixels -> Tracks in input
+// pixels, with the reference's pre- and post-processing (DESIGN.md §3):
+//   both images resized to 128x128 as PIL's default Image.resize (bicubic, antialiased; see resize.hpp), float
+//   0..255, planar; query points scaled to the 128x128 model image (x * 128 / W, y * 128 / H) and normalised
+//   with CoordinateNormalization (lo 0, hi 96, or the weights' metadata coord_lo / coord_hi); the encoder runs
+//   once per prediction, the DiT once per sampling step and sample; the result is denormalised and scaled back by
+//   W / 128, H / 128. Step 0 of every track is the given query point.
+#pragma once
+
+#include <track2act/core/error.hpp>
+#include <track2act/core/thread_pool.hpp>
+#include <track2act/core/tracks.hpp>
+#include <track2act/diffusion/dit_model.hpp>
+#include <track2act/diffusion/samplers.hpp>
+#include <track2act/io/image.hpp>
+#include <track2act/io/safetensors.hpp>
+#include <track2act/nn/track_network.hpp>
+#include <track2act/predict/resize.hpp>
+
+#include <cmath>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace t2a::predict {
+
+struct PredictOptions {
+  diffusion::SamplerOptions sampler;  // default: DDPM, 250 respaced steps, learned-range variance
+  std::uint64_t seed = 0;             // for the seeded generator, used when `noise` is empty
+  diffusion::NoiseFn noise;           // caller-supplied noise (initial + one tensor per step, per sample)
+  int samples = 1;                    // samples per call, sharing the encoder
+  diffusion::ProgressFn progress;     // called after every sampling step
+};
+
+class TrackPredictor {
+ public:
+  static constexpr int kModelImageSize = 128;
+
+  // Loads encoder + DiT from one safetensors file (tools/convert_checkpoint.py); refuses a file without encoder.
+  static TrackPredictor load(const std::string& weights_path, int num_threads = 0) {
+    const auto file = io::SafeTensors::open(weights_path);
+    nn::DiTOptions o;
+    o.num_threads = num_threads;
+    TrackPredictor p(std::make_unique<nn::TrackNetwork>(nn::TrackNetwork::load(file, o)));
+    if (!p.net_->has_encoder()) {
+      throw NotFoundError(weights_path + ": no 'vision_encoder.*' tensors: these are DiT-only weights, the predictor "
+                                         "needs the whole Track2Act network");
+    }
+    try {
+      p.norm_.lo = std::stof(file.metadata_or("coord_lo", "0"));
+      p.norm_.hi = std::stof(file.metadata_or("coord_hi", "96"));
+    } catch (const std::exception&) {
+      throw FormatError(weights_path + ": metadata coord_lo / coord_hi are not numbers");
+    }
+    p.norm_.validate();
+    return p;
+  }
+
+  explicit TrackPredictor(std::unique_ptr<nn::TrackNetwork> net, CoordinateNormalization norm = {})
+      : net_(std::move(net)), norm_(norm) {
+    if (!net_) throw InvalidArgument("TrackPredictor: no network");
+  }
+
+  int horizon() const { return net_->dit().horizon(); }
+  const CoordinateNormalization& normalization() const { return norm_; }
+  nn::TrackNetwork& network() { return *net_; }
+
+  // One Tracks per sample, in pixels of `initial`; `query` (P, 2) in pixels of `initial`.
+  std::vector<Tracks> predict_samples(const io::Image& initial, const io::Image& goal, const Points2f& query,
+                                      const PredictOptions& options = {}) {
+    check_image(initial, "initial image");
+    check_image(goal, "goal image");
+    const int P = static_cast<int>(query.rows());
+    if (P < 1) throw InvalidArgument("TrackPredictor: no query points");
+    if (options.samples < 1) throw InvalidArgument("TrackPredictor: samples must be >= 1");
+    const float W = static_cast<float>(initial.width), H = static_cast<float>(initial.height);
+    for (int p = 0; p < P; ++p) {
+      const float x = query(p, 0), y = query(p, 1);
+      if (!(std::isfinite(x) && std::isfinite(y) && x >= 0 && y >= 0 && x <= W && y <= H)) {
+        throw InvalidArgument("TrackPredictor: query point " + std::to_string(p) + " (" + std::to_string(x) + ", " +
+                              std::to_string(y) + ") lies outside the " + std::to_string(initial.width) + "x" +
+                              std::to_string(initial.height) + " image");
+      }
+    }
+    const auto a = to_planar_float(resize_like_pil(initial, kModelImageSize, kModelImageSize));
+    const auto b = to_planar_float(resize_like_pil(goal, kModelImageSize, kModelImageSize));
+    nn::DiT& dit = net_->dit();
+    std::vector<float> y(static_cast<std::size_t>(dit.hidden_size()));
+    net_->encode(a.data(), b.data(), kModelImageSize, kModelImageSize, y.data());
+
+    const float sx = kModelImageSize / W, sy = kModelImageSize / H;
+    diffusion::SampleProblem problem;
+    problem.channels = dit.in_channels();
+    problem.out_channels = dit.out_channels();
+    problem.samples = options.samples;
+    problem.points.resize(2, P);
+    for (int p = 0; p < P; ++p) {
+      problem.points(0, p) = norm_.normalize(query(p, 0) * sx);
+      problem.points(1, p) = norm_.normalize(query(p, 1) * sy);
+    }
+    const diffusion::NoiseFn noise =
+        options.noise ? options.noise : diffusion::seeded_noise(options.seed, problem.channels, P);
+    const auto xs = diffusion::sample(diffusion::dit_model(dit, y.data()), problem, options.sampler, noise,
+                                      options.progress);
+    std::vector<Tracks> out;
+    for (const auto& x : xs) {
+      Tracks t(P, dit.horizon(), initial.size());
+      for (int p = 0; p < P; ++p) {
+        t.x(p, 0) = query(p, 0);
+        t.y(p, 0) = query(p, 1);
+        for (int s = 1; s < dit.horizon(); ++s) {
+          t.x(p, s) = norm_.denormalize(x(2 * s, p)) / sx;
+          t.y(p, s) = norm_.denormalize(x(2 * s + 1, p)) / sy;
+        }
+      }
+      out.push_back(std::move(t));
+    }
+    return out;
+  }
+
+  Tracks predict(const io::Image& initial, const io::Image& goal, const Points2f& query,
+                 const PredictOptions& options = {}) {
+    PredictOptions o = options;
+    o.samples = 1;
+    return predict_samples(initial, goal, query, o).front();
+  }
+
+  // With the default 20x20 query grid of the initial image.
+  Tracks predict(const io::Image& initial, const io::Image& goal, const PredictOptions& options = {}) {
+    check_image(initial, "initial image");
+    return predict(initial, goal, default_query_grid(initial.size(), 20), options);
+  }
+
+ private:
+  static void check_image(const io::Image& im, const char* what) {
+    if (im.empty() || im.width <= 0 || im.height <= 0) throw InvalidArgument(std::string("TrackPredictor: empty ") + what);
+    if (im.channels != 3) {
+      throw InvalidArgument(std::string("TrackPredictor: the ") + what + " must be RGB, it has " +
+                            std::to_string(im.channels) + " channels");
+    }
+  }
+
+  std::unique_ptr<nn::TrackNetwork> net_;
+  CoordinateNormalization norm_;
+};
+
+}  // namespace t2a::predict

@@ -1,0 +1,177 @@
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "predict_test_util.hpp"
+#include "track2act/diffusion/samplers.hpp"
+#include "track2act/io/image.hpp"
+#include "track2act/io/safetensors.hpp"
+#include "track2act/io/tracks_io.hpp"
+#include "track2act/predict/track_predictor.hpp"
+
+namespace {
+
+using t2a::predict::PredictOptions;
+using t2a::predict::TrackPredictor;
+
+PredictOptions options(int steps, std::uint64_t seed = 3) {
+  PredictOptions o;
+  o.sampler.steps = steps;
+  o.seed = seed;
+  return o;
+}
+
+TrackPredictor& predictor() {
+  static TrackPredictor p = TrackPredictor::load(t2a_test::predictor_weights(), 1);
+  return p;
+}
+
+TEST(TrackPredictor, TracksInInputPixelsReplayableBySeed) {
+  const auto init = t2a_test::test_image(160, 120, 50, 60), goal = t2a_test::test_image(100, 80, 70, 30);
+  const auto query = t2a::default_query_grid(init.size(), 5);
+  auto o = options(10);
+  int calls = 0;
+  o.progress = [&](int done, int total) {
+    EXPECT_EQ(done, ++calls);
+    EXPECT_EQ(total, 10);
+  };
+  const auto a = predictor().predict(init, goal, query, o);
+  EXPECT_EQ(calls, 10);
+  EXPECT_EQ(a.num_points(), 25);
+  EXPECT_EQ(a.horizon(), 8);
+  EXPECT_EQ(a.image_size().width, 160);
+  EXPECT_EQ(a.image_size().height, 120);
+  EXPECT_TRUE(a.all_finite());
+  for (int p = 0; p < 25; ++p) {
+    EXPECT_EQ(a.x(p, 0), query(p, 0));
+    EXPECT_EQ(a.y(p, 0), query(p, 1));
+  }
+  o.progress = {};
+  const auto b = predictor().predict(init, goal, query, o);
+  EXPECT_EQ(a.data(), b.data());
+  const auto c = predictor().predict(init, goal, query, options(10, 4));
+  EXPECT_NE(a.data(), c.data());
+
+  // Several samples per call: sample 0 is the single-sample result.
+  o.samples = 2;
+  const auto s = predictor().predict_samples(init, goal, query, o);
+  ASSERT_EQ(s.size(), 2u);
+  EXPECT_EQ(s[0].data(), a.data());
+  EXPECT_NE(s[1].data(), a.data());
+}
+
+TEST(TrackPredictor, BadInputIsRefused) {
+  const auto init = t2a_test::test_image(64, 48, 20, 20);
+  t2a::Points2f outside(1, 2);
+  outside << 70.0f, 10.0f;
+  EXPECT_THROW(predictor().predict(init, init, outside, options(2)), t2a::InvalidArgument);
+  t2a::io::Image gray(64, 48, 1);
+  EXPECT_THROW(predictor().predict(gray, init, options(2)), t2a::InvalidArgument);
+  EXPECT_THROW(TrackPredictor::load(std::string(T2A_TEST_DATA_DIR) + "/nn/dit_small.safetensors"), t2a::NotFoundError);
+}
+
+#ifdef T2A_PREDICT_EXE
+struct Result {
+  int status;
+  std::string err;
+};
+
+Result run_cli(const std::string& args) {
+  const std::string err = t2a_test::temp_dir() + "/stderr.txt";
+  const std::string cmd = std::string(T2A_PREDICT_EXE) + " " + args + " 2> " + err;
+  const int rc = std::system(cmd.c_str());
+  std::ifstream f(err);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return {WIFEXITED(rc) ? WEXITSTATUS(rc) : -1, ss.str()};
+}
+
+int lines(const std::string& s) {
+  int n = 0;
+  for (char c : s) n += c == '\n';
+  return n;
+}
+
+TEST(TrackPredictCli, WritesTracksAndOverlayFromTwoPngs) {
+  const std::string d = t2a_test::temp_dir();
+  t2a::io::save_png(t2a_test::test_image(160, 120, 50, 60), d + "/a.png");
+  t2a::io::save_png(t2a_test::test_image(160, 120, 90, 50), d + "/b.png");
+  const std::string common = "--init " + d + "/a.png --goal " + d + "/b.png --weights " +
+                             t2a_test::predictor_weights() + " --threads 1 --steps 10 --points grid:5";
+  const auto r = run_cli(common + " --seed 5 --out " + d + "/tracks.json --overlay " + d + "/tracks.png");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto tracks = t2a::io::load_tracks_json(d + "/tracks.json");
+  EXPECT_EQ(tracks.num_points(), 25);
+  EXPECT_EQ(tracks.horizon(), 8);
+  EXPECT_EQ(tracks.image_size().width, 160);
+  const auto overlay = t2a::io::load_image(d + "/tracks.png");
+  EXPECT_EQ(overlay.width, 160);
+  EXPECT_EQ(overlay.height, 120);
+
+  // The library with the same seed gives the same tracks.
+  const auto lib = predictor().predict(t2a::io::load_image(d + "/a.png"), t2a::io::load_image(d + "/b.png"),
+                                       t2a::default_query_grid({160, 120}, 5), options(10, 5));
+  for (std::size_t i = 0; i < lib.data().size(); ++i) EXPECT_NEAR(tracks.data()[i], lib.data()[i], 1e-3 * (1 + std::abs(lib.data()[i])));
+
+  // --noise: initial + step_0..step_9; a missing tensor is one clear line.
+  t2a::io::SafeTensorsWriter w;
+  std::vector<float> v(16 * 25);
+  const auto gen = t2a::diffusion::seeded_noise(9, 16, 25);
+  gen(0, -1, v.data());
+  w.add_f32("initial", {16, 25}, v.data());
+  for (int k = 0; k < 9; ++k) {
+    gen(0, k, v.data());
+    w.add_f32("step_" + std::to_string(k), {16, 25}, v.data());
+  }
+  w.write(d + "/noise9.safetensors");
+  auto bad = run_cli(common + " --noise " + d + "/noise9.safetensors --out " + d + "/t2.json");
+  EXPECT_NE(bad.status, 0);
+  EXPECT_EQ(lines(bad.err), 1) << bad.err;
+  EXPECT_NE(bad.err.find("step_9"), std::string::npos) << bad.err;
+  gen(0, 9, v.data());
+  w.add_f32("step_9", {16, 25}, v.data());
+  w.write(d + "/noise10.safetensors");
+  const auto ok = run_cli(common + " --noise " + d + "/noise10.safetensors --out " + d + "/t3.json");
+  EXPECT_EQ(ok.status, 0) << ok.err;
+  const auto t3 = t2a::io::load_tracks_json(d + "/t3.json");
+  const auto seeded = run_cli(common + " --seed 9 --out " + d + "/t4.json");  // the same values via the seed
+  EXPECT_EQ(seeded.status, 0);
+  EXPECT_EQ(t2a::io::load_tracks_json(d + "/t4.json").data(), t3.data());
+}
+
+TEST(TrackPredictCli, BadInputGivesOneLineAndNonZeroExit) {
+  const std::string d = t2a_test::temp_dir();
+  t2a::io::save_png(t2a_test::test_image(64, 48, 20, 20), d + "/c.png");
+  {
+    std::ofstream f(d + "/points.json");
+    f << "[[10, 10], [70, 10]]";
+  }
+  {
+    std::ofstream f(d + "/notimage.png");
+    f << "hello";
+  }
+  const std::string w = t2a_test::predictor_weights();
+  const std::string img = " --goal " + d + "/c.png --out " + d + "/x.json";
+  const std::vector<std::string> cases = {
+      "--init " + d + "/missing.png" + img + " --weights " + w,
+      "--init " + d + "/notimage.png" + img + " --weights " + w,
+      "--init " + d + "/c.png" + img + " --weights " + std::string(T2A_TEST_DATA_DIR) + "/nn/resnet_ref.safetensors",
+      "--init " + d + "/c.png" + img + " --weights " + std::string(T2A_TEST_DATA_DIR) + "/nn/dit_small.safetensors",
+      "--init " + d + "/c.png" + img + " --weights " + w + " --points " + d + "/points.json --steps 2",
+      "--init " + d + "/c.png" + img + " --weights " + w + " --sampler euler",
+      "--init " + d + "/c.png" + img,
+  };
+  for (const auto& c : cases) {
+    const auto r = run_cli(c);
+    EXPECT_NE(r.status, 0) << c;
+    EXPECT_EQ(lines(r.err), 1) << c << "\n" << r.err;
+  }
+}
+#endif
+
+}  // namespace
