@@ -109,6 +109,14 @@ TEST(TrackPredictCli, WritesTracksAndOverlayFromTwoPngs) {
   EXPECT_EQ(tracks.num_points(), 25);
   EXPECT_EQ(tracks.horizon(), 8);
   EXPECT_EQ(tracks.image_size().width, 160);
+  {  // Δ of the tracks against themselves is 1.
+    const std::string cmd = std::string(T2A_EVAL_TRACKS_EXE) + " " + d + "/tracks.json " + d + "/tracks.json > " + d + "/eval.txt";
+    ASSERT_EQ(std::system(cmd.c_str()), 0);
+    std::ifstream f(d + "/eval.txt");
+    std::string first;
+    std::getline(f, first);
+    EXPECT_EQ(first, "delta 1.000000");
+  }
   const auto overlay = t2a::io::load_image(d + "/tracks.png");
   EXPECT_EQ(overlay.width, 160);
   EXPECT_EQ(overlay.height, 120);
