@@ -122,7 +122,7 @@ TEST(Samplers, SameSeedSameTracksOnAnyThreadCountAndBatched) {
   }
   ASSERT_EQ(a.size(), 2u);
   ASSERT_EQ(b.size(), 1u);
-  EXPECT_LT((a[0] - b[0]).cwiseAbs().maxCoeff(), 1e-5f);  // sample 0 alone, on 2 threads
+  EXPECT_EQ(a[0], b[0]);  // sample 0 alone, on 2 threads: bit for bit
   EXPECT_GT((a[0] - a[1]).cwiseAbs().maxCoeff(), 1e-3f);  // two samples differ
 }
 
