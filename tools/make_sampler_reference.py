@@ -14,6 +14,9 @@ Files:
                             points (P, 2) in 128x128 model-image pixels.
   resize_ref.safetensors    random RGB images (H, W, 3) uint8 of 200x150, 50x40 and 300x96 and their
                             PIL Image.resize((128, 128)) (default filter, BICUBIC) results.
+  pipeline_ref.safetensors  images in, tracks out: two 96x72 RGB images (H, W, 3), query points (P, 2) in their
+                            pixels, the encoder's z, 10 ancestral steps (x0 clipped) with recorded noise, and the
+                            tracks (P, H, 2) in input pixels; the encoder has generate_tensor weights.
 """
 
 import argparse
@@ -141,6 +144,45 @@ def make_resize(out_dir):
     ref.write_safetensors(os.path.join(out_dir, "resize_ref.safetensors"), tensors, {"pillow": PIL.__version__})
 
 
+def make_pipeline(out_dir, nn_dir):
+    """Images in, tracks out: PIL resize, the encoder (generated weights, as tests/predict builds them), the small
+    DiT, 10 ancestral steps with x0 clipped, recorded noise; tracks in input pixels."""
+    from PIL import Image
+    weights = read_safetensors(os.path.join(nn_dir, "dit_small.safetensors"))
+    model = ref.TrackDiT(horizon=8, hidden=64, depth=2, num_heads=4, num_points=25, with_vision_encoder=True)
+    enc = {"vision_encoder." + k: ref.generated_tensor("" + k, v.shape)
+           for k, v in ref.ResNet18GN().state_dict().items()}
+    model.load_state_dict({**weights, **enc})
+    model.eval()
+    rng = np.random.RandomState(8)
+    w, h = 96, 72
+    yy, xx = np.mgrid[0:h, 0:w]
+    imgs = []
+    for k in range(2):
+        base = np.stack([(xx * 255 // w), (yy * 255 // h), np.full_like(xx, 60 + 100 * k)], axis=-1)
+        imgs.append(np.clip(base + rng.randint(-20, 21, base.shape), 0, 255).astype(np.uint8))
+    small = [torch.from_numpy(np.array(Image.fromarray(im, "RGB").resize((128, 128)))).permute(2, 0, 1)
+             .float().unsqueeze(0) for im in imgs]
+    query = torch.tensor([[float(5 + 20 * i), float(4 + 15 * j)] for j in range(5) for i in range(5)])  # (P, 2)
+    sx, sy = 128.0 / w, 128.0 / h
+    pts = torch.stack([diff_norm(query[:, 0] * sx), diff_norm(query[:, 1] * sy)], dim=0).unsqueeze(0)
+    g = torch.Generator().manual_seed(2718)
+    steps = 10
+    initial = torch.randn((1, 16, 25), generator=g)
+    noise = torch.randn((steps, 1, 16, 25), generator=g)
+    d = diff.Diffusion.respaced(diff.linear_betas(1000), str(steps))
+    with torch.no_grad():
+        z = model.encode(small[0], small[1])
+        x = diff.ancestral_sample(lambda xi, t: model(xi, t, z), d, pts, initial, noise, clip=True)[0]
+    tracks = torch.zeros((25, 8, 2))
+    for t in range(8):
+        tracks[:, t, 0] = ((x[2 * t] + 1) * 0.5 * 96.0) / sx
+        tracks[:, t, 1] = ((x[2 * t + 1] + 1) * 0.5 * 96.0) / sy
+    ref.write_safetensors(os.path.join(out_dir, "pipeline_ref.safetensors"),
+                          {"initial_image": torch.from_numpy(imgs[0]), "goal_image": torch.from_numpy(imgs[1]),
+                           "query": query, "initial": initial[0], "noise": noise[:, 0], "z": z[0], "tracks": tracks})
+
+
 def diff_norm(pix, lo=0.0, hi=96.0):
     return 2 * (pix - lo) / (hi - lo) - 1
 
@@ -156,6 +198,7 @@ def main():
     make_schedule(args.out)
     make_samplers(args.out, args.nn)
     make_resize(args.out)
+    make_pipeline(args.out, args.nn)
     for name in sorted(os.listdir(args.out)):
         print(f"{name}: {os.path.getsize(os.path.join(args.out, name))} bytes")
 

@@ -183,3 +183,44 @@ TEST(TrackPredictCli, BadInputGivesOneLineAndNonZeroExit) {
 #endif
 
 }  // namespace
+
+namespace {
+
+// Images in, tracks out against the PyTorch pipeline (tools/make_sampler_reference.py, make_pipeline): PIL resize,
+// encoder, small DiT, 10 ancestral steps with x0 clipped and recorded noise, tracks in input pixels.
+TEST(TrackPredictor, WholePipelineMatchesPyTorch) {
+  const auto ref = t2a::io::SafeTensors::open(std::string(T2A_TEST_DATA_DIR) + "/diffusion/pipeline_ref.safetensors");
+  const auto image = [&](const std::string& name) {
+    const auto& shape = ref.info(name).shape;
+    const auto v = ref.to_double(name);
+    t2a::io::Image im(static_cast<int>(shape[1]), static_cast<int>(shape[0]), 3);
+    for (std::size_t i = 0; i < v.size(); ++i) im.pixels[i] = static_cast<std::uint8_t>(v[i]);
+    return im;
+  };
+  const auto q = ref.to_float("query");
+  t2a::Points2f query(static_cast<Eigen::Index>(q.size() / 2), 2);
+  for (Eigen::Index p = 0; p < query.rows(); ++p) {
+    query(p, 0) = q[static_cast<std::size_t>(2 * p)];
+    query(p, 1) = q[static_cast<std::size_t>(2 * p + 1)];
+  }
+  t2a::diffusion::NoiseTensors nt;
+  nt.initial.push_back(ref.to_float("initial"));
+  const auto all = ref.to_float("noise");
+  const std::size_t n = nt.initial[0].size();
+  nt.steps.emplace_back();
+  for (std::size_t k = 0; k < 10; ++k) {
+    nt.steps[0].emplace_back(all.begin() + static_cast<std::ptrdiff_t>(k * n), all.begin() + static_cast<std::ptrdiff_t>((k + 1) * n));
+  }
+  PredictOptions o = options(10);
+  o.sampler.clip_x0 = true;
+  o.noise = t2a::diffusion::tensor_noise(nt, 16, static_cast<int>(query.rows()));
+  const auto tracks = predictor().predict(image("initial_image"), image("goal_image"), query, o);
+  const auto expected = ref.to_float("tracks");
+  ASSERT_EQ(tracks.data().size(), expected.size());
+  double worst = 0;
+  for (std::size_t i = 0; i < expected.size(); ++i) worst = std::max(worst, static_cast<double>(std::abs(tracks.data()[i] - expected[i])));
+  std::printf("[ pipeline ] images -> tracks: max |C++ - PyTorch| = %.5f px (96x72 input)\n", worst);
+  EXPECT_LT(worst, 0.05);
+}
+
+}  // namespace
