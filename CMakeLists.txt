@@ -47,8 +47,9 @@ if(TRACK2ACT_WERROR)
   target_compile_options(track2act_dev_flags INTERFACE -Werror)
 endif()
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
-  # GCC 12 reports a false -Wmaybe-uninitialized inside its own avx512fintrin.h (DESIGN.md §8).
-  target_compile_options(track2act_dev_flags INTERFACE -Wno-maybe-uninitialized)
+  # GCC 12 reports false -Wmaybe-uninitialized and -Wuninitialized inside its own avx512fintrin.h
+  # (DESIGN.md §8; the second shows with sanitizers and with ceres::Jet code). clang 14 checks both.
+  target_compile_options(track2act_dev_flags INTERFACE -Wno-maybe-uninitialized -Wno-uninitialized)
 endif()
 if(TRACK2ACT_NATIVE)
   target_compile_options(track2act_dev_flags INTERFACE -march=native)
@@ -57,10 +58,6 @@ if(TRACK2ACT_SANITIZE)
   target_compile_options(track2act_dev_flags INTERFACE -fsanitize=${TRACK2ACT_SANITIZE} -fno-omit-frame-pointer
                                                        -fno-sanitize-recover=all)
   target_link_options(track2act_dev_flags INTERFACE -fsanitize=${TRACK2ACT_SANITIZE})
-  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
-    # With sanitizers GCC 12 also reports a false -Wuninitialized inside avx512fintrin.h.
-    target_compile_options(track2act_dev_flags INTERFACE -Wno-uninitialized)
-  endif()
 endif()
 
 if(TRACK2ACT_BUILD_TESTS)

@@ -1,2 +1,2 @@
 # Geometry that needs Ceres or CGAL (kept apart from the Eigen-only geometry tests).
-t2a_add_test(t2a_tests_geometry_heavy test_point_cloud.cpp)
+t2a_add_test(t2a_tests_geometry_heavy test_point_cloud.cpp test_smoothing.cpp)

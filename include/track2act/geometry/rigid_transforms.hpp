@@ -218,9 +218,12 @@ RigidTransforms rigid_transforms_from_tracks(const Tracks& tracks, const io::Bas
     std::vector<int> members;
     std::vector<StepTransform> steps;
     const int num_seeds = std::min<int>(options.num_seeds, static_cast<int>(rest_ids.size()));
+    // Neighbourhoods of a fifth of the moving points: small enough to stay inside one part, large
+    // enough for a well-conditioned pose.
+    const size_t seed_size = std::max(min_group + 4, ids.size() / 5);
     for (int s = 0; s < num_seeds; ++s) {
       const size_t centre = static_cast<size_t>(s) * rest_ids.size() / static_cast<size_t>(num_seeds);
-      const std::vector<size_t> local = detail::nearest_in_image(tracks, rest_ids, centre, min_group + 4);
+      const std::vector<size_t> local = detail::nearest_in_image(tracks, rest_ids, centre, seed_size);
       std::vector<int> local_ids;
       std::vector<Eigen::Vector3d> local_X;
       for (size_t k : local) local_ids.push_back(rest_ids[k]), local_X.push_back(rest_X[k]);
@@ -230,7 +233,7 @@ RigidTransforms rigid_transforms_from_tracks(const Tracks& tracks, const io::Bas
           detail::consistent_points(tracks, rest_ids, rest_X, candidate, camera, options.group_threshold);
       if (supported.size() > members.size()) members.swap(supported), steps.swap(candidate);
     }
-    for (int round = 0; round < 2 && members.size() >= min_group; ++round) {
+    for (int round = 0; round < 4 && members.size() >= min_group; ++round) {  // grow by refitting
       std::vector<int> member_ids;
       std::vector<Eigen::Vector3d> member_X;
       for (int k : members) member_ids.push_back(rest_ids[static_cast<size_t>(k)]), member_X.push_back(rest_X[static_cast<size_t>(k)]);
