@@ -1,7 +1,9 @@
 // t2a-predict: predicts point tracks from an initial and a goal image.
 //   t2a-predict --init A.png --goal B.png --weights M.safetensors [--points grid:20|FILE.json]
 //               [--sampler ddpm|ddim|dpmpp] [--steps N] [--seed S] [--noise FILE.safetensors] [--samples K]
-//               [--threads T] --out tracks.json [--overlay tracks.png]
+//               [--eta E] [--spacing S] [--threads T] --out tracks.json [--overlay tracks.png]
+// --steps N respaces the 1000 training steps to N ("N" in IDDPM's space_timesteps; defaults: ddpm 250, ddim 50,
+// dpmpp 20); --spacing overrides it with any IDDPM spacing string ("ddim50", "10,20,30"). --eta: DDIM's eta (0).
 // --points FILE.json: a JSON array of [x, y] pairs in pixels of the initial image.
 // --noise: tensors 'initial' (2H, P) and 'step_0' .. 'step_{N-1}' in sampling order ((K, 2H, P) with --samples K).
 // tracks.json: "tracks" (P lists of H [x, y] pairs in input pixels, step 0 = the query point), "image_size", and
@@ -35,7 +37,8 @@ struct UsageError : t2a::Error {
 
 const char* kUsage =
     "usage: t2a-predict --init A.png --goal B.png --weights M.safetensors [--points grid:20|FILE.json] "
-    "[--sampler ddpm|ddim|dpmpp] [--steps N] [--seed S] [--noise FILE.safetensors] [--samples K] [--threads T] "
+    "[--sampler ddpm|ddim|dpmpp] [--steps N] [--spacing S] [--eta E] [--seed S] [--noise FILE.safetensors] "
+    "[--samples K] [--threads T] "
     "--out tracks.json [--overlay tracks.png]";
 
 long parse_long(const std::string& flag, const std::string& v, long lo, long hi) {
@@ -105,7 +108,8 @@ t2a::diffusion::NoiseFn load_noise(const std::string& path, int samples, int ste
 int run(int argc, char** argv) {
   std::map<std::string, std::string> a;
   const std::vector<std::string> known = {"--init", "--goal",  "--weights", "--points", "--sampler", "--steps",
-                                          "--seed", "--noise", "--samples", "--out",    "--overlay", "--threads"};
+                                          "--seed", "--noise", "--samples", "--out",    "--overlay", "--threads",
+                                          "--eta",  "--spacing"};
   for (int i = 1; i < argc; ++i) {
     const std::string k = argv[i];
     if (k == "--help" || k == "-h") {
@@ -127,6 +131,14 @@ int run(int argc, char** argv) {
                             : o.sampler.kind == t2a::diffusion::SamplerKind::DDIM ? 50
                                                                                    : 20;
   o.sampler.steps = a.count("--steps") ? static_cast<int>(parse_long("--steps", a["--steps"], 1, 1000)) : default_steps;
+  if (a.count("--spacing")) o.sampler.spacing = a["--spacing"];
+  if (a.count("--eta")) {
+    char* end = nullptr;
+    o.sampler.eta = std::strtod(a["--eta"].c_str(), &end);
+    if (a["--eta"].empty() || *end != '\0' || !(o.sampler.eta >= 0.0 && o.sampler.eta <= 10.0)) {
+      throw UsageError("--eta: expected a number in 0..10, got '" + a["--eta"] + "'");
+    }
+  }
   o.seed = a.count("--seed") ? static_cast<std::uint64_t>(parse_long("--seed", a["--seed"], 0, 0x7fffffffL)) : 0;
   o.samples = a.count("--samples") ? static_cast<int>(parse_long("--samples", a["--samples"], 1, 64)) : 1;
   const int threads = a.count("--threads") ? static_cast<int>(parse_long("--threads", a["--threads"], 0, 256)) : 0;

@@ -14,6 +14,8 @@
 #include "track2act/io/tracks_io.hpp"
 #include "track2act/predict/track_predictor.hpp"
 
+#include <nlohmann/json.hpp>
+
 namespace {
 
 using t2a::predict::PredictOptions;
@@ -150,6 +152,17 @@ TEST(TrackPredictCli, WritesTracksAndOverlayFromTwoPngs) {
   const auto seeded = run_cli(common + " --seed 9 --out " + d + "/t4.json");  // the same values via the seed
   EXPECT_EQ(seeded.status, 0);
   EXPECT_EQ(t2a::io::load_tracks_json(d + "/t4.json").data(), t3.data());
+
+  // The few-step samplers, an IDDPM spacing string, several samples.
+  const auto ddim = run_cli(common + " --sampler ddim --spacing ddim10 --eta 0.5 --out " + d + "/t5.json");
+  EXPECT_EQ(ddim.status, 0) << ddim.err;
+  const auto dpm = run_cli(common + " --sampler dpmpp --samples 2 --out " + d + "/t6.json");
+  ASSERT_EQ(dpm.status, 0) << dpm.err;
+  std::ifstream f6(d + "/t6.json");
+  const auto j6 = nlohmann::json::parse(f6);
+  EXPECT_EQ(j6.at("samples").size(), 2u);
+  EXPECT_EQ(j6.at("sampler"), "dpmpp");
+  EXPECT_EQ(j6.at("steps"), 10);
 }
 
 TEST(TrackPredictCli, BadInputGivesOneLineAndNonZeroExit) {
