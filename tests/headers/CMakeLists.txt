@@ -11,6 +11,8 @@ foreach(standard 17 20)
   endforeach()
   add_library(t2a_header_check_cxx${standard} OBJECT ${sources})
   target_link_libraries(t2a_header_check_cxx${standard} PRIVATE track2act::track2act track2act_dev_flags)
+  # Parse and check only: the point is that each header compiles alone, not its code generation.
+  target_compile_options(t2a_header_check_cxx${standard} PRIVATE -fsyntax-only)
   set_target_properties(t2a_header_check_cxx${standard} PROPERTIES
     CXX_STANDARD ${standard} CXX_STANDARD_REQUIRED ON CXX_EXTENSIONS OFF)
 endforeach()

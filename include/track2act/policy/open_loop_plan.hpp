@@ -1,0 +1,90 @@
+// The open-loop plan: a grasp heuristic and end-effector targets that carry the grasp along the
+// object's predicted motion. e1 keeps the initial end-effector orientation e0 and sits at the centre
+// of the object's 3D points (optionally backed off along e0's approach axis, its z axis); then
+// a_t = T_t . e1 for the object motions T_t (camera frame), expressed in the robot base frame:
+//   a_t(base) = C T_t C^-1 e1(base),  C = camera_to_base.
+// The gripper is open on the way to e1, closes at e1 and stays closed along the motion.
+#pragma once
+
+#include <track2act/core/error.hpp>
+#include <track2act/geometry/se3.hpp>
+
+#include <Eigen/Geometry>
+
+#include <string>
+#include <vector>
+
+namespace t2a::policy {
+
+using Pose = Eigen::Isometry3d;
+
+struct PlanOptions {
+  double grasp_backoff = 0.0;     // m back from the object centre along the approach axis
+  double pre_grasp_offset = 0.08;  // m: a waypoint this far back along the approach axis before e1 (0: none)
+};
+
+enum class PlanPhase { kPreGrasp, kGrasp, kMove };
+
+inline const char* to_string(PlanPhase p) {
+  switch (p) {
+    case PlanPhase::kPreGrasp: return "pre_grasp";
+    case PlanPhase::kGrasp: return "grasp";
+    case PlanPhase::kMove: return "move";
+  }
+  return "?";
+}
+
+struct PlanStep {
+  Pose ee_in_base = Pose::Identity();
+  double gripper_opening = 1.0;  // 0 closed .. 1 open
+  PlanPhase phase = PlanPhase::kMove;
+};
+
+inline Pose to_isometry(const geometry::Se3d& T) {
+  Pose p = Pose::Identity();
+  p.linear() = T.rotation();
+  p.translation() = T.translation();
+  return p;
+}
+
+// e1: the orientation of e0, at `object_centre_in_base`, backed off by `backoff` along e0's z axis.
+inline Pose grasp_pose(const Pose& e0_in_base, const Eigen::Vector3d& object_centre_in_base, double backoff = 0.0) {
+  if (!e0_in_base.matrix().allFinite() || !object_centre_in_base.allFinite()) {
+    throw InvalidArgument("grasp_pose: the end-effector pose and the object centre must be finite");
+  }
+  Pose e1 = e0_in_base;
+  e1.translation() = object_centre_in_base - backoff * e0_in_base.linear().col(2);
+  return e1;
+}
+
+// The plan: [pre-grasp (open)], e1 (open), e1 (closed), then a_t for every motion after the first.
+// `motions_in_camera[0]` should be the identity (Algorithm 1's T_0); it is the grasp itself.
+inline std::vector<PlanStep> open_loop_plan(const std::vector<geometry::Se3d>& motions_in_camera,
+                                            const Pose& camera_to_base, const Pose& e0_in_base,
+                                            const Eigen::Vector3d& object_centre_in_camera,
+                                            const PlanOptions& options = {}) {
+  if (motions_in_camera.empty()) throw InvalidArgument("open_loop_plan: no object motions");
+  for (size_t t = 0; t < motions_in_camera.size(); ++t) {
+    if (!motions_in_camera[t].matrix().allFinite()) {
+      throw InvalidArgument("open_loop_plan: object motion " + std::to_string(t) + " is not finite");
+    }
+  }
+  if (!camera_to_base.matrix().allFinite()) throw InvalidArgument("open_loop_plan: camera_to_base is not finite");
+  const Pose e1 = grasp_pose(e0_in_base, camera_to_base * object_centre_in_camera, options.grasp_backoff);
+  std::vector<PlanStep> plan;
+  if (options.pre_grasp_offset > 0.0) {
+    Pose pre = e1;
+    pre.translation() -= options.pre_grasp_offset * e1.linear().col(2);
+    plan.push_back({pre, 1.0, PlanPhase::kPreGrasp});
+  }
+  plan.push_back({e1, 1.0, PlanPhase::kGrasp});
+  plan.push_back({e1, 0.0, PlanPhase::kGrasp});
+  const Pose base_to_camera = camera_to_base.inverse();
+  for (size_t t = 1; t < motions_in_camera.size(); ++t) {
+    const Pose a = camera_to_base * to_isometry(motions_in_camera[t]) * base_to_camera * e1;
+    plan.push_back({a, 0.0, PlanPhase::kMove});
+  }
+  return plan;
+}
+
+}  // namespace t2a::policy
