@@ -4,7 +4,8 @@
 //  3. split the moving points into groups that each move rigidly (sequential robust PnP over all
 //     steps); the largest group is the manipulated object, the others (a hand, a second object,
 //     camera motion) are reported;
-//  4. per step t, T_t = argmin sum_i ||pi(K T_t X_i) - x_t^i|| by robust PnP, warm-started from T_{t-1}.
+//  4. per step t, T_t = argmin sum_i ||pi(K T_t X_i) - x_t^i|| by robust PnP (warm-started from T_{t-1}),
+//     then refined by robust LM over the object's points.
 // T_t maps the object's step-0 points to step t in the camera frame: X_t = T_t X_0 (T_0 = identity).
 #pragma once
 
@@ -145,6 +146,39 @@ inline std::vector<int> consistent_points(const Tracks& tracks, const std::vecto
   return keep;
 }
 
+// Refines every step's pose (t >= 1) by robust LM from its current value over the given points, and
+// recomputes each step's inliers and RMS error. False when a step keeps fewer than 6 inliers.
+inline bool refine_group_steps(const Tracks& tracks, const std::vector<int>& ids, const std::vector<Eigen::Vector3d>& X,
+                               const PinholeCamera& camera, const PnpRansacOptions& pnp, std::vector<StepTransform>* steps) {
+  bool all_ok = true;
+  std::vector<Eigen::Vector2d> pixels;
+  const double thr2 = pnp.max_reprojection_error * pnp.max_reprojection_error;
+  (*steps)[0].inliers = ids;
+  for (int t = 1; t < tracks.horizon(); ++t) {
+    pixels.clear();
+    for (int i : ids) pixels.push_back(tracks.point(i, t).cast<double>());
+    StepTransform& step = (*steps)[static_cast<size_t>(t)];
+    Se3d pose = step.T;
+    refine_pnp(X, pixels, camera, &pose, CauchyLoss(pnp.loss_scale));
+    std::vector<int> inliers;
+    double sq = 0.0;
+    for (size_t k = 0; k < ids.size(); ++k) {
+      const Eigen::Vector3d Xc = pose * X[k];
+      if (Xc.z() <= 0) continue;
+      const double e2 = (camera.project(Xc) - pixels[k]).squaredNorm();
+      if (e2 <= thr2) inliers.push_back(ids[k]), sq += e2;
+    }
+    if (inliers.size() < 6 || !pose.matrix().allFinite()) {
+      all_ok = false;
+      continue;
+    }
+    step.T = pose;
+    step.inliers = std::move(inliers);
+    step.rms_error = std::sqrt(sq / static_cast<double>(step.inliers.size()));
+  }
+  return all_ok;
+}
+
 // Indices (into ids) of the `k` tracks nearest to ids[centre] in the step-0 image, itself included.
 inline std::vector<size_t> nearest_in_image(const Tracks& tracks, const std::vector<int>& ids, size_t centre, size_t k) {
   std::vector<std::pair<float, size_t>> by_distance;
@@ -213,36 +247,55 @@ RigidTransforms rigid_transforms_from_tracks(const Tracks& tracks, const io::Bas
   std::vector<Eigen::Vector3d> rest_X = X;
   while (static_cast<int>(groups.size()) < options.max_groups && rest_ids.size() >= min_group) {
     // Seeds are image neighbourhoods (a rigid part is spatially coherent, and a sample drawn from two
-    // groups can fit both within noise when they move alike): fit each neighbourhood over all steps,
-    // count the remaining points consistent with it, keep the best, then refit on its members.
-    std::vector<int> members;
-    std::vector<StepTransform> steps;
+    // groups can fit both within noise when they move alike). Each seed's pose at the last step, where
+    // tracks moved most, is scored by the remaining points it explains there; the best seed's
+    // supporters are fitted over all steps, then the group grows by LM refits over the points
+    // consistent at every step.
     const int num_seeds = std::min<int>(options.num_seeds, static_cast<int>(rest_ids.size()));
     // Neighbourhoods of a fifth of the moving points: small enough to stay inside one part, large
     // enough for a well-conditioned pose.
     const size_t seed_size = std::max(min_group + 4, ids.size() / 5);
+    const int last = tracks.horizon() - 1;
+    std::vector<Eigen::Vector2d> last_pixels;
+    for (int p : rest_ids) last_pixels.push_back(tracks.point(p, last).cast<double>());
+    const double thr2 = options.group_threshold * options.group_threshold;
+    std::vector<int> seed_ids;
+    std::vector<Eigen::Vector3d> seed_X;
     for (int s = 0; s < num_seeds; ++s) {
       const size_t centre = static_cast<size_t>(s) * rest_ids.size() / static_cast<size_t>(num_seeds);
       const std::vector<size_t> local = detail::nearest_in_image(tracks, rest_ids, centre, seed_size);
-      std::vector<int> local_ids;
       std::vector<Eigen::Vector3d> local_X;
-      for (size_t k : local) local_ids.push_back(rest_ids[k]), local_X.push_back(rest_X[k]);
-      std::vector<StepTransform> candidate;
-      if (!detail::fit_group_steps(tracks, local_ids, local_X, camera, options.pnp, &candidate)) continue;
-      std::vector<int> supported =
-          detail::consistent_points(tracks, rest_ids, rest_X, candidate, camera, options.group_threshold);
-      if (supported.size() > members.size()) members.swap(supported), steps.swap(candidate);
+      std::vector<Eigen::Vector2d> local_px;
+      for (size_t k : local) local_X.push_back(rest_X[k]), local_px.push_back(last_pixels[k]);
+      const PnpResult r = solve_pnp_ransac(local_X, local_px, camera, options.pnp);
+      if (!r.ok()) continue;
+      std::vector<int> support_ids;
+      std::vector<Eigen::Vector3d> support_X;
+      for (size_t k = 0; k < rest_ids.size(); ++k) {
+        const Eigen::Vector3d Xc = r.pose * rest_X[k];
+        if (Xc.z() > 0 && (camera.project(Xc) - last_pixels[k]).squaredNorm() <= thr2) {
+          support_ids.push_back(rest_ids[k]), support_X.push_back(rest_X[k]);
+        }
+      }
+      if (support_ids.size() > seed_ids.size()) seed_ids.swap(support_ids), seed_X.swap(support_X);
     }
-    for (int round = 0; round < 4 && members.size() >= min_group; ++round) {  // grow by refitting
+    std::vector<int> members;
+    std::vector<StepTransform> steps;
+    if (seed_ids.size() >= min_group && detail::fit_group_steps(tracks, seed_ids, seed_X, camera, options.pnp, &steps)) {
+      members = detail::consistent_points(tracks, rest_ids, rest_X, steps, camera, options.group_threshold);
+    }
+    for (int round = 0; round < 3 && members.size() >= min_group; ++round) {  // grow by refitting
       std::vector<int> member_ids;
       std::vector<Eigen::Vector3d> member_X;
       for (int k : members) member_ids.push_back(rest_ids[static_cast<size_t>(k)]), member_X.push_back(rest_X[static_cast<size_t>(k)]);
-      std::vector<StepTransform> refit;
-      if (!detail::fit_group_steps(tracks, member_ids, member_X, camera, options.pnp, &refit)) break;
+      std::vector<StepTransform> refit = steps;
+      if (!detail::refine_group_steps(tracks, member_ids, member_X, camera, options.pnp, &refit)) break;
       std::vector<int> again = detail::consistent_points(tracks, rest_ids, rest_X, refit, camera, options.group_threshold);
       if (again.size() < members.size()) break;
+      const bool grew = again.size() > members.size();
       members.swap(again);
       steps.swap(refit);
+      if (!grew) break;
     }
     if (members.size() < min_group) break;
     std::vector<int> g;
@@ -269,7 +322,9 @@ RigidTransforms rigid_transforms_from_tracks(const Tracks& tracks, const io::Bas
   // 4. The object's transforms, refitted on its own points.
   out.object_points = groups[best];
   out.object_points_3d = group_points[best];
-  const bool all_steps = detail::fit_group_steps(tracks, out.object_points, out.object_points_3d, camera, options.pnp, &out.steps);
+  out.steps = group_steps[best];
+  const bool all_steps =
+      detail::refine_group_steps(tracks, out.object_points, out.object_points_3d, camera, options.pnp, &out.steps);
   out.status = all_steps ? RigidTransformStatus::kSuccess : RigidTransformStatus::kPartial;
   out.message = std::to_string(out.moving.size()) + " moving tracks, " + std::to_string(ids.size()) + " with depth, object group of " +
                 std::to_string(out.object_points.size()) + ", " + std::to_string(out.other_groups.size()) + " other group(s)";
