@@ -223,7 +223,7 @@ class DiT {
       const int hidden = mlp_hidden_;
       const float* b1 = blk.fc1.bias();
       gemm_packed(a, p, blk.fc1.packed_weight(), [&](int i0, int rows, int j0, int cols, const float* tile) {
-        alignas(64) float v[kGemmNR];
+        alignas(64) float v[kGemmNR < 16 ? 16 : kGemmNR];  // >= one AVX-512 packet: GCC 12 warns otherwise
         for (int r = 0; r < rows; ++r) {
           const float* t = tile + r * kGemmNR;
           for (int q = 0; q < cols; ++q) v[q] = t[q] + b1[j0 + q];
