@@ -20,7 +20,3 @@ echo "--- the simulated robot (MuJoCo, headless EGL): every task's start, goal a
 "$build/examples/t2a-sim" --out t2a-demo-out
 echo "--- tensors written by PyTorch, read back by track2act (tests/data/safetensors/torch.safetensors)"
 "$build/examples/t2a-inspect" tests/data/safetensors/torch.safetensors --values 4
-if [[ -x "$build/examples/t2a-pnp-demo" ]]; then
-  echo "--- rigid object motion recovered from synthetic point tracks with robust PnP"
-  "$build/examples/t2a-pnp-demo"
-fi
