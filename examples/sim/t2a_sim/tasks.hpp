@@ -6,6 +6,8 @@
 
 #include "sim_world.hpp"
 
+#include <track2act/io/json_file.hpp>
+
 #include <nlohmann/json.hpp>
 
 #include <cmath>
@@ -96,15 +98,7 @@ inline TaskSpec task_from_json(const nlohmann::json& j, const std::string& sourc
 }
 
 inline TaskSpec load_task(const std::string& path) {
-  std::ifstream f(path);
-  if (!f) throw IoError(path + ": cannot open");
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(f);
-  } catch (const nlohmann::json::exception& e) {
-    throw FormatError(path + ": not valid JSON: " + e.what());
-  }
-  return task_from_json(j, path);
+  return task_from_json(io::read_json_file(path), path);
 }
 
 // The goal pose of a free object from its start pose: translated, then turned about the vertical.

@@ -6,6 +6,7 @@
 
 #include <track2act/core/error.hpp>
 #include <track2act/core/tracks.hpp>
+#include <track2act/io/json_file.hpp>
 #include <track2act/io/safetensors.hpp>
 
 #include <nlohmann/json.hpp>
@@ -105,15 +106,7 @@ inline void save_tracks_json(const Tracks& tracks, const std::string& path) {
 }
 
 inline Tracks load_tracks_json(const std::string& path) {
-  std::ifstream f(path);
-  if (!f) throw IoError(path + ": cannot open");
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(f);
-  } catch (const nlohmann::json::exception& e) {
-    throw FormatError(path + ": not valid JSON: " + e.what());
-  }
-  return tracks_from_json(j, path);
+  return tracks_from_json(read_json_file(path), path);
 }
 
 // Adds "<prefix>tracks" (and "<prefix>visibility") to a writer, with the image size as metadata.
