@@ -1,0 +1,405 @@
+// The closed-loop executor (DESIGN.md §1, §4, §6): runs one episode through SafeRobot.
+//   step 0:     capture o_0, plan ā = planner(o_0) (track prediction, rigid transforms, open-loop plan).
+//   step t < N: capture o_t (o_0 again at t = 0: the robot is idle while planning), call the corrector once on
+//               o_t and the plan window ā_{t..t+h-1}, execute only its first output (receding horizon):
+//                 residual: â_t = ā_t ⊕ Δa_t;  actions: â_t = Δa_t read as an absolute pose;
+//                 open loop: â_t = ā_t (no corrector call),
+//               then command_ee_pose(â_t, 1 / rate), command_gripper, and wait for the pose command to finish.
+// The plan is held at its last step past its end and cut at N = max_steps. Poses are in the robot base frame.
+// Robot, planner and corrector failures end the episode with a status and a stopped robot; they are not thrown.
+#pragma once
+
+#include <track2act/core/error.hpp>
+#include <track2act/policy/open_loop_plan.hpp>
+#include <track2act/policy/residual.hpp>
+#include <track2act/robot/robot_interface.hpp>
+#include <track2act/robot/safety.hpp>
+
+#include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <exception>
+#include <fstream>
+#include <functional>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace t2a::robot {
+
+// Produces h actions at control step t: residuals (ControlMode::kResidual) or absolute actions (kActions).
+class Corrector {
+ public:
+  virtual ~Corrector() = default;
+  virtual int horizon() const = 0;  // h
+  // `window` = plan_window(plan, step, h); must return exactly h finite actions.
+  virtual std::vector<policy::ActionDelta> predict(const Observation& now, int step,
+                                                   const std::vector<policy::PlanStep>& window) = 0;
+};
+
+// First-step planning (track prediction, rigid transforms, open-loop plan), a function of the first observation.
+using Planner = std::function<std::vector<policy::PlanStep>(const Observation& first)>;
+
+struct ExecutorOptions {
+  double control_rate_hz = 5.0;  // one command per period; command duration = 1 / rate
+  int max_steps = 50;            // control steps (the paper's horizon 50); the plan is padded with its last step / cut
+  policy::ControlMode mode = policy::ControlMode::kResidual;
+  std::string log_path;          // JSON lines, one per step; empty: no file (records are always returned)
+  std::function<void(int step, const Observation&)> on_frame;  // optional: called with every captured observation
+  bool stop_on_rejected_command = true;  // false: a rejected step is logged, nothing is sent, the episode goes on
+
+  void validate() const {
+    if (!(control_rate_hz > 0.0) || !std::isfinite(control_rate_hz)) {
+      throw InvalidArgument("ExecutorOptions: control_rate_hz must be positive and finite (got " +
+                            std::to_string(control_rate_hz) + ")");
+    }
+    if (max_steps <= 0) {
+      throw InvalidArgument("ExecutorOptions: max_steps must be positive (got " + std::to_string(max_steps) + ")");
+    }
+    if (mode != policy::ControlMode::kOpenLoop && mode != policy::ControlMode::kResidual &&
+        mode != policy::ControlMode::kActions) {
+      throw InvalidArgument("ExecutorOptions: mode is not a ControlMode value");
+    }
+  }
+};
+
+// What happened at one control step.
+struct StepRecord {
+  int step = 0;
+  double time = 0.0;  // timestamp of the step's observation (the adapter's clock)
+  policy::ControlMode mode = policy::ControlMode::kResidual;
+  policy::PlanPhase phase = policy::PlanPhase::kMove;  // of the planned step
+  Pose planned_pose = Pose::Identity();                // ā_t
+  double planned_gripper = 1.0;
+  policy::ActionDelta residual;  // the corrector's first output (an absolute action in kActions; zero in open loop)
+  Pose commanded_pose = Pose::Identity();  // â_t, before the safety layer
+  double commanded_gripper = 1.0;
+  bool pose_sent = false;                  // sent_* hold values only when sent
+  Pose sent_pose = Pose::Identity();       // after SafeRobot (clamped, re-orthonormalised)
+  bool gripper_sent = false;
+  double sent_gripper = 0.0;
+  Pose measured_pose = Pose::Identity();   // end effector in the step's observation (before the command)
+  double measured_gripper = 1.0;
+  std::vector<LimitEvent> events;          // every limit that tripped this step (watchdog included)
+  std::string message;                     // their messages, and the error that ended the episode here, if any
+  std::optional<WaitResult> wait;          // of the pose command; empty when none was sent
+};
+
+enum class EpisodeStatus { kCompleted, kSafetyStop, kRobotError, kPlanningFailed, kPolicyError };
+
+inline const char* to_string(EpisodeStatus s) {
+  switch (s) {
+    case EpisodeStatus::kCompleted: return "completed";
+    case EpisodeStatus::kSafetyStop: return "safety_stop";
+    case EpisodeStatus::kRobotError: return "robot_error";
+    case EpisodeStatus::kPlanningFailed: return "planning_failed";
+    case EpisodeStatus::kPolicyError: return "policy_error";
+  }
+  return "?";
+}
+
+struct EpisodeResult {
+  EpisodeStatus status = EpisodeStatus::kCompleted;
+  std::string message;  // why it ended (names the step and the limit or error)
+  std::vector<policy::PlanStep> plan;
+  std::vector<StepRecord> steps;  // one per step that got as far as computing a command
+
+  bool ok() const { return status == EpisodeStatus::kCompleted; }
+};
+
+namespace detail {
+
+inline const char* wait_result_name(WaitResult w) {
+  switch (w) {
+    case WaitResult::kDone: return "done";
+    case WaitResult::kTimeout: return "timeout";
+    case WaitResult::kStopped: return "stopped";
+  }
+  return "?";
+}
+
+inline nlohmann::json vector_json(const Eigen::Vector3d& v) { return nlohmann::json::array({v.x(), v.y(), v.z()}); }
+
+// {"p":[x,y,z],"q":[w,x,y,z]}, the quaternion with w >= 0 so that equal rotations log equally.
+inline nlohmann::json pose_json(const Pose& pose) {
+  Eigen::Quaterniond q(pose.linear());
+  if (q.w() < 0.0) q.coeffs() = -q.coeffs();
+  nlohmann::json j;
+  j["p"] = vector_json(pose.translation());
+  j["q"] = nlohmann::json::array({q.w(), q.x(), q.y(), q.z()});
+  return j;
+}
+
+inline nlohmann::json pose_gripper_json(const Pose& pose, double gripper) {
+  nlohmann::json j;
+  j["pose"] = pose_json(pose);
+  j["gripper"] = gripper;
+  return j;
+}
+
+inline void append_message(std::string& to, const std::string& what) {
+  if (what.empty()) return;
+  to += (to.empty() ? "" : "; ") + what;
+}
+
+}  // namespace detail
+
+// One JSON object per step; non-finite numbers come out as null (JSON has no NaN).
+inline nlohmann::json to_json(const StepRecord& r) {
+  nlohmann::json j;
+  j["step"] = r.step;
+  j["time"] = r.time;
+  j["mode"] = policy::to_string(r.mode);
+  j["phase"] = policy::to_string(r.phase);
+  j["planned"] = detail::pose_gripper_json(r.planned_pose, r.planned_gripper);
+  j["residual"] = {{"translation", detail::vector_json(r.residual.translation)},
+                   {"rotation", detail::vector_json(r.residual.rotation)},
+                   {"gripper", r.residual.gripper}};
+  j["commanded"] = detail::pose_gripper_json(r.commanded_pose, r.commanded_gripper);
+  j["sent"] = {{"pose", r.pose_sent ? detail::pose_json(r.sent_pose) : nlohmann::json(nullptr)},
+               {"gripper", r.gripper_sent ? nlohmann::json(r.sent_gripper) : nlohmann::json(nullptr)}};
+  j["measured"] = detail::pose_gripper_json(r.measured_pose, r.measured_gripper);
+  j["events"] = nlohmann::json::array();
+  for (const LimitEvent e : r.events) j["events"].push_back(to_string(e));
+  j["message"] = r.message;
+  j["wait"] = r.wait ? nlohmann::json(detail::wait_result_name(*r.wait)) : nlohmann::json(nullptr);
+  return j;
+}
+
+// nlohmann's conversion hook, so that `nlohmann::json j = result.steps;` works.
+inline void to_json(nlohmann::json& j, const StepRecord& r) { j = to_json(r); }
+
+class Executor {
+ public:
+  // A pose command may take this many periods before the loop moves on (the next command supersedes it).
+  static constexpr double kWaitPeriods = 2.0;
+
+  // `robot` must outlive the executor.
+  explicit Executor(SafeRobot& robot, ExecutorOptions options = {}) : robot_(robot), options_(std::move(options)) {
+    options_.validate();
+  }
+
+  const ExecutorOptions& options() const { return options_; }
+
+  // One episode. `corrector` may be null only in kOpenLoop mode (where it is never called). Throws InvalidArgument
+  // for such misuse and IoError when the log cannot be written, before touching the robot where it can; an exception
+  // from on_frame or a failed log write mid-episode stops the robot and is rethrown. Everything else is a status.
+  // The robot is activated if needed, left active, and stopped at the end of every episode (so that SafeRobot's
+  // watchdog does not later report the finished episode as a hung loop).
+  EpisodeResult run(const Planner& planner, Corrector* corrector) {
+    if (!planner) throw InvalidArgument("Executor::run: the planner is empty");
+    int horizon = 0;
+    if (options_.mode != policy::ControlMode::kOpenLoop) {
+      if (corrector == nullptr) {
+        throw InvalidArgument(std::string("Executor::run: ") + policy::to_string(options_.mode) +
+                              " mode needs a corrector (null given)");
+      }
+      horizon = corrector->horizon();
+      if (horizon <= 0) {
+        throw InvalidArgument("Executor::run: the corrector's horizon must be positive (got " +
+                              std::to_string(horizon) + ")");
+      }
+    }
+    std::ofstream log;
+    if (!options_.log_path.empty()) {
+      log.open(options_.log_path, std::ios::out | std::ios::trunc);
+      if (!log) throw IoError(options_.log_path + ": cannot open the episode log for writing");
+    }
+    EpisodeResult result;
+    try {
+      episode(planner, corrector, horizon, log, result);
+    } catch (...) {
+      // Only the caller's on_frame and the log writer get here: robot, planner and corrector failures are statuses.
+      halt();
+      throw;
+    }
+    return result;
+  }
+
+ private:
+  using End = std::optional<std::pair<EpisodeStatus, std::string>>;
+
+  void episode(const Planner& planner, Corrector* corrector, int horizon, std::ofstream& log, EpisodeResult& result) {
+    const double period = 1.0 / options_.control_rate_hz;
+    Observation obs;
+    if (!guard(result, "activate", [&] {
+          if (!robot_.is_active()) robot_.activate();
+        })) {
+      return;
+    }
+    if (!guard(result, "step 0: capture", [&] { obs = robot_.capture(); })) return;
+    try {
+      result.plan = planner(obs);
+    } catch (const std::exception& e) {
+      return fail(result, EpisodeStatus::kPlanningFailed, std::string("planner: ") + e.what());
+    }
+    if (const std::string why = check_plan(result.plan); !why.empty()) {
+      return fail(result, EpisodeStatus::kPlanningFailed, why);
+    }
+    size_t limit_log_seen = robot_.limit_log().size();
+
+    for (int t = 0; t < options_.max_steps; ++t) {
+      const std::string at = "step " + std::to_string(t) + ": ";
+      if (t > 0 && !guard(result, at + "capture", [&] { obs = robot_.capture(); })) return;
+      StepRecord rec;
+      rec.step = t;
+      rec.time = obs.timestamp;
+      rec.mode = options_.mode;
+      rec.measured_pose = obs.ee_in_base;
+      rec.measured_gripper = obs.gripper_opening;
+      note_watchdog(rec, limit_log_seen);
+      if (options_.on_frame) options_.on_frame(t, obs);
+
+      const policy::PlanStep& planned = result.plan[std::min(static_cast<size_t>(t), result.plan.size() - 1)];
+      rec.phase = planned.phase;
+      rec.planned_pose = planned.ee_in_base;
+      rec.planned_gripper = planned.gripper_opening;
+
+      policy::PlanStep commanded = planned;
+      if (options_.mode != policy::ControlMode::kOpenLoop) {
+        std::vector<policy::ActionDelta> out;
+        try {
+          out = corrector->predict(obs, t, policy::plan_window(result.plan, t, horizon));
+        } catch (const std::exception& e) {
+          return fail(result, EpisodeStatus::kPolicyError, at + "corrector: " + e.what());
+        }
+        if (out.size() != static_cast<size_t>(horizon)) {
+          return fail(result, EpisodeStatus::kPolicyError,
+                      at + "corrector returned " + std::to_string(out.size()) + " actions, expected its horizon " +
+                          std::to_string(horizon));
+        }
+        for (size_t k = 0; k < out.size(); ++k) {
+          if (!out[k].all_finite()) {
+            return fail(result, EpisodeStatus::kPolicyError,
+                        at + "corrector action " + std::to_string(k) + " is not finite; nothing was sent");
+          }
+        }
+        rec.residual = out.front();  // receding horizon: only the first of the h actions is carried out
+        commanded = options_.mode == policy::ControlMode::kResidual
+                        ? policy::compose(planned, out.front())
+                        : policy::absolute_action(out.front(), planned.phase);
+      }
+      rec.commanded_pose = commanded.ee_in_base;
+      rec.commanded_gripper = commanded.gripper_opening;
+
+      End end;
+      try {
+        end = execute(rec, commanded, period);
+      } catch (const std::exception& e) {
+        end = std::make_pair(EpisodeStatus::kRobotError, std::string("robot: ") + e.what());
+        detail::append_message(rec.message, e.what());
+      }
+      result.steps.push_back(rec);
+      if (log.is_open()) write_line(log, rec);
+      if (end) return fail(result, end->first, at + end->second);
+    }
+    if (!guard(result, "stop at the end", [&] { robot_.stop(); })) return;
+    result.status = EpisodeStatus::kCompleted;
+    result.message = std::to_string(options_.max_steps) + " steps";
+  }
+
+  // Sends the step's pose and gripper commands and waits for the pose. Returns how the episode ends, if it does.
+  End execute(StepRecord& rec, const policy::PlanStep& commanded, double period) {
+    const CommandReport pose = robot_.command_ee_pose(commanded.ee_in_base, period);
+    take_events(rec, pose);
+    if (!pose.sent) {
+      if (pose.events.empty()) {
+        return std::make_pair(EpisodeStatus::kRobotError, std::string("the robot refused the pose command"));
+      }
+      if (options_.stop_on_rejected_command) {
+        return std::make_pair(EpisodeStatus::kSafetyStop, "pose command rejected: " + pose.message);
+      }
+      return std::nullopt;  // the gripper stays in step with the arm: it is not moved either
+    }
+    rec.pose_sent = true;
+    rec.sent_pose = pose.sent_pose;
+    const CommandReport gripper = robot_.command_gripper(commanded.gripper_opening);
+    take_events(rec, gripper);
+    if (gripper.sent) {
+      rec.gripper_sent = true;
+      rec.sent_gripper = gripper.sent_gripper;
+    } else if (options_.stop_on_rejected_command) {
+      return std::make_pair(EpisodeStatus::kSafetyStop, "gripper command rejected: " + gripper.message);
+    }
+    rec.wait = robot_.wait(pose.id, kWaitPeriods * period);
+    if (*rec.wait == WaitResult::kStopped) {
+      // Someone else (an e-stop, the adapter's own checks) stopped the robot: do not move it again.
+      detail::append_message(rec.message, "the robot was stopped during the step");
+      return std::make_pair(EpisodeStatus::kSafetyStop, std::string("the robot was stopped during the step"));
+    }
+    return std::nullopt;  // a timeout is logged; the next command supersedes the late one
+  }
+
+  static std::string check_plan(const std::vector<policy::PlanStep>& plan) {
+    if (plan.empty()) return "the planner returned an empty plan";
+    for (size_t i = 0; i < plan.size(); ++i) {
+      if (!plan[i].ee_in_base.matrix().allFinite() || !std::isfinite(plan[i].gripper_opening)) {
+        return "plan step " + std::to_string(i) + " is not finite";
+      }
+    }
+    return {};
+  }
+
+  static void take_events(StepRecord& rec, const CommandReport& report) {
+    rec.events.insert(rec.events.end(), report.events.begin(), report.events.end());
+    detail::append_message(rec.message, report.message);
+  }
+
+  // A watchdog stop (checked by SafeRobot in capture() or by its thread) shows up in the next step's record.
+  void note_watchdog(StepRecord& rec, size_t& seen) {
+    const std::vector<LimitRecord> log = robot_.limit_log();
+    for (size_t i = seen; i < log.size(); ++i) {
+      if (log[i].event != LimitEvent::kWatchdog) continue;
+      rec.events.push_back(LimitEvent::kWatchdog);
+      detail::append_message(rec.message, std::string(to_string(LimitEvent::kWatchdog)) + ": " + log[i].message);
+    }
+    seen = log.size();
+  }
+
+  void write_line(std::ofstream& log, const StepRecord& rec) {
+    log << to_json(rec).dump() << '\n';
+    log.flush();  // a crashed run still leaves every finished step on disk
+    if (!log) {
+      throw IoError(options_.log_path + ": cannot write the episode log (step " + std::to_string(rec.step) + ")");
+    }
+  }
+
+  // Runs a robot call; a thrown exception ends the episode as kRobotError.
+  template <typename F>
+  bool guard(EpisodeResult& result, const std::string& what, F&& call) {
+    try {
+      call();
+      return true;
+    } catch (const std::exception& e) {
+      fail(result, EpisodeStatus::kRobotError, what + ": " + e.what());
+      return false;
+    }
+  }
+
+  void fail(EpisodeResult& result, EpisodeStatus status, std::string message) {
+    result.status = status;
+    result.message = std::move(message);
+    if (const std::string why = halt(); !why.empty()) result.message += "; stop() failed too: " + why;
+  }
+
+  // Stops the robot without throwing its error: returns the message of a failed stop(), empty when it worked.
+  std::string halt() {
+    try {
+      robot_.stop();
+      return {};
+    } catch (const std::exception& e) {
+      return e.what();
+    } catch (...) {
+      return "unknown exception";
+    }
+  }
+
+  SafeRobot& robot_;
+  ExecutorOptions options_;
+};
+
+}  // namespace t2a::robot
