@@ -253,7 +253,13 @@ def plan_token(translation, rotation, gripper):
 # (MALLOC_MMAP_THRESHOLD_ / MALLOC_TRIM_THRESHOLD_ / MALLOC_TOP_PAD_) so that page faults are not timed. The child
 # times, under torch.inference_mode, (a) the transformer: condition + embeddings + 12 blocks + final layer for one
 # sample (P = 400, h = 4), and (b) the ResNet18-GN encoder on one 128x128 image; warm-up, then the median of
-# --repeats runs.
+# --repeats runs. --env KEY=VALUE (repeatable) adds variables to the child's environment for variants.
+#
+# Measured here (2-core AMD EPYC VM, Debian torch 1.13 with OpenBLAS-pthread + libgomp): 1 thread 262 ms for the
+# transformer (about 34.5 GFLOP, i.e. ~130 GFLOP/s) and 13.9 ms for the encoder. At 2 threads the transformer was
+# SLOWER (median ~460 ms, very noisy): OpenBLAS's own pthread pool (sized by OMP_NUM_THREADS) and libgomp's pool
+# both spin on the same 2 cores; a lone 404x512x2048 matmul does scale (1.6x). With --env OPENBLAS_NUM_THREADS=1 at
+# 2 threads: 253 ms and 11.5 ms.
 
 BENCH_ENV = {"MALLOC_MMAP_THRESHOLD_": "10000000000", "MALLOC_TRIM_THRESHOLD_": "10000000000",
              "MALLOC_TOP_PAD_": "1000000000"}
@@ -292,12 +298,17 @@ def bench_child(threads, repeats, points):
           f"[min {enc[1]:.2f}, max {enc[2]:.2f}]; {repeats} runs", flush=True)
 
 
-def bench(thread_counts, repeats, points):
+def bench(thread_counts, repeats, points, extra_env=()):
     print(f"torch {torch.__version__}, {os.cpu_count()} CPUs", flush=True)
     for n in thread_counts:
         env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")}
         env.update(BENCH_ENV)
         env["OMP_NUM_THREADS"] = str(n)
+        for item in extra_env:
+            key, _, value = item.partition("=")
+            env[key] = value
+        if extra_env:
+            print("extra environment: " + " ".join(extra_env), flush=True)
         subprocess.run([sys.executable, os.path.abspath(__file__), "--bench-child", str(n), "--repeats", str(repeats),
                         "--points", str(points)], env=env, check=True)
 
@@ -308,12 +319,14 @@ def main():
     parser.add_argument("--threads", default="1,2", help="thread counts for --bench (comma separated)")
     parser.add_argument("--repeats", type=int, default=7, help="timed runs per measurement (median reported)")
     parser.add_argument("--points", type=int, default=400, help="number of tracks P for --bench")
+    parser.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
+                        help="extra environment variable for the --bench child (repeatable)")
     parser.add_argument("--bench-child", type=int, default=0, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.bench_child:
         bench_child(args.bench_child, args.repeats, args.points)
     elif args.bench:
-        bench([int(s) for s in args.threads.split(",")], args.repeats, args.points)
+        bench([int(s) for s in args.threads.split(",")], args.repeats, args.points, args.env)
     else:
         parser.print_help()
 
