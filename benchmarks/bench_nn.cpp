@@ -104,32 +104,7 @@ std::vector<TensorSpec> dit_specs(int depth, int d, int c) {
 
 std::vector<TensorSpec> resnet_specs() {
   std::vector<TensorSpec> s;
-  auto conv = [&](const std::string& n, std::int64_t cin, std::int64_t cout, std::int64_t k) {
-    s.push_back({n + ".weight", {cout, cin, k, k}});
-  };
-  auto gn = [&](const std::string& n, std::int64_t c) {
-    s.push_back({n + ".weight", {c}});
-    s.push_back({n + ".bias", {c}});
-  };
-  conv("conv1", 3, 64, 7);
-  gn("bn1", 64);
-  const int widths[4] = {64, 128, 256, 512};
-  int in = 64;
-  for (int l = 0; l < 4; ++l) {
-    for (int b = 0; b < 2; ++b) {
-      const std::string p = "layer" + std::to_string(l + 1) + "." + std::to_string(b);
-      const int cin = b == 0 ? in : widths[l];
-      conv(p + ".conv1", cin, widths[l], 3);
-      gn(p + ".bn1", widths[l]);
-      conv(p + ".conv2", widths[l], widths[l], 3);
-      gn(p + ".bn2", widths[l]);
-      if (b == 0 && l > 0) {
-        conv(p + ".downsample.0", cin, widths[l], 1);
-        gn(p + ".downsample.1", widths[l]);
-      }
-    }
-    in = widths[l];
-  }
+  for (auto& [name, shape] : t2a::nn::ResNet18GN::tensor_shapes()) s.push_back({name, shape});
   return s;
 }
 

@@ -20,7 +20,7 @@
 #include "track2act/core/thread_pool.hpp"
 #include "track2act/core/types.hpp"
 #include "track2act/io/safetensors.hpp"
-#include "track2act/nn/attention.hpp"
+#include "track2act/nn/adaln_blocks.hpp"
 #include "track2act/nn/gemm.hpp"
 #include "track2act/nn/layers.hpp"
 #include "track2act/nn/weights.hpp"
@@ -90,9 +90,6 @@ class DiT {
     if (freq_dim_ % 2 != 0) throw ShapeError(w.file().source() + ": odd frequency embedding size");
     const auto& ye = w.shape(pre + "y_embedder.weight");
     y_dim_ = static_cast<int>(ye.at(1));
-    const auto& f1 = w.shape(pre + "blocks.0.mlp.fc1.weight");
-    mlp_hidden_ = static_cast<int>(f1.at(0));
-
     x_embedder_.load(w, pre + "x_embedder", in_channels_, hidden_);
     t_mlp0_.load(w, pre + "t_embedder.mlp.0", freq_dim_, hidden_);
     t_mlp2_.load(w, pre + "t_embedder.mlp.2", hidden_, hidden_);
@@ -108,25 +105,14 @@ class DiT {
       pos_points_ = static_cast<int>(pe[1]);
       pos_embed_ = w.take(pre + "pos_embed", {1, pos_points_, hidden_});
     }
-    blocks_.clear();
-    for (int i = 0; w.contains(pre + "blocks." + std::to_string(i) + ".attn.qkv.weight"); ++i) {
-      const std::string b = pre + "blocks." + std::to_string(i) + ".";
-      Block blk;
-      blk.qkv.load(w, b + "attn.qkv", hidden_, 3 * hidden_);
-      blk.proj.load(w, b + "attn.proj", hidden_, hidden_);
-      blk.fc1.load(w, b + "mlp.fc1", hidden_, mlp_hidden_);
-      blk.fc2.load(w, b + "mlp.fc2", mlp_hidden_, hidden_);
-      blk.ada.load(w, b + "adaLN_modulation.1", hidden_, 6 * hidden_);
-      blocks_.push_back(std::move(blk));
-    }
-    if (blocks_.empty()) throw NotFoundError(w.file().source() + ": no tensor '" + pre + "blocks.0.attn.qkv.weight'");
+    blocks_.load_from(w, pre + "blocks.", hidden_, heads_);
     final_ada_.load(w, pre + "final_layer.adaLN_modulation.1", hidden_, 2 * hidden_);
     final_linear_.load(w, pre + "final_layer.linear", hidden_, out_channels_);
     pool_ = options.pool ? options.pool : std::make_shared<ThreadPool>(options.num_threads);
   }
 
   int hidden_size() const { return hidden_; }
-  int depth() const { return static_cast<int>(blocks_.size()); }
+  int depth() const { return blocks_.depth(); }
   int num_heads() const { return heads_; }
   int in_channels() const { return in_channels_; }    // 2H
   int out_channels() const { return out_channels_; }  // 2C with learn_sigma, else C
@@ -170,10 +156,8 @@ class DiT {
     const std::size_t ps = static_cast<std::size_t>(p);
     float* xs = x_.reserve(ps * ds);
     float* a = a_.reserve(packed_a_size(p, std::max(d, in_channels_)));
-    float* hbuf = h_.reserve(packed_a_size(p, mlp_hidden_));
-    float* qkv = qkv_.reserve(ps * 3 * ds);
     float* sc = silu_c_.reserve(ds);
-    float* mod = mod_.reserve(6 * ds);
+    float* mod = mod_.reserve(2 * ds);
     float* tokens = tokens_.reserve(ps * static_cast<std::size_t>(in_channels_));
 
     // x_embedder (+ pos_embed): tokens (P, C) from x (C, P).
@@ -200,42 +184,11 @@ class DiT {
     }, pool);
     if (trace) {
       trace->x_embed = Eigen::Map<const MatrixRowF>(xs, p, d);
-      trace->blocks.clear();
     }
 
     std::copy(c, c + d, sc);
     silu_inplace(sc, ds);
-    for (auto& blk : blocks_) {
-      blk.ada.forward_vector(sc, mod, pool);
-      const float* shift_msa = mod;
-      const float* scale_msa = mod + ds;
-      const float* gate_msa = mod + 2 * ds;
-      const float* shift_mlp = mod + 3 * ds;
-      const float* scale_mlp = mod + 4 * ds;
-      const float* gate_mlp = mod + 5 * ds;
-      // x += gate_msa * attn(modulate(norm1(x)))
-      layer_norm_modulate_packed(xs, p, d, 1e-6f, shift_msa, scale_msa, a, pool);
-      gemm_packed(a, p, blk.qkv.packed_weight(), StoreBias{qkv, 3 * ds, blk.qkv.bias()}, pool);
-      attention_core(qkv, p, d, heads_, a, true, attn_scratch_, pool);
-      gemm_packed(a, p, blk.proj.packed_weight(), GatedResidual{xs, ds, blk.proj.bias(), gate_msa}, pool);
-      // x += gate_mlp * mlp(modulate(norm2(x)))
-      layer_norm_modulate_packed(xs, p, d, 1e-6f, shift_mlp, scale_mlp, a, pool);
-      const int hidden = mlp_hidden_;
-      const float* b1 = blk.fc1.bias();
-      gemm_packed(a, p, blk.fc1.packed_weight(), [&](int i0, int rows, int j0, int cols, const float* tile) {
-        alignas(64) float v[kGemmNR < 16 ? 16 : kGemmNR];  // >= one AVX-512 packet: GCC 12 warns otherwise
-        for (int r = 0; r < rows; ++r) {
-          const float* t = tile + r * kGemmNR;
-          for (int q = 0; q < cols; ++q) v[q] = t[q] + b1[j0 + q];
-          gelu_tanh_inplace(v, static_cast<std::size_t>(cols));
-          float* dst = hbuf + packed_a_index(i0 + r, j0, hidden);
-          for (int q = 0; q < cols; ++q) dst[static_cast<std::size_t>(q) * kGemmMR] = v[q];
-        }
-      }, pool);
-      zero_packed_a_padding(hbuf, p, hidden);
-      gemm_packed(hbuf, p, blk.fc2.packed_weight(), GatedResidual{xs, ds, blk.fc2.bias(), gate_mlp}, pool);
-      if (trace) trace->blocks.push_back(Eigen::Map<const MatrixRowF>(xs, p, d));
-    }
+    blocks_.forward(xs, p, sc, pool, trace ? &trace->blocks : nullptr);
 
     // Final layer: linear(modulate(norm_final(x), shift, scale)), written transposed to (out_channels, P).
     final_ada_.forward_vector(sc, mod, pool);
@@ -262,43 +215,29 @@ class DiT {
   double flops(int p) const {
     const double P = p;
     const double D = hidden_;
-    const double H = mlp_hidden_;
-    const double hd = D / heads_;
-    const double per_block = 2 * P * D * (3 * D) + 2 * P * D * D + 2 * P * D * H * 2 + 2 * D * 6 * D +
-                             heads_ * (2 * P * P * hd * 2);
-    return depth() * per_block + 2 * P * in_channels_ * D + 2 * D * 2 * D + 2 * P * D * out_channels_;
+    return blocks_.flops(p) + 2 * P * in_channels_ * D + 2 * D * 2 * D + 2 * P * D * out_channels_;
   }
 
  private:
-  struct Block {
-    Linear qkv;
-    Linear proj;
-    Linear fc1;
-    Linear fc2;
-    Linear ada;
-  };
-
   int hidden_ = 0;
   int in_channels_ = 0;
   int out_channels_ = 0;
   int heads_ = 0;
   int freq_dim_ = 256;
   int y_dim_ = 0;
-  int mlp_hidden_ = 0;
   int pos_points_ = 0;
   Linear x_embedder_;
   Linear t_mlp0_;
   Linear t_mlp2_;
   Linear y_embedder_;
   std::vector<float> pos_embed_;
-  std::vector<Block> blocks_;
+  AdaLnBlocks blocks_;
   Linear final_ada_;
   Linear final_linear_;
   std::shared_ptr<ThreadPool> pool_;
 
   // Workspace, sized on the first forward.
-  FloatBuffer x_, a_, h_, qkv_, silu_c_, mod_, tokens_, freq_, cond_hidden_, cond_;
-  std::vector<AttentionScratch> attn_scratch_;
+  FloatBuffer x_, a_, silu_c_, mod_, tokens_, freq_, cond_hidden_, cond_;
 };
 
 }  // namespace t2a::nn

@@ -7,8 +7,10 @@
 
 #include <algorithm>
 #include <cstddef>
+#include <cstdint>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "track2act/core/error.hpp"
@@ -93,6 +95,38 @@ struct ResNetTrace {
 class ResNet18GN {
  public:
   static constexpr int kEmbeddingSize = 512;
+
+  // Name and shape of every tensor (torchvision names, no prefix), for tools, tests and benchmarks that make weights.
+  static std::vector<std::pair<std::string, std::vector<std::int64_t>>> tensor_shapes() {
+    std::vector<std::pair<std::string, std::vector<std::int64_t>>> s;
+    auto conv = [&](const std::string& n, std::int64_t cin, std::int64_t cout, std::int64_t k) {
+      s.push_back({n + ".weight", {cout, cin, k, k}});
+    };
+    auto gn = [&](const std::string& n, std::int64_t c) {
+      s.push_back({n + ".weight", {c}});
+      s.push_back({n + ".bias", {c}});
+    };
+    conv("conv1", 3, 64, 7);
+    gn("bn1", 64);
+    const int widths[4] = {64, 128, 256, 512};
+    int in = 64;
+    for (int l = 0; l < 4; ++l) {
+      for (int b = 0; b < 2; ++b) {
+        const std::string p = "layer" + std::to_string(l + 1) + "." + std::to_string(b);
+        const int cin = b == 0 ? in : widths[l];
+        conv(p + ".conv1", cin, widths[l], 3);
+        gn(p + ".bn1", widths[l]);
+        conv(p + ".conv2", widths[l], widths[l], 3);
+        gn(p + ".bn2", widths[l]);
+        if (b == 0 && l > 0) {
+          conv(p + ".downsample.0", cin, widths[l], 1);
+          gn(p + ".downsample.1", widths[l]);
+        }
+      }
+      in = widths[l];
+    }
+    return s;
+  }
 
   // Loads `prefix` + the torchvision names; the caller checks the store for unused tensors.
   void load_from(WeightStore& w, const std::string& prefix) {

@@ -1,0 +1,131 @@
+// The stack of adaLN-Zero transformer blocks shared by the track DiT and the residual policy (DESIGN.md §3, §4):
+//   x += gate_msa * attn(modulate(norm1(x), shift_msa, scale_msa))
+//   x += gate_mlp * mlp(modulate(norm2(x), shift_mlp, scale_mlp)),  [shift, scale, gate]x2 = adaLN(SiLU(c))
+// norm1/norm2 are LayerNorms without affine (eps 1e-6), mlp = fc1, GELU (tanh), fc2. Tensor names under a prefix:
+// {prefix}{i}.{attn.qkv, attn.proj, mlp.fc1, mlp.fc2, adaLN_modulation.1}. Tokens are rows of x (P, D).
+// After the first forward at a given P nothing is allocated.
+#pragma once
+
+#include <cstddef>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "track2act/core/error.hpp"
+#include "track2act/core/thread_pool.hpp"
+#include "track2act/core/types.hpp"
+#include "track2act/nn/attention.hpp"
+#include "track2act/nn/gemm.hpp"
+#include "track2act/nn/layers.hpp"
+#include "track2act/nn/weights.hpp"
+
+namespace t2a::nn {
+
+class AdaLnBlocks {
+ public:
+  // Loads blocks {prefix}0, {prefix}1, ... until one is missing; at least one must exist.
+  void load_from(WeightStore& w, const std::string& prefix, int hidden, int heads) {
+    if (heads <= 0 || hidden % heads != 0) {
+      throw InvalidArgument(w.file().source() + ": hidden size " + std::to_string(hidden) +
+                            " does not split into " + std::to_string(heads) + " heads");
+    }
+    hidden_ = hidden;
+    heads_ = heads;
+    blocks_.clear();
+    if (!w.contains(prefix + "0.attn.qkv.weight")) {
+      throw NotFoundError(w.file().source() + ": no tensor '" + prefix + "0.attn.qkv.weight'");
+    }
+    const auto& f1 = w.shape(prefix + "0.mlp.fc1.weight");
+    if (f1.size() != 2) throw ShapeError(w.file().source() + ": tensor '" + prefix + "0.mlp.fc1.weight' is not 2-D");
+    mlp_hidden_ = static_cast<int>(f1[0]);
+    for (int i = 0; w.contains(prefix + std::to_string(i) + ".attn.qkv.weight"); ++i) {
+      const std::string b = prefix + std::to_string(i) + ".";
+      Block blk;
+      blk.qkv.load(w, b + "attn.qkv", hidden_, 3 * hidden_);
+      blk.proj.load(w, b + "attn.proj", hidden_, hidden_);
+      blk.fc1.load(w, b + "mlp.fc1", hidden_, mlp_hidden_);
+      blk.fc2.load(w, b + "mlp.fc2", mlp_hidden_, hidden_);
+      blk.ada.load(w, b + "adaLN_modulation.1", hidden_, 6 * hidden_);
+      blocks_.push_back(std::move(blk));
+    }
+  }
+
+  int depth() const { return static_cast<int>(blocks_.size()); }
+  int hidden_size() const { return hidden_; }
+  int num_heads() const { return heads_; }
+  int mlp_hidden_size() const { return mlp_hidden_; }
+
+  // Runs every block on x (P, D) row-major, in place; silu_c = SiLU(c) (D). With `trace`, x after every block.
+  void forward(float* xs, int p, const float* silu_c, ThreadPool* pool, std::vector<MatrixRowF>* trace = nullptr) {
+    const int d = hidden_;
+    const std::size_t ds = static_cast<std::size_t>(d);
+    const std::size_t ps = static_cast<std::size_t>(p);
+    float* a = a_.reserve(packed_a_size(p, d));
+    float* hbuf = h_.reserve(packed_a_size(p, mlp_hidden_));
+    float* qkv = qkv_.reserve(ps * 3 * ds);
+    float* mod = mod_.reserve(6 * ds);
+    if (trace) trace->clear();
+    for (auto& blk : blocks_) {
+      blk.ada.forward_vector(silu_c, mod, pool);
+      const float* shift_msa = mod;
+      const float* scale_msa = mod + ds;
+      const float* gate_msa = mod + 2 * ds;
+      const float* shift_mlp = mod + 3 * ds;
+      const float* scale_mlp = mod + 4 * ds;
+      const float* gate_mlp = mod + 5 * ds;
+      // x += gate_msa * attn(modulate(norm1(x)))
+      layer_norm_modulate_packed(xs, p, d, 1e-6f, shift_msa, scale_msa, a, pool);
+      gemm_packed(a, p, blk.qkv.packed_weight(), StoreBias{qkv, 3 * ds, blk.qkv.bias()}, pool);
+      attention_core(qkv, p, d, heads_, a, true, attn_scratch_, pool);
+      gemm_packed(a, p, blk.proj.packed_weight(), GatedResidual{xs, ds, blk.proj.bias(), gate_msa}, pool);
+      // x += gate_mlp * mlp(modulate(norm2(x)))
+      layer_norm_modulate_packed(xs, p, d, 1e-6f, shift_mlp, scale_mlp, a, pool);
+      const int hidden = mlp_hidden_;
+      const float* b1 = blk.fc1.bias();
+      gemm_packed(a, p, blk.fc1.packed_weight(), [&](int i0, int rows, int j0, int cols, const float* tile) {
+        alignas(64) float v[kGemmNR < 16 ? 16 : kGemmNR];  // >= one AVX-512 packet: GCC 12 warns otherwise
+        for (int r = 0; r < rows; ++r) {
+          const float* t = tile + r * kGemmNR;
+          for (int q = 0; q < cols; ++q) v[q] = t[q] + b1[j0 + q];
+          gelu_tanh_inplace(v, static_cast<std::size_t>(cols));
+          float* dst = hbuf + packed_a_index(i0 + r, j0, hidden);
+          for (int q = 0; q < cols; ++q) dst[static_cast<std::size_t>(q) * kGemmMR] = v[q];
+        }
+      }, pool);
+      zero_packed_a_padding(hbuf, p, hidden);
+      gemm_packed(hbuf, p, blk.fc2.packed_weight(), GatedResidual{xs, ds, blk.fc2.bias(), gate_mlp}, pool);
+      if (trace) trace->push_back(Eigen::Map<const MatrixRowF>(xs, p, d));
+    }
+  }
+
+  // Floating-point operations of forward() at P tokens (multiply-adds count 2).
+  double flops(int p) const {
+    const double P = p;
+    const double D = hidden_;
+    const double H = mlp_hidden_;
+    const double hd = D / heads_;
+    const double per_block = 2 * P * D * (3 * D) + 2 * P * D * D + 2 * P * D * H * 2 + 2 * D * 6 * D +
+                             heads_ * (2 * P * P * hd * 2);
+    return depth() * per_block;
+  }
+
+ private:
+  struct Block {
+    Linear qkv;
+    Linear proj;
+    Linear fc1;
+    Linear fc2;
+    Linear ada;
+  };
+
+  int hidden_ = 0;
+  int heads_ = 0;
+  int mlp_hidden_ = 0;
+  std::vector<Block> blocks_;
+  FloatBuffer a_, h_, qkv_, mod_;  // workspace, sized on the first forward
+  std::vector<AttentionScratch> attn_scratch_;
+};
+
+}  // namespace t2a::nn
