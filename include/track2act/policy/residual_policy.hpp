@@ -1,0 +1,289 @@
+// The residual policy network (DESIGN.md §4; the reference does not release one, this library defines it).
+// A DiT-style transformer over P track tokens followed by h plan tokens, conditioned through adaLN on the current
+// image, the goal image and the control step; the last h output tokens give h actions of 7 values (translation,
+// rotation vector, gripper): residuals over the open-loop plan, or absolute actions in the "actions" mode.
+//
+// Tensor names (float32; tools/t2a_reference_policy.py is the PyTorch twin that writes them):
+//   vision_encoder.*                  optional ResNet18-GN of the track model (same names), for I_t and G
+//   track_embedder.{weight,bias}      (D, 2H), (D)   a track token: the 2H values of one track in the model layout
+//                                                    (channel 2t + k), in 128x128 model pixels, normalised (lo, hi)
+//   plan_embedder.{weight,bias}       (D, 10), (D)   a plan token: policy::plan_token (translation, 6D rotation,
+//                                                    gripper) of the open-loop step t + k, base frame
+//   plan_pos_embed                    (1, h, D)      added to the plan tokens (their order); its shape gives h
+//   t_embedder.mlp.{0,2}.{weight,bias}               the DiT timestep embedder of the control step index t
+//   y_embedder.{weight,bias}          (D, 1024)      on concat(emb(I_t), emb(G))
+//   blocks.{i}.*                                     adaLN-Zero blocks exactly as the track DiT (adaln_blocks.hpp)
+//   final_layer.adaLN_modulation.1    (2D, D)        shift, scale of the final LayerNorm (on SiLU(c))
+//   final_layer.fc1 (D, D), final_layer.fc2 (7, D)   the output MLP (GELU tanh between), on the last h tokens
+// Condition c = t_embedder(t) + y_embedder(concat(z_t, z_g)). Metadata: architecture =
+// "track2act-residual-policy", num_heads, horizon (H), plan_horizon (h), mode ("residual" | "actions"),
+// coord_lo, coord_hi. Zero-initialised fc2 and adaLN layers (an untrained policy) return exactly zero.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <tuple>
+#include <utility>
+#include <vector>
+
+#include "track2act/core/error.hpp"
+#include "track2act/core/thread_pool.hpp"
+#include "track2act/core/tracks.hpp"
+#include "track2act/core/types.hpp"
+#include "track2act/io/safetensors.hpp"
+#include "track2act/nn/adaln_blocks.hpp"
+#include "track2act/nn/dit.hpp"
+#include "track2act/nn/gemm.hpp"
+#include "track2act/nn/layers.hpp"
+#include "track2act/nn/resnet.hpp"
+#include "track2act/nn/weights.hpp"
+#include "track2act/policy/residual.hpp"
+
+namespace t2a::policy {
+
+struct ResidualPolicyOptions {
+  int num_heads = 0;                 // 0: from the metadata 'num_heads' (an error when absent)
+  bool allow_extra_tensors = false;  // ignore unknown tensors instead of refusing the file
+  int num_threads = 0;               // size of the policy's own thread pool (0 = all cores), when `pool` is null
+  std::shared_ptr<ThreadPool> pool;  // a pool to share with other models
+};
+
+// The size of a policy (the paper's by default), for tensor_shapes().
+struct ResidualPolicyConfig {
+  int hidden = 512;
+  int depth = 12;
+  int heads = 8;
+  int horizon = 8;       // H, steps per track
+  int plan_horizon = 4;  // h
+};
+
+// Intermediates of one forward, for tests (copies; the normal forward does not make them).
+struct ResidualPolicyTrace {
+  std::vector<float> condition;        // c (D)
+  MatrixRowF tokens;                   // (P + h, D) after the embedders
+  std::vector<MatrixRowF> blocks;      // (P + h, D) after every block
+};
+
+class ResidualPolicy {
+ public:
+  static constexpr int kPlanTokenSize = 10;
+  static constexpr int kActionSize = ActionDelta::kSize;
+  static constexpr int kImageSize = 128;  // the encoder's input, as the track model's
+
+  ResidualPolicy() = default;
+
+  static ResidualPolicy load(const std::string& path, const ResidualPolicyOptions& options = {}) {
+    const auto file = io::SafeTensors::open(path);
+    return load(file, options);
+  }
+
+  // Loads every tensor (weights are copied into packed form, so `file` may go away afterwards).
+  static ResidualPolicy load(const io::SafeTensors& file, const ResidualPolicyOptions& options = {}) {
+    nn::WeightStore w(file);
+    ResidualPolicy m;
+    m.load_from(w, options);
+    w.check_all_used(options.allow_extra_tensors, "the residual policy");
+    return m;
+  }
+
+  // Name and shape of every tensor of a policy of this size except the encoder's, in a fixed order (for tools that
+  // write weights, and tests and benchmarks that make them).
+  static std::vector<std::pair<std::string, std::vector<std::int64_t>>> tensor_shapes(const ResidualPolicyConfig& c) {
+    const std::int64_t D = c.hidden;
+    std::vector<std::pair<std::string, std::vector<std::int64_t>>> t = {
+        {"track_embedder.weight", {D, 2 * c.horizon}}, {"track_embedder.bias", {D}},
+        {"plan_embedder.weight", {D, kPlanTokenSize}}, {"plan_embedder.bias", {D}},
+        {"plan_pos_embed", {1, c.plan_horizon, D}},    {"t_embedder.mlp.0.weight", {D, 256}},
+        {"t_embedder.mlp.0.bias", {D}},                {"t_embedder.mlp.2.weight", {D, D}},
+        {"t_embedder.mlp.2.bias", {D}},                {"y_embedder.weight", {D, 2 * nn::ResNet18GN::kEmbeddingSize}},
+        {"y_embedder.bias", {D}},
+    };
+    for (int i = 0; i < c.depth; ++i) {
+      const std::string b = "blocks." + std::to_string(i) + ".";
+      for (const auto& [name, rows, cols] : std::vector<std::tuple<const char*, std::int64_t, std::int64_t>>{
+               {"attn.qkv", 3 * D, D}, {"attn.proj", D, D}, {"mlp.fc1", 4 * D, D}, {"mlp.fc2", D, 4 * D},
+               {"adaLN_modulation.1", 6 * D, D}}) {
+        t.push_back({b + name + ".weight", {rows, cols}});
+        t.push_back({b + name + ".bias", {rows}});
+      }
+    }
+    t.push_back({"final_layer.adaLN_modulation.1.weight", {2 * D, D}});
+    t.push_back({"final_layer.adaLN_modulation.1.bias", {2 * D}});
+    t.push_back({"final_layer.fc1.weight", {D, D}});
+    t.push_back({"final_layer.fc1.bias", {D}});
+    t.push_back({"final_layer.fc2.weight", {kActionSize, D}});
+    t.push_back({"final_layer.fc2.bias", {kActionSize}});
+    return t;
+  }
+
+  int hidden_size() const { return hidden_; }
+  int depth() const { return blocks_.depth(); }
+  int num_heads() const { return blocks_.num_heads(); }
+  int horizon() const { return track_channels_ / 2; }  // H: steps per track
+  int plan_horizon() const { return plan_h_; }          // h: plan tokens in, actions out
+  ControlMode mode() const { return mode_; }
+  const CoordinateNormalization& normalization() const { return norm_; }
+  bool has_encoder() const { return has_encoder_; }
+  const std::shared_ptr<ThreadPool>& thread_pool() const { return pool_; }
+
+  // z (512) = encoder(image), image (3, 128, 128) planar, values 0..255.
+  void encode(const float* image_chw, float* z) {
+    if (!has_encoder_) throw NotFoundError("ResidualPolicy::encode: the weights hold no 'vision_encoder' tensors");
+    encoder_.forward(image_chw, kImageSize, kImageSize, z);
+  }
+
+  // out (h, 7) row-major = policy(tracks (2H, P) normalised model layout, plan (h, 10) row-major, step, z_cur,
+  // z_goal (512 each)). Nothing is allocated after the first call at a given P.
+  void forward(const float* tracks, int p, const float* plan, float step, const float* z_cur, const float* z_goal,
+               float* out, ResidualPolicyTrace* trace = nullptr) {
+    if (p <= 0) throw InvalidArgument("ResidualPolicy::forward: " + std::to_string(p) + " tracks");
+    if (!std::isfinite(step)) throw InvalidArgument("ResidualPolicy::forward: the control step is not finite");
+    ThreadPool* pool = pool_.get();
+    const int d = hidden_;
+    const int h = plan_h_;
+    const int n = p + h;
+    const int C = track_channels_;
+    const std::size_t ds = static_cast<std::size_t>(d);
+    const std::size_t ps = static_cast<std::size_t>(p);
+    const std::size_t cs = static_cast<std::size_t>(C);
+    float* xs = x_.reserve(static_cast<std::size_t>(n) * ds);
+    float* a = a_.reserve(nn::packed_a_size(std::max(p, h), std::max({d, C, kPlanTokenSize})));
+    float* tokens = tokens_.reserve(ps * cs);
+    float* c = cond_.reserve(ds);
+    float* sc = silu_c_.reserve(ds);
+    float* mod = mod_.reserve(2 * ds);
+    float* z = z_.reserve(2 * nn::ResNet18GN::kEmbeddingSize);
+    float* y1 = y1_.reserve(static_cast<std::size_t>(h) * ds);
+
+    // Condition: c = t_embedder(step) + y_embedder(concat(z_cur, z_goal)).
+    std::copy(z_cur, z_cur + nn::ResNet18GN::kEmbeddingSize, z);
+    std::copy(z_goal, z_goal + nn::ResNet18GN::kEmbeddingSize, z + nn::ResNet18GN::kEmbeddingSize);
+    float* t_emb = temb_.reserve(ds);
+    embed_step(step, t_emb);
+    y_embedder_.forward_vector(z, c, pool);
+    for (int j = 0; j < d; ++j) c[j] += t_emb[j];
+
+    // Track tokens (P, D) from tracks (2H, P).
+    for (int ch = 0; ch < C; ++ch) {
+      for (int i = 0; i < p; ++i) tokens[static_cast<std::size_t>(i) * cs + static_cast<std::size_t>(ch)] =
+          tracks[static_cast<std::size_t>(ch) * ps + static_cast<std::size_t>(i)];
+    }
+    nn::pack_a(tokens, p, C, cs, a);
+    nn::gemm_packed(a, p, track_embedder_.packed_weight(), nn::StoreBias{xs, ds, track_embedder_.bias()}, pool);
+    // Plan tokens (h, D) after them, plus their position embedding.
+    float* xp = xs + ps * ds;
+    nn::pack_a(plan, h, kPlanTokenSize, kPlanTokenSize, a);
+    nn::gemm_packed(a, h, plan_embedder_.packed_weight(), nn::StoreBias{xp, ds, plan_embedder_.bias()}, pool);
+    for (std::size_t i = 0; i < static_cast<std::size_t>(h) * ds; ++i) xp[i] += plan_pos_embed_[i];
+    if (trace) {
+      trace->condition.assign(c, c + d);
+      trace->tokens = Eigen::Map<const MatrixRowF>(xs, n, d);
+    }
+
+    std::copy(c, c + d, sc);
+    nn::silu_inplace(sc, ds);
+    blocks_.forward(xs, n, sc, pool, trace ? &trace->blocks : nullptr);
+
+    // Output MLP on the last h tokens: fc2(GELU(fc1(modulate(norm(x), shift, scale)))).
+    final_ada_.forward_vector(sc, mod, pool);
+    nn::layer_norm_modulate_packed(xp, h, d, 1e-6f, mod, mod + ds, a, pool);
+    nn::gemm_packed(a, h, final_fc1_.packed_weight(), nn::StoreBias{y1, ds, final_fc1_.bias()}, pool);
+    nn::gelu_tanh_inplace(y1, static_cast<std::size_t>(h) * ds);
+    final_fc2_.forward(y1, h, out, a, pool);
+  }
+
+  // Floating-point operations of one forward at P tracks (multiply-adds count 2), encoder not included.
+  double flops(int p) const {
+    const double D = hidden_;
+    return blocks_.flops(p + plan_h_) + 2.0 * p * track_channels_ * D + 2.0 * plan_h_ * kPlanTokenSize * D +
+           2.0 * D * (1024 + 256 + D + 2 * D) + 2.0 * plan_h_ * D * (D + kActionSize);
+  }
+
+ private:
+  void load_from(nn::WeightStore& w, const ResidualPolicyOptions& options) {
+    const std::string& src = w.file().source();
+    const std::string arch = w.file().metadata_or("architecture", "track2act-residual-policy");
+    if (arch != "track2act-residual-policy") {
+      throw FormatError(src + ": metadata architecture is '" + arch + "', not 'track2act-residual-policy'");
+    }
+    const auto& te = w.shape("track_embedder.weight");
+    if (te.size() != 2 || te[1] < 2 || te[1] % 2 != 0) {
+      throw ShapeError(src + ": tensor 'track_embedder.weight' has shape " + io::shape_string(te) +
+                       ", expected (D, 2H)");
+    }
+    hidden_ = static_cast<int>(te[0]);
+    track_channels_ = static_cast<int>(te[1]);
+    const auto& pe = w.shape("plan_pos_embed");
+    if (pe.size() != 3 || pe[0] != 1 || pe[1] < 1 || pe[2] != hidden_) {
+      throw ShapeError(src + ": tensor 'plan_pos_embed' has shape " + io::shape_string(pe) + ", expected (1, h, " +
+                       std::to_string(hidden_) + ")");
+    }
+    plan_h_ = static_cast<int>(pe[1]);
+    const int heads = options.num_heads > 0 ? options.num_heads : nn::metadata_positive_int(w.file(), "num_heads", 0);
+    if (heads <= 0) {
+      throw InvalidArgument(src + ": the head count is neither in the metadata ('num_heads') nor given in the options");
+    }
+    const std::string mode = w.file().metadata_or("mode", "residual");
+    if (mode != "residual" && mode != "actions") {
+      throw FormatError(src + ": metadata mode is '" + mode + "', expected 'residual' or 'actions'");
+    }
+    mode_ = mode == "residual" ? ControlMode::kResidual : ControlMode::kActions;
+    try {
+      norm_.lo = std::stof(w.file().metadata_or("coord_lo", "0"));
+      norm_.hi = std::stof(w.file().metadata_or("coord_hi", "96"));
+    } catch (const std::exception&) {
+      throw FormatError(src + ": metadata coord_lo / coord_hi are not numbers");
+    }
+    norm_.validate();
+    const auto& f0 = w.shape("t_embedder.mlp.0.weight");
+    freq_dim_ = static_cast<int>(f0.at(1));
+    if (freq_dim_ % 2 != 0) throw ShapeError(src + ": odd frequency embedding size");
+
+    track_embedder_.load(w, "track_embedder", track_channels_, hidden_);
+    plan_embedder_.load(w, "plan_embedder", kPlanTokenSize, hidden_);
+    plan_pos_embed_ = w.take("plan_pos_embed", {1, plan_h_, hidden_});
+    t_mlp0_.load(w, "t_embedder.mlp.0", freq_dim_, hidden_);
+    t_mlp2_.load(w, "t_embedder.mlp.2", hidden_, hidden_);
+    y_embedder_.load(w, "y_embedder", 2 * nn::ResNet18GN::kEmbeddingSize, hidden_);
+    blocks_.load_from(w, "blocks.", hidden_, heads);
+    final_ada_.load(w, "final_layer.adaLN_modulation.1", hidden_, 2 * hidden_);
+    final_fc1_.load(w, "final_layer.fc1", hidden_, hidden_);
+    final_fc2_.load(w, "final_layer.fc2", hidden_, kActionSize);
+    pool_ = options.pool ? options.pool : std::make_shared<ThreadPool>(options.num_threads);
+    has_encoder_ = w.contains("vision_encoder.conv1.weight");
+    if (has_encoder_) {
+      encoder_.load_from(w, "vision_encoder.");
+      encoder_.set_thread_pool(pool_);
+    }
+  }
+
+  void embed_step(float step, float* t_emb) {
+    float* freq = freq_.reserve(static_cast<std::size_t>(freq_dim_));
+    float* hid = temb_hidden_.reserve(static_cast<std::size_t>(hidden_));
+    nn::timestep_frequency_embedding(step, freq_dim_, freq);
+    t_mlp0_.forward_vector(freq, hid, pool_.get());
+    nn::silu_inplace(hid, static_cast<std::size_t>(hidden_));
+    t_mlp2_.forward_vector(hid, t_emb, pool_.get());
+  }
+
+  int hidden_ = 0;
+  int track_channels_ = 0;  // 2H
+  int plan_h_ = 0;
+  int freq_dim_ = 256;
+  ControlMode mode_ = ControlMode::kResidual;
+  CoordinateNormalization norm_;
+  bool has_encoder_ = false;
+  nn::ResNet18GN encoder_;
+  nn::Linear track_embedder_, plan_embedder_, t_mlp0_, t_mlp2_, y_embedder_, final_ada_, final_fc1_, final_fc2_;
+  std::vector<float> plan_pos_embed_;
+  nn::AdaLnBlocks blocks_;
+  std::shared_ptr<ThreadPool> pool_;
+  // Workspace, sized on the first forward.
+  nn::FloatBuffer x_, a_, tokens_, cond_, silu_c_, mod_, z_, y1_, temb_, freq_, temb_hidden_;
+};
+
+}  // namespace t2a::policy
