@@ -72,3 +72,39 @@ TEST(OpenLoopPlan, BadInputIsRefused) {
   EXPECT_THROW(t2a::policy::open_loop_plan({Se3d(), bad}, Pose::Identity(), Pose::Identity(), Eigen::Vector3d::Zero()),
                t2a::InvalidArgument);
 }
+
+TEST(DensifyPlan, StepsStayWithinTheLimitsAndEndOnEveryWaypoint) {
+  using t2a::policy::PlanPhase;
+  using t2a::policy::PlanStep;
+  Pose e0 = Pose::Identity();
+  e0.translation() = Eigen::Vector3d(0.3, 0.0, 0.3);
+  Pose a = e0;
+  a.translation() = Eigen::Vector3d(0.5, 0.1, 0.1);
+  Pose b = a;
+  b.linear() = Eigen::AngleAxisd(0.5, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const std::vector<PlanStep> waypoints = {{a, 1.0, PlanPhase::kGrasp}, {a, 0.0, PlanPhase::kGrasp},
+                                           {b, 0.0, PlanPhase::kMove}};
+  t2a::policy::DensifyOptions o;
+  o.max_translation = 0.03;
+  o.max_rotation = 0.1;
+  o.grasp_dwell_steps = 2;
+  const auto steps = t2a::policy::densify_plan(waypoints, e0, 1.0, o);
+  // 0.3 m to a: 10 steps; closing: 1 + 2 dwell; the 0.5 rad turn: 5 steps.
+  ASSERT_EQ(steps.size(), 10u + 3u + 5u);
+  Pose prev = e0;
+  for (const auto& s : steps) {
+    EXPECT_LE((s.ee_in_base.translation() - prev.translation()).norm(), o.max_translation + 1e-12);
+    EXPECT_LE(Eigen::Quaterniond(s.ee_in_base.linear()).angularDistance(Eigen::Quaterniond(prev.linear())),
+              o.max_rotation + 1e-12);
+    prev = s.ee_in_base;
+  }
+  EXPECT_TRUE(steps[9].ee_in_base.isApprox(a));
+  EXPECT_EQ(steps[8].gripper_opening, 1.0);  // the gripper changes on arrival, then holds for the dwell
+  EXPECT_EQ(steps[10].gripper_opening, 0.0);
+  EXPECT_EQ(steps[12].gripper_opening, 0.0);
+  EXPECT_TRUE(steps[12].ee_in_base.isApprox(a));
+  EXPECT_TRUE(steps.back().ee_in_base.isApprox(b));
+  EXPECT_EQ(steps.back().phase, PlanPhase::kMove);
+  o.max_translation = 0.0;
+  EXPECT_THROW(t2a::policy::densify_plan(waypoints, e0, 1.0, o), t2a::InvalidArgument);
+}

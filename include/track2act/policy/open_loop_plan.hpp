@@ -11,6 +11,8 @@
 
 #include <Eigen/Geometry>
 
+#include <algorithm>
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -85,6 +87,51 @@ inline std::vector<PlanStep> open_loop_plan(const std::vector<geometry::Se3d>& m
     plan.push_back({a, 0.0, PlanPhase::kMove});
   }
   return plan;
+}
+
+struct DensifyOptions {
+  double max_translation = 0.03;  // m between consecutive control steps
+  double max_rotation = 0.15;     // rad between consecutive control steps
+  int grasp_dwell_steps = 3;      // extra steps holding still where the gripper changes (fingers need time)
+};
+
+// Time-parameterises a plan for a fixed control rate: one entry per control step, starting from the current
+// end-effector pose `e0` (with its opening), consecutive entries at most max_translation / max_rotation apart
+// (straight lines and slerps between the waypoints), and the waypoint where the gripper changes repeated
+// grasp_dwell_steps times. Each entry keeps the phase and gripper opening of the waypoint it leads to.
+inline std::vector<PlanStep> densify_plan(const std::vector<PlanStep>& waypoints, const Pose& e0, double e0_opening,
+                                          const DensifyOptions& options = {}) {
+  if (!(options.max_translation > 0.0) || !(options.max_rotation > 0.0) || options.grasp_dwell_steps < 0) {
+    throw InvalidArgument("densify_plan: need positive step limits and a non-negative dwell");
+  }
+  if (!e0.matrix().allFinite()) throw InvalidArgument("densify_plan: the start pose is not finite");
+  std::vector<PlanStep> out;
+  Pose from = e0;
+  double opening = e0_opening;
+  for (const PlanStep& to : waypoints) {
+    if (!to.ee_in_base.matrix().allFinite()) throw InvalidArgument("densify_plan: a waypoint is not finite");
+    const Eigen::Quaterniond qa(from.linear()), qb(to.ee_in_base.linear());
+    const double distance = (to.ee_in_base.translation() - from.translation()).norm();
+    const double angle = qa.angularDistance(qb);
+    const int n = std::max(1, static_cast<int>(std::ceil(std::max(distance / options.max_translation,
+                                                                  angle / options.max_rotation) - 1e-9)));
+    for (int k = 1; k <= n; ++k) {
+      const double s = static_cast<double>(k) / n;
+      PlanStep step = to;
+      if (k < n) {
+        step.ee_in_base.linear() = qa.slerp(s, qb).toRotationMatrix();
+        step.ee_in_base.translation() = (1 - s) * from.translation() + s * to.ee_in_base.translation();
+        step.gripper_opening = opening;  // the gripper changes only on arrival
+      }
+      out.push_back(step);
+    }
+    if (to.gripper_opening != opening) {
+      for (int k = 0; k < options.grasp_dwell_steps; ++k) out.push_back(to);
+    }
+    from = to.ee_in_base;
+    opening = to.gripper_opening;
+  }
+  return out;
 }
 
 }  // namespace t2a::policy
