@@ -3,3 +3,7 @@ include(${PROJECT_SOURCE_DIR}/examples/sim/sim.cmake)
 t2a_add_test(t2a_tests_sim test_sim.cpp)
 target_link_libraries(t2a_tests_sim PRIVATE track2act_sim)
 target_compile_definitions(t2a_tests_sim PRIVATE T2A_TASK_DIR="${PROJECT_SOURCE_DIR}/examples/sim/tasks")
+# The full pipeline on the simulated robot: expert, oracle tracks, untrained residual policy.
+t2a_add_test(t2a_tests_pipeline test_pipeline.cpp)
+target_link_libraries(t2a_tests_pipeline PRIVATE track2act_sim)
+target_compile_definitions(t2a_tests_pipeline PRIVATE T2A_TASK_DIR="${PROJECT_SOURCE_DIR}/examples/sim/tasks")

@@ -45,10 +45,12 @@ struct ObjectSpec {
   Eigen::Vector3d color2{0.95, 0.9, 0.3};
 };
 
+// The default view: close enough that a 6 cm box covers a dozen points of the 20x20 query grid (Algorithm 1
+// needs at least 6 on a rigid group), wide enough for every shipped task's objects and their goals.
 struct CameraSpec {
-  Eigen::Vector3d position{0.15, -0.42, 0.5};
-  Eigen::Vector3d target{0.62, 0.02, 0.05};
-  double fovy_deg = 55.0;
+  Eigen::Vector3d position{0.22, -0.36, 0.45};
+  Eigen::Vector3d target{0.62, 0.02, 0.06};
+  double fovy_deg = 40.0;
   int image_size = 256;  // square RGB-D images
 };
 

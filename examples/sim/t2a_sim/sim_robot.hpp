@@ -2,7 +2,7 @@
 // gripper: each command moves it on a straight line (and a slerp) from where it is to the target,
 // arriving after the command's duration or later when the speed limits demand it, while physics
 // steps at the model's 2 ms. Grasping switches on a weld constraint between gripper and object when
-// the gripper closes with the object's handle site within reach (so a drawer still slides and a door
+// the gripper closes with the pinch point within reach of the object's surface or its handle site (so a drawer still slides and a door
 // still swings only along their joints: the weld pulls, the joints constrain), and off when it opens.
 #pragma once
 
@@ -12,6 +12,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <optional>
 #include <string>
 
@@ -21,6 +22,7 @@ struct SimRobotOptions {
   double max_speed = 0.5;          // m/s of the gripper
   double max_angular_speed = 2.0;  // rad/s
   double grasp_reach = 0.05;       // m between the pinch site and an object's handle site
+  double surface_reach = 0.02;     // m between the pinch site and an object's surface
 };
 
 class SimRobot final : public robot::RobotInterface {
@@ -136,13 +138,42 @@ class SimRobot final : public robot::RobotInterface {
     quat[0] = q.w(), quat[1] = q.x(), quat[2] = q.y(), quat[3] = q.z();
   }
 
+  // Distance from `p` to the nearest geom of `body` (boxes exact; spheres, cylinders and capsules by their
+  // bounding boxes), or infinity when the body has no geoms.
+  double distance_to_body(int body, const Eigen::Vector3d& p) const {
+    const mjModel* m = world_.model();
+    const mjData* d = world_.data();
+    double best = std::numeric_limits<double>::infinity();
+    for (int g = 0; g < m->ngeom; ++g) {
+      if (m->geom_bodyid[g] != body) continue;
+      const double* sz = m->geom_size + 3 * g;
+      Eigen::Vector3d half;
+      switch (m->geom_type[g]) {
+        case mjGEOM_BOX: half = Eigen::Vector3d(sz[0], sz[1], sz[2]); break;
+        case mjGEOM_SPHERE: half = Eigen::Vector3d::Constant(sz[0]); break;
+        case mjGEOM_CAPSULE: half = Eigen::Vector3d(sz[0], sz[0], sz[1] + sz[0]); break;
+        case mjGEOM_CYLINDER: half = Eigen::Vector3d(sz[0], sz[0], sz[1]); break;
+        default: continue;
+      }
+      const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> R(d->geom_xmat + 9 * g);
+      const Eigen::Map<const Eigen::Vector3d> c(d->geom_xpos + 3 * g);
+      const Eigen::Vector3d local = R.transpose() * (p - c);
+      best = std::min(best, (local - local.cwiseMax(-half).cwiseMin(half)).norm());
+    }
+    return best;
+  }
+
+  // Welds the object whose surface (or handle site) is nearest the pinch point, if within reach.
   void try_grasp() {
     const Eigen::Vector3d pinch = world_.site_position("pinch");
-    double best = options_.grasp_reach;
+    double best = std::numeric_limits<double>::infinity();
     const ObjectSpec* chosen = nullptr;
     for (const auto& o : world_.scene().objects) {
-      const double d = (world_.site_position(o.name + "_handle") - pinch).norm();
-      if (d < best) best = d, chosen = &o;
+      const double to_handle = (world_.site_position(o.name + "_handle") - pinch).norm();
+      const double to_surface = distance_to_body(world_.id(mjOBJ_BODY, o.name), pinch);
+      // Rank by how far inside its reach each object is.
+      const double margin = std::min(to_handle - options_.grasp_reach, to_surface - options_.surface_reach);
+      if (margin < 0.0 && margin < best) best = margin, chosen = &o;
     }
     if (chosen == nullptr) return;
     // Weld at the current relative pose: relpose = pose of the object in the gripper frame.

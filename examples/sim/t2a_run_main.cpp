@@ -1,0 +1,141 @@
+// t2a-run: one episode of the full pipeline on the simulated robot.
+//   t2a-run --task TASK.json [--track-weights M.safetensors | --oracle-tracks | --expert]
+//           [--policy-weights R.safetensors] [--mode open-loop|residual|actions] [--steps N] [--seed S]
+//           [--jitter M] [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--threads T] [--out DIR] [--frames]
+// Prints success, the final object error against the goal, and where the log and images are.
+#include <t2a_sim/episode.hpp>
+
+#include <track2act/diffusion/samplers.hpp>
+
+#include <cstdio>
+#include <cstdlib>
+#include <map>
+#include <string>
+
+namespace {
+
+const char* kUsage =
+    "usage: t2a-run --task TASK.json [--track-weights M.safetensors | --oracle-tracks | --expert]\n"
+    "               [--policy-weights R.safetensors] [--mode open-loop|residual|actions] [--steps N] [--seed S]\n"
+    "               [--jitter M] [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--threads T] [--out DIR]\n"
+    "               [--frames]\n";
+
+long parse_int(const std::string& flag, const std::string& v, long lo, long hi) {
+  char* end = nullptr;
+  const long x = std::strtol(v.c_str(), &end, 10);
+  if (v.empty() || *end != '\0' || x < lo || x > hi) {
+    throw t2a::InvalidArgument(flag + " must be an integer in " + std::to_string(lo) + ".." + std::to_string(hi) +
+                               ", got '" + v + "'");
+  }
+  return x;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::map<std::string, std::string> a;
+  for (int i = 1; i < argc; ++i) {
+    const std::string k = argv[i];
+    if (k == "--oracle-tracks" || k == "--expert" || k == "--frames") {
+      a[k] = "1";
+    } else if (k.rfind("--", 0) == 0 && i + 1 < argc) {
+      a[k] = argv[++i];
+    } else {
+      std::fprintf(stderr, "t2a-run: unexpected argument '%s'\n%s", k.c_str(), kUsage);
+      return 2;
+    }
+  }
+  static const char* known[] = {"--task", "--track-weights", "--oracle-tracks", "--expert", "--policy-weights",
+                                "--mode", "--steps", "--seed", "--jitter", "--sampler", "--sampling-steps",
+                                "--threads", "--out", "--frames"};
+  for (const auto& [k, v] : a) {
+    bool ok = false;
+    for (const char* n : known) ok = ok || k == n;
+    if (!ok) {
+      std::fprintf(stderr, "t2a-run: unknown option '%s'\n%s", k.c_str(), kUsage);
+      return 2;
+    }
+  }
+  if (!a.count("--task")) {
+    std::fprintf(stderr, "t2a-run: --task is required\n%s", kUsage);
+    return 2;
+  }
+  try {
+    const int sources = static_cast<int>(a.count("--track-weights") + a.count("--oracle-tracks") + a.count("--expert"));
+    if (sources != 1) {
+      throw t2a::InvalidArgument("give exactly one of --track-weights FILE, --oracle-tracks, --expert");
+    }
+    const auto task = t2a::sim::load_task(a["--task"]);
+    t2a::sim::EpisodeConfig config;
+    const int threads = a.count("--threads") ? static_cast<int>(parse_int("--threads", a["--threads"], 0, 256)) : 0;
+    std::unique_ptr<t2a::predict::TrackPredictor> predictor;
+    std::unique_ptr<t2a::policy::ResidualPolicy> policy;
+    if (a.count("--track-weights")) {
+      config.plan_source = t2a::sim::PlanSource::kTrackModel;
+      predictor = std::make_unique<t2a::predict::TrackPredictor>(
+          t2a::predict::TrackPredictor::load(a["--track-weights"], threads));
+      auto& s = config.predict_options.sampler;
+      s.kind = t2a::diffusion::parse_sampler(a.count("--sampler") ? a["--sampler"] : "ddim");
+      s.steps = a.count("--sampling-steps") ? static_cast<int>(parse_int("--sampling-steps", a["--sampling-steps"], 1, 1000))
+                                            : (s.kind == t2a::diffusion::SamplerKind::DDPM ? 250 : 20);
+      config.predictor = predictor.get();
+    } else if (a.count("--expert")) {
+      config.plan_source = t2a::sim::PlanSource::kExpert;
+    } else {
+      config.plan_source = t2a::sim::PlanSource::kOracleTracks;
+      std::fprintf(stderr,
+                   "t2a-run: ORACLE TRACKS: the plan is made from the simulator's exact tracks, not from a track "
+                   "model;\n         this checks everything after the track model (PnP, smoothing, plan, "
+                   "executor, robot).\n");
+    }
+    if (a.count("--policy-weights")) {
+      t2a::policy::ResidualPolicyOptions po;
+      po.num_threads = threads;
+      policy = std::make_unique<t2a::policy::ResidualPolicy>(t2a::policy::ResidualPolicy::load(a["--policy-weights"], po));
+      config.policy = policy.get();
+    }
+    config.mode = a.count("--mode") ? t2a::policy::control_mode_from_string(a["--mode"])
+                  : policy ? policy->mode()
+                           : t2a::policy::ControlMode::kOpenLoop;
+    if (config.mode != t2a::policy::ControlMode::kOpenLoop && !policy) {
+      throw t2a::InvalidArgument(std::string("--mode ") + t2a::policy::to_string(config.mode) +
+                                 " needs --policy-weights");
+    }
+    config.max_steps = a.count("--steps") ? static_cast<int>(parse_int("--steps", a["--steps"], 1, 10000)) : 50;
+    config.seed = a.count("--seed") ? static_cast<unsigned>(parse_int("--seed", a["--seed"], 0, 1L << 31)) : 0;
+    if (a.count("--jitter")) {
+      char* end = nullptr;
+      config.position_jitter = std::strtod(a["--jitter"].c_str(), &end);
+      if (*end != '\0' || !(config.position_jitter >= 0.0 && config.position_jitter <= 0.1)) {
+        throw t2a::InvalidArgument("--jitter must be metres in 0..0.1, got '" + a["--jitter"] + "'");
+      }
+    }
+    config.out_dir = a.count("--out") ? a["--out"] : "t2a-run-out/" + task.name;
+    config.save_frames = a.count("--frames") > 0;
+
+    const auto out = t2a::sim::run_episode(task, config);
+    const auto& s = out.success;
+    std::printf("task        %s (%s): %s\n", task.name.c_str(), task.level.c_str(), task.description.c_str());
+    std::printf("plan        %s, %zu control steps%s%s\n", t2a::sim::to_string(config.plan_source),
+                out.run.plan.size(), out.plan_message.empty() ? "" : "; ", out.plan_message.c_str());
+    std::printf("mode        %s\n", t2a::policy::to_string(config.mode));
+    std::printf("episode     %s: %s\n", t2a::robot::to_string(out.run.status), out.run.message.c_str());
+    std::printf("timing      planning %.2f s, policy %.2f s over %zu steps\n", out.plan_seconds, out.policy_seconds,
+                out.run.steps.size());
+    if (task.scene.object(task.goal.object).kind == t2a::sim::ObjectKind::kDrawer ||
+        task.scene.object(task.goal.object).kind == t2a::sim::ObjectKind::kDoor) {
+      std::printf("object      joint error %.3f (tolerance %.3f)\n", s.joint_error, task.success.joint_tolerance);
+    } else {
+      std::printf("object      position error %.3f m (tolerance %.3f), yaw error %.1f deg (tolerance %.1f)\n",
+                  s.position_error, task.success.position_tolerance, s.yaw_error * 180 / M_PI,
+                  task.success.yaw_tolerance * 180 / M_PI);
+    }
+    std::printf("success     %s\n", s.success ? "yes" : "no");
+    std::printf("wrote       %s/ (log.jsonl, start.png, goal.png, final.png%s%s)\n", config.out_dir.c_str(),
+                out.tracks ? ", tracks.json, tracks.png" : "", config.save_frames ? ", frames/" : "");
+    return s.success ? 0 : 3;
+  } catch (const t2a::Error& e) {
+    std::fprintf(stderr, "t2a-run: %s\n", e.what());
+    return 1;
+  }
+}

@@ -1,0 +1,91 @@
+// The full pipeline on the simulated robot (examples/sim/t2a_sim/episode.hpp):
+//  - the scripted expert, which knows the true object state, solves every shipped task through the executor and
+//    SafeRobot (this checks the simulator and the executor, not the learned parts);
+//  - the geometry half of the pipeline, from the simulator's exact tracks (oracle) to the open-loop plan, solves
+//    a free-object and an articulated task;
+//  - an untrained residual policy (zero output layer) reproduces the open-loop episode exactly.
+#include <t2a_sim/episode.hpp>
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "../policy/policy_test_util.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::vector<std::string> task_files() {
+  std::vector<std::string> files;
+  for (const auto& e : fs::directory_iterator(T2A_TASK_DIR))
+    if (e.path().extension() == ".json") files.push_back(e.path().string());
+  std::sort(files.begin(), files.end());
+  return files;
+}
+
+TEST(Pipeline, TheScriptedExpertSolvesEveryShippedTask) {
+  for (const auto& file : task_files()) {
+    const auto task = t2a::sim::load_task(file);
+    t2a::sim::EpisodeConfig c;
+    c.plan_source = t2a::sim::PlanSource::kExpert;
+    const auto out = t2a::sim::run_episode(task, c);
+    EXPECT_TRUE(out.run.ok()) << task.name << ": " << out.run.message;
+    EXPECT_TRUE(out.success.success) << task.name << ": joint error " << out.success.joint_error << ", position error "
+                                     << out.success.position_error << ", yaw error " << out.success.yaw_error;
+    // The plan fits the episode: the last steps hold still at the goal.
+    EXPECT_LT(out.run.plan.size(), static_cast<size_t>(c.max_steps)) << task.name;
+  }
+}
+
+TEST(Pipeline, OracleTracksThroughGeometryAndPlanSolveTasks) {
+  for (const char* name : {"box_push", "drawer_open"}) {
+    const auto task = t2a::sim::load_task(std::string(T2A_TASK_DIR) + "/" + name + ".json");
+    t2a::sim::EpisodeConfig c;
+    c.plan_source = t2a::sim::PlanSource::kOracleTracks;
+    const auto out = t2a::sim::run_episode(task, c);
+    EXPECT_TRUE(out.run.ok()) << name << ": " << out.run.message;
+    EXPECT_TRUE(out.success.success) << name << ": joint error " << out.success.joint_error << ", position error "
+                                     << out.success.position_error << ", yaw error " << out.success.yaw_error;
+  }
+}
+
+TEST(Pipeline, AnUntrainedResidualPolicyReproducesTheOpenLoopEpisode) {
+  // A policy with the encoder (random) and a zero output layer: every residual is exactly zero.
+  t2a_test::TinyPolicyConfig pc;
+  pc.zero_output = true;
+  pc.with_encoder = true;
+  auto policy = t2a::policy::ResidualPolicy::load(t2a_test::tiny_policy_file(pc));
+  const auto task = t2a::sim::load_task(std::string(T2A_TASK_DIR) + "/box_push.json");
+  t2a::sim::EpisodeConfig c;
+  c.plan_source = t2a::sim::PlanSource::kOracleTracks;
+  c.max_steps = 12;
+  const auto open = t2a::sim::run_episode(task, c);
+  c.mode = t2a::policy::ControlMode::kResidual;
+  c.policy = &policy;
+  const auto residual = t2a::sim::run_episode(task, c);
+  ASSERT_TRUE(open.run.ok()) << open.run.message;
+  ASSERT_TRUE(residual.run.ok()) << residual.run.message;
+  ASSERT_EQ(open.run.steps.size(), residual.run.steps.size());
+  for (size_t t = 0; t < open.run.steps.size(); ++t) {
+    EXPECT_TRUE(residual.run.steps[t].residual.is_zero()) << "step " << t;
+    EXPECT_EQ(residual.run.steps[t].commanded_pose.matrix(), open.run.steps[t].commanded_pose.matrix()) << "step " << t;
+    EXPECT_EQ(residual.run.steps[t].commanded_gripper, open.run.steps[t].commanded_gripper) << "step " << t;
+  }
+  EXPECT_GT(residual.policy_seconds, 0.0);
+}
+
+TEST(Pipeline, BadConfigurationsAreErrors) {
+  const auto task = t2a::sim::load_task(std::string(T2A_TASK_DIR) + "/box_push.json");
+  t2a::sim::EpisodeConfig c;
+  c.plan_source = t2a::sim::PlanSource::kTrackModel;  // without a predictor
+  EXPECT_THROW(t2a::sim::run_episode(task, c), t2a::InvalidArgument);
+  c = {};
+  c.mode = t2a::policy::ControlMode::kResidual;  // without a policy
+  EXPECT_THROW(t2a::sim::run_episode(task, c), t2a::InvalidArgument);
+}
+
+}  // namespace
