@@ -11,6 +11,8 @@ Files:
   resnet_ref.safetensors     ResNet18-GN at full width with generated weights (t2a_reference_model.generated_tensor;
                              their names and shapes are in the metadata 'weights'), two uint8 images (2, 3, 128, 128),
                              both embeddings and the stem / layer1..4 outputs of image 1 (NCHW).
+  resnet16_ref.safetensors   the same at base width 16 (embedding 128, as small demo models use): one image, its
+                             embedding, stem and layer4 output.
   dit_wide_ref.safetensors   released width (hidden 1024, 16 heads, 400 points) with one block and generated weights:
                              condition path and block output, final output.
 """
@@ -99,6 +101,22 @@ def make_resnet(out_dir):
                           {"weights": weight_list(net), "prefix": ""})
 
 
+def make_resnet_narrow(out_dir):
+    """A narrow encoder (base width 16, embedding 128), the size small demo models use."""
+    g = torch.Generator().manual_seed(9)
+    net = ref.ResNet18GN(width=16)
+    ref.fill_generated(net)
+    net.eval()
+    images = torch.randint(0, 256, (1, 3, 128, 128), generator=g, dtype=torch.uint8)
+    with torch.no_grad():
+        inter = net.forward_intermediates(images.float())
+    tensors = {"images": images, "embedding": inter["embedding"]}
+    for k in ["stem", "layer4"]:
+        tensors["image0." + k] = inter[k][0]
+    ref.write_safetensors(os.path.join(out_dir, "resnet16_ref.safetensors"), tensors,
+                          {"weights": weight_list(net), "prefix": "", "width": 16})
+
+
 def make_wide(out_dir):
     g = torch.Generator().manual_seed(11)
     horizon, points = 8, 400
@@ -127,6 +145,7 @@ def main():
     torch.set_num_threads(1)
     make_small(args.out)
     make_resnet(args.out)
+    make_resnet_narrow(args.out)
     make_wide(args.out)
     for name in sorted(os.listdir(args.out)):
         print(f"{name}: {os.path.getsize(os.path.join(args.out, name))} bytes")

@@ -54,14 +54,19 @@ class BasicBlockGN(nn.Module):
 
 
 class ResNet18GN(nn.Module):
-    """ResNet18 without fc; input (N, 3, 128, 128) float values 0..255, output (N, 512)."""
+    """ResNet18 without fc; input (N, 3, 128, 128) float values 0..255, output (N, 8 * width) = (N, 512) at the
+    torchvision width 64. A narrower `width` (a multiple of 16: GroupNorm uses C/16 groups) keeps every name and
+    only shrinks the channel counts; the C++ encoder reads the width from conv1.weight."""
 
-    def __init__(self):
+    def __init__(self, width=64):
         super().__init__()
-        self.conv1 = nn.Conv2d(3, 64, 7, 2, 3, bias=False)
-        self.bn1 = group_norm(64)
-        widths = [64, 128, 256, 512]
-        in_ch = 64
+        if width <= 0 or width % 16 != 0:
+            raise ValueError(f"ResNet18GN width must be a positive multiple of 16, got {width}")
+        self.embedding_size = 8 * width
+        self.conv1 = nn.Conv2d(3, width, 7, 2, 3, bias=False)
+        self.bn1 = group_norm(width)
+        widths = [width, 2 * width, 4 * width, 8 * width]
+        in_ch = width
         for i, w in enumerate(widths):
             stride = 1 if i == 0 else 2
             layer = nn.Sequential(BasicBlockGN(in_ch, w, stride), BasicBlockGN(w, w, 1))
@@ -185,13 +190,15 @@ class TrackDiT(nn.Module):
     """The track denoiser. horizon H -> in_channels C = 2H; learn_sigma doubles the output channels."""
 
     def __init__(self, horizon=8, hidden=1024, depth=24, num_heads=16, mlp_ratio=4.0, num_points=400,
-                 learn_sigma=True, pos_embed=False, with_vision_encoder=True, y_dim=1024):
+                 learn_sigma=True, pos_embed=False, with_vision_encoder=True, y_dim=None, encoder_width=64):
         super().__init__()
         self.in_channels = 2 * horizon
         self.out_channels = 2 * self.in_channels if learn_sigma else self.in_channels
         self.num_heads = num_heads
         if with_vision_encoder:
-            self.vision_encoder = ResNet18GN()
+            self.vision_encoder = ResNet18GN(encoder_width)
+        if y_dim is None:
+            y_dim = 2 * 8 * encoder_width  # concat(z0, zg): 1024 at the released width
         self.x_embedder = nn.Linear(self.in_channels, hidden)
         self.t_embedder = TimestepEmbedder(hidden)
         self.y_embedder = nn.Linear(y_dim, hidden)

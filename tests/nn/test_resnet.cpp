@@ -52,6 +52,40 @@ TEST(ResNet18GN, MatchesPyTorchAtEveryStage) {
   }
 }
 
+TEST(ResNet18GN, NarrowWidthMatchesPyTorch) {
+  const auto ref = SafeTensors::open(t2a_test::nn_data("resnet16_ref.safetensors"));
+  SafeTensorsWriter w;
+  t2a_test::add_generated_weights(ref, w);
+  ResNet18GN net = ResNet18GN::load(t2a_test::to_file(w, "resnet16(generated)"));
+  ASSERT_EQ(net.width(), 16);
+  ASSERT_EQ(net.embedding_size(), 128);
+  const auto images = ref.to_float("images");
+  std::vector<float> emb(128);
+  t2a::nn::ResNetTrace trace;
+  net.forward(images.data(), 128, 128, emb.data(), &trace);
+  expect_parity("resnet16.embedding", emb.data(), ref.to_float("embedding"));
+  expect_parity("resnet16.stem", trace.stem.data(), to_hwc(ref.to_float("image0.stem"), 16, 32 * 32));
+  expect_parity("resnet16.layer4", trace.layers.back().data(), to_hwc(ref.to_float("image0.layer4"), 128, 4 * 4));
+}
+
+TEST(ResNet18GN, AWidthGroupNormCannotSplitIsRefusedByName) {
+  SafeTensorsWriter w;
+  for (const auto& [name, shape] : ResNet18GN::tensor_shapes(16)) {
+    auto s = shape;
+    if (name == "conv1.weight") s[0] = 24;
+    std::size_t n = 1;
+    for (auto d : s) n *= static_cast<std::size_t>(d);
+    const std::vector<float> zeros(n);
+    w.add_f32(name, s, zeros.data());
+  }
+  try {
+    ResNet18GN::load(t2a_test::to_file(w, "resnet24"));
+    ADD_FAILURE() << "width 24 was accepted";
+  } catch (const t2a::ShapeError& e) {
+    EXPECT_NE(std::string(e.what()).find("conv1.weight"), std::string::npos) << e.what();
+  }
+}
+
 TEST(ResNet18GN, RefusesMissingAndExtraTensorsByName) {
   const auto ref = SafeTensors::open(t2a_test::nn_data("resnet_ref.safetensors"));
   SafeTensorsWriter w;

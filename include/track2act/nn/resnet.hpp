@@ -76,6 +76,7 @@ class BasicBlock {
  private:
   int in_ = 0;
   int out_ = 0;
+  int width_ = 64;
   Conv2d conv1_;
   GroupNorm bn1_;
   Conv2d conv2_;
@@ -94,10 +95,11 @@ struct ResNetTrace {
 
 class ResNet18GN {
  public:
-  static constexpr int kEmbeddingSize = 512;
+  static constexpr int kEmbeddingSize = 512;  // at the torchvision width 64 (the released model)
 
-  // Name and shape of every tensor (torchvision names, no prefix), for tools, tests and benchmarks that make weights.
-  static std::vector<std::pair<std::string, std::vector<std::int64_t>>> tensor_shapes() {
+  // Name and shape of every tensor (torchvision names, no prefix) at base width `width` (64 = torchvision), for
+  // tools, tests and benchmarks that make weights.
+  static std::vector<std::pair<std::string, std::vector<std::int64_t>>> tensor_shapes(int width = 64) {
     std::vector<std::pair<std::string, std::vector<std::int64_t>>> s;
     auto conv = [&](const std::string& n, std::int64_t cin, std::int64_t cout, std::int64_t k) {
       s.push_back({n + ".weight", {cout, cin, k, k}});
@@ -106,10 +108,10 @@ class ResNet18GN {
       s.push_back({n + ".weight", {c}});
       s.push_back({n + ".bias", {c}});
     };
-    conv("conv1", 3, 64, 7);
-    gn("bn1", 64);
-    const int widths[4] = {64, 128, 256, 512};
-    int in = 64;
+    conv("conv1", 3, width, 7);
+    gn("bn1", width);
+    const int widths[4] = {width, 2 * width, 4 * width, 8 * width};
+    int in = width;
     for (int l = 0; l < 4; ++l) {
       for (int b = 0; b < 2; ++b) {
         const std::string p = "layer" + std::to_string(l + 1) + "." + std::to_string(b);
@@ -129,11 +131,18 @@ class ResNet18GN {
   }
 
   // Loads `prefix` + the torchvision names; the caller checks the store for unused tensors.
+  // The base width (64 in torchvision's ResNet18, narrower for small models) comes from conv1.weight.
   void load_from(WeightStore& w, const std::string& prefix) {
-    conv1_.load(w, prefix + "conv1", {3, 64, 7, 2, 3});
-    bn1_.load(w, prefix + "bn1", 4, 64);
-    const int widths[4] = {64, 128, 256, 512};
-    int in = 64;
+    const auto& c1 = w.shape(prefix + "conv1.weight");
+    if (c1.size() != 4 || c1[0] <= 0 || c1[0] % 16 != 0 || c1[0] > 4096) {
+      throw ShapeError(w.file().source() + ": tensor '" + prefix + "conv1.weight' has shape " + io::shape_string(c1) +
+                       ", expected (W, 3, 7, 7) with W a multiple of 16 (GroupNorm uses C/16 groups)");
+    }
+    width_ = static_cast<int>(c1[0]);
+    conv1_.load(w, prefix + "conv1", {3, width_, 7, 2, 3});
+    bn1_.load(w, prefix + "bn1", width_ / 16, width_);
+    const int widths[4] = {width_, 2 * width_, 4 * width_, 8 * width_};
+    int in = width_;
     for (int l = 0; l < 4; ++l) {
       const std::string name = prefix + "layer" + std::to_string(l + 1);
       blocks_[2 * l].load(w, name + ".0", in, widths[l], l == 0 ? 1 : 2);
@@ -155,8 +164,10 @@ class ResNet18GN {
 
   void set_thread_pool(std::shared_ptr<ThreadPool> pool) { pool_ = std::move(pool); }
   const std::shared_ptr<ThreadPool>& thread_pool() const { return pool_; }
+  int width() const { return width_; }
+  int embedding_size() const { return 8 * width_; }  // 512 at the torchvision width
 
-  // embedding (512) = encoder(image (3, h, w) planar, values 0..255).
+  // embedding (embedding_size()) = encoder(image (3, h, w) planar, values 0..255).
   void forward(const float* image_chw, int h, int w, float* embedding, ResNetTrace* trace = nullptr) {
     if (h < 32 || w < 32) {
       throw InvalidArgument("ResNet18GN: image of " + std::to_string(w) + "x" + std::to_string(h) +
@@ -168,8 +179,8 @@ class ResNet18GN {
     const int h2 = pool_out_size(h1, 3, 2, 1);
     const int w2 = pool_out_size(w1, 3, 2, 1);
     // Sizes of the ping-pong buffers and the scratch.
-    std::size_t act = static_cast<std::size_t>(h1) * w1 * 64;
-    std::size_t scratch = std::max(conv1_.scratch_size(h, w), static_cast<std::size_t>(2 * 64));
+    std::size_t act = static_cast<std::size_t>(h1) * w1 * width_;
+    std::size_t scratch = std::max(conv1_.scratch_size(h, w), static_cast<std::size_t>(2 * width_));
     {
       int hh = h2;
       int ww = w2;
@@ -177,7 +188,7 @@ class ResNet18GN {
         scratch = std::max(scratch, b.scratch_size(hh, ww));
         const int ho = b.out_size(hh);
         const int wo = b.out_size(ww);
-        act = std::max(act, static_cast<std::size_t>(ho) * wo * 512);
+        act = std::max(act, static_cast<std::size_t>(ho) * wo * embedding_size());
         hh = ho;
         ww = wo;
       }
@@ -189,17 +200,17 @@ class ResNet18GN {
     chw_to_hwc(image_chw, 3, h, w, input);
     conv1_.forward(input, h, w, a, s, pool);
     bn1_.forward(a, h1 * w1, a, nullptr, true, s, pool);
-    max_pool2d(a, h1, w1, 64, 3, 2, 1, b);
+    max_pool2d(a, h1, w1, width_, 3, 2, 1, b);
     if (trace) {
-      trace->stem = Eigen::Map<const MatrixRowF>(b, h2 * w2, 64);
+      trace->stem = Eigen::Map<const MatrixRowF>(b, h2 * w2, width_);
       trace->layers.clear();
       trace->heights.assign(1, h2);
       trace->widths.assign(1, w2);
     }
     int hh = h2;
     int ww = w2;
-    int channels = 64;
-    const int widths[4] = {64, 128, 256, 512};
+    int channels = width_;
+    const int widths[4] = {width_, 2 * width_, 4 * width_, 8 * width_};
     for (int i = 0; i < 8; ++i) {
       const int ho = blocks_[i].out_size(hh);
       const int wo = blocks_[i].out_size(ww);
@@ -218,6 +229,7 @@ class ResNet18GN {
   }
 
  private:
+  int width_ = 64;
   Conv2d conv1_;
   GroupNorm bn1_;
   BasicBlock blocks_[8];

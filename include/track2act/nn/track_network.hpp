@@ -32,9 +32,9 @@ class TrackNetwork {
       net.encoder_.set_thread_pool(options.pool);
     }
     store.check_all_used(options.allow_extra_tensors, "the Track2Act network");
-    if (net.has_encoder_ && net.dit_.label_size() != 2 * ResNet18GN::kEmbeddingSize) {
+    if (net.has_encoder_ && net.dit_.label_size() != 2 * net.encoder_.embedding_size()) {
       throw ShapeError(file.source() + ": y_embedder takes " + std::to_string(net.dit_.label_size()) +
-                       " values, the encoder gives 2 x 512");
+                       " values, the encoder gives 2 x " + std::to_string(net.encoder_.embedding_size()));
     }
     return net;
   }
@@ -46,9 +46,10 @@ class TrackNetwork {
   // y (D) = y_embedder(concat(encoder(image0), encoder(goal))); images (3, h, w) planar, values 0..255.
   void encode(const float* image0_chw, const float* goal_chw, int h, int w, float* y) {
     if (!has_encoder_) throw NotFoundError("TrackNetwork::encode: the weights hold no 'vision_encoder' tensors");
-    z_.resize(2 * ResNet18GN::kEmbeddingSize);
+    const std::size_t e = static_cast<std::size_t>(encoder_.embedding_size());
+    z_.resize(2 * e);
     encoder_.forward(image0_chw, h, w, z_.data());
-    encoder_.forward(goal_chw, h, w, z_.data() + ResNet18GN::kEmbeddingSize);
+    encoder_.forward(goal_chw, h, w, z_.data() + e);
     dit_.embed_label(z_.data(), y);
   }
 
