@@ -73,7 +73,6 @@ import t2a_reference_model as ref  # noqa: E402
 ARCHITECTURE = "track2act-residual-policy"
 PLAN_TOKEN_SIZE = 10
 ACTION_SIZE = 7
-EMBEDDING_SIZE = 512  # one ResNet18 image embedding
 MODES = ("residual", "actions")
 
 
@@ -98,7 +97,7 @@ class ResidualPolicyRef(nn.Module):
     """The residual policy. Default (paper) size: depth 12, hidden 512, 8 heads, H = 8, h = 4 (P = 400 tracks)."""
 
     def __init__(self, depth=12, hidden=512, num_heads=8, horizon=8, plan_horizon=4, mlp_ratio=4.0,
-                 with_encoder=True, mode="residual", coord_lo=0.0, coord_hi=96.0):
+                 with_encoder=True, mode="residual", coord_lo=0.0, coord_hi=96.0, encoder_width=64):
         super().__init__()
         if hidden % num_heads != 0:
             raise ValueError(f"hidden {hidden} is not divisible by num_heads {num_heads}")
@@ -111,15 +110,16 @@ class ResidualPolicyRef(nn.Module):
         self.mode = mode
         self.coord_lo = float(coord_lo)
         self.coord_hi = float(coord_hi)
+        self.embedding_size = 8 * encoder_width  # one image embedding: 512 at the torchvision width
         if with_encoder:
-            self.vision_encoder = ref.ResNet18GN()
+            self.vision_encoder = ref.ResNet18GN(encoder_width)
         else:
             self.vision_encoder = None
         self.track_embedder = nn.Linear(2 * horizon, hidden)
         self.plan_embedder = nn.Linear(PLAN_TOKEN_SIZE, hidden)
         self.plan_pos_embed = nn.Parameter(torch.zeros(1, plan_horizon, hidden))
         self.t_embedder = ref.TimestepEmbedder(hidden)
-        self.y_embedder = nn.Linear(2 * EMBEDDING_SIZE, hidden)
+        self.y_embedder = nn.Linear(2 * self.embedding_size, hidden)
         self.blocks = nn.ModuleList([ref.DiTBlock(hidden, num_heads, mlp_ratio) for _ in range(depth)])
         self.final_layer = PolicyFinalLayer(hidden)
         self.initialize_weights()

@@ -21,6 +21,7 @@ struct TinyPolicyConfig {
   int plan_horizon = 4;  // h
   bool zero_output = false;  // fc2 (weight and bias) zero: an untrained policy
   bool with_encoder = false; // random vision_encoder.* tensors too
+  int encoder_width = 64;
   std::string mode = "residual";
   std::set<std::string> skip;  // tensors to leave out (for load-error tests)
   std::vector<std::pair<std::string, std::vector<std::int64_t>>> extra;  // tensors to add
@@ -29,11 +30,9 @@ struct TinyPolicyConfig {
 inline t2a::io::SafeTensors tiny_policy_file(const TinyPolicyConfig& c, std::uint32_t seed = 1) {
   std::mt19937 rng(seed);
   t2a::io::SafeTensorsWriter w;
-  auto all = t2a::policy::ResidualPolicy::tensor_shapes({c.hidden, c.depth, c.heads, c.horizon, c.plan_horizon});
+  auto all = t2a::policy::ResidualPolicy::tensor_shapes(
+      {c.hidden, c.depth, c.heads, c.horizon, c.plan_horizon, c.encoder_width, c.with_encoder});
   all.insert(all.end(), c.extra.begin(), c.extra.end());
-  if (c.with_encoder) {
-    for (auto [name, shape] : t2a::nn::ResNet18GN::tensor_shapes()) all.push_back({"vision_encoder." + name, shape});
-  }
   for (const auto& [name, shape] : all) {
     if (c.skip.count(name)) continue;
     std::size_t n = 1;

@@ -181,3 +181,29 @@ TEST(ResidualPolicy, BadCallsAreErrors) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(ResidualPolicy, ANarrowEncoderSetsTheEmbeddingSize) {
+  TinyPolicyConfig c;
+  c.with_encoder = true;
+  c.encoder_width = 16;
+  auto m = ResidualPolicy::load(t2a_test::tiny_policy_file(c));
+  ASSERT_TRUE(m.has_encoder());
+  EXPECT_EQ(m.embedding_size(), 128);
+  std::vector<float> image(3 * 128 * 128, 100.f), z(128, NAN);
+  m.encode(image.data(), z.data());
+  for (float v : z) EXPECT_TRUE(std::isfinite(v));
+}
+
+TEST(ResidualPolicy, ShippedUntrainedWeightsLoadAndReturnZero) {
+  auto m = ResidualPolicy::load(std::string(T2A_TEST_DATA_DIR) + "/models/policy_untrained.safetensors");
+  EXPECT_EQ(m.embedding_size(), 128);
+  EXPECT_EQ(m.plan_horizon(), 4);
+  const auto in = random_inputs(m, 30);
+  std::vector<float> zc(128, 0.5f), zg(128, -0.5f), out(static_cast<std::size_t>(m.plan_horizon() * 7), 1.f);
+  m.forward(in.tracks.data(), 30, in.plan.data(), 2.f, zc.data(), zg.data(), out.data());
+  for (float v : out) EXPECT_EQ(v, 0.f);
+}
+
+}  // namespace

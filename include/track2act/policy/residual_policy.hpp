@@ -11,7 +11,7 @@
 //                                                    gripper) of the open-loop step t + k, base frame
 //   plan_pos_embed                    (1, h, D)      added to the plan tokens (their order); its shape gives h
 //   t_embedder.mlp.{0,2}.{weight,bias}               the DiT timestep embedder of the control step index t
-//   y_embedder.{weight,bias}          (D, 1024)      on concat(emb(I_t), emb(G))
+//   y_embedder.{weight,bias}          (D, 2E)        on concat(emb(I_t), emb(G)), E = 512 (8 x encoder width)
 //   blocks.{i}.*                                     adaLN-Zero blocks exactly as the track DiT (adaln_blocks.hpp)
 //   final_layer.adaLN_modulation.1    (2D, D)        shift, scale of the final LayerNorm (on SiLU(c))
 //   final_layer.fc1 (D, D), final_layer.fc2 (7, D)   the output MLP (GELU tanh between), on the last h tokens
@@ -59,6 +59,8 @@ struct ResidualPolicyConfig {
   int heads = 8;
   int horizon = 8;       // H, steps per track
   int plan_horizon = 4;  // h
+  int encoder_width = 64;     // ResNet18-GN base width: image embeddings of 8 x this (512 at the torchvision width)
+  bool with_encoder = false;  // list the vision_encoder.* tensors too
 };
 
 // Intermediates of one forward, for tests (copies; the normal forward does not make them).
@@ -90,8 +92,8 @@ class ResidualPolicy {
     return m;
   }
 
-  // Name and shape of every tensor of a policy of this size except the encoder's, in a fixed order (for tools that
-  // write weights, and tests and benchmarks that make them).
+  // Name and shape of every tensor of a policy of this size, in a fixed order (for tools that write weights, and
+  // tests and benchmarks that make them).
   static std::vector<std::pair<std::string, std::vector<std::int64_t>>> tensor_shapes(const ResidualPolicyConfig& c) {
     const std::int64_t D = c.hidden;
     std::vector<std::pair<std::string, std::vector<std::int64_t>>> t = {
@@ -99,9 +101,12 @@ class ResidualPolicy {
         {"plan_embedder.weight", {D, kPlanTokenSize}}, {"plan_embedder.bias", {D}},
         {"plan_pos_embed", {1, c.plan_horizon, D}},    {"t_embedder.mlp.0.weight", {D, 256}},
         {"t_embedder.mlp.0.bias", {D}},                {"t_embedder.mlp.2.weight", {D, D}},
-        {"t_embedder.mlp.2.bias", {D}},                {"y_embedder.weight", {D, 2 * nn::ResNet18GN::kEmbeddingSize}},
+        {"t_embedder.mlp.2.bias", {D}},                {"y_embedder.weight", {D, 2 * 8 * c.encoder_width}},
         {"y_embedder.bias", {D}},
     };
+    if (c.with_encoder) {
+      for (auto& [name, shape] : nn::ResNet18GN::tensor_shapes(c.encoder_width)) t.push_back({"vision_encoder." + name, shape});
+    }
     for (int i = 0; i < c.depth; ++i) {
       const std::string b = "blocks." + std::to_string(i) + ".";
       for (const auto& [name, rows, cols] : std::vector<std::tuple<const char*, std::int64_t, std::int64_t>>{
@@ -128,16 +133,17 @@ class ResidualPolicy {
   ControlMode mode() const { return mode_; }
   const CoordinateNormalization& normalization() const { return norm_; }
   bool has_encoder() const { return has_encoder_; }
+  int embedding_size() const { return embedding_; }  // of one image: z_cur and z_goal hold this many values
   const std::shared_ptr<ThreadPool>& thread_pool() const { return pool_; }
 
-  // z (512) = encoder(image), image (3, 128, 128) planar, values 0..255.
+  // z (embedding_size()) = encoder(image), image (3, 128, 128) planar, values 0..255.
   void encode(const float* image_chw, float* z) {
     if (!has_encoder_) throw NotFoundError("ResidualPolicy::encode: the weights hold no 'vision_encoder' tensors");
     encoder_.forward(image_chw, kImageSize, kImageSize, z);
   }
 
   // out (h, 7) row-major = policy(tracks (2H, P) normalised model layout, plan (h, 10) row-major, step, z_cur,
-  // z_goal (512 each)). Nothing is allocated after the first call at a given P.
+  // z_goal (embedding_size() each)). Nothing is allocated after the first call at a given P.
   void forward(const float* tracks, int p, const float* plan, float step, const float* z_cur, const float* z_goal,
                float* out, ResidualPolicyTrace* trace = nullptr) {
     if (p <= 0) throw InvalidArgument("ResidualPolicy::forward: " + std::to_string(p) + " tracks");
@@ -156,12 +162,13 @@ class ResidualPolicy {
     float* c = cond_.reserve(ds);
     float* sc = silu_c_.reserve(ds);
     float* mod = mod_.reserve(2 * ds);
-    float* z = z_.reserve(2 * nn::ResNet18GN::kEmbeddingSize);
+    const std::size_t es = static_cast<std::size_t>(embedding_);
+    float* z = z_.reserve(2 * es);
     float* y1 = y1_.reserve(static_cast<std::size_t>(h) * ds);
 
     // Condition: c = t_embedder(step) + y_embedder(concat(z_cur, z_goal)).
-    std::copy(z_cur, z_cur + nn::ResNet18GN::kEmbeddingSize, z);
-    std::copy(z_goal, z_goal + nn::ResNet18GN::kEmbeddingSize, z + nn::ResNet18GN::kEmbeddingSize);
+    std::copy(z_cur, z_cur + es, z);
+    std::copy(z_goal, z_goal + es, z + es);
     float* t_emb = temb_.reserve(ds);
     embed_step(step, t_emb);
     y_embedder_.forward_vector(z, c, pool);
@@ -248,7 +255,12 @@ class ResidualPolicy {
     plan_pos_embed_ = w.take("plan_pos_embed", {1, plan_h_, hidden_});
     t_mlp0_.load(w, "t_embedder.mlp.0", freq_dim_, hidden_);
     t_mlp2_.load(w, "t_embedder.mlp.2", hidden_, hidden_);
-    y_embedder_.load(w, "y_embedder", 2 * nn::ResNet18GN::kEmbeddingSize, hidden_);
+    const auto& ye = w.shape("y_embedder.weight");
+    if (ye.size() != 2 || ye[1] <= 0 || ye[1] % 2 != 0) {
+      throw ShapeError(src + ": tensor 'y_embedder.weight' has shape " + io::shape_string(ye) + ", expected (D, 2E)");
+    }
+    embedding_ = static_cast<int>(ye[1] / 2);
+    y_embedder_.load(w, "y_embedder", 2 * embedding_, hidden_);
     blocks_.load_from(w, "blocks.", hidden_, heads);
     final_ada_.load(w, "final_layer.adaLN_modulation.1", hidden_, 2 * hidden_);
     final_fc1_.load(w, "final_layer.fc1", hidden_, hidden_);
@@ -258,6 +270,10 @@ class ResidualPolicy {
     if (has_encoder_) {
       encoder_.load_from(w, "vision_encoder.");
       encoder_.set_thread_pool(pool_);
+      if (encoder_.embedding_size() != embedding_) {
+        throw ShapeError(src + ": y_embedder takes 2 x " + std::to_string(embedding_) + " values, the encoder gives " +
+                         std::to_string(encoder_.embedding_size()) + " per image");
+      }
     }
   }
 
@@ -274,6 +290,7 @@ class ResidualPolicy {
   int track_channels_ = 0;  // 2H
   int plan_h_ = 0;
   int freq_dim_ = 256;
+  int embedding_ = 512;
   ControlMode mode_ = ControlMode::kResidual;
   CoordinateNormalization norm_;
   bool has_encoder_ = false;

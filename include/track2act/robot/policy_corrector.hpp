@@ -36,8 +36,8 @@ class PolicyCorrector final : public Corrector {
     normalize_coordinates(channels, policy_.normalization());
     tracks_ = std::vector<float>(channels.data(), channels.data() + channels.size());
     points_ = tracks.num_points();
-    z_goal_.resize(nn::ResNet18GN::kEmbeddingSize);
-    z_cur_.resize(nn::ResNet18GN::kEmbeddingSize);
+    z_goal_.resize(static_cast<size_t>(policy_.embedding_size()));
+    z_cur_.resize(static_cast<size_t>(policy_.embedding_size()));
     encode(goal, z_goal_.data());
     plan_.resize(static_cast<size_t>(policy_.plan_horizon()) * policy::ResidualPolicy::kPlanTokenSize);
     out_.resize(static_cast<size_t>(policy_.plan_horizon()) * policy::ResidualPolicy::kActionSize);
