@@ -91,6 +91,7 @@ int main(int argc, char** argv) {
     std::unique_ptr<t2a::predict::TrackPredictor> predictor;
     if (a.count("--track-weights")) {
       base.plan_source = t2a::sim::PlanSource::kTrackModel;
+      t2a::sim::warn_if_untrained(a["--track-weights"], "t2a-eval");
       predictor = std::make_unique<t2a::predict::TrackPredictor>(
           t2a::predict::TrackPredictor::load(a["--track-weights"], threads));
       auto& s = base.predict_options.sampler;
@@ -109,10 +110,12 @@ int main(int argc, char** argv) {
     t2a::policy::ResidualPolicyOptions po;
     po.num_threads = threads;
     if (a.count("--policy-weights")) {
+      t2a::sim::warn_if_untrained(a["--policy-weights"], "t2a-eval");
       modes.emplace_back(t2a::policy::ControlMode::kResidual, std::make_unique<t2a::policy::ResidualPolicy>(
                                                                    t2a::policy::ResidualPolicy::load(a["--policy-weights"], po)));
     }
     if (a.count("--actions-weights")) {
+      t2a::sim::warn_if_untrained(a["--actions-weights"], "t2a-eval");
       modes.emplace_back(t2a::policy::ControlMode::kActions, std::make_unique<t2a::policy::ResidualPolicy>(
                                                                   t2a::policy::ResidualPolicy::load(a["--actions-weights"], po)));
     }

@@ -72,6 +72,7 @@ int main(int argc, char** argv) {
     std::unique_ptr<t2a::policy::ResidualPolicy> policy;
     if (a.count("--track-weights")) {
       config.plan_source = t2a::sim::PlanSource::kTrackModel;
+      t2a::sim::warn_if_untrained(a["--track-weights"], "t2a-run");
       predictor = std::make_unique<t2a::predict::TrackPredictor>(
           t2a::predict::TrackPredictor::load(a["--track-weights"], threads));
       auto& s = config.predict_options.sampler;
@@ -91,6 +92,7 @@ int main(int argc, char** argv) {
     if (a.count("--policy-weights")) {
       t2a::policy::ResidualPolicyOptions po;
       po.num_threads = threads;
+      t2a::sim::warn_if_untrained(a["--policy-weights"], "t2a-run");
       policy = std::make_unique<t2a::policy::ResidualPolicy>(t2a::policy::ResidualPolicy::load(a["--policy-weights"], po));
       config.policy = policy.get();
     }

@@ -7,3 +7,10 @@ target_compile_definitions(t2a_tests_sim PRIVATE T2A_TASK_DIR="${PROJECT_SOURCE_
 t2a_add_test(t2a_tests_pipeline test_pipeline.cpp)
 target_link_libraries(t2a_tests_pipeline PRIVATE track2act_sim)
 target_compile_definitions(t2a_tests_pipeline PRIVATE T2A_TASK_DIR="${PROJECT_SOURCE_DIR}/examples/sim/tasks")
+# t2a-run and t2a-eval end to end (with the untrained weights in tests/data/models) and their bad input.
+if(TRACK2ACT_BUILD_EXAMPLES)
+  add_test(NAME examples_run_cli
+           COMMAND /bin/sh ${CMAKE_CURRENT_SOURCE_DIR}/test_run_cli.sh ${PROJECT_SOURCE_DIR} $<TARGET_FILE:t2a-run>
+                   $<TARGET_FILE:t2a-eval> ${CMAKE_CURRENT_BINARY_DIR}/run_cli)
+  set_tests_properties(examples_run_cli PROPERTIES TIMEOUT 600)
+endif()

@@ -21,6 +21,7 @@
 #include <track2act/robot/safety.hpp>
 
 #include <chrono>
+#include <cstdio>
 #include <filesystem>
 #include <memory>
 #include <optional>
@@ -116,6 +117,17 @@ class TimedCorrector final : public robot::Corrector {
 
 }  // namespace detail
 
+// Prints a loud warning when a weights file says it holds no trained model (metadata trained = "false").
+inline void warn_if_untrained(const std::string& path, const char* program) {
+  const auto file = io::SafeTensors::open(path);
+  if (file.metadata_or("trained", "true") == "false") {
+    std::fprintf(stderr,
+                 "%s: WARNING: %s holds UNTRAINED weights (metadata trained = false): its predictions are "
+                 "meaningless;\n         it is there to run the pipeline end to end, not to solve tasks.\n",
+                 program, path.c_str());
+  }
+}
+
 inline EpisodeOutcome run_episode(const TaskSpec& task_in, const EpisodeConfig& config) {
   namespace fs = std::filesystem;
   const TaskSpec task = jittered(task_in, config.seed, config.position_jitter, config.yaw_jitter);
@@ -146,6 +158,11 @@ inline EpisodeOutcome run_episode(const TaskSpec& task_in, const EpisodeConfig& 
 
   robot::Planner planner = [&](const robot::Observation& first) -> std::vector<policy::PlanStep> {
     const auto t0 = std::chrono::steady_clock::now();
+    struct Timer {  // records the planning time however the planner ends
+      std::chrono::steady_clock::time_point t0;
+      double& seconds;
+      ~Timer() { seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); }
+    } timer{t0, outcome.plan_seconds};
     outcome.start_rgb = first.rgb;
     std::vector<policy::PlanStep> steps;
     if (config.plan_source == PlanSource::kExpert) {
@@ -171,7 +188,6 @@ inline EpisodeOutcome run_episode(const TaskSpec& task_in, const EpisodeConfig& 
         corrector = std::make_unique<robot::PolicyCorrector>(*config.policy, outcome.goal_rgb, *outcome.tracks);
       }
     }
-    outcome.plan_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return steps;
   };
 

@@ -1,0 +1,50 @@
+#!/bin/sh
+# t2a-run and t2a-eval end to end with the committed untrained weights (tests/data/models), and their bad input.
+# usage: test_run_cli.sh SOURCE_DIR T2A_RUN T2A_EVAL WORK_DIR
+set -u
+src="$1"; run="$2"; eval_="$3"; work="$4"
+rm -rf "$work" && mkdir -p "$work"
+fail() { echo "FAIL: $*"; exit 1; }
+models="$src/tests/data/models"
+task="$src/examples/sim/tasks/box_push.json"
+
+# The whole pipeline with the track model and the residual policy: runs to the end (success is not expected
+# from untrained weights; exit 0 = success, 3 = the task was not solved).
+"$run" --task "$task" --track-weights "$models/track_untrained.safetensors" \
+  --policy-weights "$models/policy_untrained.safetensors" --mode residual --steps 6 --sampling-steps 3 \
+  --out "$work/run" >"$work/run.txt" 2>&1
+rc=$?
+cat "$work/run.txt"
+[ $rc -eq 0 ] || [ $rc -eq 3 ] || fail "t2a-run exited $rc"
+grep -q "UNTRAINED" "$work/run.txt" || fail "no warning about untrained weights"
+grep -q "^episode " "$work/run.txt" || fail "no episode line"
+grep -q "^success " "$work/run.txt" || fail "no success line"
+[ -s "$work/run/goal.png" ] || fail "no goal.png"
+
+# The oracle-tracks pipeline solves the task and writes its log, one JSON line per step.
+"$run" --task "$task" --oracle-tracks --steps 40 --out "$work/oracle" >"$work/oracle.txt" 2>&1 || fail "oracle run failed: $(cat "$work/oracle.txt")"
+grep -q "ORACLE" "$work/oracle.txt" || fail "the oracle run does not say so"
+[ "$(wc -l < "$work/oracle/log.jsonl")" -eq 40 ] || fail "log.jsonl does not hold 40 lines"
+
+# The table: every task once, open loop and residual.
+"$eval_" --tasks "$src/examples/sim/tasks" --episodes 1 --oracle-tracks \
+  --policy-weights "$models/policy_untrained.safetensors" --steps 45 --json "$work/eval.json" >"$work/eval.txt" 2>&1 \
+  || fail "t2a-eval failed: $(cat "$work/eval.txt")"
+cat "$work/eval.txt" | tail -6
+grep -q "^open-loop" "$work/eval.txt" || fail "no open-loop row"
+grep -q "^residual" "$work/eval.txt" || fail "no residual row"
+
+# Bad input: clear errors, exit 1 or 2, never a crash.
+"$run" --task "$work/missing.json" --oracle-tracks >"$work/bad1.txt" 2>&1; rc=$?
+[ $rc -eq 1 ] && grep -q "missing.json" "$work/bad1.txt" || fail "missing task: exit $rc, $(cat "$work/bad1.txt")"
+"$run" --task "$task" --oracle-tracks --mode residual >"$work/bad2.txt" 2>&1; rc=$?
+[ $rc -eq 1 ] && grep -q "policy-weights" "$work/bad2.txt" || fail "residual without weights: exit $rc"
+"$run" --task "$task" >"$work/bad3.txt" 2>&1; rc=$?
+[ $rc -eq 1 ] && grep -q "exactly one of" "$work/bad3.txt" || fail "no plan source: exit $rc"
+"$run" --task "$task" --oracle-tracks --steps zero >"$work/bad4.txt" 2>&1; rc=$?
+[ $rc -eq 1 ] && grep -q "steps" "$work/bad4.txt" || fail "bad --steps: exit $rc"
+"$run" --task "$task" --track-weights "$src/tests/data/policy/policy_small_ref.safetensors" >"$work/bad5.txt" 2>&1; rc=$?
+[ $rc -eq 1 ] || fail "a file that is not a track model: exit $rc, $(cat "$work/bad5.txt")"
+"$run" --task "$task" --oracle-tracks --frobnicate 1 >"$work/bad6.txt" 2>&1; rc=$?
+[ $rc -eq 2 ] || fail "unknown option: exit $rc"
+echo "all t2a-run / t2a-eval checks passed"
