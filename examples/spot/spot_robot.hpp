@@ -414,7 +414,11 @@ class SpotRobot final : public robot::RobotInterface {
   // trajectory (goal out of reach) keeps the arm trying and reads as a timeout.
   robot::WaitResult wait(robot::CommandId id, double timeout_s) override {
     if (id == robot::kNoCommand) return robot::WaitResult::kStopped;
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(std::max(timeout_s, 0.0));
+    using Clock = std::chrono::steady_clock;
+    const auto seconds = [](double s) {
+      return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(std::max(s, 0.0)));
+    };
+    const Clock::time_point deadline = Clock::now() + seconds(timeout_s);
     ::bosdyn::api::RobotCommandFeedbackRequest request;
     request.set_robot_command_id(static_cast<std::uint32_t>(id));
     for (;;) {
@@ -444,12 +448,9 @@ class SpotRobot final : public robot::RobotInterface {
       } else if (feedback.status.code() != ::bosdyn::client::RPCErrorCode::TimedOutError) {
         check(feedback.status, "RobotCommandFeedback(" + std::to_string(id) + ") failed");
       }
-      const auto now = std::chrono::steady_clock::now();
+      const Clock::time_point now = Clock::now();
       if (now >= deadline) return robot::WaitResult::kTimeout;
-      std::this_thread::sleep_for(std::min<std::chrono::steady_clock::duration>(
-          deadline - now,
-          std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-              std::chrono::duration<double>(options_.feedback_poll_s))));
+      std::this_thread::sleep_for(std::min(deadline - now, seconds(options_.feedback_poll_s)));
     }
   }
 
