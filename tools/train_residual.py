@@ -1,0 +1,254 @@
+#!/usr/bin/python3
+"""Behaviour cloning of the Track2Act residual policy (DESIGN.md §4; t2a_reference_policy.ResidualPolicyRef) on the
+demos of a t2a-make-dataset folder; writes safetensors that the C++ policy::ResidualPolicy loads (t2a-run
+--policy-weights, --mode residual|actions).
+
+Reproduce (the defaults: ~35 minutes on 2 CPU cores, Debian python3-torch):
+
+  /usr/bin/python3 tools/train_residual.py --data DATASET --out policy_small.safetensors \
+      --metrics policy_metrics.json --minutes 35 --threads 2
+
+Self-test on a tiny synthetic dataset (same format, written to /tmp):
+
+  /usr/bin/python3 tools/train_residual.py --synthetic /tmp/t2a_synth --out /tmp/policy.safetensors --minutes 1 \
+      --threads 1
+
+Model: ResidualPolicyRef, default hidden 128, depth 4, 4 heads, H = 8 track steps, h = 4 plan tokens, ResNet18GN
+encoder of width 16 (embedding 128), shared for I_t and G; fresh DiT-style initialisation (zero outputs: the untrained
+policy returns 0).
+
+One training example = a demo episode e and a control step t, uniform over 0..length_e - 1:
+  tracks  the episode's tracks (128-px pixels) normalised 2 (u - lo) / (hi - lo) - 1, (lo, hi) = (0, 96), model layout
+          (2H, P) channel 2t + k; a random subset of --points points per example (P is free for the network; the
+          C++ side gives all of them)
+  plan    plan tokens t..t+h-1 (indices past length - 1 repeat the last valid step), as the executor pads
+  step    t (float), images I_t (current frame) and G (goal), float 0..255 planar (N, 3, 128, 128)
+  target  `residual` (default, --mode residual) or `action` (--mode actions) for steps t..t+h-1; steps past length
+          are masked out of the loss.
+Loss: weighted MSE over the 7 numbers of each valid step, after scaling translation to cm (x100), rotation to
+rad x 10 and gripper x 1 (--weights changes these three scales). AdamW, gradient clipping 1.0, EMA of the weights
+(--ema, warmed up as min(decay, (1 + k) / (10 + k))); the EMA weights are exported with
+t2a_reference_policy.export_safetensors (metadata trained = "true", mode, training info). The metrics JSON holds the
+final loss, steps, seconds, dataset size and, on held-out episodes, the per-part RMS error (translation cm, rotation
+rad, gripper) of the EMA policy next to the all-zero prediction (the open-loop plan, for --mode residual).
+"""
+
+import argparse
+import json
+import os
+import sys
+import time
+
+_threads = "1"
+for _i, _a in enumerate(sys.argv):
+    if _a == "--threads" and _i + 1 < len(sys.argv):
+        _threads = sys.argv[_i + 1]
+    elif _a.startswith("--threads="):
+        _threads = _a.split("=", 1)[1]
+for _k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_k] = _threads
+os.environ["OPENBLAS_NUM_THREADS"] = "1"  # torch uses its own (OpenMP) pool; OpenBLAS' pool would spin against it
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import t2a_dataset as ds  # noqa: E402
+import t2a_reference_policy as pol  # noqa: E402
+from train_tracks import EMA, images_to_model, split_indices, tracks_to_model  # noqa: E402
+
+
+def make_batch(data, eps, steps, h, lo, hi, n_pts, rng, target_key):
+    """Episode indices eps (B,), control steps (B,) -> model inputs and targets (torch)."""
+    B = len(eps)
+    length = data["length"][eps]
+    win = steps[:, None] + np.arange(h)[None, :]
+    mask = win < length[:, None]
+    win_c = np.minimum(win, (length - 1)[:, None])
+    plan = torch.from_numpy(data["plan"][eps[:, None], win_c].astype(np.float32))
+    target = torch.from_numpy(data[target_key][eps[:, None], win_c].astype(np.float32))
+    tr = data["tracks"][eps]
+    P = tr.shape[1]
+    if n_pts < P:
+        sel = np.argsort(rng.random((B, P)), axis=1)[:, :n_pts]
+        tr = np.take_along_axis(tr, sel[:, :, None, None], axis=1)
+    tracks = tracks_to_model(tr, lo, hi)
+    cur = images_to_model(data["images"][eps, steps])
+    goal = images_to_model(data["goal"][eps])
+    return tracks, plan, torch.from_numpy(steps.astype(np.float32)), cur, goal, target, torch.from_numpy(mask)
+
+
+def weighted_se(pred, target, mask, scale):
+    """Squared error of the scaled 7 numbers per valid step -> mean over valid steps and numbers."""
+    se = ((pred - target) * scale) ** 2
+    m = mask.unsqueeze(-1).float()
+    return (se * m).sum() / (m.sum() * pred.shape[-1]).clamp(min=1.0)
+
+
+@torch.no_grad()
+def evaluate(model, data, eps_idx, h, lo, hi, target_key, batch=16):
+    """RMS errors over every valid (episode, step, k) of held-out episodes, full point set."""
+    if len(eps_idx) == 0:
+        return None
+    model.eval()
+    errs, zeros = [], []
+    pairs = [(e, t) for e in eps_idx for t in range(int(data["length"][e]))]
+    rng = np.random.default_rng(0)
+    for s in range(0, len(pairs), batch):
+        chunk = np.array(pairs[s:s + batch])
+        tracks, plan, step, cur, goal, target, mask = make_batch(data, chunk[:, 0], chunk[:, 1], h, lo, hi, 10 ** 9,
+                                                                 rng, target_key)
+        pred = model(tracks, plan, step, model.encode(cur), model.encode(goal))
+        m = mask.numpy()
+        errs.append((pred - target).numpy()[m])
+        zeros.append(target.numpy()[m])
+    model.train()
+    e = np.concatenate(errs)
+    z = np.concatenate(zeros)
+
+    def parts(x):
+        return {"translation_cm": float(100 * np.sqrt(np.mean(np.sum(x[:, :3] ** 2, 1)))),
+                "rotation_rad": float(np.sqrt(np.mean(np.sum(x[:, 3:6] ** 2, 1)))),
+                "gripper": float(np.sqrt(np.mean(x[:, 6] ** 2)))}
+
+    return {"episodes": int(len(eps_idx)), "labels": int(len(e)), "rms_error": parts(e), "rms_zero_prediction": parts(z)}
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", help="dataset folder (manifest.json + shards)")
+    p.add_argument("--synthetic", metavar="DIR", help="write a tiny synthetic dataset to DIR and train on it")
+    p.add_argument("--out", required=True, help="safetensors file to write (EMA weights, float32)")
+    p.add_argument("--metrics", help="metrics JSON to write (default: OUT with .json)")
+    p.add_argument("--mode", choices=pol.MODES, default="residual", help="label: residual (default) or actions")
+    p.add_argument("--minutes", type=float, default=35.0, help="time budget; stops and exports when reached")
+    p.add_argument("--max-steps", type=int, default=0, help="stop after this many optimiser steps (0: no limit)")
+    p.add_argument("--threads", type=int, default=1, help="torch.set_num_threads (also OMP_NUM_THREADS)")
+    p.add_argument("--batch", type=int, default=16)
+    p.add_argument("--lr", type=float, default=3e-4)
+    p.add_argument("--ema", type=float, default=0.999)
+    p.add_argument("--points", type=int, default=200, help="random tracks per example (0 or >= P: all)")
+    p.add_argument("--hidden", type=int, default=128)
+    p.add_argument("--depth", type=int, default=4)
+    p.add_argument("--heads", type=int, default=4)
+    p.add_argument("--plan-horizon", type=int, default=4)
+    p.add_argument("--encoder-width", type=int, default=16)
+    p.add_argument("--coord-lo", type=float, default=0.0)
+    p.add_argument("--coord-hi", type=float, default=96.0)
+    p.add_argument("--weights", default="100,10,1",
+                   help="loss scales of translation (m -> cm), rotation (rad), gripper (default 100,10,1)")
+    p.add_argument("--holdout", type=float, default=0.1, help="fraction of episodes held out for the evaluation")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--log-every", type=int, default=20)
+    args = p.parse_args()
+
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(args.seed)
+    np.random.seed(args.seed)
+    if args.synthetic:
+        ds.make_synthetic(args.synthetic, seed=args.seed)
+        args.data = args.synthetic
+    if not args.data:
+        p.error("--data or --synthetic is required")
+    try:
+        data = ds.load_demos(args.data)
+    except ds.DatasetError as e:
+        print(f"train_residual: {e}", file=sys.stderr)
+        return 2
+    target_key = "residual" if args.mode == "residual" else "action"
+    E, T = data["images"].shape[:2]
+    P, H = data["tracks"].shape[1:3]
+    train_idx, held_idx = split_indices(E, args.holdout, args.seed)
+    labels = int(data["length"][train_idx].sum())
+    print(f"dataset {args.data}: {E} episodes ({len(train_idx)} train, {len(held_idx)} held out), T = {T}, "
+          f"{labels} training steps, P = {P}, H = {H}; target '{target_key}'", flush=True)
+    w = [float(v) for v in args.weights.split(",")]
+    if len(w) != 3:
+        p.error("--weights needs three numbers")
+    scale = torch.tensor([w[0]] * 3 + [w[1]] * 3 + [w[2]], dtype=torch.float32)
+    h = args.plan_horizon
+    lo, hi = args.coord_lo, args.coord_hi
+
+    model = pol.ResidualPolicyRef(depth=args.depth, hidden=args.hidden, num_heads=args.heads, horizon=H, plan_horizon=h,
+                                  mode=args.mode, coord_lo=lo, coord_hi=hi, encoder_width=args.encoder_width)
+    model.train()
+    nparams = sum(q.numel() for q in model.parameters())
+    n_pts = P if args.points <= 0 or args.points >= P else args.points
+    print(f"ResidualPolicy hidden {args.hidden}, depth {args.depth}, {args.heads} heads, H = {H}, h = {h}, encoder "
+          f"width {args.encoder_width}: {nparams / 1e6:.2f} M parameters; batch {args.batch}, {n_pts} points, lr "
+          f"{args.lr}, {args.threads} threads, budget {args.minutes} min", flush=True)
+    opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=0.0)
+    ema = EMA(model, args.ema)
+    rng = np.random.default_rng(args.seed + 2)
+    lengths = data["length"]
+
+    budget = args.minutes * 60.0
+    t0 = time.time()
+    step, seen, avg = 0, 0, None
+    last_t, last_seen = t0, 0
+    losses = []
+    while True:
+        if time.time() - t0 >= budget or (args.max_steps and step >= args.max_steps):
+            break
+        eps = rng.choice(train_idx, size=args.batch, replace=True)
+        steps = (rng.random(args.batch) * lengths[eps]).astype(np.int64)
+        tracks, plan, st, cur, goal, target, mask = make_batch(data, eps, steps, h, lo, hi, n_pts, rng, target_key)
+        pred = model(tracks, plan, st, model.encode(cur), model.encode(goal))
+        loss = weighted_se(pred, target, mask, scale)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+        opt.step()
+        ema.update(model)
+        step += 1
+        seen += args.batch
+        lv = loss.item()
+        losses.append(lv)
+        avg = lv if avg is None else 0.98 * avg + 0.02 * lv
+        if step % args.log_every == 0 or step == 1:
+            now = time.time()
+            rate = (seen - last_seen) / max(now - last_t, 1e-9)
+            last_t, last_seen = now, seen
+            left = budget - (now - t0)
+            if args.max_steps:
+                left = min(left, (args.max_steps - step) * args.batch / max(rate, 1e-9))
+            print(f"step {step:6d}  loss {lv:.4f} (avg {avg:.4f})  {rate:6.1f} samples/s  elapsed "
+                  f"{(now - t0) / 60:5.1f} min  ETA {max(left, 0) / 60:5.1f} min", flush=True)
+    seconds = time.time() - t0
+
+    model.load_state_dict(ema.shadow)
+    info = {"trained": "true", "source": "tools/train_residual.py", "encoder_width": args.encoder_width,
+            "objective": f"behaviour cloning of '{target_key}', MSE with scales translation x{w[0]:g}, rotation "
+                         f"x{w[1]:g}, gripper x{w[2]:g}",
+            "ema_decay": args.ema, "train_steps": step, "train_samples": seen, "train_seconds": f"{seconds:.0f}",
+            "train_batch": args.batch, "train_points": n_pts, "train_lr": args.lr, "train_seed": args.seed,
+            "dataset": os.path.abspath(args.data), "dataset_episodes": E}
+    pol.export_safetensors(model, args.out, info)
+    print(f"wrote {args.out} (EMA weights, mode {args.mode}, {step} steps, {seen} samples, {seconds / 60:.1f} min)",
+          flush=True)
+
+    tail = losses[-max(1, min(len(losses), 50)):]
+    metrics = {"script": "tools/train_residual.py", "out": os.path.abspath(args.out), "mode": args.mode,
+               "steps": step, "samples_seen": seen, "seconds": seconds,
+               "samples_per_second": seen / max(seconds, 1e-9), "final_loss": float(np.mean(tail)) if tail else None,
+               "dataset": os.path.abspath(args.data), "dataset_episodes": int(E), "train_episodes": int(len(train_idx)),
+               "held_out_episodes": int(len(held_idx)), "train_labels": labels, "objective": info["objective"],
+               "config": vars(args)}
+    t1 = time.time()
+    metrics["eval_held_out"] = evaluate(model, data, held_idx, h, lo, hi, target_key)
+    metrics["eval_train_sample"] = evaluate(model, data, train_idx[:max(1, len(held_idx))], h, lo, hi, target_key)
+    metrics["eval_seconds"] = time.time() - t1
+    for k in ("eval_held_out", "eval_train_sample"):
+        r = metrics[k]
+        if r:
+            print(f"{k}: {r['labels']} labels, RMS error {r['rms_error']} vs zero prediction {r['rms_zero_prediction']}",
+                  flush=True)
+    mpath = args.metrics or os.path.splitext(args.out)[0] + ".json"
+    with open(mpath, "w") as f:
+        json.dump(metrics, f, indent=1)
+    print(f"wrote {mpath}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,372 @@
+#!/usr/bin/python3
+"""Trains a small Track2Act track model (DESIGN.md §3 TrackDiT + ResNet18-GN encoder) on a t2a-make-dataset folder
+and writes safetensors that the C++ TrackPredictor loads (t2a-predict, t2a-run, t2a-eval).
+
+Reproduce (the defaults: ~35 minutes on 2 CPU cores, Debian python3-torch):
+
+  /usr/bin/python3 tools/train_tracks.py --data DATASET --out track_small.safetensors --metrics track_metrics.json \
+      --minutes 35 --threads 2 --eval 32
+
+Self-test on a tiny synthetic dataset (same format, written to /tmp):
+
+  /usr/bin/python3 tools/train_tracks.py --synthetic /tmp/t2a_synth --out /tmp/track.safetensors --minutes 1 \
+      --threads 1 --eval 4
+
+Model: t2a_reference_model.TrackDiT (names and metadata as the C++ loader expects), default hidden 128, depth 4,
+4 heads, H = 8, learn_sigma, ResNet18GN(width=16) (embedding 128 per image, y_dim 256), no position embedding (so
+any number of points P works; training uses random subsets of --points points per sample, the C++ side predicts 400).
+
+Inputs exactly as the C++ side prepares them: images float 0..255, planar (N, 3, 128, 128), no mean/std; tracks in
+128-px pixels normalised n = 2 (u - lo) / (hi - lo) - 1 with (lo, hi) = (0, 96), model layout (2H, P) with channel
+2t + k. Point conditioning as the reference sampler: channels 0 and 1 (step 0 = the query points) are given: they are
+reset to the clean values in x_t and excluded from the loss.
+
+Objective (chosen: the reference's, IDDPM / DiT "hybrid"): linear betas 1e-4..0.02, 1000 steps, t uniform;
+loss = MSE(eps_hat, eps) + L_vlb, where L_vlb is the KL (in bits) between the true posterior q(x_{t-1} | x_t, x_0)
+and the model's Gaussian with the model mean from a *detached* eps_hat and learned-range variance
+log s2 = f log beta_t + (1 - f) log sigma~2_t(clipped), f = (v + 1) / 2 (at t = 0 the discretised Gaussian decoder
+NLL of IDDPM); both averaged over channels 2..2H-1 and points. So learn_sigma = true, and the C++ DDPM sampler's
+default VarianceType::LearnedRange applies (DDIM / DPM-Solver++ use only eps). Metadata records objective and
+variance.
+
+Training: AdamW (lr --lr, weight decay 0), gradient clipping 1.0, EMA of the weights (decay --ema, warmed up as
+min(decay, (1 + k) / (10 + k))); the EMA weights are exported (float32). Augmentation: none besides the point subsets.
+`--eval N` samples N held-in (training) and N held-out examples with DDIM-20 (t2a_reference_diffusion.ddim_sample,
+400 points, seeded) and reports the track metric Delta (mean over x = 1..10 px and t = 1..H-1 of the fraction of
+points within x px, in 128-px pixels) of the model and of the no-motion baseline.
+"""
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+
+# Thread counts must be fixed before torch / numpy start their pools.
+_threads = "1"
+for _i, _a in enumerate(sys.argv):
+    if _a == "--threads" and _i + 1 < len(sys.argv):
+        _threads = sys.argv[_i + 1]
+    elif _a.startswith("--threads="):
+        _threads = _a.split("=", 1)[1]
+for _k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_k] = _threads
+os.environ["OPENBLAS_NUM_THREADS"] = "1"  # torch uses its own (OpenMP) pool; OpenBLAS' pool would spin against it
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+import torch.nn as nn  # noqa: E402
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import t2a_dataset as ds  # noqa: E402
+import t2a_reference_diffusion as rdiff  # noqa: E402
+import t2a_reference_model as ref  # noqa: E402
+
+
+# ---- model ---------------------------------------------------------------------------------------------------
+
+def dit_initialize(model):
+    """DiT's initialisation: xavier Linear layers (outside the encoder), N(0, 0.02) timestep MLP and y embedder,
+    zero adaLN modulation and zero final linear (the untrained model predicts eps = 0, v = 0)."""
+    for name, m in model.named_modules():
+        if name.startswith("vision_encoder"):
+            continue
+        if isinstance(m, nn.Linear):
+            nn.init.xavier_uniform_(m.weight)
+            nn.init.zeros_(m.bias)
+    nn.init.normal_(model.t_embedder.mlp[0].weight, std=0.02)
+    nn.init.normal_(model.t_embedder.mlp[2].weight, std=0.02)
+    nn.init.normal_(model.y_embedder.weight, std=0.02)
+    for block in model.blocks:
+        nn.init.zeros_(block.adaLN_modulation[1].weight)
+        nn.init.zeros_(block.adaLN_modulation[1].bias)
+    nn.init.zeros_(model.final_layer.adaLN_modulation[1].weight)
+    nn.init.zeros_(model.final_layer.adaLN_modulation[1].bias)
+    nn.init.zeros_(model.final_layer.linear.weight)
+    nn.init.zeros_(model.final_layer.linear.bias)
+
+
+class EMA:
+    def __init__(self, model, decay):
+        self.decay = decay
+        self.shadow = {k: v.detach().clone().float() for k, v in model.state_dict().items()}
+        self.updates = 0
+
+    @torch.no_grad()
+    def update(self, model):
+        self.updates += 1
+        d = min(self.decay, (1 + self.updates) / (10 + self.updates))
+        for k, v in model.state_dict().items():
+            if v.dtype.is_floating_point:
+                self.shadow[k].mul_(d).add_(v.detach(), alpha=1 - d)
+            else:
+                self.shadow[k].copy_(v)
+
+
+# ---- diffusion loss (IDDPM hybrid) ---------------------------------------------------------------------------
+
+class Schedule:
+    def __init__(self, num_steps=1000):
+        d = rdiff.Diffusion(rdiff.linear_betas(num_steps))
+        f = lambda a: torch.tensor(a, dtype=torch.float32)  # noqa: E731
+        self.T = num_steps
+        self.sqrt_ab = f(d.sqrt_alphas_cumprod)
+        self.sqrt_1mab = f(d.sqrt_one_minus_alphas_cumprod)
+        self.sqrt_recip_ab = f(d.sqrt_recip_alphas_cumprod)
+        self.sqrt_recipm1_ab = f(d.sqrt_recipm1_alphas_cumprod)
+        self.coef1 = f(d.posterior_mean_coef1)
+        self.coef2 = f(d.posterior_mean_coef2)
+        self.post_logvar = f(d.posterior_log_variance_clipped)
+        self.log_betas = f(np.log(d.betas))
+
+
+def _normal_kl(mean1, logvar1, mean2, logvar2):
+    return 0.5 * (-1.0 + logvar2 - logvar1 + torch.exp(logvar1 - logvar2) + (mean1 - mean2) ** 2 * torch.exp(-logvar2))
+
+
+def _approx_std_normal_cdf(x):
+    return 0.5 * (1.0 + torch.tanh(math.sqrt(2.0 / math.pi) * (x + 0.044715 * x ** 3)))
+
+
+def _discretized_gaussian_log_likelihood(x, means, log_scales):
+    centered = x - means
+    inv_stdv = torch.exp(-log_scales)
+    cdf_plus = _approx_std_normal_cdf(inv_stdv * (centered + 1.0 / 255.0))
+    cdf_min = _approx_std_normal_cdf(inv_stdv * (centered - 1.0 / 255.0))
+    log_cdf_plus = torch.log(cdf_plus.clamp(min=1e-12))
+    log_one_minus_cdf_min = torch.log((1.0 - cdf_min).clamp(min=1e-12))
+    cdf_delta = cdf_plus - cdf_min
+    return torch.where(x < -0.999, log_cdf_plus,
+                       torch.where(x > 0.999, log_one_minus_cdf_min, torch.log(cdf_delta.clamp(min=1e-12))))
+
+
+def diffusion_loss(model, sch, x0, z, gen):
+    """x0 (B, C, P) normalised clean tracks, z (B, y_dim) image embeddings -> (loss, mse, vb) scalars."""
+    B, C, P = x0.shape
+    t = torch.randint(0, sch.T, (B,), generator=gen)
+    noise = torch.randn(x0.shape, generator=gen)
+    e = lambda a: a[t].view(B, 1, 1)  # noqa: E731
+    xt = e(sch.sqrt_ab) * x0 + e(sch.sqrt_1mab) * noise
+    xt = torch.cat([x0[:, :2], xt[:, 2:]], dim=1)  # point conditioning: step 0 is given
+    out = model(xt, t.float(), z)
+    eps, v = out[:, :C], out[:, C:]
+    mse = ((eps[:, 2:] - noise[:, 2:]) ** 2).mean(dim=(1, 2))
+    # VLB with the mean from the detached eps (only the variance learns from it), as IDDPM's hybrid loss.
+    frac = (v + 1) / 2
+    model_logvar = frac * e(sch.log_betas) + (1 - frac) * e(sch.post_logvar)
+    eps_d = eps.detach()
+    x0_hat = e(sch.sqrt_recip_ab) * xt - e(sch.sqrt_recipm1_ab) * eps_d
+    model_mean = e(sch.coef1) * x0_hat + e(sch.coef2) * xt
+    true_mean = e(sch.coef1) * x0 + e(sch.coef2) * xt
+    true_logvar = e(sch.post_logvar)
+    kl = _normal_kl(true_mean, true_logvar, model_mean, model_logvar)[:, 2:].mean(dim=(1, 2)) / math.log(2.0)
+    nll = -_discretized_gaussian_log_likelihood(x0, model_mean, 0.5 * model_logvar)[:, 2:].mean(dim=(1, 2))
+    nll = nll / math.log(2.0)
+    vb = torch.where(t == 0, nll, kl)
+    return (mse + vb).mean(), mse.mean().item(), vb.mean().item()
+
+
+# ---- data ----------------------------------------------------------------------------------------------------
+
+def images_to_model(u8):
+    """(B, 128, 128, 3) uint8 numpy -> (B, 3, 128, 128) float 0..255 (planar), like the C++ to_planar_float."""
+    return torch.from_numpy(u8).permute(0, 3, 1, 2).float()
+
+
+def tracks_to_model(tracks_px, lo, hi):
+    """(B, P, H, 2) pixels -> (B, 2H, P) normalised (channel 2t + k)."""
+    t = torch.from_numpy(np.ascontiguousarray(tracks_px, dtype=np.float32))
+    n = 2.0 * (t - lo) / (hi - lo) - 1.0
+    B, P, H, _ = n.shape
+    return n.reshape(B, P, 2 * H).transpose(1, 2).contiguous()
+
+
+def split_indices(n, holdout, seed):
+    rng = np.random.default_rng(seed + 12345)
+    perm = rng.permutation(n)
+    k = int(round(n * holdout))
+    k = min(max(k, 1 if n > 1 and holdout > 0 else 0), n - 1)
+    return np.sort(perm[k:]), np.sort(perm[:k])
+
+
+# ---- evaluation ----------------------------------------------------------------------------------------------
+
+def track_delta(pred, gt):
+    """pred, gt (N, P, H, 2) pixels -> Delta (mean over x = 1..10, t = 1..H-1 of the fraction within x px)."""
+    d = np.sqrt(((pred[:, :, 1:] - gt[:, :, 1:]) ** 2).sum(-1))
+    d = np.where(np.isfinite(d), d, np.inf)
+    return float(np.mean([np.mean(d < x) for x in range(1, 11)]))
+
+
+@torch.no_grad()
+def evaluate(model, data, idx, lo, hi, seed, steps=20, batch=8):
+    if len(idx) == 0:
+        return None
+    model.eval()
+    diff = rdiff.Diffusion.respaced(rdiff.linear_betas(1000), f"ddim{steps}")
+    gen = torch.Generator().manual_seed(seed)
+    preds = []
+    for s in range(0, len(idx), batch):
+        b = idx[s:s + batch]
+        z = model.encode(images_to_model(data["initial"][b]), images_to_model(data["goal"][b]))
+        x0 = tracks_to_model(data["tracks"][b], lo, hi)
+        B, C, P = x0.shape
+        init = torch.randn((B, C, P), generator=gen)
+        noise = torch.zeros((steps, B, C, P))
+        x = rdiff.ddim_sample(lambda xx, tt: model(xx, tt, z), diff, x0[:, :2], init, noise, eta=0.0)
+        px = (x + 1.0) * 0.5 * (hi - lo) + lo  # (B, C, P)
+        preds.append(px.transpose(1, 2).reshape(B, P, C // 2, 2).numpy())
+    pred = np.concatenate(preds)
+    gt = data["tracks"][idx]
+    still = np.repeat(gt[:, :, :1], gt.shape[2], axis=2)
+    model.train()
+    return {"samples": int(len(idx)), "delta": track_delta(pred, gt), "delta_no_motion": track_delta(still, gt),
+            "mean_endpoint_error_px": float(np.mean(np.sqrt(((pred[:, :, -1] - gt[:, :, -1]) ** 2).sum(-1)))),
+            "mean_endpoint_error_no_motion_px": float(np.mean(np.sqrt(((still[:, :, -1] - gt[:, :, -1]) ** 2).sum(-1))))}
+
+
+# ---- main ----------------------------------------------------------------------------------------------------
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", help="dataset folder (manifest.json + shards)")
+    p.add_argument("--synthetic", metavar="DIR", help="write a tiny synthetic dataset to DIR and train on it")
+    p.add_argument("--out", required=True, help="safetensors file to write (EMA weights, float32)")
+    p.add_argument("--metrics", help="metrics JSON to write (default: OUT with .json)")
+    p.add_argument("--minutes", type=float, default=35.0, help="time budget; stops and exports when reached")
+    p.add_argument("--max-steps", type=int, default=0, help="stop after this many optimiser steps (0: no limit)")
+    p.add_argument("--threads", type=int, default=1, help="torch.set_num_threads (also OMP_NUM_THREADS)")
+    p.add_argument("--batch", type=int, default=16)
+    p.add_argument("--lr", type=float, default=3e-4)
+    p.add_argument("--ema", type=float, default=0.999)
+    p.add_argument("--points", type=int, default=200, help="random points per training sample (0 or >= P: all)")
+    p.add_argument("--hidden", type=int, default=128)
+    p.add_argument("--depth", type=int, default=4)
+    p.add_argument("--heads", type=int, default=4)
+    p.add_argument("--encoder-width", type=int, default=16)
+    p.add_argument("--coord-lo", type=float, default=0.0)
+    p.add_argument("--coord-hi", type=float, default=96.0)
+    p.add_argument("--holdout", type=float, default=0.05, help="fraction of samples held out (for --eval)")
+    p.add_argument("--eval", type=int, default=0, metavar="N", help="DDIM-20 track metric on N held-in + N held-out")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--log-every", type=int, default=20)
+    args = p.parse_args()
+
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(args.seed)
+    np.random.seed(args.seed)
+    if args.synthetic:
+        ds.make_synthetic(args.synthetic, seed=args.seed)
+        args.data = args.synthetic
+    if not args.data:
+        p.error("--data or --synthetic is required")
+    try:
+        data = ds.load_tracks(args.data)
+    except ds.DatasetError as e:
+        print(f"train_tracks: {e}", file=sys.stderr)
+        return 2
+    N, P, H, _ = data["tracks"].shape
+    train_idx, held_idx = split_indices(N, args.holdout, args.seed)
+    print(f"dataset {args.data}: {N} samples ({len(train_idx)} train, {len(held_idx)} held out), P = {P}, H = {H}",
+          flush=True)
+
+    model = ref.TrackDiT(horizon=H, hidden=args.hidden, depth=args.depth, num_heads=args.heads, num_points=P,
+                         learn_sigma=True, pos_embed=False, with_vision_encoder=True, encoder_width=args.encoder_width)
+    dit_initialize(model)
+    model.train()
+    nparams = sum(q.numel() for q in model.parameters())
+    print(f"TrackDiT hidden {args.hidden}, depth {args.depth}, {args.heads} heads, H = {H}, encoder width "
+          f"{args.encoder_width}: {nparams / 1e6:.2f} M parameters; batch {args.batch}, {args.points or P} points, "
+          f"lr {args.lr}, {args.threads} threads, budget {args.minutes} min", flush=True)
+    opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=0.0)
+    ema = EMA(model, args.ema)
+    sch = Schedule(1000)
+    gen = torch.Generator().manual_seed(args.seed + 1)
+    rng = np.random.default_rng(args.seed + 2)
+    lo, hi = args.coord_lo, args.coord_hi
+    n_pts = P if args.points <= 0 or args.points >= P else args.points
+
+    budget = args.minutes * 60.0
+    t0 = time.time()
+    step, seen, ema_loss = 0, 0, None
+    last_log_t, last_log_seen = t0, 0
+    losses = []
+    while True:
+        elapsed = time.time() - t0
+        if elapsed >= budget or (args.max_steps and step >= args.max_steps):
+            break
+        b = rng.choice(train_idx, size=args.batch, replace=len(train_idx) < args.batch)
+        tr = data["tracks"][b]
+        if n_pts < P:
+            sel = np.argsort(rng.random((args.batch, P)), axis=1)[:, :n_pts]
+            tr = np.take_along_axis(tr, sel[:, :, None, None], axis=1)
+        x0 = tracks_to_model(tr, lo, hi)
+        z = model.encode(images_to_model(data["initial"][b]), images_to_model(data["goal"][b]))
+        loss, mse, vb = diffusion_loss(model, sch, x0, z, gen)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+        opt.step()
+        ema.update(model)
+        step += 1
+        seen += args.batch
+        lv = loss.item()
+        losses.append(lv)
+        ema_loss = lv if ema_loss is None else 0.98 * ema_loss + 0.02 * lv
+        if step % args.log_every == 0 or step == 1:
+            now = time.time()
+            rate = (seen - last_log_seen) / max(now - last_log_t, 1e-9)
+            last_log_t, last_log_seen = now, seen
+            left = budget - (now - t0)
+            if args.max_steps:
+                left = min(left, (args.max_steps - step) * args.batch / max(rate, 1e-9))
+            print(f"step {step:6d}  loss {lv:.4f} (avg {ema_loss:.4f}, mse {mse:.4f}, vb {vb:.4f})  "
+                  f"{rate:6.1f} samples/s  elapsed {(now - t0) / 60:5.1f} min  ETA {max(left, 0) / 60:5.1f} min",
+                  flush=True)
+    seconds = time.time() - t0
+
+    # Export the EMA weights.
+    model.load_state_dict(ema.shadow)
+    tensors = {k: v.detach().float().contiguous() for k, v in model.state_dict().items()}
+    meta = {"format": "track2act.dit", "architecture": "DiT-NoPosEmb", "hidden_size": args.hidden,
+            "depth": args.depth, "num_heads": args.heads, "horizon": H, "learn_sigma": "true", "num_points": P,
+            "coord_lo": repr(float(lo)), "coord_hi": repr(float(hi)), "has_vision_encoder": "true",
+            "encoder_width": args.encoder_width, "trained": "true", "source": "tools/train_tracks.py",
+            "objective": "iddpm-hybrid: eps MSE + VLB (learned-range variance), linear betas, 1000 steps",
+            "variance": "learned_range", "ema_decay": args.ema, "train_steps": step, "train_samples": seen,
+            "train_seconds": f"{seconds:.0f}", "train_batch": args.batch, "train_points": n_pts, "train_lr": args.lr,
+            "train_seed": args.seed, "dataset": os.path.abspath(args.data), "dataset_samples": N}
+    ref.write_safetensors(args.out, tensors, meta)
+    print(f"wrote {args.out} (EMA weights, {step} steps, {seen} samples, {seconds / 60:.1f} min)", flush=True)
+
+    tail = losses[-max(1, min(len(losses), 50)):]
+    metrics = {"script": "tools/train_tracks.py", "out": os.path.abspath(args.out), "steps": step,
+               "samples_seen": seen, "seconds": seconds, "samples_per_second": seen / max(seconds, 1e-9),
+               "final_loss": float(np.mean(tail)) if tail else None, "dataset": os.path.abspath(args.data),
+               "dataset_samples": int(N), "train_samples": int(len(train_idx)), "held_out_samples": int(len(held_idx)),
+               "objective": meta["objective"], "learn_sigma": True, "config": vars(args)}
+    if args.eval > 0:
+        t1 = time.time()
+        erng = np.random.default_rng(args.seed + 3)
+        held_in = np.sort(erng.choice(train_idx, size=min(args.eval, len(train_idx)), replace=False))
+        held_out = held_idx[:args.eval]
+        metrics["eval"] = {"sampler": "ddim20 (eta 0), 400 points, EMA weights",
+                           "held_in": evaluate(model, data, held_in, lo, hi, args.seed + 4),
+                           "held_out": evaluate(model, data, held_out, lo, hi, args.seed + 5)}
+        for k in ("held_in", "held_out"):
+            r = metrics["eval"][k]
+            if r:
+                print(f"eval {k}: {r['samples']} samples, Delta {r['delta']:.4f} vs no-motion {r['delta_no_motion']:.4f}"
+                      f"; endpoint error {r['mean_endpoint_error_px']:.2f} px vs {r['mean_endpoint_error_no_motion_px']:.2f}",
+                      flush=True)
+        metrics["eval"]["seconds"] = time.time() - t1
+    mpath = args.metrics or os.path.splitext(args.out)[0] + ".json"
+    with open(mpath, "w") as f:
+        json.dump(metrics, f, indent=1)
+    print(f"wrote {mpath}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
