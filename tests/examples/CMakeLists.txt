@@ -14,3 +14,12 @@ if(TRACK2ACT_BUILD_EXAMPLES)
                    $<TARGET_FILE:t2a-eval> ${CMAKE_CURRENT_BINARY_DIR}/run_cli)
   set_tests_properties(examples_run_cli PROPERTIES TIMEOUT 600)
 endif()
+# t2a-make-dataset's training data: shard format, ground-truth tracks, determinism, held-out split, residual labels.
+t2a_add_test(t2a_tests_dataset test_dataset.cpp)
+target_link_libraries(t2a_tests_dataset PRIVATE track2act_sim)
+target_compile_definitions(t2a_tests_dataset PRIVATE T2A_TASK_DIR="${PROJECT_SOURCE_DIR}/examples/sim/tasks")
+if(TRACK2ACT_BUILD_EXAMPLES)
+  add_test(NAME examples_make_dataset_usage
+           COMMAND /bin/sh -c "\"$0\" --bogus; test $? -eq 2 && \"$0\"; test $? -eq 2 && \"$0\" --out /dev/null/x --track-samples 1 --demo-episodes 0; test $? -eq 1"
+                   $<TARGET_FILE:t2a-make-dataset>)
+endif()

@@ -1,0 +1,82 @@
+// t2a-make-dataset: training data for the track model and the residual policy from the simulated robot.
+//   t2a-make-dataset --out DIR [--track-samples N] [--demo-episodes E] [--samples-per-shard K]
+//                    [--episodes-per-shard K] [--demo-steps T] [--seed S]
+// Writes DIR/tracks_NNNN.safetensors, DIR/demos_NNNN.safetensors and DIR/manifest.json (t2a_sim/dataset.hpp).
+#include <t2a_sim/dataset.hpp>
+
+#include <cstdio>
+#include <cstdlib>
+#include <exception>
+#include <map>
+#include <string>
+
+namespace {
+
+const char* kUsage =
+    "usage: t2a-make-dataset --out DIR [--track-samples N] [--demo-episodes E] [--samples-per-shard K]\n"
+    "                        [--episodes-per-shard K] [--demo-steps T] [--seed S]\n"
+    "  defaults: 1000 track samples, 50 demo episodes of 50 steps, 256 samples and 16 episodes per shard, seed 0\n";
+
+struct UsageError : std::exception {
+  std::string what_;
+  explicit UsageError(std::string w) : what_(std::move(w)) {}
+  const char* what() const noexcept override { return what_.c_str(); }
+};
+
+long long parse_int(const std::string& flag, const std::string& v, long long lo, long long hi) {
+  char* end = nullptr;
+  const long long x = std::strtoll(v.c_str(), &end, 10);
+  if (v.empty() || *end != '\0' || x < lo || x > hi) {
+    throw UsageError(flag + " must be an integer in " + std::to_string(lo) + ".." + std::to_string(hi) + ", got '" +
+                     v + "'");
+  }
+  return x;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  namespace ds = t2a::sim::dataset;
+  ds::DatasetOptions o;
+  try {
+    std::map<std::string, std::string> a;
+    for (int i = 1; i < argc; ++i) {
+      const std::string k = argv[i];
+      if (k == "--help" || k == "-h") {
+        std::fputs(kUsage, stdout);
+        return 0;
+      }
+      static const char* known[] = {"--out", "--track-samples", "--demo-episodes", "--samples-per-shard",
+                                    "--episodes-per-shard", "--demo-steps", "--seed"};
+      bool ok = false;
+      for (const char* n : known) ok = ok || k == n;
+      if (!ok) throw UsageError("unknown argument '" + k + "'");
+      if (i + 1 >= argc) throw UsageError(k + " needs a value");
+      if (a.count(k)) throw UsageError(k + " given twice");
+      a[k] = argv[++i];
+    }
+    if (!a.count("--out") || a["--out"].empty()) throw UsageError("--out DIR is required");
+    o.out_dir = a["--out"];
+    if (a.count("--track-samples")) o.track_samples = static_cast<int>(parse_int("--track-samples", a["--track-samples"], 0, 10000000));
+    if (a.count("--demo-episodes")) o.demo_episodes = static_cast<int>(parse_int("--demo-episodes", a["--demo-episodes"], 0, 1000000));
+    if (a.count("--samples-per-shard")) o.samples_per_shard = static_cast<int>(parse_int("--samples-per-shard", a["--samples-per-shard"], 1, 100000));
+    if (a.count("--episodes-per-shard")) o.episodes_per_shard = static_cast<int>(parse_int("--episodes-per-shard", a["--episodes-per-shard"], 1, 10000));
+    if (a.count("--demo-steps")) o.demo_steps = static_cast<int>(parse_int("--demo-steps", a["--demo-steps"], 1, 10000));
+    if (a.count("--seed")) o.seed = static_cast<std::uint64_t>(parse_int("--seed", a["--seed"], 0, 4294967295LL));
+  } catch (const UsageError& e) {
+    std::fprintf(stderr, "t2a-make-dataset: %s\n%s", e.what(), kUsage);
+    return 2;
+  }
+  for (int i = 0; i < argc; ++i) o.command += (i ? " " : "") + std::string(argv[i]);
+  o.progress = [](const std::string& line) { std::fprintf(stderr, "t2a-make-dataset: %s\n", line.c_str()); };
+  try {
+    const auto s = ds::write_dataset(o);
+    std::printf("wrote %s: %d track samples in %.1f s, %d demo episodes in %.1f s (expert reached the goal in %d of %d)\n",
+                o.out_dir.c_str(), o.track_samples, s.track_seconds, o.demo_episodes, s.demo_seconds,
+                s.demo_successes, o.demo_episodes);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "t2a-make-dataset: error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

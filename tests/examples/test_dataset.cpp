@@ -1,0 +1,239 @@
+// t2a-make-dataset's data (examples/sim/t2a_sim/dataset.hpp): shard format, ground-truth tracks, determinism,
+// the held-out generalisation split and the residual labels of the demonstrations. Small sizes: a few samples
+// and two demo episodes of 10 steps.
+#include <t2a_sim/dataset.hpp>
+
+#include <track2act/io/json_file.hpp>
+
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <string>
+#include <vector>
+
+namespace {
+
+namespace ds = t2a::sim::dataset;
+namespace fs = std::filesystem;
+using t2a::io::Dtype;
+using t2a::io::SafeTensors;
+
+std::string temp_dir(const std::string& name) {
+  const fs::path p = fs::temp_directory_path() / ("t2a_test_dataset_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(p);
+  return p.string();
+}
+
+ds::DatasetOptions small(const std::string& dir, std::uint64_t seed, int demos = 2) {
+  ds::DatasetOptions o;
+  o.out_dir = dir;
+  o.track_samples = 3;
+  o.samples_per_shard = 2;
+  o.demo_episodes = demos;
+  o.demo_steps = 10;
+  o.seed = seed;
+  o.command = "test";
+  return o;
+}
+
+// One small dataset per test process (seed 7), removed when the process ends.
+const std::string& dataset_dir() {
+  struct Dir {
+    std::string path;
+    Dir() : path(temp_dir("main")) { ds::write_dataset(small(path, 7)); }
+    ~Dir() {
+      std::error_code ignored;
+      fs::remove_all(path, ignored);
+    }
+  };
+  static const Dir dir;
+  return dir.path;
+}
+
+std::vector<char> bytes(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  return {std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>()};
+}
+
+void expect_tensor(const SafeTensors& f, const std::string& name, Dtype dtype, const std::vector<std::int64_t>& shape) {
+  ASSERT_TRUE(f.contains(name)) << name;
+  EXPECT_EQ(f.info(name).dtype, dtype) << name;
+  EXPECT_EQ(f.info(name).shape, shape) << name;
+}
+
+}  // namespace
+
+TEST(Dataset, ShardsParseWithTheDocumentedDtypesAndShapes) {
+  const std::string dir = dataset_dir();
+  const auto manifest = t2a::io::read_json_file(dir + "/manifest.json");
+  EXPECT_EQ(manifest["format"], "track2act.dataset");
+  EXPECT_EQ(manifest["version"], 1);
+  EXPECT_EQ(manifest["seed"], 7);
+  ASSERT_EQ(manifest["tracks"].size(), 2u);
+  EXPECT_EQ(manifest["tracks"][0]["file"], "tracks_0000.safetensors");
+  EXPECT_EQ(manifest["tracks"][0]["samples"], 2);
+  EXPECT_EQ(manifest["tracks"][1]["samples"], 1);
+  ASSERT_EQ(manifest["demos"].size(), 1u);
+  EXPECT_EQ(manifest["demos"][0]["episodes"], 2);
+  EXPECT_TRUE(manifest.contains("held_out"));
+  EXPECT_TRUE(manifest["expert_success"].contains("fraction"));
+
+  for (const auto& entry : manifest["tracks"]) {
+    const auto f = SafeTensors::open(dir + "/" + entry["file"].get<std::string>());
+    const std::int64_t N = entry["samples"];
+    expect_tensor(f, "initial", Dtype::U8, {N, 128, 128, 3});
+    expect_tensor(f, "goal", Dtype::U8, {N, 128, 128, 3});
+    expect_tensor(f, "tracks", Dtype::F32, {N, 400, 8, 2});
+    expect_tensor(f, "visible", Dtype::U8, {N, 400, 8});
+    EXPECT_EQ(f.metadata_or("format", ""), "track2act.dataset.tracks");
+    EXPECT_EQ(f.metadata_or("version", ""), "1");
+    const auto samples = nlohmann::json::parse(f.metadata_or("samples", "[]"));
+    ASSERT_EQ(static_cast<std::int64_t>(samples.size()), N);
+    for (const auto& s : samples) {
+      for (const char* key : {"kind", "level", "seed", "object", "goal"}) EXPECT_TRUE(s.contains(key)) << key;
+    }
+    for (float v : f.to_float("tracks")) {  // inside (or near) the 128x128 image
+      EXPECT_GT(v, -64.0f);
+      EXPECT_LT(v, 192.0f);
+    }
+  }
+  const auto d = SafeTensors::open(dir + "/demos_0000.safetensors");
+  expect_tensor(d, "images", Dtype::U8, {2, 10, 128, 128, 3});
+  expect_tensor(d, "goal", Dtype::U8, {2, 128, 128, 3});
+  expect_tensor(d, "tracks", Dtype::F32, {2, 400, 8, 2});
+  expect_tensor(d, "plan", Dtype::F32, {2, 10, 10});
+  expect_tensor(d, "action", Dtype::F32, {2, 10, 7});
+  expect_tensor(d, "residual", Dtype::F32, {2, 10, 7});
+  expect_tensor(d, "length", Dtype::I32, {2});
+  EXPECT_EQ(d.metadata_or("format", ""), "track2act.dataset.demos");
+  for (auto l : d.to_int64("length")) EXPECT_EQ(l, 10);
+  // The demo tracks start on the default 20x20 grid (of the 256 image, in 128-px pixels).
+  const auto tracks = d.to_float("tracks");
+  const auto grid = t2a::default_query_grid({256, 256});
+  for (int p = 0; p < 400; ++p) {
+    EXPECT_NEAR(tracks[static_cast<size_t>(p) * 16], 0.5f * grid(p, 0), 1e-3);
+    EXPECT_NEAR(tracks[static_cast<size_t>(p) * 16 + 1], 0.5f * grid(p, 1), 1e-3);
+  }
+}
+
+TEST(Dataset, TracksStartAtTheQueryPointsAndFollowTheObject) {
+  const auto sample = ds::make_track_sample(ds::derived_seed(7, 0, 0));
+  EXPECT_GE(sample.object_points, 100);
+  // Recompute the ground truth of the same query points in the same scene: step 0 projects back onto the query
+  // points (within float noise), the other steps are the stored ones.
+  t2a::sim::SimWorld world(sample.task.scene);
+  world.step(50);
+  const auto states = t2a::sim::interpolated_states(world, sample.task, 8);
+  t2a::Points2f query(400, 2);
+  for (int p = 0; p < 400; ++p) query.row(p) = 2.0f * sample.tracks.point(p, 0).transpose();
+  const auto gt = world.ground_truth_tracks(query, states);
+  for (int p = 0; p < 400; ++p) {
+    if (!gt.visible(p, 0)) continue;
+    EXPECT_NEAR(gt.x(p, 0), query(p, 0), 0.02) << p;
+    EXPECT_NEAR(gt.y(p, 0), query(p, 1), 0.02) << p;
+    for (int t = 1; t < 8; ++t) {
+      EXPECT_FLOAT_EQ(sample.tracks.x(p, t), 0.5f * gt.x(p, t));
+      EXPECT_FLOAT_EQ(sample.tracks.y(p, t), 0.5f * gt.y(p, t));
+    }
+  }
+}
+
+TEST(Dataset, AQuarterOfThePointsMoveForFreeObjects) {
+  int boxes = 0;
+  for (std::uint32_t i = 0; boxes < 3 && i < 40; ++i) {
+    const std::uint32_t seed = ds::derived_seed(11, 0, i);
+    if (ds::random_task(seed).scene.objects[0].kind != t2a::sim::ObjectKind::kBox) continue;
+    const auto s = ds::make_track_sample(seed);
+    if (s.task.scene.objects[0].kind != t2a::sim::ObjectKind::kBox) continue;  // redrawn scene
+    ++boxes;
+    const auto moved = t2a::max_displacement(s.tracks);
+    int moving = 0;
+    for (int p = 0; p < 400; ++p) moving += moved[p] > 1.0f;  // > 1 px of the 128 image
+    EXPECT_GE(moving, 100) << "seed " << seed;
+  }
+  EXPECT_EQ(boxes, 3);
+}
+
+TEST(Dataset, TheSameSeedGivesTheSameBytesAnotherSeedDiffers) {
+  const std::string a = dataset_dir(), b = temp_dir("again"), c = temp_dir("other");
+  ds::write_dataset(small(b, 7));
+  ds::write_dataset(small(c, 8, 0));
+  for (const char* name : {"tracks_0000.safetensors", "tracks_0001.safetensors", "demos_0000.safetensors"}) {
+    EXPECT_EQ(bytes(a + "/" + name), bytes(b + "/" + name)) << name;
+  }
+  EXPECT_NE(bytes(a + "/tracks_0000.safetensors"), bytes(c + "/tracks_0000.safetensors"));
+  fs::remove_all(b);
+  fs::remove_all(c);
+}
+
+TEST(Dataset, HeldOutKindsInstancesAndCombinationsNeverAppear) {
+  // The held-out list covers every G-level instance of the shipped tasks, and those instances are refused.
+  int g_tasks = 0;
+  for (const auto& e : fs::directory_iterator(T2A_TASK_DIR)) {
+    const auto task = t2a::sim::load_task(e.path().string());
+    if (task.level != "G") continue;
+    ++g_tasks;
+    const auto& o = task.scene.object(task.goal.object);
+    EXPECT_TRUE(ds::near_held_out_instance(o)) << task.name;
+    t2a::sim::ObjectSpec nearby = o;
+    nearby.size *= 1.08;
+    EXPECT_TRUE(ds::near_held_out_instance(nearby)) << task.name;
+    EXPECT_FALSE(ds::allowed_in_training(task.scene)) << task.name;
+  }
+  EXPECT_GE(g_tasks, 2);
+  for (std::uint32_t i = 0; i < 50; ++i) {
+    const auto task = ds::random_task(ds::derived_seed(3, 2, i));
+    ASSERT_EQ(task.scene.objects.size(), 1u);
+    const auto& o = task.scene.objects[0];
+    EXPECT_NE(o.kind, t2a::sim::ObjectKind::kCylinder);
+    EXPECT_NE(o.kind, t2a::sim::ObjectKind::kJug);
+    EXPECT_FALSE(ds::near_held_out_instance(o)) << i;
+    EXPECT_TRUE(ds::allowed_in_training(task.scene)) << i;
+    if (o.kind == t2a::sim::ObjectKind::kBox) {
+      const double d = task.goal.translation.norm();
+      EXPECT_GE(d, 0.05 - 1e-9);
+      EXPECT_LE(d, 0.20 + 1e-9);
+      EXPECT_LE(std::abs(task.goal.yaw), M_PI / 4 + 1e-9);
+    } else if (o.kind == t2a::sim::ObjectKind::kDrawer) {
+      EXPECT_GE(task.goal.joint, 0.05);
+      EXPECT_LE(task.goal.joint, 0.22);
+    } else {
+      EXPECT_GE(task.goal.joint, 20 * M_PI / 180 - 1e-9);
+      EXPECT_LE(task.goal.joint, 75 * M_PI / 180 + 1e-9);
+    }
+  }
+  const auto manifest = t2a::io::read_json_file(dataset_dir() + "/manifest.json");
+  EXPECT_EQ(manifest["held_out"]["held_out_kinds"], nlohmann::json({"cylinder", "jug"}));
+  EXPECT_EQ(manifest["held_out"]["held_out_instances"].size(), ds::held_out_instances().size());
+}
+
+TEST(Dataset, ThePlanComposedWithTheResidualIsTheExpertAction) {
+  const auto d = SafeTensors::open(dataset_dir() + "/demos_0000.safetensors");
+  const auto plan = d.to_double("plan"), action = d.to_double("action"), residual = d.to_double("residual");
+  double largest_residual = 0.0;
+  for (size_t i = 0; i < 2 * 10; ++i) {
+    t2a::policy::PlanStep planned;
+    Eigen::Matrix<double, 6, 1> r6;
+    for (int k = 0; k < 6; ++k) r6[k] = plan[i * 10 + 3 + k];
+    planned.ee_in_base.linear() = t2a::policy::rotation_from_6d(r6);
+    planned.ee_in_base.translation() = Eigen::Vector3d(plan[i * 10], plan[i * 10 + 1], plan[i * 10 + 2]);
+    planned.gripper_opening = plan[i * 10 + 9];
+    t2a::policy::ActionDelta delta;
+    delta.translation = Eigen::Vector3d(residual[i * 7], residual[i * 7 + 1], residual[i * 7 + 2]);
+    delta.rotation = Eigen::Vector3d(residual[i * 7 + 3], residual[i * 7 + 4], residual[i * 7 + 5]);
+    delta.gripper = residual[i * 7 + 6];
+    largest_residual = std::max(largest_residual, delta.translation.norm());
+    const auto composed = t2a::policy::compose(planned, delta);
+    const Eigen::Vector3d t(action[i * 7], action[i * 7 + 1], action[i * 7 + 2]);
+    const Eigen::Vector3d w(action[i * 7 + 3], action[i * 7 + 4], action[i * 7 + 5]);
+    EXPECT_LT((composed.ee_in_base.translation() - t).cwiseAbs().maxCoeff(), 1e-6) << i;
+    // Rotations compared as matrices: near pi (the gripper points down) a rotation vector's sign is arbitrary.
+    EXPECT_LT((composed.ee_in_base.linear() - t2a::geometry::so3_exp(w)).cwiseAbs().maxCoeff(), 1e-6) << i;
+    EXPECT_NEAR(composed.gripper_opening, action[i * 7 + 6], 1e-6) << i;
+  }
+  EXPECT_GT(largest_residual, 1e-3);  // the expert does not just repeat the plan
+}
