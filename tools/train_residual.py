@@ -1,12 +1,15 @@
 #!/usr/bin/python3
-"""Behaviour cloning of the Track2Act residual policy (DESIGN.md §4; t2a_reference_policy.ResidualPolicyRef) on the
+r"""Behaviour cloning of the Track2Act residual policy (DESIGN.md §4; t2a_reference_policy.ResidualPolicyRef) on the
 demos of a t2a-make-dataset folder; writes safetensors that the C++ policy::ResidualPolicy loads (t2a-run
 --policy-weights, --mode residual|actions).
 
 Reproduce (the defaults: ~35 minutes on 2 CPU cores, Debian python3-torch):
 
   /usr/bin/python3 tools/train_residual.py --data DATASET --out policy_small.safetensors \
-      --metrics policy_metrics.json --minutes 35 --threads 2
+      --metrics policy_metrics.json --minutes 35 --threads 1
+
+Measured speed of the defaults (batch 16, 200 points, 2-core VM shared with compiler jobs, load ~4): ~25 samples/s
+at --threads 1, 7-11 samples/s at --threads 2 (contention); not measured on an idle machine.
 
 Self-test on a tiny synthetic dataset (same format, written to /tmp):
 

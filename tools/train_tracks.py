@@ -1,11 +1,15 @@
 #!/usr/bin/python3
-"""Trains a small Track2Act track model (DESIGN.md §3 TrackDiT + ResNet18-GN encoder) on a t2a-make-dataset folder
+r"""Trains a small Track2Act track model (DESIGN.md §3 TrackDiT + ResNet18-GN encoder) on a t2a-make-dataset folder
 and writes safetensors that the C++ TrackPredictor loads (t2a-predict, t2a-run, t2a-eval).
 
 Reproduce (the defaults: ~35 minutes on 2 CPU cores, Debian python3-torch):
 
   /usr/bin/python3 tools/train_tracks.py --data DATASET --out track_small.safetensors --metrics track_metrics.json \
-      --minutes 35 --threads 2 --eval 32
+      --minutes 35 --threads 1 --eval 32
+
+Measured speed of the defaults (batch 16, 200 points, 2-core AMD EPYC VM shared with compiler jobs, load ~4):
+~25 samples/s at --threads 1, 5-8 samples/s at --threads 2 (the two OpenMP threads contend with the other jobs);
+not measured on an idle machine, where 2 threads may help. 35 min at 1 thread is ~50k samples (~3300 steps).
 
 Self-test on a tiny synthetic dataset (same format, written to /tmp):
 
@@ -34,6 +38,12 @@ min(decay, (1 + k) / (10 + k))); the EMA weights are exported (float32). Augment
 `--eval N` samples N held-in (training) and N held-out examples with DDIM-20 (t2a_reference_diffusion.ddim_sample,
 400 points, seeded) and reports the track metric Delta (mean over x = 1..10 px and t = 1..H-1 of the fraction of
 points within x px, in 128-px pixels) of the model and of the no-motion baseline.
+
+Status (synthetic self-test only; no real dataset yet): the C++ TrackPredictor loads the exported file and its
+DDIM-5 run matches t2a_reference_diffusion on the same weights and noise to 5e-4 px. Short runs learn the denoiser at
+low t (x0 error 0.3-1.5 px at t <= 50 after 183 steps) but DDIM-20 samples are still poor (8 min, 487 steps: Delta 0.22
+held-in vs 0.95 for no-motion): at high t the sampler multiplies eps errors by up to ~160 and the trajectory drifts.
+Expect to need the full budget or more; read the --eval numbers before using a model.
 """
 
 import argparse
