@@ -11,7 +11,14 @@ function(t2a_add_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600)
 endfunction()
 
-foreach(folder core io geometry geometry_heavy motion nn diffusion predict policy robot examples)
+# The simulated-robot tests (tests/examples: MuJoCo, the whole pipeline) can be left out, as CI's sanitizer build
+# does: they compile everything at once, and the library code they run has its own unit tests.
+option(TRACK2ACT_TEST_SIM "Build and run the simulated-robot and pipeline tests (tests/examples)" ON)
+set(t2a_test_folders core io geometry geometry_heavy motion nn diffusion predict policy robot)
+if(TRACK2ACT_TEST_SIM)
+  list(APPEND t2a_test_folders examples)
+endif()
+foreach(folder ${t2a_test_folders})
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${folder}/CMakeLists.txt")
     add_subdirectory(${folder})
   endif()

@@ -15,13 +15,9 @@ if(TRACK2ACT_BUILD_EXAMPLES)
   set_tests_properties(examples_run_cli PROPERTIES TIMEOUT 600)
 endif()
 # t2a-make-dataset's training data: shard format, ground-truth tracks, determinism, held-out split, residual labels.
-# (CI's sanitizer build skips it: example-side data code, already run in the plain build, and slow to compile.)
-option(TRACK2ACT_TEST_DATASET "Build and run the training-data tests of t2a-make-dataset" ON)
-if(TRACK2ACT_TEST_DATASET)
-  t2a_add_test(t2a_tests_dataset test_dataset.cpp)
-  target_link_libraries(t2a_tests_dataset PRIVATE track2act_sim)
-  target_compile_definitions(t2a_tests_dataset PRIVATE T2A_TASK_DIR="${PROJECT_SOURCE_DIR}/examples/sim/tasks")
-endif()
+t2a_add_test(t2a_tests_dataset test_dataset.cpp)
+target_link_libraries(t2a_tests_dataset PRIVATE track2act_sim)
+target_compile_definitions(t2a_tests_dataset PRIVATE T2A_TASK_DIR="${PROJECT_SOURCE_DIR}/examples/sim/tasks")
 if(TRACK2ACT_BUILD_EXAMPLES)
   add_test(NAME examples_make_dataset_usage
            COMMAND /bin/sh -c "\"$0\" --bogus; test $? -eq 2 && \"$0\"; test $? -eq 2 && \"$0\" --out /dev/null/x --track-samples 1 --demo-episodes 0; test $? -eq 1"
