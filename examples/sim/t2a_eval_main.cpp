@@ -4,6 +4,7 @@
 //            [--policy-weights R.safetensors] [--actions-weights A.safetensors] [--steps N] [--jitter M]
 //            [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--threads T] [--json OUT.json]
 // Episode k of a task uses seed k (start-state jitter and sampler noise), so runs are repeatable.
+#include <t2a_sim/cli.hpp>
 #include <t2a_sim/episode.hpp>
 
 #include <track2act/diffusion/samplers.hpp>
@@ -28,15 +29,6 @@ const char* kUsage =
     "                [--policy-weights R.safetensors] [--actions-weights A.safetensors] [--steps N] [--jitter M]\n"
     "                [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--threads T] [--json OUT.json]\n";
 
-long parse_int(const std::string& flag, const std::string& v, long lo, long hi) {
-  char* end = nullptr;
-  const long x = std::strtol(v.c_str(), &end, 10);
-  if (v.empty() || *end != '\0' || x < lo || x > hi) {
-    throw t2a::InvalidArgument(flag + " must be an integer in " + std::to_string(lo) + ".." + std::to_string(hi) +
-                               ", got '" + v + "'");
-  }
-  return x;
-}
 
 struct Cell {
   int episodes = 0, successes = 0;
@@ -66,8 +58,6 @@ int main(int argc, char** argv) {
     }
   }
   try {
-    const int sources = static_cast<int>(a.count("--track-weights") + a.count("--oracle-tracks") + a.count("--expert"));
-    if (sources != 1) throw t2a::InvalidArgument("give exactly one of --track-weights FILE, --oracle-tracks, --expert");
     const std::string dir = a.count("--tasks") ? a["--tasks"] : T2A_DEFAULT_TASK_DIR;
     if (!fs::is_directory(dir)) throw t2a::IoError(dir + ": not a folder of task files");
     std::vector<std::string> files;
@@ -75,11 +65,11 @@ int main(int argc, char** argv) {
       if (e.path().extension() == ".json") files.push_back(e.path().string());
     std::sort(files.begin(), files.end());
     if (files.empty()) throw t2a::IoError(dir + ": no task files (*.json)");
-    const int episodes = a.count("--episodes") ? static_cast<int>(parse_int("--episodes", a["--episodes"], 1, 100000)) : 5;
-    const int threads = a.count("--threads") ? static_cast<int>(parse_int("--threads", a["--threads"], 0, 256)) : 0;
+    const int episodes = a.count("--episodes") ? static_cast<int>(t2a::sim::parse_int_flag("--episodes", a["--episodes"], 1, 100000)) : 5;
+    const int threads = a.count("--threads") ? static_cast<int>(t2a::sim::parse_int_flag("--threads", a["--threads"], 0, 256)) : 0;
 
     t2a::sim::EpisodeConfig base;
-    base.max_steps = a.count("--steps") ? static_cast<int>(parse_int("--steps", a["--steps"], 1, 10000)) : 50;
+    base.max_steps = a.count("--steps") ? static_cast<int>(t2a::sim::parse_int_flag("--steps", a["--steps"], 1, 10000)) : 50;
     base.position_jitter = 0.02;
     if (a.count("--jitter")) {
       char* end = nullptr;
@@ -88,23 +78,7 @@ int main(int argc, char** argv) {
         throw t2a::InvalidArgument("--jitter must be metres in 0..0.1, got '" + a["--jitter"] + "'");
       }
     }
-    std::unique_ptr<t2a::predict::TrackPredictor> predictor;
-    if (a.count("--track-weights")) {
-      base.plan_source = t2a::sim::PlanSource::kTrackModel;
-      t2a::sim::warn_if_untrained(a["--track-weights"], "t2a-eval");
-      predictor = std::make_unique<t2a::predict::TrackPredictor>(
-          t2a::predict::TrackPredictor::load(a["--track-weights"], threads));
-      auto& s = base.predict_options.sampler;
-      s.kind = t2a::diffusion::parse_sampler(a.count("--sampler") ? a["--sampler"] : "ddim");
-      s.steps = a.count("--sampling-steps") ? static_cast<int>(parse_int("--sampling-steps", a["--sampling-steps"], 1, 1000))
-                                            : (s.kind == t2a::diffusion::SamplerKind::DDPM ? 250 : 20);
-      base.predictor = predictor.get();
-    } else if (a.count("--expert")) {
-      base.plan_source = t2a::sim::PlanSource::kExpert;
-    } else {
-      base.plan_source = t2a::sim::PlanSource::kOracleTracks;
-      std::fprintf(stderr, "t2a-eval: ORACLE TRACKS: plans come from the simulator's exact tracks, not a track model\n");
-    }
+    const auto predictor = t2a::sim::choose_plan_source(a, base, threads, "t2a-eval");
     std::vector<std::pair<t2a::policy::ControlMode, std::unique_ptr<t2a::policy::ResidualPolicy>>> modes;
     modes.emplace_back(t2a::policy::ControlMode::kOpenLoop, nullptr);
     t2a::policy::ResidualPolicyOptions po;

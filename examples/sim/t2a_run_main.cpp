@@ -3,6 +3,7 @@
 //           [--policy-weights R.safetensors] [--mode open-loop|residual|actions] [--steps N] [--seed S]
 //           [--jitter M] [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--threads T] [--out DIR] [--frames]
 // Prints success, the final object error against the goal, and where the log and images are.
+#include <t2a_sim/cli.hpp>
 #include <t2a_sim/episode.hpp>
 
 #include <track2act/diffusion/samplers.hpp>
@@ -20,15 +21,6 @@ const char* kUsage =
     "               [--jitter M] [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--threads T] [--out DIR]\n"
     "               [--frames]\n";
 
-long parse_int(const std::string& flag, const std::string& v, long lo, long hi) {
-  char* end = nullptr;
-  const long x = std::strtol(v.c_str(), &end, 10);
-  if (v.empty() || *end != '\0' || x < lo || x > hi) {
-    throw t2a::InvalidArgument(flag + " must be an integer in " + std::to_string(lo) + ".." + std::to_string(hi) +
-                               ", got '" + v + "'");
-  }
-  return x;
-}
 
 }  // namespace
 
@@ -61,34 +53,11 @@ int main(int argc, char** argv) {
     return 2;
   }
   try {
-    const int sources = static_cast<int>(a.count("--track-weights") + a.count("--oracle-tracks") + a.count("--expert"));
-    if (sources != 1) {
-      throw t2a::InvalidArgument("give exactly one of --track-weights FILE, --oracle-tracks, --expert");
-    }
     const auto task = t2a::sim::load_task(a["--task"]);
     t2a::sim::EpisodeConfig config;
-    const int threads = a.count("--threads") ? static_cast<int>(parse_int("--threads", a["--threads"], 0, 256)) : 0;
-    std::unique_ptr<t2a::predict::TrackPredictor> predictor;
+    const int threads = a.count("--threads") ? static_cast<int>(t2a::sim::parse_int_flag("--threads", a["--threads"], 0, 256)) : 0;
+    const auto predictor = t2a::sim::choose_plan_source(a, config, threads, "t2a-run");
     std::unique_ptr<t2a::policy::ResidualPolicy> policy;
-    if (a.count("--track-weights")) {
-      config.plan_source = t2a::sim::PlanSource::kTrackModel;
-      t2a::sim::warn_if_untrained(a["--track-weights"], "t2a-run");
-      predictor = std::make_unique<t2a::predict::TrackPredictor>(
-          t2a::predict::TrackPredictor::load(a["--track-weights"], threads));
-      auto& s = config.predict_options.sampler;
-      s.kind = t2a::diffusion::parse_sampler(a.count("--sampler") ? a["--sampler"] : "ddim");
-      s.steps = a.count("--sampling-steps") ? static_cast<int>(parse_int("--sampling-steps", a["--sampling-steps"], 1, 1000))
-                                            : (s.kind == t2a::diffusion::SamplerKind::DDPM ? 250 : 20);
-      config.predictor = predictor.get();
-    } else if (a.count("--expert")) {
-      config.plan_source = t2a::sim::PlanSource::kExpert;
-    } else {
-      config.plan_source = t2a::sim::PlanSource::kOracleTracks;
-      std::fprintf(stderr,
-                   "t2a-run: ORACLE TRACKS: the plan is made from the simulator's exact tracks, not from a track "
-                   "model;\n         this checks everything after the track model (PnP, smoothing, plan, "
-                   "executor, robot).\n");
-    }
     if (a.count("--policy-weights")) {
       t2a::policy::ResidualPolicyOptions po;
       po.num_threads = threads;
@@ -103,8 +72,8 @@ int main(int argc, char** argv) {
       throw t2a::InvalidArgument(std::string("--mode ") + t2a::policy::to_string(config.mode) +
                                  " needs --policy-weights");
     }
-    config.max_steps = a.count("--steps") ? static_cast<int>(parse_int("--steps", a["--steps"], 1, 10000)) : 50;
-    config.seed = a.count("--seed") ? static_cast<unsigned>(parse_int("--seed", a["--seed"], 0, 1L << 31)) : 0;
+    config.max_steps = a.count("--steps") ? static_cast<int>(t2a::sim::parse_int_flag("--steps", a["--steps"], 1, 10000)) : 50;
+    config.seed = a.count("--seed") ? static_cast<unsigned>(t2a::sim::parse_int_flag("--seed", a["--seed"], 0, 1L << 31)) : 0;
     if (a.count("--jitter")) {
       char* end = nullptr;
       config.position_jitter = std::strtod(a["--jitter"].c_str(), &end);

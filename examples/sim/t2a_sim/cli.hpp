@@ -1,0 +1,57 @@
+// Command-line pieces shared by t2a-run and t2a-eval: integer flags and the plan source
+// (--track-weights FILE | --oracle-tracks | --expert, with --sampler / --sampling-steps).
+#pragma once
+
+#include "episode.hpp"
+
+#include <track2act/diffusion/samplers.hpp>
+
+#include <cstdio>
+#include <cstdlib>
+#include <map>
+#include <memory>
+#include <string>
+
+namespace t2a::sim {
+
+inline long parse_int_flag(const std::string& flag, const std::string& v, long lo, long hi) {
+  char* end = nullptr;
+  const long x = std::strtol(v.c_str(), &end, 10);
+  if (v.empty() || *end != '\0' || x < lo || x > hi) {
+    throw InvalidArgument(flag + " must be an integer in " + std::to_string(lo) + ".." + std::to_string(hi) +
+                          ", got '" + v + "'");
+  }
+  return x;
+}
+
+// Sets config.plan_source (and the predictor and its sampler for --track-weights) from the flags; the returned
+// predictor, if any, must outlive the episodes. Oracle tracks and untrained weights are announced on stderr.
+inline std::unique_ptr<predict::TrackPredictor> choose_plan_source(std::map<std::string, std::string>& a,
+                                                                   EpisodeConfig& config, int threads,
+                                                                   const char* program) {
+  const int sources = static_cast<int>(a.count("--track-weights") + a.count("--oracle-tracks") + a.count("--expert"));
+  if (sources != 1) throw InvalidArgument("give exactly one of --track-weights FILE, --oracle-tracks, --expert");
+  std::unique_ptr<predict::TrackPredictor> predictor;
+  if (a.count("--track-weights")) {
+    config.plan_source = PlanSource::kTrackModel;
+    warn_if_untrained(a["--track-weights"], program);
+    predictor = std::make_unique<predict::TrackPredictor>(predict::TrackPredictor::load(a["--track-weights"], threads));
+    auto& s = config.predict_options.sampler;
+    s.kind = diffusion::parse_sampler(a.count("--sampler") ? a["--sampler"] : "ddim");
+    s.steps = a.count("--sampling-steps")
+                  ? static_cast<int>(parse_int_flag("--sampling-steps", a["--sampling-steps"], 1, 1000))
+                  : (s.kind == diffusion::SamplerKind::DDPM ? 250 : 20);
+    config.predictor = predictor.get();
+  } else if (a.count("--expert")) {
+    config.plan_source = PlanSource::kExpert;
+  } else {
+    config.plan_source = PlanSource::kOracleTracks;
+    std::fprintf(stderr,
+                 "%s: ORACLE TRACKS: plans are made from the simulator's exact tracks, not from a track model;\n"
+                 "         this checks everything after the track model (PnP, smoothing, plan, executor, robot).\n",
+                 program);
+  }
+  return predictor;
+}
+
+}  // namespace t2a::sim
