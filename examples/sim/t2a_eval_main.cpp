@@ -3,15 +3,19 @@
 //   t2a-eval [--tasks DIR] [--episodes K] [--track-weights M.safetensors | --oracle-tracks | --expert]
 //            [--policy-weights R.safetensors] [--actions-weights A.safetensors] [--steps N] [--jitter M]
 //            [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--threads T] [--json OUT.json]
+//   t2a-eval --track-weights M.safetensors --delta ddpm:250,ddim:20,dpmpp:10 [--tasks DIR] [--episodes K] ...
 // Episode k of a task uses seed k (start-state jitter and sampler noise), so runs are repeatable.
+// --delta scores the track model alone on the same episodes: Δ per sampler against two baselines (track_eval.hpp).
 #include <t2a_sim/cli.hpp>
 #include <t2a_sim/episode.hpp>
+#include <t2a_sim/track_eval.hpp>
 
 #include <track2act/diffusion/samplers.hpp>
 
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -27,7 +31,9 @@ namespace {
 const char* kUsage =
     "usage: t2a-eval [--tasks DIR] [--episodes K] [--track-weights M.safetensors | --oracle-tracks | --expert]\n"
     "                [--policy-weights R.safetensors] [--actions-weights A.safetensors] [--steps N] [--jitter M]\n"
-    "                [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--threads T] [--json OUT.json]\n";
+    "                [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--threads T] [--json OUT.json]\n"
+    "       t2a-eval --track-weights M.safetensors --delta SAMPLER:STEPS[,SAMPLER:STEPS...] [--tasks DIR]\n"
+    "                [--episodes K] [--jitter M] [--threads T] [--json OUT.json]\n";
 
 
 struct Cell {
@@ -35,13 +41,116 @@ struct Cell {
   double error_sum = 0.0;  // object error: m for free objects and drawers, rad for doors
 };
 
+const std::vector<std::string> kLevels = {"MG", "G", "CG", "TG"};
+
+// "ddpm:250,ddim:20" -> sampler options (every entry needs its step count).
+std::vector<t2a::diffusion::SamplerOptions> parse_sampler_list(const std::string& list) {
+  std::vector<t2a::diffusion::SamplerOptions> out;
+  size_t begin = 0;
+  while (begin <= list.size()) {
+    const size_t end = std::min(list.find(',', begin), list.size());
+    const std::string item = list.substr(begin, end - begin);
+    const size_t colon = item.find(':');
+    if (colon == std::string::npos) {
+      throw t2a::InvalidArgument("--delta: expected SAMPLER:STEPS (e.g. ddim:20), got '" + item + "'");
+    }
+    t2a::diffusion::SamplerOptions o;
+    o.kind = t2a::diffusion::parse_sampler(item.substr(0, colon));
+    o.steps = static_cast<int>(t2a::sim::parse_int_flag("--delta steps", item.substr(colon + 1), 1, 1000));
+    out.push_back(o);
+    begin = end + 1;
+  }
+  return out;
+}
+
+struct DeltaCell {
+  int episodes = 0, with_moving = 0;
+  double all = 0.0, moving = 0.0;
+  void add(const t2a::sim::DeltaScore& s) {
+    ++episodes;
+    all += s.all;
+    if (s.has_moving) ++with_moving, moving += s.moving;
+  }
+};
+
+// The track model alone: Δ of every sampler and of the two baselines on each task's K episodes, by level.
+int run_delta_eval(const std::vector<std::string>& files, int episodes, double jitter,
+                   t2a::predict::TrackPredictor& predictor, const std::string& samplers, const std::string& json_path) {
+  namespace sim = t2a::sim;
+  const auto options = parse_sampler_list(samplers);
+  std::vector<std::string> methods = {"no motion", "linear to GT"};
+  for (const auto& o : options) methods.push_back(std::string(t2a::diffusion::sampler_name(o.kind)) + "-" + std::to_string(o.steps));
+  std::map<std::string, std::map<std::string, DeltaCell>> table;  // method -> level -> cell
+  std::map<std::string, double> seconds;
+  nlohmann::json records = nlohmann::json::array();
+  for (const auto& file : files) {
+    const auto task = sim::load_task(file);
+    for (int k = 0; k < episodes; ++k) {
+      const auto sample = sim::track_eval_sample(task, static_cast<unsigned>(k), jitter);
+      nlohmann::json rec = {{"task", task.name}, {"level", task.level}, {"seed", k},
+                            {"moving_points", sim::moving_points(sample.ground_truth).size()}};
+      auto score = [&](const std::string& method, const t2a::Tracks& tracks) {
+        const auto s = sim::delta_score(tracks, sample.ground_truth);
+        table[method][task.level].add(s);
+        table[method]["all"].add(s);
+        rec[method] = {{"delta", s.all}, {"delta_moving", s.has_moving ? nlohmann::json(s.moving) : nlohmann::json()}};
+        return s;
+      };
+      score(methods[0], sim::no_motion_tracks(sample.ground_truth));
+      score(methods[1], sim::linear_to_final_tracks(sample.ground_truth));
+      std::string line;
+      for (size_t i = 0; i < options.size(); ++i) {
+        t2a::predict::PredictOptions po;
+        po.sampler = options[i];
+        po.seed = static_cast<std::uint64_t>(k);
+        const auto t0 = std::chrono::steady_clock::now();
+        const auto tracks = predictor.predict(sample.start_rgb, sample.goal_rgb, sample.query, po);
+        seconds[methods[2 + i]] += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        const auto s = score(methods[2 + i], tracks);
+        char buf[96];
+        std::snprintf(buf, sizeof buf, "  %s %.3f (moving %.3f)", methods[2 + i].c_str(), s.all, s.moving);
+        line += buf;
+      }
+      std::fprintf(stderr, "%-18s %-4s #%-3d%s\n", task.name.c_str(), task.level.c_str(), k, line.c_str());
+      records.push_back(rec);
+    }
+  }
+  std::printf("\ntrack metric Delta by level (%d episodes per task; all 400 grid points / the moving points only;\n"
+              "128-px pixels; moving: true final displacement >= %.0f px)\n",
+              episodes, static_cast<double>(sim::kMovingPx));
+  std::printf("%-14s", "method");
+  for (const auto& l : kLevels) std::printf(" %13s", l.c_str());
+  std::printf(" %13s %10s\n", "all", "s/episode");
+  for (const auto& m : methods) {
+    std::printf("%-14s", m.c_str());
+    for (const auto& l : kLevels) {
+      const DeltaCell c = table[m][l];
+      if (c.episodes == 0) {
+        std::printf(" %13s", "-");
+      } else {
+        std::printf("  %.3f/%.3f", c.all / c.episodes, c.with_moving ? c.moving / c.with_moving : 0.0);
+      }
+    }
+    const DeltaCell c = table[m]["all"];
+    std::printf("  %.3f/%.3f", c.all / std::max(c.episodes, 1), c.with_moving ? c.moving / c.with_moving : 0.0);
+    if (seconds.count(m)) std::printf(" %10.2f", seconds[m] / std::max(c.episodes, 1));
+    std::printf("\n");
+  }
+  if (!json_path.empty()) {
+    std::ofstream f(json_path);
+    if (!f) throw t2a::IoError(json_path + ": cannot open for writing");
+    f << records.dump(1) << "\n";
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   std::map<std::string, std::string> a;
   const std::vector<std::string> known = {"--tasks", "--episodes", "--track-weights", "--oracle-tracks", "--expert",
                                           "--policy-weights", "--actions-weights", "--steps", "--jitter",
-                                          "--sampler", "--sampling-steps", "--threads", "--json"};
+                                          "--sampler", "--sampling-steps", "--threads", "--json", "--delta"};
   for (int i = 1; i < argc; ++i) {
     const std::string k = argv[i];
     if (std::find(known.begin(), known.end(), k) == known.end()) {
@@ -79,6 +188,11 @@ int main(int argc, char** argv) {
       }
     }
     const auto predictor = t2a::sim::choose_plan_source(a, base, threads, "t2a-eval");
+    if (a.count("--delta")) {
+      if (!predictor) throw t2a::InvalidArgument("--delta scores a track model: it needs --track-weights");
+      return run_delta_eval(files, episodes, base.position_jitter, *predictor, a["--delta"],
+                            a.count("--json") ? a["--json"] : "");
+    }
     std::vector<std::pair<t2a::policy::ControlMode, std::unique_ptr<t2a::policy::ResidualPolicy>>> modes;
     modes.emplace_back(t2a::policy::ControlMode::kOpenLoop, nullptr);
     t2a::policy::ResidualPolicyOptions po;
@@ -94,7 +208,7 @@ int main(int argc, char** argv) {
                                                                   t2a::policy::ResidualPolicy::load(a["--actions-weights"], po)));
     }
 
-    const std::vector<std::string> levels = {"MG", "G", "CG", "TG"};
+    const std::vector<std::string>& levels = kLevels;
     std::map<std::string, std::map<std::string, Cell>> table;  // mode -> level -> cell
     nlohmann::json records = nlohmann::json::array();
     for (const auto& file : files) {

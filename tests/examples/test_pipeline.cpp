@@ -3,8 +3,10 @@
 //    SafeRobot (this checks the simulator and the executor, not the learned parts);
 //  - the geometry half of the pipeline, from the simulator's exact tracks (oracle) to the open-loop plan, solves
 //    a free-object and an articulated task;
-//  - an untrained residual policy (zero output layer) reproduces the open-loop episode exactly.
+//  - an untrained residual policy (zero output layer) reproduces the open-loop episode exactly;
+//  - the track-model scoring of t2a-eval --delta (track_eval.hpp): exact tracks score 1, the baselines less.
 #include <t2a_sim/episode.hpp>
+#include <t2a_sim/track_eval.hpp>
 
 #include <gtest/gtest.h>
 
@@ -76,6 +78,40 @@ TEST(Pipeline, AnUntrainedResidualPolicyReproducesTheOpenLoopEpisode) {
     EXPECT_EQ(residual.run.steps[t].commanded_gripper, open.run.steps[t].commanded_gripper) << "step " << t;
   }
   EXPECT_GT(residual.policy_seconds, 0.0);
+}
+
+TEST(TrackEval, ExactTracksScoreOneAndTheBaselinesLess) {
+  const auto task = t2a::sim::load_task(std::string(T2A_TASK_DIR) + "/box_push.json");
+  const auto s = t2a::sim::track_eval_sample(task, 1, 0.02);
+  ASSERT_EQ(s.ground_truth.num_points(), 400);
+  ASSERT_EQ(s.ground_truth.horizon(), 8);
+  EXPECT_EQ(s.ground_truth.image_size().width, 128);
+  EXPECT_EQ(s.start_rgb.size().width, s.goal_rgb.size().width);
+  const auto moving = t2a::sim::moving_points(s.ground_truth);
+  ASSERT_GE(moving.size(), 6u);    // the pushed box covers several grid points
+  EXPECT_LT(moving.size(), 200u);  // the background does not move
+  for (int p : moving) EXPECT_GE(t2a::final_displacement(s.ground_truth)[p], t2a::sim::kMovingPx);
+
+  const auto exact = t2a::sim::delta_score(s.ground_truth, s.ground_truth);
+  EXPECT_DOUBLE_EQ(exact.all, 1.0);
+  ASSERT_TRUE(exact.has_moving);
+  EXPECT_DOUBLE_EQ(exact.moving, 1.0);
+  // Predictions in the camera's pixels are rescaled to the 128-px ground truth first.
+  const auto big = t2a::sim::delta_score(t2a::rescaled(s.ground_truth, s.start_rgb.size()), s.ground_truth);
+  EXPECT_NEAR(big.moving, 1.0, 1e-9);
+
+  const auto still = t2a::sim::delta_score(t2a::sim::no_motion_tracks(s.ground_truth), s.ground_truth);
+  const auto linear = t2a::sim::delta_score(t2a::sim::linear_to_final_tracks(s.ground_truth), s.ground_truth);
+  EXPECT_LT(still.moving, 0.5);
+  EXPECT_GT(still.all, 0.5);  // the static background
+  EXPECT_GT(linear.moving, still.moving);
+  EXPECT_LE(linear.moving, 1.0);
+  // The linear baseline ends exactly at the true final positions and starts at the queries.
+  const auto lin = t2a::sim::linear_to_final_tracks(s.ground_truth);
+  for (int p : moving) {
+    EXPECT_EQ(lin.point(p, 7), s.ground_truth.point(p, 7));
+    EXPECT_EQ(lin.point(p, 0), s.ground_truth.point(p, 0));
+  }
 }
 
 TEST(Pipeline, BadConfigurationsAreErrors) {

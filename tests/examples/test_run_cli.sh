@@ -34,7 +34,23 @@ cat "$work/eval.txt" | tail -6
 grep -q "^open-loop" "$work/eval.txt" || fail "no open-loop row"
 grep -q "^residual" "$work/eval.txt" || fail "no residual row"
 
+# The track model alone (--delta): a table row per baseline and sampler (one task folder, one episode).
+mkdir -p "$work/one_task" && cp "$task" "$work/one_task/"
+"$eval_" --tasks "$work/one_task" --episodes 1 --track-weights "$models/track_untrained.safetensors" \
+  --delta ddim:2,dpmpp:2 --json "$work/delta.json" >"$work/delta.txt" 2>&1 || fail "t2a-eval --delta failed: $(cat "$work/delta.txt")"
+tail -5 "$work/delta.txt"
+for row in "no motion" "linear to GT" "ddim-2" "dpmpp-2"; do
+  grep -q "^$row " "$work/delta.txt" || fail "no '$row' row in the --delta table"
+done
+grep -q '"delta_moving"' "$work/delta.json" || fail "no per-episode scores in delta.json"
+
 # Bad input: clear errors, exit 1 or 2, never a crash.
+"$eval_" --oracle-tracks --delta ddim:2 >"$work/bad7.txt" 2>&1; rc=$?
+[ $rc -eq 1 ] && grep -q "needs --track-weights" "$work/bad7.txt" || fail "--delta without a model: exit $rc"
+"$eval_" --track-weights "$models/track_untrained.safetensors" --delta ddim >"$work/bad8.txt" 2>&1; rc=$?
+[ $rc -eq 1 ] && grep -q "SAMPLER:STEPS" "$work/bad8.txt" || fail "--delta without steps: exit $rc, $(cat "$work/bad8.txt")"
+"$eval_" --track-weights "$models/track_untrained.safetensors" --delta euler:5 >"$work/bad9.txt" 2>&1; rc=$?
+[ $rc -eq 1 ] && grep -q "unknown sampler" "$work/bad9.txt" || fail "--delta unknown sampler: exit $rc"
 "$run" --task "$work/missing.json" --oracle-tracks >"$work/bad1.txt" 2>&1; rc=$?
 [ $rc -eq 1 ] && grep -q "missing.json" "$work/bad1.txt" || fail "missing task: exit $rc, $(cat "$work/bad1.txt")"
 "$run" --task "$task" --oracle-tracks --mode residual >"$work/bad2.txt" 2>&1; rc=$?
