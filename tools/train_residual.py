@@ -34,6 +34,12 @@ rad x 10 and gripper x 1 (--weights changes these three scales). AdamW, gradient
 t2a_reference_policy.export_safetensors (metadata trained = "true", mode, training info). The metrics JSON holds the
 final loss, steps, seconds, dataset size and, on held-out episodes, the per-part RMS error (translation cm, rotation
 rad, gripper) of the EMA policy next to the all-zero prediction (the open-loop plan, for --mode residual).
+First runs (t2a-make-dataset --demo-episodes 400 --seed 2, expert 389/400; 1 thread, --ema 0.998; 40 held-out
+episodes, RMS error vs the all-zero prediction): residual, 20 min, 2158 steps: translation 2.63 vs 4.95 cm, rotation
+0.70 vs 0.56 rad (worse than zero), gripper 0.19 vs 0.21; actions, 18 min, 1897 steps: translation 2.86 cm, rotation
+1.88 rad (the absolute rotation vector of a gripper pointing down sits near |w| = pi, where it flips), gripper 0.18.
+With the simulator's exact tracks (t2a-eval --oracle-tracks --episodes 10) neither beats the open-loop plan: open
+loop 89/90, residual 68/90, actions 40/90.
 """
 
 import argparse

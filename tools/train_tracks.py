@@ -39,11 +39,18 @@ min(decay, (1 + k) / (10 + k))); the EMA weights are exported (float32). Augment
 400 points, seeded) and reports the track metric Delta (mean over x = 1..10 px and t = 1..H-1 of the fraction of
 points within x px, in 128-px pixels) of the model and of the no-motion baseline.
 
-Status (synthetic self-test only; no real dataset yet): the C++ TrackPredictor loads the exported file and its
-DDIM-5 run matches t2a_reference_diffusion on the same weights and noise to 5e-4 px. Short runs learn the denoiser at
-low t (x0 error 0.3-1.5 px at t <= 50 after 183 steps) but DDIM-20 samples are still poor (8 min, 487 steps: Delta 0.22
-held-in vs 0.95 for no-motion): at high t the sampler multiplies eps errors by up to ~160 and the trajectory drifts.
-Expect to need the full budget or more; read the --eval numbers before using a model.
+Status: the C++ TrackPredictor loads the exported file and its DDIM-5 run matches t2a_reference_diffusion on the
+same weights and noise to 5e-4 px. First runs on simulated data (t2a-make-dataset --track-samples 4000 --seed 1,
+2026-12-14, 1 thread each, --ema 0.998, DDIM-20 --eval 32 on held-out samples):
+  defaults, 40 min, 4289 steps                                  Delta 0.622 vs no-motion 0.750
+  --lr 1e-3 --warmup 200, 40 min (half of it beside another job) Delta 0.650 vs 0.750
+  the first run continued (--init, --seed 1), +36 min, 3438 steps Delta 0.719 vs 0.746 (endpoint 8.5 vs 9.7 px)
+The moving points improve on no motion in these samples (Delta over the points that move, 16 held-out samples: 0.45
+vs 0.21 for the last run), the static ones get worse, and on the t2a-eval tasks (t2a-eval --delta) the tracks of the
+moving points are no better than no motion. The denoiser's x0 estimate is good at t <= 100 (final-step error 1.4-2.8
+px) and poor above (static points ~6 px off at t = 500): the eps-parameterised model has not learned to copy the
+query points precisely. These weights do not solve tasks; more training (the --init option continues a run) or a
+different recipe is needed. Read the --eval numbers before using a model.
 """
 
 import argparse
@@ -249,6 +256,8 @@ def main():
     p.add_argument("--threads", type=int, default=1, help="torch.set_num_threads (also OMP_NUM_THREADS)")
     p.add_argument("--batch", type=int, default=16)
     p.add_argument("--lr", type=float, default=3e-4)
+    p.add_argument("--warmup", type=int, default=0, help="linear learning-rate warm-up over this many steps")
+    p.add_argument("--init", metavar="WEIGHTS", help="start from a file this script wrote (its EMA weights)")
     p.add_argument("--ema", type=float, default=0.999)
     p.add_argument("--points", type=int, default=200, help="random points per training sample (0 or >= P: all)")
     p.add_argument("--hidden", type=int, default=128)
@@ -284,6 +293,10 @@ def main():
     model = ref.TrackDiT(horizon=H, hidden=args.hidden, depth=args.depth, num_heads=args.heads, num_points=P,
                          learn_sigma=True, pos_embed=False, with_vision_encoder=True, encoder_width=args.encoder_width)
     dit_initialize(model)
+    if args.init:
+        tensors, _ = ds.read_safetensors(args.init)
+        model.load_state_dict({k: torch.from_numpy(v) for k, v in tensors.items()})
+        print(f"initialised from {args.init}", flush=True)
     model.train()
     nparams = sum(q.numel() for q in model.parameters())
     print(f"TrackDiT hidden {args.hidden}, depth {args.depth}, {args.heads} heads, H = {H}, encoder width "
@@ -314,6 +327,9 @@ def main():
         x0 = tracks_to_model(tr, lo, hi)
         z = model.encode(images_to_model(data["initial"][b]), images_to_model(data["goal"][b]))
         loss, mse, vb = diffusion_loss(model, sch, x0, z, gen)
+        if args.warmup > 0:
+            for group in opt.param_groups:
+                group["lr"] = args.lr * min(1.0, (step + 1) / args.warmup)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
@@ -346,7 +362,7 @@ def main():
             "objective": "iddpm-hybrid: eps MSE + VLB (learned-range variance), linear betas, 1000 steps",
             "variance": "learned_range", "ema_decay": args.ema, "train_steps": step, "train_samples": seen,
             "train_seconds": f"{seconds:.0f}", "train_batch": args.batch, "train_points": n_pts, "train_lr": args.lr,
-            "train_seed": args.seed, "dataset": os.path.abspath(args.data), "dataset_samples": N}
+            "train_seed": args.seed, "train_init": os.path.basename(args.init) if args.init else "", "dataset": os.path.abspath(args.data), "dataset_samples": N}
     ref.write_safetensors(args.out, tensors, meta)
     print(f"wrote {args.out} (EMA weights, {step} steps, {seen} samples, {seconds / 60:.1f} min)", flush=True)
 
