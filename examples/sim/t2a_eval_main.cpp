@@ -69,7 +69,10 @@ struct DeltaCell {
   void add(const t2a::sim::DeltaScore& s) {
     ++episodes;
     all += s.all;
-    if (s.has_moving) ++with_moving, moving += s.moving;
+    if (s.has_moving) {
+      ++with_moving;
+      moving += s.moving;
+    }
   }
 };
 
@@ -79,7 +82,9 @@ int run_delta_eval(const std::vector<std::string>& files, int episodes, double j
   namespace sim = t2a::sim;
   const auto options = parse_sampler_list(samplers);
   std::vector<std::string> methods = {"no motion", "linear to GT"};
-  for (const auto& o : options) methods.push_back(std::string(t2a::diffusion::sampler_name(o.kind)) + "-" + std::to_string(o.steps));
+  for (const auto& o : options) {
+    methods.push_back(std::string(t2a::diffusion::sampler_name(o.kind)) + "-" + std::to_string(o.steps));
+  }
   std::map<std::string, std::map<std::string, DeltaCell>> table;  // method -> level -> cell
   std::map<std::string, double> seconds;
   nlohmann::json records = nlohmann::json::array();
@@ -120,7 +125,7 @@ int run_delta_eval(const std::vector<std::string>& files, int episodes, double j
               episodes, static_cast<double>(sim::kMovingPx));
   std::printf("%-14s", "method");
   for (const auto& l : kLevels) std::printf(" %13s", l.c_str());
-  std::printf(" %13s %10s\n", "all", "s/episode");
+  std::printf(" %13s %10s\n", "all", "s/predict");
   for (const auto& m : methods) {
     std::printf("%-14s", m.c_str());
     for (const auto& l : kLevels) {
