@@ -46,6 +46,7 @@ same weights and noise to 5e-4 px. First runs on simulated data (t2a-make-datase
   --lr 1e-3 --warmup 200, 40 min (half of it beside another job) Delta 0.650 vs 0.750
   the first run continued (--init, --seed 1), +36 min, 3438 steps Delta 0.719 vs 0.746 (endpoint 8.5 vs 9.7 px)
   and continued again (--init, --seed 2), +35 min, 3017 steps    Delta 0.791 vs 0.751 (endpoint 6.4 vs 8.5 px)
+  and again at --lr 1e-4 (--seed 3), +20 min, 2425 steps         Delta 0.814 vs 0.748 (endpoint 5.9 vs 9.5 px)
 The moving points improve on no motion in these samples (Delta over the points that move, 16 held-out samples: 0.45
 vs 0.21 after 76 min), the static ones get worse, and on the t2a-eval tasks (t2a-eval --delta) the tracks of the
 moving points are no better than no motion. The denoiser's x0 estimate is good at t <= 100 (final-step error 1.4-2.8
