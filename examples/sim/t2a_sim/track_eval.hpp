@@ -86,13 +86,13 @@ struct DeltaScore {
   bool has_moving = false;
 };
 
+// track_metric rescales a prediction in another image size (the camera's) to the ground truth's 128 px.
 inline DeltaScore delta_score(const Tracks& predicted, const Tracks& truth) {
-  const Tracks pred = predicted.image_size() == truth.image_size() ? predicted : rescaled(predicted, truth.image_size());
   DeltaScore s;
-  s.all = predict::track_metric(pred, truth).delta;
+  s.all = predict::track_metric(predicted, truth).delta;
   const auto idx = moving_points(truth);
   if (!idx.empty()) {
-    s.moving = predict::track_metric(select_points(pred, idx), select_points(truth, idx)).delta;
+    s.moving = predict::track_metric(select_points(predicted, idx), select_points(truth, idx)).delta;
     s.has_moving = true;
   }
   return s;
