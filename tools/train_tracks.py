@@ -21,9 +21,12 @@ Model: t2a_reference_model.TrackDiT (names and metadata as the C++ loader expect
 any number of points P works; training uses random subsets of --points points per sample, the C++ side predicts 400).
 
 Inputs exactly as the C++ side prepares them: images float 0..255, planar (N, 3, 128, 128), no mean/std; tracks in
-128-px pixels normalised n = 2 (u - lo) / (hi - lo) - 1 with (lo, hi) = (0, 96), model layout (2H, P) with channel
-2t + k. Point conditioning as the reference sampler: channels 0 and 1 (step 0 = the query points) are given: they are
-reset to the clean values in x_t and excluded from the loss.
+128-px pixels, model layout (2H, P) with channel 2t + k. Channels 0 and 1 (step 0 = the query points) are normalised
+n = 2 (u - lo) / (hi - lo) - 1 with (lo, hi) = (0, 96). Steps t >= 1 (--targets): "absolute" normalises them the
+same way (the reference); "displacement" stores (u_t - u_0) / --displacement-scale, so a static point is 0 and the
+denoiser need not reproduce its query coordinate to the pixel (metadata track_steps / displacement_scale; the C++
+TrackPredictor reads them, StepEncoding). Point conditioning as the reference sampler: channels 0 and 1 are given:
+they are reset to the clean values in x_t and excluded from the loss. --data takes several folders (concatenated).
 
 Objective (chosen: the reference's, IDDPM / DiT "hybrid"): linear betas 1e-4..0.02, 1000 steps, t uniform;
 loss = MSE(eps_hat, eps) + L_vlb, where L_vlb is the KL (in bits) between the true posterior q(x_{t-1} | x_t, x_0)
@@ -193,12 +196,51 @@ def images_to_model(u8):
     return torch.from_numpy(u8).permute(0, 3, 1, 2).float()
 
 
-def tracks_to_model(tracks_px, lo, hi):
-    """(B, P, H, 2) pixels -> (B, 2H, P) normalised (channel 2t + k)."""
-    t = torch.from_numpy(np.ascontiguousarray(tracks_px, dtype=np.float32))
-    n = 2.0 * (t - lo) / (hi - lo) - 1.0
-    B, P, H, _ = n.shape
-    return n.reshape(B, P, 2 * H).transpose(1, 2).contiguous()
+class Encoding:
+    """How tracks in 128-px pixels become model channels (C++: TrackPredictor's CoordinateNormalization and
+    StepEncoding). Channels 0, 1 (the queries) are always n = 2 (u - lo) / (hi - lo) - 1. Steps t >= 1 are
+    'absolute' (the reference: normalised the same way) or 'displacement' ((u_t - u_0) / scale: static points are 0,
+    so the denoiser need not copy its query, and the motion is scaled to about unit size)."""
+
+    def __init__(self, lo, hi, steps="absolute", scale=1.0):
+        if steps not in ("absolute", "displacement"):
+            raise ValueError(f"unknown step encoding {steps!r}")
+        self.lo, self.hi, self.steps, self.scale = lo, hi, steps, scale
+
+    def encode(self, tracks_px):
+        """(B, P, H, 2) pixels -> (B, 2H, P) (channel 2t + k)."""
+        t = torch.from_numpy(np.ascontiguousarray(tracks_px, dtype=np.float32))
+        n = 2.0 * (t - self.lo) / (self.hi - self.lo) - 1.0
+        if self.steps == "displacement":
+            n = torch.cat([n[:, :, :1], (t[:, :, 1:] - t[:, :, :1]) / self.scale], dim=2)
+        B, P, H, _ = n.shape
+        return n.reshape(B, P, 2 * H).transpose(1, 2).contiguous()
+
+    def decode(self, x):
+        """(B, 2H, P) -> (B, P, H, 2) pixels; step 0 from channels 0, 1."""
+        B, C, P = x.shape
+        n = x.transpose(1, 2).reshape(B, P, C // 2, 2)
+        q = (n[:, :, :1] + 1.0) * 0.5 * (self.hi - self.lo) + self.lo
+        if self.steps == "displacement":
+            rest = q + self.scale * n[:, :, 1:]
+        else:
+            rest = (n[:, :, 1:] + 1.0) * 0.5 * (self.hi - self.lo) + self.lo
+        return torch.cat([q, rest], dim=2)
+
+    def metadata(self):
+        m = {"coord_lo": repr(float(self.lo)), "coord_hi": repr(float(self.hi)), "track_steps": self.steps}
+        if self.steps == "displacement":
+            m["displacement_scale"] = repr(float(self.scale))
+        return m
+
+
+def load_datasets(folders):
+    """Several t2a-make-dataset folders concatenated (they must agree on P and H)."""
+    parts = [ds.load_tracks(f) for f in folders]
+    shapes = {d["tracks"].shape[1:] for d in parts}
+    if len(shapes) > 1:
+        raise ds.DatasetError(f"datasets disagree on (P, H, 2): {sorted(shapes)}")
+    return {k: np.concatenate([d[k] for d in parts], axis=0) for k in parts[0]}
 
 
 def split_indices(n, holdout, seed):
@@ -211,15 +253,21 @@ def split_indices(n, holdout, seed):
 
 # ---- evaluation ----------------------------------------------------------------------------------------------
 
-def track_delta(pred, gt):
-    """pred, gt (N, P, H, 2) pixels -> Delta (mean over x = 1..10, t = 1..H-1 of the fraction within x px)."""
+def track_delta(pred, gt, mask=None):
+    """pred, gt (N, P, H, 2) pixels -> Delta (mean over x = 1..10, t = 1..H-1 of the fraction within x px), over the
+    points where `mask` (N, P) is true (all by default)."""
     d = np.sqrt(((pred[:, :, 1:] - gt[:, :, 1:]) ** 2).sum(-1))
     d = np.where(np.isfinite(d), d, np.inf)
-    return float(np.mean([np.mean(d < x) for x in range(1, 11)]))
+    if mask is not None:
+        d = d[mask]
+    return float(np.mean([np.mean(d < x) for x in range(1, 11)])) if d.size else float("nan")
+
+
+MOVING_PX = 2.0  # a point "moves" when its true final displacement is at least this (as t2a-eval --delta)
 
 
 @torch.no_grad()
-def evaluate(model, data, idx, lo, hi, seed, steps=20, batch=8):
+def evaluate(model, data, idx, enc, seed, steps=20, batch=8):
     if len(idx) == 0:
         return None
     model.eval()
@@ -229,18 +277,20 @@ def evaluate(model, data, idx, lo, hi, seed, steps=20, batch=8):
     for s in range(0, len(idx), batch):
         b = idx[s:s + batch]
         z = model.encode(images_to_model(data["initial"][b]), images_to_model(data["goal"][b]))
-        x0 = tracks_to_model(data["tracks"][b], lo, hi)
+        x0 = enc.encode(data["tracks"][b])
         B, C, P = x0.shape
         init = torch.randn((B, C, P), generator=gen)
         noise = torch.zeros((steps, B, C, P))
         x = rdiff.ddim_sample(lambda xx, tt: model(xx, tt, z), diff, x0[:, :2], init, noise, eta=0.0)
-        px = (x + 1.0) * 0.5 * (hi - lo) + lo  # (B, C, P)
-        preds.append(px.transpose(1, 2).reshape(B, P, C // 2, 2).numpy())
+        preds.append(enc.decode(x).numpy())
     pred = np.concatenate(preds)
     gt = data["tracks"][idx]
     still = np.repeat(gt[:, :, :1], gt.shape[2], axis=2)
     model.train()
+    moving = np.sqrt(((gt[:, :, -1] - gt[:, :, 0]) ** 2).sum(-1)) >= MOVING_PX
     return {"samples": int(len(idx)), "delta": track_delta(pred, gt), "delta_no_motion": track_delta(still, gt),
+            "moving_points": int(moving.sum()), "delta_moving": track_delta(pred, gt, moving),
+            "delta_moving_no_motion": track_delta(still, gt, moving),
             "mean_endpoint_error_px": float(np.mean(np.sqrt(((pred[:, :, -1] - gt[:, :, -1]) ** 2).sum(-1)))),
             "mean_endpoint_error_no_motion_px": float(np.mean(np.sqrt(((still[:, :, -1] - gt[:, :, -1]) ** 2).sum(-1))))}
 
@@ -249,7 +299,7 @@ def evaluate(model, data, idx, lo, hi, seed, steps=20, batch=8):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--data", help="dataset folder (manifest.json + shards)")
+    p.add_argument("--data", nargs="+", help="dataset folder(s) (manifest.json + shards), concatenated")
     p.add_argument("--synthetic", metavar="DIR", help="write a tiny synthetic dataset to DIR and train on it")
     p.add_argument("--out", required=True, help="safetensors file to write (EMA weights, float32)")
     p.add_argument("--metrics", help="metrics JSON to write (default: OUT with .json)")
@@ -268,6 +318,10 @@ def main():
     p.add_argument("--encoder-width", type=int, default=16)
     p.add_argument("--coord-lo", type=float, default=0.0)
     p.add_argument("--coord-hi", type=float, default=96.0)
+    p.add_argument("--targets", choices=("absolute", "displacement"), default="absolute",
+                   help="steps t >= 1 as normalised absolute coordinates (the reference) or as displacements from "
+                        "the query divided by --displacement-scale")
+    p.add_argument("--displacement-scale", type=float, default=16.0, help="128-px pixels per unit (displacement)")
     p.add_argument("--holdout", type=float, default=0.05, help="fraction of samples held out (for --eval)")
     p.add_argument("--eval", type=int, default=0, metavar="N", help="DDIM-20 track metric on N held-in + N held-out")
     p.add_argument("--seed", type=int, default=0)
@@ -279,17 +333,17 @@ def main():
     np.random.seed(args.seed)
     if args.synthetic:
         ds.make_synthetic(args.synthetic, seed=args.seed)
-        args.data = args.synthetic
+        args.data = [args.synthetic]
     if not args.data:
         p.error("--data or --synthetic is required")
     try:
-        data = ds.load_tracks(args.data)
+        data = load_datasets(args.data)
     except ds.DatasetError as e:
         print(f"train_tracks: {e}", file=sys.stderr)
         return 2
     N, P, H, _ = data["tracks"].shape
     train_idx, held_idx = split_indices(N, args.holdout, args.seed)
-    print(f"dataset {args.data}: {N} samples ({len(train_idx)} train, {len(held_idx)} held out), P = {P}, H = {H}",
+    print(f"dataset {' + '.join(args.data)}: {N} samples ({len(train_idx)} train, {len(held_idx)} held out), P = {P}, H = {H}",
           flush=True)
 
     model = ref.TrackDiT(horizon=H, hidden=args.hidden, depth=args.depth, num_heads=args.heads, num_points=P,
@@ -309,7 +363,9 @@ def main():
     sch = Schedule(1000)
     gen = torch.Generator().manual_seed(args.seed + 1)
     rng = np.random.default_rng(args.seed + 2)
-    lo, hi = args.coord_lo, args.coord_hi
+    if args.targets == "displacement" and not (args.displacement_scale > 0 and math.isfinite(args.displacement_scale)):
+        p.error("--displacement-scale must be > 0")
+    enc = Encoding(args.coord_lo, args.coord_hi, args.targets, args.displacement_scale)
     n_pts = P if args.points <= 0 or args.points >= P else args.points
 
     budget = args.minutes * 60.0
@@ -326,7 +382,7 @@ def main():
         if n_pts < P:
             sel = np.argsort(rng.random((args.batch, P)), axis=1)[:, :n_pts]
             tr = np.take_along_axis(tr, sel[:, :, None, None], axis=1)
-        x0 = tracks_to_model(tr, lo, hi)
+        x0 = enc.encode(tr)
         z = model.encode(images_to_model(data["initial"][b]), images_to_model(data["goal"][b]))
         loss, mse, vb = diffusion_loss(model, sch, x0, z, gen)
         if args.warmup > 0:
@@ -359,19 +415,20 @@ def main():
     tensors = {k: v.detach().float().contiguous() for k, v in model.state_dict().items()}
     meta = {"format": "track2act.dit", "architecture": "DiT-NoPosEmb", "hidden_size": args.hidden,
             "depth": args.depth, "num_heads": args.heads, "horizon": H, "learn_sigma": "true", "num_points": P,
-            "coord_lo": repr(float(lo)), "coord_hi": repr(float(hi)), "has_vision_encoder": "true",
+            **enc.metadata(), "has_vision_encoder": "true",
             "encoder_width": args.encoder_width, "trained": "true", "source": "tools/train_tracks.py",
             "objective": "iddpm-hybrid: eps MSE + VLB (learned-range variance), linear betas, 1000 steps",
             "variance": "learned_range", "ema_decay": args.ema, "train_steps": step, "train_samples": seen,
             "train_seconds": f"{seconds:.0f}", "train_batch": args.batch, "train_points": n_pts, "train_lr": args.lr,
-            "train_seed": args.seed, "train_init": os.path.basename(args.init) if args.init else "", "dataset": os.path.abspath(args.data), "dataset_samples": N}
+            "train_seed": args.seed, "train_init": os.path.basename(args.init) if args.init else "",
+            "dataset": " ".join(os.path.abspath(d) for d in args.data), "dataset_samples": N}
     ref.write_safetensors(args.out, tensors, meta)
     print(f"wrote {args.out} (EMA weights, {step} steps, {seen} samples, {seconds / 60:.1f} min)", flush=True)
 
     tail = losses[-max(1, min(len(losses), 50)):]
     metrics = {"script": "tools/train_tracks.py", "out": os.path.abspath(args.out), "steps": step,
                "samples_seen": seen, "seconds": seconds, "samples_per_second": seen / max(seconds, 1e-9),
-               "final_loss": float(np.mean(tail)) if tail else None, "dataset": os.path.abspath(args.data),
+               "final_loss": float(np.mean(tail)) if tail else None, "dataset": [os.path.abspath(d) for d in args.data],
                "dataset_samples": int(N), "train_samples": int(len(train_idx)), "held_out_samples": int(len(held_idx)),
                "objective": meta["objective"], "learn_sigma": True, "config": vars(args)}
     if args.eval > 0:
@@ -380,13 +437,14 @@ def main():
         held_in = np.sort(erng.choice(train_idx, size=min(args.eval, len(train_idx)), replace=False))
         held_out = held_idx[:args.eval]
         metrics["eval"] = {"sampler": "ddim20 (eta 0), 400 points, EMA weights",
-                           "held_in": evaluate(model, data, held_in, lo, hi, args.seed + 4),
-                           "held_out": evaluate(model, data, held_out, lo, hi, args.seed + 5)}
+                           "held_in": evaluate(model, data, held_in, enc, args.seed + 4),
+                           "held_out": evaluate(model, data, held_out, enc, args.seed + 5)}
         for k in ("held_in", "held_out"):
             r = metrics["eval"][k]
             if r:
                 print(f"eval {k}: {r['samples']} samples, Delta {r['delta']:.4f} vs no-motion {r['delta_no_motion']:.4f}"
-                      f"; endpoint error {r['mean_endpoint_error_px']:.2f} px vs {r['mean_endpoint_error_no_motion_px']:.2f}",
+                      f" (moving points {r['delta_moving']:.4f} vs {r['delta_moving_no_motion']:.4f}); endpoint error "
+                      f"{r['mean_endpoint_error_px']:.2f} px vs {r['mean_endpoint_error_no_motion_px']:.2f}",
                       flush=True)
         metrics["eval"]["seconds"] = time.time() - t1
     mpath = args.metrics or os.path.splitext(args.out)[0] + ".json"

@@ -1,6 +1,8 @@
 // t2a-make-dataset: training data for the track model and the residual policy from the simulated robot.
 //   t2a-make-dataset --out DIR [--track-samples N] [--demo-episodes E] [--samples-per-shard K]
-//                    [--episodes-per-shard K] [--demo-steps T] [--seed S]
+//                    [--episodes-per-shard K] [--demo-steps T] [--grid-fraction F] [--seed S]
+// --grid-fraction F: that fraction of the track samples query the default 20x20 grid (as the episodes do), the rest
+// put a quarter of their points on the object (dataset.hpp QueryLayout).
 // Writes DIR/tracks_NNNN.safetensors, DIR/demos_NNNN.safetensors and DIR/manifest.json (t2a_sim/dataset.hpp).
 #include <t2a_sim/dataset.hpp>
 
@@ -14,8 +16,9 @@ namespace {
 
 const char* kUsage =
     "usage: t2a-make-dataset --out DIR [--track-samples N] [--demo-episodes E] [--samples-per-shard K]\n"
-    "                        [--episodes-per-shard K] [--demo-steps T] [--seed S]\n"
-    "  defaults: 1000 track samples, 50 demo episodes of 50 steps, 256 samples and 16 episodes per shard, seed 0\n";
+    "                        [--episodes-per-shard K] [--demo-steps T] [--grid-fraction F] [--seed S]\n"
+    "  defaults: 1000 track samples, 50 demo episodes of 50 steps, 256 samples and 16 episodes per shard,\n"
+    "  grid fraction 0 (every track sample puts a quarter of its points on the object), seed 0\n";
 
 struct UsageError : std::exception {
   std::string what_;
@@ -47,7 +50,7 @@ int main(int argc, char** argv) {
         return 0;
       }
       static const char* known[] = {"--out", "--track-samples", "--demo-episodes", "--samples-per-shard",
-                                    "--episodes-per-shard", "--demo-steps", "--seed"};
+                                    "--episodes-per-shard", "--demo-steps", "--grid-fraction", "--seed"};
       bool ok = false;
       for (const char* n : known) ok = ok || k == n;
       if (!ok) throw UsageError("unknown argument '" + k + "'");
@@ -62,6 +65,14 @@ int main(int argc, char** argv) {
     if (a.count("--samples-per-shard")) o.samples_per_shard = static_cast<int>(parse_int("--samples-per-shard", a["--samples-per-shard"], 1, 100000));
     if (a.count("--episodes-per-shard")) o.episodes_per_shard = static_cast<int>(parse_int("--episodes-per-shard", a["--episodes-per-shard"], 1, 10000));
     if (a.count("--demo-steps")) o.demo_steps = static_cast<int>(parse_int("--demo-steps", a["--demo-steps"], 1, 10000));
+    if (a.count("--grid-fraction")) {
+      const std::string& v = a["--grid-fraction"];
+      char* end = nullptr;
+      o.grid_fraction = std::strtod(v.c_str(), &end);
+      if (v.empty() || *end != '\0' || !(o.grid_fraction >= 0.0 && o.grid_fraction <= 1.0)) {
+        throw UsageError("--grid-fraction must be a number in [0, 1], got '" + v + "'");
+      }
+    }
     if (a.count("--seed")) o.seed = static_cast<std::uint64_t>(parse_int("--seed", a["--seed"], 0, 4294967295LL));
   } catch (const UsageError& e) {
     std::fprintf(stderr, "t2a-make-dataset: %s\n%s", e.what(), kUsage);

@@ -142,6 +142,24 @@ TEST(Dataset, TracksStartAtTheQueryPointsAndFollowTheObject) {
   }
 }
 
+TEST(Dataset, GridLayoutQueriesTheEpisodesGrid) {
+  const auto s = ds::make_track_sample(ds::derived_seed(7, 0, 0), ds::QueryLayout::kGrid);
+  EXPECT_EQ(s.meta.value("queries", ""), "grid");
+  EXPECT_GE(s.object_points, 6);
+  EXPECT_LT(s.object_points, 200);
+  const auto grid = t2a::default_query_grid({256, 256});
+  for (int p = 0; p < 400; ++p) {
+    EXPECT_FLOAT_EQ(s.tracks.x(p, 0), 0.5f * grid(p, 0)) << p;
+    EXPECT_FLOAT_EQ(s.tracks.y(p, 0), 0.5f * grid(p, 1)) << p;
+  }
+  // As many grid points move as the object covers (for a free object or a drawer: all of them).
+  const auto moved = t2a::max_displacement(s.tracks);
+  int moving = 0;
+  for (int p = 0; p < 400; ++p) moving += moved[p] > 1.0f;
+  EXPECT_GE(moving, s.object_points / 2);
+  EXPECT_LE(moving, s.object_points + 20);  // a few background points may be occluded / revealed at the border
+}
+
 TEST(Dataset, AQuarterOfThePointsMoveForFreeObjects) {
   int boxes = 0;
   for (std::uint32_t i = 0; boxes < 3 && i < 40; ++i) {

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <map>
 #include <stdexcept>
 #include <system_error>
 #include <string>
@@ -37,6 +38,9 @@ inline std::string temp_dir() {
   return dir.path;
 }
 
+// The predictor test weights with some metadata entries added or replaced, written to temp_dir()/name.
+inline std::string predictor_weights_with(const std::map<std::string, std::string>& metadata, const std::string& name);
+
 inline std::string predictor_weights() {
   static const std::string path = [] {
     const std::string data = std::string(T2A_TEST_DATA_DIR);
@@ -54,6 +58,20 @@ inline std::string predictor_weights() {
     return p;
   }();
   return path;
+}
+
+inline std::string predictor_weights_with(const std::map<std::string, std::string>& metadata, const std::string& name) {
+  const auto base = t2a::io::SafeTensors::open(predictor_weights());
+  t2a::io::SafeTensorsWriter w;
+  for (const auto& t : base.tensors()) {
+    const auto v = base.to_float(t.name);
+    w.add_f32(t.name, t.shape, v.data());
+  }
+  for (const auto& [k, v] : base.metadata()) w.set_metadata(k, v);
+  for (const auto& [k, v] : metadata) w.set_metadata(k, v);
+  const std::string p = temp_dir() + "/" + name;
+  w.write(p);
+  return p;
 }
 
 // A smooth synthetic RGB test picture with a bright square at (cx, cy).

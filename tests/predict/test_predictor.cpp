@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
+#include <map>
 #include <cstdlib>
 #include <fstream>
 #include <sstream>
@@ -75,6 +77,49 @@ TEST(TrackPredictor, BadInputIsRefused) {
   t2a::io::Image gray(64, 48, 1);
   EXPECT_THROW(predictor().predict(gray, init, options(2)), t2a::InvalidArgument);
   EXPECT_THROW(TrackPredictor::load(std::string(T2A_TEST_DATA_DIR) + "/nn/dit_small.safetensors"), t2a::NotFoundError);
+}
+
+// Weights whose metadata says track_steps = displacement: the same network and noise give the same channels, read
+// as displacements from the query (scaled) instead of normalised absolute coordinates.
+TEST(TrackPredictor, DisplacementStepsAreDecodedFromTheQuery) {
+  constexpr float kScale = 8.0f;
+  auto disp = TrackPredictor::load(t2a_test::predictor_weights_with(
+      {{"track_steps", "displacement"}, {"displacement_scale", "8"}}, "displacement.safetensors"), 1);
+  ASSERT_EQ(disp.step_encoding().kind, t2a::predict::StepEncoding::Kind::Displacement);
+  EXPECT_EQ(disp.step_encoding().displacement_scale, kScale);
+  EXPECT_EQ(predictor().step_encoding().kind, t2a::predict::StepEncoding::Kind::Absolute);
+
+  const auto init = t2a_test::test_image(160, 120, 50, 60), goal = t2a_test::test_image(160, 120, 90, 40);
+  const auto query = t2a::default_query_grid(init.size(), 4);
+  const auto a = predictor().predict(init, goal, query, options(4));
+  const auto d = disp.predict(init, goal, query, options(4));
+  const auto& norm = predictor().normalization();
+  const float sx = 128.0f / 160.0f, sy = 128.0f / 120.0f;
+  double moved = 0;
+  for (int p = 0; p < query.rows(); ++p) {
+    EXPECT_EQ(d.x(p, 0), query(p, 0));
+    for (int t = 1; t < a.horizon(); ++t) {
+      const float vx = norm.normalize(a.x(p, t) * sx), vy = norm.normalize(a.y(p, t) * sy);
+      EXPECT_NEAR(d.x(p, t), (query(p, 0) * sx + kScale * vx) / sx, 1e-3) << "point " << p << " step " << t;
+      EXPECT_NEAR(d.y(p, t), (query(p, 1) * sy + kScale * vy) / sy, 1e-3) << "point " << p << " step " << t;
+      moved += std::abs(d.x(p, t) - a.x(p, t));
+    }
+  }
+  EXPECT_GT(moved, 1.0);  // the two readings differ
+
+  const auto refused = [](const std::map<std::string, std::string>& m, const char* what) {
+    const auto path = t2a_test::predictor_weights_with(m, "bad_steps.safetensors");
+    try {
+      TrackPredictor::load(path, 1);
+      ADD_FAILURE() << what << ": loaded";
+    } catch (const t2a::FormatError& e) {
+      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+    }
+  };
+  refused({{"track_steps", "relative"}}, "track_steps");
+  refused({{"track_steps", "displacement"}}, "displacement_scale");
+  refused({{"track_steps", "displacement"}, {"displacement_scale", "-2"}}, "displacement_scale");
+  refused({{"track_steps", "displacement"}, {"displacement_scale", "nan"}}, "displacement_scale");
 }
 
 #ifdef T2A_PREDICT_EXE

@@ -259,11 +259,19 @@ inline Tracks to_model_pixels(const Tracks& in) {
 
 constexpr int kSilhouetteCell = 4;
 constexpr int kMinSilhouetteCells = 12;  // the object must cover at least this many 4x4 cells of the 256 image
+constexpr int kMinGridObjectPoints = 6;  // grid layout: Algorithm 1's smallest rigid group
 
 }  // namespace detail
 
-// One track sample from its seed. A scene whose object is barely visible is re-drawn (derived seeds).
-inline TrackSample make_track_sample(std::uint32_t seed) {
+// Where a track sample's 400 query points lie.
+enum class QueryLayout {
+  kObjectQuarter,  // a quarter on the object's visible silhouette, the rest uniform over the image (shuffled)
+  kGrid,           // the default 20x20 grid, as the episodes query it (a 6 cm box covers about 14 points)
+};
+
+// One track sample from its seed. A scene whose object is barely visible (kGrid: hit by fewer than 6 grid points)
+// is re-drawn (derived seeds).
+inline TrackSample make_track_sample(std::uint32_t seed, QueryLayout layout = QueryLayout::kObjectQuarter) {
   for (std::uint32_t attempt = 0;; ++attempt) {
     const std::uint32_t scene_seed = attempt == 0 ? seed : derived_seed(seed, 100, attempt);
     TaskSpec task = random_task(scene_seed);
@@ -277,24 +285,34 @@ inline TrackSample make_track_sample(std::uint32_t seed) {
       if (attempt > 50) throw Error("make_track_sample: no scene with a visible object");
       continue;
     }
-    std::mt19937 rng(derived_seed(scene_seed, 200, 0));
     const int n = world.image_size();
-    std::uniform_real_distribution<double> unit(0.0, 1.0);
-    std::vector<Eigen::Vector2f> points;
-    const int on_object = kPoints / 4;
-    for (int tries = 0; static_cast<int>(points.size()) < on_object && tries < 100 * on_object; ++tries) {
-      const auto& c = cells[std::uniform_int_distribution<size_t>(0, cells.size() - 1)(rng)];
-      const Eigen::Vector2d px(c.x() + detail::kSilhouetteCell * unit(rng), c.y() + detail::kSilhouetteCell * unit(rng));
-      if (world.cast(px).body == body) points.push_back(px.cast<float>());
-    }
-    if (static_cast<int>(points.size()) < on_object) continue;
-    const int object_points = static_cast<int>(points.size());
-    while (static_cast<int>(points.size()) < kPoints) {
-      points.emplace_back(static_cast<float>(n * unit(rng)), static_cast<float>(n * unit(rng)));
-    }
-    std::shuffle(points.begin(), points.end(), rng);
     Points2f query(kPoints, 2);
-    for (int p = 0; p < kPoints; ++p) query.row(p) = points[static_cast<size_t>(p)].transpose();
+    int object_points = 0;
+    if (layout == QueryLayout::kGrid) {
+      query = default_query_grid({n, n});
+      for (int p = 0; p < kPoints; ++p) object_points += world.cast(query.row(p).transpose().cast<double>()).body == body;
+      if (object_points < detail::kMinGridObjectPoints) {
+        if (attempt > 50) throw Error("make_track_sample: no scene whose object the query grid hits");
+        continue;
+      }
+    } else {
+      std::mt19937 rng(derived_seed(scene_seed, 200, 0));
+      std::uniform_real_distribution<double> unit(0.0, 1.0);
+      std::vector<Eigen::Vector2f> points;
+      const int on_object = kPoints / 4;
+      for (int tries = 0; static_cast<int>(points.size()) < on_object && tries < 100 * on_object; ++tries) {
+        const auto& c = cells[std::uniform_int_distribution<size_t>(0, cells.size() - 1)(rng)];
+        const Eigen::Vector2d px(c.x() + detail::kSilhouetteCell * unit(rng), c.y() + detail::kSilhouetteCell * unit(rng));
+        if (world.cast(px).body == body) points.push_back(px.cast<float>());
+      }
+      if (static_cast<int>(points.size()) < on_object) continue;
+      object_points = static_cast<int>(points.size());
+      while (static_cast<int>(points.size()) < kPoints) {
+        points.emplace_back(static_cast<float>(n * unit(rng)), static_cast<float>(n * unit(rng)));
+      }
+      std::shuffle(points.begin(), points.end(), rng);
+      for (int p = 0; p < kPoints; ++p) query.row(p) = points[static_cast<size_t>(p)].transpose();
+    }
     Tracks tracks = world.ground_truth_tracks(query, states);
     for (int p = 0; p < kPoints; ++p) tracks.set_point(p, 0, query.row(p).transpose());  // exactly the queries
     TrackSample s;
@@ -308,6 +326,7 @@ inline TrackSample make_track_sample(std::uint32_t seed) {
     s.object_points = object_points;
     s.meta = task_json(task, scene_seed);
     s.meta["object_points"] = object_points;
+    s.meta["queries"] = layout == QueryLayout::kGrid ? "grid" : "object_quarter";
     return s;
   }
 }
@@ -583,6 +602,7 @@ struct DatasetOptions {
   int samples_per_shard = 256;   // track samples per shard
   int episodes_per_shard = 16;   // demo episodes per shard (an episode holds T images)
   int demo_steps = kDemoSteps;   // T
+  double grid_fraction = 0.0;    // fraction of track samples with QueryLayout::kGrid (drawn per sample)
   std::uint64_t seed = 0;
   std::string command;           // recorded in the manifest
   std::function<void(const std::string&)> progress;  // one line per call; null: silent
@@ -607,6 +627,9 @@ inline DatasetSummary write_dataset(const DatasetOptions& o) {
   if (o.samples_per_shard < 1 || o.episodes_per_shard < 1 || o.demo_steps < 1) {
     throw InvalidArgument("write_dataset: shard sizes and steps must be positive");
   }
+  if (!(o.grid_fraction >= 0.0 && o.grid_fraction <= 1.0)) {
+    throw InvalidArgument("write_dataset: grid_fraction must be in [0, 1], got " + std::to_string(o.grid_fraction));
+  }
   fs::create_directories(o.out_dir);
   using clock = std::chrono::steady_clock;
   auto say = [&](const std::string& s) {
@@ -620,7 +643,9 @@ inline DatasetSummary write_dataset(const DatasetOptions& o) {
     const int n = std::min(o.samples_per_shard, o.track_samples - first);
     std::vector<TrackSample> samples;
     for (int i = first; i < first + n; ++i) {
-      samples.push_back(make_track_sample(derived_seed(o.seed, 0, static_cast<std::uint64_t>(i))));
+      const auto u = static_cast<std::uint64_t>(i);
+      const bool grid = static_cast<double>(derived_seed(o.seed, 2, u)) < o.grid_fraction * 4294967296.0;
+      samples.push_back(make_track_sample(derived_seed(o.seed, 0, u), grid ? QueryLayout::kGrid : QueryLayout::kObjectQuarter));
       if ((i + 1) % 25 == 0 || i + 1 == o.track_samples) {
         char line[128];
         std::snprintf(line, sizeof line, "tracks %d/%d (%.1f s)", i + 1, o.track_samples, seconds_since(t0));
@@ -659,6 +684,7 @@ inline DatasetSummary write_dataset(const DatasetOptions& o) {
   m["demos"] = demos_list;
   m["held_out"] = held_out_json();
   m["seed"] = o.seed;
+  m["grid_fraction"] = o.grid_fraction;
   m["command"] = o.command;
   m["points"] = kPoints;
   m["horizon"] = kHorizon;

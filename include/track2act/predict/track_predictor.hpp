@@ -5,6 +5,9 @@
 //   with CoordinateNormalization (lo 0, hi 96, or the weights' metadata coord_lo / coord_hi); the encoder runs
 //   once per prediction, the DiT once per sampling step and sample; the result is denormalised and scaled back by
 //   W / 128, H / 128. Step 0 of every track is the given query point.
+// Steps t >= 1 are absolute coordinates normalised like the queries (the reference), or, for weights whose metadata
+// says track_steps = displacement (this library's small models, tools/train_tracks.py --targets displacement), the
+// displacement from the query point in 128-px pixels divided by displacement_scale, so a static point is 0.
 #pragma once
 
 #include <track2act/core/error.hpp>
@@ -33,6 +36,47 @@ struct PredictOptions {
   diffusion::ProgressFn progress;     // called after every sampling step
 };
 
+// How the model's channels 2.. (steps t >= 1) encode a track; channels 0 and 1 are always the normalised queries.
+struct StepEncoding {
+  enum class Kind { Absolute, Displacement };
+  Kind kind = Kind::Absolute;
+  float displacement_scale = 1.0f;  // 128-px pixels per unit (Displacement only)
+
+  // Channel value -> coordinate in 128-px pixels, given the query's coordinate in 128-px pixels.
+  float decode(float value, float query_px, const CoordinateNormalization& norm) const {
+    return kind == Kind::Absolute ? norm.denormalize(value) : query_px + displacement_scale * value;
+  }
+
+  void validate() const {
+    if (kind == Kind::Displacement && !(std::isfinite(displacement_scale) && displacement_scale > 0)) {
+      throw InvalidArgument("StepEncoding: displacement_scale must be finite and > 0, got " +
+                            std::to_string(displacement_scale));
+    }
+  }
+
+  // From safetensors metadata: track_steps = absolute (default) | displacement, displacement_scale.
+  static StepEncoding from_metadata(const io::SafeTensors& file, const std::string& path) {
+    StepEncoding e;
+    const std::string kind = file.metadata_or("track_steps", "absolute");
+    if (kind == "displacement") {
+      e.kind = Kind::Displacement;
+      try {
+        e.displacement_scale = std::stof(file.metadata_or("displacement_scale", ""));
+      } catch (const std::exception&) {
+        throw FormatError(path + ": track_steps = displacement needs a number in metadata displacement_scale");
+      }
+    } else if (kind != "absolute") {
+      throw FormatError(path + ": metadata track_steps is '" + kind + "', expected 'absolute' or 'displacement'");
+    }
+    try {
+      e.validate();
+    } catch (const InvalidArgument& err) {
+      throw FormatError(path + ": " + err.what());
+    }
+    return e;
+  }
+};
+
 class TrackPredictor {
  public:
   static constexpr int kModelImageSize = 128;
@@ -54,16 +98,21 @@ class TrackPredictor {
       throw FormatError(weights_path + ": metadata coord_lo / coord_hi are not numbers");
     }
     p.norm_.validate();
+    p.steps_ = StepEncoding::from_metadata(file, weights_path);
     return p;
   }
 
-  explicit TrackPredictor(std::unique_ptr<nn::TrackNetwork> net, CoordinateNormalization norm = {})
-      : net_(std::move(net)), norm_(norm) {
+  explicit TrackPredictor(std::unique_ptr<nn::TrackNetwork> net, CoordinateNormalization norm = {},
+                          StepEncoding steps = {})
+      : net_(std::move(net)), norm_(norm), steps_(steps) {
     if (!net_) throw InvalidArgument("TrackPredictor: no network");
+    norm_.validate();
+    steps_.validate();
   }
 
   int horizon() const { return net_->dit().horizon(); }
   const CoordinateNormalization& normalization() const { return norm_; }
+  const StepEncoding& step_encoding() const { return steps_; }
   nn::TrackNetwork& network() { return *net_; }
 
   // One Tracks per sample, in pixels of `initial`; `query` (P, 2) in pixels of `initial`.
@@ -110,8 +159,8 @@ class TrackPredictor {
         t.x(p, 0) = query(p, 0);
         t.y(p, 0) = query(p, 1);
         for (int s = 1; s < dit.horizon(); ++s) {
-          t.x(p, s) = norm_.denormalize(x(2 * s, p)) / sx;
-          t.y(p, s) = norm_.denormalize(x(2 * s + 1, p)) / sy;
+          t.x(p, s) = steps_.decode(x(2 * s, p), query(p, 0) * sx, norm_) / sx;
+          t.y(p, s) = steps_.decode(x(2 * s + 1, p), query(p, 1) * sy, norm_) / sy;
         }
       }
       out.push_back(std::move(t));
@@ -143,6 +192,7 @@ class TrackPredictor {
 
   std::unique_ptr<nn::TrackNetwork> net_;
   CoordinateNormalization norm_;
+  StepEncoding steps_;
 };
 
 }  // namespace t2a::predict
