@@ -58,11 +58,17 @@ class ResNet18GN(nn.Module):
     torchvision width 64. A narrower `width` (a multiple of 16: GroupNorm uses C/16 groups) keeps every name and
     only shrinks the channel counts; the C++ encoder reads the width from conv1.weight."""
 
-    def __init__(self, width=64):
+    def __init__(self, width=64, pool_grid=1):
         super().__init__()
         if width <= 0 or width % 16 != 0:
             raise ValueError(f"ResNet18GN width must be a positive multiple of 16, got {width}")
-        self.embedding_size = 8 * width
+        if pool_grid < 1:
+            raise ValueError(f"ResNet18GN pool_grid must be >= 1, got {pool_grid}")
+        # pool_grid g > 1 (this library's small models, metadata encoder_pool_grid): adaptive average pooling to a
+        # g x g grid instead of one cell, flattened channel-major (c * g * g + i * g + j), so the embedding keeps
+        # where things are in the image; g = 1 is torchvision's global average pooling.
+        self.pool_grid = pool_grid
+        self.embedding_size = 8 * width * pool_grid * pool_grid
         self.conv1 = nn.Conv2d(3, width, 7, 2, 3, bias=False)
         self.bn1 = group_norm(width)
         widths = [width, 2 * width, 4 * width, 8 * width]
@@ -80,7 +86,7 @@ class ResNet18GN(nn.Module):
         for i in range(4):
             x = getattr(self, f"layer{i + 1}")(x)
             out[f"layer{i + 1}"] = x
-        out["embedding"] = torch.flatten(F.adaptive_avg_pool2d(x, 1), 1)
+        out["embedding"] = torch.flatten(F.adaptive_avg_pool2d(x, self.pool_grid), 1)
         return out
 
     def forward(self, x):
@@ -190,15 +196,16 @@ class TrackDiT(nn.Module):
     """The track denoiser. horizon H -> in_channels C = 2H; learn_sigma doubles the output channels."""
 
     def __init__(self, horizon=8, hidden=1024, depth=24, num_heads=16, mlp_ratio=4.0, num_points=400,
-                 learn_sigma=True, pos_embed=False, with_vision_encoder=True, y_dim=None, encoder_width=64):
+                 learn_sigma=True, pos_embed=False, with_vision_encoder=True, y_dim=None, encoder_width=64,
+                 encoder_pool_grid=1):
         super().__init__()
         self.in_channels = 2 * horizon
         self.out_channels = 2 * self.in_channels if learn_sigma else self.in_channels
         self.num_heads = num_heads
         if with_vision_encoder:
-            self.vision_encoder = ResNet18GN(encoder_width)
+            self.vision_encoder = ResNet18GN(encoder_width, encoder_pool_grid)
         if y_dim is None:
-            y_dim = 2 * 8 * encoder_width  # concat(z0, zg): 1024 at the released width
+            y_dim = 2 * 8 * encoder_width * encoder_pool_grid ** 2  # concat(z0, zg): 1024 at the released width
         self.x_embedder = nn.Linear(self.in_channels, hidden)
         self.t_embedder = TimestepEmbedder(hidden)
         self.y_embedder = nn.Linear(y_dim, hidden)

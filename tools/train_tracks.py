@@ -316,6 +316,8 @@ def main():
     p.add_argument("--depth", type=int, default=4)
     p.add_argument("--heads", type=int, default=4)
     p.add_argument("--encoder-width", type=int, default=16)
+    p.add_argument("--encoder-grid", type=int, default=1,
+                   help="average-pool the encoder's last feature map to G x G cells (1: the reference's global pool)")
     p.add_argument("--coord-lo", type=float, default=0.0)
     p.add_argument("--coord-hi", type=float, default=96.0)
     p.add_argument("--targets", choices=("absolute", "displacement"), default="absolute",
@@ -347,7 +349,8 @@ def main():
           flush=True)
 
     model = ref.TrackDiT(horizon=H, hidden=args.hidden, depth=args.depth, num_heads=args.heads, num_points=P,
-                         learn_sigma=True, pos_embed=False, with_vision_encoder=True, encoder_width=args.encoder_width)
+                         learn_sigma=True, pos_embed=False, with_vision_encoder=True, encoder_width=args.encoder_width,
+                         encoder_pool_grid=args.encoder_grid)
     dit_initialize(model)
     if args.init:
         tensors, _ = ds.read_safetensors(args.init)
@@ -356,7 +359,7 @@ def main():
     model.train()
     nparams = sum(q.numel() for q in model.parameters())
     print(f"TrackDiT hidden {args.hidden}, depth {args.depth}, {args.heads} heads, H = {H}, encoder width "
-          f"{args.encoder_width}: {nparams / 1e6:.2f} M parameters; batch {args.batch}, {args.points or P} points, "
+          f"{args.encoder_width} (pool grid {args.encoder_grid}): {nparams / 1e6:.2f} M parameters; batch {args.batch}, {args.points or P} points, "
           f"lr {args.lr}, {args.threads} threads, budget {args.minutes} min", flush=True)
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=0.0)
     ema = EMA(model, args.ema)
@@ -416,7 +419,7 @@ def main():
     meta = {"format": "track2act.dit", "architecture": "DiT-NoPosEmb", "hidden_size": args.hidden,
             "depth": args.depth, "num_heads": args.heads, "horizon": H, "learn_sigma": "true", "num_points": P,
             **enc.metadata(), "has_vision_encoder": "true",
-            "encoder_width": args.encoder_width, "trained": "true", "source": "tools/train_tracks.py",
+            "encoder_width": args.encoder_width, "encoder_pool_grid": args.encoder_grid, "trained": "true", "source": "tools/train_tracks.py",
             "objective": "iddpm-hybrid: eps MSE + VLB (learned-range variance), linear betas, 1000 steps",
             "variance": "learned_range", "ema_decay": args.ema, "train_steps": step, "train_samples": seen,
             "train_seconds": f"{seconds:.0f}", "train_batch": args.batch, "train_points": n_pts, "train_lr": args.lr,

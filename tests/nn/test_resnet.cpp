@@ -1,6 +1,7 @@
 // ResNet18-GN parity with the PyTorch reference: stem, every layer and both embeddings within 1e-4.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -110,3 +111,46 @@ TEST(ResNet18GN, RefusesMissingAndExtraTensorsByName) {
 }
 
 }  // namespace
+
+// Pool grid g: torch.flatten(adaptive_avg_pool2d(layer4, g), 1), channel-major, from the layer4 map (itself
+// checked against PyTorch above); with g equal to the map's size the embedding is layer4 itself.
+TEST(ResNet18GN, PoolGridIsAdaptiveAveragePoolingFlattenedChannelMajor) {
+  const auto ref = SafeTensors::open(t2a_test::nn_data("resnet16_ref.safetensors"));
+  SafeTensorsWriter w;
+  t2a_test::add_generated_weights(ref, w);
+  ResNet18GN net = ResNet18GN::load(t2a_test::to_file(w, "resnet16(generated)"));
+  const auto images = ref.to_float("images");
+  struct Case {
+    int h, w, g;
+  };
+  for (const Case c : {Case{128, 128, 4}, Case{128, 128, 3}, Case{96, 128, 2}}) {
+    net.set_pool_grid(c.g);
+    ASSERT_EQ(net.embedding_size(), 128 * c.g * c.g);
+    std::vector<float> emb(static_cast<std::size_t>(net.embedding_size()), -1.f);
+    t2a::nn::ResNetTrace trace;
+    net.forward(images.data(), c.h, c.w, emb.data(), &trace);  // 96x128: the same buffer read as 96 rows
+    const auto& map = trace.layers.back();  // (hh * ww, 128) channel-last
+    const int hh = trace.heights.back(), ww = trace.widths.back();
+    for (int q = 0; q < 128; ++q) {
+      for (int i = 0; i < c.g; ++i) {
+        for (int j = 0; j < c.g; ++j) {
+          const int r0 = static_cast<int>(std::floor(double(i) * hh / c.g));
+          const int r1 = static_cast<int>(std::ceil(double(i + 1) * hh / c.g));
+          const int c0 = static_cast<int>(std::floor(double(j) * ww / c.g));
+          const int c1 = static_cast<int>(std::ceil(double(j + 1) * ww / c.g));
+          double sum = 0;
+          for (int r = r0; r < r1; ++r) {
+            for (int col = c0; col < c1; ++col) sum += map(r * ww + col, q);
+          }
+          const float expected = static_cast<float>(sum / ((r1 - r0) * (c1 - c0)));
+          EXPECT_NEAR(emb[static_cast<std::size_t>((q * c.g + i) * c.g + j)], expected, 1e-4f * (1 + std::abs(expected)))
+              << c.h << "x" << c.w << " g " << c.g << " channel " << q << " cell " << i << "," << j;
+        }
+      }
+    }
+    if (c.g == 4 && c.h == 128) {
+      EXPECT_EQ(emb[static_cast<std::size_t>(5 * 16 + 2 * 4 + 3)], map(2 * 4 + 3, 5));  // one cell: a copy
+    }
+  }
+  EXPECT_THROW(net.set_pool_grid(0), t2a::InvalidArgument);
+}

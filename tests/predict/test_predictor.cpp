@@ -120,6 +120,15 @@ TEST(TrackPredictor, DisplacementStepsAreDecodedFromTheQuery) {
   refused({{"track_steps", "displacement"}}, "displacement_scale");
   refused({{"track_steps", "displacement"}, {"displacement_scale", "-2"}}, "displacement_scale");
   refused({{"track_steps", "displacement"}, {"displacement_scale", "nan"}}, "displacement_scale");
+  refused({{"encoder_pool_grid", "two"}}, "encoder_pool_grid");
+  refused({{"encoder_pool_grid", "0"}}, "encoder_pool_grid");
+  // A pool grid the y_embedder was not trained for: the sizes disagree, by name.
+  try {
+    TrackPredictor::load(t2a_test::predictor_weights_with({{"encoder_pool_grid", "4"}}, "grid4.safetensors"), 1);
+    ADD_FAILURE() << "encoder_pool_grid 4: loaded";
+  } catch (const t2a::ShapeError& e) {
+    EXPECT_NE(std::string(e.what()).find("y_embedder"), std::string::npos) << e.what();
+  }
 }
 
 #ifdef T2A_PREDICT_EXE

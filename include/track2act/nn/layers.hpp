@@ -436,6 +436,28 @@ inline void global_avg_pool(const float* x, int pixels, int c, float* y) {
   for (std::size_t q = 0; q < cs; ++q) y[q] *= inv;
 }
 
+// torch.flatten(adaptive_avg_pool2d(x, g), 1) of a channel-last (h*w, c) map: y[q * g * g + i * g + j] is the mean
+// of channel q over rows [floor(i h / g), ceil((i + 1) h / g)) and columns [floor(j w / g), ceil((j + 1) w / g)).
+inline void adaptive_avg_pool_flat(const float* x, int h, int w, int c, int g, float* y) {
+  const std::size_t cs = static_cast<std::size_t>(c), cells = static_cast<std::size_t>(g) * static_cast<std::size_t>(g);
+  for (int i = 0; i < g; ++i) {
+    const int r0 = i * h / g, r1 = ((i + 1) * h + g - 1) / g;
+    for (int j = 0; j < g; ++j) {
+      const int c0 = j * w / g, c1 = ((j + 1) * w + g - 1) / g;
+      const std::size_t cell = static_cast<std::size_t>(i) * static_cast<std::size_t>(g) + static_cast<std::size_t>(j);
+      for (std::size_t q = 0; q < cs; ++q) y[q * cells + cell] = 0.f;
+      for (int r = r0; r < r1; ++r) {
+        for (int col = c0; col < c1; ++col) {
+          const float* px = x + (static_cast<std::size_t>(r) * static_cast<std::size_t>(w) + static_cast<std::size_t>(col)) * cs;
+          for (std::size_t q = 0; q < cs; ++q) y[q * cells + cell] += px[q];
+        }
+      }
+      const float inv = 1.f / static_cast<float>((r1 - r0) * (c1 - c0));
+      for (std::size_t q = 0; q < cs; ++q) y[q * cells + cell] *= inv;
+    }
+  }
+}
+
 // (C, H, W) planar -> (H*W, C) channel-last.
 inline void chw_to_hwc(const float* x, int c, int h, int w, float* y) {
   const std::size_t hw = static_cast<std::size_t>(h) * static_cast<std::size_t>(w);

@@ -3,6 +3,9 @@
 //   PREFIX conv1, bn1, layer{1..4}.{0,1}.{conv1,bn1,conv2,bn2}, layer{2,3,4}.0.downsample.{0,1}
 // Input: one RGB image (3, H, W) planar, float values 0..255 (no mean/std normalisation; 128x128 for Track2Act).
 // Output: the 512-d embedding after global average pooling. Activations are channel-last inside.
+// Pool grid g > 1 (this library's small models; metadata encoder_pool_grid): the last map is average-pooled to g x g
+// cells (torch's adaptive_avg_pool2d) and flattened channel-major, an embedding of 8 * width * g * g values that
+// keeps where things are in the image.
 #pragma once
 
 #include <algorithm>
@@ -77,6 +80,7 @@ class BasicBlock {
   int in_ = 0;
   int out_ = 0;
   int width_ = 64;
+  int pool_grid_ = 1;
   Conv2d conv1_;
   GroupNorm bn1_;
   Conv2d conv2_;
@@ -165,7 +169,12 @@ class ResNet18GN {
   void set_thread_pool(std::shared_ptr<ThreadPool> pool) { pool_ = std::move(pool); }
   const std::shared_ptr<ThreadPool>& thread_pool() const { return pool_; }
   int width() const { return width_; }
-  int embedding_size() const { return 8 * width_; }  // 512 at the torchvision width
+  int pool_grid() const { return pool_grid_; }
+  void set_pool_grid(int g) {
+    if (g < 1 || g > 64) throw InvalidArgument("ResNet18GN: pool grid must be in 1..64, got " + std::to_string(g));
+    pool_grid_ = g;
+  }
+  int embedding_size() const { return 8 * width_ * pool_grid_ * pool_grid_; }  // 512 at the torchvision width
 
   // embedding (embedding_size()) = encoder(image (3, h, w) planar, values 0..255).
   void forward(const float* image_chw, int h, int w, float* embedding, ResNetTrace* trace = nullptr) {
@@ -225,11 +234,16 @@ class ResNet18GN {
         trace->widths.push_back(ww);
       }
     }
-    global_avg_pool(b, hh * ww, channels, embedding);
+    if (pool_grid_ == 1) {
+      global_avg_pool(b, hh * ww, channels, embedding);
+    } else {
+      adaptive_avg_pool_flat(b, hh, ww, channels, pool_grid_, embedding);
+    }
   }
 
  private:
   int width_ = 64;
+  int pool_grid_ = 1;
   Conv2d conv1_;
   GroupNorm bn1_;
   BasicBlock blocks_[8];

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstddef>
+#include <exception>
 #include <memory>
 #include <string>
 #include <vector>
@@ -30,6 +31,19 @@ class TrackNetwork {
     if (net.has_encoder_) {
       net.encoder_.load_from(store, enc);
       net.encoder_.set_thread_pool(options.pool);
+      const std::string grid = file.metadata_or("encoder_pool_grid", "1");
+      int g = 0;
+      try {
+        std::size_t used = 0;
+        g = std::stoi(grid, &used);
+        if (used != grid.size()) g = 0;
+      } catch (const std::exception&) {
+        g = 0;
+      }
+      if (g < 1 || g > 64) {
+        throw FormatError(file.source() + ": metadata encoder_pool_grid is '" + grid + "', expected an integer in 1..64");
+      }
+      net.encoder_.set_pool_grid(g);
     }
     store.check_all_used(options.allow_extra_tensors, "the Track2Act network");
     if (net.has_encoder_ && net.dit_.label_size() != 2 * net.encoder_.embedding_size()) {
