@@ -56,6 +56,20 @@ moving points are no better than no motion. The denoiser's x0 estimate is good a
 px) and poor above (static points ~6 px off at t = 500): the eps-parameterised model has not learned to copy the
 query points precisely. These weights do not solve tasks; more training (the --init option continues a run) or a
 different recipe is needed. Read the --eval numbers before using a model.
+
+Second recipe (2026-12-15; two datasets of 4000 samples, --seed 1 and 3, plus 4000 that query the episodes' 20x20
+grid, t2a-make-dataset --grid-fraction 1 --seed 5; --targets displacement --displacement-scale 16; 1 thread each,
+two jobs at a time; held-out Delta over all points / over the moving points (true final displacement >= 2 px),
+DDIM-20, 32 samples; the held-out split changes with the data, so compare within a data set):
+  displacement, lr 5e-4, warm-up 200, 42 min, 4290 steps (seed 1+3 data)    0.748 / 0.381 vs no motion 0.752 / 0.205
+  the same at --displacement-scale 8, 38 min, 3732 steps                     0.743 / 0.357 vs 0.752 / 0.205
+  the first continued on all three folders (--init), +40 min, 4363 steps     0.788 / 0.410 vs 0.735 / 0.175
+  from scratch with --encoder-grid 4 on all three folders, 45 min, 5099 steps 0.708 / 0.374 vs 0.734 / 0.162
+  and that one continued (--init, --lr 3e-4, --seed 1), +34 min, 3009 steps  0.797 / 0.432 vs 0.735 / 0.175
+At equal time the displacement targets move points far better than absolute ones (moving-point Delta 0.38 vs 0.21
+no motion after 42 min; the absolute recipe needed 76 min for 0.45 vs 0.21 on the first data). On the evaluation
+tasks (t2a-eval --delta, README) the grid-query samples and the pooled grid matter most: the last model's moving
+points score 0.229 (DDPM-250) against 0.089 for no motion, and it solves 10 of 90 episodes open loop; see the README.
 """
 
 import argparse
