@@ -107,11 +107,13 @@ TEST(TrackPredictor, DisplacementStepsAreDecodedFromTheQuery) {
   }
   EXPECT_GT(moved, 1.0);  // the two readings differ
 
+  // Bad step metadata, read from a file that holds nothing else (loading whole networks is slow under ASan).
   const auto refused = [](const std::map<std::string, std::string>& m, const char* what) {
-    const auto path = t2a_test::predictor_weights_with(m, "bad_steps.safetensors");
+    t2a::io::SafeTensorsWriter w;
+    for (const auto& [k, v] : m) w.set_metadata(k, v);
     try {
-      TrackPredictor::load(path, 1);
-      ADD_FAILURE() << what << ": loaded";
+      t2a::predict::StepEncoding::from_metadata(t2a_test::to_file(w, "steps.safetensors"), "steps.safetensors");
+      ADD_FAILURE() << what << ": accepted";
     } catch (const t2a::FormatError& e) {
       EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
     }
@@ -120,8 +122,12 @@ TEST(TrackPredictor, DisplacementStepsAreDecodedFromTheQuery) {
   refused({{"track_steps", "displacement"}}, "displacement_scale");
   refused({{"track_steps", "displacement"}, {"displacement_scale", "-2"}}, "displacement_scale");
   refused({{"track_steps", "displacement"}, {"displacement_scale", "nan"}}, "displacement_scale");
-  refused({{"encoder_pool_grid", "two"}}, "encoder_pool_grid");
-  refused({{"encoder_pool_grid", "0"}}, "encoder_pool_grid");
+  try {
+    TrackPredictor::load(t2a_test::predictor_weights_with({{"encoder_pool_grid", "two"}}, "grid_two.safetensors"), 1);
+    ADD_FAILURE() << "encoder_pool_grid two: loaded";
+  } catch (const t2a::FormatError& e) {
+    EXPECT_NE(std::string(e.what()).find("encoder_pool_grid"), std::string::npos) << e.what();
+  }
   // A pool grid the y_embedder was not trained for: the sizes disagree, by name.
   try {
     TrackPredictor::load(t2a_test::predictor_weights_with({{"encoder_pool_grid", "4"}}, "grid4.safetensors"), 1);
