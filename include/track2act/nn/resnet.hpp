@@ -79,8 +79,6 @@ class BasicBlock {
  private:
   int in_ = 0;
   int out_ = 0;
-  int width_ = 64;
-  int pool_grid_ = 1;
   Conv2d conv1_;
   GroupNorm bn1_;
   Conv2d conv2_;
