@@ -2,7 +2,8 @@
 // and the mean object error.
 //   t2a-eval [--tasks DIR] [--episodes K] [--track-weights M.safetensors | --oracle-tracks | --expert]
 //            [--policy-weights R.safetensors] [--actions-weights A.safetensors] [--steps N] [--jitter M]
-//            [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--threads T] [--json OUT.json]
+//            [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--queries grid|change] [--threads T]
+//            [--json OUT.json]
 //   t2a-eval --track-weights M.safetensors --delta ddpm:250,ddim:20,dpmpp:10 [--tasks DIR] [--episodes K] ...
 // Episode k of a task uses seed k (start-state jitter and sampler noise), so runs are repeatable.
 // --delta scores the track model alone on the same episodes: Δ per sampler against two baselines (track_eval.hpp).
@@ -31,7 +32,8 @@ namespace {
 const char* kUsage =
     "usage: t2a-eval [--tasks DIR] [--episodes K] [--track-weights M.safetensors | --oracle-tracks | --expert]\n"
     "                [--policy-weights R.safetensors] [--actions-weights A.safetensors] [--steps N] [--jitter M]\n"
-    "                [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--threads T] [--json OUT.json]\n"
+    "                [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--queries grid|change] [--threads T]\n"
+    "                [--json OUT.json]\n"
     "       t2a-eval --track-weights M.safetensors --delta SAMPLER:STEPS[,SAMPLER:STEPS...] [--tasks DIR]\n"
     "                [--episodes K] [--jitter M] [--threads T] [--json OUT.json]\n";
 
@@ -155,7 +157,7 @@ int main(int argc, char** argv) {
   std::map<std::string, std::string> a;
   const std::vector<std::string> known = {"--tasks", "--episodes", "--track-weights", "--oracle-tracks", "--expert",
                                           "--policy-weights", "--actions-weights", "--steps", "--jitter",
-                                          "--sampler", "--sampling-steps", "--threads", "--json", "--delta"};
+                                          "--sampler", "--sampling-steps", "--queries", "--threads", "--json", "--delta"};
   for (int i = 1; i < argc; ++i) {
     const std::string k = argv[i];
     if (std::find(known.begin(), known.end(), k) == known.end()) {

@@ -3,6 +3,7 @@
 //    SafeRobot (this checks the simulator and the executor, not the learned parts);
 //  - the geometry half of the pipeline, from the simulator's exact tracks (oracle) to the open-loop plan, solves
 //    a free-object and an articulated task;
+//  - change-focused queries put more tracks on the object and the geometry still solves the task from them;
 //  - an untrained residual policy (zero output layer) reproduces the open-loop episode exactly;
 //  - the track-model scoring of t2a-eval --delta (track_eval.hpp): exact tracks score 1, the baselines less.
 #include <t2a_sim/episode.hpp>
@@ -53,6 +54,26 @@ TEST(Pipeline, OracleTracksThroughGeometryAndPlanSolveTasks) {
     EXPECT_TRUE(out.success.success) << name << ": joint error " << out.success.joint_error << ", position error "
                                      << out.success.position_error << ", yaw error " << out.success.yaw_error;
   }
+}
+
+// Change-focused queries (EpisodeConfig::change_queries) put several times more tracks on the pushed box than the
+// grid does, and the geometry still solves the task from them.
+TEST(Pipeline, ChangeFocusedQueriesPutMoreTracksOnTheObject) {
+  const auto task = t2a::sim::load_task(std::string(T2A_TASK_DIR) + "/box_push.json");
+  t2a::sim::EpisodeConfig c;
+  c.plan_source = t2a::sim::PlanSource::kOracleTracks;
+  c.max_steps = 1;  // only the plan's tracks are compared here
+  const auto grid = t2a::sim::run_episode(task, c);
+  c.change_queries = t2a::predict::ChangeQueryOptions{};
+  c.max_steps = 50;
+  const auto focused = t2a::sim::run_episode(task, c);
+  ASSERT_TRUE(grid.tracks && focused.tracks);
+  EXPECT_EQ(focused.tracks->num_points(), 400);
+  const auto moving = [](const t2a::Tracks& t) { return (t2a::max_displacement(t).array() > 5.0f).count(); };
+  EXPECT_GE(moving(*focused.tracks), 3 * moving(*grid.tracks) + 1)
+      << moving(*focused.tracks) << " moving tracks at change-focused queries, " << moving(*grid.tracks) << " on the grid";
+  EXPECT_TRUE(focused.run.ok()) << focused.run.message;
+  EXPECT_TRUE(focused.success.success) << "position error " << focused.success.position_error;
 }
 
 TEST(Pipeline, AnUntrainedResidualPolicyReproducesTheOpenLoopEpisode) {

@@ -26,6 +26,7 @@ inline long parse_int_flag(const std::string& flag, const std::string& v, long l
 
 // Sets config.plan_source (and the predictor and its sampler for --track-weights) from the flags; the returned
 // predictor, if any, must outlive the episodes. Oracle tracks and untrained weights are announced on stderr.
+// --queries grid|change: where tracks are asked for (EpisodeConfig::change_queries).
 inline std::unique_ptr<predict::TrackPredictor> choose_plan_source(std::map<std::string, std::string>& a,
                                                                    EpisodeConfig& config, int threads,
                                                                    const char* program) {
@@ -50,6 +51,13 @@ inline std::unique_ptr<predict::TrackPredictor> choose_plan_source(std::map<std:
                  "%s: ORACLE TRACKS: plans are made from the simulator's exact tracks, not from a track model;\n"
                  "         this checks everything after the track model (PnP, smoothing, plan, executor, robot).\n",
                  program);
+  }
+  if (a.count("--queries")) {
+    if (a["--queries"] == "change") {
+      config.change_queries = predict::ChangeQueryOptions{};
+    } else if (a["--queries"] != "grid") {
+      throw InvalidArgument("--queries must be grid or change, got '" + a["--queries"] + "'");
+    }
   }
   return predictor;
 }

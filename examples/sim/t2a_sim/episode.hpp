@@ -15,6 +15,7 @@
 #include <track2act/io/tracks_io.hpp>
 #include <track2act/policy/plan_from_tracks.hpp>
 #include <track2act/policy/residual_policy.hpp>
+#include <track2act/predict/query_points.hpp>
 #include <track2act/predict/track_predictor.hpp>
 #include <track2act/robot/executor.hpp>
 #include <track2act/robot/policy_corrector.hpp>
@@ -57,6 +58,9 @@ struct EpisodeConfig {
   double position_jitter = 0.0;  // m, uniform on each axis of every object's table position
   double yaw_jitter = 0.0;       // rad
   int track_horizon = 8;       // H of oracle tracks
+  // Where tracks are asked for (predicted and oracle alike): empty, the reference's 20x20 grid; set, a quarter of
+  // the points where the goal image differs from the first observation (predict::change_focused_queries).
+  std::optional<predict::ChangeQueryOptions> change_queries;
   policy::TrackPlannerOptions planner;
   robot::SafetyLimits limits = default_limits();
   std::string out_dir;         // empty: write nothing
@@ -169,13 +173,18 @@ inline EpisodeOutcome run_episode(const TaskSpec& task_in, const EpisodeConfig& 
       steps = policy::densify_plan(expert_waypoints(world, task, first.ee_in_base), first.ee_in_base,
                                    first.gripper_opening, config.planner.densify);
     } else {
-      const Points2f grid = default_query_grid(first.rgb.size());
+      Points2f queries = default_query_grid(first.rgb.size());
+      if (config.change_queries) {
+        predict::ChangeQueryOptions qo = *config.change_queries;
+        qo.seed = config.seed;
+        queries = predict::change_focused_queries(first.rgb, outcome.goal_rgb, qo).points;
+      }
       if (config.plan_source == PlanSource::kTrackModel) {
         predict::PredictOptions o = config.predict_options;
         o.seed = config.seed;
-        outcome.tracks = config.predictor->predict(first.rgb, outcome.goal_rgb, grid, o);
+        outcome.tracks = config.predictor->predict(first.rgb, outcome.goal_rgb, queries, o);
       } else {
-        outcome.tracks = world.ground_truth_tracks(grid, states);
+        outcome.tracks = world.ground_truth_tracks(queries, states);
       }
       policy::TrackPlannerOptions po = config.planner;
       po.plan.grasp_backoff = pinch_in_gripper(world).z();  // the pinch point, not the wrist, at the object
