@@ -17,7 +17,7 @@
 
 #include <track2act/geometry/se3.hpp>
 #include <track2act/io/safetensors.hpp>
-#include <track2act/policy/plan_from_tracks.hpp>
+#include <track2act/policy/open_loop_plan.hpp>
 #include <track2act/policy/residual.hpp>
 #include <track2act/predict/resize.hpp>
 #include <track2act/robot/safety.hpp>
@@ -387,115 +387,8 @@ inline Eigen::Vector3d gaussian3(std::mt19937& rng, double sigma) {
 
 // One demonstration from its seed: the scripted expert in closed loop through SafeRobot, noise on the executed
 // command, the clean expert action from the measured pose as the label. Scenes whose oracle-track plan fails are
-// re-drawn (derived seeds); `redrawn` counts them.
-inline DemoEpisode make_demo_episode(std::uint32_t seed, const DemoOptions& options = {}, int* redrawn = nullptr) {
-  if (options.steps < 1) throw InvalidArgument("make_demo_episode: need at least one step");
-  for (std::uint32_t attempt = 0;; ++attempt) {
-    if (attempt > 50) throw Error("make_demo_episode: no plannable scene after 50 draws");
-    const std::uint32_t scene_seed = attempt == 0 ? seed : derived_seed(seed, 101, attempt);
-    DemoEpisode ep;
-    ep.task = random_task(scene_seed);
-    ep.seed = scene_seed;
-    SimWorld world(ep.task.scene);
-    world.step(50);
-    const Pose start_pose = world.body_pose(ep.task.goal.object);
-    const auto states = interpolated_states(world, ep.task, kHorizon);
-    world.restore(states.back());
-    ep.goal = detail::to_model_image(world.render().rgb);
-    world.restore(states.front());
-
-    SimRobot sim_robot(world);
-    robot::SafetyLimits limits;
-    limits.workspace = Eigen::AlignedBox3d(Eigen::Vector3d(0.05, -0.6, 0.0), Eigen::Vector3d(1.2, 0.6, 0.8));
-    limits.max_translation_per_command = 0.05;
-    limits.max_rotation_per_command = 0.3;
-    limits.watchdog_timeout = 1.0;
-    robot::SafeRobot robot(sim_robot, limits, [&world] { return world.time(); });
-    robot.activate();
-    robot::Observation obs = robot.capture();
-
-    // ā: the open-loop plan from the ground-truth tracks of the default grid (as episode.hpp's oracle source).
-    const Tracks grid_tracks = world.ground_truth_tracks(default_query_grid(obs.rgb.size()), states);
-    policy::TrackPlannerOptions po;
-    po.plan.grasp_backoff = pinch_in_gripper(world).z();
-    const auto plan = policy::plan_from_tracks(grid_tracks, obs.depth, obs.intrinsics, obs.camera_to_base,
-                                               obs.ee_in_base, obs.gripper_opening, po);
-    if (!plan.ok || plan.steps.empty()) {
-      if (redrawn) ++*redrawn;
-      continue;
-    }
-    ep.tracks = detail::to_model_pixels(grid_tracks);
-    for (int t = 0; t < options.steps; ++t) {
-      ep.plan.push_back(plan.steps[std::min(static_cast<size_t>(t), plan.steps.size() - 1)]);
-    }
-
-    // The expert's path, one entry per control step; dwell entries (the gripper closing) get no noise.
-    const auto dense = policy::densify_plan(expert_waypoints(world, ep.task, obs.ee_in_base), obs.ee_in_base,
-                                            obs.gripper_opening, po.densify);
-    std::vector<bool> quiet(dense.size(), false);
-    for (size_t i = 0; i < dense.size(); ++i) {
-      const bool changes = i == 0 ? dense[i].gripper_opening != obs.gripper_opening
-                                  : dense[i].gripper_opening != dense[i - 1].gripper_opening;
-      const bool dwell = i > 0 && dense[i].ee_in_base.isApprox(dense[i - 1].ee_in_base, 1e-12);
-      quiet[i] = changes || dwell;
-    }
-    std::mt19937 rng(derived_seed(scene_seed, 300, 0));
-    std::uniform_real_distribution<double> unit(0.0, 1.0);
-    size_t k = 0;
-    const double period = 0.2;  // 5 Hz
-    ep.length = 0;
-    for (int t = 0; t < options.steps; ++t) {
-      if (t > 0) obs = robot.capture();
-      ep.images.push_back(detail::to_model_image(obs.rgb));
-      bool reached = false;
-      policy::PlanStep label = dense[k];
-      label.ee_in_base = detail::step_toward(obs.ee_in_base, dense[k].ee_in_base, options.max_step_translation,
-                                             options.max_step_rotation, reached);
-      if (!reached) label.gripper_opening = k == 0 ? obs.gripper_opening : dense[k - 1].gripper_opening;
-      ep.label.push_back(label);
-      const bool is_quiet = quiet[k];
-      if (reached && k + 1 < dense.size()) ++k;
-
-      policy::PlanStep executed = label;
-      const double r = unit(rng), r2 = unit(rng);
-      bool perturbed = false;
-      if (!is_quiet && r < options.noise_fraction) {
-        executed.ee_in_base.translation() += detail::gaussian3(rng, options.noise_translation);
-        executed.ee_in_base.linear() =
-            geometry::so3_exp(detail::gaussian3(rng, options.noise_rotation)) * executed.ee_in_base.linear();
-        perturbed = true;
-      }
-      if (!is_quiet && label.phase != policy::PlanPhase::kGrasp && r2 < options.kick_fraction) {
-        executed.ee_in_base.translation() += detail::gaussian3(rng, options.kick_translation);
-        executed.ee_in_base.linear() =
-            geometry::so3_exp(detail::gaussian3(rng, options.kick_rotation)) * executed.ee_in_base.linear();
-        perturbed = true;
-      }
-      ep.perturbed_steps += perturbed;
-      const auto report = robot.command_ee_pose(executed.ee_in_base, period);
-      if (!report.sent) break;  // rejected (clamping is the default, so this does not happen)
-      robot.command_gripper(label.gripper_opening);
-      robot.wait(report.id, 3 * period);
-      ep.length = t + 1;
-    }
-    // Steps past the end of a cut episode repeat its last entries.
-    while (static_cast<int>(ep.images.size()) < options.steps) ep.images.push_back(ep.images.back());
-    while (static_cast<int>(ep.label.size()) < options.steps) ep.label.push_back(ep.label.back());
-    sim_robot.run_for(0.5);  // let the scene come to rest before judging it
-    ep.report = evaluate(world, ep.task, start_pose);
-    ep.success = ep.report.success;
-    ep.meta = task_json(ep.task, scene_seed);
-    ep.meta["success"] = ep.success;
-    ep.meta["length"] = ep.length;
-    ep.meta["perturbed_steps"] = ep.perturbed_steps;
-    ep.meta["plan_steps"] = plan.steps.size();
-    ep.meta["expert_steps"] = dense.size();
-    ep.meta["final_error"] = {{"joint", ep.report.joint_error}, {"position", ep.report.position_error},
-                              {"yaw", ep.report.yaw_error}};
-    if (!plan.message.empty()) ep.meta["plan_message"] = plan.message;
-    return ep;
-  }
-}
+// re-drawn (derived seeds); `redrawn` counts them. Compiled once, in dataset.cpp (the planner is slow to compile).
+DemoEpisode make_demo_episode(std::uint32_t seed, const DemoOptions& options = {}, int* redrawn = nullptr);
 
 // (translation, rotation vector, gripper)
 inline void put7(float* out, const Eigen::Vector3d& tr, const Eigen::Vector3d& rot, double gripper) {

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <track2act/geometry/camera.hpp>
+#include <track2act/geometry/options.hpp>
 #include <track2act/geometry/p3p.hpp>
 #include <track2act/geometry/pnp_linear.hpp>
 #include <track2act/geometry/pnp_refine.hpp>
@@ -42,17 +43,6 @@ inline const char* to_string(PnpStatus status) {
   }
   return "unknown";
 }
-
-struct PnpRansacOptions {
-  double max_reprojection_error = 4.0;  // pixels: MSAC threshold and final inlier threshold
-  RansacOptions ransac;
-  int local_optimization_iterations = 2;  // Gauss-Newton steps per LO (truncated loss on the inliers)
-  int final_refinement_passes = 2;        // inlier reselection + refinement rounds after RANSAC
-  RefineOptions refine;                   // final refinement
-  double loss_scale = 2.0;                // pixels: scale of the final robust loss
-  std::size_t min_num_inliers = 6;        // fewer is NoConsensus (clamped to [4, N]); the bar is raised to
-                                          // what random pixels could not reach (a contrario, 1% risk)
-};
 
 struct PnpResult {
   PnpStatus status = PnpStatus::NoConsensus;

@@ -8,6 +8,7 @@
 #endif
 
 #include <track2act/core/error.hpp>
+#include <track2act/geometry/options.hpp>
 
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/Orthogonal_k_neighbor_search.h>
@@ -24,11 +25,6 @@
 #include <vector>
 
 namespace t2a::geometry {
-
-struct OutlierRemovalOptions {
-  int neighbours = 8;      // k of the k-nearest-neighbour mean distance
-  double std_ratio = 2.0;  // a point whose mean distance exceeds mean + std_ratio * std is an outlier
-};
 
 struct OutlierRemovalResult {
   std::vector<Eigen::Vector3d> inliers;

@@ -11,6 +11,7 @@
 
 #include <track2act/core/tracks.hpp>
 #include <track2act/geometry/depth.hpp>
+#include <track2act/geometry/options.hpp>
 #include <track2act/geometry/pnp.hpp>
 #include <track2act/geometry/se3.hpp>
 
@@ -21,16 +22,6 @@
 #include <vector>
 
 namespace t2a::geometry {
-
-struct RigidTransformOptions {
-  double min_motion = 0.02;          // fraction of the image diagonal a moving track travels (max displacement)
-  double group_threshold = 4.0;      // px: reprojection error that still counts as moving with a group
-  double min_group_fraction = 0.05;  // a group needs this fraction of the moving points (and >= 6 points)
-  int max_groups = 4;
-  int num_seeds = 12;                // image neighbourhoods tried as seeds for each group
-  DepthOptions depth;
-  PnpRansacOptions pnp;
-};
 
 enum class RigidTransformStatus {
   kSuccess,

@@ -7,6 +7,7 @@
 #include <track2act/core/tracks.hpp>
 #include <track2act/geometry/camera.hpp>
 #include <track2act/geometry/ceres_se3.hpp>
+#include <track2act/geometry/options.hpp>
 #include <track2act/geometry/rigid_transforms.hpp>
 #include <track2act/geometry/se3.hpp>
 
@@ -17,15 +18,6 @@
 #include <vector>
 
 namespace t2a::geometry {
-
-struct SmoothingOptions {
-  double reprojection_loss_scale = 2.0;  // px: Huber scale of the reprojection terms
-  // Weight of the constant-velocity prior in px per unit of the tangent (m, rad), multiplied by
-  // sqrt(points per step) so that it holds its strength whatever the number of tracks.
-  double smoothness_weight = 20.0;
-  double rotation_weight = 0.25;  // rotation (rad) counts this much relative to translation (m) in the prior
-  int max_iterations = 50;
-};
 
 struct SmoothingResult {
   bool converged = false;

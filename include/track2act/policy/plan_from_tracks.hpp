@@ -15,20 +15,12 @@
 #include <track2act/geometry/trajectory_smoothing.hpp>
 #include <track2act/io/image.hpp>
 #include <track2act/policy/open_loop_plan.hpp>
+#include <track2act/policy/track_planner_options.hpp>
 
 #include <string>
 #include <vector>
 
 namespace t2a::policy {
-
-struct TrackPlannerOptions {
-  geometry::RigidTransformOptions rigid;
-  bool smooth = true;  // smooth the motions jointly (Ceres) before planning
-  geometry::SmoothingOptions smoothing;
-  geometry::OutlierRemovalOptions outliers;
-  PlanOptions plan;
-  DensifyOptions densify;
-};
 
 struct TrackPlan {
   bool ok = false;

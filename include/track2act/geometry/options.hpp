@@ -1,0 +1,54 @@
+// The options of the geometry stages (robust PnP, Algorithm 1, SE(3) smoothing, point-cloud outlier removal) in
+// one light header: configuration code (a planner's settings, a robot stack's config struct) includes this and
+// not the solvers, whose headers instantiate Eigen's eigensolvers, Ceres and CGAL in every translation unit.
+// Each solver's header includes this one, so its options stay where they always were.
+#pragma once
+
+#include <track2act/geometry/depth.hpp>
+#include <track2act/geometry/pnp_refine.hpp>
+#include <track2act/geometry/ransac.hpp>
+
+#include <cstddef>
+
+namespace t2a::geometry {
+
+// solve_pnp_ransac (pnp.hpp).
+struct PnpRansacOptions {
+  double max_reprojection_error = 4.0;  // pixels: MSAC threshold and final inlier threshold
+  RansacOptions ransac;
+  int local_optimization_iterations = 2;  // Gauss-Newton steps per LO (truncated loss on the inliers)
+  int final_refinement_passes = 2;        // inlier reselection + refinement rounds after RANSAC
+  RefineOptions refine;                   // final refinement
+  double loss_scale = 2.0;                // pixels: scale of the final robust loss
+  std::size_t min_num_inliers = 6;        // fewer is NoConsensus (clamped to [4, N]); the bar is raised to
+                                          // what random pixels could not reach (a contrario, 1% risk)
+};
+
+// rigid_transforms_from_tracks (rigid_transforms.hpp).
+struct RigidTransformOptions {
+  double min_motion = 0.02;          // fraction of the image diagonal a moving track travels (max displacement)
+  double group_threshold = 4.0;      // px: reprojection error that still counts as moving with a group
+  double min_group_fraction = 0.05;  // a group needs this fraction of the moving points (and >= 6 points)
+  int max_groups = 4;
+  int num_seeds = 12;                // image neighbourhoods tried as seeds for each group
+  DepthOptions depth;
+  PnpRansacOptions pnp;
+};
+
+// smooth_trajectory, smooth_rigid_transforms (trajectory_smoothing.hpp, Ceres).
+struct SmoothingOptions {
+  double reprojection_loss_scale = 2.0;  // px: Huber scale of the reprojection terms
+  // Weight of the constant-velocity prior in px per unit of the tangent (m, rad), multiplied by
+  // sqrt(points per step) so that it holds its strength whatever the number of tracks.
+  double smoothness_weight = 20.0;
+  double rotation_weight = 0.25;  // rotation (rad) counts this much relative to translation (m) in the prior
+  int max_iterations = 50;
+};
+
+// remove_statistical_outliers (point_cloud.hpp, CGAL).
+struct OutlierRemovalOptions {
+  int neighbours = 8;      // k of the k-nearest-neighbour mean distance
+  double std_ratio = 2.0;  // a point whose mean distance exceeds mean + std_ratio * std is an outlier
+};
+
+}  // namespace t2a::geometry
