@@ -25,6 +25,9 @@ grep -q "^success " "$work/run.txt" || fail "no success line"
 "$run" --task "$task" --oracle-tracks --steps 40 --out "$work/oracle" >"$work/oracle.txt" 2>&1 || fail "oracle run failed: $(cat "$work/oracle.txt")"
 grep -q "ORACLE" "$work/oracle.txt" || fail "the oracle run does not say so"
 [ "$(wc -l < "$work/oracle/log.jsonl")" -eq 40 ] || fail "log.jsonl does not hold 40 lines"
+# ... and so it does from change-focused queries.
+"$run" --task "$task" --oracle-tracks --queries change --out "$work/change" >"$work/change.txt" 2>&1 \
+  || fail "oracle run at change-focused queries failed: $(cat "$work/change.txt")"
 
 # The table: every task once, open loop and residual.
 "$eval_" --tasks "$src/examples/sim/tasks" --episodes 1 --oracle-tracks \
@@ -61,6 +64,8 @@ grep -q '"delta_moving"' "$work/delta.json" || fail "no per-episode scores in de
 [ $rc -eq 1 ] && grep -q "steps" "$work/bad4.txt" || fail "bad --steps: exit $rc"
 "$run" --task "$task" --track-weights "$src/tests/data/policy/policy_small_ref.safetensors" >"$work/bad5.txt" 2>&1; rc=$?
 [ $rc -eq 1 ] || fail "a file that is not a track model: exit $rc, $(cat "$work/bad5.txt")"
+"$run" --task "$task" --oracle-tracks --queries everywhere >"$work/bad10.txt" 2>&1; rc=$?
+[ $rc -eq 1 ] && grep -q "grid or change" "$work/bad10.txt" || fail "bad --queries: exit $rc, $(cat "$work/bad10.txt")"
 "$run" --task "$task" --oracle-tracks --frobnicate 1 >"$work/bad6.txt" 2>&1; rc=$?
 [ $rc -eq 2 ] || fail "unknown option: exit $rc"
 echo "all t2a-run / t2a-eval checks passed"
