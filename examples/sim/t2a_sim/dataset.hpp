@@ -31,6 +31,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <functional>
+#include <optional>
 #include <random>
 #include <string>
 #include <vector>
@@ -269,10 +270,51 @@ enum class QueryLayout {
   kGrid,           // the default 20x20 grid, as the episodes query it (a 6 cm box covers about 14 points)
 };
 
+namespace detail {
+
+struct SampleQueries {
+  Points2f points;        // kPoints x 2, pixels of the world's camera image
+  int object_points = 0;  // how many lie on the object
+};
+
+// The default grid, when at least kMinGridObjectPoints of it hit the object.
+inline std::optional<SampleQueries> grid_queries(const SimWorld& world, int body) {
+  SampleQueries q{default_query_grid({world.image_size(), world.image_size()}), 0};
+  for (int p = 0; p < kPoints; ++p) q.object_points += world.cast(q.points.row(p).transpose().cast<double>()).body == body;
+  if (q.object_points < kMinGridObjectPoints) return std::nullopt;
+  return q;
+}
+
+// A quarter of the points on the object's silhouette `cells`, the rest uniform over the image, shuffled.
+inline std::optional<SampleQueries> object_quarter_queries(const SimWorld& world, int body,
+                                                           const std::vector<Eigen::Vector2i>& cells,
+                                                           std::uint32_t scene_seed) {
+  std::mt19937 rng(derived_seed(scene_seed, 200, 0));
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  std::vector<Eigen::Vector2f> points;
+  const int on_object = kPoints / 4, n = world.image_size();
+  for (int tries = 0; static_cast<int>(points.size()) < on_object && tries < 100 * on_object; ++tries) {
+    const auto& c = cells[std::uniform_int_distribution<size_t>(0, cells.size() - 1)(rng)];
+    const Eigen::Vector2d px(c.x() + kSilhouetteCell * unit(rng), c.y() + kSilhouetteCell * unit(rng));
+    if (world.cast(px).body == body) points.push_back(px.cast<float>());
+  }
+  if (static_cast<int>(points.size()) < on_object) return std::nullopt;
+  SampleQueries q{Points2f(kPoints, 2), static_cast<int>(points.size())};
+  while (static_cast<int>(points.size()) < kPoints) {
+    points.emplace_back(static_cast<float>(n * unit(rng)), static_cast<float>(n * unit(rng)));
+  }
+  std::shuffle(points.begin(), points.end(), rng);
+  for (int p = 0; p < kPoints; ++p) q.points.row(p) = points[static_cast<size_t>(p)].transpose();
+  return q;
+}
+
+}  // namespace detail
+
 // One track sample from its seed. A scene whose object is barely visible (kGrid: hit by fewer than 6 grid points)
 // is re-drawn (derived seeds).
 inline TrackSample make_track_sample(std::uint32_t seed, QueryLayout layout = QueryLayout::kObjectQuarter) {
   for (std::uint32_t attempt = 0;; ++attempt) {
+    if (attempt > 50) throw Error("make_track_sample: no scene with an object the queries can hit after 50 draws");
     const std::uint32_t scene_seed = attempt == 0 ? seed : derived_seed(seed, 100, attempt);
     TaskSpec task = random_task(scene_seed);
     SimWorld world(task.scene);
@@ -281,38 +323,12 @@ inline TrackSample make_track_sample(std::uint32_t seed, QueryLayout layout = Qu
     world.restore(states.front());
     const int body = world.id(mjOBJ_BODY, task.goal.object);
     const auto cells = detail::silhouette_cells(world, body, detail::kSilhouetteCell);
-    if (static_cast<int>(cells.size()) < detail::kMinSilhouetteCells) {
-      if (attempt > 50) throw Error("make_track_sample: no scene with a visible object");
-      continue;
-    }
-    const int n = world.image_size();
-    Points2f query(kPoints, 2);
-    int object_points = 0;
-    if (layout == QueryLayout::kGrid) {
-      query = default_query_grid({n, n});
-      for (int p = 0; p < kPoints; ++p) object_points += world.cast(query.row(p).transpose().cast<double>()).body == body;
-      if (object_points < detail::kMinGridObjectPoints) {
-        if (attempt > 50) throw Error("make_track_sample: no scene whose object the query grid hits");
-        continue;
-      }
-    } else {
-      std::mt19937 rng(derived_seed(scene_seed, 200, 0));
-      std::uniform_real_distribution<double> unit(0.0, 1.0);
-      std::vector<Eigen::Vector2f> points;
-      const int on_object = kPoints / 4;
-      for (int tries = 0; static_cast<int>(points.size()) < on_object && tries < 100 * on_object; ++tries) {
-        const auto& c = cells[std::uniform_int_distribution<size_t>(0, cells.size() - 1)(rng)];
-        const Eigen::Vector2d px(c.x() + detail::kSilhouetteCell * unit(rng), c.y() + detail::kSilhouetteCell * unit(rng));
-        if (world.cast(px).body == body) points.push_back(px.cast<float>());
-      }
-      if (static_cast<int>(points.size()) < on_object) continue;
-      object_points = static_cast<int>(points.size());
-      while (static_cast<int>(points.size()) < kPoints) {
-        points.emplace_back(static_cast<float>(n * unit(rng)), static_cast<float>(n * unit(rng)));
-      }
-      std::shuffle(points.begin(), points.end(), rng);
-      for (int p = 0; p < kPoints; ++p) query.row(p) = points[static_cast<size_t>(p)].transpose();
-    }
+    if (static_cast<int>(cells.size()) < detail::kMinSilhouetteCells) continue;
+    const auto queries = layout == QueryLayout::kGrid ? detail::grid_queries(world, body)
+                                                      : detail::object_quarter_queries(world, body, cells, scene_seed);
+    if (!queries) continue;
+    const Points2f& query = queries->points;
+    const int object_points = queries->object_points;
     Tracks tracks = world.ground_truth_tracks(query, states);
     for (int p = 0; p < kPoints; ++p) tracks.set_point(p, 0, query.row(p).transpose());  // exactly the queries
     TrackSample s;
