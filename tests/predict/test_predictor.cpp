@@ -122,11 +122,13 @@ TEST(TrackPredictor, DisplacementStepsAreDecodedFromTheQuery) {
   refused({{"track_steps", "displacement"}}, "displacement_scale");
   refused({{"track_steps", "displacement"}, {"displacement_scale", "-2"}}, "displacement_scale");
   refused({{"track_steps", "displacement"}, {"displacement_scale", "nan"}}, "displacement_scale");
-  try {
-    TrackPredictor::load(t2a_test::predictor_weights_with({{"encoder_pool_grid", "two"}}, "grid_two.safetensors"), 1);
-    ADD_FAILURE() << "encoder_pool_grid two: loaded";
-  } catch (const t2a::FormatError& e) {
-    EXPECT_NE(std::string(e.what()).find("encoder_pool_grid"), std::string::npos) << e.what();
+  for (const char* grid : {"two", "0", "65"}) {
+    try {
+      TrackPredictor::load(t2a_test::predictor_weights_with({{"encoder_pool_grid", grid}}, "grid_bad.safetensors"), 1);
+      ADD_FAILURE() << "encoder_pool_grid " << grid << ": loaded";
+    } catch (const t2a::FormatError& e) {
+      EXPECT_NE(std::string(e.what()).find("encoder_pool_grid"), std::string::npos) << e.what();
+    }
   }
   // A pool grid the y_embedder was not trained for: the sizes disagree, by name.
   try {

@@ -4,7 +4,6 @@
 #pragma once
 
 #include <cstddef>
-#include <exception>
 #include <memory>
 #include <string>
 #include <vector>
@@ -31,17 +30,9 @@ class TrackNetwork {
     if (net.has_encoder_) {
       net.encoder_.load_from(store, enc);
       net.encoder_.set_thread_pool(options.pool);
-      const std::string grid = file.metadata_or("encoder_pool_grid", "1");
-      int g = 0;
-      try {
-        std::size_t used = 0;
-        g = std::stoi(grid, &used);
-        if (used != grid.size()) g = 0;
-      } catch (const std::exception&) {
-        g = 0;
-      }
-      if (g < 1 || g > 64) {
-        throw FormatError(file.source() + ": metadata encoder_pool_grid is '" + grid + "', expected an integer in 1..64");
+      const int g = metadata_positive_int(file, "encoder_pool_grid", 1);
+      if (g > 64) {
+        throw FormatError(file.source() + ": metadata encoder_pool_grid is " + std::to_string(g) + ", at most 64");
       }
       net.encoder_.set_pool_grid(g);
     }
