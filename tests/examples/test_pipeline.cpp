@@ -4,6 +4,7 @@
 //  - the geometry half of the pipeline, from the simulator's exact tracks (oracle) to the open-loop plan, solves
 //    a free-object and an articulated task;
 //  - change-focused queries put more tracks on the object and the geometry still solves the task from them;
+//  - the shipped track model opens the drawer of the main job's episode;
 //  - an untrained residual policy (zero output layer) reproduces the open-loop episode exactly;
 //  - the track-model scoring of t2a-eval --delta (track_eval.hpp): exact tracks score 1, the baselines less.
 #include <t2a_sim/episode.hpp>
@@ -74,6 +75,21 @@ TEST(Pipeline, ChangeFocusedQueriesPutMoreTracksOnTheObject) {
       << moving(*focused.tracks) << " moving tracks at change-focused queries, " << moving(*grid.tracks) << " on the grid";
   EXPECT_TRUE(focused.run.ok()) << focused.run.message;
   EXPECT_TRUE(focused.success.success) << "position error " << focused.success.position_error;
+}
+
+// The shipped demo model (models/track_small.safetensors) through the whole pipeline: the main job's episode
+// (drawer_open, seed 4, DDPM-250 at one thread) opens the drawer; its Δ and success tables are in the README.
+TEST(Pipeline, TheShippedTrackModelOpensTheDrawer) {
+  auto predictor = t2a::predict::TrackPredictor::load(std::string(T2A_MODELS_DIR) + "/track_small.safetensors", 1);
+  const auto task = t2a::sim::load_task(std::string(T2A_TASK_DIR) + "/drawer_open.json");
+  t2a::sim::EpisodeConfig c;
+  c.plan_source = t2a::sim::PlanSource::kTrackModel;
+  c.predictor = &predictor;
+  c.seed = 4;
+  c.position_jitter = 0.02;
+  const auto out = t2a::sim::run_episode(task, c);
+  EXPECT_TRUE(out.run.ok()) << out.run.message << " / " << out.plan_message;
+  EXPECT_TRUE(out.success.success) << "joint error " << out.success.joint_error;
 }
 
 TEST(Pipeline, AnUntrainedResidualPolicyReproducesTheOpenLoopEpisode) {
