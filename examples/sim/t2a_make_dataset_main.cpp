@@ -1,6 +1,8 @@
 // t2a-make-dataset: training data for the track model and the residual policy from the simulated robot.
 //   t2a-make-dataset --out DIR [--track-samples N] [--demo-episodes E] [--samples-per-shard K]
 //                    [--episodes-per-shard K] [--demo-steps T] [--grid-fraction F] [--seed S]
+//                    [--demonstrator oracle-plan|expert]
+// --demonstrator: who labels the demos (dataset.hpp Demonstrator; default oracle-plan).
 // --grid-fraction F: that fraction of the track samples query the default 20x20 grid (as the episodes do), the rest
 // put a quarter of their points on the object (dataset.hpp QueryLayout).
 // Writes DIR/tracks_NNNN.safetensors, DIR/demos_NNNN.safetensors and DIR/manifest.json (t2a_sim/dataset.hpp).
@@ -17,8 +19,10 @@ namespace {
 const char* kUsage =
     "usage: t2a-make-dataset --out DIR [--track-samples N] [--demo-episodes E] [--samples-per-shard K]\n"
     "                        [--episodes-per-shard K] [--demo-steps T] [--grid-fraction F] [--seed S]\n"
+    "                        [--demonstrator oracle-plan|expert]\n"
     "  defaults: 1000 track samples, 50 demo episodes of 50 steps, 256 samples and 16 episodes per shard,\n"
-    "  grid fraction 0 (every track sample puts a quarter of its points on the object), seed 0\n";
+    "  grid fraction 0 (every track sample puts a quarter of its points on the object), seed 0, demonstrator\n"
+    "  oracle-plan (labels: the exact-track plan; the policy's plan: from degraded tracks)\n";
 
 struct UsageError : std::exception {
   std::string what_;
@@ -50,7 +54,8 @@ int main(int argc, char** argv) {
         return 0;
       }
       static const char* known[] = {"--out", "--track-samples", "--demo-episodes", "--samples-per-shard",
-                                    "--episodes-per-shard", "--demo-steps", "--grid-fraction", "--seed"};
+                                    "--episodes-per-shard", "--demo-steps", "--grid-fraction", "--seed",
+                                    "--demonstrator"};
       bool ok = false;
       for (const char* n : known) ok = ok || k == n;
       if (!ok) throw UsageError("unknown argument '" + k + "'");
@@ -73,6 +78,13 @@ int main(int argc, char** argv) {
         throw UsageError("--grid-fraction must be a number in [0, 1], got '" + v + "'");
       }
     }
+    if (a.count("--demonstrator")) {
+      try {
+        o.demonstrator = ds::demonstrator_from_string(a["--demonstrator"]);
+      } catch (const std::exception& e) {
+        throw UsageError(std::string("--demonstrator: ") + e.what());
+      }
+    }
     if (a.count("--seed")) o.seed = static_cast<std::uint64_t>(parse_int("--seed", a["--seed"], 0, 4294967295LL));
   } catch (const UsageError& e) {
     std::fprintf(stderr, "t2a-make-dataset: %s\n%s", e.what(), kUsage);
@@ -82,7 +94,7 @@ int main(int argc, char** argv) {
   o.progress = [](const std::string& line) { std::fprintf(stderr, "t2a-make-dataset: %s\n", line.c_str()); };
   try {
     const auto s = ds::write_dataset(o);
-    std::printf("wrote %s: %d track samples in %.1f s, %d demo episodes in %.1f s (expert reached the goal in %d of %d)\n",
+    std::printf("wrote %s: %d track samples in %.1f s, %d demo episodes in %.1f s (the demonstrator reached the goal in %d of %d)\n",
                 o.out_dir.c_str(), o.track_samples, s.track_seconds, o.demo_episodes, s.demo_seconds,
                 s.demo_successes, o.demo_episodes);
   } catch (const std::exception& e) {

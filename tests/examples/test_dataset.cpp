@@ -80,7 +80,7 @@ TEST(Dataset, ShardsParseWithTheDocumentedDtypesAndShapes) {
   ASSERT_EQ(manifest["demos"].size(), 1u);
   EXPECT_EQ(manifest["demos"][0]["episodes"], 2);
   EXPECT_TRUE(manifest.contains("held_out"));
-  EXPECT_TRUE(manifest["expert_success"].contains("fraction"));
+  EXPECT_TRUE(manifest["demonstrator_success"].contains("fraction"));
 
   for (const auto& entry : manifest["tracks"]) {
     const auto f = SafeTensors::open(dir + "/" + entry["file"].get<std::string>());
@@ -229,7 +229,7 @@ TEST(Dataset, HeldOutKindsInstancesAndCombinationsNeverAppear) {
   EXPECT_EQ(manifest["held_out"]["held_out_instances"].size(), ds::held_out_instances().size());
 }
 
-TEST(Dataset, ThePlanComposedWithTheResidualIsTheExpertAction) {
+TEST(Dataset, ThePlanComposedWithTheResidualIsTheDemonstratorsAction) {
   const auto d = SafeTensors::open(dataset_dir() + "/demos_0000.safetensors");
   const auto plan = d.to_double("plan"), action = d.to_double("action"), residual = d.to_double("residual");
   double largest_residual = 0.0;
@@ -253,5 +253,57 @@ TEST(Dataset, ThePlanComposedWithTheResidualIsTheExpertAction) {
     EXPECT_LT((composed.ee_in_base.linear() - t2a::geometry::so3_exp(w)).cwiseAbs().maxCoeff(), 1e-6) << i;
     EXPECT_NEAR(composed.gripper_opening, action[i * 7 + 6], 1e-6) << i;
   }
-  EXPECT_GT(largest_residual, 1e-3);  // the expert does not just repeat the plan
+  EXPECT_GT(largest_residual, 1e-3);  // ā (from degraded tracks) is not the demonstrator's plan
+}
+
+TEST(Dataset, DegradedTracksScaleTheMotionAndKeepTheQueries) {
+  t2a::Tracks exact(2, 3, {256, 256});
+  for (int t = 0; t < 3; ++t) {
+    exact.set_point(0, t, Eigen::Vector2f(10.0f + 4.0f * t, 20.0f));
+    exact.set_point(1, t, Eigen::Vector2f(50.0f, 60.0f - 2.0f * t));
+  }
+  std::mt19937 rng(3);
+  const auto half = ds::detail::degraded_tracks(exact, 0.5, 0.0, rng);
+  EXPECT_FLOAT_EQ(half.x(0, 0), 10.0f);
+  EXPECT_FLOAT_EQ(half.x(0, 2), 14.0f);
+  EXPECT_FLOAT_EQ(half.y(1, 2), 58.0f);
+  const auto noisy = ds::detail::degraded_tracks(exact, 1.0, 2.0, rng);
+  EXPECT_FLOAT_EQ(noisy.x(1, 0), 50.0f);  // the queries stay exact
+  EXPECT_FLOAT_EQ(noisy.y(1, 0), 60.0f);
+  EXPECT_NE(noisy.x(1, 2), 50.0f);
+}
+
+TEST(Dataset, WithoutDegradationTheOraclePlanDemonstratorsLabelIsThePlan) {
+  ds::DemoOptions o;
+  o.steps = 12;
+  o.track_scale_min = o.track_scale_max = 1.0;
+  o.track_noise = 0.0;
+  const auto ep = ds::make_demo_episode(11, o);
+  ASSERT_EQ(ep.label.size(), 12u);
+  EXPECT_EQ(ep.track_scale, 1.0);
+  for (size_t t = 0; t < ep.label.size(); ++t) {  // noise and kicks move the robot, never the label
+    EXPECT_TRUE(ep.label[t].ee_in_base.isApprox(ep.plan[t].ee_in_base, 1e-12)) << t;
+    EXPECT_EQ(ep.label[t].gripper_opening, ep.plan[t].gripper_opening) << t;
+  }
+  EXPECT_GT(ep.perturbed_steps, 0);
+
+  o.track_scale_min = 0.3;
+  o.track_scale_max = 0.5;
+  const auto short_motion = ds::make_demo_episode(11, o);  // same scene, ā from tracks of a shorter motion
+  EXPECT_GE(short_motion.track_scale, 0.3);
+  EXPECT_LE(short_motion.track_scale, 0.5);
+  for (size_t t = 0; t < ep.label.size(); ++t) {
+    EXPECT_TRUE(short_motion.label[t].ee_in_base.isApprox(ep.label[t].ee_in_base, 1e-12)) << t;
+  }
+}
+
+TEST(Dataset, TheExpertDemonstratorLabelsFromTheExactPlan) {
+  ds::DemoOptions o;
+  o.steps = 8;
+  o.demonstrator = ds::Demonstrator::kExpert;
+  const auto ep = ds::make_demo_episode(11, o);
+  EXPECT_EQ(ep.track_scale, 1.0);
+  EXPECT_EQ(ep.meta["demonstrator"], "expert");
+  EXPECT_EQ(ds::demonstrator_from_string("oracle-plan"), ds::Demonstrator::kOraclePlan);
+  EXPECT_THROW(ds::demonstrator_from_string("human"), t2a::InvalidArgument);
 }

@@ -1,5 +1,5 @@
 // make_demo_episode (dataset.hpp): the examples' other translation unit that compiles the planner, for the
-// open-loop plan the demonstrations' residuals are labelled against.
+// open-loop plans of the demonstrations (the one the residual is labelled against, and the oracle's).
 #include "dataset.hpp"
 
 #include <track2act/policy/plan_from_tracks.hpp>
@@ -23,33 +23,53 @@ DemoEpisode make_demo_episode(std::uint32_t seed, const DemoOptions& options, in
     world.restore(states.front());
 
     SimRobot sim_robot(world);
-    robot::SafetyLimits limits;
-    limits.workspace = Eigen::AlignedBox3d(Eigen::Vector3d(0.05, -0.6, 0.0), Eigen::Vector3d(1.2, 0.6, 0.8));
-    limits.max_translation_per_command = 0.05;
-    limits.max_rotation_per_command = 0.3;
-    limits.watchdog_timeout = 1.0;
-    robot::SafeRobot robot(sim_robot, limits, [&world] { return world.time(); });
+    robot::SafeRobot robot(sim_robot, default_sim_limits(), [&world] { return world.time(); });
     robot.activate();
     robot::Observation obs = robot.capture();
 
-    // ā: the open-loop plan from the ground-truth tracks of the default grid (as episode.hpp's oracle source).
+    // The exact-track plan (as episode.hpp's oracle source, default grid): scenes without one are re-drawn.
     const Tracks grid_tracks = world.ground_truth_tracks(default_query_grid(obs.rgb.size()), states);
     policy::TrackPlannerOptions po;
     po.plan.grasp_backoff = pinch_in_gripper(world).z();
-    const auto plan = policy::plan_from_tracks(grid_tracks, obs.depth, obs.intrinsics, obs.camera_to_base,
-                                               obs.ee_in_base, obs.gripper_opening, po);
-    if (!plan.ok || plan.steps.empty()) {
+    const auto plan_of = [&](const Tracks& tracks) {
+      return policy::plan_from_tracks(tracks, obs.depth, obs.intrinsics, obs.camera_to_base, obs.ee_in_base,
+                                      obs.gripper_opening, po);
+    };
+    const auto exact = plan_of(grid_tracks);
+    if (!exact.ok || exact.steps.empty()) {
       if (redrawn) ++*redrawn;
       continue;
     }
-    ep.tracks = detail::to_model_pixels(grid_tracks);
+
+    // ā: from degraded tracks (kOraclePlan), else the exact plan.
+    Tracks plan_tracks = grid_tracks;
+    auto plan = exact;
+    if (options.demonstrator == Demonstrator::kOraclePlan) {
+      std::mt19937 track_rng(derived_seed(scene_seed, 301, 0));
+      for (int draw = 0; draw < 3; ++draw) {
+        const double scale =
+            std::uniform_real_distribution<double>(options.track_scale_min, options.track_scale_max)(track_rng);
+        const Tracks degraded = detail::degraded_tracks(grid_tracks, scale, options.track_noise, track_rng);
+        auto p = plan_of(degraded);
+        if (p.ok && !p.steps.empty()) {
+          plan_tracks = degraded;
+          plan = std::move(p);
+          ep.track_scale = scale;
+          break;
+        }
+      }
+    }
+    ep.tracks = detail::to_model_pixels(plan_tracks);
     for (int t = 0; t < options.steps; ++t) {
       ep.plan.push_back(plan.steps[std::min(static_cast<size_t>(t), plan.steps.size() - 1)]);
     }
 
-    // The expert's path, one entry per control step; dwell entries (the gripper closing) get no noise.
-    const auto dense = policy::densify_plan(expert_waypoints(world, ep.task, obs.ee_in_base), obs.ee_in_base,
-                                            obs.gripper_opening, po.densify);
+    // The demonstrator's path: the exact plan, one entry per control step, or the expert's densified waypoints,
+    // followed from the measured pose. Dwell entries (the gripper closing) get no noise.
+    const bool follow_plan = options.demonstrator == Demonstrator::kOraclePlan;
+    const auto dense = follow_plan ? exact.steps
+                                   : policy::densify_plan(expert_waypoints(world, ep.task, obs.ee_in_base),
+                                                          obs.ee_in_base, obs.gripper_opening, po.densify);
     std::vector<bool> quiet(dense.size(), false);
     for (size_t i = 0; i < dense.size(); ++i) {
       const bool changes = i == 0 ? dense[i].gripper_opening != obs.gripper_opening
@@ -65,14 +85,17 @@ DemoEpisode make_demo_episode(std::uint32_t seed, const DemoOptions& options, in
     for (int t = 0; t < options.steps; ++t) {
       if (t > 0) obs = robot.capture();
       ep.images.push_back(detail::to_model_image(obs.rgb));
-      bool reached = false;
+      bool reached = true;
+      if (follow_plan) k = std::min(static_cast<size_t>(t), dense.size() - 1);
       policy::PlanStep label = dense[k];
-      label.ee_in_base = detail::step_toward(obs.ee_in_base, dense[k].ee_in_base, options.max_step_translation,
-                                             options.max_step_rotation, reached);
-      if (!reached) label.gripper_opening = k == 0 ? obs.gripper_opening : dense[k - 1].gripper_opening;
+      if (!follow_plan) {
+        label.ee_in_base = detail::step_toward(obs.ee_in_base, dense[k].ee_in_base, options.max_step_translation,
+                                               options.max_step_rotation, reached);
+        if (!reached) label.gripper_opening = k == 0 ? obs.gripper_opening : dense[k - 1].gripper_opening;
+      }
       ep.label.push_back(label);
       const bool is_quiet = quiet[k];
-      if (reached && k + 1 < dense.size()) ++k;
+      if (!follow_plan && reached && k + 1 < dense.size()) ++k;
 
       policy::PlanStep executed = label;
       const double r = unit(rng), r2 = unit(rng);
@@ -107,7 +130,9 @@ DemoEpisode make_demo_episode(std::uint32_t seed, const DemoOptions& options, in
     ep.meta["length"] = ep.length;
     ep.meta["perturbed_steps"] = ep.perturbed_steps;
     ep.meta["plan_steps"] = plan.steps.size();
-    ep.meta["expert_steps"] = dense.size();
+    ep.meta["demonstrator"] = to_string(options.demonstrator);
+    ep.meta["demonstrator_steps"] = dense.size();
+    ep.meta["track_scale"] = ep.track_scale;
     ep.meta["final_error"] = {{"joint", ep.report.joint_error}, {"position", ep.report.position_error},
                               {"yaw", ep.report.yaw_error}};
     if (!plan.message.empty()) ep.meta["plan_message"] = plan.message;

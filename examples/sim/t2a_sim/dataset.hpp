@@ -1,4 +1,4 @@
-// Training data from the simulated robot (issue #7): track samples for the track model and expert demonstrations
+// Training data from the simulated robot (issue #7): track samples for the track model and demonstrations
 // for the residual policy, written as safetensors shards plus a manifest (t2a-make-dataset).
 //   tracks_NNNN.safetensors: initial, goal U8 (N, 128, 128, 3) (256-px renders through resize_like_pil),
 //     tracks F32 (N, P, H, 2) in pixels of the 128x128 image, visible U8 (N, P, H).
@@ -349,8 +349,26 @@ inline TrackSample make_track_sample(std::uint32_t seed, QueryLayout layout = Qu
 
 // ---- Demonstrations ----------------------------------------------------------------------------------
 
+// Who labels a demonstration.
+//   kOraclePlan (default): the open-loop plan from the exact tracks, step t at control step t, so that the label
+//     and the plan the policy is given share one timeline; the policy's plan ā comes from *degraded* tracks
+//     (below), so the residual is what turns a plan from imperfect tracks into the one from exact tracks.
+//   kExpert: the scripted expert (expert.hpp: grasps the handle site, follows the true object motion), from the
+//     measured pose; ā is the exact-track plan. Its path and timing differ from any plan, so most of its residual
+//     is not predictable from the inputs (measured: the policy trained on it lost to the open-loop plan).
+enum class Demonstrator { kOraclePlan, kExpert };
+
 struct DemoOptions {
   int steps = kDemoSteps;            // T
+  Demonstrator demonstrator = Demonstrator::kOraclePlan;
+  // kOraclePlan: the tracks the policy's plan ā is made from (and the tracks stored with the episode) are the
+  // exact ones with every point's displacement scaled by one factor per episode, drawn uniformly from
+  // [track_scale_min, track_scale_max] (the small track model's motions fall short), plus Gaussian noise of
+  // track_noise pixels (256-px image) from the second step on. A degradation whose plan fails is re-drawn twice,
+  // then the exact tracks are used.
+  double track_scale_min = 0.3;
+  double track_scale_max = 1.1;
+  double track_noise = 1.5;
   double noise_fraction = 0.3;       // steps whose executed command gets small Gaussian noise
   double noise_translation = 0.01;   // m, per axis
   double noise_rotation = 0.05;      // rad, per axis
@@ -361,14 +379,23 @@ struct DemoOptions {
   double max_step_rotation = 0.16;      // rad
 };
 
+inline const char* to_string(Demonstrator d) { return d == Demonstrator::kExpert ? "expert" : "oracle-plan"; }
+
+inline Demonstrator demonstrator_from_string(const std::string& s) {
+  if (s == "oracle-plan") return Demonstrator::kOraclePlan;
+  if (s == "expert") return Demonstrator::kExpert;
+  throw InvalidArgument("unknown demonstrator '" + s + "' (expected oracle-plan or expert)");
+}
+
 struct DemoEpisode {
   TaskSpec task;
   std::uint32_t seed = 0;
   io::Image goal;                      // 128x128
   std::vector<io::Image> images;       // T observations, 128x128
-  Tracks tracks;                       // the 20x20 grid's ground truth, 128-px pixels
+  Tracks tracks;                       // the 20x20 grid's tracks ā was made from (degraded or exact), 128-px
   std::vector<policy::PlanStep> plan;  // ā_t, t < T (padded with the last step)
-  std::vector<policy::PlanStep> label; // the clean expert action at each step
+  std::vector<policy::PlanStep> label; // the clean demonstrator action at each step
+  double track_scale = 1.0;            // the degradation of `tracks` (1 and no noise: the exact tracks)
   int length = 0;
   bool success = false;
   SuccessReport report;
@@ -399,11 +426,27 @@ inline Eigen::Vector3d gaussian3(std::mt19937& rng, double sigma) {
   return {x, y, z};
 }
 
+// Every point's displacement from its first position times `scale`, plus Gaussian noise of `noise` pixels from
+// the second step on (the first step, the queries, stays exact). Visibility is kept.
+inline Tracks degraded_tracks(const Tracks& exact, double scale, double noise, std::mt19937& rng) {
+  std::normal_distribution<double> g(0.0, noise);
+  Tracks out = exact;
+  for (int p = 0; p < exact.num_points(); ++p) {
+    for (int t = 1; t < exact.horizon(); ++t) {
+      const double dx = scale * (exact.x(p, t) - exact.x(p, 0)) + (noise > 0.0 ? g(rng) : 0.0);
+      const double dy = scale * (exact.y(p, t) - exact.y(p, 0)) + (noise > 0.0 ? g(rng) : 0.0);
+      out.x(p, t) = static_cast<float>(exact.x(p, 0) + dx);
+      out.y(p, t) = static_cast<float>(exact.y(p, 0) + dy);
+    }
+  }
+  return out;
+}
+
 }  // namespace detail
 
-// One demonstration from its seed: the scripted expert in closed loop through SafeRobot, noise on the executed
-// command, the clean expert action from the measured pose as the label. Scenes whose oracle-track plan fails are
-// re-drawn (derived seeds); `redrawn` counts them. Compiled once, in dataset.cpp (the planner is slow to compile).
+// One demonstration from its seed: the demonstrator (DemoOptions) in closed loop through SafeRobot, noise on the
+// executed command, its clean action as the label. Scenes whose exact-track plan fails are re-drawn (derived
+// seeds); `redrawn` counts them. Compiled once, in dataset.cpp (the planner is slow to compile).
 DemoEpisode make_demo_episode(std::uint32_t seed, const DemoOptions& options = {}, int* redrawn = nullptr);
 
 // (translation, rotation vector, gripper)
@@ -512,6 +555,7 @@ struct DatasetOptions {
   int episodes_per_shard = 16;   // demo episodes per shard (an episode holds T images)
   int demo_steps = kDemoSteps;   // T
   double grid_fraction = 0.0;    // fraction of track samples with QueryLayout::kGrid (drawn per sample)
+  Demonstrator demonstrator = Demonstrator::kOraclePlan;
   std::uint64_t seed = 0;
   std::string command;           // recorded in the manifest
   std::function<void(const std::string&)> progress;  // one line per call; null: silent
@@ -570,6 +614,7 @@ inline DatasetSummary write_dataset(const DatasetOptions& o) {
   int redrawn = 0;
   DemoOptions demo_options;
   demo_options.steps = o.demo_steps;
+  demo_options.demonstrator = o.demonstrator;
   for (int first = 0, shard = 0; first < o.demo_episodes; first += o.episodes_per_shard, ++shard) {
     const int n = std::min(o.episodes_per_shard, o.demo_episodes - first);
     std::vector<DemoEpisode> episodes;
@@ -577,7 +622,7 @@ inline DatasetSummary write_dataset(const DatasetOptions& o) {
       episodes.push_back(make_demo_episode(derived_seed(o.seed, 1, static_cast<std::uint64_t>(i)), demo_options, &redrawn));
       summary.demo_successes += episodes.back().success;
       char line[160];
-      std::snprintf(line, sizeof line, "demos %d/%d (%.1f s), expert reached the goal in %d", i + 1, o.demo_episodes,
+      std::snprintf(line, sizeof line, "demos %d/%d (%.1f s), the demonstrator reached the goal in %d", i + 1, o.demo_episodes,
                     seconds_since(t1), summary.demo_successes);
       say(line);
     }
@@ -598,9 +643,10 @@ inline DatasetSummary write_dataset(const DatasetOptions& o) {
   m["points"] = kPoints;
   m["horizon"] = kHorizon;
   m["demo_steps"] = o.demo_steps;
+  m["demonstrator"] = to_string(o.demonstrator);
   m["image_size"] = kModelImage;
   m["pixels"] = "tracks in pixels of the 128x128 model image (the 256-px renders scaled by 0.5)";
-  m["expert_success"] = {{"episodes", o.demo_episodes},
+  m["demonstrator_success"] = {{"episodes", o.demo_episodes},
                          {"successes", summary.demo_successes},
                          {"fraction", o.demo_episodes > 0 ? static_cast<double>(summary.demo_successes) / o.demo_episodes : 0.0},
                          {"scenes_redrawn_for_failed_plans", redrawn}};

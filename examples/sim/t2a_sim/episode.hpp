@@ -61,14 +61,7 @@ struct EpisodeConfig {
   std::string out_dir;         // empty: write nothing
   bool save_frames = false;    // every step's RGB as PNG under out_dir/frames
 
-  static robot::SafetyLimits default_limits() {
-    robot::SafetyLimits l;
-    l.workspace = Eigen::AlignedBox3d(Eigen::Vector3d(0.05, -0.6, 0.0), Eigen::Vector3d(1.2, 0.6, 0.8));
-    l.max_translation_per_command = 0.05;  // 0.25 m/s at 5 Hz
-    l.max_rotation_per_command = 0.3;
-    l.watchdog_timeout = 1.0;  // s of simulation time
-    return l;
-  }
+  static robot::SafetyLimits default_limits() { return default_sim_limits(); }
 };
 
 struct EpisodeOutcome {

@@ -9,6 +9,7 @@
 #include "sim_world.hpp"
 
 #include <track2act/robot/robot_interface.hpp>
+#include <track2act/robot/safety.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -205,5 +206,15 @@ class SimRobot final : public robot::RobotInterface {
   robot::CommandId last_id_ = 0;
   std::optional<std::string> grasped_;
 };
+
+// The safety limits every simulated episode and demonstration runs under.
+inline robot::SafetyLimits default_sim_limits() {
+  robot::SafetyLimits l;
+  l.workspace = Eigen::AlignedBox3d(Eigen::Vector3d(0.05, -0.6, 0.0), Eigen::Vector3d(1.2, 0.6, 0.8));
+  l.max_translation_per_command = 0.05;  // 0.25 m/s at 5 Hz
+  l.max_rotation_per_command = 0.3;
+  l.watchdog_timeout = 1.0;  // s of simulation time
+  return l;
+}
 
 }  // namespace t2a::sim
