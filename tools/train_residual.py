@@ -34,12 +34,19 @@ rad x 10 and gripper x 1 (--weights changes these three scales). AdamW, gradient
 t2a_reference_policy.export_safetensors (metadata trained = "true", mode, training info). The metrics JSON holds the
 final loss, steps, seconds, dataset size and, on held-out episodes, the per-part RMS error (translation cm, rotation
 rad, gripper) of the EMA policy next to the all-zero prediction (the open-loop plan, for --mode residual).
-First runs (t2a-make-dataset --demo-episodes 400 --seed 2, expert 389/400; 1 thread, --ema 0.998; 40 held-out
-episodes, RMS error vs the all-zero prediction): residual, 20 min, 2158 steps: translation 2.63 vs 4.95 cm, rotation
-0.70 vs 0.56 rad (worse than zero), gripper 0.19 vs 0.21; actions, 18 min, 1897 steps: translation 2.86 cm, rotation
-1.88 rad (the absolute rotation vector of a gripper pointing down sits near |w| = pi, where it flips), gripper 0.18.
-With the simulator's exact tracks (t2a-eval --oracle-tracks --episodes 10) neither beats the open-loop plan: open
-loop 89/90, residual 68/90, actions 40/90.
+The rotation error is of the rotation vectors (--rotation-loss vector; the default for residuals, which are small)
+or chordal, ||exp(w_pred) - exp(w_target)||_F^2 / 2 (the default in actions mode, whose absolute orientations of
+a gripper pointing down sit near |w| = pi, where the rotation vector flips). Held-out errors report the geodesic
+angle.
+
+Shipped runs (models/README.md; t2a-make-dataset --demo-episodes 400 --seed 2 with the default oracle-plan
+demonstrator, 361/400 reached the goal; 40 min each at 1 thread, side by side, --ema 0.998; 40 held-out
+episodes, RMS error vs the all-zero prediction): residual, 4144 steps: translation 3.04 vs 3.70 cm, rotation
+0.075 vs 0.124 rad; actions, 4087 steps: translation 2.31 cm, rotation 0.078 rad. On training episodes both reach
+0.8 cm (over-fitting 400 demonstrations). Success from the small track model's plans (t2a-eval, 10 episodes per
+task): open loop 23/90, residual 32/90, actions 25/90; from exact plans (--oracle-tracks) 89/90, 47/90, 45/90.
+The first runs (2026-12-14), on the scripted expert's demos (--demonstrator expert), were worse than open loop
+even on exact plans (68/90 and 40/90); the README's training section has both.
 """
 
 import argparse
@@ -64,7 +71,7 @@ import torch  # noqa: E402
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import t2a_dataset as ds  # noqa: E402
 import t2a_reference_policy as pol  # noqa: E402
-from train_tracks import EMA, images_to_model, split_indices, tracks_to_model  # noqa: E402
+from train_tracks import EMA, Encoding, images_to_model, split_indices  # noqa: E402
 
 
 def make_batch(data, eps, steps, h, lo, hi, n_pts, rng, target_key):
@@ -81,17 +88,46 @@ def make_batch(data, eps, steps, h, lo, hi, n_pts, rng, target_key):
     if n_pts < P:
         sel = np.argsort(rng.random((B, P)), axis=1)[:, :n_pts]
         tr = np.take_along_axis(tr, sel[:, :, None, None], axis=1)
-    tracks = tracks_to_model(tr, lo, hi)
+    tracks = Encoding(lo, hi).encode(tr)  # absolute steps, as the C++ PolicyCorrector normalises them
     cur = images_to_model(data["images"][eps, steps])
     goal = images_to_model(data["goal"][eps])
     return tracks, plan, torch.from_numpy(steps.astype(np.float32)), cur, goal, target, torch.from_numpy(mask)
 
 
-def weighted_se(pred, target, mask, scale):
-    """Squared error of the scaled 7 numbers per valid step -> mean over valid steps and numbers."""
+def so3_exp(w):
+    """Rotation vectors (..., 3) -> rotation matrices (..., 3, 3) (Rodrigues; exact to second order near 0)."""
+    theta2 = (w * w).sum(-1, keepdim=True)
+    theta = torch.sqrt(theta2.clamp(min=1e-12))
+    small = theta2 < 1e-8
+    a = torch.where(small, 1.0 - theta2 / 6.0, torch.sin(theta) / theta)
+    b = torch.where(small, 0.5 - theta2 / 24.0, (1.0 - torch.cos(theta)) / theta2.clamp(min=1e-12))
+    x, y, z = w.unbind(-1)
+    zero = torch.zeros_like(x)
+    K = torch.stack([zero, -z, y, z, zero, -x, -y, x, zero], -1).reshape(w.shape[:-1] + (3, 3))
+    eye = torch.eye(3, dtype=w.dtype, device=w.device).expand(K.shape)
+    return eye + a.unsqueeze(-1) * K + b.unsqueeze(-1) * (K @ K)
+
+
+def weighted_se(pred, target, mask, scale, chordal_rotation):
+    """Squared error of the scaled 7 numbers per valid step -> mean over valid steps and numbers. With
+    chordal_rotation the rotation part is ||exp(w_pred) - exp(w_target)||_F^2 / 2 (for small errors about
+    |w_pred - w_target|^2, its value for rotation vectors): a rotation vector near |w| = pi and its flipped twin are
+    the same rotation and cost nothing, so absolute orientations of a gripper pointing down can be learned."""
     se = ((pred - target) * scale) ** 2
+    if chordal_rotation:
+        d = so3_exp(pred[..., 3:6]) - so3_exp(target[..., 3:6])
+        rot = (d * d).sum((-2, -1)) / 2.0 * scale[3] ** 2
+        se = torch.cat([se[..., :3], (rot / 3.0).unsqueeze(-1).expand(rot.shape + (3,)), se[..., 6:]], -1)
     m = mask.unsqueeze(-1).float()
     return (se * m).sum() / (m.sum() * pred.shape[-1]).clamp(min=1.0)
+
+
+def rotation_angle(w_pred, w_target):
+    """Geodesic angle (rad) between the rotations of two arrays of rotation vectors (N, 3) (numpy)."""
+    with torch.no_grad():
+        R = so3_exp(torch.from_numpy(w_pred).double()).transpose(-2, -1) @ so3_exp(torch.from_numpy(w_target).double())
+        c = ((R.diagonal(dim1=-2, dim2=-1).sum(-1) - 1.0) / 2.0).clamp(-1.0, 1.0)
+        return torch.arccos(c).numpy()
 
 
 @torch.no_grad()
@@ -109,18 +145,20 @@ def evaluate(model, data, eps_idx, h, lo, hi, target_key, batch=16):
                                                                  rng, target_key)
         pred = model(tracks, plan, step, model.encode(cur), model.encode(goal))
         m = mask.numpy()
-        errs.append((pred - target).numpy()[m])
+        errs.append(pred.numpy()[m])
         zeros.append(target.numpy()[m])
     model.train()
-    e = np.concatenate(errs)
-    z = np.concatenate(zeros)
+    p = np.concatenate(errs)
+    t = np.concatenate(zeros)
 
-    def parts(x):
-        return {"translation_cm": float(100 * np.sqrt(np.mean(np.sum(x[:, :3] ** 2, 1)))),
-                "rotation_rad": float(np.sqrt(np.mean(np.sum(x[:, 3:6] ** 2, 1)))),
-                "gripper": float(np.sqrt(np.mean(x[:, 6] ** 2)))}
+    def parts(x, y):
+        """RMS of x - y: translation (cm), the geodesic rotation angle (rad), gripper."""
+        return {"translation_cm": float(100 * np.sqrt(np.mean(np.sum((x[:, :3] - y[:, :3]) ** 2, 1)))),
+                "rotation_rad": float(np.sqrt(np.mean(rotation_angle(x[:, 3:6], y[:, 3:6]) ** 2))),
+                "gripper": float(np.sqrt(np.mean((x[:, 6] - y[:, 6]) ** 2)))}
 
-    return {"episodes": int(len(eps_idx)), "labels": int(len(e)), "rms_error": parts(e), "rms_zero_prediction": parts(z)}
+    return {"episodes": int(len(eps_idx)), "labels": int(len(p)), "rms_error": parts(p, t),
+            "rms_zero_prediction": parts(np.zeros_like(t), t)}
 
 
 def main():
@@ -146,6 +184,9 @@ def main():
     p.add_argument("--coord-hi", type=float, default=96.0)
     p.add_argument("--weights", default="100,10,1",
                    help="loss scales of translation (m -> cm), rotation (rad), gripper (default 100,10,1)")
+    p.add_argument("--rotation-loss", choices=("auto", "vector", "chordal"), default="auto",
+                   help="rotation error: of the rotation vectors, or chordal between the rotations (auto: chordal in "
+                        "actions mode, whose targets are absolute orientations near |w| = pi)")
     p.add_argument("--holdout", type=float, default=0.1, help="fraction of episodes held out for the evaluation")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--log-every", type=int, default=20)
@@ -177,6 +218,7 @@ def main():
     scale = torch.tensor([w[0]] * 3 + [w[1]] * 3 + [w[2]], dtype=torch.float32)
     h = args.plan_horizon
     lo, hi = args.coord_lo, args.coord_hi
+    chordal = args.rotation_loss == "chordal" or (args.rotation_loss == "auto" and args.mode == "actions")
 
     model = pol.ResidualPolicyRef(depth=args.depth, hidden=args.hidden, num_heads=args.heads, horizon=H, plan_horizon=h,
                                   mode=args.mode, coord_lo=lo, coord_hi=hi, encoder_width=args.encoder_width)
@@ -203,7 +245,7 @@ def main():
         steps = (rng.random(args.batch) * lengths[eps]).astype(np.int64)
         tracks, plan, st, cur, goal, target, mask = make_batch(data, eps, steps, h, lo, hi, n_pts, rng, target_key)
         pred = model(tracks, plan, st, model.encode(cur), model.encode(goal))
-        loss = weighted_se(pred, target, mask, scale)
+        loss = weighted_se(pred, target, mask, scale, chordal)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
@@ -228,7 +270,7 @@ def main():
     model.load_state_dict(ema.shadow)
     info = {"trained": "true", "source": "tools/train_residual.py", "encoder_width": args.encoder_width,
             "objective": f"behaviour cloning of '{target_key}', MSE with scales translation x{w[0]:g}, rotation "
-                         f"x{w[1]:g}, gripper x{w[2]:g}",
+                         f"x{w[1]:g} ({'chordal' if chordal else 'rotation vector'}), gripper x{w[2]:g}",
             "ema_decay": args.ema, "train_steps": step, "train_samples": seen, "train_seconds": f"{seconds:.0f}",
             "train_batch": args.batch, "train_points": n_pts, "train_lr": args.lr, "train_seed": args.seed,
             "dataset": os.path.abspath(args.data), "dataset_episodes": E}
