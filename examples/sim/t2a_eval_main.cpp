@@ -3,8 +3,9 @@
 //   t2a-eval [--tasks DIR] [--episodes K] [--track-weights M.safetensors | --oracle-tracks | --expert]
 //            [--policy-weights R.safetensors] [--actions-weights A.safetensors] [--steps N] [--jitter M]
 //            [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--queries grid|change] [--threads T]
-//            [--json OUT.json]
+//            [--skip-open-loop] [--json OUT.json]
 //   t2a-eval --track-weights M.safetensors --delta ddpm:250,ddim:20,dpmpp:10 [--tasks DIR] [--episodes K] ...
+// --skip-open-loop: only the policy modes (open loop runs by default).
 // Episode k of a task uses seed k (start-state jitter and sampler noise), so runs are repeatable.
 // --delta scores the track model alone on the same episodes: Δ per sampler against two baselines (track_eval.hpp).
 #include <t2a_sim/cli.hpp>
@@ -33,7 +34,7 @@ const char* kUsage =
     "usage: t2a-eval [--tasks DIR] [--episodes K] [--track-weights M.safetensors | --oracle-tracks | --expert]\n"
     "                [--policy-weights R.safetensors] [--actions-weights A.safetensors] [--steps N] [--jitter M]\n"
     "                [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--queries grid|change] [--threads T]\n"
-    "                [--json OUT.json]\n"
+    "                [--skip-open-loop] [--json OUT.json]\n"
     "       t2a-eval --track-weights M.safetensors --delta SAMPLER:STEPS[,SAMPLER:STEPS...] [--tasks DIR]\n"
     "                [--episodes K] [--jitter M] [--threads T] [--json OUT.json]\n";
 
@@ -157,14 +158,15 @@ int main(int argc, char** argv) {
   std::map<std::string, std::string> a;
   const std::vector<std::string> known = {"--tasks", "--episodes", "--track-weights", "--oracle-tracks", "--expert",
                                           "--policy-weights", "--actions-weights", "--steps", "--jitter",
-                                          "--sampler", "--sampling-steps", "--queries", "--threads", "--json", "--delta"};
+                                          "--sampler", "--sampling-steps", "--queries", "--threads", "--json", "--delta",
+                                          "--skip-open-loop"};
   for (int i = 1; i < argc; ++i) {
     const std::string k = argv[i];
     if (std::find(known.begin(), known.end(), k) == known.end()) {
       std::fprintf(stderr, "t2a-eval: unknown option '%s'\n%s", k.c_str(), kUsage);
       return 2;
     }
-    if (k == "--oracle-tracks" || k == "--expert") {
+    if (k == "--oracle-tracks" || k == "--expert" || k == "--skip-open-loop") {
       a[k] = "1";
     } else if (i + 1 < argc) {
       a[k] = argv[++i];
@@ -201,7 +203,7 @@ int main(int argc, char** argv) {
                             a.count("--json") ? a["--json"] : "");
     }
     std::vector<std::pair<t2a::policy::ControlMode, std::unique_ptr<t2a::policy::ResidualPolicy>>> modes;
-    modes.emplace_back(t2a::policy::ControlMode::kOpenLoop, nullptr);
+    if (!a.count("--skip-open-loop")) modes.emplace_back(t2a::policy::ControlMode::kOpenLoop, nullptr);
     t2a::policy::ResidualPolicyOptions po;
     po.num_threads = threads;
     if (a.count("--policy-weights")) {
@@ -213,6 +215,9 @@ int main(int argc, char** argv) {
       t2a::sim::warn_if_untrained(a["--actions-weights"], "t2a-eval");
       modes.emplace_back(t2a::policy::ControlMode::kActions, std::make_unique<t2a::policy::ResidualPolicy>(
                                                                   t2a::policy::ResidualPolicy::load(a["--actions-weights"], po)));
+    }
+    if (modes.empty()) {
+      throw t2a::InvalidArgument("--skip-open-loop leaves no mode: give --policy-weights or --actions-weights");
     }
 
     const std::vector<std::string>& levels = kLevels;

@@ -47,7 +47,16 @@ for row in "no motion" "linear to GT" "ddim-2" "dpmpp-2"; do
 done
 grep -q '"delta_moving"' "$work/delta.json" || fail "no per-episode scores in delta.json"
 
+# --skip-open-loop: only the policy rows.
+"$eval_" --tasks "$work/one_task" --episodes 1 --oracle-tracks --skip-open-loop \
+  --policy-weights "$models/policy_untrained.safetensors" --steps 5 >"$work/skip.txt" 2>&1 \
+  || fail "t2a-eval --skip-open-loop failed: $(cat "$work/skip.txt")"
+grep -q "^residual" "$work/skip.txt" || fail "--skip-open-loop: no residual row"
+! grep -q "^open-loop" "$work/skip.txt" || fail "--skip-open-loop: an open-loop row"
+
 # Bad input: clear errors, exit 1 or 2, never a crash.
+"$eval_" --tasks "$work/one_task" --oracle-tracks --skip-open-loop >"$work/bad11.txt" 2>&1; rc=$?
+[ $rc -eq 1 ] && grep -q "leaves no mode" "$work/bad11.txt" || fail "--skip-open-loop alone: exit $rc"
 "$eval_" --oracle-tracks --delta ddim:2 >"$work/bad7.txt" 2>&1; rc=$?
 [ $rc -eq 1 ] && grep -q "needs --track-weights" "$work/bad7.txt" || fail "--delta without a model: exit $rc"
 "$eval_" --track-weights "$models/track_untrained.safetensors" --delta ddim >"$work/bad8.txt" 2>&1; rc=$?
