@@ -54,20 +54,21 @@ inline std::vector<float> abs_difference(const io::Image& a, const io::Image& b)
 // Pixels above the threshold whose cell (cell x cell block) is above it on average too: isolated noisy
 // pixels do not count, the object's edges do.
 inline std::vector<int> changed_pixels(const std::vector<float>& diff, int width, int height, int cell, double thr) {
+  const auto at = [&](int x, int y) {
+    return diff[static_cast<size_t>(y) * static_cast<size_t>(width) + static_cast<size_t>(x)];
+  };
   std::vector<int> out;
   for (int cy = 0; cy < height; cy += cell) {
     for (int cx = 0; cx < width; cx += cell) {
       const int x1 = std::min(cx + cell, width), y1 = std::min(cy + cell, height);
       double sum = 0.0;
       for (int y = cy; y < y1; ++y) {
-        for (int x = cx; x < x1; ++x) sum += diff[static_cast<size_t>(y) * static_cast<size_t>(width) + static_cast<size_t>(x)];
+        for (int x = cx; x < x1; ++x) sum += at(x, y);
       }
       if (sum < thr * (x1 - cx) * (y1 - cy)) continue;
       for (int y = cy; y < y1; ++y) {
         for (int x = cx; x < x1; ++x) {
-          if (diff[static_cast<size_t>(y) * static_cast<size_t>(width) + static_cast<size_t>(x)] >= thr) {
-            out.push_back(y * width + x);
-          }
+          if (at(x, y) >= thr) out.push_back(y * width + x);
         }
       }
     }
