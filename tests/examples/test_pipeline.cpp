@@ -92,6 +92,33 @@ TEST(Pipeline, TheShippedTrackModelOpensTheDrawer) {
   EXPECT_TRUE(out.success.success) << "joint error " << out.success.joint_error;
 }
 
+// The shipped residual policy (models/residual_small.safetensors) on the shipped track model's plan:
+// drawer_open_wide at seed 7, which the open-loop plan leaves 7 cm short (README success table), is finished in
+// closed loop.
+TEST(Pipeline, TheShippedResidualPolicyFinishesADrawerTheOpenLoopPlanLeavesShort) {
+  const std::string models = T2A_MODELS_DIR;
+  auto predictor = t2a::predict::TrackPredictor::load(models + "/track_small.safetensors", 1);
+  t2a::policy::ResidualPolicyOptions po;
+  po.num_threads = 1;
+  auto policy = t2a::policy::ResidualPolicy::load(models + "/residual_small.safetensors", po);
+  ASSERT_EQ(policy.mode(), t2a::policy::ControlMode::kResidual);
+  const auto task = t2a::sim::load_task(std::string(T2A_TASK_DIR) + "/drawer_open_wide.json");
+  t2a::sim::EpisodeConfig c;
+  c.plan_source = t2a::sim::PlanSource::kTrackModel;
+  c.predictor = &predictor;
+  c.seed = 7;
+  c.position_jitter = 0.02;
+  const auto open = t2a::sim::run_episode(task, c);
+  c.mode = t2a::policy::ControlMode::kResidual;
+  c.policy = &policy;
+  const auto closed = t2a::sim::run_episode(task, c);
+  ASSERT_TRUE(open.run.ok()) << open.run.message << " / " << open.plan_message;
+  EXPECT_FALSE(open.success.success) << "joint error " << open.success.joint_error;
+  EXPECT_TRUE(closed.run.ok()) << closed.run.message;
+  EXPECT_TRUE(closed.success.success) << "joint error " << closed.success.joint_error;
+  EXPECT_LT(closed.success.joint_error, open.success.joint_error);
+}
+
 TEST(Pipeline, AnUntrainedResidualPolicyReproducesTheOpenLoopEpisode) {
   // A policy with the encoder (random) and a zero output layer: every residual is exactly zero.
   t2a_test::TinyPolicyConfig pc;
