@@ -297,6 +297,24 @@ TEST(Dataset, WithoutDegradationTheOraclePlanDemonstratorsLabelIsThePlan) {
   }
 }
 
+TEST(Dataset, BadDegradationSettingsAreRefusedByName) {
+  ds::DemoOptions o;
+  o.track_scale_min = 1.2;  // above the maximum
+  EXPECT_THROW(
+      {
+        try {
+          ds::make_demo_episode(1, o);
+        } catch (const t2a::InvalidArgument& e) {
+          EXPECT_NE(std::string(e.what()).find("track_scale_min"), std::string::npos) << e.what();
+          throw;
+        }
+      },
+      t2a::InvalidArgument);
+  o = ds::DemoOptions();
+  o.track_noise = -1.0;
+  EXPECT_THROW(ds::make_demo_episode(1, o), t2a::InvalidArgument);
+}
+
 TEST(Dataset, TheExpertDemonstratorLabelsFromTheExactPlan) {
   ds::DemoOptions o;
   o.steps = 8;

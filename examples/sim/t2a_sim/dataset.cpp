@@ -4,10 +4,19 @@
 
 #include <track2act/policy/plan_from_tracks.hpp>
 
+#include <cmath>
+#include <string>
+
 namespace t2a::sim::dataset {
 
 DemoEpisode make_demo_episode(std::uint32_t seed, const DemoOptions& options, int* redrawn) {
   if (options.steps < 1) throw InvalidArgument("make_demo_episode: need at least one step");
+  if (!(options.track_scale_min >= 0.0 && options.track_scale_min <= options.track_scale_max) ||
+      !(options.track_noise >= 0.0) || !std::isfinite(options.track_scale_max) || !std::isfinite(options.track_noise)) {
+    throw InvalidArgument("make_demo_episode: need 0 <= track_scale_min <= track_scale_max and track_noise >= 0, got " +
+                          std::to_string(options.track_scale_min) + ", " + std::to_string(options.track_scale_max) +
+                          ", " + std::to_string(options.track_noise));
+  }
   for (std::uint32_t attempt = 0;; ++attempt) {
     if (attempt > 50) throw Error("make_demo_episode: no plannable scene after 50 draws");
     const std::uint32_t scene_seed = attempt == 0 ? seed : derived_seed(seed, 101, attempt);
