@@ -79,14 +79,20 @@ TEST(Pipeline, ChangeFocusedQueriesPutMoreTracksOnTheObject) {
 
 // The shipped demo model (models/track_small.safetensors) through the whole pipeline: the main job's episode
 // (drawer_open, seed 4, DDPM-250 at one thread) opens the drawer; its Δ and success tables are in the README.
-TEST(Pipeline, TheShippedTrackModelOpensTheDrawer) {
-  auto predictor = t2a::predict::TrackPredictor::load(std::string(T2A_MODELS_DIR) + "/track_small.safetensors", 1);
-  const auto task = t2a::sim::load_task(std::string(T2A_TASK_DIR) + "/drawer_open.json");
+// t2a-eval's episode `seed` (2 cm start jitter) planned from `predictor`'s tracks, open loop.
+static t2a::sim::EpisodeConfig shipped_model_episode(t2a::predict::TrackPredictor& predictor, unsigned seed) {
   t2a::sim::EpisodeConfig c;
   c.plan_source = t2a::sim::PlanSource::kTrackModel;
   c.predictor = &predictor;
-  c.seed = 4;
+  c.seed = seed;
   c.position_jitter = 0.02;
+  return c;
+}
+
+TEST(Pipeline, TheShippedTrackModelOpensTheDrawer) {
+  auto predictor = t2a::predict::TrackPredictor::load(std::string(T2A_MODELS_DIR) + "/track_small.safetensors", 1);
+  const auto task = t2a::sim::load_task(std::string(T2A_TASK_DIR) + "/drawer_open.json");
+  const auto c = shipped_model_episode(predictor, 4);
   const auto out = t2a::sim::run_episode(task, c);
   EXPECT_TRUE(out.run.ok()) << out.run.message << " / " << out.plan_message;
   EXPECT_TRUE(out.success.success) << "joint error " << out.success.joint_error;
@@ -103,11 +109,7 @@ TEST(Pipeline, TheShippedResidualPolicyFinishesADrawerTheOpenLoopPlanLeavesShort
   auto policy = t2a::policy::ResidualPolicy::load(models + "/residual_small.safetensors", po);
   ASSERT_EQ(policy.mode(), t2a::policy::ControlMode::kResidual);
   const auto task = t2a::sim::load_task(std::string(T2A_TASK_DIR) + "/drawer_open_wide.json");
-  t2a::sim::EpisodeConfig c;
-  c.plan_source = t2a::sim::PlanSource::kTrackModel;
-  c.predictor = &predictor;
-  c.seed = 7;
-  c.position_jitter = 0.02;
+  auto c = shipped_model_episode(predictor, 7);
   const auto open = t2a::sim::run_episode(task, c);
   c.mode = t2a::policy::ControlMode::kResidual;
   c.policy = &policy;
