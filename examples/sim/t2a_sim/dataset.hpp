@@ -429,12 +429,13 @@ inline Eigen::Vector3d gaussian3(std::mt19937& rng, double sigma) {
 // Every point's displacement from its first position times `scale`, plus Gaussian noise of `noise` pixels from
 // the second step on (the first step, the queries, stays exact). Visibility is kept.
 inline Tracks degraded_tracks(const Tracks& exact, double scale, double noise, std::mt19937& rng) {
-  std::normal_distribution<double> g(0.0, noise);
+  std::normal_distribution<double> g(0.0, noise > 0.0 ? noise : 1.0);  // its sigma must be positive
+  const auto jitter = [&] { return noise > 0.0 ? g(rng) : 0.0; };
   Tracks out = exact;
   for (int p = 0; p < exact.num_points(); ++p) {
     for (int t = 1; t < exact.horizon(); ++t) {
-      const double dx = scale * (exact.x(p, t) - exact.x(p, 0)) + (noise > 0.0 ? g(rng) : 0.0);
-      const double dy = scale * (exact.y(p, t) - exact.y(p, 0)) + (noise > 0.0 ? g(rng) : 0.0);
+      const double dx = scale * (exact.x(p, t) - exact.x(p, 0)) + jitter();
+      const double dy = scale * (exact.y(p, t) - exact.y(p, 0)) + jitter();
       out.x(p, t) = static_cast<float>(exact.x(p, 0) + dx);
       out.y(p, t) = static_cast<float>(exact.y(p, 0) + dy);
     }
