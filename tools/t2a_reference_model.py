@@ -8,6 +8,8 @@ Modules carry the exact state_dict names of the reference checkpoints:
   pos_embed          (1, P, D) fixed 2-D sin-cos table (only in the position-embedding variant)
   blocks.{i}         adaLN-Zero DiT blocks
   final_layer        adaLN final layer, Linear(D -> 2C)
+  point_embedder     (only with point features, metadata point_features) Linear(2 * F -> D) on the start and goal
+                     images' encoder maps sampled at each query point, added to that point's token
 
 Model input x is (N, C = 2H, P): channel 2*t + k holds coordinate k of step t; tokens are points.
 The output is (N, 2C, P): eps in the first C channels, the variance interpolation value in the last C.
@@ -192,13 +194,52 @@ def sincos_pos_embed_2d(dim, grid):
     return np.concatenate([one_d(dim // 2, mesh[0]), one_d(dim // 2, mesh[1])], axis=1)
 
 
+ENCODER_STAGES = ("layer1", "layer2", "layer3", "layer4")
+
+
+def stage_channels(stage, encoder_width):
+    """Channels of an encoder stage's map: layer k has width * 2^(k-1)."""
+    return encoder_width * 2 ** ENCODER_STAGES.index(stage)
+
+
+def parse_point_features(text):
+    """Metadata point_features 'layer2,layer3' -> ('layer2', 'layer3'); '' or 'none' -> ()."""
+    if text is None or text.strip() in ("", "none"):
+        return ()
+    stages = tuple(s.strip() for s in text.split(","))
+    for s in stages:
+        if s not in ENCODER_STAGES:
+            raise ValueError(f"point_features names '{s}', expected a comma list of {', '.join(ENCODER_STAGES)}")
+    if len(set(stages)) != len(stages):
+        raise ValueError(f"point_features names a stage twice: '{text}'")
+    return stages
+
+
+def sample_point_features(fmap, query_px, image_size=128):
+    """Bilinear samples of fmap (N, C, h, w) at query_px (N, P, 2) in image pixels (x, y) -> (N, P, C).
+    Pixel x maps to feature column x * w / image_size - 0.5 (centres of cells, align_corners=False), clamped to the
+    map (padding_mode='border'); the C++ side (nn::sample_feature_map) computes the same."""
+    grid = (2.0 * query_px / image_size - 1.0).unsqueeze(1)  # (N, 1, P, 2)
+    out = F.grid_sample(fmap, grid.to(fmap.dtype), mode="bilinear", padding_mode="border", align_corners=False)
+    return out[:, :, 0].transpose(1, 2)
+
+
 class TrackDiT(nn.Module):
-    """The track denoiser. horizon H -> in_channels C = 2H; learn_sigma doubles the output channels."""
+    """The track denoiser. horizon H -> in_channels C = 2H; learn_sigma doubles the output channels.
+    point_features (this library's small-model extension; empty in the reference): encoder stages whose maps of the
+    start and the goal image are sampled at every query point, concatenated [start stages..., goal stages...] and
+    projected by point_embedder onto that point's token, so a token sees the image where its point lies."""
 
     def __init__(self, horizon=8, hidden=1024, depth=24, num_heads=16, mlp_ratio=4.0, num_points=400,
                  learn_sigma=True, pos_embed=False, with_vision_encoder=True, y_dim=None, encoder_width=64,
-                 encoder_pool_grid=1):
+                 encoder_pool_grid=1, point_features=()):
         super().__init__()
+        self.point_features = tuple(point_features)
+        for s in self.point_features:
+            if s not in ENCODER_STAGES:
+                raise ValueError(f"unknown point feature stage '{s}'")
+        if self.point_features and not with_vision_encoder:
+            raise ValueError("point features need the vision encoder")
         self.in_channels = 2 * horizon
         self.out_channels = 2 * self.in_channels if learn_sigma else self.in_channels
         self.num_heads = num_heads
@@ -218,20 +259,45 @@ class TrackDiT(nn.Module):
             self.pos_embed = None
         self.blocks = nn.ModuleList([DiTBlock(hidden, num_heads, mlp_ratio) for _ in range(depth)])
         self.final_layer = FinalLayer(hidden, self.out_channels)
+        if self.point_features:
+            f = sum(stage_channels(s, encoder_width) for s in self.point_features)
+            self.point_embedder = nn.Linear(2 * f, hidden)
 
     def encode(self, img0, img_goal):
         """(N, 3, 128, 128) float 0..255 each -> y embedding input (N, 1024) = concat(z0, zg)."""
         return torch.cat([self.vision_encoder(img0), self.vision_encoder(img_goal)], dim=1)
 
+    def encode_with_maps(self, img0, img_goal):
+        """-> (z as encode, maps): maps[image][stage] (N, C, h, w) of the point-feature stages, image 0 = start."""
+        a = self.vision_encoder.forward_intermediates(img0)
+        b = self.vision_encoder.forward_intermediates(img_goal)
+        z = torch.cat([a["embedding"], b["embedding"]], dim=1)
+        return z, [{s: m[s] for s in self.point_features} for m in (a, b)]
+
+    def point_inputs(self, maps, query_px):
+        """(N, P, 2 F): the stages' maps of the start then the goal image sampled at query_px (N, P, 2), 128-px."""
+        return torch.cat([sample_point_features(m[s], query_px) for m in maps for s in self.point_features], dim=2)
+
+    def embed_points(self, maps, query_px):
+        """The per-point token offset (N, P, D), or None without point features."""
+        if not self.point_features:
+            return None
+        return self.point_embedder(self.point_inputs(maps, query_px))
+
     def condition(self, t, z):
         return self.t_embedder(t) + self.y_embedder(z)
 
-    def forward_with_intermediates(self, x, t, z):
-        """x (N, C, P), t (N,) original timestep indices (float), z (N, 1024) -> (out (N, 2C, P), dict)."""
+    def forward_with_intermediates(self, x, t, z, points=None):
+        """x (N, C, P), t (N,) original timestep indices (float), z (N, 1024), points (N, P, D) the token offset of
+        embed_points (point features only) -> (out (N, 2C, P), dict)."""
+        if (points is None) != (not self.point_features):
+            raise ValueError("point-feature models need the points' embedding, other models take none")
         inter = {}
         h = self.x_embedder(x.transpose(1, 2))
         if self.pos_embed is not None:
             h = h + self.pos_embed
+        if points is not None:
+            h = h + points
         inter["x_embed"] = h
         c = self.condition(t, z)
         inter["condition"] = c
@@ -241,8 +307,8 @@ class TrackDiT(nn.Module):
         out = self.final_layer(h, c).transpose(1, 2)
         return out, inter
 
-    def forward(self, x, t, z):
-        return self.forward_with_intermediates(x, t, z)[0]
+    def forward(self, x, t, z, points=None):
+        return self.forward_with_intermediates(x, t, z, points)[0]
 
 
 # ---------------------------------------------------------------------------------------------------------------

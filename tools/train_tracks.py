@@ -19,6 +19,10 @@ Self-test on a tiny synthetic dataset (same format, written to /tmp):
 Model: t2a_reference_model.TrackDiT (names and metadata as the C++ loader expects), default hidden 128, depth 4,
 4 heads, H = 8, learn_sigma, ResNet18GN(width=16) (embedding 128 per image, y_dim 256), no position embedding (so
 any number of points P works; training uses random subsets of --points points per sample, the C++ side predicts 400).
+--point-features layer2,layer3,layer4 (this library's extension, metadata point_features): the encoder's maps of the
+start and goal images at those stages are sampled bilinearly at every query point and projected onto its token, so
+each point sees the image where it lies (t2a_reference_model.TrackDiT.embed_points; C++ nn/point_features.hpp).
+With --init from a model without them, the new projection starts at zero (the loaded model's function).
 
 Inputs exactly as the C++ side prepares them: images float 0..255, planar (N, 3, 128, 128), no mean/std; tracks in
 128-px pixels, model layout (2H, P) with channel 2t + k. Channels 0 and 1 (step 0 = the query points) are normalised
@@ -177,15 +181,16 @@ def _discretized_gaussian_log_likelihood(x, means, log_scales):
                        torch.where(x > 0.999, log_one_minus_cdf_min, torch.log(cdf_delta.clamp(min=1e-12))))
 
 
-def diffusion_loss(model, sch, x0, z, gen):
-    """x0 (B, C, P) normalised clean tracks, z (B, y_dim) image embeddings -> (loss, mse, vb) scalars."""
+def diffusion_loss(model, sch, x0, z, gen, points=None):
+    """x0 (B, C, P) normalised clean tracks, z (B, y_dim) image embeddings, points (B, P, D) the point-feature
+    token offsets (point-feature models only) -> (loss, mse, vb) scalars."""
     B, C, P = x0.shape
     t = torch.randint(0, sch.T, (B,), generator=gen)
     noise = torch.randn(x0.shape, generator=gen)
     e = lambda a: a[t].view(B, 1, 1)  # noqa: E731
     xt = e(sch.sqrt_ab) * x0 + e(sch.sqrt_1mab) * noise
     xt = torch.cat([x0[:, :2], xt[:, 2:]], dim=1)  # point conditioning: step 0 is given
-    out = model(xt, t.float(), z)
+    out = model(xt, t.float(), z, points)
     eps, v = out[:, :C], out[:, C:]
     mse = ((eps[:, 2:] - noise[:, 2:]) ** 2).mean(dim=(1, 2))
     # VLB with the mean from the detached eps (only the variance learns from it), as IDDPM's hybrid loss.
@@ -208,6 +213,17 @@ def diffusion_loss(model, sch, x0, z, gen):
 def images_to_model(u8):
     """(B, 128, 128, 3) uint8 numpy -> (B, 3, 128, 128) float 0..255 (planar), like the C++ to_planar_float."""
     return torch.from_numpy(u8).permute(0, 3, 1, 2).float()
+
+
+def condition(model, initial_u8, goal_u8, tracks_px):
+    """Image embedding z (B, y_dim) and, for point-feature models, the point tokens' offsets (B, P, D) at the
+    tracks' queries (step 0, 128-px pixels); None otherwise."""
+    a, b = images_to_model(initial_u8), images_to_model(goal_u8)
+    if not model.point_features:
+        return model.encode(a, b), None
+    z, maps = model.encode_with_maps(a, b)
+    query = torch.from_numpy(np.ascontiguousarray(tracks_px[:, :, 0], dtype=np.float32))
+    return z, model.embed_points(maps, query)
 
 
 class Encoding:
@@ -290,12 +306,12 @@ def evaluate(model, data, idx, enc, seed, steps=20, batch=8):
     preds = []
     for s in range(0, len(idx), batch):
         b = idx[s:s + batch]
-        z = model.encode(images_to_model(data["initial"][b]), images_to_model(data["goal"][b]))
+        z, pts = condition(model, data["initial"][b], data["goal"][b], data["tracks"][b])
         x0 = enc.encode(data["tracks"][b])
         B, C, P = x0.shape
         init = torch.randn((B, C, P), generator=gen)
         noise = torch.zeros((steps, B, C, P))
-        x = rdiff.ddim_sample(lambda xx, tt: model(xx, tt, z), diff, x0[:, :2], init, noise, eta=0.0)
+        x = rdiff.ddim_sample(lambda xx, tt: model(xx, tt, z, pts), diff, x0[:, :2], init, noise, eta=0.0)
         preds.append(enc.decode(x).numpy())
     pred = np.concatenate(preds)
     gt = data["tracks"][idx]
@@ -332,6 +348,10 @@ def main():
     p.add_argument("--encoder-width", type=int, default=16)
     p.add_argument("--encoder-grid", type=int, default=1,
                    help="average-pool the encoder's last feature map to G x G cells (1: the reference's global pool)")
+    p.add_argument("--point-features", default="", metavar="STAGES",
+                   help="comma list of encoder stages (layer1..layer4) whose maps of both images are sampled at "
+                        "each query point and added to its token (metadata point_features; default: none, the "
+                        "reference architecture)")
     p.add_argument("--coord-lo", type=float, default=0.0)
     p.add_argument("--coord-hi", type=float, default=96.0)
     p.add_argument("--targets", choices=("absolute", "displacement"), default="absolute",
@@ -362,18 +382,29 @@ def main():
     print(f"dataset {' + '.join(args.data)}: {N} samples ({len(train_idx)} train, {len(held_idx)} held out), P = {P}, H = {H}",
           flush=True)
 
+    try:
+        point_features = ref.parse_point_features(args.point_features)
+    except ValueError as e:
+        p.error(f"--point-features: {e}")
     model = ref.TrackDiT(horizon=H, hidden=args.hidden, depth=args.depth, num_heads=args.heads, num_points=P,
                          learn_sigma=True, pos_embed=False, with_vision_encoder=True, encoder_width=args.encoder_width,
-                         encoder_pool_grid=args.encoder_grid)
+                         encoder_pool_grid=args.encoder_grid, point_features=point_features)
     dit_initialize(model)
     if args.init:
         tensors, _ = ds.read_safetensors(args.init)
-        model.load_state_dict({k: torch.from_numpy(v) for k, v in tensors.items()})
-        print(f"initialised from {args.init}", flush=True)
+        state = {k: torch.from_numpy(v) for k, v in tensors.items()}
+        added = [k for k in model.state_dict() if k.startswith("point_embedder.") and k not in state]
+        if added:
+            # Point features added to a model trained without them: a zero projection starts from the same
+            # function as the loaded model, and training learns how much of the local features to use.
+            for k in added:
+                state[k] = torch.zeros_like(model.state_dict()[k])
+        model.load_state_dict(state)
+        print(f"initialised from {args.init}" + (" (point_embedder zero: new)" if added else ""), flush=True)
     model.train()
     nparams = sum(q.numel() for q in model.parameters())
     print(f"TrackDiT hidden {args.hidden}, depth {args.depth}, {args.heads} heads, H = {H}, encoder width "
-          f"{args.encoder_width} (pool grid {args.encoder_grid}): {nparams / 1e6:.2f} M parameters; batch {args.batch}, {args.points or P} points, "
+          f"{args.encoder_width} (pool grid {args.encoder_grid}, point features {','.join(point_features) or 'none'}): {nparams / 1e6:.2f} M parameters; batch {args.batch}, {args.points or P} points, "
           f"lr {args.lr}, {args.threads} threads, budget {args.minutes} min", flush=True)
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=0.0)
     ema = EMA(model, args.ema)
@@ -400,8 +431,8 @@ def main():
             sel = np.argsort(rng.random((args.batch, P)), axis=1)[:, :n_pts]
             tr = np.take_along_axis(tr, sel[:, :, None, None], axis=1)
         x0 = enc.encode(tr)
-        z = model.encode(images_to_model(data["initial"][b]), images_to_model(data["goal"][b]))
-        loss, mse, vb = diffusion_loss(model, sch, x0, z, gen)
+        z, pts = condition(model, data["initial"][b], data["goal"][b], tr)
+        loss, mse, vb = diffusion_loss(model, sch, x0, z, gen, pts)
         if args.warmup > 0:
             for group in opt.param_groups:
                 group["lr"] = args.lr * min(1.0, (step + 1) / args.warmup)
@@ -433,7 +464,8 @@ def main():
     meta = {"format": "track2act.dit", "architecture": "DiT-NoPosEmb", "hidden_size": args.hidden,
             "depth": args.depth, "num_heads": args.heads, "horizon": H, "learn_sigma": "true", "num_points": P,
             **enc.metadata(), "has_vision_encoder": "true",
-            "encoder_width": args.encoder_width, "encoder_pool_grid": args.encoder_grid, "trained": "true", "source": "tools/train_tracks.py",
+            "encoder_width": args.encoder_width, "encoder_pool_grid": args.encoder_grid,
+            **({"point_features": ",".join(point_features)} if point_features else {}), "trained": "true", "source": "tools/train_tracks.py",
             "objective": "iddpm-hybrid: eps MSE + VLB (learned-range variance), linear betas, 1000 steps",
             "variance": "learned_range", "ema_decay": args.ema, "train_steps": step, "train_samples": seen,
             "train_seconds": f"{seconds:.0f}", "train_batch": args.batch, "train_points": n_pts, "train_lr": args.lr,

@@ -6,6 +6,8 @@
 // adaLN_modulation.1}. Depth and hidden size come from the weights, the head count from metadata or an option.
 // The forward takes the condition c = t_emb(t) + y_embedder(concat(z0, zg)) separately: encode the images once per
 // prediction, then call forward once per sampling step. After the first forward at a given P nothing is allocated.
+// An optional token offset (P, D) is added to every token after x_embedder: the point features of the small models
+// (nn/point_features.hpp), computed once per prediction.
 #pragma once
 
 #include <algorithm>
@@ -143,8 +145,10 @@ class DiT {
     for (int j = 0; j < hidden_; ++j) c[j] += y[j];
   }
 
-  // out (out_channels, P) = DiT(x (C, P), c (D)).
-  void forward(const float* x, int p, const float* c, float* out, DiTTrace* trace = nullptr) {
+  // out (out_channels, P) = DiT(x (C, P), c (D)); `token_offset` (P, D) row-major, when given, is added to the
+  // tokens after x_embedder (and pos_embed).
+  void forward(const float* x, int p, const float* c, float* out, DiTTrace* trace = nullptr,
+               const float* token_offset = nullptr) {
     if (p <= 0) throw InvalidArgument("DiT::forward: " + std::to_string(p) + " points");
     if (has_pos_embed() && p != pos_points_) {
       throw ShapeError("DiT::forward: " + std::to_string(p) + " points, but pos_embed was trained for " +
@@ -180,6 +184,10 @@ class DiT {
           const float* pr = pos + i * ds + static_cast<std::size_t>(j0);
           for (int q = 0; q < cols; ++q) dst[q] += pr[q];
         }
+        if (token_offset) {
+          const float* off = token_offset + i * ds + static_cast<std::size_t>(j0);
+          for (int q = 0; q < cols; ++q) dst[q] += off[q];
+        }
       }
     }, pool);
     if (trace) {
@@ -204,11 +212,11 @@ class DiT {
     }, pool);
   }
 
-  // Convenience: out = DiT(x, t_embedder(t) + y).
-  void forward(const float* x, int p, float t, const float* y, float* out) {
+  // Convenience: out = DiT(x, t_embedder(t) + y), with the optional token offset (P, D).
+  void forward(const float* x, int p, float t, const float* y, float* out, const float* token_offset = nullptr) {
     float* c = cond_.reserve(static_cast<std::size_t>(hidden_));
     condition(t, y, c);
-    forward(x, p, c, out);
+    forward(x, p, c, out, nullptr, token_offset);
   }
 
   // Floating-point operations of one forward at P points (multiply-adds count 2), for benchmarks.

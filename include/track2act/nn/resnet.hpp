@@ -22,6 +22,7 @@
 #include "track2act/io/safetensors.hpp"
 #include "track2act/nn/gemm.hpp"
 #include "track2act/nn/layers.hpp"
+#include "track2act/nn/point_features.hpp"
 #include "track2act/nn/weights.hpp"
 
 namespace t2a::nn {
@@ -174,8 +175,10 @@ class ResNet18GN {
   }
   int embedding_size() const { return 8 * width_ * pool_grid_ * pool_grid_; }  // 512 at the torchvision width
 
-  // embedding (embedding_size()) = encoder(image (3, h, w) planar, values 0..255).
-  void forward(const float* image_chw, int h, int w, float* embedding, ResNetTrace* trace = nullptr) {
+  // embedding (embedding_size()) = encoder(image (3, h, w) planar, values 0..255). With `keep`, the outputs of the
+  // stages it wants are copied into it (point features); nothing is allocated once its maps have their size.
+  void forward(const float* image_chw, int h, int w, float* embedding, ResNetTrace* trace = nullptr,
+               StageMaps* keep = nullptr) {
     if (h < 32 || w < 32) {
       throw InvalidArgument("ResNet18GN: image of " + std::to_string(w) + "x" + std::to_string(h) +
                             " is too small (at least 32x32)");
@@ -226,6 +229,9 @@ class ResNet18GN {
       hh = ho;
       ww = wo;
       channels = widths[i / 2];
+      if (keep && i % 2 == 1 && keep->wanted[static_cast<std::size_t>(i / 2)]) {
+        keep->maps[static_cast<std::size_t>(i / 2)].assign(b, hh, ww, channels);
+      }
       if (trace && i % 2 == 1) {
         trace->layers.push_back(Eigen::Map<const MatrixRowF>(b, hh * ww, channels));
         trace->heights.push_back(hh);

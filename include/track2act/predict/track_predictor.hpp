@@ -8,6 +8,8 @@
 // Steps t >= 1 are absolute coordinates normalised like the queries (the reference), or, for weights whose metadata
 // says track_steps = displacement (this library's small models, tools/train_tracks.py --targets displacement), the
 // displacement from the query point in 128-px pixels divided by displacement_scale, so a static point is 0.
+// Weights with point features (metadata point_features, nn/point_features.hpp) also get every query's local image
+// features from the two encoded images, as token offsets computed once per prediction.
 #pragma once
 
 #include <track2act/core/error.hpp>
@@ -150,8 +152,18 @@ class TrackPredictor {
     }
     const diffusion::NoiseFn noise =
         options.noise ? options.noise : diffusion::seeded_noise(options.seed, problem.channels, P);
-    const auto xs = diffusion::sample(diffusion::dit_model(dit, y.data()), problem, options.sampler, noise,
-                                      options.progress);
+    std::vector<float> offsets;
+    if (net_->has_point_features()) {
+      std::vector<float> query_model(2 * static_cast<std::size_t>(P));
+      for (int p = 0; p < P; ++p) {
+        query_model[2 * static_cast<std::size_t>(p)] = query(p, 0) * sx;
+        query_model[2 * static_cast<std::size_t>(p) + 1] = query(p, 1) * sy;
+      }
+      offsets.resize(static_cast<std::size_t>(P) * static_cast<std::size_t>(dit.hidden_size()));
+      net_->embed_points(query_model.data(), P, offsets.data());
+    }
+    const auto model = diffusion::dit_model(dit, y.data(), offsets.empty() ? nullptr : offsets.data(), P);
+    const auto xs = diffusion::sample(model, problem, options.sampler, noise, options.progress);
     std::vector<Tracks> out;
     for (const auto& x : xs) {
       Tracks t(P, dit.horizon(), initial.size());
