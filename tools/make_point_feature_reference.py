@@ -1,10 +1,13 @@
 #!/usr/bin/python3
-"""Writes the PyTorch reference of the point-feature track model (tests/data/nn/point_features_ref.safetensors).
+"""Writes the PyTorch references of the small models' extensions: point features
+(tests/data/nn/point_features_ref.safetensors) and point features with image tokens in context
+(tests/data/nn/context_tokens_ref.safetensors).
 
 Run with Debian's python3-torch:  /usr/bin/python3 tools/make_point_feature_reference.py [--out tests/data/nn]
 
 The model is a small TrackDiT with point features (t2a_reference_model: hidden 32, depth 2, 4 heads, H = 8,
-ResNet18-GN of width 16 pooled to a 2 x 2 grid, point_features layer2,layer3,layer4), every weight from the
+ResNet18-GN of width 16 pooled to a 2 x 2 grid, point_features layer2,layer3,layer4; the second file adds
+context_tokens layer3: 2 x 64 image tokens), every weight from the
 deterministic generator (t2a_reference_model.generated_tensor; names and shapes in the metadata 'weights', the
 model's own metadata in 'model_metadata'), so the file holds only inputs and results:
   initial_image, goal_image  (128, 128, 3) uint8, the model image size (no resize)
@@ -12,7 +15,9 @@ model's own metadata in 'model_metadata'), so the file holds only inputs and res
   z                          (2E) the two encoder embeddings, y (D) = y_embedder(z)
   point_inputs               (P, 2F) the stages' maps of start then goal sampled at the queries
   point_offsets              (P, D) point_embedder(point_inputs), added to the tokens
-  x (C, P), t                one DiT input, and its x_embed (P, D, offsets included), block{i} (P, D), out (2C, P)
+  context                    (K, D) the image tokens (second file only)
+  x (C, P), t                one DiT input, and its x_embed (P, D, offsets included), block{i} (P + K, D),
+                             out (2C, P)
   ddim.initial (C, P), ddim.tracks (P, H, 2)   DDIM-5 (eta 0, x0 clipped) from that initial noise, displacement steps of
                              scale 16, tracks in pixels
 """
@@ -34,8 +39,9 @@ DISPLACEMENT_SCALE = 16.0
 LO, HI = 0.0, 96.0
 
 
-def model_metadata():
-    return {"format": "track2act.dit", "architecture": "DiT-NoPosEmb", "hidden_size": "32", "depth": "2",
+def model_metadata(context):
+    extra = {"context_tokens": context} if context else {}
+    return {**extra, "format": "track2act.dit", "architecture": "DiT-NoPosEmb", "hidden_size": "32", "depth": "2",
             "num_heads": "4", "horizon": "8", "learn_sigma": "true", "num_points": "25", "coord_lo": "0",
             "coord_hi": "96", "has_vision_encoder": "true", "encoder_width": "16", "encoder_pool_grid": "2",
             "track_steps": "displacement", "displacement_scale": "16.0", "point_features": ",".join(STAGES)}
@@ -53,15 +59,9 @@ def images():
     return out
 
 
-def main():
-    here = os.path.dirname(os.path.abspath(__file__))
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", default=os.path.join(here, "..", "tests", "data", "nn"))
-    args = parser.parse_args()
-    torch.set_num_threads(1)
-
+def write_reference(path, context):
     model = ref.TrackDiT(horizon=8, hidden=32, depth=2, num_heads=4, num_points=25, with_vision_encoder=True,
-                         encoder_width=16, encoder_pool_grid=2, point_features=STAGES)
+                         encoder_width=16, encoder_pool_grid=2, point_features=STAGES, context_tokens=context)
     ref.fill_generated(model)
     model.eval()
     img0, img1 = images()
@@ -78,14 +78,15 @@ def main():
     with torch.no_grad():
         z, maps = model.encode_with_maps(planar[0], planar[1])
         inputs = model.point_inputs(maps, query.unsqueeze(0))
-        offsets = model.embed_points(maps, query.unsqueeze(0))
+        extras = model.extras(maps, query.unsqueeze(0))
+        offsets = extras["points"]
         y = model.y_embedder(z)
-        out, inter = model.forward_with_intermediates(x, t, z, offsets)
+        out, inter = model.forward_with_intermediates(x, t, z, **extras)
 
         steps = 5
         d = diff.Diffusion.respaced(diff.linear_betas(1000), f"ddim{steps}")
         initial = torch.randn((1, C, P), generator=g)
-        x_final = diff.ddim_sample(lambda xx, tt: model(xx, tt, z, offsets), d, x[:, :2], initial,
+        x_final = diff.ddim_sample(lambda xx, tt: model(xx, tt, z, **extras), d, x[:, :2], initial,
                                    torch.zeros((steps, 1, C, P)), eta=0.0, clip=True)[0]
     tracks = torch.zeros((P, 8, 2))
     tracks[:, 0] = query
@@ -98,12 +99,23 @@ def main():
                "x_embed": inter["x_embed"][0], "out": out[0], "ddim.initial": initial[0], "ddim.tracks": tracks}
     for i in range(len(model.blocks)):
         tensors[f"block{i}"] = inter[f"block{i}"][0]
+    if context:
+        tensors["context"] = extras["context"][0]
     meta = {"weights": json.dumps([[n, list(p.shape)] for n, p in model.state_dict().items()], separators=(",", ":")),
-            "model_metadata": json.dumps(model_metadata(), separators=(",", ":")), "ddim_steps": str(steps)}
-    path = os.path.join(args.out, "point_features_ref.safetensors")
+            "model_metadata": json.dumps(model_metadata(context), separators=(",", ":")), "ddim_steps": str(steps)}
     ref.write_safetensors(path, tensors, meta)
     print(f"{path}: {os.path.getsize(path)} bytes; max |out| {out.abs().max():.3f}, "
           f"max |offset| {offsets.abs().max():.3f}, track range {tracks.min():.1f}..{tracks.max():.1f} px")
+
+
+def main():
+    here = os.path.dirname(os.path.abspath(__file__))
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", default=os.path.join(here, "..", "tests", "data", "nn"))
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    write_reference(os.path.join(args.out, "point_features_ref.safetensors"), None)
+    write_reference(os.path.join(args.out, "context_tokens_ref.safetensors"), "layer3")
 
 
 if __name__ == "__main__":

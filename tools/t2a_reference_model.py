@@ -10,6 +10,10 @@ Modules carry the exact state_dict names of the reference checkpoints:
   final_layer        adaLN final layer, Linear(D -> 2C)
   point_embedder     (only with point features, metadata point_features) Linear(2 * F -> D) on the start and goal
                      images' encoder maps sampled at each query point, added to that point's token
+  context_embedder   (only with image tokens in context, metadata context_tokens) Linear(C -> D) on every cell of
+  context_pos        one encoder stage's maps of the start and the goal image, plus the fixed 2-D sin-cos table
+  context_type       context_pos (h*w, D) of its cells and a learned (2, D) start/goal embedding: 2 h w extra
+                     tokens after the point tokens; the output is read from the point tokens only
 
 Model input x is (N, C = 2H, P): channel 2*t + k holds coordinate k of step t; tokens are points.
 The output is (N, 2C, P): eps in the first C channels, the variance interpolation value in the last C.
@@ -106,7 +110,8 @@ def modulate(x, shift, scale):
 def timestep_frequency_embedding(t, dim=256, max_period=10000):
     """[cos(t f_i), sin(t f_i)], f_i = exp(-ln(max_period) i / half), all in float32 (cosines first)."""
     half = dim // 2
-    freqs = torch.exp(-math.log(max_period) * torch.arange(start=0, end=half, dtype=torch.float32) / half)
+    freqs = torch.arange(start=0, end=half, dtype=torch.float32, device=t.device)  # on t's device (CUDA too)
+    freqs = torch.exp(-math.log(max_period) * freqs / half)
     args = t[:, None].float() * freqs[None]
     return torch.cat([torch.cos(args), torch.sin(args)], dim=-1)
 
@@ -232,9 +237,14 @@ class TrackDiT(nn.Module):
 
     def __init__(self, horizon=8, hidden=1024, depth=24, num_heads=16, mlp_ratio=4.0, num_points=400,
                  learn_sigma=True, pos_embed=False, with_vision_encoder=True, y_dim=None, encoder_width=64,
-                 encoder_pool_grid=1, point_features=()):
+                 encoder_pool_grid=1, point_features=(), context_tokens=None, image_size=128):
         super().__init__()
         self.point_features = tuple(point_features)
+        self.context_tokens = context_tokens or None
+        if self.context_tokens is not None and self.context_tokens not in ENCODER_STAGES:
+            raise ValueError(f"unknown context token stage '{self.context_tokens}'")
+        if self.context_tokens and not with_vision_encoder:
+            raise ValueError("image tokens in context need the vision encoder")
         for s in self.point_features:
             if s not in ENCODER_STAGES:
                 raise ValueError(f"unknown point feature stage '{s}'")
@@ -262,6 +272,17 @@ class TrackDiT(nn.Module):
         if self.point_features:
             f = sum(stage_channels(s, encoder_width) for s in self.point_features)
             self.point_embedder = nn.Linear(2 * f, hidden)
+        if self.context_tokens:
+            # Stage k (1-based) of the encoder has stride 4 * 2^(k-1): a 128-px image gives 32, 16, 8, 4 cells a side.
+            grid = image_size // (4 * 2 ** ENCODER_STAGES.index(self.context_tokens))
+            self.context_embedder = nn.Linear(stage_channels(self.context_tokens, encoder_width), hidden)
+            table = torch.from_numpy(sincos_pos_embed_2d(hidden, grid)).float()
+            self.context_pos = nn.Parameter(table, requires_grad=False)
+            self.context_type = nn.Parameter(torch.zeros(2, hidden))
+
+    def map_stages(self):
+        """The encoder stages whose maps encode_with_maps keeps."""
+        return tuple(dict.fromkeys(self.point_features + ((self.context_tokens,) if self.context_tokens else ())))
 
     def encode(self, img0, img_goal):
         """(N, 3, 128, 128) float 0..255 each -> y embedding input (N, 1024) = concat(z0, zg)."""
@@ -272,7 +293,7 @@ class TrackDiT(nn.Module):
         a = self.vision_encoder.forward_intermediates(img0)
         b = self.vision_encoder.forward_intermediates(img_goal)
         z = torch.cat([a["embedding"], b["embedding"]], dim=1)
-        return z, [{s: m[s] for s in self.point_features} for m in (a, b)]
+        return z, [{s: m[s] for s in self.map_stages()} for m in (a, b)]
 
     def point_inputs(self, maps, query_px):
         """(N, P, 2 F): the stages' maps of the start then the goal image sampled at query_px (N, P, 2), 128-px."""
@@ -284,14 +305,31 @@ class TrackDiT(nn.Module):
             return None
         return self.point_embedder(self.point_inputs(maps, query_px))
 
+    def embed_context(self, maps):
+        """The image tokens (N, 2 h w, D) of the context stage, start image first (row-major cells), or None."""
+        if not self.context_tokens:
+            return None
+        tokens = []
+        for k, m in enumerate(maps):
+            cells = m[self.context_tokens].flatten(2).transpose(1, 2)  # (N, h w, C), cell = y * w + x
+            tokens.append(self.context_embedder(cells) + self.context_pos + self.context_type[k])
+        return torch.cat(tokens, dim=1)
+
+    def extras(self, maps, query_px):
+        """The per-prediction token inputs of the extensions, as keyword arguments of forward."""
+        return {"points": self.embed_points(maps, query_px), "context": self.embed_context(maps)}
+
     def condition(self, t, z):
         return self.t_embedder(t) + self.y_embedder(z)
 
-    def forward_with_intermediates(self, x, t, z, points=None):
+    def forward_with_intermediates(self, x, t, z, points=None, context=None):
         """x (N, C, P), t (N,) original timestep indices (float), z (N, 1024), points (N, P, D) the token offset of
-        embed_points (point features only) -> (out (N, 2C, P), dict)."""
+        embed_points (point features only), context (N, K, D) the image tokens of embed_context (context tokens
+        only) -> (out (N, 2C, P), dict)."""
         if (points is None) != (not self.point_features):
             raise ValueError("point-feature models need the points' embedding, other models take none")
+        if (context is None) != (not self.context_tokens):
+            raise ValueError("context-token models need the image tokens, other models take none")
         inter = {}
         h = self.x_embedder(x.transpose(1, 2))
         if self.pos_embed is not None:
@@ -299,16 +337,19 @@ class TrackDiT(nn.Module):
         if points is not None:
             h = h + points
         inter["x_embed"] = h
+        num_points = h.shape[1]
+        if context is not None:
+            h = torch.cat([h, context], dim=1)
         c = self.condition(t, z)
         inter["condition"] = c
         for i, block in enumerate(self.blocks):
             h = block(h, c)
             inter[f"block{i}"] = h
-        out = self.final_layer(h, c).transpose(1, 2)
+        out = self.final_layer(h[:, :num_points], c).transpose(1, 2)
         return out, inter
 
-    def forward(self, x, t, z, points=None):
-        return self.forward_with_intermediates(x, t, z, points)[0]
+    def forward(self, x, t, z, points=None, context=None):
+        return self.forward_with_intermediates(x, t, z, points, context)[0]
 
 
 # ---------------------------------------------------------------------------------------------------------------

@@ -1,6 +1,8 @@
-// Point features (metadata point_features, nn/point_features.hpp) against the PyTorch twin
-// (tools/make_point_feature_reference.py -> tests/data/nn/point_features_ref.safetensors): the encoder maps sampled
-// at the queries, the token offsets, every DiT intermediate and a whole DDIM prediction; and bad weights refused.
+// The small models' extensions against the PyTorch twin (tools/make_point_feature_reference.py): point features
+// (metadata point_features, nn/point_features.hpp; tests/data/nn/point_features_ref.safetensors) and point features
+// with image tokens in context (metadata context_tokens; context_tokens_ref.safetensors): the encoder maps sampled
+// at the queries, the token offsets, the image tokens, every DiT intermediate and a whole DDIM prediction; and bad
+// weights refused by name.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -24,17 +26,23 @@ namespace {
 using t2a::io::SafeTensors;
 using t2a::io::SafeTensorsWriter;
 
-const SafeTensors& reference() {
-  static const SafeTensors ref = SafeTensors::open(t2a_test::nn_data("point_features_ref.safetensors"));
-  return ref;
+const char* const kPointFeatures = "point_features_ref.safetensors";
+const char* const kContextTokens = "context_tokens_ref.safetensors";
+
+const SafeTensors& reference(const std::string& name = kPointFeatures) {
+  static std::map<std::string, SafeTensors> refs;
+  auto it = refs.find(name);
+  if (it == refs.end()) it = refs.emplace(name, SafeTensors::open(t2a_test::nn_data(name))).first;
+  return it->second;
 }
 
-// The reference model's weights (generated) and metadata, with metadata entries replaced or (value "") removed.
-SafeTensorsWriter model_writer(const std::map<std::string, std::string>& changes = {}) {
+// A reference model's weights (generated) and metadata, with metadata entries replaced or (value "") removed.
+SafeTensorsWriter model_writer(const std::map<std::string, std::string>& changes = {},
+                               const std::string& name = kPointFeatures) {
   SafeTensorsWriter w;
-  t2a_test::add_generated_weights(reference(), w);
+  t2a_test::add_generated_weights(reference(name), w);
   std::map<std::string, std::string> meta =
-      nlohmann::json::parse(reference().metadata_or("model_metadata", "{}")).get<std::map<std::string, std::string>>();
+      nlohmann::json::parse(reference(name).metadata_or("model_metadata", "{}")).get<std::map<std::string, std::string>>();
   for (const auto& [k, v] : changes) {
     if (v.empty()) {
       meta.erase(k);
@@ -46,17 +54,14 @@ SafeTensorsWriter model_writer(const std::map<std::string, std::string>& changes
   return w;
 }
 
-std::string model_path() {
-  static const std::string path = [] {
-    const std::string p = t2a_test::temp_dir() + "/point_features.safetensors";
-    model_writer().write(p);
-    return p;
-  }();
-  return path;
+std::string model_path(const std::string& name = kPointFeatures) {
+  const std::string p = t2a_test::temp_dir() + "/model_" + name;
+  model_writer({}, name).write(p);
+  return p;
 }
 
 std::vector<float> planar(const std::string& name) {
-  const auto v = reference().to_float(name);  // (128, 128, 3)
+  const auto v = reference().to_float(name);  // (128, 128, 3), the same images in both files
   std::vector<float> out(v.size());
   for (std::size_t p = 0; p < 128 * 128; ++p) {
     for (std::size_t c = 0; c < 3; ++c) out[c * 128 * 128 + p] = v[p * 3 + c];
@@ -71,52 +76,77 @@ t2a::io::Image image(const std::string& name) {
   return im;
 }
 
-TEST(PointFeatures, EveryIntermediateMatchesPyTorch) {
-  const auto& ref = reference();
-  const auto file = SafeTensors::open(model_path());
+void expect_intermediates_match(const std::string& name) {
+  const auto& ref = reference(name);
+  const std::string tag = name.substr(0, name.find("_ref"));
+  const auto file = SafeTensors::open(model_path(name));
   t2a::nn::DiTOptions o;
   o.num_threads = 1;
   auto net = t2a::nn::TrackNetwork::load(file, o);
   ASSERT_TRUE(net.has_point_features());
+  ASSERT_EQ(net.has_context_tokens(), ref.contains("context"));
   ASSERT_EQ(net.point_feature_stages(), (std::vector<int>{1, 2, 3}));
   const auto a = planar("initial_image"), b = planar("goal_image");
   const int d = net.dit().hidden_size();
   std::vector<float> y(static_cast<std::size_t>(d));
   net.encode(a.data(), b.data(), 128, 128, y.data());
-  t2a_test::expect_parity("point_features.y", y.data(), ref.to_float("y"));
+  t2a_test::expect_parity(tag + ".y", y.data(), ref.to_float("y"));
 
   const auto query = ref.to_float("query");
   const int p = static_cast<int>(query.size() / 2);
   const auto expected_inputs = ref.to_float("point_inputs");
   std::vector<float> inputs(expected_inputs.size());
   net.point_inputs_rows(query.data(), p, inputs.data());
-  t2a_test::expect_parity("point_features.inputs", inputs.data(), expected_inputs);
+  t2a_test::expect_parity(tag + ".inputs", inputs.data(), expected_inputs);
   std::vector<float> offsets(static_cast<std::size_t>(p) * static_cast<std::size_t>(d));
   net.embed_points(query.data(), p, offsets.data());
-  t2a_test::expect_parity("point_features.offsets", offsets.data(), ref.to_float("point_offsets"));
+  t2a_test::expect_parity(tag + ".offsets", offsets.data(), ref.to_float("point_offsets"));
+
+  t2a::nn::TokenInputs extra;
+  extra.point_offsets = offsets.data();
+  std::vector<float> context;
+  if (net.has_context_tokens()) {
+    ASSERT_EQ(net.context_token_count(), 128);  // 8 x 8 layer3 cells of each image
+    context.resize(static_cast<std::size_t>(net.context_token_count()) * static_cast<std::size_t>(d));
+    net.embed_context(context.data());
+    t2a_test::expect_parity(tag + ".context", context.data(), ref.to_float("context"));
+    extra.context = context.data();
+    extra.context_tokens = net.context_token_count();
+  }
 
   std::vector<float> c(static_cast<std::size_t>(d));
   net.dit().condition(ref.to_float("t")[0], y.data(), c.data());
   std::vector<float> out(static_cast<std::size_t>(net.dit().out_channels()) * static_cast<std::size_t>(p));
   t2a::nn::DiTTrace trace;
   const auto x = ref.to_float("x");
-  net.dit().forward(x.data(), p, c.data(), out.data(), &trace, offsets.data());
-  t2a_test::expect_parity("point_features.x_embed", trace.x_embed.data(), ref.to_float("x_embed"));
+  net.dit().forward(x.data(), p, c.data(), out.data(), &trace, extra);
+  t2a_test::expect_parity(tag + ".x_embed", trace.x_embed.data(), ref.to_float("x_embed"));
   for (int i = 0; i < net.dit().depth(); ++i) {
-    t2a_test::expect_parity("point_features.block" + std::to_string(i), trace.blocks[static_cast<std::size_t>(i)].data(),
+    t2a_test::expect_parity(tag + ".block" + std::to_string(i), trace.blocks[static_cast<std::size_t>(i)].data(),
                             ref.to_float("block" + std::to_string(i)));
   }
-  t2a_test::expect_parity("point_features.out", out.data(), ref.to_float("out"));
+  t2a_test::expect_parity(tag + ".out", out.data(), ref.to_float("out"));
 
-  // Without the offsets the output differs: the features reach the tokens.
+  // Without the offsets (or the image tokens) the output differs: the extensions reach the point tokens.
   std::vector<float> plain(out.size());
-  net.dit().forward(x.data(), p, c.data(), plain.data());
+  t2a::nn::TokenInputs without_offsets = extra;
+  without_offsets.point_offsets = nullptr;
+  net.dit().forward(x.data(), p, c.data(), plain.data(), nullptr, without_offsets);
   EXPECT_GT(t2a_test::relative_error(plain.data(), ref.to_float("out")), 1e-2);
+  if (net.has_context_tokens()) {
+    t2a::nn::TokenInputs without_context;
+    without_context.point_offsets = offsets.data();
+    net.dit().forward(x.data(), p, c.data(), plain.data(), nullptr, without_context);
+    EXPECT_GT(t2a_test::relative_error(plain.data(), ref.to_float("out")), 1e-2);
+  }
 }
 
-TEST(PointFeatures, ThePredictorMatchesAPyTorchDdimRun) {
-  const auto& ref = reference();
-  auto predictor = t2a::predict::TrackPredictor::load(model_path(), 1);
+TEST(PointFeatures, EveryIntermediateMatchesPyTorch) { expect_intermediates_match(kPointFeatures); }
+TEST(ContextTokens, EveryIntermediateMatchesPyTorch) { expect_intermediates_match(kContextTokens); }
+
+void expect_prediction_matches(const std::string& name) {
+  const auto& ref = reference(name);
+  auto predictor = t2a::predict::TrackPredictor::load(model_path(name), 1);
   ASSERT_TRUE(predictor.network().has_point_features());
   const auto q = ref.to_float("query");
   t2a::Points2f query(static_cast<Eigen::Index>(q.size() / 2), 2);
@@ -140,9 +170,12 @@ TEST(PointFeatures, ThePredictorMatchesAPyTorchDdimRun) {
   for (std::size_t i = 0; i < expected.size(); ++i) {
     worst = std::max(worst, static_cast<double>(std::abs(tracks.data()[i] - expected[i])));
   }
-  std::printf("[ point features ] images -> tracks (DDIM-%d): max |C++ - PyTorch| = %.5f px\n", steps, worst);
+  std::printf("[ %s ] images -> tracks (DDIM-%d): max |C++ - PyTorch| = %.5f px\n", name.c_str(), steps, worst);
   EXPECT_LT(worst, 0.01);
 }
+
+TEST(PointFeatures, ThePredictorMatchesAPyTorchDdimRun) { expect_prediction_matches(kPointFeatures); }
+TEST(ContextTokens, ThePredictorMatchesAPyTorchDdimRun) { expect_prediction_matches(kContextTokens); }
 
 template <class E>
 std::string load_error(const SafeTensorsWriter& w) {
@@ -182,14 +215,48 @@ TEST(PointFeatures, BadWeightsAreRefusedByName) {
   EXPECT_NE(load_error<t2a::NotFoundError>(w).find("point_embedder.weight"), std::string::npos);
 }
 
+TEST(ContextTokens, BadWeightsAreRefusedByName) {
+  const auto with = [](const std::string& value) { return model_writer({{"context_tokens", value}}, kContextTokens); };
+  EXPECT_NE(load_error<t2a::FormatError>(with("layer9")).find("'layer9'"), std::string::npos);
+  EXPECT_NE(load_error<t2a::FormatError>(with("layer2,layer3")).find("context_tokens"), std::string::npos);
+  // The image-token tensors without the metadata that says which stage they embed.
+  EXPECT_NE(load_error<t2a::FormatError>(model_writer({{"context_tokens", ""}}, kContextTokens)).find("context_"),
+            std::string::npos);
+  // Another stage than the one trained: context_embedder's shape disagrees, named.
+  EXPECT_NE(load_error<t2a::ShapeError>(with("layer4")).find("context_embedder.weight"), std::string::npos);
+}
+
+TEST(ContextTokens, AnImageOfAnotherSizeIsRefusedByName) {
+  const auto file = SafeTensors::open(model_path(kContextTokens));
+  t2a::nn::DiTOptions o;
+  o.num_threads = 1;
+  auto net = t2a::nn::TrackNetwork::load(file, o);
+  const std::vector<float> image(3 * 96 * 96, 100.f);
+  std::vector<float> y(static_cast<std::size_t>(net.dit().hidden_size()));
+  net.encode(image.data(), image.data(), 96, 96, y.data());  // layer3: 6 x 6 cells, trained on 8 x 8
+  std::vector<float> tokens(static_cast<std::size_t>(net.context_token_count()) * y.size());
+  try {
+    net.embed_context(tokens.data());
+    ADD_FAILURE() << "a 6x6 map was accepted";
+  } catch (const t2a::ShapeError& e) {
+    EXPECT_NE(std::string(e.what()).find("context_pos"), std::string::npos) << e.what();
+  }
+}
+
 TEST(PointFeatures, TheSamplerRefusesAnOffsetOfOtherPoints) {
   auto predictor = t2a::predict::TrackPredictor::load(model_path(), 1);
   std::vector<float> y(static_cast<std::size_t>(predictor.network().dit().hidden_size()));
   std::vector<float> offset(3 * y.size());
-  const auto model = t2a::diffusion::dit_model(predictor.network().dit(), y.data(), offset.data(), 3);
+  t2a::nn::TokenInputs extra;
+  extra.point_offsets = offset.data();
+  const auto model = t2a::diffusion::dit_model(predictor.network().dit(), y.data(), extra, 3);
   std::vector<float> x(16 * 4), out(32 * 4);
   EXPECT_THROW(model(10.f, 1, 4, x.data(), out.data()), t2a::ShapeError);
-  EXPECT_THROW(t2a::diffusion::dit_model(predictor.network().dit(), y.data(), offset.data(), 0), t2a::InvalidArgument);
+  EXPECT_THROW(t2a::diffusion::dit_model(predictor.network().dit(), y.data(), extra, 0), t2a::InvalidArgument);
+  t2a::nn::TokenInputs count_without_values;
+  count_without_values.context_tokens = 4;
+  EXPECT_THROW(t2a::diffusion::dit_model(predictor.network().dit(), y.data(), count_without_values),
+               t2a::InvalidArgument);
 }
 
 TEST(PointFeatures, SamplingClampsToTheMapAndInterpolatesCellCentres) {

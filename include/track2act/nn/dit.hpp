@@ -6,8 +6,9 @@
 // adaLN_modulation.1}. Depth and hidden size come from the weights, the head count from metadata or an option.
 // The forward takes the condition c = t_emb(t) + y_embedder(concat(z0, zg)) separately: encode the images once per
 // prediction, then call forward once per sampling step. After the first forward at a given P nothing is allocated.
-// An optional token offset (P, D) is added to every token after x_embedder: the point features of the small models
-// (nn/point_features.hpp), computed once per prediction.
+// The small models' extensions add TokenInputs, computed once per prediction (TrackNetwork): an offset (P, D) on
+// every point token after x_embedder (point features) and K image tokens (K, D) after the points, which go through
+// every block (in-context conditioning); the output is read from the point tokens only.
 #pragma once
 
 #include <algorithm>
@@ -50,10 +51,17 @@ inline void timestep_frequency_embedding(float t, int dim, float* out) {
   }
 }
 
+// What the extensions add to one forward (null / 0: the reference architecture). Row-major, hidden size D wide.
+struct TokenInputs {
+  const float* point_offsets = nullptr;  // (P, D), added to the point tokens
+  const float* context = nullptr;        // (K, D), appended after the point tokens
+  int context_tokens = 0;                // K
+};
+
 // Intermediates of one forward, for tests and debugging (copies; the normal forward does not make them).
 struct DiTTrace {
   MatrixRowF x_embed;              // (P, D) after x_embedder (+ pos_embed)
-  std::vector<MatrixRowF> blocks;  // (P, D) after every block
+  std::vector<MatrixRowF> blocks;  // (P + K, D) after every block (K context tokens after the points)
 };
 
 class DiT {
@@ -145,11 +153,13 @@ class DiT {
     for (int j = 0; j < hidden_; ++j) c[j] += y[j];
   }
 
-  // out (out_channels, P) = DiT(x (C, P), c (D)); `token_offset` (P, D) row-major, when given, is added to the
-  // tokens after x_embedder (and pos_embed).
+  // out (out_channels, P) = DiT(x (C, P), c (D)), with the extensions' token inputs when given.
   void forward(const float* x, int p, const float* c, float* out, DiTTrace* trace = nullptr,
-               const float* token_offset = nullptr) {
+               const TokenInputs& extra = {}) {
     if (p <= 0) throw InvalidArgument("DiT::forward: " + std::to_string(p) + " points");
+    if (extra.context_tokens < 0 || (extra.context_tokens > 0) != (extra.context != nullptr)) {
+      throw InvalidArgument("DiT::forward: context tokens need both their values and their count");
+    }
     if (has_pos_embed() && p != pos_points_) {
       throw ShapeError("DiT::forward: " + std::to_string(p) + " points, but pos_embed was trained for " +
                        std::to_string(pos_points_));
@@ -158,8 +168,9 @@ class DiT {
     const int d = hidden_;
     const std::size_t ds = static_cast<std::size_t>(d);
     const std::size_t ps = static_cast<std::size_t>(p);
-    float* xs = x_.reserve(ps * ds);
-    float* a = a_.reserve(packed_a_size(p, std::max(d, in_channels_)));
+    const int rows = p + extra.context_tokens;
+    float* xs = x_.reserve(static_cast<std::size_t>(rows) * ds);
+    float* a = a_.reserve(packed_a_size(rows, std::max(d, in_channels_)));
     float* sc = silu_c_.reserve(ds);
     float* mod = mod_.reserve(2 * ds);
     float* tokens = tokens_.reserve(ps * static_cast<std::size_t>(in_channels_));
@@ -184,8 +195,8 @@ class DiT {
           const float* pr = pos + i * ds + static_cast<std::size_t>(j0);
           for (int q = 0; q < cols; ++q) dst[q] += pr[q];
         }
-        if (token_offset) {
-          const float* off = token_offset + i * ds + static_cast<std::size_t>(j0);
+        if (extra.point_offsets) {
+          const float* off = extra.point_offsets + i * ds + static_cast<std::size_t>(j0);
           for (int q = 0; q < cols; ++q) dst[q] += off[q];
         }
       }
@@ -193,10 +204,13 @@ class DiT {
     if (trace) {
       trace->x_embed = Eigen::Map<const MatrixRowF>(xs, p, d);
     }
+    if (extra.context_tokens > 0) {
+      std::copy(extra.context, extra.context + static_cast<std::size_t>(extra.context_tokens) * ds, xs + ps * ds);
+    }
 
     std::copy(c, c + d, sc);
     silu_inplace(sc, ds);
-    blocks_.forward(xs, p, sc, pool, trace ? &trace->blocks : nullptr);
+    blocks_.forward(xs, rows, sc, pool, trace ? &trace->blocks : nullptr);
 
     // Final layer: linear(modulate(norm_final(x), shift, scale)), written transposed to (out_channels, P).
     final_ada_.forward_vector(sc, mod, pool);
@@ -212,11 +226,11 @@ class DiT {
     }, pool);
   }
 
-  // Convenience: out = DiT(x, t_embedder(t) + y), with the optional token offset (P, D).
-  void forward(const float* x, int p, float t, const float* y, float* out, const float* token_offset = nullptr) {
+  // Convenience: out = DiT(x, t_embedder(t) + y), with the extensions' token inputs when given.
+  void forward(const float* x, int p, float t, const float* y, float* out, const TokenInputs& extra = {}) {
     float* c = cond_.reserve(static_cast<std::size_t>(hidden_));
     condition(t, y, c);
-    forward(x, p, c, out, nullptr, token_offset);
+    forward(x, p, c, out, nullptr, extra);
   }
 
   // Floating-point operations of one forward at P points (multiply-adds count 2), for benchmarks.

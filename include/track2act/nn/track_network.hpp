@@ -1,8 +1,11 @@
 // The whole track-prediction network of one checkpoint: the ResNet18-GN encoder (`vision_encoder.*`) and the DiT,
 // loaded from one safetensors file (tools/convert_checkpoint.py) with every tensor accounted for.
 // Use: y = encode(I0, G) once per prediction, then forward(x, t, y) once per sampling step.
-// Weights whose metadata names point_features (nn/point_features.hpp) also hold `point_embedder`: then encode keeps
-// the named encoder maps of both images and embed_points(queries) gives the token offsets forward adds.
+// The small models' extensions, declared in the metadata: point_features (nn/point_features.hpp) adds
+// `point_embedder`, and encode keeps the named encoder maps of both images so that embed_points(queries) gives the
+// point tokens' offsets; context_tokens = one stage adds `context_embedder` (D, C), `context_pos` (h w, D) and
+// `context_type` (2, D), and embed_context gives 2 h w image tokens (start image first, cell = y w + x):
+// context_embedder(map cell) + context_pos[cell] + context_type[image], which the DiT appends after the points.
 #pragma once
 
 #include <cstddef>
@@ -41,6 +44,7 @@ class TrackNetwork {
       net.encoder_.set_pool_grid(g);
     }
     net.load_point_features(store, options.prefix);
+    net.load_context_tokens(store, options.prefix);
     store.check_all_used(options.allow_extra_tensors, "the Track2Act network");
     if (net.has_encoder_ && net.dit_.label_size() != 2 * net.encoder_.embedding_size()) {
       throw ShapeError(file.source() + ": y_embedder takes " + std::to_string(net.dit_.label_size()) +
@@ -51,6 +55,8 @@ class TrackNetwork {
 
   bool has_encoder() const { return has_encoder_; }
   bool has_point_features() const { return !point_stages_.empty(); }
+  bool has_context_tokens() const { return context_stage_ >= 0; }
+  int context_token_count() const { return 2 * context_cells_; }  // K: start and goal image cells
   const std::vector<int>& point_feature_stages() const { return point_stages_; }  // 0..3 = layer1..layer4
   ResNet18GN& encoder() { return encoder_; }
   DiT& dit() { return dit_; }
@@ -60,11 +66,10 @@ class TrackNetwork {
     if (!has_encoder_) throw NotFoundError("TrackNetwork::encode: the weights hold no 'vision_encoder' tensors");
     const std::size_t e = static_cast<std::size_t>(encoder_.embedding_size());
     z_.resize(2 * e);
-    StageMaps* keep0 = has_point_features() ? &maps_[0] : nullptr;
-    StageMaps* keep1 = has_point_features() ? &maps_[1] : nullptr;
-    encoder_.forward(image0_chw, h, w, z_.data(), nullptr, keep0);
-    encoder_.forward(goal_chw, h, w, z_.data() + e, nullptr, keep1);
-    encoded_size_ = has_point_features() ? h : 0;
+    const bool keep = has_point_features() || has_context_tokens();
+    encoder_.forward(image0_chw, h, w, z_.data(), nullptr, keep ? &maps_[0] : nullptr);
+    encoder_.forward(goal_chw, h, w, z_.data() + e, nullptr, keep ? &maps_[1] : nullptr);
+    encoded_size_ = keep ? h : 0;
     encoded_width_ = w;
     dit_.embed_label(z_.data(), y);
   }
@@ -86,6 +91,28 @@ class TrackNetwork {
     point_embedder_.forward(in, p, offset, scratch, dit_.thread_pool().get());
   }
 
+  // Context tokens: the image tokens (context_token_count(), D) row-major of the last encode()'s images.
+  void embed_context(float* tokens) {
+    if (!has_context_tokens()) throw InvalidArgument("TrackNetwork::embed_context: the weights have no context tokens");
+    if (encoded_size_ == 0) throw InvalidArgument("TrackNetwork::embed_context: call encode() first");
+    const std::size_t d = static_cast<std::size_t>(dit_.hidden_size());
+    const std::size_t cells = static_cast<std::size_t>(context_cells_);
+    for (std::size_t k = 0; k < 2; ++k) {
+      const StageMap& m = maps_[k].maps[static_cast<std::size_t>(context_stage_)];
+      if (static_cast<std::size_t>(m.height) * static_cast<std::size_t>(m.width) != cells) {
+        throw ShapeError("TrackNetwork::embed_context: context_pos holds " + std::to_string(cells) +
+                         " cells, the image gives a " + std::to_string(m.width) + "x" + std::to_string(m.height) +
+                         " map (the model was trained on other image sizes)");
+      }
+      float* out = tokens + k * cells * d;
+      float* scratch = context_scratch_.reserve(packed_a_size(static_cast<int>(cells), m.channels));
+      context_embedder_.forward(m.values.data(), static_cast<int>(cells), out, scratch, dit_.thread_pool().get());
+      for (std::size_t i = 0; i < cells; ++i) {
+        for (std::size_t j = 0; j < d; ++j) out[i * d + j] += context_pos_[i * d + j] + context_type_[k * d + j];
+      }
+    }
+  }
+
   // The point embedder's inputs (P, 2F): row p = [start maps, goal maps] sampled at point p (for tests).
   void point_inputs_rows(const float* query_xy, int p, float* rows) const {
     const std::size_t f = static_cast<std::size_t>(point_embedder_.in_features());
@@ -102,9 +129,10 @@ class TrackNetwork {
     }
   }
 
-  // out (out_channels, P) = DiT(x (2H, P), t_embedder(t) + y), plus the token offset of embed_points when given.
-  void forward(const float* x, int p, float t, const float* y, float* out, const float* token_offset = nullptr) {
-    dit_.forward(x, p, t, y, out, token_offset);
+  // out (out_channels, P) = DiT(x (2H, P), t_embedder(t) + y), with the extensions' token inputs (embed_points,
+  // embed_context) when the weights have them.
+  void forward(const float* x, int p, float t, const float* y, float* out, const TokenInputs& extra = {}) {
+    dit_.forward(x, p, t, y, out, extra);
   }
 
  private:
@@ -132,12 +160,51 @@ class TrackNetwork {
     point_embedder_.load(store, name, 2 * f, dit_.hidden_size());
   }
 
+  // Metadata context_tokens -> the stage whose maps become tokens, `context_embedder`, `context_pos`, `context_type`.
+  void load_context_tokens(WeightStore& store, const std::string& prefix) {
+    const io::SafeTensors& file = store.file();
+    const std::string text = file.metadata_or("context_tokens", "");
+    const std::string embedder = prefix + "context_embedder";
+    if (text.empty() || text == "none") {
+      for (const std::string& name : {embedder + ".weight", prefix + "context_pos", prefix + "context_type"}) {
+        if (store.contains(name)) {
+          throw FormatError(file.source() + ": tensor '" + name + "' but no metadata context_tokens naming the "
+                                            "encoder stage whose maps become tokens");
+        }
+      }
+      return;
+    }
+    const std::vector<int> stage = parse_point_feature_stages(text, file.source());
+    if (stage.size() != 1) {
+      throw FormatError(file.source() + ": metadata context_tokens is '" + text + "', expected one of layer1..layer4");
+    }
+    if (!has_encoder_) throw FormatError(file.source() + ": metadata context_tokens needs the 'vision_encoder' tensors");
+    context_stage_ = stage[0];
+    maps_[0].wanted[static_cast<std::size_t>(context_stage_)] = true;
+    maps_[1].wanted[static_cast<std::size_t>(context_stage_)] = true;
+    const int d = dit_.hidden_size();
+    context_embedder_.load(store, embedder, encoder_.width() << context_stage_, d);
+    const auto& pos = store.shape(prefix + "context_pos");
+    if (pos.size() != 2 || pos[0] < 1 || pos[0] > 65536 || pos[1] != d) {
+      throw ShapeError(file.source() + ": tensor '" + prefix + "context_pos' has shape " + io::shape_string(pos) +
+                       ", expected (cells, " + std::to_string(d) + ")");
+    }
+    context_cells_ = static_cast<int>(pos[0]);
+    context_pos_ = store.take(prefix + "context_pos", {context_cells_, d});
+    context_type_ = store.take(prefix + "context_type", {2, d});
+  }
+
   ResNet18GN encoder_;
   DiT dit_;
   bool has_encoder_ = false;
   std::vector<float> z_;
   std::vector<int> point_stages_;
   Linear point_embedder_;
+  int context_stage_ = -1;
+  int context_cells_ = 0;
+  Linear context_embedder_;
+  std::vector<float> context_pos_, context_type_;
+  FloatBuffer context_scratch_;
   StageMaps maps_[2];  // start, goal
   int encoded_size_ = 0;
   int encoded_width_ = 0;

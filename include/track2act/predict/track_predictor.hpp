@@ -9,7 +9,8 @@
 // says track_steps = displacement (this library's small models, tools/train_tracks.py --targets displacement), the
 // displacement from the query point in 128-px pixels divided by displacement_scale, so a static point is 0.
 // Weights with point features (metadata point_features, nn/point_features.hpp) also get every query's local image
-// features from the two encoded images, as token offsets computed once per prediction.
+// features from the two encoded images, as token offsets, and weights with context tokens (metadata
+// context_tokens) the images' cells as extra tokens (nn/track_network.hpp); both computed once per prediction.
 #pragma once
 
 #include <track2act/core/error.hpp>
@@ -152,7 +153,14 @@ class TrackPredictor {
     }
     const diffusion::NoiseFn noise =
         options.noise ? options.noise : diffusion::seeded_noise(options.seed, problem.channels, P);
-    std::vector<float> offsets;
+    std::vector<float> offsets, context;
+    nn::TokenInputs extra;
+    if (net_->has_context_tokens()) {
+      context.resize(static_cast<std::size_t>(net_->context_token_count()) * static_cast<std::size_t>(dit.hidden_size()));
+      net_->embed_context(context.data());
+      extra.context = context.data();
+      extra.context_tokens = net_->context_token_count();
+    }
     if (net_->has_point_features()) {
       std::vector<float> query_model(2 * static_cast<std::size_t>(P));
       for (int p = 0; p < P; ++p) {
@@ -161,8 +169,9 @@ class TrackPredictor {
       }
       offsets.resize(static_cast<std::size_t>(P) * static_cast<std::size_t>(dit.hidden_size()));
       net_->embed_points(query_model.data(), P, offsets.data());
+      extra.point_offsets = offsets.data();
     }
-    const auto model = diffusion::dit_model(dit, y.data(), offsets.empty() ? nullptr : offsets.data(), P);
+    const auto model = diffusion::dit_model(dit, y.data(), extra, P);
     const auto xs = diffusion::sample(model, problem, options.sampler, noise, options.progress);
     std::vector<Tracks> out;
     for (const auto& x : xs) {
