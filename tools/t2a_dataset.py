@@ -10,6 +10,10 @@ and safetensors shards (8-byte little-endian header length, JSON header, data):
   demo shard:  images U8 (E,T,128,128,3), goal U8 (E,128,128,3), tracks F32 (E,400,8,2) (128-px pixels),
                plan F32 (E,T,10) plan tokens, action F32 (E,T,7), residual F32 (E,T,7), length I32 (E,)
 Shards are read whole into memory (numpy, images stay uint8) and concatenated; no extra packages.
+A dataset that disagrees with itself is refused with a DatasetError naming the file (and the tensor): a manifest
+that is not JSON or lacks format / version / the shard list, a listed shard that is missing or truncated, tensors
+missing or of the wrong dtype, shapes whose sizes disagree (the count N or E across a shard's tensors and with the
+manifest entry's samples / episodes; P, H, T across shards and with the manifest's points / horizon / demo_steps).
 
   /usr/bin/python3 tools/t2a_dataset.py --synthetic /tmp/t2a_synth   # writes a small synthetic dataset
   /usr/bin/python3 tools/t2a_dataset.py --info DATASET               # prints what a dataset holds
@@ -32,29 +36,48 @@ class DatasetError(Exception):
 
 
 def read_safetensors(path):
-    """-> (dict name -> numpy array (owning its memory), metadata dict)."""
-    with open(path, "rb") as f:
-        raw = f.read()
+    """-> (dict name -> numpy array (read-only, over the file's bytes), metadata dict). A file that is short, whose
+    header is not a safetensors header, or whose tensors lie outside its data is refused, naming the file."""
+    try:
+        with open(path, "rb") as f:
+            raw = f.read()
+    except OSError as e:
+        raise DatasetError(f"{path}: cannot read: {e.strerror}") from None
     if len(raw) < 8:
-        raise DatasetError(f"{path}: too short for a safetensors file")
+        raise DatasetError(f"{path}: {len(raw)} bytes, too short for a safetensors file (truncated?)")
     (n,) = struct.unpack("<Q", raw[:8])
     if 8 + n > len(raw):
-        raise DatasetError(f"{path}: header length {n} exceeds the file size {len(raw)}")
-    header = json.loads(raw[8:8 + n].decode("utf-8"))
+        raise DatasetError(f"{path}: header length {n} exceeds the file size {len(raw)} (truncated?)")
+    try:
+        header = json.loads(raw[8:8 + n].decode("utf-8"))
+    except ValueError as e:  # UnicodeDecodeError and JSONDecodeError are ValueErrors
+        raise DatasetError(f"{path}: the header is not valid JSON ({e})") from None
+    if not isinstance(header, dict):
+        raise DatasetError(f"{path}: the header is not a JSON object")
     meta = header.pop("__metadata__", {}) or {}
-    base = 8 + n
-    out = {}
-    for name, info in header.items():
+    return {name: _tensor(path, name, info, raw, 8 + n) for name, info in header.items()}, meta
+
+
+def _tensor(path, name, info, raw, base):
+    """One header entry -> the array it describes in raw, whose data section starts at byte `base`."""
+    try:
         dt = _NP.get(info["dtype"])
-        if dt is None:
-            raise DatasetError(f"{path}: tensor '{name}' has unsupported dtype {info['dtype']}")
-        a, b = info["data_offsets"]
         shape = tuple(int(d) for d in info["shape"])
-        count = int(np.prod(shape)) if shape else 1
-        if b - a != count * np.dtype(dt).itemsize or base + b > len(raw):
-            raise DatasetError(f"{path}: tensor '{name}' has inconsistent offsets {a}..{b} for shape {shape}")
-        out[name] = np.frombuffer(raw, dtype=dt, count=count, offset=base + a).reshape(shape)
-    return out, meta
+        a, b = (int(o) for o in info["data_offsets"])
+    except (KeyError, TypeError, ValueError):
+        raise DatasetError(f"{path}: tensor '{name}' has a malformed header entry {info!r}") from None
+    if dt is None:
+        raise DatasetError(f"{path}: tensor '{name}' has unsupported dtype {info['dtype']}")
+    if any(d < 0 for d in shape):
+        raise DatasetError(f"{path}: tensor '{name}' has a negative dimension in shape {shape}")
+    count = int(np.prod(shape)) if shape else 1
+    if not 0 <= a <= b or b - a != count * np.dtype(dt).itemsize:
+        raise DatasetError(f"{path}: tensor '{name}' has inconsistent offsets {a}..{b} for shape {shape} "
+                           f"{info['dtype']}")
+    if base + b > len(raw):
+        raise DatasetError(f"{path}: tensor '{name}' ends at data byte {b}, past the file's {len(raw) - base} "
+                           f"data bytes (truncated?)")
+    return np.frombuffer(raw, dtype=dt, count=count, offset=base + a).reshape(shape)
 
 
 def write_safetensors_np(path, tensors, metadata=None):
@@ -82,73 +105,121 @@ def read_manifest(folder):
     path = os.path.join(folder, "manifest.json")
     if not os.path.isfile(path):
         raise DatasetError(f"{folder}: no manifest.json (not a track2act dataset folder)")
-    with open(path) as f:
-        m = json.load(f)
+    try:
+        with open(path, "rb") as f:
+            m = json.loads(f.read().decode("utf-8"))
+    except OSError as e:
+        raise DatasetError(f"{path}: cannot read: {e.strerror}") from None
+    except ValueError as e:
+        raise DatasetError(f"{path}: not valid JSON ({e})") from None
+    if not isinstance(m, dict):
+        raise DatasetError(f"{path}: not a JSON object")
     if m.get("format") != "track2act.dataset":
         raise DatasetError(f"{path}: format is {m.get('format')!r}, expected 'track2act.dataset'")
-    if int(m.get("version", 0)) != 1:
+    if m.get("version") != 1:
         raise DatasetError(f"{path}: version {m.get('version')!r}, this reader knows version 1")
     return m
 
 
-def _check(name, arr, shape_tail, dtype, path):
-    if arr is None:
-        raise DatasetError(f"{path}: missing tensor '{name}'")
-    if arr.dtype != dtype:
-        raise DatasetError(f"{path}: tensor '{name}' is {arr.dtype}, expected {np.dtype(dtype)}")
-    if tuple(arr.shape[1:len(shape_tail) + 1]) != tuple(shape_tail) and shape_tail:
-        raise DatasetError(f"{path}: tensor '{name}' has shape {arr.shape}, expected (N, {shape_tail})")
+def _count(value):
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
+
+
+def _shard_entries(folder, m, key, count_key):
+    """The manifest's list `key` -> [(shard path, count)]; each entry must name an existing file and a count."""
+    where = os.path.join(folder, "manifest.json")
+    entries = m.get(key)
+    if not isinstance(entries, list):
+        raise DatasetError(f"{where}: no '{key}' list")
+    if not entries:
+        raise DatasetError(f"{where}: lists no shards under '{key}'")
+    out = []
+    for i, e in enumerate(entries):
+        if not (isinstance(e, dict) and isinstance(e.get("file"), str) and e["file"] and _count(e.get(count_key))):
+            raise DatasetError(f"{where}: {key}[{i}] is {e!r}, expected {{\"file\": NAME, \"{count_key}\": COUNT}}")
+        path = os.path.join(folder, e["file"])
+        if not os.path.isfile(path):
+            raise DatasetError(f"{path}: missing (listed in {where})")
+        out.append((path, e[count_key]))
+    return out
+
+
+def _dims_text(dims):
+    return "(" + ", ".join(str(d) for d in dims) + ")"
+
+
+def check_tensors(path, tensors, spec, known, optional=()):
+    """Checks a shard's tensors against spec {name: (dtype, dims)}, dims being ints or size names ("N", "P", ...)
+    that must agree across the tensors. `known` {size name: (size, where it was stated)} holds sizes fixed
+    before this shard (by the manifest or an earlier shard). -> {size name: size} of this shard."""
+    sizes = {k: v for k, (v, _) in known.items()}
+    source = {k: s for k, (_, s) in known.items()}
+    for name, (dtype, dims) in spec.items():
+        arr = tensors.get(name)
+        if arr is None:
+            if name in optional:
+                continue
+            raise DatasetError(f"{path}: missing tensor '{name}'")
+        if arr.dtype != dtype:
+            raise DatasetError(f"{path}: tensor '{name}' is {arr.dtype}, expected {np.dtype(dtype)}")
+        if arr.ndim != len(dims):
+            raise DatasetError(f"{path}: tensor '{name}' has shape {arr.shape}, expected {_dims_text(dims)}")
+        for d, size in zip(dims, arr.shape):
+            if isinstance(d, str) and d not in sizes:
+                sizes[d], source[d] = size, f"tensor '{name}'"
+            expected = sizes[d] if isinstance(d, str) else d
+            if size != expected:
+                why = f" with {d} = {expected} as in {source[d]}" if isinstance(d, str) else ""
+                raise DatasetError(f"{path}: tensor '{name}' has shape {arr.shape}, expected {_dims_text(dims)}{why}")
+    return sizes
+
+
+def _load_shards(folder, key, count_key, spec, stated, shard_format, optional=()):
+    """Reads and checks the shards the manifest lists under `key` -> {tensor name: [array or None, per shard]}.
+    The first dimension must be the entry's count_key; the other sizes must agree with the manifest's keys named
+    in `stated` {manifest key: size name} and across the shards (they are concatenated)."""
+    m = read_manifest(folder)
+    where = os.path.join(folder, "manifest.json")
+    known = {d: (m[k], f"{where} '{k}'") for k, d in stated.items() if _count(m.get(k))}
+    count_dim = next(iter(spec.values()))[1][0]
+    parts = {k: [] for k in spec}
+    for path, count in _shard_entries(folder, m, key, count_key):
+        tensors, meta = read_safetensors(path)
+        if meta.get("format", shard_format) != shard_format:
+            raise DatasetError(f"{path}: shard format {meta['format']!r}, expected {shard_format!r}")
+        sizes = check_tensors(path, tensors, spec, known, optional)
+        if sizes[count_dim] != count:
+            raise DatasetError(f"{path}: holds {sizes[count_dim]} {count_key}, {where} says {count}")
+        for d, size in sizes.items():
+            if d != count_dim and d not in known:
+                known[d] = (size, path)
+        for k in spec:
+            parts[k].append(tensors.get(k))
+    return parts
+
+
+U8, I32, F32 = np.uint8, np.int32, np.float32
+TRACK_SPEC = {"initial": (U8, ("N", 128, 128, 3)), "goal": (U8, ("N", 128, 128, 3)),
+              "tracks": (F32, ("N", "P", "H", 2)), "visible": (U8, ("N", "P", "H"))}
+DEMO_SPEC = {"images": (U8, ("E", "T", 128, 128, 3)), "goal": (U8, ("E", 128, 128, 3)),
+             "tracks": (F32, ("E", "P", "H", 2)), "plan": (F32, ("E", "T", 10)), "action": (F32, ("E", "T", 7)),
+             "residual": (F32, ("E", "T", 7)), "length": (I32, ("E",))}
 
 
 def load_tracks(folder):
-    """Concatenated track shards: dict initial (N,128,128,3) u8, goal u8, tracks (N,P,H,2) f32, visible (N,P,H) u8."""
-    m = read_manifest(folder)
-    parts = {"initial": [], "goal": [], "tracks": [], "visible": []}
-    for entry in m.get("tracks", []):
-        path = os.path.join(folder, entry["file"])
-        t, _ = read_safetensors(path)
-        _check("initial", t.get("initial"), (128, 128, 3), np.uint8, path)
-        _check("goal", t.get("goal"), (128, 128, 3), np.uint8, path)
-        _check("tracks", t.get("tracks"), (), np.float32, path)
-        n = t["initial"].shape[0]
-        if t["tracks"].ndim != 4 or t["tracks"].shape[0] != n or t["tracks"].shape[3] != 2:
-            raise DatasetError(f"{path}: tracks has shape {t['tracks'].shape}, expected ({n}, P, H, 2)")
-        for k in parts:
-            if k == "visible" and "visible" not in t:
-                parts[k].append(np.ones(t["tracks"].shape[:3], np.uint8))
-            else:
-                parts[k].append(t[k])
-    if not parts["initial"]:
-        raise DatasetError(f"{folder}: the manifest lists no track shards")
+    """Concatenated track shards: dict initial (N,128,128,3) u8, goal u8, tracks (N,P,H,2) f32, visible (N,P,H) u8
+    (all ones where a shard has no 'visible')."""
+    parts = _load_shards(folder, "tracks", "samples", TRACK_SPEC, {"points": "P", "horizon": "H"},
+                         "track2act.dataset.tracks", optional=("visible",))
+    parts["visible"] = [np.ones(t.shape[:3], np.uint8) if v is None else v
+                        for v, t in zip(parts["visible"], parts["tracks"])]
     return {k: np.concatenate(v, axis=0) for k, v in parts.items()}
-
-
-DEMO_KEYS = ("images", "goal", "tracks", "plan", "action", "residual", "length")
 
 
 def load_demos(folder):
     """Concatenated demo shards (all episodes padded to the same T within a shard; shards must agree on T)."""
-    m = read_manifest(folder)
-    parts = {k: [] for k in DEMO_KEYS}
-    for entry in m.get("demos", []):
-        path = os.path.join(folder, entry["file"])
-        t, _ = read_safetensors(path)
-        for k in DEMO_KEYS:
-            if k not in t:
-                raise DatasetError(f"{path}: missing tensor '{k}'")
-        _check("images", t["images"], (), np.uint8, path)
-        e, T = t["images"].shape[:2]
-        if t["images"].shape[2:] != (128, 128, 3):
-            raise DatasetError(f"{path}: images has shape {t['images'].shape}, expected (E, T, 128, 128, 3)")
-        for k, tail in (("plan", (T, 10)), ("action", (T, 7)), ("residual", (T, 7))):
-            if t[k].shape != (e,) + tail:
-                raise DatasetError(f"{path}: {k} has shape {t[k].shape}, expected {(e,) + tail}")
-        if parts["images"] and parts["images"][0].shape[1] != T:
-            raise DatasetError(f"{path}: T = {T} differs from an earlier shard's {parts['images'][0].shape[1]}")
-        for k in DEMO_KEYS:
-            parts[k].append(t[k])
-    if not parts["images"]:
-        raise DatasetError(f"{folder}: the manifest lists no demo shards")
+    parts = _load_shards(folder, "demos", "episodes", DEMO_SPEC,
+                         {"points": "P", "horizon": "H", "demo_steps": "T"}, "track2act.dataset.demos")
     out = {k: np.concatenate(v, axis=0) for k, v in parts.items()}
     out["length"] = np.clip(out["length"].astype(np.int64), 1, out["images"].shape[1])
     return out
@@ -202,7 +273,8 @@ def make_synthetic(folder, n_tracks=64, n_episodes=8, T=12, seed=0, H=8):
         tr.append(tracks)
     write_safetensors_np(os.path.join(folder, "tracks_000.safetensors"),
                          {"initial": np.stack(init), "goal": np.stack(goal), "tracks": np.stack(tr),
-                          "visible": np.ones((n_tracks, 400, H), np.uint8)})
+                          "visible": np.ones((n_tracks, 400, H), np.uint8)},
+                         {"format": "track2act.dataset.tracks", "version": 1})
     imgs, goals, trs, plans, acts, ress, lens = [], [], [], [], [], [], []
     for _ in range(n_episodes):
         frames, g, tracks, motion = _synthetic_episode(rng, H, T)
@@ -228,8 +300,10 @@ def make_synthetic(folder, n_tracks=64, n_episodes=8, T=12, seed=0, H=8):
     write_safetensors_np(os.path.join(folder, "demos_000.safetensors"),
                          {"images": np.stack(imgs), "goal": np.stack(goals), "tracks": np.stack(trs),
                           "plan": np.stack(plans), "action": np.stack(acts), "residual": np.stack(ress),
-                          "length": np.array(lens, np.int32)})
-    manifest = {"format": "track2act.dataset", "version": 1, "synthetic": True,
+                          "length": np.array(lens, np.int32)},
+                         {"format": "track2act.dataset.demos", "version": 1})
+    manifest = {"format": "track2act.dataset", "version": 1, "synthetic": True, "points": 400, "horizon": H,
+                "demo_steps": T,
                 "tracks": [{"file": "tracks_000.safetensors", "samples": n_tracks}],
                 "demos": [{"file": "demos_000.safetensors", "episodes": n_episodes}]}
     with open(os.path.join(folder, "manifest.json"), "w") as f:

@@ -16,6 +16,13 @@ Self-test on a tiny synthetic dataset (same format, written to /tmp):
   /usr/bin/python3 tools/train_residual.py --synthetic /tmp/t2a_synth --out /tmp/policy.safetensors --minutes 1 \
       --threads 1
 
+On a GPU (--device cuda) and data-parallel under torchrun as tools/train_tracks.py (its docstring has the
+details: --batch per rank, rank 0 writes the outputs and evaluates, metadata train_ranks):
+
+  /usr/bin/python3 tools/train_residual.py --data DATASET --out policy.safetensors --device cuda --minutes 35
+  torchrun --standalone --nproc_per_node 4 tools/train_residual.py --data DATASET --out policy.safetensors \
+      --device cuda --minutes 35
+
 Model: ResidualPolicyRef, default hidden 128, depth 4, 4 heads, H = 8 track steps, h = 4 plan tokens, ResNet18GN
 encoder of width 16 (embedding 128), shared for I_t and G; fresh DiT-style initialisation (zero outputs: the untrained
 policy returns 0).
@@ -67,15 +74,17 @@ os.environ["OPENBLAS_NUM_THREADS"] = "1"  # torch uses its own (OpenMP) pool; Op
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
+import torch.nn as nn  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import t2a_dataset as ds  # noqa: E402
+import t2a_parallel as tp  # noqa: E402
 import t2a_reference_policy as pol  # noqa: E402
 from train_tracks import EMA, Encoding, images_to_model, split_indices  # noqa: E402
 
 
-def make_batch(data, eps, steps, h, lo, hi, n_pts, rng, target_key):
-    """Episode indices eps (B,), control steps (B,) -> model inputs and targets (torch)."""
+def make_batch(data, eps, steps, h, lo, hi, n_pts, rng, target_key, device):
+    """Episode indices eps (B,), control steps (B,) -> model inputs and targets (torch, on device)."""
     B = len(eps)
     length = data["length"][eps]
     win = steps[:, None] + np.arange(h)[None, :]
@@ -91,7 +100,8 @@ def make_batch(data, eps, steps, h, lo, hi, n_pts, rng, target_key):
     tracks = Encoding(lo, hi).encode(tr)  # absolute steps, as the C++ PolicyCorrector normalises them
     cur = images_to_model(data["images"][eps, steps])
     goal = images_to_model(data["goal"][eps])
-    return tracks, plan, torch.from_numpy(steps.astype(np.float32)), cur, goal, target, torch.from_numpy(mask)
+    batch = tracks, plan, torch.from_numpy(steps.astype(np.float32)), cur, goal, target, torch.from_numpy(mask)
+    return tuple(x.to(device) for x in batch)
 
 
 def so3_exp(w):
@@ -131,7 +141,7 @@ def rotation_angle(w_pred, w_target):
 
 
 @torch.no_grad()
-def evaluate(model, data, eps_idx, h, lo, hi, target_key, batch=16):
+def evaluate(model, data, eps_idx, h, lo, hi, target_key, device, batch=16):
     """RMS errors over every valid (episode, step, k) of held-out episodes, full point set."""
     if len(eps_idx) == 0:
         return None
@@ -142,11 +152,11 @@ def evaluate(model, data, eps_idx, h, lo, hi, target_key, batch=16):
     for s in range(0, len(pairs), batch):
         chunk = np.array(pairs[s:s + batch])
         tracks, plan, step, cur, goal, target, mask = make_batch(data, chunk[:, 0], chunk[:, 1], h, lo, hi, 10 ** 9,
-                                                                 rng, target_key)
+                                                                 rng, target_key, device)
         pred = model(tracks, plan, step, model.encode(cur), model.encode(goal))
-        m = mask.numpy()
-        errs.append(pred.numpy()[m])
-        zeros.append(target.numpy()[m])
+        m = mask.cpu().numpy()
+        errs.append(pred.cpu().numpy()[m])
+        zeros.append(target.cpu().numpy()[m])
     model.train()
     p = np.concatenate(errs)
     t = np.concatenate(zeros)
@@ -190,82 +200,74 @@ def main():
     p.add_argument("--holdout", type=float, default=0.1, help="fraction of episodes held out for the evaluation")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--log-every", type=int, default=20)
+    tp.add_arguments(p)
     args = p.parse_args()
 
     torch.set_num_threads(args.threads)
-    torch.manual_seed(args.seed)
+    torch.manual_seed(args.seed)  # the model's initialisation: the same on every rank
     np.random.seed(args.seed)
-    if args.synthetic:
-        ds.make_synthetic(args.synthetic, seed=args.seed)
-        args.data = args.synthetic
-    if not args.data:
+    if not (args.data or args.synthetic):
         p.error("--data or --synthetic is required")
+    w = [float(v) for v in args.weights.split(",")]
+    if len(w) != 3:
+        p.error("--weights needs three numbers")
+    try:
+        par = tp.Parallel(args.device, args.dist_backend)
+    except ValueError as e:
+        p.error(f"--device {args.device}: {e}")
+    rc = run(args, par, w)
+    par.close()
+    return rc
+
+
+def run(args, par, w):
+    if args.synthetic:
+        if par.main:  # one writer; the other ranks read it after the barrier
+            ds.make_synthetic(args.synthetic, seed=args.seed)
+        par.barrier()
+        args.data = args.synthetic
     try:
         data = ds.load_demos(args.data)
     except ds.DatasetError as e:
-        print(f"train_residual: {e}", file=sys.stderr)
+        if par.main:
+            print(f"train_residual: {e}", file=sys.stderr)
         return 2
     target_key = "residual" if args.mode == "residual" else "action"
     E, T = data["images"].shape[:2]
     P, H = data["tracks"].shape[1:3]
     train_idx, held_idx = split_indices(E, args.holdout, args.seed)
     labels = int(data["length"][train_idx].sum())
-    print(f"dataset {args.data}: {E} episodes ({len(train_idx)} train, {len(held_idx)} held out), T = {T}, "
-          f"{labels} training steps, P = {P}, H = {H}; target '{target_key}'", flush=True)
-    w = [float(v) for v in args.weights.split(",")]
-    if len(w) != 3:
-        p.error("--weights needs three numbers")
-    scale = torch.tensor([w[0]] * 3 + [w[1]] * 3 + [w[2]], dtype=torch.float32)
+    par.log(f"dataset {args.data}: {E} episodes ({len(train_idx)} train, {len(held_idx)} held out), T = {T}, "
+            f"{labels} training steps, P = {P}, H = {H}; target '{target_key}'")
     h = args.plan_horizon
     lo, hi = args.coord_lo, args.coord_hi
     chordal = args.rotation_loss == "chordal" or (args.rotation_loss == "auto" and args.mode == "actions")
 
     model = pol.ResidualPolicyRef(depth=args.depth, hidden=args.hidden, num_heads=args.heads, horizon=H, plan_horizon=h,
                                   mode=args.mode, coord_lo=lo, coord_hi=hi, encoder_width=args.encoder_width)
+    model.to(par.device)
     model.train()
     nparams = sum(q.numel() for q in model.parameters())
     n_pts = P if args.points <= 0 or args.points >= P else args.points
-    print(f"ResidualPolicy hidden {args.hidden}, depth {args.depth}, {args.heads} heads, H = {H}, h = {h}, encoder "
-          f"width {args.encoder_width}: {nparams / 1e6:.2f} M parameters; batch {args.batch}, {n_pts} points, lr "
-          f"{args.lr}, {args.threads} threads, budget {args.minutes} min", flush=True)
-    opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=0.0)
-    ema = EMA(model, args.ema)
-    rng = np.random.default_rng(args.seed + 2)
-    lengths = data["length"]
+    ranks = f", {par.world} ranks (batch {args.batch} each)" if par.distributed else ""
+    par.log(f"ResidualPolicy hidden {args.hidden}, depth {args.depth}, {args.heads} heads, H = {H}, h = {h}, encoder "
+            f"width {args.encoder_width}: {nparams / 1e6:.2f} M parameters; batch {args.batch}, {n_pts} points, lr "
+            f"{args.lr}, {args.threads} threads, device {par.device}{ranks}, budget {args.minutes} min")
+    scale = torch.tensor([w[0]] * 3 + [w[1]] * 3 + [w[2]], dtype=torch.float32, device=par.device)
+    # Each rank draws its own examples; rank 0 those of a single-process run.
+    rng = np.random.default_rng(par.stream_seed(args.seed) + 2)
 
-    budget = args.minutes * 60.0
-    t0 = time.time()
-    step, seen, avg = 0, 0, None
-    last_t, last_seen = t0, 0
-    losses = []
-    while True:
-        if time.time() - t0 >= budget or (args.max_steps and step >= args.max_steps):
-            break
+    def draw():
+        """A random batch of (episode, control step, point subset) examples."""
         eps = rng.choice(train_idx, size=args.batch, replace=True)
-        steps = (rng.random(args.batch) * lengths[eps]).astype(np.int64)
-        tracks, plan, st, cur, goal, target, mask = make_batch(data, eps, steps, h, lo, hi, n_pts, rng, target_key)
-        pred = model(tracks, plan, st, model.encode(cur), model.encode(goal))
-        loss = weighted_se(pred, target, mask, scale, chordal)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
-        opt.step()
-        ema.update(model)
-        step += 1
-        seen += args.batch
-        lv = loss.item()
-        losses.append(lv)
-        avg = lv if avg is None else 0.98 * avg + 0.02 * lv
-        if step % args.log_every == 0 or step == 1:
-            now = time.time()
-            rate = (seen - last_seen) / max(now - last_t, 1e-9)
-            last_t, last_seen = now, seen
-            left = budget - (now - t0)
-            if args.max_steps:
-                left = min(left, (args.max_steps - step) * args.batch / max(rate, 1e-9))
-            print(f"step {step:6d}  loss {lv:.4f} (avg {avg:.4f})  {rate:6.1f} samples/s  elapsed "
-                  f"{(now - t0) / 60:5.1f} min  ETA {max(left, 0) / 60:5.1f} min", flush=True)
-    seconds = time.time() - t0
+        steps = (rng.random(args.batch) * data["length"][eps]).astype(np.int64)
+        return make_batch(data, eps, steps, h, lo, hi, n_pts, rng, target_key, par.device)
+
+    ema, step, seen, losses, seconds = train(args, par, PolicyLoss(model, scale, chordal), draw)
+    if args.check_replicas and tp.check_replicas(par, "train_residual", model, ema):
+        return 1
+    if not par.main:
+        return 0
 
     model.load_state_dict(ema.shadow)
     info = {"trained": "true", "source": "tools/train_residual.py", "encoder_width": args.encoder_width,
@@ -273,8 +275,9 @@ def main():
                          f"x{w[1]:g} ({'chordal' if chordal else 'rotation vector'}), gripper x{w[2]:g}",
             "ema_decay": args.ema, "train_steps": step, "train_samples": seen, "train_seconds": f"{seconds:.0f}",
             "train_batch": args.batch, "train_points": n_pts, "train_lr": args.lr, "train_seed": args.seed,
+            **({"train_ranks": par.world} if par.distributed else {}),
             "dataset": os.path.abspath(args.data), "dataset_episodes": E}
-    pol.export_safetensors(model, args.out, info)
+    pol.export_safetensors(model, args.out, info)  # float32 on the CPU (write_safetensors moves them)
     print(f"wrote {args.out} (EMA weights, mode {args.mode}, {step} steps, {seen} samples, {seconds / 60:.1f} min)",
           flush=True)
 
@@ -284,10 +287,11 @@ def main():
                "samples_per_second": seen / max(seconds, 1e-9), "final_loss": float(np.mean(tail)) if tail else None,
                "dataset": os.path.abspath(args.data), "dataset_episodes": int(E), "train_episodes": int(len(train_idx)),
                "held_out_episodes": int(len(held_idx)), "train_labels": labels, "objective": info["objective"],
-               "config": vars(args)}
+               "ranks": par.world, "config": vars(args)}
     t1 = time.time()
-    metrics["eval_held_out"] = evaluate(model, data, held_idx, h, lo, hi, target_key)
-    metrics["eval_train_sample"] = evaluate(model, data, train_idx[:max(1, len(held_idx))], h, lo, hi, target_key)
+    metrics["eval_held_out"] = evaluate(model, data, held_idx, h, lo, hi, target_key, par.device)
+    metrics["eval_train_sample"] = evaluate(model, data, train_idx[:max(1, len(held_idx))], h, lo, hi, target_key,
+                                            par.device)
     metrics["eval_seconds"] = time.time() - t1
     for k in ("eval_held_out", "eval_train_sample"):
         r = metrics[k]
@@ -299,6 +303,58 @@ def main():
         json.dump(metrics, f, indent=1)
     print(f"wrote {mpath}", flush=True)
     return 0
+
+
+class PolicyLoss(nn.Module):
+    """One training forward: both images through the shared encoder, the policy and the loss. Under torchrun DDP
+    wraps this module, so every parameter that trains is used inside the forward whose backward it hooks."""
+
+    def __init__(self, model, scale, chordal):
+        super().__init__()
+        self.model = model
+        self.scale = scale
+        self.chordal = chordal
+
+    def forward(self, tracks, plan, step, cur, goal, target, mask):
+        pred = self.model(tracks, plan, step, self.model.encode(cur), self.model.encode(goal))
+        return weighted_se(pred, target, mask, self.scale, self.chordal)
+
+
+def train(args, par, loss_module, draw):
+    """The optimiser loop until --minutes or --max-steps -> (ema, steps, samples over all ranks, losses, seconds)."""
+    model = loss_module.model
+    opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=0.0)
+    ema = EMA(model, args.ema)
+    loss_fn = par.wrap(loss_module)
+    per_step = args.batch * par.world
+
+    budget = args.minutes * 60.0
+    t0 = time.time()
+    step, seen, avg = 0, 0, None
+    last_t, last_seen = t0, 0
+    losses = []
+    while not par.stop(time.time() - t0 >= budget or (args.max_steps and step >= args.max_steps)):
+        loss = loss_fn(*draw())
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+        opt.step()
+        ema.update(model)
+        step += 1
+        seen += per_step
+        lv = loss.item()
+        losses.append(lv)
+        avg = lv if avg is None else 0.98 * avg + 0.02 * lv
+        if par.main and (step % args.log_every == 0 or step == 1):
+            now = time.time()
+            rate = (seen - last_seen) / max(now - last_t, 1e-9)
+            last_t, last_seen = now, seen
+            left = budget - (now - t0)
+            if args.max_steps:
+                left = min(left, (args.max_steps - step) * per_step / max(rate, 1e-9))
+            print(f"step {step:6d}  loss {lv:.4f} (avg {avg:.4f})  {rate:6.1f} samples/s  elapsed "
+                  f"{(now - t0) / 60:5.1f} min  ETA {max(left, 0) / 60:5.1f} min", flush=True)
+    return ema, step, seen, losses, time.time() - t0
 
 
 if __name__ == "__main__":

@@ -16,6 +16,22 @@ Self-test on a tiny synthetic dataset (same format, written to /tmp):
   /usr/bin/python3 tools/train_tracks.py --synthetic /tmp/t2a_synth --out /tmp/track.safetensors --minutes 1 \
       --threads 1 --eval 4
 
+On a GPU, and data-parallel over several processes (torchrun, one rank per GPU, NCCL; or CPU ranks, gloo):
+
+  /usr/bin/python3 tools/train_tracks.py --data DATASET --out track.safetensors --device cuda --minutes 35 --eval 32
+  torchrun --standalone --nproc_per_node 4 tools/train_tracks.py --data DATASET --out track.safetensors \
+      --device cuda --minutes 35 --eval 32          # 4 GPUs: rank r on cuda:r (its LOCAL_RANK)
+
+Under torchrun every rank draws its own batches (--batch is per rank, so a step sees K x --batch samples; --lr is
+not scaled), DistributedDataParallel averages the gradients and the EMA stays identical on every rank; rank 0 alone
+logs, writes --out and --metrics and runs --eval (metadata train_ranks = K; train_samples counts every rank's).
+--minutes is rank 0's clock: it tells the other ranks to stop after the same step. Rank 0 draws the batches of a
+single-process run with the same --seed (rank r: seed + 1000 r). The file is float32 from the CPU whatever the
+device, and a run without torchrun on the CPU is what it always was (the commands above reproduce the shipped
+models); GPU and multi-rank runs are not bit-identical to them. With Debian's torch 1.13 under Python 3.11 torchrun
+needs `--redirects 1 --tee 1` (its default "0" fails there: AttributeError 'NoneType' object has no attribute
+'get'); `/usr/bin/python3 -m torch.distributed.run` is the same launcher. tests/tools/test_ddp.sh runs 2 CPU ranks.
+
 Model: t2a_reference_model.TrackDiT (names and metadata as the C++ loader expects), default hidden 128, depth 4,
 4 heads, H = 8, learn_sigma, ResNet18GN(width=16) (embedding 128 per image, y_dim 256), no position embedding (so
 any number of points P works; training uses random subsets of --points points per sample, the C++ side predicts 400).
@@ -100,6 +116,7 @@ import torch.nn as nn  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import t2a_dataset as ds  # noqa: E402
+import t2a_parallel as tp  # noqa: E402
 import t2a_reference_diffusion as rdiff  # noqa: E402
 import t2a_reference_model as ref  # noqa: E402
 
@@ -160,6 +177,12 @@ class Schedule:
         self.post_logvar = f(d.posterior_log_variance_clipped)
         self.log_betas = f(np.log(d.betas))
 
+    def to(self, device):
+        for k, v in vars(self).items():
+            if torch.is_tensor(v):
+                setattr(self, k, v.to(device))
+        return self
+
 
 def _normal_kl(mean1, logvar1, mean2, logvar2):
     return 0.5 * (-1.0 + logvar2 - logvar1 + torch.exp(logvar1 - logvar2) + (mean1 - mean2) ** 2 * torch.exp(-logvar2))
@@ -181,16 +204,22 @@ def _discretized_gaussian_log_likelihood(x, means, log_scales):
                        torch.where(x > 0.999, log_one_minus_cdf_min, torch.log(cdf_delta.clamp(min=1e-12))))
 
 
-def diffusion_loss(model, sch, x0, z, gen, points=None):
-    """x0 (B, C, P) normalised clean tracks, z (B, y_dim) image embeddings, points (B, P, D) the point-feature
-    token offsets (point-feature models only) -> (loss, mse, vb) scalars."""
+def draw_noise(sch, shape, gen):
+    """The diffusion steps t (B,) and the noise (B, C, P) of a batch, from the CPU generator gen (so a run draws
+    the same numbers on every device)."""
+    t = torch.randint(0, sch.T, (shape[0],), generator=gen)
+    return t, torch.randn(shape, generator=gen)
+
+
+def diffusion_loss(model, sch, x0, z, t, noise, extras=None):
+    """x0 (B, C, P) normalised clean tracks, z (B, y_dim) image embeddings, t (B,) steps and noise (B, C, P) of
+    draw_noise, extras the extensions' token inputs of condition() (point features, image tokens) -> (loss, mse,
+    vb) scalar tensors (mse and vb detached, for the log)."""
     B, C, P = x0.shape
-    t = torch.randint(0, sch.T, (B,), generator=gen)
-    noise = torch.randn(x0.shape, generator=gen)
     e = lambda a: a[t].view(B, 1, 1)  # noqa: E731
     xt = e(sch.sqrt_ab) * x0 + e(sch.sqrt_1mab) * noise
     xt = torch.cat([x0[:, :2], xt[:, 2:]], dim=1)  # point conditioning: step 0 is given
-    out = model(xt, t.float(), z, points)
+    out = model(xt, t.float(), z, **(extras or {}))
     eps, v = out[:, :C], out[:, C:]
     mse = ((eps[:, 2:] - noise[:, 2:]) ** 2).mean(dim=(1, 2))
     # VLB with the mean from the detached eps (only the variance learns from it), as IDDPM's hybrid loss.
@@ -205,7 +234,21 @@ def diffusion_loss(model, sch, x0, z, gen, points=None):
     nll = -_discretized_gaussian_log_likelihood(x0, model_mean, 0.5 * model_logvar)[:, 2:].mean(dim=(1, 2))
     nll = nll / math.log(2.0)
     vb = torch.where(t == 0, nll, kl)
-    return (mse + vb).mean(), mse.mean().item(), vb.mean().item()
+    return (mse + vb).mean(), mse.mean().detach(), vb.mean().detach()
+
+
+class TrackLoss(nn.Module):
+    """One training forward: the conditioning (encoder, extensions), the denoiser and the loss. Under torchrun
+    DDP wraps this module, so every parameter that trains is used inside the forward whose backward it hooks."""
+
+    def __init__(self, model, sch):
+        super().__init__()
+        self.model = model
+        self.sch = sch
+
+    def forward(self, initial, goal, query, x0, t, noise):
+        z, extras = condition(self.model, initial, goal, query)
+        return diffusion_loss(self.model, self.sch, x0, z, t, noise, extras)
 
 
 # ---- data ----------------------------------------------------------------------------------------------------
@@ -215,15 +258,20 @@ def images_to_model(u8):
     return torch.from_numpy(u8).permute(0, 3, 1, 2).float()
 
 
-def condition(model, initial_u8, goal_u8, tracks_px):
-    """Image embedding z (B, y_dim) and, for point-feature models, the point tokens' offsets (B, P, D) at the
-    tracks' queries (step 0, 128-px pixels); None otherwise."""
-    a, b = images_to_model(initial_u8), images_to_model(goal_u8)
-    if not model.point_features:
-        return model.encode(a, b), None
-    z, maps = model.encode_with_maps(a, b)
+def condition_inputs(initial_u8, goal_u8, tracks_px, device):
+    """The conditioning inputs on device: the start and goal images (B, 3, 128, 128) and the tracks' queries
+    (step 0, 128-px pixels) (B, P, 2)."""
     query = torch.from_numpy(np.ascontiguousarray(tracks_px[:, :, 0], dtype=np.float32))
-    return z, model.embed_points(maps, query)
+    return images_to_model(initial_u8).to(device), images_to_model(goal_u8).to(device), query.to(device)
+
+
+def condition(model, initial, goal, query):
+    """Image embedding z (B, y_dim) and the extensions' token inputs as forward's keyword arguments (point-feature
+    offsets at the queries, image tokens); {} for the reference architecture."""
+    if not model.map_stages():
+        return model.encode(initial, goal), {}
+    z, maps = model.encode_with_maps(initial, goal)
+    return z, model.extras(maps, query)
 
 
 class Encoding:
@@ -297,7 +345,7 @@ MOVING_PX = 2.0  # a point "moves" when its true final displacement is at least 
 
 
 @torch.no_grad()
-def evaluate(model, data, idx, enc, seed, steps=20, batch=8):
+def evaluate(model, data, idx, enc, seed, device, steps=20, batch=8):
     if len(idx) == 0:
         return None
     model.eval()
@@ -306,12 +354,14 @@ def evaluate(model, data, idx, enc, seed, steps=20, batch=8):
     preds = []
     for s in range(0, len(idx), batch):
         b = idx[s:s + batch]
-        z, pts = condition(model, data["initial"][b], data["goal"][b], data["tracks"][b])
+        z, extras = condition(model, *condition_inputs(data["initial"][b], data["goal"][b], data["tracks"][b], device))
         x0 = enc.encode(data["tracks"][b])
         B, C, P = x0.shape
         init = torch.randn((B, C, P), generator=gen)
         noise = torch.zeros((steps, B, C, P))
-        x = rdiff.ddim_sample(lambda xx, tt: model(xx, tt, z, pts), diff, x0[:, :2], init, noise, eta=0.0)
+        # The sampler's arithmetic runs on the CPU (as the reference), the network on the device.
+        denoise = lambda xx, tt: model(xx.to(device), tt.to(device), z, **extras).cpu()  # noqa: E731
+        x = rdiff.ddim_sample(denoise, diff, x0[:, :2], init, noise, eta=0.0)
         preds.append(enc.decode(x).numpy())
     pred = np.concatenate(preds)
     gt = data["tracks"][idx]
@@ -352,6 +402,9 @@ def main():
                    help="comma list of encoder stages (layer1..layer4) whose maps of both images are sampled at "
                         "each query point and added to its token (metadata point_features; default: none, the "
                         "reference architecture)")
+    p.add_argument("--context-tokens", default="", metavar="STAGE",
+                   help="an encoder stage (layer1..layer4) whose maps of both images become extra DiT tokens that "
+                        "the point tokens attend to (metadata context_tokens; default: none)")
     p.add_argument("--coord-lo", type=float, default=0.0)
     p.add_argument("--coord-hi", type=float, default=96.0)
     p.add_argument("--targets", choices=("absolute", "displacement"), default="absolute",
@@ -362,114 +415,93 @@ def main():
     p.add_argument("--eval", type=int, default=0, metavar="N", help="DDIM-20 track metric on N held-in + N held-out")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--log-every", type=int, default=20)
+    tp.add_arguments(p)
     args = p.parse_args()
 
     torch.set_num_threads(args.threads)
-    torch.manual_seed(args.seed)
+    torch.manual_seed(args.seed)  # the model's initialisation: the same on every rank
     np.random.seed(args.seed)
-    if args.synthetic:
-        ds.make_synthetic(args.synthetic, seed=args.seed)
-        args.data = [args.synthetic]
-    if not args.data:
+    if not (args.data or args.synthetic):
         p.error("--data or --synthetic is required")
-    try:
-        data = load_datasets(args.data)
-    except ds.DatasetError as e:
-        print(f"train_tracks: {e}", file=sys.stderr)
-        return 2
-    N, P, H, _ = data["tracks"].shape
-    train_idx, held_idx = split_indices(N, args.holdout, args.seed)
-    print(f"dataset {' + '.join(args.data)}: {N} samples ({len(train_idx)} train, {len(held_idx)} held out), P = {P}, H = {H}",
-          flush=True)
-
+    if args.targets == "displacement" and not (args.displacement_scale > 0 and math.isfinite(args.displacement_scale)):
+        p.error("--displacement-scale must be > 0")
     try:
         point_features = ref.parse_point_features(args.point_features)
     except ValueError as e:
         p.error(f"--point-features: {e}")
+    context_tokens = args.context_tokens.strip() or None
+    if context_tokens is not None and context_tokens not in ref.ENCODER_STAGES:
+        p.error(f"--context-tokens: '{context_tokens}' is not one of {', '.join(ref.ENCODER_STAGES)}")
+    try:
+        par = tp.Parallel(args.device, args.dist_backend)
+    except ValueError as e:
+        p.error(f"--device {args.device}: {e}")
+    rc = run(args, par, point_features, context_tokens)
+    par.close()
+    return rc
+
+
+def run(args, par, point_features, context_tokens):
+    if args.synthetic:
+        if par.main:  # one writer; the other ranks read it after the barrier
+            ds.make_synthetic(args.synthetic, seed=args.seed)
+        par.barrier()
+        args.data = [args.synthetic]
+    try:
+        data = load_datasets(args.data)
+    except ds.DatasetError as e:
+        if par.main:
+            print(f"train_tracks: {e}", file=sys.stderr)
+        return 2
+    N, P, H, _ = data["tracks"].shape
+    train_idx, held_idx = split_indices(N, args.holdout, args.seed)
+    par.log(f"dataset {' + '.join(args.data)}: {N} samples ({len(train_idx)} train, {len(held_idx)} held out), "
+            f"P = {P}, H = {H}")
+
     model = ref.TrackDiT(horizon=H, hidden=args.hidden, depth=args.depth, num_heads=args.heads, num_points=P,
                          learn_sigma=True, pos_embed=False, with_vision_encoder=True, encoder_width=args.encoder_width,
-                         encoder_pool_grid=args.encoder_grid, point_features=point_features)
+                         encoder_pool_grid=args.encoder_grid, point_features=point_features,
+                         context_tokens=context_tokens)
     dit_initialize(model)
     if args.init:
-        tensors, _ = ds.read_safetensors(args.init)
-        state = {k: torch.from_numpy(v) for k, v in tensors.items()}
-        added = [k for k in model.state_dict() if k.startswith("point_embedder.") and k not in state]
-        if added:
-            # Point features added to a model trained without them: a zero projection starts from the same
-            # function as the loaded model, and training learns how much of the local features to use.
-            for k in added:
-                state[k] = torch.zeros_like(model.state_dict()[k])
-        model.load_state_dict(state)
-        print(f"initialised from {args.init}" + (" (point_embedder zero: new)" if added else ""), flush=True)
+        try:
+            added = load_init(model, args.init)
+        except ds.DatasetError as e:
+            if par.main:
+                print(f"train_tracks: --init: {e}", file=sys.stderr)
+            return 2
+        par.log(f"initialised from {args.init}" + (f" (new, zero: {', '.join(added)})" if added else ""))
+    model.to(par.device)
     model.train()
     nparams = sum(q.numel() for q in model.parameters())
-    print(f"TrackDiT hidden {args.hidden}, depth {args.depth}, {args.heads} heads, H = {H}, encoder width "
-          f"{args.encoder_width} (pool grid {args.encoder_grid}, point features {','.join(point_features) or 'none'}): {nparams / 1e6:.2f} M parameters; batch {args.batch}, {args.points or P} points, "
-          f"lr {args.lr}, {args.threads} threads, budget {args.minutes} min", flush=True)
-    opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=0.0)
-    ema = EMA(model, args.ema)
-    sch = Schedule(1000)
-    gen = torch.Generator().manual_seed(args.seed + 1)
-    rng = np.random.default_rng(args.seed + 2)
-    if args.targets == "displacement" and not (args.displacement_scale > 0 and math.isfinite(args.displacement_scale)):
-        p.error("--displacement-scale must be > 0")
-    enc = Encoding(args.coord_lo, args.coord_hi, args.targets, args.displacement_scale)
     n_pts = P if args.points <= 0 or args.points >= P else args.points
-
-    budget = args.minutes * 60.0
-    t0 = time.time()
-    step, seen, ema_loss = 0, 0, None
-    last_log_t, last_log_seen = t0, 0
-    losses = []
-    while True:
-        elapsed = time.time() - t0
-        if elapsed >= budget or (args.max_steps and step >= args.max_steps):
-            break
-        b = rng.choice(train_idx, size=args.batch, replace=len(train_idx) < args.batch)
-        tr = data["tracks"][b]
-        if n_pts < P:
-            sel = np.argsort(rng.random((args.batch, P)), axis=1)[:, :n_pts]
-            tr = np.take_along_axis(tr, sel[:, :, None, None], axis=1)
-        x0 = enc.encode(tr)
-        z, pts = condition(model, data["initial"][b], data["goal"][b], tr)
-        loss, mse, vb = diffusion_loss(model, sch, x0, z, gen, pts)
-        if args.warmup > 0:
-            for group in opt.param_groups:
-                group["lr"] = args.lr * min(1.0, (step + 1) / args.warmup)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
-        opt.step()
-        ema.update(model)
-        step += 1
-        seen += args.batch
-        lv = loss.item()
-        losses.append(lv)
-        ema_loss = lv if ema_loss is None else 0.98 * ema_loss + 0.02 * lv
-        if step % args.log_every == 0 or step == 1:
-            now = time.time()
-            rate = (seen - last_log_seen) / max(now - last_log_t, 1e-9)
-            last_log_t, last_log_seen = now, seen
-            left = budget - (now - t0)
-            if args.max_steps:
-                left = min(left, (args.max_steps - step) * args.batch / max(rate, 1e-9))
-            print(f"step {step:6d}  loss {lv:.4f} (avg {ema_loss:.4f}, mse {mse:.4f}, vb {vb:.4f})  "
-                  f"{rate:6.1f} samples/s  elapsed {(now - t0) / 60:5.1f} min  ETA {max(left, 0) / 60:5.1f} min",
-                  flush=True)
-    seconds = time.time() - t0
+    ranks = f", {par.world} ranks (batch {args.batch} each)" if par.distributed else ""
+    par.log(f"TrackDiT hidden {args.hidden}, depth {args.depth}, {args.heads} heads, H = {H}, encoder width "
+            f"{args.encoder_width} (pool grid {args.encoder_grid}, point features {','.join(point_features) or 'none'}, "
+            f"context tokens {context_tokens or 'none'}): "
+            f"{nparams / 1e6:.2f} M parameters; batch {args.batch}, {n_pts} points, lr {args.lr}, {args.threads} "
+            f"threads, device {par.device}{ranks}, budget {args.minutes} min")
+    enc = Encoding(args.coord_lo, args.coord_hi, args.targets, args.displacement_scale)
+    ema, step, seen, losses, seconds = train(args, par, model, data, train_idx, enc, n_pts)
+    if args.check_replicas and tp.check_replicas(par, "train_tracks", model, ema):
+        return 1
+    if not par.main:
+        return 0
 
     # Export the EMA weights.
     model.load_state_dict(ema.shadow)
-    tensors = {k: v.detach().float().contiguous() for k, v in model.state_dict().items()}
+    tensors = {k: v.detach().float().cpu().contiguous() for k, v in model.state_dict().items()}
     meta = {"format": "track2act.dit", "architecture": "DiT-NoPosEmb", "hidden_size": args.hidden,
             "depth": args.depth, "num_heads": args.heads, "horizon": H, "learn_sigma": "true", "num_points": P,
             **enc.metadata(), "has_vision_encoder": "true",
             "encoder_width": args.encoder_width, "encoder_pool_grid": args.encoder_grid,
-            **({"point_features": ",".join(point_features)} if point_features else {}), "trained": "true", "source": "tools/train_tracks.py",
+            **({"point_features": ",".join(point_features)} if point_features else {}),
+            **({"context_tokens": context_tokens} if context_tokens else {}), "trained": "true", "source": "tools/train_tracks.py",
             "objective": "iddpm-hybrid: eps MSE + VLB (learned-range variance), linear betas, 1000 steps",
             "variance": "learned_range", "ema_decay": args.ema, "train_steps": step, "train_samples": seen,
             "train_seconds": f"{seconds:.0f}", "train_batch": args.batch, "train_points": n_pts, "train_lr": args.lr,
             "train_seed": args.seed, "train_init": os.path.basename(args.init) if args.init else "",
+            **({"train_ranks": par.world} if par.distributed else {}),
             "dataset": " ".join(os.path.abspath(d) for d in args.data), "dataset_samples": N}
     ref.write_safetensors(args.out, tensors, meta)
     print(f"wrote {args.out} (EMA weights, {step} steps, {seen} samples, {seconds / 60:.1f} min)", flush=True)
@@ -479,28 +511,103 @@ def main():
                "samples_seen": seen, "seconds": seconds, "samples_per_second": seen / max(seconds, 1e-9),
                "final_loss": float(np.mean(tail)) if tail else None, "dataset": [os.path.abspath(d) for d in args.data],
                "dataset_samples": int(N), "train_samples": int(len(train_idx)), "held_out_samples": int(len(held_idx)),
-               "objective": meta["objective"], "learn_sigma": True, "config": vars(args)}
+               "objective": meta["objective"], "learn_sigma": True, "ranks": par.world, "config": vars(args)}
     if args.eval > 0:
-        t1 = time.time()
-        erng = np.random.default_rng(args.seed + 3)
-        held_in = np.sort(erng.choice(train_idx, size=min(args.eval, len(train_idx)), replace=False))
-        held_out = held_idx[:args.eval]
-        metrics["eval"] = {"sampler": "ddim20 (eta 0), 400 points, EMA weights",
-                           "held_in": evaluate(model, data, held_in, enc, args.seed + 4),
-                           "held_out": evaluate(model, data, held_out, enc, args.seed + 5)}
-        for k in ("held_in", "held_out"):
-            r = metrics["eval"][k]
-            if r:
-                print(f"eval {k}: {r['samples']} samples, Delta {r['delta']:.4f} vs no-motion {r['delta_no_motion']:.4f}"
-                      f" (moving points {r['delta_moving']:.4f} vs {r['delta_moving_no_motion']:.4f}); endpoint error "
-                      f"{r['mean_endpoint_error_px']:.2f} px vs {r['mean_endpoint_error_no_motion_px']:.2f}",
-                      flush=True)
-        metrics["eval"]["seconds"] = time.time() - t1
+        metrics["eval"] = run_eval(args, model, data, train_idx, held_idx, enc, par.device)
     mpath = args.metrics or os.path.splitext(args.out)[0] + ".json"
     with open(mpath, "w") as f:
         json.dump(metrics, f, indent=1)
     print(f"wrote {mpath}", flush=True)
     return 0
+
+
+def load_init(model, path):
+    """--init: the weights of a file this script wrote -> the names of the extensions' tensors it lacked (zero)."""
+    tensors, _ = ds.read_safetensors(path)
+    state = {k: torch.from_numpy(v) for k, v in tensors.items()}
+    own = model.state_dict()
+    added = [k for k in own if k.startswith(("point_embedder.", "context_embedder.", "context_type")) and k not in state]
+    # Extensions added to a model trained without them: zero projections start from the loaded model's function
+    # (exactly for point features; image tokens are still attended to), and training learns how much to use them.
+    for k in added:
+        state[k] = torch.zeros_like(own[k])
+    if "context_pos" in own and "context_pos" not in state:
+        state["context_pos"] = own["context_pos"]  # the fixed sin-cos table
+    model.load_state_dict(state)
+    return added
+
+
+def train(args, par, model, data, train_idx, enc, n_pts):
+    """The optimiser loop until --minutes or --max-steps -> (ema, steps, samples over all ranks, losses, seconds)."""
+    opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=0.0)
+    ema = EMA(model, args.ema)
+    sch = Schedule(1000).to(par.device)
+    seed = par.stream_seed(args.seed)  # each rank its own batches; rank 0 those of a single-process run
+    gen = torch.Generator().manual_seed(seed + 1)
+    rng = np.random.default_rng(seed + 2)
+    loss_fn = par.wrap(TrackLoss(model, sch))
+    P = data["tracks"].shape[1]
+    per_step = args.batch * par.world
+
+    budget = args.minutes * 60.0
+    t0 = time.time()
+    step, seen, ema_loss = 0, 0, None
+    last_log_t, last_log_seen = t0, 0
+    losses = []
+    while not par.stop(time.time() - t0 >= budget or (args.max_steps and step >= args.max_steps)):
+        b = rng.choice(train_idx, size=args.batch, replace=len(train_idx) < args.batch)
+        tr = data["tracks"][b]
+        if n_pts < P:
+            sel = np.argsort(rng.random((args.batch, P)), axis=1)[:, :n_pts]
+            tr = np.take_along_axis(tr, sel[:, :, None, None], axis=1)
+        x0 = enc.encode(tr).to(par.device)
+        t, noise = draw_noise(sch, x0.shape, gen)
+        inputs = condition_inputs(data["initial"][b], data["goal"][b], tr, par.device)
+        loss, mse, vb = loss_fn(*inputs, x0, t.to(par.device), noise.to(par.device))
+        if args.warmup > 0:
+            for group in opt.param_groups:
+                group["lr"] = args.lr * min(1.0, (step + 1) / args.warmup)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+        opt.step()
+        ema.update(model)
+        step += 1
+        seen += per_step
+        lv = loss.item()
+        losses.append(lv)
+        ema_loss = lv if ema_loss is None else 0.98 * ema_loss + 0.02 * lv
+        if par.main and (step % args.log_every == 0 or step == 1):
+            now = time.time()
+            rate = (seen - last_log_seen) / max(now - last_log_t, 1e-9)
+            last_log_t, last_log_seen = now, seen
+            left = budget - (now - t0)
+            if args.max_steps:
+                left = min(left, (args.max_steps - step) * per_step / max(rate, 1e-9))
+            print(f"step {step:6d}  loss {lv:.4f} (avg {ema_loss:.4f}, mse {mse.item():.4f}, vb {vb.item():.4f})  "
+                  f"{rate:6.1f} samples/s  elapsed {(now - t0) / 60:5.1f} min  ETA {max(left, 0) / 60:5.1f} min",
+                  flush=True)
+    return ema, step, seen, losses, time.time() - t0
+
+
+def run_eval(args, model, data, train_idx, held_idx, enc, device):
+    """--eval N: DDIM-20 on N held-in and N held-out samples (rank 0 only), printed and returned for the metrics."""
+    t1 = time.time()
+    erng = np.random.default_rng(args.seed + 3)
+    held_in = np.sort(erng.choice(train_idx, size=min(args.eval, len(train_idx)), replace=False))
+    held_out = held_idx[:args.eval]
+    out = {"sampler": "ddim20 (eta 0), 400 points, EMA weights",
+           "held_in": evaluate(model, data, held_in, enc, args.seed + 4, device),
+           "held_out": evaluate(model, data, held_out, enc, args.seed + 5, device)}
+    for k in ("held_in", "held_out"):
+        r = out[k]
+        if r:
+            print(f"eval {k}: {r['samples']} samples, Delta {r['delta']:.4f} vs no-motion {r['delta_no_motion']:.4f}"
+                  f" (moving points {r['delta_moving']:.4f} vs {r['delta_moving_no_motion']:.4f}); endpoint error "
+                  f"{r['mean_endpoint_error_px']:.2f} px vs {r['mean_endpoint_error_no_motion_px']:.2f}",
+                  flush=True)
+    out["seconds"] = time.time() - t1
+    return out
 
 
 if __name__ == "__main__":
