@@ -1,8 +1,9 @@
 // t2a-make-dataset: training data for the track model and the residual policy from the simulated robot.
 //   t2a-make-dataset --out DIR [--track-samples N] [--demo-episodes E] [--samples-per-shard K]
 //                    [--episodes-per-shard K] [--demo-steps T] [--grid-fraction F] [--seed S]
-//                    [--demonstrator oracle-plan|expert]
+//                    [--demonstrator oracle-plan|expert] [--track-scale MIN,MAX] [--exact-fraction F]
 // --demonstrator: who labels the demos (dataset.hpp Demonstrator; default oracle-plan).
+// --track-scale, --exact-fraction: how the oracle-plan demos degrade the tracks of the policy's plan (DemoOptions).
 // --grid-fraction F: that fraction of the track samples query the default 20x20 grid (as the episodes do), the rest
 // put a quarter of their points on the object (dataset.hpp QueryLayout).
 // Writes DIR/tracks_NNNN.safetensors, DIR/demos_NNNN.safetensors and DIR/manifest.json (t2a_sim/dataset.hpp).
@@ -19,16 +20,28 @@ namespace {
 const char* kUsage =
     "usage: t2a-make-dataset --out DIR [--track-samples N] [--demo-episodes E] [--samples-per-shard K]\n"
     "                        [--episodes-per-shard K] [--demo-steps T] [--grid-fraction F] [--seed S]\n"
-    "                        [--demonstrator oracle-plan|expert]\n"
+    "                        [--demonstrator oracle-plan|expert] [--track-scale MIN,MAX] [--exact-fraction F]\n"
     "  defaults: 1000 track samples, 50 demo episodes of 50 steps, 256 samples and 16 episodes per shard,\n"
     "  grid fraction 0 (every track sample puts a quarter of its points on the object), seed 0, demonstrator\n"
-    "  oracle-plan (labels: the exact-track plan; the policy's plan: from degraded tracks)\n";
+    "  oracle-plan (labels: the exact-track plan; the policy's plan: from degraded tracks, their motion scaled by\n"
+    "  1 in a fraction 0.25 of the episodes (--exact-fraction), else by a factor in [0.3, 1.4] (--track-scale))\n";
 
 struct UsageError : std::exception {
   std::string what_;
   explicit UsageError(std::string w) : what_(std::move(w)) {}
   const char* what() const noexcept override { return what_.c_str(); }
 };
+
+double parse_number(const std::string& flag, const std::string& v, double lo, double hi) {
+  char* end = nullptr;
+  const double x = std::strtod(v.c_str(), &end);
+  if (v.empty() || *end != '\0' || !(x >= lo && x <= hi)) {
+    char range[64];
+    std::snprintf(range, sizeof range, "[%g, %g]", lo, hi);
+    throw UsageError(flag + " must be a number in " + range + ", got '" + v + "'");
+  }
+  return x;
+}
 
 long long parse_int(const std::string& flag, const std::string& v, long long lo, long long hi) {
   char* end = nullptr;
@@ -55,7 +68,7 @@ int main(int argc, char** argv) {
       }
       static const char* known[] = {"--out", "--track-samples", "--demo-episodes", "--samples-per-shard",
                                     "--episodes-per-shard", "--demo-steps", "--grid-fraction", "--seed",
-                                    "--demonstrator"};
+                                    "--demonstrator", "--track-scale", "--exact-fraction"};
       bool ok = false;
       for (const char* n : known) ok = ok || k == n;
       if (!ok) throw UsageError("unknown argument '" + k + "'");
@@ -70,12 +83,18 @@ int main(int argc, char** argv) {
     if (a.count("--samples-per-shard")) o.samples_per_shard = static_cast<int>(parse_int("--samples-per-shard", a["--samples-per-shard"], 1, 100000));
     if (a.count("--episodes-per-shard")) o.episodes_per_shard = static_cast<int>(parse_int("--episodes-per-shard", a["--episodes-per-shard"], 1, 10000));
     if (a.count("--demo-steps")) o.demo_steps = static_cast<int>(parse_int("--demo-steps", a["--demo-steps"], 1, 10000));
-    if (a.count("--grid-fraction")) {
-      const std::string& v = a["--grid-fraction"];
-      char* end = nullptr;
-      o.grid_fraction = std::strtod(v.c_str(), &end);
-      if (v.empty() || *end != '\0' || !(o.grid_fraction >= 0.0 && o.grid_fraction <= 1.0)) {
-        throw UsageError("--grid-fraction must be a number in [0, 1], got '" + v + "'");
+    if (a.count("--grid-fraction")) o.grid_fraction = parse_number("--grid-fraction", a["--grid-fraction"], 0.0, 1.0);
+    if (a.count("--exact-fraction")) {
+      o.demo_exact_fraction = parse_number("--exact-fraction", a["--exact-fraction"], 0.0, 1.0);
+    }
+    if (a.count("--track-scale")) {
+      const std::string& v = a["--track-scale"];
+      const auto comma = v.find(',');
+      if (comma == std::string::npos) throw UsageError("--track-scale must be MIN,MAX, got '" + v + "'");
+      o.demo_track_scale_min = parse_number("--track-scale", v.substr(0, comma), 0.0, 10.0);
+      o.demo_track_scale_max = parse_number("--track-scale", v.substr(comma + 1), 0.0, 10.0);
+      if (o.demo_track_scale_min > o.demo_track_scale_max) {
+        throw UsageError("--track-scale: MIN must not exceed MAX, got '" + v + "'");
       }
     }
     if (a.count("--demonstrator")) {

@@ -21,6 +21,6 @@ target_link_libraries(t2a_tests_dataset PRIVATE track2act_sim)
 target_compile_definitions(t2a_tests_dataset PRIVATE T2A_TASK_DIR="${PROJECT_SOURCE_DIR}/examples/sim/tasks")
 if(TRACK2ACT_BUILD_EXAMPLES)
   add_test(NAME examples_make_dataset_usage
-           COMMAND /bin/sh -c "\"$0\" --bogus; a=$?; \"$0\"; b=$?; \"$0\" --out /dev/null/x --grid-fraction 1.5; c=$?; \"$0\" --out /dev/null/x --track-samples 1 --demo-episodes 0; d=$?; \"$0\" --out /dev/null/x --demonstrator human; e=$?; echo \"exit codes $a $b $c $d $e, expected 2 2 2 1 2\"; test $a -eq 2 -a $b -eq 2 -a $c -eq 2 -a $d -eq 1 -a $e -eq 2"
+           COMMAND /bin/sh -c "\"$0\" --bogus; a=$?; \"$0\"; b=$?; \"$0\" --out /dev/null/x --grid-fraction 1.5; c=$?; \"$0\" --out /dev/null/x --track-samples 1 --demo-episodes 0; d=$?; \"$0\" --out /dev/null/x --demonstrator human; e=$?; \"$0\" --out /dev/null/x --track-scale 1.2,0.5; f=$?; \"$0\" --out /dev/null/x --exact-fraction 2; g=$?; echo \"exit codes $a $b $c $d $e $f $g, expected 2 2 2 1 2 2 2\"; test $a -eq 2 -a $b -eq 2 -a $c -eq 2 -a $d -eq 1 -a $e -eq 2 -a $f -eq 2 -a $g -eq 2"
                    $<TARGET_FILE:t2a-make-dataset>)
 endif()

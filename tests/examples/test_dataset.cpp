@@ -289,6 +289,7 @@ TEST(Dataset, WithoutDegradationTheOraclePlanDemonstratorsLabelIsThePlan) {
 
   o.track_scale_min = 0.3;
   o.track_scale_max = 0.5;
+  o.exact_fraction = 0.0;
   const auto short_motion = ds::make_demo_episode(11, o);  // same scene, ā from tracks of a shorter motion
   EXPECT_GE(short_motion.track_scale, 0.3);
   EXPECT_LE(short_motion.track_scale, 0.5);
@@ -299,7 +300,7 @@ TEST(Dataset, WithoutDegradationTheOraclePlanDemonstratorsLabelIsThePlan) {
 
 TEST(Dataset, BadDegradationSettingsAreRefusedByName) {
   ds::DemoOptions o;
-  o.track_scale_min = 1.2;  // above the maximum
+  o.track_scale_min = o.track_scale_max + 0.1;  // above the maximum
   EXPECT_THROW(
       {
         try {
@@ -313,6 +314,29 @@ TEST(Dataset, BadDegradationSettingsAreRefusedByName) {
   o = ds::DemoOptions();
   o.track_noise = -1.0;
   EXPECT_THROW(ds::make_demo_episode(1, o), t2a::InvalidArgument);
+  o = ds::DemoOptions();
+  o.exact_fraction = 1.5;
+  try {
+    ds::make_demo_episode(1, o);
+    ADD_FAILURE() << "exact_fraction 1.5 was accepted";
+  } catch (const t2a::InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("exact_fraction"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Dataset, TheExactFractionGivesPlansFromUnscaledTracks) {
+  ds::DemoOptions o;
+  o.steps = 4;
+  o.track_scale_min = 0.3;
+  o.track_scale_max = 0.5;
+  o.exact_fraction = 1.0;  // every episode: the exact motion (with the noise)
+  const auto exact = ds::make_demo_episode(11, o);
+  EXPECT_EQ(exact.track_scale, 1.0);
+  EXPECT_EQ(exact.meta["track_scale"], 1.0);
+  o.exact_fraction = 0.0;  // never: a factor from the range
+  const auto scaled = ds::make_demo_episode(11, o);
+  EXPECT_GE(scaled.track_scale, 0.3);
+  EXPECT_LE(scaled.track_scale, 0.5);
 }
 
 TEST(Dataset, TheExpertDemonstratorLabelsFromTheExactPlan) {

@@ -17,6 +17,10 @@ DemoEpisode make_demo_episode(std::uint32_t seed, const DemoOptions& options, in
                           std::to_string(options.track_scale_min) + ", " + std::to_string(options.track_scale_max) +
                           ", " + std::to_string(options.track_noise));
   }
+  if (!(options.exact_fraction >= 0.0 && options.exact_fraction <= 1.0)) {
+    throw InvalidArgument("make_demo_episode: exact_fraction must be in [0, 1], got " +
+                          std::to_string(options.exact_fraction));
+  }
   for (std::uint32_t attempt = 0;; ++attempt) {
     if (attempt > 50) throw Error("make_demo_episode: no plannable scene after 50 draws");
     const std::uint32_t scene_seed = attempt == 0 ? seed : derived_seed(seed, 101, attempt);
@@ -55,9 +59,13 @@ DemoEpisode make_demo_episode(std::uint32_t seed, const DemoOptions& options, in
     auto plan = exact;
     if (options.demonstrator == Demonstrator::kOraclePlan) {
       std::mt19937 track_rng(derived_seed(scene_seed, 301, 0));
+      // Drawn only when asked for, so that exact_fraction 0 gives the demonstrations of before bit for bit.
+      const bool exact_scale = options.exact_fraction > 0.0 &&
+                               std::uniform_real_distribution<double>(0.0, 1.0)(track_rng) < options.exact_fraction;
       for (int draw = 0; draw < 3; ++draw) {
         const double scale =
-            std::uniform_real_distribution<double>(options.track_scale_min, options.track_scale_max)(track_rng);
+            exact_scale ? 1.0
+                        : std::uniform_real_distribution<double>(options.track_scale_min, options.track_scale_max)(track_rng);
         const Tracks degraded = detail::degraded_tracks(grid_tracks, scale, options.track_noise, track_rng);
         auto p = plan_of(degraded);
         if (p.ok && !p.steps.empty()) {

@@ -362,12 +362,14 @@ struct DemoOptions {
   int steps = kDemoSteps;            // T
   Demonstrator demonstrator = Demonstrator::kOraclePlan;
   // kOraclePlan: the tracks the policy's plan ā is made from (and the tracks stored with the episode) are the
-  // exact ones with every point's displacement scaled by one factor per episode, drawn uniformly from
-  // [track_scale_min, track_scale_max] (the small track model's motions fall short), plus Gaussian noise of
-  // track_noise pixels (256-px image) from the second step on. A degradation whose plan fails is re-drawn twice,
-  // then the exact tracks are used.
+  // exact ones with every point's displacement scaled by one factor per episode, plus Gaussian noise of
+  // track_noise pixels (256-px image) from the second step on. The factor is 1 in a fraction exact_fraction of
+  // the episodes (the policy must leave an exact plan alone), else drawn uniformly from [track_scale_min,
+  // track_scale_max]: plans that fall short (the small track models' motions do) and plans that overshoot.
+  // A degradation whose plan fails is re-drawn twice, then the exact tracks are used.
   double track_scale_min = 0.3;
-  double track_scale_max = 1.1;
+  double track_scale_max = 1.4;
+  double exact_fraction = 0.25;
   double track_noise = 1.5;
   double noise_fraction = 0.3;       // steps whose executed command gets small Gaussian noise
   double noise_translation = 0.01;   // m, per axis
@@ -557,6 +559,9 @@ struct DatasetOptions {
   int demo_steps = kDemoSteps;   // T
   double grid_fraction = 0.0;    // fraction of track samples with QueryLayout::kGrid (drawn per sample)
   Demonstrator demonstrator = Demonstrator::kOraclePlan;
+  double demo_track_scale_min = DemoOptions().track_scale_min;  // the demonstrations' degradation (DemoOptions)
+  double demo_track_scale_max = DemoOptions().track_scale_max;
+  double demo_exact_fraction = DemoOptions().exact_fraction;
   std::uint64_t seed = 0;
   std::string command;           // recorded in the manifest
   std::function<void(const std::string&)> progress;  // one line per call; null: silent
@@ -616,6 +621,9 @@ inline DatasetSummary write_dataset(const DatasetOptions& o) {
   DemoOptions demo_options;
   demo_options.steps = o.demo_steps;
   demo_options.demonstrator = o.demonstrator;
+  demo_options.track_scale_min = o.demo_track_scale_min;
+  demo_options.track_scale_max = o.demo_track_scale_max;
+  demo_options.exact_fraction = o.demo_exact_fraction;
   for (int first = 0, shard = 0; first < o.demo_episodes; first += o.episodes_per_shard, ++shard) {
     const int n = std::min(o.episodes_per_shard, o.demo_episodes - first);
     std::vector<DemoEpisode> episodes;
@@ -645,6 +653,10 @@ inline DatasetSummary write_dataset(const DatasetOptions& o) {
   m["horizon"] = kHorizon;
   m["demo_steps"] = o.demo_steps;
   m["demonstrator"] = to_string(o.demonstrator);
+  if (o.demonstrator == Demonstrator::kOraclePlan) {
+    m["demo_track_scale"] = {o.demo_track_scale_min, o.demo_track_scale_max};
+    m["demo_exact_fraction"] = o.demo_exact_fraction;
+  }
   m["image_size"] = kModelImage;
   m["pixels"] = "tracks in pixels of the 128x128 model image (the 256-px renders scaled by 0.5)";
   m["demonstrator_success"] = {{"episodes", o.demo_episodes},
