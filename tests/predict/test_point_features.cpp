@@ -276,3 +276,29 @@ TEST(PointFeatures, SamplingClampsToTheMapAndInterpolatesCellCentres) {
 }
 
 }  // namespace
+
+namespace {
+
+// The committed point-feature checkpoint (models/track_small_pf.safetensors) loads and predicts finite tracks that
+// start at the queries.
+TEST(PointFeatures, TheCommittedCheckpointLoadsAndPredicts) {
+  const std::string path = std::string(T2A_TEST_DATA_DIR) + "/../../models/track_small_pf.safetensors";
+  auto predictor = t2a::predict::TrackPredictor::load(path, 1);
+  ASSERT_TRUE(predictor.network().has_point_features());
+  EXPECT_EQ(predictor.network().point_feature_stages(), (std::vector<int>{1, 2, 3}));
+  EXPECT_EQ(predictor.step_encoding().kind, t2a::predict::StepEncoding::Kind::Displacement);
+  const auto init = t2a_test::test_image(256, 256, 100, 120), goal = t2a_test::test_image(256, 256, 140, 120);
+  const auto query = t2a::default_query_grid(init.size(), 5);
+  t2a::predict::PredictOptions o;
+  o.sampler.kind = t2a::diffusion::SamplerKind::DPMSolverPP2M;
+  o.sampler.steps = 10;
+  const auto tracks = predictor.predict(init, goal, query, o);
+  for (Eigen::Index p = 0; p < query.rows(); ++p) {
+    EXPECT_EQ(tracks.x(static_cast<int>(p), 0), query(p, 0));
+    for (int t = 0; t < tracks.horizon(); ++t) {
+      EXPECT_TRUE(std::isfinite(tracks.x(static_cast<int>(p), t)) && std::isfinite(tracks.y(static_cast<int>(p), t)));
+    }
+  }
+}
+
+}  // namespace
