@@ -26,6 +26,7 @@ find_package(nlohmann_json 3.11 REQUIRED)
 find_package(Ceres 2.1 REQUIRED)
 find_package(CGAL 5.5 REQUIRED)
 find_package(Threads REQUIRED)
+find_package(JPEG REQUIRED)   # libjpeg-turbo: the JPEG decoder of io/image.hpp
 include(track2act_stb)   # defines track2act::stb (Debian's libstb has no CMake config)
 
 add_library(track2act INTERFACE)
@@ -35,7 +36,7 @@ target_include_directories(track2act INTERFACE
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(track2act INTERFACE
-  Eigen3::Eigen nlohmann_json::nlohmann_json Ceres::ceres CGAL::CGAL track2act::stb Threads::Threads)
+  Eigen3::Eigen nlohmann_json::nlohmann_json Ceres::ceres CGAL::CGAL track2act::stb JPEG::JPEG Threads::Threads)
 
 # Optional GEMM backend (OpenBLAS through CBLAS), chosen at configure time; Eigen is the fallback.
 include(track2act_blas OPTIONAL)

@@ -4,7 +4,7 @@
 //               [--eta E] [--spacing S] [--threads T] --out tracks.json [--overlay tracks.png]
 // --steps N respaces the 1000 training steps to N ("N" in IDDPM's space_timesteps; defaults: ddpm 250, ddim 50,
 // dpmpp 20); --spacing overrides it with any IDDPM spacing string ("ddim50", "10,20,30"). --eta: DDIM's eta (0).
-// --points FILE.json: a JSON array of [x, y] pairs in pixels of the initial image.
+// --points FILE.json: a JSON array of [x, y] pairs in pixels of the initial image (inside it).
 // --noise: tensors 'initial' (2H, P) and 'step_0' .. 'step_{N-1}' in sampling order ((K, 2H, P) with --samples K).
 // tracks.json: "tracks" (P lists of H [x, y] pairs in input pixels, step 0 = the query point), "image_size", and
 // with K > 1 "samples" (K such lists). The overlay draws the (first) tracks on the initial image.
@@ -13,6 +13,7 @@
 #include <track2act/diffusion/samplers.hpp>
 #include <track2act/io/image.hpp>
 #include <track2act/io/overlay.hpp>
+#include <track2act/io/points_io.hpp>
 #include <track2act/io/safetensors.hpp>
 #include <track2act/io/tracks_io.hpp>
 #include <track2act/predict/track_predictor.hpp>
@@ -56,25 +57,7 @@ t2a::Points2f load_points(const std::string& spec, t2a::ImageSize size) {
     const int g = static_cast<int>(parse_long("--points", spec.substr(5), 2, 200));
     return t2a::default_query_grid(size, g);
   }
-  std::ifstream f(spec);
-  if (!f) throw t2a::IoError(spec + ": cannot open the points file");
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(f);
-  } catch (const nlohmann::json::exception&) {
-    throw t2a::FormatError(spec + ": not valid JSON");
-  }
-  if (!j.is_array() || j.empty()) throw t2a::FormatError(spec + ": expected a non-empty JSON array of [x, y] pairs");
-  t2a::Points2f pts(static_cast<Eigen::Index>(j.size()), 2);
-  for (std::size_t i = 0; i < j.size(); ++i) {
-    const auto& e = j[i];
-    if (!e.is_array() || e.size() != 2 || !e[0].is_number() || !e[1].is_number()) {
-      throw t2a::FormatError(spec + ": entry " + std::to_string(i) + " is not an [x, y] pair of numbers");
-    }
-    pts(static_cast<Eigen::Index>(i), 0) = e[0].get<float>();
-    pts(static_cast<Eigen::Index>(i), 1) = e[1].get<float>();
-  }
-  return pts;
+  return t2a::io::load_points_json(spec, size);
 }
 
 std::vector<float> read_noise_tensor(const t2a::io::SafeTensors& f, const std::string& name, int samples, int c,

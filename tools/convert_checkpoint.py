@@ -17,6 +17,7 @@ objects is then refused unless --trust-pickle is given (only for files from a so
 import argparse
 import inspect
 import os
+import pickle
 import re
 import sys
 
@@ -52,7 +53,9 @@ def load_checkpoint(path, trust_pickle):
     try:
         return torch.load(path, **kwargs)
     except Exception as e:  # noqa: BLE001 - torch raises several types here
-        if kwargs.get("weights_only"):
+        # weights_only refuses other pickled objects with an UnpicklingError; a truncated or corrupt file fails
+        # earlier (the zip archive or the pickle stream cannot be read), with or without weights_only.
+        if kwargs.get("weights_only") and isinstance(e, pickle.UnpicklingError):
             raise ConversionError(
                 f"{path}: torch.load(weights_only=True) refused the file ({type(e).__name__}: {e}). It pickles objects "
                 "other than tensors; if you trust its source, run again with --trust-pickle") from e
@@ -74,6 +77,37 @@ def find_state_dict(obj, path):
         raise ConversionError(f"{path}: unknown checkpoint layout: a dict with keys {keys}; expected a state_dict, "
                               "or one under 'ema' or 'model'")
     raise ConversionError(f"{path}: unknown checkpoint layout: a {type(obj).__name__}, expected a dict")
+
+
+def check_dit_shapes(state, hidden, in_channels, out_channels, depth, path):
+    """Every DiT tensor has the shape the architecture implies (hidden size h, 2H channels, MLP width m shared by the
+    blocks), every block 0..depth-1 is complete, and every value is finite; else a ConversionError naming the tensor."""
+    h = hidden
+    mlp = state["blocks.0.mlp.fc1.weight"].shape[0] if "blocks.0.mlp.fc1.weight" in state else None
+    expected = {"x_embedder.weight": (h, in_channels), "x_embedder.bias": (h,), "t_embedder.mlp.0.bias": (h,),
+                "t_embedder.mlp.2.weight": (h, h), "t_embedder.mlp.2.bias": (h,), "y_embedder.bias": (h,),
+                "final_layer.linear.weight": (out_channels, h), "final_layer.linear.bias": (out_channels,),
+                "final_layer.adaLN_modulation.1.weight": (2 * h, h), "final_layer.adaLN_modulation.1.bias": (2 * h,)}
+    for i in range(depth):
+        b = f"blocks.{i}."
+        expected.update({b + "attn.qkv.weight": (3 * h, h), b + "attn.qkv.bias": (3 * h,),
+                         b + "attn.proj.weight": (h, h), b + "attn.proj.bias": (h,),
+                         b + "mlp.fc1.weight": (mlp, h), b + "mlp.fc1.bias": (mlp,),
+                         b + "mlp.fc2.weight": (h, mlp), b + "mlp.fc2.bias": (h,),
+                         b + "adaLN_modulation.1.weight": (6 * h, h), b + "adaLN_modulation.1.bias": (6 * h,)})
+    for name, shape in expected.items():
+        if name.startswith("blocks.") and name not in state:
+            raise ConversionError(f"{path}: block {name.split('.')[1]} of {depth} is incomplete: missing '{name}'")
+        if name in state and tuple(state[name].shape) != shape:
+            raise ConversionError(f"{path}: tensor '{name}' has shape {tuple(state[name].shape)}, expected {shape} "
+                                  f"(hidden {h}, {in_channels} input channels)")
+    for name in ("t_embedder.mlp.0.weight", "y_embedder.weight"):
+        shape = tuple(state[name].shape)
+        if len(shape) != 2 or shape[0] != h:
+            raise ConversionError(f"{path}: tensor '{name}' has shape {shape}, expected ({h}, n)")
+    for name, tensor in state.items():
+        if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all()):
+            raise ConversionError(f"{path}: tensor '{name}' holds NaN or infinite values")
 
 
 def convert(state, args):
@@ -100,6 +134,7 @@ def convert(state, args):
         raise ConversionError(f"{args.input}: final_layer.linear gives {out_channels} channels for {in_channels} inputs")
     if hidden % args.num_heads:
         raise ConversionError(f"{args.input}: hidden size {hidden} does not split into {args.num_heads} heads")
+    check_dit_shapes(state, hidden, in_channels, out_channels, depth, args.input)
     num_points = args.points
     if "pos_embed" in state:
         shape = tuple(state["pos_embed"].shape)

@@ -229,6 +229,23 @@ TEST(Dataset, HeldOutKindsInstancesAndCombinationsNeverAppear) {
   EXPECT_EQ(manifest["held_out"]["held_out_instances"].size(), ds::held_out_instances().size());
 }
 
+// The training scenes are scenes a user could write, but for a few boxes at the edge of the view: with the camera
+// jittered by up to 2 cm, 52 of these 2000 tasks put a box's centre (or its goal's) just outside the image, which a
+// task file may not. The generator is left as it is, so that the shipped models' datasets stay reproducible.
+TEST(Dataset, RandomTasksPassTheTaskFileValidationButForAFewAtTheEdgeOfTheView) {
+  int outside_view = 0;
+  for (std::uint32_t i = 0; i < 2000; ++i) {
+    const auto task = ds::random_task(ds::derived_seed(7, 2, i));
+    try {
+      t2a::sim::validate_task(task, "random task " + std::to_string(i));
+    } catch (const t2a::FormatError& e) {
+      EXPECT_NE(std::string(e.what()).find("outside the camera's view"), std::string::npos) << e.what();
+      ++outside_view;
+    }
+  }
+  EXPECT_LE(outside_view, 60);
+}
+
 TEST(Dataset, ThePlanComposedWithTheResidualIsTheDemonstratorsAction) {
   const auto d = SafeTensors::open(dataset_dir() + "/demos_0000.safetensors");
   const auto plan = d.to_double("plan"), action = d.to_double("action"), residual = d.to_double("residual");

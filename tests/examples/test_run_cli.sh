@@ -77,4 +77,14 @@ grep -q "^residual" "$work/skip.txt" || fail "--skip-open-loop: no residual row"
 [ $rc -eq 1 ] && grep -q "grid or change" "$work/bad10.txt" || fail "bad --queries: exit $rc, $(cat "$work/bad10.txt")"
 "$run" --task "$task" --oracle-tracks --frobnicate 1 >"$work/bad6.txt" 2>&1; rc=$?
 [ $rc -eq 2 ] || fail "unknown option: exit $rc"
+# The task files that once crashed t2a-run or were accepted (fuzz/corpus/task): exit 1 and the field named.
+corpus="$src/fuzz/corpus/task"
+check_bad_task() {
+  "$run" --task "$corpus/$1" --oracle-tracks >"$work/bad_$1.txt" 2>&1; rc=$?
+  [ $rc -eq 1 ] && grep -qF "$2" "$work/bad_$1.txt" || fail "$1: exit $rc, $(cat "$work/bad_$1.txt")"
+}
+check_bad_task task-description-object-aborts.json "description: expected a string, found an object"
+check_bad_task task-kind-array-aborts.json "scene.objects[0].kind: expected a string, found an array"
+check_bad_task task-object-50m-away-accepted.json "scene.objects[0].position: the box 'box' at (50, -0.1) m is not on the table"
+check_bad_task task-goal-15m-accepted.json "goal.translation: moves the box to (0.5, 14.9) m, off the table"
 echo "all t2a-run / t2a-eval checks passed"

@@ -31,6 +31,17 @@ torch.save({"ema": m.state_dict(), "model": m.state_dict(), "epoch": 3}, f"{work
 torch.save(m.state_dict(), f"{work}/plain.pt")
 torch.save({"weights": m.state_dict()}, f"{work}/unknown_layout.pt")
 torch.save({**m.state_dict(), "blocks.0.attn.q_norm.weight": torch.ones(16)}, f"{work}/unknown_tensor.pt")
+bad = dict(m.state_dict())
+bad["blocks.1.mlp.fc2.weight"] = bad["blocks.1.mlp.fc2.weight"].t().contiguous()
+torch.save(bad, f"{work}/wrong_shape.pt")
+bad = dict(m.state_dict())
+bad["blocks.0.attn.proj.weight"] = bad["blocks.0.attn.proj.weight"].clone()
+bad["blocks.0.attn.proj.weight"][3, 5] = float("nan")
+torch.save(bad, f"{work}/nan.pt")
+bad = {k: v for k, v in m.state_dict().items() if k != "blocks.0.mlp.fc1.bias"}
+torch.save(bad, f"{work}/incomplete.pt")
+data = open(f"{work}/plain.pt", "rb").read()
+open(f"{work}/truncated.pt", "wb").write(data[: len(data) // 2])
 ref.write_safetensors(f"{work}/ref.safetensors", {"images": images.reshape(2, 3, 128, 128), "x": x[0], "t": t,
                                                     "out": out[0]})
 PY
@@ -39,14 +50,17 @@ PY
 "$py" "$root/tools/convert_checkpoint.py" "$work/plain.pt" "$work/plain.safetensors" --num-heads 4
 "$loader" "$work/plain.safetensors" "$work/ref.safetensors"
 # Refusals: exit status 2 and a message naming the problem.
-for case in unknown_layout:"unknown checkpoint layout" unknown_tensor:"blocks.0.attn.q_norm.weight"; do
+for case in unknown_layout:"unknown checkpoint layout" unknown_tensor:"blocks.0.attn.q_norm.weight" \
+    wrong_shape:"tensor 'blocks.1.mlp.fc2.weight' has shape (256, 64), expected (64, 256)" \
+    nan:"tensor 'blocks.0.attn.proj.weight' holds NaN" incomplete:"block 0 of 2 is incomplete: missing 'blocks.0.mlp.fc1.bias'" \
+    truncated:"truncated.pt: cannot be read by torch.load"; do
   name=${case%%:*}
   want=${case#*:}
   if "$py" "$root/tools/convert_checkpoint.py" "$work/$name.pt" "$work/$name.safetensors" --num-heads 4 \
       2>"$work/err.txt"; then
     echo "FAIL: $name.pt was converted"; exit 1
   fi
-  grep -q "$want" "$work/err.txt" || { echo "FAIL: $name.pt message lacks '$want':"; cat "$work/err.txt"; exit 1; }
+  grep -qF "$want" "$work/err.txt" || { echo "FAIL: $name.pt message lacks '$want':"; cat "$work/err.txt"; exit 1; }
 done
 if "$py" "$root/tools/convert_checkpoint.py" "$work/ema.pt" "$work/x.safetensors" --horizon 4 2>/dev/null; then
   echo "FAIL: a wrong --horizon was accepted"; exit 1

@@ -255,6 +255,27 @@ TEST(TrackPredictCli, BadInputGivesOneLineAndNonZeroExit) {
     EXPECT_EQ(lines(r.err), 1) << c << "\n" << r.err;
   }
 }
+
+// The files that crashed t2a-predict (fuzz/corpus/image): exit 1 and the error, never a signal.
+TEST(TrackPredictCli, ImagesThatCrashedTheDecoderExitWithOneAndSayWhy) {
+  const std::string d = t2a_test::temp_dir();
+  t2a::io::save_png(t2a_test::test_image(64, 48, 20, 20), d + "/c.png");
+  const std::string corpus = T2A_FUZZ_CORPUS_DIR;
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {corpus + "/image/pgm-named-png-segfaults-stb.png", "not a PNG or JPEG image (starts with bytes 50 35 35 35)"},
+      {corpus + "/image/png-chunk-length-past-end-oom.png", "past the end of the file"},
+      {corpus + "/image/jpeg-huffman-table-overruns-stb.jpg", "unreadable JPEG header"},
+      {std::string(T2A_TEST_DATA_DIR) + "/io/bomb.png", "inflates past what the image needs"},
+  };
+  for (const auto& [file, message] : cases) {
+    const auto r = run_cli("--init " + file + " --goal " + d + "/c.png --out " + d + "/x.json --weights " +
+                           t2a_test::predictor_weights());
+    EXPECT_EQ(r.status, 1) << file << "\n" << r.err;
+    EXPECT_NE(r.err.find(file + ": "), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find(message), std::string::npos) << r.err;
+    EXPECT_EQ(lines(r.err), 1) << r.err;
+  }
+}
 #endif
 
 }  // namespace

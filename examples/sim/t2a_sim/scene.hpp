@@ -6,11 +6,13 @@
 #pragma once
 
 #include <track2act/core/error.hpp>
+#include <track2act/io/json_fields.hpp>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 
+#include <cctype>
 #include <cmath>
 #include <sstream>
 #include <string>
@@ -74,86 +76,149 @@ constexpr double kDoorMaxAngle = 1.75;
 // Finger travel of the gripper: 0 = open, kFingerTravel = closed.
 constexpr double kFingerTravel = 0.035;
 
-// ---- JSON -----------------------------------------------------------------------------------------
+// The table top (z = 0): x in 0.2..1.0 m, y in -0.6..0.6 m of the base frame.
+constexpr double kTableMinX = 0.2, kTableMaxX = 1.0, kTableHalfWidth = 0.6;
+// Where the simulated gripper may go (the safety limits' workspace box, base frame, m).
+inline Eigen::AlignedBox3d robot_workspace() {
+  return Eigen::AlignedBox3d(Eigen::Vector3d(0.05, -0.6, 0.0), Eigen::Vector3d(1.2, 0.6, 0.8));
+}
+
+// ---- Checks ---------------------------------------------------------------------------------------
+
+// The camera frame of a CameraSpec: x right, y up, z forward (towards the target).
+inline Eigen::Matrix3d camera_axes(const CameraSpec& c) {
+  const Eigen::Vector3d forward = (c.target - c.position).normalized();
+  Eigen::Vector3d right = forward.cross(Eigen::Vector3d::UnitZ());
+  if (right.norm() < 1e-6) right = Eigen::Vector3d::UnitX();
+  right.normalize();
+  Eigen::Matrix3d axes;
+  axes << right, right.cross(forward), forward;  // columns
+  return axes;
+}
+
+// Whether a base-frame point projects inside the (square) image of the camera.
+inline bool camera_sees(const CameraSpec& c, const Eigen::Vector3d& point) {
+  const Eigen::Vector3d v = camera_axes(c).transpose() * (point - c.position);
+  const double half = std::tan(0.5 * c.fovy_deg * M_PI / 180.0);
+  return v.z() > 0.05 && std::abs(v.x()) <= half * v.z() && std::abs(v.y()) <= half * v.z();
+}
+
+// The centre of an object at the start (free objects rest on the table; cabinets and doors stand on it).
+inline Eigen::Vector3d object_centre(const ObjectSpec& o) { return {o.position.x(), o.position.y(), o.size.z()}; }
 
 namespace detail {
 
-inline Eigen::VectorXd json_vector(const nlohmann::json& j, const std::string& key, int n, const std::string& where) {
-  if (!j.contains(key)) throw FormatError(where + ": missing '" + key + "'");
-  const auto& v = j[key];
-  if (!v.is_array() || static_cast<int>(v.size()) != n) {
-    throw FormatError(where + ": '" + key + "' must be an array of " + std::to_string(n) + " numbers");
-  }
-  Eigen::VectorXd out(n);
-  for (int i = 0; i < n; ++i) {
-    if (!v[static_cast<size_t>(i)].is_number()) throw FormatError(where + ": '" + key + "' holds a non-number");
-    out[i] = v[static_cast<size_t>(i)].get<double>();
-    if (!std::isfinite(out[i])) throw FormatError(where + ": '" + key + "' is not finite");
-  }
-  return out;
+inline std::string xy_text(const Eigen::Vector2d& p) {
+  std::ostringstream s;
+  s << "(" << p.x() << ", " << p.y() << ")";
+  return s.str();
 }
 
-inline double json_number(const nlohmann::json& j, const std::string& key, double fallback, const std::string& where) {
-  if (!j.contains(key)) return fallback;
-  if (!j[key].is_number() || !std::isfinite(j[key].get<double>())) {
-    throw FormatError(where + ": '" + key + "' must be a finite number");
-  }
-  return j[key].get<double>();
+inline bool on_table(const Eigen::Vector2d& p) {
+  return p.x() >= kTableMinX && p.x() <= kTableMaxX && std::abs(p.y()) <= kTableHalfWidth;
+}
+
+inline std::string table_text() {
+  std::ostringstream s;
+  s << "the table is x " << kTableMinX << ".." << kTableMaxX << " m, y " << -kTableHalfWidth << ".." << kTableHalfWidth << " m";
+  return s.str();
 }
 
 }  // namespace detail
 
-inline ObjectSpec object_from_json(const nlohmann::json& j, const std::string& where) {
-  if (!j.is_object()) throw FormatError(where + ": an object entry must be a JSON object");
-  ObjectSpec o;
-  if (!j.contains("name") || !j["name"].is_string() || j["name"].get<std::string>().empty()) {
-    throw FormatError(where + ": missing 'name'");
+// A scene the simulator can build and the camera can see: the camera looks somewhere sensible, every
+// object stands on the table inside the camera's view, the gripper starts inside the workspace.
+// `where` names the scene in errors ("task.json: scene").
+inline void validate_scene(const SceneSpec& s, const std::string& where) {
+  const auto fail = [&](const std::string& field, const std::string& what) {
+    throw FormatError(where + "." + field + ": " + what);
+  };
+  const CameraSpec& c = s.camera;
+  if (!(c.fovy_deg >= 10.0 && c.fovy_deg <= 120.0)) fail("camera.fovy_deg", std::to_string(c.fovy_deg) + " outside 10..120");
+  if ((c.position.array().abs() > 3.0).any()) fail("camera.position", "outside the room (|x|, |y|, |z| <= 3 m)");
+  if ((c.target - c.position).norm() < 0.05) fail("camera.target", "less than 5 cm from the camera's position");
+  if (s.objects.empty()) fail("objects", "the scene holds no object");
+  if (s.objects.size() > 16) fail("objects", std::to_string(s.objects.size()) + " objects, at most 16");
+  for (size_t i = 0; i < s.objects.size(); ++i) {
+    const ObjectSpec& o = s.objects[i];
+    const std::string field = "objects[" + std::to_string(i) + "]";
+    if (!detail::on_table(o.position)) {
+      fail(field + ".position", "the " + std::string(to_string(o.kind)) + " '" + o.name + "' at " + detail::xy_text(o.position) +
+                                    " m is not on the table (" + detail::table_text() + ")");
+    }
+    if (!camera_sees(c, object_centre(o))) {
+      fail(field + ".position", "the " + std::string(to_string(o.kind)) + " '" + o.name + "' at " + detail::xy_text(o.position) +
+                                    " m is outside the camera's view");
+    }
+    if (!(std::abs(o.yaw) <= 2 * M_PI)) fail(field + ".yaw_deg", "outside -360..360");
   }
-  o.name = j["name"];
+  if (!robot_workspace().contains(s.gripper_start)) fail("gripper_start", "outside the robot's workspace (x 0.05..1.2, y -0.6..0.6, z 0..0.8 m)");
+}
+
+// ---- JSON -----------------------------------------------------------------------------------------
+
+namespace detail {
+
+inline Eigen::VectorXd json_vector(const io::JsonField& j, size_t n) {
+  const std::vector<double> v = j.numbers(n);
+  return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(n));
+}
+
+}  // namespace detail
+
+inline ObjectSpec object_from_json(const io::JsonField& j) {
+  j.expect_object();
+  ObjectSpec o;
+  o.name = j["name"].string();
+  if (o.name.empty()) j["name"].fail("must not be empty");
+  if (o.name.size() > 64) j["name"].fail("longer than 64 characters");
   for (char c : o.name) {
     if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_')) {
-      throw FormatError(where + ": object name '" + o.name + "' may hold only letters, digits and '_'");
+      j["name"].fail("'" + o.name + "' may hold only letters, digits and '_'");
     }
   }
-  const std::string kind = j.value("kind", std::string{});
+  const std::string kind = j["kind"].string();
   if (kind == "box") o.kind = ObjectKind::kBox;
   else if (kind == "cylinder") o.kind = ObjectKind::kCylinder;
   else if (kind == "jug") o.kind = ObjectKind::kJug;
   else if (kind == "drawer") o.kind = ObjectKind::kDrawer;
   else if (kind == "door") o.kind = ObjectKind::kDoor;
-  else throw FormatError(where + ": unknown object kind '" + kind + "' (box, cylinder, jug, drawer, door)");
-  o.position = detail::json_vector(j, "position", 2, where);
-  o.yaw = detail::json_number(j, "yaw_deg", 0.0, where) * M_PI / 180.0;
-  o.size = detail::json_vector(j, "size", 3, where);
-  if ((o.size.array() <= 0.0).any() || (o.size.array() > 1.0).any()) {
-    throw FormatError(where + ": 'size' entries must lie in (0, 1] m");
+  else j["kind"].fail("unknown object kind '" + kind + "' (box, cylinder, jug, drawer, door)");
+  o.position = detail::json_vector(j["position"], 2);
+  o.yaw = j.number_or("yaw_deg", 0.0) * M_PI / 180.0;
+  o.size = detail::json_vector(j["size"], 3);
+  if ((o.size.array() <= 0.0).any() || (o.size.array() > 1.0).any()) j["size"].fail("entries must lie in (0, 1] m");
+  for (const char* key : {"color", "color2"}) {
+    if (!j.has(key)) continue;
+    const Eigen::Vector3d colour = detail::json_vector(j[key], 3);
+    if ((colour.array() < 0.0).any() || (colour.array() > 1.0).any()) j[key].fail("entries must lie in 0..1");
+    (std::string(key) == "color" ? o.color : o.color2) = colour;
   }
-  if (j.contains("color")) o.color = detail::json_vector(j, "color", 3, where);
-  if (j.contains("color2")) o.color2 = detail::json_vector(j, "color2", 3, where);
   return o;
 }
 
-inline SceneSpec scene_from_json(const nlohmann::json& j, const std::string& where) {
-  if (!j.is_object()) throw FormatError(where + ": 'scene' must be an object");
+// Reads and validates a scene (validate_scene); errors name the field, e.g. "task.json: scene.objects[0].kind".
+inline SceneSpec scene_from_json(const io::JsonField& j) {
+  j.expect_object();
   SceneSpec s;
-  if (!j.contains("objects") || !j["objects"].is_array() || j["objects"].empty()) {
-    throw FormatError(where + ": 'objects' must be a non-empty array");
-  }
-  for (size_t i = 0; i < j["objects"].size(); ++i) {
-    s.objects.push_back(object_from_json(j["objects"][i], where + ": objects[" + std::to_string(i) + "]"));
+  const io::JsonField objects = j["objects"];
+  if (!objects.is_array() || objects.size() == 0) objects.fail("must be a non-empty array");
+  for (size_t i = 0; i < objects.size(); ++i) {
+    s.objects.push_back(object_from_json(objects[i]));
     for (size_t k = 0; k + 1 < s.objects.size(); ++k) {
       if (s.objects[k].name == s.objects.back().name) {
-        throw FormatError(where + ": two objects are named '" + s.objects.back().name + "'");
+        objects[i]["name"].fail("two objects are named '" + s.objects.back().name + "'");
       }
     }
   }
-  if (j.contains("camera")) {
-    const auto& c = j["camera"];
-    if (c.contains("position")) s.camera.position = detail::json_vector(c, "position", 3, where + ": camera");
-    if (c.contains("target")) s.camera.target = detail::json_vector(c, "target", 3, where + ": camera");
-    s.camera.fovy_deg = detail::json_number(c, "fovy_deg", s.camera.fovy_deg, where + ": camera");
+  if (j.has("camera")) {
+    const io::JsonField c = j["camera"].expect_object();
+    if (c.has("position")) s.camera.position = detail::json_vector(c["position"], 3);
+    if (c.has("target")) s.camera.target = detail::json_vector(c["target"], 3);
+    s.camera.fovy_deg = c.number_or("fovy_deg", s.camera.fovy_deg);
   }
-  if (j.contains("gripper_start")) s.gripper_start = detail::json_vector(j, "gripper_start", 3, where);
+  if (j.has("gripper_start")) s.gripper_start = detail::json_vector(j["gripper_start"], 3);
+  validate_scene(s, j.where());
   return s;
 }
 
@@ -271,14 +336,10 @@ inline std::string door(const ObjectSpec& o) {
 
 // MuJoCo camera axes (x right, y up; it looks along -z) for a camera at `position` looking at `target`.
 inline std::string camera_xyaxes(const CameraSpec& c) {
-  const Eigen::Vector3d forward = (c.target - c.position).normalized();
-  Eigen::Vector3d right = forward.cross(Eigen::Vector3d::UnitZ());
-  if (right.norm() < 1e-6) right = Eigen::Vector3d::UnitX();
-  right.normalize();
-  const Eigen::Vector3d up = right.cross(forward);
-  Eigen::Matrix<double, 6, 1> axes;
-  axes << right, up;
-  return vec(axes);
+  const Eigen::Matrix3d axes = camera_axes(c);
+  Eigen::Matrix<double, 6, 1> xy;
+  xy << axes.col(0), axes.col(1);
+  return vec(xy);
 }
 
 }  // namespace detail

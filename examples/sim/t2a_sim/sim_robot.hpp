@@ -210,7 +210,7 @@ class SimRobot final : public robot::RobotInterface {
 // The safety limits every simulated episode and demonstration runs under.
 inline robot::SafetyLimits default_sim_limits() {
   robot::SafetyLimits l;
-  l.workspace = Eigen::AlignedBox3d(Eigen::Vector3d(0.05, -0.6, 0.0), Eigen::Vector3d(1.2, 0.6, 0.8));
+  l.workspace = robot_workspace();
   l.max_translation_per_command = 0.05;  // 0.25 m/s at 5 Hz
   l.max_rotation_per_command = 0.3;
   l.watchdog_timeout = 1.0;  // s of simulation time

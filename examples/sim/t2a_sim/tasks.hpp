@@ -1,104 +1,17 @@
-// Tasks for the simulated robot: a scene, a goal state of one object (a joint value for a drawer or
-// door, a move and turn for a free object) and success thresholds. The goal image is rendered from
-// the goal state. Levels follow the paper's generalisation levels: MG (seen objects, new placement),
-// G (new instances of seen kinds), CG (seen kinds in new combinations), TG (unseen object kinds).
+// Tasks for the simulated robot in a world (task_spec.hpp reads and validates them): the goal state
+// (the goal image is rendered from it), interpolated ground-truth states and the success test.
 #pragma once
 
 #include "sim_world.hpp"
-
-#include <track2act/io/json_file.hpp>
-
-#include <nlohmann/json.hpp>
+#include "task_spec.hpp"
 
 #include <cmath>
-#include <fstream>
 #include <string>
 
 namespace t2a::sim {
 
-struct GoalSpec {
-  std::string object;
-  // Articulated objects: the joint value to reach (m for a drawer, rad for a door).
-  double joint = 0.0;
-  // Free objects: translation in the base frame and turn about the vertical, from the start pose.
-  Eigen::Vector3d translation = Eigen::Vector3d::Zero();
-  double yaw = 0.0;  // rad
-};
-
-struct SuccessSpec {
-  double joint_tolerance = 0.03;     // m or rad
-  double position_tolerance = 0.03;  // m
-  double yaw_tolerance = 0.26;       // rad (15 deg)
-};
-
-struct TaskSpec {
-  std::string name;
-  std::string level;  // MG, G, CG or TG
-  std::string description;
-  SceneSpec scene;
-  GoalSpec goal;
-  SuccessSpec success;
-};
-
 inline std::string joint_name(const ObjectSpec& o) {
   return o.name + (o.kind == ObjectKind::kDrawer ? "_slide" : "_hinge");
-}
-
-inline TaskSpec task_from_json(const nlohmann::json& j, const std::string& source) {
-  if (!j.is_object()) throw FormatError(source + ": a task must be a JSON object");
-  TaskSpec t;
-  auto text = [&](const char* key) {
-    if (!j.contains(key) || !j[key].is_string()) throw FormatError(source + ": missing string '" + key + "'");
-    return j[key].get<std::string>();
-  };
-  t.name = text("name");
-  t.level = text("level");
-  if (t.level != "MG" && t.level != "G" && t.level != "CG" && t.level != "TG") {
-    throw FormatError(source + ": level must be MG, G, CG or TG, got '" + t.level + "'");
-  }
-  t.description = j.value("description", std::string{});
-  if (!j.contains("scene")) throw FormatError(source + ": missing 'scene'");
-  t.scene = scene_from_json(j["scene"], source + ": scene");
-  if (!j.contains("goal") || !j["goal"].is_object()) throw FormatError(source + ": missing object 'goal'");
-  const auto& g = j["goal"];
-  if (!g.contains("object") || !g["object"].is_string()) throw FormatError(source + ": goal needs 'object'");
-  t.goal.object = g["object"];
-  const ObjectSpec& o = [&]() -> const ObjectSpec& {
-    try {
-      return t.scene.object(t.goal.object);
-    } catch (const NotFoundError&) {
-      throw FormatError(source + ": goal object '" + t.goal.object + "' is not in the scene");
-    }
-  }();
-  const std::string where = source + ": goal";
-  if (is_articulated(o.kind)) {
-    // "joint" in SI units (m for a drawer, rad for a door) or "joint_deg" for a door.
-    if (g.contains("joint_deg") && o.kind == ObjectKind::kDoor) {
-      t.goal.joint = detail::json_number(g, "joint_deg", 0.0, where) * M_PI / 180.0;
-    } else if (g.contains("joint")) {
-      t.goal.joint = detail::json_number(g, "joint", 0.0, where);
-    } else {
-      throw FormatError(where + ": a " + std::string(to_string(o.kind)) + " goal needs 'joint'");
-    }
-    const double limit = o.kind == ObjectKind::kDrawer ? kDrawerTravel : kDoorMaxAngle;
-    if (t.goal.joint < 0.0 || t.goal.joint > limit) {
-      throw FormatError(where + ": joint goal " + std::to_string(t.goal.joint) + " outside 0.." + std::to_string(limit));
-    }
-  } else {
-    if (g.contains("translation")) t.goal.translation = detail::json_vector(g, "translation", 3, where);
-    t.goal.yaw = detail::json_number(g, "yaw_deg", 0.0, where) * M_PI / 180.0;
-  }
-  if (j.contains("success")) {
-    const auto& s = j["success"];
-    t.success.joint_tolerance = detail::json_number(s, "joint_tolerance", t.success.joint_tolerance, source);
-    t.success.position_tolerance = detail::json_number(s, "position_tolerance", t.success.position_tolerance, source);
-    t.success.yaw_tolerance = detail::json_number(s, "yaw_tolerance_deg", t.success.yaw_tolerance * 180 / M_PI, source) * M_PI / 180;
-  }
-  return t;
-}
-
-inline TaskSpec load_task(const std::string& path) {
-  return task_from_json(io::read_json_file(path), path);
 }
 
 // The goal pose of a free object from its start pose: translated, then turned about the vertical.
