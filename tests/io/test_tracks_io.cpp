@@ -58,16 +58,17 @@ TEST(TracksIo, SafetensorsRoundTripIsExact) {
 
 TEST(TracksIo, BadJsonNamesTheField) {
   expect_json_error("[]", "not a JSON object");
-  expect_json_error(R"({"tracks": []})", "image_size");
-  expect_json_error(R"({"image_size": {"width": 0, "height": 5}, "tracks": []})", "image_size.width");
-  expect_json_error(R"({"image_size": {"width": 4, "height": 5}})", "missing array 'tracks'");
+  expect_json_error(R"({"tracks": []})", "in.json: missing 'image_size'");
+  expect_json_error(R"({"image_size": {"width": 0, "height": 5}, "tracks": []})", "image_size.width: is 0, outside 1..1048576");
+  expect_json_error(R"({"image_size": {"width": 4.5, "height": 5}, "tracks": []})", "image_size.width: expected an integer");
+  expect_json_error(R"({"image_size": {"width": 4, "height": 5}})", "in.json: missing 'tracks'");
   expect_json_error(R"({"image_size": {"width": 4, "height": 5}, "tracks": [[[1, 2]], [[1, 2], [3, 4]]]})",
-                    "tracks[1] must hold 1 steps");
+                    "in.json: tracks[1]: must hold 1 steps");
   expect_json_error(R"({"image_size": {"width": 4, "height": 5}, "tracks": [[[1, "a"]]]})",
-                    "tracks[0][0] is not an [x, y] pair");
+                    "in.json: tracks[0][0][1]: expected a number, found a string");
   expect_json_error(R"({"image_size": {"width": 4, "height": 5}, "tracks": [[[1, 1e300]]]})", "not finite");
   expect_json_error(R"({"image_size": {"width": 4, "height": 5}, "tracks": [[[1, 2]]], "visibility": [[1]]})",
-                    "visibility[0][0] is not a boolean");
+                    "in.json: visibility[0][0]: expected a boolean, found a number");
   expect_json_error(R"({"format": "other", "image_size": {"width": 4, "height": 5}, "tracks": []})", "format");
 }
 

@@ -6,6 +6,7 @@
 
 #include <track2act/core/error.hpp>
 #include <track2act/core/tracks.hpp>
+#include <track2act/io/json_fields.hpp>
 #include <track2act/io/json_file.hpp>
 #include <track2act/io/safetensors.hpp>
 
@@ -43,56 +44,40 @@ inline nlohmann::json tracks_to_json(const Tracks& tracks) {
 
 // Reads tracks written by tracks_to_json (or by hand: "format" and "version" are optional).
 // Every defect is a FormatError that names the offending field and index; `source` names the input.
-inline Tracks tracks_from_json(const nlohmann::json& j, const std::string& source = "tracks JSON") {
-  auto fail = [&](const std::string& what) -> FormatError { return FormatError(source + ": " + what); };
-  if (!j.is_object()) throw fail("not a JSON object");
-  if (j.contains("format") && j["format"] != "track2act.tracks") throw fail("'format' is not \"track2act.tracks\"");
-  if (!j.contains("image_size") || !j["image_size"].is_object()) throw fail("missing object 'image_size'");
-  const auto& size_json = j["image_size"];
-  for (const char* key : {"width", "height"}) {
-    if (!size_json.contains(key) || !size_json[key].is_number_integer() || size_json[key].get<long long>() <= 0 ||
-        size_json[key].get<long long>() > (1 << 20)) {
-      throw fail(std::string("image_size.") + key + " must be a positive integer");
-    }
-  }
-  const ImageSize size{size_json["width"].get<int>(), size_json["height"].get<int>()};
-  if (!j.contains("tracks") || !j["tracks"].is_array()) throw fail("missing array 'tracks'");
-  const auto& points = j["tracks"];
+inline Tracks tracks_from_json(const nlohmann::json& json, const std::string& source = "tracks JSON") {
+  const JsonField j(json, source);
+  if (!j.is_object()) j.fail("not a JSON object");
+  if (j.has("format") && j["format"].string() != "track2act.tracks") j["format"].fail("is not \"track2act.tracks\"");
+  const JsonField size_json = j["image_size"].expect_object();
+  const ImageSize size{static_cast<int>(size_json["width"].integer(1, 1 << 20)),
+                       static_cast<int>(size_json["height"].integer(1, 1 << 20))};
+  const JsonField points = j["tracks"].expect_array();
   const int P = static_cast<int>(points.size());
-  if (P > 0 && (!points[0].is_array() || points[0].empty())) throw fail("tracks[0] must be a non-empty array of steps");
+  if (P > 0 && (!points[0].is_array() || points[0].size() == 0)) points[0].fail("must be a non-empty array of steps");
   const int H = P > 0 ? static_cast<int>(points[0].size()) : 1;
   Tracks tracks(P, H, size);
   for (int p = 0; p < P; ++p) {
-    const auto& steps = points[static_cast<size_t>(p)];
+    const JsonField steps = points[static_cast<size_t>(p)];
     if (!steps.is_array() || static_cast<int>(steps.size()) != H) {
-      throw fail("tracks[" + std::to_string(p) + "] must hold " + std::to_string(H) + " steps like tracks[0]");
+      steps.fail("must hold " + std::to_string(H) + " steps like tracks[0]");
     }
     for (int t = 0; t < H; ++t) {
-      const auto& xy = steps[static_cast<size_t>(t)];
-      if (!xy.is_array() || xy.size() != 2 || !xy[0].is_number() || !xy[1].is_number()) {
-        throw fail("tracks[" + std::to_string(p) + "][" + std::to_string(t) + "] is not an [x, y] pair of numbers");
-      }
-      tracks.x(p, t) = xy[0].get<float>();
-      tracks.y(p, t) = xy[1].get<float>();
-      if (!std::isfinite(tracks.x(p, t)) || !std::isfinite(tracks.y(p, t))) {
-        throw fail("tracks[" + std::to_string(p) + "][" + std::to_string(t) + "] is not finite in float");
-      }
+      const JsonField xy = steps[static_cast<size_t>(t)];
+      if (!xy.is_array() || xy.size() != 2) xy.fail("is not an [x, y] pair of numbers");
+      tracks.x(p, t) = static_cast<float>(xy[0].number());
+      tracks.y(p, t) = static_cast<float>(xy[1].number());
+      if (!std::isfinite(tracks.x(p, t)) || !std::isfinite(tracks.y(p, t))) xy.fail("is not finite in float");
     }
   }
-  if (j.contains("visibility")) {
-    const auto& vis = j["visibility"];
-    if (!vis.is_array() || static_cast<int>(vis.size()) != P) throw fail("'visibility' must hold one list per track");
+  if (j.has("visibility")) {
+    const JsonField vis = j["visibility"];
+    if (!vis.is_array() || static_cast<int>(vis.size()) != P) vis.fail("must hold one list per track");
     for (int p = 0; p < P; ++p) {
-      const auto& steps = vis[static_cast<size_t>(p)];
+      const JsonField steps = vis[static_cast<size_t>(p)];
       if (!steps.is_array() || static_cast<int>(steps.size()) != H) {
-        throw fail("visibility[" + std::to_string(p) + "] must hold " + std::to_string(H) + " booleans");
+        steps.fail("must hold " + std::to_string(H) + " booleans");
       }
-      for (int t = 0; t < H; ++t) {
-        if (!steps[static_cast<size_t>(t)].is_boolean()) {
-          throw fail("visibility[" + std::to_string(p) + "][" + std::to_string(t) + "] is not a boolean");
-        }
-        tracks.set_visible(p, t, steps[static_cast<size_t>(t)].get<bool>());
-      }
+      for (int t = 0; t < H; ++t) tracks.set_visible(p, t, steps[static_cast<size_t>(t)].boolean());
     }
   }
   return tracks;
