@@ -49,7 +49,7 @@ if(TRACK2ACT_WERROR)
 endif()
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
   # GCC 12 reports false -Wmaybe-uninitialized and -Wuninitialized inside its own avx512fintrin.h
-  # (DESIGN.md §8; the second shows with sanitizers and with ceres::Jet code). clang 14 checks both.
+  # (docs/design.md §8; the second shows with sanitizers and with ceres::Jet code). clang 14 checks both.
   target_compile_options(track2act_dev_flags INTERFACE -Wno-maybe-uninitialized -Wno-uninitialized)
 endif()
 if(TRACK2ACT_NATIVE)

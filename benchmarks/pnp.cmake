@@ -6,6 +6,6 @@ if(OpenCV_FOUND)
   target_include_directories(bench_pnp SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 endif()
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
-  # GCC 12's AVX-512 false positive (DESIGN.md §8) also comes as a definite -Wuninitialized from Eigen's predux.
+  # GCC 12's AVX-512 false positive (docs/design.md §8) also comes as a definite -Wuninitialized from Eigen's predux.
   target_compile_options(bench_pnp PRIVATE -Wno-uninitialized)
 endif()

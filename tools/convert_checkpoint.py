@@ -4,7 +4,7 @@
   /usr/bin/python3 tools/convert_checkpoint.py IN.pt OUT.safetensors [--num-heads 16] [--horizon 8]
 
 Accepts a plain state_dict, or a dict holding it under 'ema' (preferred when present) or 'model'; a 'module.'
-prefix (DataParallel) is removed. Every tensor name must belong to the layout of DESIGN.md section 3 (vision_encoder,
+prefix (DataParallel) is removed. Every tensor name must belong to the layout of docs/design.md §3 (vision_encoder,
 x_embedder, t_embedder, y_embedder, pos_embed, blocks, final_layer); anything else is refused with its name.
 Tensors are written as float32 with metadata: format, architecture, hidden_size, depth, num_heads, horizon,
 learn_sigma, num_points, coord_lo, coord_hi. Defaults are the released configuration (DiT-L/2-NoPosEmb: 16 heads,

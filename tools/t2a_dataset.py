@@ -230,7 +230,7 @@ def load_demos(folder):
 
 
 def default_grid_128(g=20):
-    """The reference's default 20x20 query grid (DESIGN.md §3), in 128x128 model pixels, index j*g + i."""
+    """The reference's default 20x20 query grid (docs/design.md §3), in 128x128 model pixels, index j*g + i."""
     s = 512 / 64
     xs = s + np.arange(g) / (g - 1) * (512 - 2 * s)
     ys = s + np.arange(g) / (g - 1) * (384 - 2 * s)

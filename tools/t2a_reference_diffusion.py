@@ -1,6 +1,6 @@
 #!/usr/bin/python3
 """An independent PyTorch/NumPy implementation of the reference's IDDPM diffusion as used for sampling
-(DESIGN.md §3): beta schedules, the `space_timesteps` respacing rule, respaced betas from alpha-bar, and the
+(docs/design.md §3): beta schedules, the `space_timesteps` respacing rule, respaced betas from alpha-bar, and the
 point-conditioned ancestral sampler with learned-range variance. Also DDIM (eta) and DPM-Solver++(2M) with the
 same conditioning, as this library defines them (include/track2act/diffusion/samplers.hpp).
 

@@ -1,4 +1,4 @@
-"""PyTorch reference of the Track2Act track-prediction network (DESIGN.md section 3), written from the design notes.
+"""PyTorch reference of the Track2Act track-prediction network (docs/design.md §3), written from the design notes.
 
 Modules carry the exact state_dict names of the reference checkpoints:
   vision_encoder.*   torchvision ResNet18 without fc, every BatchNorm2d replaced by GroupNorm(C/16, C)

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""PyTorch reference of the Track2Act residual policy network (DESIGN.md section 4), the contract that the C++
+"""PyTorch reference of the Track2Act residual policy network (docs/design.md §4), the contract that the C++
 `policy::ResidualPolicy` follows. Also the spec for training scripts.
 
 Run with Debian's python3-torch. `/usr/bin/python3 tools/t2a_reference_policy.py --bench` times the paper-size network
@@ -12,11 +12,11 @@ Sizes: D hidden width, H track horizon (track steps), P number of tracks (free: 
 (plan tokens), 'heads' attention heads (D divisible by heads).
 
 Tensor names (state_dict = safetensors names, all float32; Linear weights are (out, in) as in PyTorch):
-  vision_encoder.*              optional; the ResNet18-GN of t2a_reference_model (same names, DESIGN.md section 3),
+  vision_encoder.*              optional; the ResNet18-GN of t2a_reference_model (same names, docs/design.md §3),
                                 shared for the current image I_t and the goal G: (N, 3, 128, 128) float 0..255 -> 512
   track_embedder.weight (D, 2H), .bias (D)
                                 one token per track; the tracks input is (2H, P) exactly like the track DiT's x:
-                                channel 2*t + k = coordinate k (0 = x, 1 = y) of step t, normalised as DESIGN.md
+                                channel 2*t + k = coordinate k (0 = x, 1 = y) of step t, normalised as docs/design.md
                                 section 3 (2 * (u - lo) / (hi - lo) - 1, CoordinateNormalization (lo, hi)); the
                                 token of track i is column i
   plan_embedder.weight (D, 10), .bias (D)
@@ -225,7 +225,7 @@ def export_safetensors(model, path, metadata=None):
 
 
 # ---------------------------------------------------------------------------------------------------------------
-# Input helpers (the same encodings as residual.hpp / DESIGN.md section 3), for training scripts.
+# Input helpers (the same encodings as residual.hpp / docs/design.md §3), for training scripts.
 
 
 def normalize_coords(u, lo=0.0, hi=96.0):

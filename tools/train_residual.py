@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-r"""Behaviour cloning of the Track2Act residual policy (DESIGN.md §4; t2a_reference_policy.ResidualPolicyRef) on the
+r"""Behaviour cloning of the Track2Act residual policy (docs/design.md §4; t2a_reference_policy.ResidualPolicyRef) on the
 demos of a t2a-make-dataset folder; writes safetensors that the C++ policy::ResidualPolicy loads (t2a-run
 --policy-weights, --mode residual|actions).
 

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-r"""Trains a small Track2Act track model (DESIGN.md §3 TrackDiT + ResNet18-GN encoder) on a t2a-make-dataset folder
+r"""Trains a small Track2Act track model (docs/design.md §3 TrackDiT + ResNet18-GN encoder) on a t2a-make-dataset folder
 and writes safetensors that the C++ TrackPredictor loads (t2a-predict, t2a-run, t2a-eval).
 
 Reproduce (the defaults: ~35 minutes on 2 CPU cores, Debian python3-torch):

@@ -97,7 +97,7 @@ TEST(Tracks, RescalingScalesXByWidthAndYByHeight) {
 }
 
 TEST(Tracks, DefaultGridIsTheReferenceGrid) {
-  // DESIGN §3: 384 x 512 frame, s = 8, x_i = s + i/(g-1) (512 - 2s), y_j = s + j/(g-1) (384 - 2s).
+  // docs/design.md §3: 384 x 512 frame, s = 8, x_i = s + i/(g-1) (512 - 2s), y_j = s + j/(g-1) (384 - 2s).
   const t2a::Points2f grid = t2a::default_query_grid({512, 384}, 20);
   ASSERT_EQ(grid.rows(), 400);
   EXPECT_FLOAT_EQ(grid(0, 0), 8.0f);

@@ -1,6 +1,6 @@
 // t2a::Tracks: P point tracks over H steps in pixel coordinates (step 0 = the query points), and the
 // conversions to the reference model's layout (2H, P) with channel c = 2*t + k (k: 0 = x, 1 = y).
-// See DESIGN.md §3 for the conventions (normalisation range, default query grid).
+// See docs/design.md §3 for the conventions (normalisation range, default query grid).
 #pragma once
 
 #include <track2act/core/error.hpp>

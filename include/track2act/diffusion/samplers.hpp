@@ -1,4 +1,4 @@
-// Point-conditioned samplers of the track diffusion (DESIGN.md §3).
+// Point-conditioned samplers of the track diffusion (docs/design.md §3).
 //
 // - Ancestral (DDPM) sampler of the reference: eps prediction; learned-range variance
 //   log σ² = f log β_t + (1 - f) log σ̃²_t(clipped), f = (v + 1) / 2 (or fixed small / fixed large); x0 from eps,

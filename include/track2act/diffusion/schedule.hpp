@@ -1,4 +1,4 @@
-// Diffusion schedules as the reference's IDDPM code defines them (DESIGN.md §3): linear betas (1e-4 .. 0.02,
+// Diffusion schedules as the reference's IDDPM code defines them (docs/design.md §3): linear betas (1e-4 .. 0.02,
 // scaled by 1000/T), cosine ("squaredcos_cap_v2"), the `space_timesteps` respacing rule (section counts such as
 // "250" or "10,20,30", and "ddimN"), respaced betas 1 - ᾱ[t_i] / ᾱ[t_{i-1}], and every derived quantity in
 // double. The model is always called with the original timestep index (timestep_map).

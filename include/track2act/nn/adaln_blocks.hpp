@@ -1,4 +1,4 @@
-// The stack of adaLN-Zero transformer blocks shared by the track DiT and the residual policy (DESIGN.md §3, §4):
+// The stack of adaLN-Zero transformer blocks shared by the track DiT and the residual policy (docs/design.md §3, §4):
 //   x += gate_msa * attn(modulate(norm1(x), shift_msa, scale_msa))
 //   x += gate_mlp * mlp(modulate(norm2(x), shift_mlp, scale_mlp)),  [shift, scale, gate]x2 = adaLN(SiLU(c))
 // norm1/norm2 are LayerNorms without affine (eps 1e-6), mlp = fc1, GELU (tanh), fc2. Tensor names under a prefix:

@@ -1,4 +1,4 @@
-// The track denoiser of Track2Act: a DiT over point tokens with adaLN-Zero conditioning (DESIGN.md §3).
+// The track denoiser of Track2Act: a DiT over point tokens with adaLN-Zero conditioning (docs/design.md §3).
 // Input x is (C = 2H, P) with channel 2*t + k = coordinate k of step t; tokens are points, rows (P, D) inside.
 // Output is (out_channels, P): eps in the first C channels and, with learn_sigma, the variance value v in the last C.
 // Tensor names are the PyTorch state_dict keys: x_embedder, t_embedder.mlp.{0,2}, y_embedder, [pos_embed],
@@ -39,7 +39,7 @@ struct DiTOptions {
 };
 
 // The 256-d frequency embedding of timestep t, [cos(t f_i), sin(t f_i)], f_i = exp(-ln(10000) i / half), computed
-// in float32 as the reference does (DESIGN.md §3); `dim` even.
+// in float32 as the reference does (docs/design.md §3); `dim` even.
 inline void timestep_frequency_embedding(float t, int dim, float* out) {
   const int half = dim / 2;
   const float a = static_cast<float>(-std::log(10000.0));

@@ -1,5 +1,5 @@
 // The image encoder of Track2Act: torchvision's ResNet18 without fc, every BatchNorm2d replaced by
-// GroupNorm(C/16 groups, C channels, eps 1e-5, affine) under the same names (DESIGN.md §3):
+// GroupNorm(C/16 groups, C channels, eps 1e-5, affine) under the same names (docs/design.md §3):
 //   PREFIX conv1, bn1, layer{1..4}.{0,1}.{conv1,bn1,conv2,bn2}, layer{2,3,4}.0.downsample.{0,1}
 // Input: one RGB image (3, H, W) planar, float values 0..255 (no mean/std normalisation; 128x128 for Track2Act).
 // Output: the 512-d embedding after global average pooling. Activations are channel-last inside.

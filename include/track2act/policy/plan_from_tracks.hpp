@@ -1,4 +1,4 @@
-// From predicted tracks to an executable open-loop plan (DESIGN.md §1, the middle of the pipeline):
+// From predicted tracks to an executable open-loop plan (docs/design.md §1, the middle of the pipeline):
 //   tracks + depth + K  -> rigid object motions T_t (Algorithm 1, robust PnP)
 //                       -> smoothed on SE(3) (Ceres)
 //   object points       -> outliers removed (CGAL), centroid = the grasp point

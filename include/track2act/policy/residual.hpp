@@ -1,4 +1,4 @@
-// Residual actions and their composition with the open-loop plan (DESIGN.md §4):
+// Residual actions and their composition with the open-loop plan (docs/design.md §4):
 //   â_t = ā_t ⊕ Δa_t : translation adds (base frame), rotation composes on SO(3) as R̂ = exp(Δω) · R̄ (Δω in the
 //   base frame), the gripper opening adds and is clamped to 0..1.
 // The policy's plan tokens encode a plan step as 10 numbers: translation (3, m, base frame), the 6D rotation of

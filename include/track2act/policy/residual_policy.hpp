@@ -1,4 +1,4 @@
-// The residual policy network (DESIGN.md §4; the reference does not release one, this library defines it).
+// The residual policy network (docs/design.md §4; the reference does not release one, this library defines it).
 // A DiT-style transformer over P track tokens followed by h plan tokens, conditioned through adaLN on the current
 // image, the goal image and the control step; the last h output tokens give h actions of 7 values (translation,
 // rotation vector, gripper): residuals over the open-loop plan, or absolute actions in the "actions" mode.

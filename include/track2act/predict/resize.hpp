@@ -1,5 +1,5 @@
 // Image resizing as PIL's Image.resize with its default filter for RGB images (BICUBIC in Pillow >= 7; the
-// reference resized its inputs this way, DESIGN.md §3). This reproduces Pillow's ImagingResample for 8-bit images
+// reference resized its inputs this way, docs/design.md §3). This reproduces Pillow's ImagingResample for 8-bit images
 // exactly as far as checked (tests/data/diffusion/resize_ref.safetensors, written with Pillow 9.4):
 // separable, horizontal pass first, then vertical, each rounded to 8 bits; cubic convolution with a = -0.5, the
 // support (2 input pixels) scaled by the downscale factor (antialiasing), sample centres at (i + 0.5) * scale,

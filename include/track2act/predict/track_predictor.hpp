@@ -1,5 +1,5 @@
 // predict::TrackPredictor: initial and goal images of any size + query points in input pixels -> Tracks in input
-// pixels, with the reference's pre- and post-processing (DESIGN.md §3):
+// pixels, with the reference's pre- and post-processing (docs/design.md §3):
 //   both images resized to 128x128 as PIL's default Image.resize (bicubic, antialiased; see resize.hpp), float
 //   0..255, planar; query points scaled to the 128x128 model image (x * 128 / W, y * 128 / H) and normalised
 //   with CoordinateNormalization (lo 0, hi 96, or the weights' metadata coord_lo / coord_hi); the encoder runs

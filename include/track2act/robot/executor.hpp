@@ -1,4 +1,4 @@
-// The closed-loop executor (DESIGN.md §1, §4, §6): runs one episode through SafeRobot.
+// The closed-loop executor (docs/design.md §1, §4, §6): runs one episode through SafeRobot.
 //   step 0:     capture o_0, plan ā = planner(o_0) (track prediction, rigid transforms, open-loop plan).
 //   step t < N: capture o_t (o_0 again at t = 0: the robot is idle while planning), call the corrector once on
 //               o_t and the plan window ā_{t..t+h-1}, execute only its first output (receding horizon):
