@@ -46,14 +46,7 @@ or chordal, ||exp(w_pred) - exp(w_target)||_F^2 / 2 (the default in actions mode
 a gripper pointing down sit near |w| = pi, where the rotation vector flips). Held-out errors report the geodesic
 angle.
 
-Shipped runs (models/README.md; t2a-make-dataset --demo-episodes 400 --seed 2 with the default oracle-plan
-demonstrator, 361/400 reached the goal; 40 min each at 1 thread, side by side, --ema 0.998; 40 held-out
-episodes, RMS error vs the all-zero prediction): residual, 4144 steps: translation 3.04 vs 3.70 cm, rotation
-0.075 vs 0.124 rad; actions, 4087 steps: translation 2.31 cm, rotation 0.078 rad. On training episodes both reach
-0.8 cm (over-fitting 400 demonstrations). Success from the small track model's plans (t2a-eval, 10 episodes per
-task): open loop 23/90, residual 32/90, actions 25/90; from exact plans (--oracle-tracks) 89/90, 47/90, 45/90.
-The first runs (2026-12-14), on the scripted expert's demos (--demonstrator expert), were worse than open loop
-even on exact plans (68/90 and 40/90); the README's training section has both.
+The shipped policies' commands are in models/README.md, their measured runs in docs/results.md.
 """
 
 import argparse

@@ -62,34 +62,9 @@ min(decay, (1 + k) / (10 + k))); the EMA weights are exported (float32). Augment
 400 points, seeded) and reports the track metric Delta (mean over x = 1..10 px and t = 1..H-1 of the fraction of
 points within x px, in 128-px pixels) of the model and of the no-motion baseline.
 
-Status: the C++ TrackPredictor loads the exported file and its DDIM-5 run matches t2a_reference_diffusion on the
-same weights and noise to 5e-4 px. First runs on simulated data (t2a-make-dataset --track-samples 4000 --seed 1,
-2026-12-14, 1 thread each, --ema 0.998, DDIM-20 --eval 32 on held-out samples):
-  defaults, 40 min, 4289 steps                                  Delta 0.622 vs no-motion 0.750
-  --lr 1e-3 --warmup 200, 40 min (half of it beside another job) Delta 0.650 vs 0.750
-  the first run continued (--init, --seed 1), +36 min, 3438 steps Delta 0.719 vs 0.746 (endpoint 8.5 vs 9.7 px)
-  and continued again (--init, --seed 2), +35 min, 3017 steps    Delta 0.791 vs 0.751 (endpoint 6.4 vs 8.5 px)
-  and again at --lr 1e-4 (--seed 3), +20 min, 2425 steps         Delta 0.814 vs 0.748 (endpoint 5.9 vs 9.5 px)
-The moving points improve on no motion in these samples (Delta over the points that move, 16 held-out samples: 0.45
-vs 0.21 after 76 min), the static ones get worse, and on the t2a-eval tasks (t2a-eval --delta) the tracks of the
-moving points are no better than no motion. The denoiser's x0 estimate is good at t <= 100 (final-step error 1.4-2.8
-px) and poor above (static points ~6 px off at t = 500): the eps-parameterised model has not learned to copy the
-query points precisely. These weights do not solve tasks; more training (the --init option continues a run) or a
-different recipe is needed. Read the --eval numbers before using a model.
-
-Second recipe (2026-12-15; two datasets of 4000 samples, --seed 1 and 3, plus 4000 that query the episodes' 20x20
-grid, t2a-make-dataset --grid-fraction 1 --seed 5; --targets displacement --displacement-scale 16; 1 thread each,
-two jobs at a time; held-out Delta over all points / over the moving points (true final displacement >= 2 px),
-DDIM-20, 32 samples; the held-out split changes with the data, so compare within a data set):
-  displacement, lr 5e-4, warm-up 200, 42 min, 4290 steps (seed 1+3 data)    0.748 / 0.381 vs no motion 0.752 / 0.205
-  the same at --displacement-scale 8, 38 min, 3732 steps                     0.743 / 0.357 vs 0.752 / 0.205
-  the first continued on all three folders (--init), +40 min, 4363 steps     0.788 / 0.410 vs 0.735 / 0.175
-  from scratch with --encoder-grid 4 on all three folders, 45 min, 5099 steps 0.708 / 0.374 vs 0.734 / 0.162
-  and that one continued (--init, --lr 3e-4, --seed 1), +34 min, 3009 steps  0.797 / 0.432 vs 0.735 / 0.175
-At equal time the displacement targets move points far better than absolute ones (moving-point Delta 0.38 vs 0.21
-no motion after 42 min; the absolute recipe needed 76 min for 0.45 vs 0.21 on the first data). On the evaluation
-tasks (t2a-eval --delta, README) the grid-query samples and the pooled grid matter most: the last model's moving
-points score 0.229 (DDPM-250) against 0.089 for no motion, and it solves 10 of 90 episodes open loop; see the README.
+The C++ TrackPredictor loads the exported file and its DDIM-5 run matches t2a_reference_diffusion on the same
+weights and noise to 5e-4 px. The shipped models' commands are in models/README.md; the measured runs (held-out
+Delta of every recipe tried, and the evaluation tasks) in docs/results.md.
 """
 
 import argparse

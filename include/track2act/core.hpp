@@ -1,0 +1,7 @@
+// track2act core: Tracks and the model's track layout, image sizes, errors, the thread pool (Eigen only).
+#pragma once
+
+#include <track2act/core/error.hpp>
+#include <track2act/core/types.hpp>
+#include <track2act/core/tracks.hpp>
+#include <track2act/core/thread_pool.hpp>
