@@ -5,6 +5,7 @@ project(track2act VERSION 0.1.0 LANGUAGES CXX
 
 option(TRACK2ACT_BUILD_TESTS "Build the unit tests" ${PROJECT_IS_TOP_LEVEL})
 option(TRACK2ACT_BUILD_EXAMPLES "Build the example programs" ${PROJECT_IS_TOP_LEVEL})
+option(TRACK2ACT_BUILD_SIM "Build the MuJoCo simulated robot and what uses it (t2a-sim, t2a-run, t2a-eval, t2a-make-dataset, their tests)" ON)
 option(TRACK2ACT_BUILD_BENCHMARKS "Build the Google Benchmark microbenchmarks" ${PROJECT_IS_TOP_LEVEL})
 option(TRACK2ACT_BUILD_FUZZERS "Build libFuzzer targets (needs clang)" OFF)
 option(TRACK2ACT_BUILD_HEADER_CHECKS "Compile every public header alone as C++17 and C++20" OFF)
@@ -29,17 +30,39 @@ find_package(Threads REQUIRED)
 find_package(JPEG REQUIRED)   # libjpeg-turbo: the JPEG decoder of io/image.hpp
 include(track2act_stb)   # defines track2act::stb (Debian's libstb has no CMake config)
 
-add_library(track2act INTERFACE)
-add_library(track2act::track2act ALIAS track2act)
-target_compile_features(track2act INTERFACE cxx_std_17)
-target_include_directories(track2act INTERFACE
+# Components: INTERFACE targets that each carry only their own dependencies, so that a consumer who wants PnP needs
+# Eigen alone (find_package(track2act CONFIG COMPONENTS geometry)). track2act::track2act is all of them.
+#   core      Tracks, images as pixel buffers, errors, the thread pool       Eigen, Threads
+#   geometry  camera, SE(3), P3P, RANSAC, PnP, Algorithm 1, trajectories      core
+#   io        safetensors, PNG / JPEG, tracks / points files, typed JSON       core, nlohmann_json, stb, libjpeg
+#   motion    SE(3) smoothing (Ceres), point clouds (CGAL)                     geometry, Ceres, CGAL
+#   nn        layers, ResNet18-GN, DiT, samplers                               io
+#   predict   TrackPredictor, query points, the track metric                   nn
+#   policy    open-loop plan, plan_from_tracks, residual policy                motion, nn
+#   robot     robot interface, safety, executor, policy corrector              policy, predict
+set(TRACK2ACT_COMPONENTS core geometry io motion nn predict policy robot)
+function(t2a_component name)
+  add_library(track2act_${name} INTERFACE)
+  add_library(track2act::${name} ALIAS track2act_${name})
+  set_target_properties(track2act_${name} PROPERTIES EXPORT_NAME ${name})
+  target_link_libraries(track2act_${name} INTERFACE ${ARGN})
+endfunction()
+t2a_component(core Eigen3::Eigen Threads::Threads)
+target_compile_features(track2act_core INTERFACE cxx_std_17)
+target_include_directories(track2act_core INTERFACE
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(track2act INTERFACE
-  Eigen3::Eigen nlohmann_json::nlohmann_json Ceres::ceres CGAL::CGAL track2act::stb JPEG::JPEG Threads::Threads)
+t2a_component(geometry track2act::core)
+t2a_component(io track2act::core nlohmann_json::nlohmann_json track2act::stb JPEG::JPEG)
+t2a_component(motion track2act::geometry Ceres::ceres CGAL::CGAL)
+t2a_component(nn track2act::io)
+t2a_component(predict track2act::nn)
+t2a_component(policy track2act::motion track2act::nn)
+t2a_component(robot track2act::policy track2act::predict)
 
-# Optional GEMM backend (OpenBLAS through CBLAS), chosen at configure time; Eigen is the fallback.
-include(track2act_blas OPTIONAL)
+add_library(track2act INTERFACE)
+add_library(track2act::track2act ALIAS track2act)
+target_link_libraries(track2act INTERFACE track2act::robot)
 
 # Flags for the project's own programs (tests, examples, benchmarks); never forced on consumers.
 add_library(track2act_dev_flags INTERFACE)
@@ -78,9 +101,11 @@ if(TRACK2ACT_BUILD_FUZZERS)
   add_subdirectory(fuzz)
 endif()
 
-# Installation: headers, the INTERFACE target and a package config for find_package(track2act CONFIG).
+# Installation: headers, the INTERFACE targets and a package config for find_package(track2act CONFIG
+# [COMPONENTS ...]), which looks only for the dependencies of the components asked for.
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-install(TARGETS track2act EXPORT track2actTargets)
+list(TRANSFORM TRACK2ACT_COMPONENTS PREPEND track2act_ OUTPUT_VARIABLE t2a_component_targets)
+install(TARGETS track2act ${t2a_component_targets} EXPORT track2actTargets)
 install(EXPORT track2actTargets NAMESPACE track2act:: DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/track2act)
 install(FILES cmake/track2act_stb.cmake DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/track2act)
 configure_package_config_file(cmake/track2actConfig.cmake.in

@@ -16,7 +16,7 @@ endfunction()
 # does: they compile everything at once, and the library code they run has its own unit tests.
 option(TRACK2ACT_TEST_SIM "Build and run the simulated-robot and pipeline tests (tests/examples)" ON)
 set(t2a_test_folders core io geometry geometry_heavy motion nn diffusion predict policy robot tools sim_tasks)
-if(TRACK2ACT_TEST_SIM)
+if(TRACK2ACT_TEST_SIM AND TRACK2ACT_BUILD_SIM)
   list(APPEND t2a_test_folders examples)
 endif()
 foreach(folder ${t2a_test_folders})

@@ -3,5 +3,6 @@
 
 #include <track2act/core/error.hpp>
 #include <track2act/core/types.hpp>
+#include <track2act/core/image.hpp>
 #include <track2act/core/tracks.hpp>
 #include <track2act/core/thread_pool.hpp>

@@ -9,7 +9,7 @@
 
 #include <track2act/core/error.hpp>
 #include <track2act/geometry/camera.hpp>
-#include <track2act/io/image.hpp>
+#include <track2act/core/image.hpp>
 
 #include <Eigen/Core>
 

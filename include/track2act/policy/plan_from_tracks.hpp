@@ -13,7 +13,7 @@
 #include <track2act/geometry/point_cloud.hpp>
 #include <track2act/geometry/rigid_transforms.hpp>
 #include <track2act/geometry/trajectory_smoothing.hpp>
-#include <track2act/io/image.hpp>
+#include <track2act/core/image.hpp>
 #include <track2act/policy/open_loop_plan.hpp>
 #include <track2act/policy/track_planner_options.hpp>
 

@@ -7,7 +7,7 @@
 
 #include <track2act/core/error.hpp>
 #include <track2act/core/tracks.hpp>
-#include <track2act/io/image.hpp>
+#include <track2act/core/image.hpp>
 
 #include <algorithm>
 #include <cmath>

@@ -9,7 +9,7 @@
 #pragma once
 
 #include <track2act/core/error.hpp>
-#include <track2act/io/image.hpp>
+#include <track2act/core/image.hpp>
 
 #include <cmath>
 #include <cstdint>

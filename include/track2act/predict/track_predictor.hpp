@@ -18,7 +18,7 @@
 #include <track2act/core/tracks.hpp>
 #include <track2act/diffusion/dit_model.hpp>
 #include <track2act/diffusion/samplers.hpp>
-#include <track2act/io/image.hpp>
+#include <track2act/core/image.hpp>
 #include <track2act/io/safetensors.hpp>
 #include <track2act/nn/track_network.hpp>
 #include <track2act/predict/resize.hpp>

@@ -6,7 +6,7 @@
 
 #include <track2act/core/error.hpp>
 #include <track2act/core/tracks.hpp>
-#include <track2act/io/image.hpp>
+#include <track2act/core/image.hpp>
 #include <track2act/policy/residual.hpp>
 #include <track2act/policy/residual_policy.hpp>
 #include <track2act/predict/resize.hpp>

@@ -5,7 +5,7 @@
 #pragma once
 
 #include <track2act/geometry/camera.hpp>
-#include <track2act/io/image.hpp>
+#include <track2act/core/image.hpp>
 
 #include <Eigen/Geometry>
 

@@ -1,0 +1,43 @@
+# A project that asks an installed track2act for the geometry component only. It proves that the package then
+# looks for Eigen alone: no Ceres, CGAL, nlohmann_json, stb or libjpeg target exists after find_package, and the
+# link interface of track2act::geometry, followed to the end, names only track2act::core, Eigen and Threads.
+# Then it builds and runs a PnP program against it.
+cmake_minimum_required(VERSION 3.25)
+project(track2act_components_consumer LANGUAGES CXX)
+find_package(track2act 0.1 CONFIG REQUIRED COMPONENTS geometry)
+
+foreach(target Ceres::ceres CGAL::CGAL nlohmann_json::nlohmann_json track2act::stb PkgConfig::T2A_STB JPEG::JPEG)
+  if(TARGET ${target})
+    message(FATAL_ERROR "COMPONENTS geometry pulled in ${target}")
+  endif()
+endforeach()
+foreach(package Ceres CGAL nlohmann_json JPEG)
+  if(${package}_FOUND)
+    message(FATAL_ERROR "COMPONENTS geometry looked for ${package}")
+  endif()
+endforeach()
+
+set(seen "")
+set(todo track2act::geometry)
+while(todo)
+  list(POP_FRONT todo target)
+  if(target IN_LIST seen)
+    continue()
+  endif()
+  list(APPEND seen ${target})
+  if(TARGET ${target})
+    get_target_property(links ${target} INTERFACE_LINK_LIBRARIES)
+    if(links)
+      list(APPEND todo ${links})
+    endif()
+  endif()
+endwhile()
+foreach(target IN LISTS seen)
+  if(NOT target MATCHES "^(track2act::geometry|track2act::core|Eigen3::Eigen|Threads::Threads)$")
+    message(FATAL_ERROR "track2act::geometry links ${target}; expected only core, Eigen and Threads")
+  endif()
+endforeach()
+message(STATUS "track2act::geometry links: ${seen}")
+
+add_executable(pnp_consumer pnp_consumer.cpp)
+target_link_libraries(pnp_consumer PRIVATE track2act::geometry)
