@@ -140,7 +140,7 @@ void BM_Step(benchmark::State& state) {
   std::vector<float> fill_x(16 * 400);
   fill(fill_x, 3, 1.0f);
   x = fill_x;
-  const auto model = t2a::diffusion::dit_model(dit, y.data());
+  const auto model = t2a::predict::dit_denoiser(dit, y.data());
   for (auto _ : state) {
     model(500.0f, 1, 400, x.data(), out.data());
     benchmark::DoNotOptimize(out.data());

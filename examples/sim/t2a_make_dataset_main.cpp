@@ -2,17 +2,23 @@
 //   t2a-make-dataset --out DIR [--track-samples N] [--demo-episodes E] [--samples-per-shard K]
 //                    [--episodes-per-shard K] [--demo-steps T] [--grid-fraction F] [--seed S]
 //                    [--demonstrator oracle-plan|expert] [--track-scale MIN,MAX] [--exact-fraction F]
+//                    [--demo-track-weights M [--predicted-fraction F] [--demo-sampler KIND:STEPS]]
 // --demonstrator: who labels the demos (dataset.hpp Demonstrator; default oracle-plan).
+// --demo-track-weights: in a fraction F (default 0.5) of the oracle-plan demos the policy's plan comes from this track
+// model's predictions (sampler default dpmpp:10, seeded per episode), the plans the policy will correct.
 // --track-scale, --exact-fraction: how the oracle-plan demos degrade the tracks of the policy's plan (DemoOptions).
 // --grid-fraction F: that fraction of the track samples query the default 20x20 grid (as the episodes do), the rest
 // put a quarter of their points on the object (dataset.hpp QueryLayout).
 // Writes DIR/tracks_NNNN.safetensors, DIR/demos_NNNN.safetensors and DIR/manifest.json (t2a_sim/dataset.hpp).
 #include <t2a_sim/dataset.hpp>
 
+#include <track2act/predict/track_predictor.hpp>
+
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
 #include <map>
+#include <optional>
 #include <string>
 
 namespace {
@@ -21,10 +27,13 @@ const char* kUsage =
     "usage: t2a-make-dataset --out DIR [--track-samples N] [--demo-episodes E] [--samples-per-shard K]\n"
     "                        [--episodes-per-shard K] [--demo-steps T] [--grid-fraction F] [--seed S]\n"
     "                        [--demonstrator oracle-plan|expert] [--track-scale MIN,MAX] [--exact-fraction F]\n"
+    "                        [--demo-track-weights M [--predicted-fraction F] [--demo-sampler KIND:STEPS]]\n"
     "  defaults: 1000 track samples, 50 demo episodes of 50 steps, 256 samples and 16 episodes per shard,\n"
     "  grid fraction 0 (every track sample puts a quarter of its points on the object), seed 0, demonstrator\n"
     "  oracle-plan (labels: the exact-track plan; the policy's plan: from degraded tracks, their motion scaled by\n"
-    "  1 in a fraction 0.25 of the episodes (--exact-fraction), else by a factor in [0.3, 1.4] (--track-scale))\n";
+    "  1 in a fraction 0.25 of the episodes (--exact-fraction), else by a factor in [0.3, 1.4] (--track-scale));\n"
+    "  with --demo-track-weights a fraction 0.5 (--predicted-fraction) of the plans come from that track model's\n"
+    "  predictions (--demo-sampler, default dpmpp:10)\n";
 
 struct UsageError : std::exception {
   std::string what_;
@@ -58,6 +67,7 @@ long long parse_int(const std::string& flag, const std::string& v, long long lo,
 int main(int argc, char** argv) {
   namespace ds = t2a::sim::dataset;
   ds::DatasetOptions o;
+  t2a::diffusion::SamplerOptions sampler_options;
   try {
     std::map<std::string, std::string> a;
     for (int i = 1; i < argc; ++i) {
@@ -68,7 +78,8 @@ int main(int argc, char** argv) {
       }
       static const char* known[] = {"--out", "--track-samples", "--demo-episodes", "--samples-per-shard",
                                     "--episodes-per-shard", "--demo-steps", "--grid-fraction", "--seed",
-                                    "--demonstrator", "--track-scale", "--exact-fraction"};
+                                    "--demonstrator", "--track-scale", "--exact-fraction", "--demo-track-weights",
+                                    "--predicted-fraction", "--demo-sampler"};
       bool ok = false;
       for (const char* n : known) ok = ok || k == n;
       if (!ok) throw UsageError("unknown argument '" + k + "'");
@@ -105,6 +116,26 @@ int main(int argc, char** argv) {
       }
     }
     if (a.count("--seed")) o.seed = static_cast<std::uint64_t>(parse_int("--seed", a["--seed"], 0, 4294967295LL));
+    if ((a.count("--predicted-fraction") || a.count("--demo-sampler")) && !a.count("--demo-track-weights")) {
+      throw UsageError("--predicted-fraction and --demo-sampler need --demo-track-weights");
+    }
+    if (a.count("--demo-track-weights")) {
+      if (o.demonstrator != ds::Demonstrator::kOraclePlan) {
+        throw UsageError("--demo-track-weights needs the oracle-plan demonstrator");
+      }
+      o.demo_track_model = a["--demo-track-weights"];
+      o.demo_predicted_fraction =
+          a.count("--predicted-fraction") ? parse_number("--predicted-fraction", a["--predicted-fraction"], 0.0, 1.0) : 0.5;
+      const std::string sampler = a.count("--demo-sampler") ? a["--demo-sampler"] : "dpmpp:10";
+      const auto colon = sampler.find(':');
+      if (colon == std::string::npos) throw UsageError("--demo-sampler must be KIND:STEPS, got '" + sampler + "'");
+      try {
+        sampler_options.kind = t2a::diffusion::parse_sampler(sampler.substr(0, colon));
+      } catch (const std::exception& e) {
+        throw UsageError(std::string("--demo-sampler: ") + e.what());
+      }
+      sampler_options.steps = static_cast<int>(parse_int("--demo-sampler steps", sampler.substr(colon + 1), 1, 1000));
+    }
   } catch (const UsageError& e) {
     std::fprintf(stderr, "t2a-make-dataset: %s\n%s", e.what(), kUsage);
     return 2;
@@ -112,6 +143,17 @@ int main(int argc, char** argv) {
   for (int i = 0; i < argc; ++i) o.command += (i ? " " : "") + std::string(argv[i]);
   o.progress = [](const std::string& line) { std::fprintf(stderr, "t2a-make-dataset: %s\n", line.c_str()); };
   try {
+    std::optional<t2a::predict::TrackPredictor> predictor;
+    if (!o.demo_track_model.empty()) {
+      predictor.emplace(t2a::predict::TrackPredictor::load(o.demo_track_model, 1));
+      o.demo_predict_tracks = [&predictor, sampler_options](const t2a::io::Image& start, const t2a::io::Image& goal,
+                                                             const t2a::Points2f& queries, std::uint32_t seed) {
+        t2a::predict::PredictOptions po;
+        po.sampler = sampler_options;
+        po.seed = seed;
+        return predictor->predict(start, goal, queries, po);
+      };
+    }
     const auto s = ds::write_dataset(o);
     std::printf("wrote %s: %d track samples in %.1f s, %d demo episodes in %.1f s (the demonstrator reached the goal in %d of %d)\n",
                 o.out_dir.c_str(), o.track_samples, s.track_seconds, o.demo_episodes, s.demo_seconds,

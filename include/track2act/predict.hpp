@@ -1,6 +1,7 @@
 // track2act predict: TrackPredictor (images and query points in, tracks out), query points, the track metric.
 #pragma once
 
+#include <track2act/predict/dit_denoiser.hpp>
 #include <track2act/predict/resize.hpp>
 #include <track2act/predict/query_points.hpp>
 #include <track2act/predict/track_metric.hpp>

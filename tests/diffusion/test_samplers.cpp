@@ -9,7 +9,7 @@
 #include <vector>
 
 #include "track2act/core/thread_pool.hpp"
-#include "track2act/diffusion/dit_model.hpp"
+#include "track2act/predict/dit_denoiser.hpp"
 #include "track2act/diffusion/samplers.hpp"
 #include "track2act/io/safetensors.hpp"
 #include "track2act/nn/dit.hpp"
@@ -81,7 +81,7 @@ void replay(const std::string& run, SamplerKind kind, int steps, double eta = 0.
   o.eta = eta;
   o.clip_x0 = clip;
   int calls = 0;
-  const auto out = sample(dit_model(f.dit, f.y.data()), f.problem(), o, f.recorded(run, steps),
+  const auto out = sample(t2a::predict::dit_denoiser(f.dit, f.y.data()), f.problem(), o, f.recorded(run, steps),
                           [&](int done, int total) {
                             ++calls;
                             EXPECT_EQ(done, calls);
@@ -114,11 +114,11 @@ TEST(Samplers, SameSeedSameTracksOnAnyThreadCountAndBatched) {
   std::vector<MatrixRowF> a, b;
   {
     Fixture f(1);
-    a = sample(dit_model(f.dit, f.y.data()), f.problem(2), o, seeded_noise(7, f.dit.in_channels(), 25));
+    a = sample(t2a::predict::dit_denoiser(f.dit, f.y.data()), f.problem(2), o, seeded_noise(7, f.dit.in_channels(), 25));
   }
   {
     Fixture f(2);
-    b = sample(dit_model(f.dit, f.y.data()), f.problem(1), o, seeded_noise(7, f.dit.in_channels(), 25));
+    b = sample(t2a::predict::dit_denoiser(f.dit, f.y.data()), f.problem(1), o, seeded_noise(7, f.dit.in_channels(), 25));
   }
   ASSERT_EQ(a.size(), 2u);
   ASSERT_EQ(b.size(), 1u);
@@ -151,9 +151,9 @@ TEST(Samplers, MissingOrMisShapedNoiseIsAClearError) {
   NoiseTensors nt;
   nt.initial.push_back(std::vector<float>(16 * 25));
   nt.steps.emplace_back(9, std::vector<float>(16 * 25));  // one short
-  EXPECT_THROW(sample(dit_model(f.dit, f.y.data()), f.problem(), o, tensor_noise(nt, 16, 25)), t2a::NotFoundError);
+  EXPECT_THROW(sample(t2a::predict::dit_denoiser(f.dit, f.y.data()), f.problem(), o, tensor_noise(nt, 16, 25)), t2a::NotFoundError);
   nt.steps[0].emplace_back(16 * 24);
-  EXPECT_THROW(sample(dit_model(f.dit, f.y.data()), f.problem(), o, tensor_noise(nt, 16, 25)), t2a::ShapeError);
+  EXPECT_THROW(sample(t2a::predict::dit_denoiser(f.dit, f.y.data()), f.problem(), o, tensor_noise(nt, 16, 25)), t2a::ShapeError);
 }
 
 TEST(Samplers, FixedVariancesAndClippingRun) {
@@ -163,7 +163,7 @@ TEST(Samplers, FixedVariancesAndClippingRun) {
     o.steps = 5;
     o.variance = var;
     o.clip_x0 = true;
-    const auto out = sample(dit_model(f.dit, f.y.data()), f.problem(), o, seeded_noise(1, 16, 25));
+    const auto out = sample(t2a::predict::dit_denoiser(f.dit, f.y.data()), f.problem(), o, seeded_noise(1, 16, 25));
     EXPECT_EQ(out[0].rows(), 16);
   }
 }

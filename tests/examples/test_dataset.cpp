@@ -356,6 +356,66 @@ TEST(Dataset, TheExactFractionGivesPlansFromUnscaledTracks) {
   EXPECT_LE(scaled.track_scale, 0.5);
 }
 
+// Plans from a track model's predictions: the predictor sees the start and goal renders and the 20x20 grid, its
+// tracks become the policy's plan and the stored tracks; when they give no plan the episode falls back to a
+// degradation. Here the "track model" is the exact motion scaled by 0.6 (as the small models fall short), computed
+// from the same scene; a second one predicts no motion at all.
+TEST(Dataset, PlansFromPredictedTracksAreThePolicysPlanAndFallBackWhenNoPlan) {
+  ds::DemoOptions o;
+  o.steps = 4;
+  o.predicted_fraction = 1.0;
+  int calls = 0;
+  std::uint32_t seen_seed = 0;
+  t2a::Tracks given;
+  o.predict_tracks = [&](const t2a::io::Image& start, const t2a::io::Image& goal, const t2a::Points2f& queries,
+                         std::uint32_t seed) {
+    ++calls;
+    seen_seed = seed;
+    EXPECT_EQ(start.width, 256);
+    EXPECT_EQ(goal.width, 256);
+    EXPECT_EQ(queries.rows(), 400);
+    EXPECT_NE(start.pixels, goal.pixels);
+    // Exact motion from a world in the episode's start state, scaled by 0.6 about each query.
+    const auto task = ds::random_task(seed);
+    t2a::sim::SimWorld world(task.scene);
+    world.step(50);
+    const auto states = t2a::sim::interpolated_states(world, task, ds::kHorizon);
+    t2a::Tracks t = world.ground_truth_tracks(queries, states);
+    for (int p = 0; p < t.num_points(); ++p)
+      for (int h = 1; h < t.horizon(); ++h) {
+        t.x(p, h) = t.x(p, 0) + 0.6f * (t.x(p, h) - t.x(p, 0));
+        t.y(p, h) = t.y(p, 0) + 0.6f * (t.y(p, h) - t.y(p, 0));
+      }
+    given = t;
+    return t;
+  };
+  const auto ep = ds::make_demo_episode(13, o);
+  EXPECT_EQ(calls, 1);
+  EXPECT_EQ(seen_seed, ep.seed);
+  EXPECT_EQ(ep.plan_source, "predicted");
+  EXPECT_EQ(ep.meta["plan_source"], "predicted");
+  const t2a::Tracks stored = ds::detail::to_model_pixels(given);
+  ASSERT_EQ(ep.tracks.data().size(), stored.data().size());
+  for (std::size_t i = 0; i < stored.data().size(); ++i) EXPECT_FLOAT_EQ(ep.tracks.data()[i], stored.data()[i]);
+
+  // No motion: no rigid group, no plan; the episode falls back to a degradation of the exact tracks.
+  o.predict_tracks = [](const t2a::io::Image&, const t2a::io::Image&, const t2a::Points2f& queries, std::uint32_t) {
+    t2a::Tracks t(static_cast<int>(queries.rows()), ds::kHorizon, {256, 256});
+    for (int p = 0; p < t.num_points(); ++p)
+      for (int h = 0; h < t.horizon(); ++h) t.set_point(p, h, queries.row(p).transpose());
+    return t;
+  };
+  const auto fallback = ds::make_demo_episode(13, o);
+  EXPECT_NE(fallback.plan_source, "predicted");
+  EXPECT_GT(fallback.track_scale, 0.0);
+
+  // predicted_fraction without a model, or outside [0, 1], is refused by name.
+  o.predict_tracks = nullptr;
+  EXPECT_THROW(ds::make_demo_episode(13, o), t2a::InvalidArgument);
+  o.predicted_fraction = 1.5;
+  EXPECT_THROW(ds::make_demo_episode(13, o), t2a::InvalidArgument);
+}
+
 TEST(Dataset, TheExpertDemonstratorLabelsFromTheExactPlan) {
   ds::DemoOptions o;
   o.steps = 8;

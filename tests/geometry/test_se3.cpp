@@ -1,5 +1,6 @@
 // Property suite for the SO(3)/SE(3) helpers: round trips (incl. near 0 and near pi), Jacobians against
 // finite differences, adjoint, interpolation endpoints, ceres::Jet compatibility.
+#include <track2act/core/pose.hpp>
 #include <track2act/geometry/se3.hpp>
 
 #include <ceres/jet.h>
@@ -193,3 +194,15 @@ TEST(Se3, WorksWithCeresJets) {
 }
 
 }  // namespace
+
+TEST(Se3, IsometryConversionsRoundTripAndAgreeOnPoints) {
+  Vector6<double> xi;
+  xi << 0.3, -0.2, 1.5, 0.4, -0.7, 1.1;
+  const Se3d T = Se3d::exp(xi);
+  const t2a::Pose iso = T.isometry();
+  const Eigen::Vector3d X(0.1, -0.4, 2.0);
+  EXPECT_LT((iso * X - (T.rotation() * X + T.translation())).norm(), 1e-15);
+  const Se3d back = Se3d::from_isometry(iso);
+  EXPECT_LT((back.matrix() - T.matrix()).norm(), 1e-15);
+  EXPECT_LT((iso.matrix() - T.matrix()).norm(), 1e-15);
+}

@@ -197,3 +197,10 @@ TEST(Image, BombsAndShortIdatStreamsAreRefused) {
   EXPECT_EQ(format_error_of([&] { t2a::io::decode_image16(depth.data(), depth.size(), "d.png"); }),
             "d.png: corrupt PNG: the IDAT stream holds 27 bytes, the image needs 51");
 }
+
+TEST(ImageRegressions, AnEmptyFirstIdatChunkIsRefused) {
+  // Found by fuzzing: stb copied the empty chunk into a buffer it had not allocated yet (UBSan: memcpy to null).
+  const auto png = file_bytes(kCorpus + "/image16/png-empty-first-idat-ubsan.png");
+  EXPECT_EQ(format_error_of([&] { t2a::io::decode_image16(png.data(), png.size(), "d.png"); }),
+            "d.png: corrupt PNG: an empty IDAT chunk before the image data");
+}

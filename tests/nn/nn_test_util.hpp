@@ -2,6 +2,8 @@
 // (generated_tensor) and relative-error comparison.
 #pragma once
 
+#include <track2act/core/random.hpp>
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -42,10 +44,7 @@ inline std::vector<float> generated_tensor(const std::string& name, const std::v
   std::vector<float> out(count);
   const double scale = 1.0 / std::sqrt(static_cast<double>(fan_in));
   for (std::size_t i = 0; i < count; ++i) {
-    std::uint64_t z = seed + static_cast<std::uint64_t>(i + 1) * 0x9E3779B97F4A7C15ull;
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    z = z ^ (z >> 31);
+    const std::uint64_t z = t2a::splitmix64(seed + static_cast<std::uint64_t>(i) * 0x9E3779B97F4A7C15ull);
     const double u = static_cast<double>(z >> 40) * (1.0 / 8388608.0) - 1.0;
     double v = u;
     if (shape.size() >= 2) {

@@ -249,13 +249,13 @@ TEST(PointFeatures, TheSamplerRefusesAnOffsetOfOtherPoints) {
   std::vector<float> offset(3 * y.size());
   t2a::nn::TokenInputs extra;
   extra.point_offsets = offset.data();
-  const auto model = t2a::diffusion::dit_model(predictor.network().dit(), y.data(), extra, 3);
+  const auto model = t2a::predict::dit_denoiser(predictor.network().dit(), y.data(), extra, 3);
   std::vector<float> x(16 * 4), out(32 * 4);
   EXPECT_THROW(model(10.f, 1, 4, x.data(), out.data()), t2a::ShapeError);
-  EXPECT_THROW(t2a::diffusion::dit_model(predictor.network().dit(), y.data(), extra, 0), t2a::InvalidArgument);
+  EXPECT_THROW(t2a::predict::dit_denoiser(predictor.network().dit(), y.data(), extra, 0), t2a::InvalidArgument);
   t2a::nn::TokenInputs count_without_values;
   count_without_values.context_tokens = 4;
-  EXPECT_THROW(t2a::diffusion::dit_model(predictor.network().dit(), y.data(), count_without_values),
+  EXPECT_THROW(t2a::predict::dit_denoiser(predictor.network().dit(), y.data(), count_without_values),
                t2a::InvalidArgument);
 }
 

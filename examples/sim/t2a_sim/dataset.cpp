@@ -21,6 +21,13 @@ DemoEpisode make_demo_episode(std::uint32_t seed, const DemoOptions& options, in
     throw InvalidArgument("make_demo_episode: exact_fraction must be in [0, 1], got " +
                           std::to_string(options.exact_fraction));
   }
+  if (!(options.predicted_fraction >= 0.0 && options.predicted_fraction <= 1.0)) {
+    throw InvalidArgument("make_demo_episode: predicted_fraction must be in [0, 1], got " +
+                          std::to_string(options.predicted_fraction));
+  }
+  if (options.predicted_fraction > 0.0 && !options.predict_tracks) {
+    throw InvalidArgument("make_demo_episode: predicted_fraction > 0 needs predict_tracks (a track model)");
+  }
   for (std::uint32_t attempt = 0;; ++attempt) {
     if (attempt > 50) throw Error("make_demo_episode: no plannable scene after 50 draws");
     const std::uint32_t scene_seed = attempt == 0 ? seed : derived_seed(seed, 101, attempt);
@@ -32,7 +39,8 @@ DemoEpisode make_demo_episode(std::uint32_t seed, const DemoOptions& options, in
     const Pose start_pose = world.body_pose(ep.task.goal.object);
     const auto states = interpolated_states(world, ep.task, kHorizon);
     world.restore(states.back());
-    ep.goal = detail::to_model_image(world.render().rgb);
+    const io::Image goal_rgb = world.render().rgb;
+    ep.goal = detail::to_model_image(goal_rgb);
     world.restore(states.front());
 
     SimRobot sim_robot(world);
@@ -57,7 +65,22 @@ DemoEpisode make_demo_episode(std::uint32_t seed, const DemoOptions& options, in
     // ā: from degraded tracks (kOraclePlan), else the exact plan.
     Tracks plan_tracks = grid_tracks;
     auto plan = exact;
-    if (options.demonstrator == Demonstrator::kOraclePlan) {
+    bool from_prediction = false;
+    if (options.demonstrator == Demonstrator::kOraclePlan && options.predicted_fraction > 0.0) {
+      std::mt19937 pick(derived_seed(scene_seed, 302, 0));
+      if (std::uniform_real_distribution<double>(0.0, 1.0)(pick) < options.predicted_fraction) {
+        const Tracks predicted = options.predict_tracks(obs.rgb, goal_rgb, default_query_grid(obs.rgb.size()), scene_seed);
+        auto p = plan_of(predicted);
+        if (p.ok && !p.steps.empty()) {
+          plan_tracks = predicted;
+          plan = std::move(p);
+          ep.plan_source = "predicted";
+          ep.track_scale = 0.0;  // not a degradation
+          from_prediction = true;
+        }
+      }
+    }
+    if (options.demonstrator == Demonstrator::kOraclePlan && !from_prediction) {
       std::mt19937 track_rng(derived_seed(scene_seed, 301, 0));
       // Drawn only when asked for, so that exact_fraction 0 gives the demonstrations of before bit for bit.
       const bool exact_scale = options.exact_fraction > 0.0 &&
@@ -72,6 +95,7 @@ DemoEpisode make_demo_episode(std::uint32_t seed, const DemoOptions& options, in
           plan_tracks = degraded;
           plan = std::move(p);
           ep.track_scale = scale;
+          ep.plan_source = exact_scale ? "exact" : "degraded";
           break;
         }
       }
@@ -150,6 +174,7 @@ DemoEpisode make_demo_episode(std::uint32_t seed, const DemoOptions& options, in
     ep.meta["demonstrator"] = to_string(options.demonstrator);
     ep.meta["demonstrator_steps"] = dense.size();
     ep.meta["track_scale"] = ep.track_scale;
+    ep.meta["plan_source"] = ep.plan_source;
     ep.meta["final_error"] = {{"joint", ep.report.joint_error}, {"position", ep.report.position_error},
                               {"yaw", ep.report.yaw_error}};
     if (!plan.message.empty()) ep.meta["plan_message"] = plan.message;

@@ -358,6 +358,11 @@ inline TrackSample make_track_sample(std::uint32_t seed, QueryLayout layout = Qu
 //     is not predictable from the inputs (measured: the policy trained on it lost to the open-loop plan).
 enum class Demonstrator { kOraclePlan, kExpert };
 
+// A track model for the demonstrations: tracks (input pixels) of `queries` from the start and the goal image,
+// sampled with `seed`.
+using PredictTracksFn =
+    std::function<Tracks(const io::Image& start, const io::Image& goal, const Points2f& queries, std::uint32_t seed)>;
+
 struct DemoOptions {
   int steps = kDemoSteps;            // T
   Demonstrator demonstrator = Demonstrator::kOraclePlan;
@@ -371,6 +376,12 @@ struct DemoOptions {
   double track_scale_max = 1.4;
   double exact_fraction = 0.25;
   double track_noise = 1.5;
+  // kOraclePlan: in a fraction predicted_fraction of the episodes the policy's plan comes instead from the tracks
+  // that predict_tracks gives for the rendered start and goal images at the 20x20 grid (a track model's own
+  // predictions: what the policy will correct; t2a-make-dataset --demo-track-weights). When they give no plan the
+  // episode falls back to a degradation. Drawn from a stream of its own: fraction 0 changes nothing.
+  PredictTracksFn predict_tracks;
+  double predicted_fraction = 0.0;
   double noise_fraction = 0.3;       // steps whose executed command gets small Gaussian noise
   double noise_translation = 0.01;   // m, per axis
   double noise_rotation = 0.05;      // rad, per axis
@@ -398,6 +409,7 @@ struct DemoEpisode {
   std::vector<policy::PlanStep> plan;  // ā_t, t < T (padded with the last step)
   std::vector<policy::PlanStep> label; // the clean demonstrator action at each step
   double track_scale = 1.0;            // the degradation of `tracks` (1 and no noise: the exact tracks)
+  std::string plan_source = "exact";   // where `tracks` come from: exact, degraded or predicted
   int length = 0;
   bool success = false;
   SuccessReport report;
@@ -562,6 +574,9 @@ struct DatasetOptions {
   double demo_track_scale_min = DemoOptions().track_scale_min;  // the demonstrations' degradation (DemoOptions)
   double demo_track_scale_max = DemoOptions().track_scale_max;
   double demo_exact_fraction = DemoOptions().exact_fraction;
+  PredictTracksFn demo_predict_tracks;  // DemoOptions::predict_tracks / predicted_fraction
+  double demo_predicted_fraction = 0.0;
+  std::string demo_track_model;         // recorded in the manifest: the weights behind demo_predict_tracks
   std::uint64_t seed = 0;
   std::string command;           // recorded in the manifest
   std::function<void(const std::string&)> progress;  // one line per call; null: silent
@@ -624,15 +639,20 @@ inline DatasetSummary write_dataset(const DatasetOptions& o) {
   demo_options.track_scale_min = o.demo_track_scale_min;
   demo_options.track_scale_max = o.demo_track_scale_max;
   demo_options.exact_fraction = o.demo_exact_fraction;
+  demo_options.predict_tracks = o.demo_predict_tracks;
+  demo_options.predicted_fraction = o.demo_predicted_fraction;
+  int predicted = 0;
   for (int first = 0, shard = 0; first < o.demo_episodes; first += o.episodes_per_shard, ++shard) {
     const int n = std::min(o.episodes_per_shard, o.demo_episodes - first);
     std::vector<DemoEpisode> episodes;
     for (int i = first; i < first + n; ++i) {
       episodes.push_back(make_demo_episode(derived_seed(o.seed, 1, static_cast<std::uint64_t>(i)), demo_options, &redrawn));
       summary.demo_successes += episodes.back().success;
-      char line[160];
-      std::snprintf(line, sizeof line, "demos %d/%d (%.1f s), the demonstrator reached the goal in %d", i + 1, o.demo_episodes,
-                    seconds_since(t1), summary.demo_successes);
+      predicted += episodes.back().plan_source == "predicted";
+      char line[200];
+      std::snprintf(line, sizeof line, "demos %d/%d (%.1f s), the demonstrator reached the goal in %d%s", i + 1,
+                    o.demo_episodes, seconds_since(t1), summary.demo_successes,
+                    o.demo_predicted_fraction > 0 ? (", plans from predicted tracks: " + std::to_string(predicted)).c_str() : "");
       say(line);
     }
     const std::string name = shard_name("demos", shard);
@@ -656,6 +676,11 @@ inline DatasetSummary write_dataset(const DatasetOptions& o) {
   if (o.demonstrator == Demonstrator::kOraclePlan) {
     m["demo_track_scale"] = {o.demo_track_scale_min, o.demo_track_scale_max};
     m["demo_exact_fraction"] = o.demo_exact_fraction;
+    if (o.demo_predicted_fraction > 0) {
+      m["demo_predicted_fraction"] = o.demo_predicted_fraction;
+      m["demo_track_model"] = o.demo_track_model;
+      m["demo_predicted_episodes"] = predicted;
+    }
   }
   m["image_size"] = kModelImage;
   m["pixels"] = "tracks in pixels of the 128x128 model image (the 256-px renders scaled by 0.5)";

@@ -7,6 +7,7 @@
 #include "gl_context.hpp"
 #include "scene.hpp"
 
+#include <track2act/core/pose.hpp>
 #include <track2act/core/tracks.hpp>
 #include <track2act/geometry/camera.hpp>
 #include <track2act/io/image.hpp>
@@ -23,7 +24,7 @@
 
 namespace t2a::sim {
 
-using Pose = Eigen::Isometry3d;
+using t2a::Pose;  // core/pose.hpp
 
 // Everything needed to put the simulation back where it was.
 struct SimState {

@@ -17,6 +17,7 @@
 #pragma once
 
 #include <track2act/core/error.hpp>
+#include <track2act/core/random.hpp>
 #include <track2act/core/types.hpp>
 #include <track2act/diffusion/schedule.hpp>
 
@@ -78,12 +79,7 @@ using ProgressFn = std::function<void(int done, int total)>;
 // ---- the seeded generator -------------------------------------------------------------------------------------
 
 namespace detail {
-inline std::uint64_t splitmix64(std::uint64_t z) {
-  z += 0x9E3779B97F4A7C15ull;
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
-}
+using t2a::splitmix64;  // core/random.hpp
 }  // namespace detail
 
 // Standard normal values by Box-Muller from a counter-based hash of (seed, sample, index, element pair).

@@ -3,6 +3,8 @@
 // Model-agnostic; the PnP estimator and its pose convention x ~ K (R X + t) live in pnp.hpp.
 #pragma once
 
+#include <track2act/core/random.hpp>
+
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -54,24 +56,7 @@ struct RansacStats {
   RansacStatus status = RansacStatus::NoModel;
 };
 
-// SplitMix64 (Steele, Lea, Flood 2014): one 64-bit word of state, passes BigCrush, identical on every platform.
-class SplitMix64 {
- public:
-  explicit SplitMix64(std::uint64_t seed) : state_(seed) {}
-  std::uint64_t next() {
-    std::uint64_t z = (state_ += 0x9e3779b97f4a7c15ULL);
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-    return z ^ (z >> 31);
-  }
-  // Uniform in [0, n) by the multiply-shift map of the top 32 bits (bias below 2^-32 * n, n < 2^32).
-  std::uint32_t below(std::uint32_t n) {
-    return static_cast<std::uint32_t>(((next() >> 32) * static_cast<std::uint64_t>(n)) >> 32);
-  }
-
- private:
-  std::uint64_t state_;
-};
+using t2a::SplitMix64;  // core/random.hpp
 
 // Samples needed so that, with inlier ratio w and sample size s, one all-inlier sample is drawn with
 // probability p.

@@ -194,6 +194,16 @@ class Se3 {
     return m;
   }
 
+  // Conversions for Eigen users (the robot interface and the plan hold poses as Eigen::Isometry3d, t2a::Pose).
+  Eigen::Transform<Scalar, 3, Eigen::Isometry> isometry() const {
+    Eigen::Transform<Scalar, 3, Eigen::Isometry> T = Eigen::Transform<Scalar, 3, Eigen::Isometry>::Identity();
+    T.linear() = R_;
+    T.translation() = t_;
+    return T;
+  }
+  // From an isometry; its linear part is taken as the rotation (re-orthonormalise first if it may have drifted).
+  static Se3 from_isometry(const Eigen::Transform<Scalar, 3, Eigen::Isometry>& T) { return Se3(T.linear(), T.translation()); }
+
   Se3 inverse() const {
     const Matrix3<Scalar> Rt = R_.transpose();
     return Se3(Rt, -(Rt * t_));

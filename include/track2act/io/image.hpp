@@ -129,6 +129,8 @@ inline void check_png_structure(const std::uint8_t* data, size_t size, const std
       if (!depth_ok) fail("bit depth " + std::to_string(depth) + " with colour type " + std::to_string(colour));
       if (interlace > 1) fail("unknown interlace method " + std::to_string(interlace));
     } else if (type == "IDAT") {
+      // stb copies a chunk into its buffer before it has one: an empty first IDAT is memcpy to a null pointer.
+      if (length == 0 && idat.empty()) fail("an empty IDAT chunk before the image data");
       idat.insert(idat.end(), body, body + length);
     } else if (type == "IEND") {
       seen_iend = true;

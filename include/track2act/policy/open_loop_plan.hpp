@@ -7,6 +7,7 @@
 #pragma once
 
 #include <track2act/core/error.hpp>
+#include <track2act/core/pose.hpp>
 #include <track2act/geometry/se3.hpp>
 
 #include <Eigen/Geometry>
@@ -18,7 +19,7 @@
 
 namespace t2a::policy {
 
-using Pose = Eigen::Isometry3d;
+using t2a::Pose;  // core/pose.hpp
 
 struct PlanOptions {
   double grasp_backoff = 0.0;     // m back from the object centre along the approach axis
@@ -41,13 +42,6 @@ struct PlanStep {
   double gripper_opening = 1.0;  // 0 closed .. 1 open
   PlanPhase phase = PlanPhase::kMove;
 };
-
-inline Pose to_isometry(const geometry::Se3d& T) {
-  Pose p = Pose::Identity();
-  p.linear() = T.rotation();
-  p.translation() = T.translation();
-  return p;
-}
 
 // e1: the orientation of e0, at `object_centre_in_base`, backed off by `backoff` along e0's z axis.
 inline Pose grasp_pose(const Pose& e0_in_base, const Eigen::Vector3d& object_centre_in_base, double backoff = 0.0) {
@@ -83,7 +77,7 @@ inline std::vector<PlanStep> open_loop_plan(const std::vector<geometry::Se3d>& m
   plan.push_back({e1, 0.0, PlanPhase::kGrasp});
   const Pose base_to_camera = camera_to_base.inverse();
   for (size_t t = 1; t < motions_in_camera.size(); ++t) {
-    const Pose a = camera_to_base * to_isometry(motions_in_camera[t]) * base_to_camera * e1;
+    const Pose a = camera_to_base * motions_in_camera[t].isometry() * base_to_camera * e1;
     plan.push_back({a, 0.0, PlanPhase::kMove});
   }
   return plan;

@@ -16,11 +16,11 @@
 #include <track2act/core/error.hpp>
 #include <track2act/core/thread_pool.hpp>
 #include <track2act/core/tracks.hpp>
-#include <track2act/diffusion/dit_model.hpp>
 #include <track2act/diffusion/samplers.hpp>
 #include <track2act/core/image.hpp>
 #include <track2act/io/safetensors.hpp>
 #include <track2act/nn/track_network.hpp>
+#include <track2act/predict/dit_denoiser.hpp>
 #include <track2act/predict/resize.hpp>
 
 #include <cmath>
@@ -171,7 +171,7 @@ class TrackPredictor {
       net_->embed_points(query_model.data(), P, offsets.data());
       extra.point_offsets = offsets.data();
     }
-    const auto model = diffusion::dit_model(dit, y.data(), extra, P);
+    const auto model = dit_denoiser(dit, y.data(), extra, P);
     const auto xs = diffusion::sample(model, problem, options.sampler, noise, options.progress);
     std::vector<Tracks> out;
     for (const auto& x : xs) {

@@ -4,8 +4,9 @@
 // The library puts SafeRobot (safety.hpp) in front of every adapter; adapters need not re-check limits.
 #pragma once
 
-#include <track2act/geometry/camera.hpp>
 #include <track2act/core/image.hpp>
+#include <track2act/core/pose.hpp>
+#include <track2act/geometry/camera.hpp>
 
 #include <Eigen/Geometry>
 
@@ -13,7 +14,7 @@
 
 namespace t2a::robot {
 
-using Pose = Eigen::Isometry3d;
+using t2a::Pose;  // core/pose.hpp
 
 // Depth in metres, aligned pixel for pixel with the RGB image; 0 or NaN means no reading.
 using DepthImage = io::BasicImage<float>;

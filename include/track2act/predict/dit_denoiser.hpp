@@ -1,6 +1,7 @@
-// A diffusion::ModelFn over a DiT and a fixed label embedding y: per step the condition c = t_embedder(t) + y is
-// computed once and the S samples go through the network one after another (attention mixes all points of a
-// sample, so samples cannot share one forward).
+// The DiT as the samplers' denoiser: a diffusion::ModelFn over a DiT and a fixed label embedding y. Per step the
+// condition c = t_embedder(t) + y is computed once and the S samples go through the network one after another
+// (attention mixes all points of a sample, so samples cannot share one forward). The samplers (diffusion/) take any
+// ModelFn; this binds ours.
 #pragma once
 
 #include <track2act/diffusion/samplers.hpp>
@@ -13,23 +14,24 @@
 #include <string>
 #include <vector>
 
-namespace t2a::diffusion {
+namespace t2a::predict {
 
 // `dit` must outlive the returned function; y (hidden_size) is copied, and so are the extensions' token inputs
 // (the point offsets of `offset_points` points, which then fixes the number of points the function accepts, and
 // the context tokens), shared by every sample.
-inline ModelFn dit_model(nn::DiT& dit, const float* y, const nn::TokenInputs& extra = {}, int offset_points = 0) {
+inline diffusion::ModelFn dit_denoiser(nn::DiT& dit, const float* y, const nn::TokenInputs& extra = {},
+                                       int offset_points = 0) {
   const std::size_t d = static_cast<std::size_t>(dit.hidden_size());
   auto label = std::make_shared<std::vector<float>>(y, y + d);
   auto c = std::make_shared<std::vector<float>>(d);
   auto offsets = std::make_shared<std::vector<float>>();
   auto context = std::make_shared<std::vector<float>>();
   if (extra.point_offsets) {
-    if (offset_points < 1) throw InvalidArgument("dit_model: point offsets need their number of points");
+    if (offset_points < 1) throw InvalidArgument("dit_denoiser: point offsets need their number of points");
     offsets->assign(extra.point_offsets, extra.point_offsets + static_cast<std::size_t>(offset_points) * d);
   }
   if (extra.context_tokens < 0 || (extra.context_tokens > 0) != (extra.context != nullptr)) {
-    throw InvalidArgument("dit_model: context tokens need both their values and their count");
+    throw InvalidArgument("dit_denoiser: context tokens need both their values and their count");
   }
   if (extra.context_tokens > 0) {
     context->assign(extra.context, extra.context + static_cast<std::size_t>(extra.context_tokens) * d);
@@ -39,7 +41,7 @@ inline ModelFn dit_model(nn::DiT& dit, const float* y, const nn::TokenInputs& ex
   return [net, label, c, offsets, offset_points, context, k](float t, int samples, int points, const float* x,
                                                              float* out) {
     if (!offsets->empty() && points != offset_points) {
-      throw ShapeError("dit_model: " + std::to_string(points) + " points, the point offsets hold " +
+      throw ShapeError("dit_denoiser: " + std::to_string(points) + " points, the point offsets hold " +
                        std::to_string(offset_points));
     }
     net->condition(t, label->data(), c->data());
@@ -56,4 +58,4 @@ inline ModelFn dit_model(nn::DiT& dit, const float* y, const nn::TokenInputs& ex
   };
 }
 
-}  // namespace t2a::diffusion
+}  // namespace t2a::predict
