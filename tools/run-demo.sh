@@ -16,11 +16,12 @@ cat <<'BANNER'
  (models/README.md). The track model predicts tracks from the first image and the goal;
  Algorithm 1 (robust PnP), SE(3) smoothing (Ceres), the grasp heuristic and the open-loop
  plan follow; the residual policy corrects the plan in closed loop, through the safety
- layer, on the MuJoCo-simulated robot. Measured (10 episodes per task, README): 32 of 90
- episodes solved with the residual policy, 23 of 90 open loop -- 28 of the 30 drawer
+ layer, on the MuJoCo-simulated robot. Measured (10 episodes per task, docs/results.md):
+ 34 of 90 episodes solved with the residual policy, 23 of 90 open loop -- all 30 drawer
  episodes and 4 of the 10 door episodes; the boxes and the unseen object kinds NOT YET
  (their predicted tracks give no usable plan). The last table plans from the simulator's
- exact tracks (ORACLE) instead, to show the rest of the pipeline with perfect tracks.
+ exact tracks (ORACLE) instead, open loop and with the residual policy (83 of 90 measured),
+ to show the rest of the pipeline with perfect tracks.
 ==========================================================================================
 BANNER
 # One thread: the README's tables were measured so, and the sampler's sums then come out bit for bit the same.
@@ -35,5 +36,5 @@ echo "    policy finishes it)"
   || echo "(the episode did not succeed: see t2a-demo-out/run/log.jsonl)"
 echo "--- every task, 3 episodes each (start positions jittered by 2 cm), open loop and residual, from predicted tracks"
 "$build/examples/t2a-eval" "${track[@]}" --policy-weights "$policy" --episodes 3 --json t2a-demo-out/eval.json
-echo "--- the same episodes open loop from ORACLE tracks (the simulator's exact tracks at the same grid points)"
-"$build/examples/t2a-eval" --oracle-tracks --episodes 3 --json t2a-demo-out/eval_oracle.json
+echo "--- the same episodes from ORACLE tracks (the simulator's exact tracks at the same grid points), open loop and residual"
+"$build/examples/t2a-eval" --oracle-tracks --policy-weights "$policy" --episodes 3 --json t2a-demo-out/eval_oracle.json
