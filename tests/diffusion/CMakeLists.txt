@@ -1,2 +1,2 @@
 # Schedules, respacing and the samplers against tests/data/diffusion (written by tools/make_sampler_reference.py).
-t2a_add_test(t2a_tests_diffusion test_schedule.cpp test_samplers.cpp)
+t2a_add_test(t2a_tests_diffusion test_schedule.cpp test_samplers.cpp test_sampler_analytic.cpp)
