@@ -26,6 +26,19 @@ Se3<Scalar> se3_from_block(const Scalar* block) {
   return Se3<Scalar>(q.toRotationMatrix(), Vector3<Scalar>(block[4], block[5], block[6]));
 }
 
+namespace detail {
+
+// A block as a pose with its quaternion normalised. Minus uses it, so it depends on a block only through the pose
+// it stands for and its derivative along the quaternion's own direction is 0, as the analytic MinusJacobian (the
+// left inverse of PlusJacobian) says; Ceres' manifold invariants check exactly that. (Plus, which the solver
+// calls on blocks that are on the manifold, is left as it was, bit for bit.)
+inline Se3d unit_block_pose(const double* block) {
+  const Eigen::Quaterniond q = Eigen::Quaterniond(block[3], block[0], block[1], block[2]).normalized();
+  return Se3d(q.toRotationMatrix(), Eigen::Vector3d(block[4], block[5], block[6]));
+}
+
+}  // namespace detail
+
 class Se3Manifold final : public ceres::Manifold {
  public:
   int AmbientSize() const override { return 7; }
@@ -53,7 +66,7 @@ class Se3Manifold final : public ceres::Manifold {
 
   bool Minus(const double* y, const double* x, double* y_minus_x) const override {
     Eigen::Map<Vector6<double>> out(y_minus_x);
-    out = (se3_from_block(x).inverse() * se3_from_block(y)).log();
+    out = (detail::unit_block_pose(x).inverse() * detail::unit_block_pose(y)).log();
     return true;
   }
 
