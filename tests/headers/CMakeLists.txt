@@ -1,7 +1,11 @@
 # Compiles every public header alone as C++17, to prove that each includes what it uses, and all of them
 # together as C++20, to prove they build in that standard too (one translation unit: the header stage of CI
 # stays short).
+# The per-stage and umbrella headers (track2act/*.hpp) only include headers of the stage folders, each compiled
+# alone here; they are compiled together with everything in the C++20 unit (alone they would repeat whole stages).
 file(GLOB_RECURSE t2a_public_headers RELATIVE "${PROJECT_SOURCE_DIR}/include"
+     CONFIGURE_DEPENDS "${PROJECT_SOURCE_DIR}/include/track2act/*/*.hpp")
+file(GLOB t2a_umbrella_headers RELATIVE "${PROJECT_SOURCE_DIR}/include"
      CONFIGURE_DEPENDS "${PROJECT_SOURCE_DIR}/include/track2act/*.hpp")
 set(sources "")
 set(all_includes "")
@@ -10,6 +14,9 @@ foreach(header ${t2a_public_headers})
   set(source "${CMAKE_CURRENT_BINARY_DIR}/cxx17/${stem}.cpp")
   file(CONFIGURE OUTPUT "${source}" CONTENT "#include <${header}>\n")
   list(APPEND sources "${source}")
+  string(APPEND all_includes "#include <${header}>\n")
+endforeach()
+foreach(header ${t2a_umbrella_headers})
   string(APPEND all_includes "#include <${header}>\n")
 endforeach()
 file(CONFIGURE OUTPUT "${CMAKE_CURRENT_BINARY_DIR}/cxx20/all_headers.cpp" CONTENT "${all_includes}")
