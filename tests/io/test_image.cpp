@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include "io_test_util.hpp"
+
 #include <fstream>
 #include <algorithm>
 #include <cmath>
@@ -62,16 +64,7 @@ std::vector<std::uint8_t> file_bytes(const std::string& path) {
   return {std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>()};
 }
 
-// The message of the FormatError that `f` throws ("" when it throws nothing).
-template <class F>
-std::string format_error_of(F&& f) {
-  try {
-    f();
-  } catch (const t2a::FormatError& e) {
-    return e.what();
-  }
-  return "";
-}
+using t2a_test::format_error_of;
 
 void append_bytes(void* context, void* data, int size) {
   auto* out = static_cast<std::vector<std::uint8_t>*>(context);

@@ -4,21 +4,15 @@
 
 #include <gtest/gtest.h>
 
+#include "io_test_util.hpp"
+
 #include <fstream>
 #include <limits>
 #include <string>
 
 namespace {
 
-template <class F>
-std::string format_error_of(F&& f) {
-  try {
-    f();
-  } catch (const t2a::FormatError& e) {
-    return e.what();
-  }
-  return "";
-}
+using t2a_test::format_error_of;
 
 }  // namespace
 

@@ -63,9 +63,14 @@ struct SceneSpec {
   Eigen::Vector3d light{0.3, -0.2, 1.5};
   Eigen::Vector3d table_color{0.55, 0.45, 0.35};
 
-  const ObjectSpec& object(const std::string& name) const {
+  // The object named `name`, or null.
+  const ObjectSpec* find(const std::string& name) const {
     for (const auto& o : objects)
-      if (o.name == name) return o;
+      if (o.name == name) return &o;
+    return nullptr;
+  }
+  const ObjectSpec& object(const std::string& name) const {
+    if (const ObjectSpec* o = find(name)) return *o;
     throw NotFoundError("scene: no object named '" + name + "'");
   }
 };

@@ -53,9 +53,7 @@ inline void validate_task(const TaskSpec& t, const std::string& source) {
     throw FormatError(source + ": " + field + ": " + what);
   };
   validate_scene(t.scene, source + ": scene");
-  const ObjectSpec* o = nullptr;
-  for (const auto& candidate : t.scene.objects)
-    if (candidate.name == t.goal.object) o = &candidate;
+  const ObjectSpec* o = t.scene.find(t.goal.object);
   if (o == nullptr) fail("goal.object", "'" + t.goal.object + "' is not in the scene");
   if (is_articulated(o->kind)) {
     const double limit = joint_limit(o->kind);
@@ -107,9 +105,7 @@ inline TaskSpec task_from_json(const nlohmann::json& json, const std::string& so
   t.scene = scene_from_json(j["scene"]);
   const io::JsonField g = j["goal"].expect_object();
   t.goal.object = g["object"].string();
-  const ObjectSpec* o = nullptr;
-  for (const auto& candidate : t.scene.objects)
-    if (candidate.name == t.goal.object) o = &candidate;
+  const ObjectSpec* o = t.scene.find(t.goal.object);
   if (o == nullptr) g["object"].fail("goal object '" + t.goal.object + "' is not in the scene");
   if (is_articulated(o->kind)) {
     // "joint" in SI units (m for a drawer, rad for a door) or "joint_deg" for a door.
