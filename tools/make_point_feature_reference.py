@@ -1,20 +1,25 @@
 #!/usr/bin/python3
 """Writes the PyTorch references of the small models' extensions: point features
-(tests/data/nn/point_features_ref.safetensors) and point features with image tokens in context
-(tests/data/nn/context_tokens_ref.safetensors).
+(tests/data/nn/point_features_ref.safetensors), point features with image tokens in context
+(tests/data/nn/context_tokens_ref.safetensors) and point features with correlation
+(tests/data/nn/correlation_ref.safetensors).
 
 Run with Debian's python3-torch:  /usr/bin/python3 tools/make_point_feature_reference.py [--out tests/data/nn]
 
 The model is a small TrackDiT with point features (t2a_reference_model: hidden 32, depth 2, 4 heads, H = 8,
 ResNet18-GN of width 16 pooled to a 2 x 2 grid, point_features layer2,layer3,layer4; the second file adds
-context_tokens layer3: 2 x 64 image tokens), every weight from the
+context_tokens layer3: 2 x 64 image tokens, the third correlation layer2,layer3: 256 + 64 cells), every weight from the
 deterministic generator (t2a_reference_model.generated_tensor; names and shapes in the metadata 'weights', the
 model's own metadata in 'model_metadata'), so the file holds only inputs and results:
   initial_image, goal_image  (128, 128, 3) uint8, the model image size (no resize)
   query                      (P, 2) query points in pixels, corners and borders included (the sampling clamps)
   z                          (2E) the two encoder embeddings, y (D) = y_embedder(z)
   point_inputs               (P, 2F) the stages' maps of start then goal sampled at the queries
-  point_offsets              (P, D) point_embedder(point_inputs), added to the tokens
+  point_offsets              (P, D) point_embedder(point_inputs) (+ correlation_embedder(correlation_inputs)), added
+                             to the tokens
+  correlation_inputs         (P, 320) the correlation distributions (third file only)
+  weight.NAME                a weight given explicitly instead of generated (correlation_scale: the generator's
+                             values in [-1, 1) would make the distributions nearly flat)
   context                    (K, D) the image tokens (second file only)
   x (C, P), t                one DiT input, and its x_embed (P, D, offsets included), block{i} (P + K, D),
                              out (2C, P)
@@ -39,8 +44,14 @@ DISPLACEMENT_SCALE = 16.0
 LO, HI = 0.0, 96.0
 
 
-def model_metadata(context):
+CORRELATION = ("layer2", "layer3")
+CORRELATION_SCALE = (6.0, 9.0)
+
+
+def model_metadata(context, correlation=()):
     extra = {"context_tokens": context} if context else {}
+    if correlation:
+        extra["correlation"] = ",".join(correlation)
     return {**extra, "format": "track2act.dit", "architecture": "DiT-NoPosEmb", "hidden_size": "32", "depth": "2",
             "num_heads": "4", "horizon": "8", "learn_sigma": "true", "num_points": "25", "coord_lo": "0",
             "coord_hi": "96", "has_vision_encoder": "true", "encoder_width": "16", "encoder_pool_grid": "2",
@@ -59,10 +70,16 @@ def images():
     return out
 
 
-def write_reference(path, context):
+def write_reference(path, context, correlation=()):
     model = ref.TrackDiT(horizon=8, hidden=32, depth=2, num_heads=4, num_points=25, with_vision_encoder=True,
-                         encoder_width=16, encoder_pool_grid=2, point_features=STAGES, context_tokens=context)
+                         encoder_width=16, encoder_pool_grid=2, point_features=STAGES, context_tokens=context,
+                         correlation=correlation)
     ref.fill_generated(model)
+    explicit = {}
+    if correlation:
+        with torch.no_grad():
+            model.correlation_scale.copy_(torch.tensor(CORRELATION_SCALE))
+        explicit["correlation_scale"] = model.correlation_scale.detach().clone()
     model.eval()
     img0, img1 = images()
     planar = [torch.from_numpy(im).permute(2, 0, 1).float().unsqueeze(0) for im in (img0, img1)]
@@ -101,8 +118,14 @@ def write_reference(path, context):
         tensors[f"block{i}"] = inter[f"block{i}"][0]
     if context:
         tensors["context"] = extras["context"][0]
+    if correlation:
+        with torch.no_grad():
+            tensors["correlation_inputs"] = model.correlation_inputs(maps, query.unsqueeze(0))[0]
+    for k, v in explicit.items():
+        tensors["weight." + k] = v
     meta = {"weights": json.dumps([[n, list(p.shape)] for n, p in model.state_dict().items()], separators=(",", ":")),
-            "model_metadata": json.dumps(model_metadata(context), separators=(",", ":")), "ddim_steps": str(steps)}
+            "model_metadata": json.dumps(model_metadata(context, correlation), separators=(",", ":")),
+            "ddim_steps": str(steps)}
     ref.write_safetensors(path, tensors, meta)
     print(f"{path}: {os.path.getsize(path)} bytes; max |out| {out.abs().max():.3f}, "
           f"max |offset| {offsets.abs().max():.3f}, track range {tracks.min():.1f}..{tracks.max():.1f} px")
@@ -116,6 +139,7 @@ def main():
     torch.set_num_threads(1)
     write_reference(os.path.join(args.out, "point_features_ref.safetensors"), None)
     write_reference(os.path.join(args.out, "context_tokens_ref.safetensors"), "layer3")
+    write_reference(os.path.join(args.out, "correlation_ref.safetensors"), None, CORRELATION)
 
 
 if __name__ == "__main__":

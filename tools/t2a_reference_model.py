@@ -14,6 +14,10 @@ Modules carry the exact state_dict names of the reference checkpoints:
   context_pos        one encoder stage's maps of the start and the goal image, plus the fixed 2-D sin-cos table
   context_type       context_pos (h*w, D) of its cells and a learned (2, D) start/goal embedding: 2 h w extra
                      tokens after the point tokens; the output is read from the point tokens only
+  correlation_scale  (only with correlation, metadata correlation) per named stage: the start map sampled at the
+  correlation_embedder  query point against every cell of the goal map (both centred on the goal map's mean and
+                     normalised: cosine similarity), times correlation_scale[stage], softmax over the cells; the
+                     concatenated distributions (sum of h*w) -> Linear(-> D), added to that point's token
 
 Model input x is (N, C = 2H, P): channel 2*t + k holds coordinate k of step t; tokens are points.
 The output is (N, 2C, P): eps in the first C channels, the variance interpolation value in the last C.
@@ -220,6 +224,17 @@ def parse_point_features(text):
     return stages
 
 
+def correlation_distribution(start_map, goal_map, query_px, scale, image_size=128):
+    """Where the query point's look appears in the goal image: (N, P, h w) softmax over the goal map's cells of
+    scale * cos(q - mu, g_j - mu), q = start_map sampled at query_px (N, P, 2), g_j the goal map's cells (N, C, h, w;
+    cell j = y * w + x), mu their mean. Normalised as F.normalize (eps 1e-12); C++: nn::correlation_distribution."""
+    goal = goal_map.flatten(2)  # (N, C, h w)
+    mu = goal.mean(dim=2, keepdim=True)
+    q = F.normalize(sample_point_features(start_map, query_px, image_size) - mu.transpose(1, 2), dim=2)
+    g = F.normalize(goal - mu, dim=1)
+    return torch.softmax(scale * torch.bmm(q, g), dim=2)
+
+
 def sample_point_features(fmap, query_px, image_size=128):
     """Bilinear samples of fmap (N, C, h, w) at query_px (N, P, 2) in image pixels (x, y) -> (N, P, C).
     Pixel x maps to feature column x * w / image_size - 0.5 (centres of cells, align_corners=False), clamped to the
@@ -233,13 +248,19 @@ class TrackDiT(nn.Module):
     """The track denoiser. horizon H -> in_channels C = 2H; learn_sigma doubles the output channels.
     point_features (this library's small-model extension; empty in the reference): encoder stages whose maps of the
     start and the goal image are sampled at every query point, concatenated [start stages..., goal stages...] and
-    projected by point_embedder onto that point's token, so a token sees the image where its point lies."""
+    projected by point_embedder onto that point's token, so a token sees the image where its point lies.
+    correlation (the same kind of extension): stages whose start map, sampled at every query point, is compared with
+    every cell of the goal map (correlation_distribution); the distributions are projected by correlation_embedder
+    onto the token, so a token sees where its point's look went in the goal image."""
 
     def __init__(self, horizon=8, hidden=1024, depth=24, num_heads=16, mlp_ratio=4.0, num_points=400,
                  learn_sigma=True, pos_embed=False, with_vision_encoder=True, y_dim=None, encoder_width=64,
-                 encoder_pool_grid=1, point_features=(), context_tokens=None, image_size=128):
+                 encoder_pool_grid=1, point_features=(), context_tokens=None, image_size=128,
+                 correlation=()):
         super().__init__()
         self.point_features = tuple(point_features)
+        self.correlation = tuple(correlation)
+        self.image_size = image_size
         self.context_tokens = context_tokens or None
         if self.context_tokens is not None and self.context_tokens not in ENCODER_STAGES:
             raise ValueError(f"unknown context token stage '{self.context_tokens}'")
@@ -250,6 +271,13 @@ class TrackDiT(nn.Module):
                 raise ValueError(f"unknown point feature stage '{s}'")
         if self.point_features and not with_vision_encoder:
             raise ValueError("point features need the vision encoder")
+        for s in self.correlation:
+            if s not in ENCODER_STAGES:
+                raise ValueError(f"unknown correlation stage '{s}'")
+        if len(set(self.correlation)) != len(self.correlation):
+            raise ValueError("correlation names a stage twice")
+        if self.correlation and not with_vision_encoder:
+            raise ValueError("correlation needs the vision encoder")
         self.in_channels = 2 * horizon
         self.out_channels = 2 * self.in_channels if learn_sigma else self.in_channels
         self.num_heads = num_heads
@@ -272,6 +300,10 @@ class TrackDiT(nn.Module):
         if self.point_features:
             f = sum(stage_channels(s, encoder_width) for s in self.point_features)
             self.point_embedder = nn.Linear(2 * f, hidden)
+        if self.correlation:
+            cells = sum(self.stage_cells(s) ** 2 for s in self.correlation)
+            self.correlation_embedder = nn.Linear(cells, hidden)
+            self.correlation_scale = nn.Parameter(torch.full((len(self.correlation),), 10.0))
         if self.context_tokens:
             # Stage k (1-based) of the encoder has stride 4 * 2^(k-1): a 128-px image gives 32, 16, 8, 4 cells a side.
             grid = image_size // (4 * 2 ** ENCODER_STAGES.index(self.context_tokens))
@@ -280,9 +312,17 @@ class TrackDiT(nn.Module):
             self.context_pos = nn.Parameter(table, requires_grad=False)
             self.context_type = nn.Parameter(torch.zeros(2, hidden))
 
+    def stage_cells(self, stage):
+        """Cells a side of a stage's map: stage k (1-based) has stride 4 * 2^(k-1), 32, 16, 8, 4 at 128 px."""
+        return self.image_size // (4 * 2 ** ENCODER_STAGES.index(stage))
+
     def map_stages(self):
         """The encoder stages whose maps encode_with_maps keeps."""
-        return tuple(dict.fromkeys(self.point_features + ((self.context_tokens,) if self.context_tokens else ())))
+        context = (self.context_tokens,) if self.context_tokens else ()
+        return tuple(dict.fromkeys(self.point_features + self.correlation + context))
+
+    def has_point_inputs(self):
+        return bool(self.point_features or self.correlation)
 
     def encode(self, img0, img_goal):
         """(N, 3, 128, 128) float 0..255 each -> y embedding input (N, 1024) = concat(z0, zg)."""
@@ -299,11 +339,21 @@ class TrackDiT(nn.Module):
         """(N, P, 2 F): the stages' maps of the start then the goal image sampled at query_px (N, P, 2), 128-px."""
         return torch.cat([sample_point_features(m[s], query_px) for m in maps for s in self.point_features], dim=2)
 
+    def correlation_inputs(self, maps, query_px):
+        """(N, P, sum h w): correlation_distribution of each correlation stage, concatenated in their order."""
+        return torch.cat([correlation_distribution(maps[0][s], maps[1][s], query_px, self.correlation_scale[k],
+                                                   self.image_size) for k, s in enumerate(self.correlation)], dim=2)
+
     def embed_points(self, maps, query_px):
-        """The per-point token offset (N, P, D), or None without point features."""
-        if not self.point_features:
-            return None
-        return self.point_embedder(self.point_inputs(maps, query_px))
+        """The per-point token offset (N, P, D): point_embedder(point features) + correlation_embedder(correlation
+        distributions), of those the model has; None with neither."""
+        offset = None
+        if self.point_features:
+            offset = self.point_embedder(self.point_inputs(maps, query_px))
+        if self.correlation:
+            c = self.correlation_embedder(self.correlation_inputs(maps, query_px))
+            offset = c if offset is None else offset + c
+        return offset
 
     def embed_context(self, maps):
         """The image tokens (N, 2 h w, D) of the context stage, start image first (row-major cells), or None."""
@@ -326,8 +376,8 @@ class TrackDiT(nn.Module):
         """x (N, C, P), t (N,) original timestep indices (float), z (N, 1024), points (N, P, D) the token offset of
         embed_points (point features only), context (N, K, D) the image tokens of embed_context (context tokens
         only) -> (out (N, 2C, P), dict)."""
-        if (points is None) != (not self.point_features):
-            raise ValueError("point-feature models need the points' embedding, other models take none")
+        if (points is None) != (not self.has_point_inputs()):
+            raise ValueError("point-feature and correlation models need the points' embedding, other models take none")
         if (context is None) != (not self.context_tokens):
             raise ValueError("context-token models need the image tokens, other models take none")
         inter = {}

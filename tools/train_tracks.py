@@ -39,6 +39,10 @@ any number of points P works; training uses random subsets of --points points pe
 start and goal images at those stages are sampled bilinearly at every query point and projected onto its token, so
 each point sees the image where it lies (t2a_reference_model.TrackDiT.embed_points; C++ nn/point_features.hpp).
 With --init from a model without them, the new projection starts at zero (the loaded model's function).
+--correlation layer2,layer3 (metadata correlation): each query point's start-image feature at those stages is
+compared with every cell of the goal image's map (cosine, a learned scale per stage, softmax over the cells) and the
+distributions are projected onto its token, so each point sees where its look went (t2a_reference_model.
+correlation_distribution; C++ nn/point_features.hpp). With --init the projection starts at zero, the scales at 10.
 
 Inputs exactly as the C++ side prepares them: images float 0..255, planar (N, 3, 128, 128), no mean/std; tracks in
 128-px pixels, model layout (2H, P) with channel 2t + k. Channels 0 and 1 (step 0 = the query points) are normalised
@@ -377,6 +381,10 @@ def main():
                    help="comma list of encoder stages (layer1..layer4) whose maps of both images are sampled at "
                         "each query point and added to its token (metadata point_features; default: none, the "
                         "reference architecture)")
+    p.add_argument("--correlation", default="", metavar="STAGES",
+                   help="comma list of encoder stages whose goal-image cells each query point's start-image feature "
+                        "is compared with; the softmax over the cells is added to its token (metadata correlation; "
+                        "default: none)")
     p.add_argument("--context-tokens", default="", metavar="STAGE",
                    help="an encoder stage (layer1..layer4) whose maps of both images become extra DiT tokens that "
                         "the point tokens attend to (metadata context_tokens; default: none)")
@@ -404,6 +412,10 @@ def main():
         point_features = ref.parse_point_features(args.point_features)
     except ValueError as e:
         p.error(f"--point-features: {e}")
+    try:
+        args.correlation_stages = ref.parse_point_features(args.correlation)
+    except ValueError as e:
+        p.error(f"--correlation: {str(e).replace('point_features', 'correlation')}")
     context_tokens = args.context_tokens.strip() or None
     if context_tokens is not None and context_tokens not in ref.ENCODER_STAGES:
         p.error(f"--context-tokens: '{context_tokens}' is not one of {', '.join(ref.ENCODER_STAGES)}")
@@ -436,7 +448,7 @@ def run(args, par, point_features, context_tokens):
     model = ref.TrackDiT(horizon=H, hidden=args.hidden, depth=args.depth, num_heads=args.heads, num_points=P,
                          learn_sigma=True, pos_embed=False, with_vision_encoder=True, encoder_width=args.encoder_width,
                          encoder_pool_grid=args.encoder_grid, point_features=point_features,
-                         context_tokens=context_tokens)
+                         context_tokens=context_tokens, correlation=args.correlation_stages)
     dit_initialize(model)
     if args.init:
         try:
@@ -453,6 +465,7 @@ def run(args, par, point_features, context_tokens):
     ranks = f", {par.world} ranks (batch {args.batch} each)" if par.distributed else ""
     par.log(f"TrackDiT hidden {args.hidden}, depth {args.depth}, {args.heads} heads, H = {H}, encoder width "
             f"{args.encoder_width} (pool grid {args.encoder_grid}, point features {','.join(point_features) or 'none'}, "
+            f"correlation {','.join(args.correlation_stages) or 'none'}, "
             f"context tokens {context_tokens or 'none'}): "
             f"{nparams / 1e6:.2f} M parameters; batch {args.batch}, {n_pts} points, lr {args.lr}, {args.threads} "
             f"threads, device {par.device}{ranks}, budget {args.minutes} min")
@@ -471,7 +484,8 @@ def run(args, par, point_features, context_tokens):
             **enc.metadata(), "has_vision_encoder": "true",
             "encoder_width": args.encoder_width, "encoder_pool_grid": args.encoder_grid,
             **({"point_features": ",".join(point_features)} if point_features else {}),
-            **({"context_tokens": context_tokens} if context_tokens else {}), "trained": "true", "source": "tools/train_tracks.py",
+            **({"context_tokens": context_tokens} if context_tokens else {}),
+            **({"correlation": ",".join(args.correlation_stages)} if args.correlation_stages else {}), "trained": "true", "source": "tools/train_tracks.py",
             "objective": "iddpm-hybrid: eps MSE + VLB (learned-range variance), linear betas, 1000 steps",
             "variance": "learned_range", "ema_decay": args.ema, "train_steps": step, "train_samples": seen,
             "train_seconds": f"{seconds:.0f}", "train_batch": args.batch, "train_points": n_pts, "train_lr": args.lr,
@@ -501,13 +515,17 @@ def load_init(model, path):
     tensors, _ = ds.read_safetensors(path)
     state = {k: torch.from_numpy(v) for k, v in tensors.items()}
     own = model.state_dict()
-    added = [k for k in own if k.startswith(("point_embedder.", "context_embedder.", "context_type")) and k not in state]
+    added = [k for k in own if k.startswith(("point_embedder.", "context_embedder.", "context_type",
+                                             "correlation_embedder.")) and k not in state]
     # Extensions added to a model trained without them: zero projections start from the loaded model's function
     # (exactly for point features; image tokens are still attended to), and training learns how much to use them.
     for k in added:
         state[k] = torch.zeros_like(own[k])
     if "context_pos" in own and "context_pos" not in state:
         state["context_pos"] = own["context_pos"]  # the fixed sin-cos table
+    if "correlation_scale" in own and "correlation_scale" not in state:
+        state["correlation_scale"] = own["correlation_scale"]  # its initial value, not zero (a flat distribution)
+        added.append("correlation_scale (10)")
     model.load_state_dict(state)
     return added
 

@@ -59,14 +59,15 @@ inline std::vector<float> generated_tensor(const std::string& name, const std::v
   return out;
 }
 
-// Adds generated tensors for the [[name, shape], ...] list in metadata 'weights' of `ref` to `writer`.
+// Adds generated tensors for the [[name, shape], ...] list in metadata 'weights' of `ref` to `writer`; a weight
+// that `ref` holds as tensor 'weight.NAME' is taken from there instead.
 inline void add_generated_weights(const t2a::io::SafeTensors& ref, t2a::io::SafeTensorsWriter& writer,
                                   const std::string& prefix = "") {
   const auto list = nlohmann::json::parse(ref.metadata_or("weights", "[]"));
   for (const auto& entry : list) {
     const std::string name = entry.at(0).get<std::string>();
     const auto shape = entry.at(1).get<std::vector<std::int64_t>>();
-    const auto values = generated_tensor(name, shape);
+    const auto values = ref.contains("weight." + name) ? ref.to_float("weight." + name) : generated_tensor(name, shape);
     writer.add_f32(prefix + name, shape, values.data());
   }
 }

@@ -1,8 +1,9 @@
 // The small models' extensions against the PyTorch twin (tools/make_point_feature_reference.py): point features
 // (metadata point_features, nn/point_features.hpp; tests/data/nn/point_features_ref.safetensors) and point features
 // with image tokens in context (metadata context_tokens; context_tokens_ref.safetensors): the encoder maps sampled
-// at the queries, the token offsets, the image tokens, every DiT intermediate and a whole DDIM prediction; and bad
-// weights refused by name.
+// at the queries, the token offsets, the image tokens, every DiT intermediate and a whole DDIM prediction; point
+// features with correlation (metadata correlation; correlation_ref.safetensors): the distributions over the goal
+// maps' cells too; and bad weights refused by name.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -28,6 +29,7 @@ using t2a::io::SafeTensorsWriter;
 
 const char* const kPointFeatures = "point_features_ref.safetensors";
 const char* const kContextTokens = "context_tokens_ref.safetensors";
+const char* const kCorrelation = "correlation_ref.safetensors";
 
 const SafeTensors& reference(const std::string& name = kPointFeatures) {
   static std::map<std::string, SafeTensors> refs;
@@ -85,6 +87,7 @@ void expect_intermediates_match(const std::string& name) {
   auto net = t2a::nn::TrackNetwork::load(file, o);
   ASSERT_TRUE(net.has_point_features());
   ASSERT_EQ(net.has_context_tokens(), ref.contains("context"));
+  ASSERT_EQ(net.has_correlation(), ref.contains("correlation_inputs"));
   ASSERT_EQ(net.point_feature_stages(), (std::vector<int>{1, 2, 3}));
   const auto a = planar("initial_image"), b = planar("goal_image");
   const int d = net.dit().hidden_size();
@@ -98,6 +101,21 @@ void expect_intermediates_match(const std::string& name) {
   std::vector<float> inputs(expected_inputs.size());
   net.point_inputs_rows(query.data(), p, inputs.data());
   t2a_test::expect_parity(tag + ".inputs", inputs.data(), expected_inputs);
+  if (net.has_correlation()) {
+    ASSERT_EQ(net.correlation_stages(), (std::vector<int>{1, 2}));
+    const auto expected = ref.to_float("correlation_inputs");
+    ASSERT_EQ(expected.size(), static_cast<std::size_t>(p) * (256 + 64));  // 16 x 16 + 8 x 8 goal cells
+    std::vector<float> distributions(expected.size());
+    net.correlation_inputs_rows(query.data(), p, distributions.data());
+    t2a_test::expect_parity(tag + ".correlation", distributions.data(), expected);
+    for (int i = 0; i < p; ++i) {  // each stage's part is a distribution
+      double first = 0, second = 0;
+      for (int j = 0; j < 256; ++j) first += distributions[static_cast<std::size_t>(i * 320 + j)];
+      for (int j = 256; j < 320; ++j) second += distributions[static_cast<std::size_t>(i * 320 + j)];
+      EXPECT_NEAR(first, 1.0, 1e-5);
+      EXPECT_NEAR(second, 1.0, 1e-5);
+    }
+  }
   std::vector<float> offsets(static_cast<std::size_t>(p) * static_cast<std::size_t>(d));
   net.embed_points(query.data(), p, offsets.data());
   t2a_test::expect_parity(tag + ".offsets", offsets.data(), ref.to_float("point_offsets"));
@@ -143,6 +161,7 @@ void expect_intermediates_match(const std::string& name) {
 
 TEST(PointFeatures, EveryIntermediateMatchesPyTorch) { expect_intermediates_match(kPointFeatures); }
 TEST(ContextTokens, EveryIntermediateMatchesPyTorch) { expect_intermediates_match(kContextTokens); }
+TEST(Correlation, EveryIntermediateMatchesPyTorch) { expect_intermediates_match(kCorrelation); }
 
 void expect_prediction_matches(const std::string& name) {
   const auto& ref = reference(name);
@@ -176,6 +195,7 @@ void expect_prediction_matches(const std::string& name) {
 
 TEST(PointFeatures, ThePredictorMatchesAPyTorchDdimRun) { expect_prediction_matches(kPointFeatures); }
 TEST(ContextTokens, ThePredictorMatchesAPyTorchDdimRun) { expect_prediction_matches(kContextTokens); }
+TEST(Correlation, ThePredictorMatchesAPyTorchDdimRun) { expect_prediction_matches(kCorrelation); }
 
 template <class E>
 std::string load_error(const SafeTensorsWriter& w) {
@@ -224,6 +244,82 @@ TEST(ContextTokens, BadWeightsAreRefusedByName) {
             std::string::npos);
   // Another stage than the one trained: context_embedder's shape disagrees, named.
   EXPECT_NE(load_error<t2a::ShapeError>(with("layer4")).find("context_embedder.weight"), std::string::npos);
+}
+
+TEST(Correlation, BadWeightsAreRefusedByName) {
+  const auto with = [](const std::string& value) { return model_writer({{"correlation", value}}, kCorrelation); };
+  EXPECT_NE(load_error<t2a::FormatError>(with("layer2,layer7")).find("correlation names 'layer7'"), std::string::npos);
+  EXPECT_NE(load_error<t2a::FormatError>(with("layer2,layer2")).find("twice"), std::string::npos);
+  // The tensors without the metadata that says which stages they compare.
+  EXPECT_NE(load_error<t2a::FormatError>(model_writer({{"correlation", ""}}, kCorrelation)).find("correlation_"),
+            std::string::npos);
+  // Other stages than those trained: the embedder's width is not their cells, named.
+  EXPECT_NE(load_error<t2a::ShapeError>(with("layer3")).find("correlation_embedder.weight"), std::string::npos);
+  EXPECT_NE(load_error<t2a::ShapeError>(with("layer1,layer3")).find("correlation_embedder.weight"), std::string::npos);
+  // A scale that would make the distributions NaN.
+  SafeTensorsWriter w;
+  {
+    const auto full = t2a_test::to_file(model_writer({}, kCorrelation), "corr");
+    for (const auto& t : full.tensors()) {
+      auto v = full.to_float(t.name);
+      if (t.name == "correlation_scale") v[1] = NAN;
+      w.add_f32(t.name, t.shape, v.data());
+    }
+    for (const auto& [k, v] : full.metadata()) w.set_metadata(k, v);
+  }
+  EXPECT_NE(load_error<t2a::FormatError>(w).find("correlation_scale"), std::string::npos);
+}
+
+TEST(Correlation, AnImageOfAnotherSizeIsRefusedByName) {
+  auto net = t2a::nn::TrackNetwork::load(SafeTensors::open(model_path(kCorrelation)));
+  const std::vector<float> image(3 * 96 * 96, 100.f);
+  std::vector<float> y(static_cast<std::size_t>(net.dit().hidden_size()));
+  net.encode(image.data(), image.data(), 96, 96, y.data());  // 12 x 12 + 6 x 6 cells, trained on 16 x 16 + 8 x 8
+  const std::vector<float> query = {10.f, 20.f};
+  std::vector<float> offset(y.size());
+  try {
+    net.embed_points(query.data(), 1, offset.data());
+    ADD_FAILURE() << "96-px images were accepted";
+  } catch (const t2a::ShapeError& e) {
+    EXPECT_NE(std::string(e.what()).find("correlation_embedder"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Correlation, TheDistributionPeaksWhereTheLookWent) {
+  // A 4 x 4 two-channel goal map: every cell (1, 0) but cell (x 3, y 2), which is (0, 1); the start map is that
+  // (0, 1) look everywhere, so the distribution must peak at cell 2 * 4 + 3 and grow sharper with the scale.
+  std::vector<float> goal(4 * 4 * 2), start(4 * 4 * 2);
+  for (int j = 0; j < 16; ++j) {
+    goal[static_cast<std::size_t>(2 * j)] = j == 11 ? 0.f : 1.f;
+    goal[static_cast<std::size_t>(2 * j + 1)] = j == 11 ? 1.f : 0.f;
+    start[static_cast<std::size_t>(2 * j)] = 0.f;
+    start[static_cast<std::size_t>(2 * j + 1)] = 1.f;
+  }
+  t2a::nn::StageMap g, s;
+  g.assign(goal.data(), 4, 4, 2);
+  s.assign(start.data(), 4, 4, 2);
+  t2a::nn::CorrelationTarget target;
+  t2a::nn::prepare_correlation_target(g, target);
+  float feature[2], soft[16], sharp[16];
+  t2a::nn::correlation_distribution(s, target, 40.f, 70.f, 128, 2.f, feature, soft);
+  t2a::nn::correlation_distribution(s, target, 40.f, 70.f, 128, 20.f, feature, sharp);
+  double sum = 0;
+  for (int j = 0; j < 16; ++j) {
+    sum += sharp[j];
+    if (j != 11) {
+      EXPECT_LT(soft[j], soft[11]);
+      EXPECT_FLOAT_EQ(soft[j], soft[0]);  // every other cell looks the same
+    }
+  }
+  EXPECT_NEAR(sum, 1.0, 1e-6);
+  EXPECT_GT(sharp[11], 0.99f);
+  EXPECT_GT(sharp[11], soft[11]);
+  // A flat goal map (every cell alike) gives the uniform distribution, not NaN.
+  std::vector<float> flat(4 * 4 * 2, 3.f);
+  g.assign(flat.data(), 4, 4, 2);
+  t2a::nn::prepare_correlation_target(g, target);
+  t2a::nn::correlation_distribution(s, target, 40.f, 70.f, 128, 20.f, feature, sharp);
+  for (int j = 0; j < 16; ++j) EXPECT_FLOAT_EQ(sharp[j], 1.f / 16.f);
 }
 
 TEST(ContextTokens, AnImageOfAnotherSizeIsRefusedByName) {

@@ -5,10 +5,15 @@
 // `point_embedder`, and encode keeps the named encoder maps of both images so that embed_points(queries) gives the
 // point tokens' offsets; context_tokens = one stage adds `context_embedder` (D, C), `context_pos` (h w, D) and
 // `context_type` (2, D), and embed_context gives 2 h w image tokens (start image first, cell = y w + x):
-// context_embedder(map cell) + context_pos[cell] + context_type[image], which the DiT appends after the points.
+// context_embedder(map cell) + context_pos[cell] + context_type[image], which the DiT appends after the points;
+// correlation = stages adds `correlation_embedder` (D, sum h w) and `correlation_scale` (stages), and embed_points
+// adds correlation_embedder(the points' correlation distributions over the goal maps' cells) to the offsets.
 #pragma once
 
+#include <algorithm>
+#include <cmath>
 #include <cstddef>
+#include <cstdint>
 #include <memory>
 #include <string>
 #include <vector>
@@ -45,6 +50,7 @@ class TrackNetwork {
     }
     net.load_point_features(store, options.prefix);
     net.load_context_tokens(store, options.prefix);
+    net.load_correlation(store, options.prefix);
     store.check_all_used(options.allow_extra_tensors, "the Track2Act network");
     if (net.has_encoder_ && net.dit_.label_size() != 2 * net.encoder_.embedding_size()) {
       throw ShapeError(file.source() + ": y_embedder takes " + std::to_string(net.dit_.label_size()) +
@@ -56,8 +62,11 @@ class TrackNetwork {
   bool has_encoder() const { return has_encoder_; }
   bool has_point_features() const { return !point_stages_.empty(); }
   bool has_context_tokens() const { return context_stage_ >= 0; }
+  bool has_correlation() const { return !correlation_stages_.empty(); }
+  bool has_point_inputs() const { return has_point_features() || has_correlation(); }  // embed_points gives offsets
   int context_token_count() const { return 2 * context_cells_; }  // K: start and goal image cells
   const std::vector<int>& point_feature_stages() const { return point_stages_; }  // 0..3 = layer1..layer4
+  const std::vector<int>& correlation_stages() const { return correlation_stages_; }
   ResNet18GN& encoder() { return encoder_; }
   DiT& dit() { return dit_; }
 
@@ -66,29 +75,77 @@ class TrackNetwork {
     if (!has_encoder_) throw NotFoundError("TrackNetwork::encode: the weights hold no 'vision_encoder' tensors");
     const std::size_t e = static_cast<std::size_t>(encoder_.embedding_size());
     z_.resize(2 * e);
-    const bool keep = has_point_features() || has_context_tokens();
+    const bool keep = has_point_inputs() || has_context_tokens();
     encoder_.forward(image0_chw, h, w, z_.data(), nullptr, keep ? &maps_[0] : nullptr);
     encoder_.forward(goal_chw, h, w, z_.data() + e, nullptr, keep ? &maps_[1] : nullptr);
     encoded_size_ = keep ? h : 0;
     encoded_width_ = w;
+    for (std::size_t k = 0; k < correlation_stages_.size(); ++k) {
+      prepare_correlation_target(maps_[1].maps[static_cast<std::size_t>(correlation_stages_[k])], targets_[k]);
+    }
     dit_.embed_label(z_.data(), y);
   }
 
-  // Point features: the token offsets (P, D) row-major of the last encode()'s images at `query_xy` (P x, y pairs
-  // in pixels of those images), i.e. point_embedder([start maps, goal maps] sampled at each point).
+  // The point tokens' offsets (P, D) row-major of the last encode()'s images at `query_xy` (P x, y pairs in pixels
+  // of those images): point_embedder([start maps, goal maps] sampled at each point) with point features, plus
+  // correlation_embedder(correlation_inputs_rows) with correlation.
   void embed_points(const float* query_xy, int p, float* offset) {
-    if (!has_point_features()) throw InvalidArgument("TrackNetwork::embed_points: the weights have no point features");
+    if (!has_point_inputs()) {
+      throw InvalidArgument("TrackNetwork::embed_points: the weights have neither point features nor correlation");
+    }
     if (encoded_size_ == 0) throw InvalidArgument("TrackNetwork::embed_points: call encode() first");
     if (encoded_size_ != encoded_width_) {
       throw InvalidArgument("TrackNetwork::embed_points: point features need square images, got " +
                             std::to_string(encoded_width_) + "x" + std::to_string(encoded_size_));
     }
     if (p < 1) throw InvalidArgument("TrackNetwork::embed_points: no points");
-    const std::size_t f = static_cast<std::size_t>(point_embedder_.in_features());
-    float* in = point_inputs_.reserve(static_cast<std::size_t>(p) * f);
-    point_inputs_rows(query_xy, p, in);
-    float* scratch = point_scratch_.reserve(packed_a_size(p, static_cast<int>(f)));
-    point_embedder_.forward(in, p, offset, scratch, dit_.thread_pool().get());
+    const std::size_t d = static_cast<std::size_t>(dit_.hidden_size());
+    const std::size_t n = static_cast<std::size_t>(p) * d;
+    if (has_point_features()) {
+      const std::size_t f = static_cast<std::size_t>(point_embedder_.in_features());
+      float* in = point_inputs_.reserve(static_cast<std::size_t>(p) * f);
+      point_inputs_rows(query_xy, p, in);
+      float* scratch = point_scratch_.reserve(packed_a_size(p, static_cast<int>(f)));
+      point_embedder_.forward(in, p, offset, scratch, dit_.thread_pool().get());
+    } else {
+      std::fill(offset, offset + n, 0.f);
+    }
+    if (has_correlation()) {
+      const int cells = correlation_embedder_.in_features();
+      float* in = point_inputs_.reserve(static_cast<std::size_t>(p) * static_cast<std::size_t>(cells));
+      correlation_inputs_rows(query_xy, p, in);
+      float* scratch = point_scratch_.reserve(packed_a_size(p, cells));
+      float* added = correlation_out_.reserve(n);
+      correlation_embedder_.forward(in, p, added, scratch, dit_.thread_pool().get());
+      for (std::size_t i = 0; i < n; ++i) offset[i] += added[i];
+    }
+  }
+
+  // The correlation embedder's inputs (P, sum h w): row p = each correlation stage's distribution over the goal
+  // map's cells for point p (nn::correlation_distribution), stages in the metadata's order (for tests too).
+  void correlation_inputs_rows(const float* query_xy, int p, float* rows) {
+    if (!has_correlation()) throw InvalidArgument("TrackNetwork::correlation_inputs_rows: the weights have no correlation");
+    if (encoded_size_ == 0) throw InvalidArgument("TrackNetwork::correlation_inputs_rows: call encode() first");
+    std::size_t cells = 0, channels = 0;
+    for (const CorrelationTarget& t : targets_) {
+      cells += static_cast<std::size_t>(t.cells);
+      channels = std::max(channels, static_cast<std::size_t>(t.channels));
+    }
+    if (cells != static_cast<std::size_t>(correlation_embedder_.in_features())) {
+      throw ShapeError("TrackNetwork: correlation_embedder takes " +
+                       std::to_string(correlation_embedder_.in_features()) + " cells, the images give " +
+                       std::to_string(cells) + " (the model was trained on other image sizes)");
+    }
+    float* feature = correlation_feature_.reserve(channels);
+    for (int i = 0; i < p; ++i) {
+      float* row = rows + static_cast<std::size_t>(i) * cells;
+      const float x = query_xy[2 * static_cast<std::size_t>(i)], y = query_xy[2 * static_cast<std::size_t>(i) + 1];
+      for (std::size_t k = 0; k < targets_.size(); ++k) {
+        const StageMap& start = maps_[0].maps[static_cast<std::size_t>(correlation_stages_[k])];
+        correlation_distribution(start, targets_[k], x, y, encoded_size_, correlation_scale_[k], feature, row);
+        row += targets_[k].cells;
+      }
+    }
   }
 
   // Context tokens: the image tokens (context_token_count(), D) row-major of the last encode()'s images.
@@ -194,6 +251,56 @@ class TrackNetwork {
     context_type_ = store.take(prefix + "context_type", {2, d});
   }
 
+  // Metadata correlation -> the stages to compare, `correlation_embedder` (D, sum h w) and `correlation_scale`.
+  // The cells are those of a square image whose layer1 map has m cells a side (m / 2^s at stage s): the embedder's
+  // width must be such a sum, so that a file whose shapes disagree with its stages is refused here.
+  void load_correlation(WeightStore& store, const std::string& prefix) {
+    const io::SafeTensors& file = store.file();
+    const std::string text = file.metadata_or("correlation", "");
+    const std::string embedder = prefix + "correlation_embedder", scale = prefix + "correlation_scale";
+    correlation_stages_ = parse_point_feature_stages(text, file.source(), "correlation");
+    if (correlation_stages_.empty()) {
+      for (const std::string& name : {embedder + ".weight", scale}) {
+        if (store.contains(name)) {
+          throw FormatError(file.source() + ": tensor '" + name + "' but no metadata correlation naming the "
+                                            "encoder stages it compares");
+        }
+      }
+      return;
+    }
+    if (!has_encoder_) throw FormatError(file.source() + ": metadata correlation needs the 'vision_encoder' tensors");
+    const auto& shape = store.shape(embedder + ".weight");
+    const int d = dit_.hidden_size();
+    const int deepest = *std::max_element(correlation_stages_.begin(), correlation_stages_.end());
+    bool fits = false;
+    if (shape.size() == 2 && shape[0] == d) {
+      for (std::int64_t m = std::int64_t{1} << deepest; m <= 4096 && !fits; m += std::int64_t{1} << deepest) {
+        std::int64_t cells = 0;
+        for (const int s : correlation_stages_) cells += (m >> s) * (m >> s);
+        fits = cells == shape[1];
+      }
+    }
+    if (!fits) {
+      throw ShapeError(file.source() + ": tensor '" + embedder + ".weight' has shape " + io::shape_string(shape) +
+                       ", expected (" + std::to_string(d) + ", the cells of the stages of metadata correlation '" +
+                       text + "')");
+    }
+    correlation_embedder_.load(store, embedder, static_cast<int>(shape[1]), d);
+    const int stages = static_cast<int>(correlation_stages_.size());
+    correlation_scale_ = store.take(scale, {stages});
+    for (const float v : correlation_scale_) {
+      if (!std::isfinite(v) || std::fabs(v) > 1000.f) {
+        throw FormatError(file.source() + ": tensor '" + scale + "' holds " + std::to_string(v) +
+                          ", expected finite scales of at most 1000");
+      }
+    }
+    for (const int s : correlation_stages_) {
+      maps_[0].wanted[static_cast<std::size_t>(s)] = true;
+      maps_[1].wanted[static_cast<std::size_t>(s)] = true;
+    }
+    targets_.resize(correlation_stages_.size());
+  }
+
   ResNet18GN encoder_;
   DiT dit_;
   bool has_encoder_ = false;
@@ -209,6 +316,11 @@ class TrackNetwork {
   int encoded_size_ = 0;
   int encoded_width_ = 0;
   FloatBuffer point_inputs_, point_scratch_;
+  std::vector<int> correlation_stages_;
+  Linear correlation_embedder_;
+  std::vector<float> correlation_scale_;
+  std::vector<CorrelationTarget> targets_;  // the goal maps of the correlation stages, per encode()
+  FloatBuffer correlation_feature_, correlation_out_;
 };
 
 }  // namespace t2a::nn

@@ -161,7 +161,7 @@ class TrackPredictor {
       extra.context = context.data();
       extra.context_tokens = net_->context_token_count();
     }
-    if (net_->has_point_features()) {
+    if (net_->has_point_inputs()) {
       std::vector<float> query_model(2 * static_cast<std::size_t>(P));
       for (int p = 0; p < P; ++p) {
         query_model[2 * static_cast<std::size_t>(p)] = query(p, 0) * sx;
