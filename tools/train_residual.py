@@ -16,6 +16,12 @@ Self-test on a tiny synthetic dataset (same format, written to /tmp):
   /usr/bin/python3 tools/train_residual.py --synthetic /tmp/t2a_synth --out /tmp/policy.safetensors --minutes 1 \
       --threads 1
 
+Several demo folders train together (--data A B: they must agree on T, P, H), and --init continues from a file
+this script wrote (same sizes and mode), e.g. the shipped policy on new demonstrations:
+
+  /usr/bin/python3 tools/train_residual.py --data data/demos7 data/demos_pred --init models/residual_small.safetensors \
+      --out policy.safetensors --minutes 30 --threads 1
+
 On a GPU (--device cuda) and data-parallel under torchrun as tools/train_tracks.py (its docstring has the
 details: --batch per rank, rank 0 writes the outputs and evaluates, metadata train_ranks):
 
@@ -166,7 +172,8 @@ def evaluate(model, data, eps_idx, h, lo, hi, target_key, device, batch=16):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--data", help="dataset folder (manifest.json + shards)")
+    p.add_argument("--data", nargs="+", help="dataset folders (manifest.json + shards), concatenated")
+    p.add_argument("--init", metavar="WEIGHTS", help="start from a file this script wrote (same sizes and mode)")
     p.add_argument("--synthetic", metavar="DIR", help="write a tiny synthetic dataset to DIR and train on it")
     p.add_argument("--out", required=True, help="safetensors file to write (EMA weights, float32)")
     p.add_argument("--metrics", help="metrics JSON to write (default: OUT with .json)")
@@ -213,14 +220,39 @@ def main():
     return rc
 
 
+def load_demo_sets(folders):
+    """Several t2a-make-dataset demo folders concatenated; they must agree on T, P and H (named when not)."""
+    parts = [ds.load_demos(f) for f in folders]
+    shapes = {f: (d["images"].shape[1], *d["tracks"].shape[1:3]) for f, d in zip(folders, parts)}
+    if len(set(shapes.values())) > 1:
+        raise ds.DatasetError("demo datasets disagree on (T, P, H): " +
+                              ", ".join(f"{f} {v}" for f, v in shapes.items()))
+    return {k: np.concatenate([d[k] for d in parts], axis=0) for k in parts[0]}
+
+
+def load_init(model, path, mode):
+    """--init: the weights of a file this script wrote, with the same tensor names and shapes and mode."""
+    tensors, meta = ds.read_safetensors(path)
+    if meta.get("mode", "residual") != mode:
+        raise ds.DatasetError(f"{path}: trained for mode '{meta.get('mode')}', not '{mode}'")
+    own = model.state_dict()
+    missing = sorted(set(own) - set(tensors))
+    extra = sorted(set(tensors) - set(own))
+    wrong = sorted(k for k in own if k in tensors and tuple(tensors[k].shape) != tuple(own[k].shape))
+    if missing or extra or wrong:
+        raise ds.DatasetError(f"{path}: does not fit this policy (missing {missing[:3]}, unknown {extra[:3]}, "
+                              f"other shapes {wrong[:3]})")
+    model.load_state_dict({k: torch.from_numpy(np.array(v)) for k, v in tensors.items()})
+
+
 def run(args, par, w):
     if args.synthetic:
         if par.main:  # one writer; the other ranks read it after the barrier
             ds.make_synthetic(args.synthetic, seed=args.seed)
         par.barrier()
-        args.data = args.synthetic
+        args.data = [args.synthetic]
     try:
-        data = ds.load_demos(args.data)
+        data = load_demo_sets(args.data)
     except ds.DatasetError as e:
         if par.main:
             print(f"train_residual: {e}", file=sys.stderr)
@@ -230,7 +262,7 @@ def run(args, par, w):
     P, H = data["tracks"].shape[1:3]
     train_idx, held_idx = split_indices(E, args.holdout, args.seed)
     labels = int(data["length"][train_idx].sum())
-    par.log(f"dataset {args.data}: {E} episodes ({len(train_idx)} train, {len(held_idx)} held out), T = {T}, "
+    par.log(f"dataset {' + '.join(args.data)}: {E} episodes ({len(train_idx)} train, {len(held_idx)} held out), T = {T}, "
             f"{labels} training steps, P = {P}, H = {H}; target '{target_key}'")
     h = args.plan_horizon
     lo, hi = args.coord_lo, args.coord_hi
@@ -238,6 +270,14 @@ def run(args, par, w):
 
     model = pol.ResidualPolicyRef(depth=args.depth, hidden=args.hidden, num_heads=args.heads, horizon=H, plan_horizon=h,
                                   mode=args.mode, coord_lo=lo, coord_hi=hi, encoder_width=args.encoder_width)
+    if args.init:
+        try:
+            load_init(model, args.init, args.mode)
+        except ds.DatasetError as e:
+            if par.main:
+                print(f"train_residual: --init: {e}", file=sys.stderr)
+            return 2
+        par.log(f"initialised from {args.init}")
     model.to(par.device)
     model.train()
     nparams = sum(q.numel() for q in model.parameters())
@@ -269,7 +309,8 @@ def run(args, par, w):
             "ema_decay": args.ema, "train_steps": step, "train_samples": seen, "train_seconds": f"{seconds:.0f}",
             "train_batch": args.batch, "train_points": n_pts, "train_lr": args.lr, "train_seed": args.seed,
             **({"train_ranks": par.world} if par.distributed else {}),
-            "dataset": os.path.abspath(args.data), "dataset_episodes": E}
+            "train_init": os.path.basename(args.init) if args.init else "",
+            "dataset": " ".join(os.path.abspath(d) for d in args.data), "dataset_episodes": E}
     pol.export_safetensors(model, args.out, info)  # float32 on the CPU (write_safetensors moves them)
     print(f"wrote {args.out} (EMA weights, mode {args.mode}, {step} steps, {seen} samples, {seconds / 60:.1f} min)",
           flush=True)
@@ -278,7 +319,7 @@ def run(args, par, w):
     metrics = {"script": "tools/train_residual.py", "out": os.path.abspath(args.out), "mode": args.mode,
                "steps": step, "samples_seen": seen, "seconds": seconds,
                "samples_per_second": seen / max(seconds, 1e-9), "final_loss": float(np.mean(tail)) if tail else None,
-               "dataset": os.path.abspath(args.data), "dataset_episodes": int(E), "train_episodes": int(len(train_idx)),
+               "dataset": [os.path.abspath(d) for d in args.data], "dataset_episodes": int(E), "train_episodes": int(len(train_idx)),
                "held_out_episodes": int(len(held_idx)), "train_labels": labels, "objective": info["objective"],
                "ranks": par.world, "config": vars(args)}
     t1 = time.time()

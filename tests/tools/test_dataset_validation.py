@@ -189,6 +189,24 @@ def cli_check(base, work, script, prog, shard):
     return None
 
 
+def residual_sets_check(base, work):
+    """train_residual.py refuses demo folders that disagree on T, and --init weights of another network, with one
+    line that names them (exit 2)."""
+    other = ds.make_synthetic(os.path.join(work, "other_T"), T=9)
+    checks = [(["--data", base, other], ["(T, P, H)", "other_T", "(9,"]),
+              (["--data", base, "--init", os.path.join(ROOT, "tests", "data", "models", "track_untrained.safetensors")],
+               ["track_untrained.safetensors", "does not fit this policy"])]
+    for args, needles in checks:
+        r = subprocess.run([sys.executable, os.path.join(ROOT, "tools", "train_residual.py"), *args, "--threads", "1",
+                            "--max-steps", "1", "--out", os.path.join(work, "never.safetensors")],
+                           capture_output=True, text=True, timeout=300)
+        lines = r.stderr.strip().splitlines()
+        if r.returncode != 2 or len(lines) != 1 or any(n not in lines[0] for n in needles):
+            return f"train_residual.py {args[-1]}: exit {r.returncode}, stderr {r.stderr!r} (expected 2, {needles})"
+        print(f"ok  train_residual.py exits 2: {lines[0]}")
+    return None
+
+
 def has_torch():
     return subprocess.run([sys.executable, "-c", "import torch"], capture_output=True).returncode == 0
 
@@ -202,7 +220,8 @@ def main():
         results = [run_case(base, work, *case) for case in CASES]
         if has_torch():
             results += [cli_check(base, work, "train_tracks.py", "train_tracks", TRACKS),
-                        cli_check(base, work, "train_residual.py", "train_residual", DEMOS)]
+                        cli_check(base, work, "train_residual.py", "train_residual", DEMOS),
+                        residual_sets_check(base, work)]
         else:
             print("skipped the training scripts' exit codes: no torch")
     finally:
