@@ -39,8 +39,9 @@ include(track2act_stb)   # defines track2act::stb (Debian's libstb has no CMake 
 #   nn        layers, ResNet18-GN, DiT, samplers                               io
 #   predict   TrackPredictor, query points, the track metric                   nn
 #   policy    open-loop plan, plan_from_tracks, residual policy                motion, nn
-#   robot     robot interface, safety, executor, policy corrector              policy, predict
-set(TRACK2ACT_COMPONENTS core geometry io motion nn predict policy robot)
+#   robot     robot interface, safety, executor                                policy
+#   pipeline  run_pipeline (the whole episode in one call), policy corrector     robot, predict
+set(TRACK2ACT_COMPONENTS core geometry io motion nn predict policy robot pipeline)
 function(t2a_component name)
   add_library(track2act_${name} INTERFACE)
   add_library(track2act::${name} ALIAS track2act_${name})
@@ -58,11 +59,12 @@ t2a_component(motion track2act::geometry Ceres::ceres CGAL::CGAL)
 t2a_component(nn track2act::io)
 t2a_component(predict track2act::nn)
 t2a_component(policy track2act::motion track2act::nn)
-t2a_component(robot track2act::policy track2act::predict)
+t2a_component(robot track2act::policy)
+t2a_component(pipeline track2act::robot track2act::predict)
 
 add_library(track2act INTERFACE)
 add_library(track2act::track2act ALIAS track2act)
-target_link_libraries(track2act INTERFACE track2act::robot)
+target_link_libraries(track2act INTERFACE track2act::pipeline)
 
 # Flags for the project's own programs (tests, examples, benchmarks); never forced on consumers.
 add_library(track2act_dev_flags INTERFACE)

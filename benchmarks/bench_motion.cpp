@@ -23,7 +23,8 @@ const t2a::test::SyntheticScene& scene() {
 
 void BM_RigidTransforms(benchmark::State& state) {  // filter + back-projection + groups + per-step PnP
   const auto& s = scene();
-  for (auto _ : state) benchmark::DoNotOptimize(t2a::geometry::rigid_transforms_from_tracks(s.tracks, s.depth, s.camera));
+  for (auto _ : state)
+    benchmark::DoNotOptimize(t2a::geometry::rigid_transforms_from_tracks(s.tracks, s.depth, s.camera));
 }
 
 void BM_Smoothing(benchmark::State& state) {

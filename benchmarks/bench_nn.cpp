@@ -10,20 +10,20 @@
 
 #include <cmath>
 #include <cstdint>
-#include <map>
 #include <cstring>
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
-#include "track2act/core/thread_pool.hpp"
-#include "track2act/io/safetensors.hpp"
-#include "track2act/nn/attention.hpp"
-#include "track2act/nn/dit.hpp"
-#include "track2act/nn/gemm.hpp"
-#include "track2act/nn/resnet.hpp"
+#include <track2act/core/thread_pool.hpp>
+#include <track2act/io/safetensors.hpp>
+#include <track2act/nn/attention.hpp>
+#include <track2act/nn/dit.hpp>
+#include <track2act/nn/gemm.hpp>
+#include <track2act/nn/resnet.hpp>
 
 namespace {
 
@@ -46,7 +46,8 @@ struct TensorSpec {
   std::vector<std::int64_t> shape;
 };
 
-t2a::io::SafeTensors random_weights(const std::vector<TensorSpec>& specs, const std::map<std::string, std::string>& meta) {
+t2a::io::SafeTensors random_weights(const std::vector<TensorSpec>& specs,
+                                    const std::map<std::string, std::string>& meta) {
   nlohmann::json header = nlohmann::json::object();
   header["__metadata__"] = meta;
   std::size_t offset = 0;
@@ -207,10 +208,21 @@ void BM_Encoder(benchmark::State& state) {
 }  // namespace
 
 BENCHMARK(BM_Gemm)->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_AttentionCore)->ArgNames({"threads", "tokens", "heads"})->Args({1, 400, 16})->Args({2, 400, 16})
-    ->Args({1, 404, 8})->Args({2, 404, 8})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_AttentionCore)
+    ->ArgNames({"threads", "tokens", "heads"})
+    ->Args({1, 400, 16})
+    ->Args({2, 400, 16})
+    ->Args({1, 404, 8})
+    ->Args({2, 404, 8})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 BENCHMARK(BM_DiTBlock)->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_DiTForward)->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()
+BENCHMARK(BM_DiTForward)
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
     ->MinTime(3.0);
 BENCHMARK(BM_Encoder)->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 

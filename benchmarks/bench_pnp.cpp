@@ -45,7 +45,9 @@ struct Problem {
 struct Case {
   int n;
   double outliers;
-  std::string name() const { return "N" + std::to_string(n) + "_out" + std::to_string(static_cast<int>(std::lround(outliers * 100))); }
+  std::string name() const {
+    return "N" + std::to_string(n) + "_out" + std::to_string(static_cast<int>(std::lround(outliers * 100)));
+  }
 };
 
 const std::vector<Case> kCases = {{400, 0.0}, {400, 0.3}, {400, 0.6}, {50, 0.3}};
@@ -210,7 +212,8 @@ void BM_P3P(benchmark::State& state) {
   std::uniform_real_distribution<double> U(-1.0, 1.0);
   std::vector<std::array<Eigen::Vector3d, 3>> xs, Xs;
   for (int k = 0; k < 1024; ++k) {
-    const Se3d T(so3_exp<double>(Eigen::Vector3d(U(rng), U(rng), U(rng))), Eigen::Vector3d(U(rng), U(rng), U(rng)) * 0.2);
+    const Se3d T(so3_exp<double>(Eigen::Vector3d(U(rng), U(rng), U(rng))),
+                 Eigen::Vector3d(U(rng), U(rng), U(rng)) * 0.2);
     std::array<Eigen::Vector3d, 3> x, X;
     for (int i = 0; i < 3; ++i) {
       const Eigen::Vector3d Xc(U(rng) * 0.3, U(rng) * 0.3, 0.9 + 0.3 * U(rng));
@@ -229,7 +232,8 @@ void BM_P3P(benchmark::State& state) {
     benchmark::DoNotOptimize(poses.data());
     k = (k + 1) & 1023;
   }
-  state.counters["solutions_per_call"] = benchmark::Counter(static_cast<double>(solutions) / static_cast<double>(state.iterations()));
+  state.counters["solutions_per_call"] =
+      benchmark::Counter(static_cast<double>(solutions) / static_cast<double>(state.iterations()));
 }
 BENCHMARK(BM_P3P);
 
@@ -255,8 +259,9 @@ void register_all() {
 
 void print_table() {
   std::printf("\nRobust PnP, %d problems per case, one thread (time: per solve, wall clock)\n", kProblemsPerCase);
-  std::printf("time/t2a: median time over t2a's; rot/oracle: median rotation error over the oracle's; "
-              "succ-orcl: success points above the oracle\n");
+  std::printf(
+      "time/t2a: median time over t2a's; rot/oracle: median rotation error over the oracle's; "
+      "succ-orcl: success points above the oracle\n");
   std::printf("%-12s %-20s %10s %10s %9s %9s %8s | %10s %10s %10s\n", "case", "method", "median_us", "p90_us",
               "rot_deg", "trans_mm", "succ_%", "time/t2a", "rot/oracle", "succ-orcl");
   for (const Case& c : kCases) {

@@ -12,10 +12,10 @@
 #include <string>
 #include <vector>
 
-#include "track2act/core/thread_pool.hpp"
-#include "track2act/io/safetensors.hpp"
-#include "track2act/nn/resnet.hpp"
-#include "track2act/policy/residual_policy.hpp"
+#include <track2act/core/thread_pool.hpp>
+#include <track2act/io/safetensors.hpp>
+#include <track2act/nn/resnet.hpp>
+#include <track2act/policy/residual_policy.hpp>
 
 namespace {
 
@@ -84,7 +84,8 @@ void run(benchmark::State& state, bool with_encoder) {
     f.step(with_encoder);
     benchmark::DoNotOptimize(f.out.data());
   }
-  state.counters["GFLOP/s"] = benchmark::Counter(f.policy.flops(kTracks) * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["GFLOP/s"] =
+      benchmark::Counter(f.policy.flops(kTracks) * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
 }
 
 void BM_PolicyBlocks(benchmark::State& state) { run(state, false); }

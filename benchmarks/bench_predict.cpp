@@ -3,6 +3,8 @@
 //   BM_Step      one sampling step (condition + DiT forward + update) after the encoder, per thread count
 //   BM_Predict   one prediction: two 256x192 images resized and encoded once, then N steps of the sampler
 //                (DDPM-250, DDIM-50, DDIM-20, DPM-Solver++-20, DPM-Solver++-10)
+//   BM_PredictShipped  one prediction of the shipped small track model (models/track_small.safetensors, or the file
+//                named by T2A_TRACK_WEIGHTS) on two 512x384 images, 400 grid points
 // Arguments: sampler (0 ddpm, 1 ddim, 2 dpmpp), steps, threads. Time per iteration = seconds per prediction.
 // The reference's cost (250 steps, the encoder on both images at every step) is measured in PyTorch by
 // benchmarks/compare_predict.py.
@@ -10,15 +12,16 @@
 
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <memory>
 #include <string>
 #include <vector>
 
-#include "track2act/core/tracks.hpp"
-#include "track2act/io/image.hpp"
-#include "track2act/io/safetensors.hpp"
-#include "track2act/nn/track_network.hpp"
-#include "track2act/predict/track_predictor.hpp"
+#include <track2act/core/tracks.hpp>
+#include <track2act/io/image.hpp>
+#include <track2act/io/safetensors.hpp>
+#include <track2act/nn/track_network.hpp>
+#include <track2act/predict/track_predictor.hpp>
 
 namespace {
 
@@ -105,7 +108,8 @@ t2a::io::Image picture(int cx) {
   for (int y = 0; y < 192; ++y)
     for (int x = 0; x < 256; ++x)
       for (int ch = 0; ch < 3; ++ch)
-        im.at(x, y, ch) = static_cast<std::uint8_t>(std::abs(x - cx) < 30 && std::abs(y - 96) < 30 ? 240 : (x + y + 60 * ch) % 256);
+        im.at(x, y, ch) =
+            static_cast<std::uint8_t>(std::abs(x - cx) < 30 && std::abs(y - 96) < 30 ? 240 : (x + y + 60 * ch) % 256);
   return im;
 }
 
@@ -130,6 +134,35 @@ void BM_Predict(benchmark::State& state) {
     benchmark::DoNotOptimize(t.data().data());
   }
   state.SetLabel(std::string(t2a::diffusion::sampler_name(kind)) + "-" + std::to_string(steps));
+}
+
+void BM_PredictShipped(benchmark::State& state) {
+  const char* env = std::getenv("T2A_TRACK_WEIGHTS");
+  const std::string path = env ? env : T2A_MODELS_DIR "/track_small.safetensors";
+  const auto kind = static_cast<t2a::diffusion::SamplerKind>(state.range(0));
+  const int steps = static_cast<int>(state.range(1)), threads = static_cast<int>(state.range(2));
+  auto predictor = t2a::predict::TrackPredictor::load(path, threads);
+  t2a::io::Image a(512, 384, 3), b(512, 384, 3);
+  for (int y = 0; y < 384; ++y) {
+    for (int x = 0; x < 512; ++x) {
+      for (int ch = 0; ch < 3; ++ch) {
+        a.at(x, y, ch) =
+            static_cast<std::uint8_t>(std::abs(x - 200) < 40 && std::abs(y - 200) < 40 ? 230 : 90 + 40 * ch);
+        b.at(x, y, ch) =
+            static_cast<std::uint8_t>(std::abs(x - 260) < 40 && std::abs(y - 200) < 40 ? 230 : 90 + 40 * ch);
+      }
+    }
+  }
+  const auto query = t2a::default_query_grid(a.size(), 20);
+  t2a::predict::PredictOptions o;
+  o.sampler.kind = kind;
+  o.sampler.steps = steps;
+  for (auto _ : state) {
+    auto t = predictor.predict(a, b, query, o);
+    benchmark::DoNotOptimize(t.data().data());
+  }
+  state.SetLabel(path.substr(path.find_last_of('/') + 1) + " " + t2a::diffusion::sampler_name(kind) + "-" +
+                 std::to_string(steps));
 }
 
 void BM_Step(benchmark::State& state) {
@@ -159,5 +192,12 @@ BENCHMARK(BM_Predict)
     ->Args({2, 10, 2})
     ->Iterations(1)
     ->Unit(benchmark::kSecond)
+    ->UseRealTime();
+BENCHMARK(BM_PredictShipped)
+    ->ArgNames({"sampler", "steps", "threads"})
+    ->Args({2, 10, 1})
+    ->Args({1, 20, 1})
+    ->Args({0, 250, 1})
+    ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK_MAIN();

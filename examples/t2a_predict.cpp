@@ -60,12 +60,12 @@ t2a::Points2f load_points(const std::string& spec, t2a::ImageSize size) {
   return t2a::io::load_points_json(spec, size);
 }
 
-std::vector<float> read_noise_tensor(const t2a::io::SafeTensors& f, const std::string& name, int samples, int c,
-                                     int p, int s) {
+std::vector<float> read_noise_tensor(const t2a::io::SafeTensors& f, const std::string& name, int samples, int c, int p,
+                                     int s) {
   if (!f.contains(name)) throw t2a::NotFoundError(f.source() + ": no tensor '" + name + "'");
   const auto& shape = f.info(name).shape;
-  const bool ok = (samples == 1 && shape == std::vector<std::int64_t>{c, p}) ||
-                  shape == std::vector<std::int64_t>{samples, c, p};
+  const bool ok =
+      (samples == 1 && shape == std::vector<std::int64_t>{c, p}) || shape == std::vector<std::int64_t>{samples, c, p};
   if (!ok) {
     throw t2a::ShapeError(f.source() + ": tensor '" + name + "' has shape " + t2a::io::shape_string(shape) +
                           ", expected (" + (samples > 1 ? std::to_string(samples) + ", " : std::string()) +
@@ -83,16 +83,17 @@ t2a::diffusion::NoiseFn load_noise(const std::string& path, int samples, int ste
   for (int s = 0; s < samples; ++s) {
     nt.initial.push_back(read_noise_tensor(f, "initial", samples, c, p, s));
     nt.steps.emplace_back();
-    for (int k = 0; k < steps; ++k) nt.steps.back().push_back(read_noise_tensor(f, "step_" + std::to_string(k), samples, c, p, s));
+    for (int k = 0; k < steps; ++k)
+      nt.steps.back().push_back(read_noise_tensor(f, "step_" + std::to_string(k), samples, c, p, s));
   }
   return t2a::diffusion::tensor_noise(std::move(nt), c, p);
 }
 
 int run(int argc, char** argv) {
   std::map<std::string, std::string> a;
-  const std::vector<std::string> known = {"--init", "--goal",  "--weights", "--points", "--sampler", "--steps",
-                                          "--seed", "--noise", "--samples", "--out",    "--overlay", "--threads",
-                                          "--eta",  "--spacing"};
+  const std::vector<std::string> known = {"--init",    "--goal",    "--weights", "--points",  "--sampler",
+                                          "--steps",   "--seed",    "--noise",   "--samples", "--out",
+                                          "--overlay", "--threads", "--eta",     "--spacing"};
   for (int i = 1; i < argc; ++i) {
     const std::string k = argv[i];
     if (k == "--help" || k == "-h") {
@@ -110,8 +111,8 @@ int run(int argc, char** argv) {
   }
   t2a::predict::PredictOptions o;
   o.sampler.kind = t2a::diffusion::parse_sampler(a.count("--sampler") ? a["--sampler"] : "ddpm");
-  const int default_steps = o.sampler.kind == t2a::diffusion::SamplerKind::DDPM  ? 250
-                            : o.sampler.kind == t2a::diffusion::SamplerKind::DDIM ? 50
+  const int default_steps = o.sampler.kind == t2a::diffusion::SamplerKind::kDDPM   ? 250
+                            : o.sampler.kind == t2a::diffusion::SamplerKind::kDDIM ? 50
                                                                                    : 20;
   o.sampler.steps = a.count("--steps") ? static_cast<int>(parse_long("--steps", a["--steps"], 1, 1000)) : default_steps;
   if (a.count("--spacing")) o.sampler.spacing = a["--spacing"];
@@ -141,7 +142,8 @@ int run(int argc, char** argv) {
       const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
       const double rate = done / std::max(s, 1e-9);
       const int width = 30, filled = width * done / total;
-      std::fprintf(stderr, "\r[%s%s] %d/%d steps  %.1f steps/s  %.1f s left ", std::string(static_cast<std::size_t>(filled), '#').c_str(),
+      std::fprintf(stderr, "\r[%s%s] %d/%d steps  %.1f steps/s  %.1f s left ",
+                   std::string(static_cast<std::size_t>(filled), '#').c_str(),
                    std::string(static_cast<std::size_t>(width - filled), '.').c_str(), done, total, rate,
                    (total - done) / std::max(rate, 1e-9));
       if (done == total) std::fprintf(stderr, "\n");

@@ -12,8 +12,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     const auto file = t2a::io::SafeTensors::from_bytes(std::vector<std::uint8_t>(data, data + size), "fuzz");
     for (const auto& t : file.tensors()) {
       (void)file.to_double(t.name);
-      if (t.dtype != t2a::io::Dtype::F32 && t.dtype != t2a::io::Dtype::F64 && t.dtype != t2a::io::Dtype::F16 &&
-          t.dtype != t2a::io::Dtype::BF16) {
+      if (t.dtype != t2a::io::Dtype::kF32 && t.dtype != t2a::io::Dtype::kF64 && t.dtype != t2a::io::Dtype::kF16 &&
+          t.dtype != t2a::io::Dtype::kBF16) {
         (void)file.to_int64(t.name);
       }
     }

@@ -6,7 +6,7 @@
 set -euo pipefail
 
 packages=(
-  build-essential cmake pkg-config git clang libclang-rt-14-dev
+  build-essential cmake pkg-config git clang libclang-rt-14-dev clang-format
   libeigen3-dev libceres-dev libcgal-dev nlohmann-json3-dev libstb-dev libjpeg62-turbo-dev
   libgtest-dev googletest libbenchmark-dev libopenblas-dev
   libmujoco-dev libegl-dev libopengl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri

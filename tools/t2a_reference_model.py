@@ -16,8 +16,8 @@ Modules carry the exact state_dict names of the reference checkpoints:
                      tokens after the point tokens; the output is read from the point tokens only
   correlation_scale  (only with correlation, metadata correlation) per named stage: the start map sampled at the
   correlation_embedder  query point against every cell of the goal map (both centred on the goal map's mean and
-                     normalised: cosine similarity), times correlation_scale[stage], softmax over the cells; the
-                     concatenated distributions (sum of h*w) -> Linear(-> D), added to that point's token
+                     normalised: cosine similarity), times correlation_scale[stage], softmax over the cells, times
+                     the number of cells (mean 1); concatenated (sum of h*w) -> Linear(-> D), added to the token
 
 Model input x is (N, C = 2H, P): channel 2*t + k holds coordinate k of step t; tokens are points.
 The output is (N, 2C, P): eps in the first C channels, the variance interpolation value in the last C.
@@ -340,9 +340,13 @@ class TrackDiT(nn.Module):
         return torch.cat([sample_point_features(m[s], query_px) for m in maps for s in self.point_features], dim=2)
 
     def correlation_inputs(self, maps, query_px):
-        """(N, P, sum h w): correlation_distribution of each correlation stage, concatenated in their order."""
-        return torch.cat([correlation_distribution(maps[0][s], maps[1][s], query_px, self.correlation_scale[k],
-                                                   self.image_size) for k, s in enumerate(self.correlation)], dim=2)
+        """(N, P, sum h w): correlation_distribution of each correlation stage times its number of cells (mean 1, so
+        that the projection sees inputs of the size of the other features), concatenated in the stages' order."""
+        parts = []
+        for k, s in enumerate(self.correlation):
+            p = correlation_distribution(maps[0][s], maps[1][s], query_px, self.correlation_scale[k], self.image_size)
+            parts.append(p * p.shape[2])
+        return torch.cat(parts, dim=2)
 
     def embed_points(self, maps, query_px):
         """The per-point token offset (N, P, D): point_embedder(point features) + correlation_embedder(correlation

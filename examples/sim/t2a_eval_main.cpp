@@ -38,7 +38,6 @@ const char* kUsage =
     "       t2a-eval --track-weights M.safetensors --delta SAMPLER:STEPS[,SAMPLER:STEPS...] [--tasks DIR]\n"
     "                [--episodes K] [--jitter M] [--threads T] [--json OUT.json]\n";
 
-
 struct Cell {
   int episodes = 0, successes = 0;
   double error_sum = 0.0;  // object error: m for free objects and drawers, rad for doors
@@ -95,7 +94,9 @@ int run_delta_eval(const std::vector<std::string>& files, int episodes, double j
     const auto task = sim::load_task(file);
     for (int k = 0; k < episodes; ++k) {
       const auto sample = sim::track_eval_sample(task, static_cast<unsigned>(k), jitter);
-      nlohmann::json rec = {{"task", task.name}, {"level", task.level}, {"seed", k},
+      nlohmann::json rec = {{"task", task.name},
+                            {"level", task.level},
+                            {"seed", k},
                             {"moving_points", sim::moving_points(sample.ground_truth).size()}};
       auto score = [&](const std::string& method, const t2a::Tracks& tracks) {
         const auto s = sim::delta_score(tracks, sample.ground_truth);
@@ -123,9 +124,10 @@ int run_delta_eval(const std::vector<std::string>& files, int episodes, double j
       records.push_back(rec);
     }
   }
-  std::printf("\ntrack metric Delta by level (%d episodes per task; all 400 grid points / the moving points only;\n"
-              "128-px pixels; moving: true final displacement >= %.0f px)\n",
-              episodes, static_cast<double>(sim::kMovingPx));
+  std::printf(
+      "\ntrack metric Delta by level (%d episodes per task; all 400 grid points / the moving points only;\n"
+      "128-px pixels; moving: true final displacement >= %.0f px)\n",
+      episodes, static_cast<double>(sim::kMovingPx));
   std::printf("%-14s", "method");
   for (const auto& l : kLevels) std::printf(" %13s", l.c_str());
   std::printf(" %13s %10s\n", "all", "s/predict");
@@ -156,10 +158,10 @@ int run_delta_eval(const std::vector<std::string>& files, int episodes, double j
 
 int main(int argc, char** argv) {
   std::map<std::string, std::string> a;
-  const std::vector<std::string> known = {"--tasks", "--episodes", "--track-weights", "--oracle-tracks", "--expert",
-                                          "--policy-weights", "--actions-weights", "--steps", "--jitter",
-                                          "--sampler", "--sampling-steps", "--queries", "--threads", "--json", "--delta",
-                                          "--skip-open-loop"};
+  const std::vector<std::string> known = {"--tasks",   "--episodes",       "--track-weights",   "--oracle-tracks",
+                                          "--expert",  "--policy-weights", "--actions-weights", "--steps",
+                                          "--jitter",  "--sampler",        "--sampling-steps",  "--queries",
+                                          "--threads", "--json",           "--delta",           "--skip-open-loop"};
   for (int i = 1; i < argc; ++i) {
     const std::string k = argv[i];
     if (std::find(known.begin(), known.end(), k) == known.end()) {
@@ -183,11 +185,15 @@ int main(int argc, char** argv) {
       if (e.path().extension() == ".json") files.push_back(e.path().string());
     std::sort(files.begin(), files.end());
     if (files.empty()) throw t2a::IoError(dir + ": no task files (*.json)");
-    const int episodes = a.count("--episodes") ? static_cast<int>(t2a::sim::parse_int_flag("--episodes", a["--episodes"], 1, 100000)) : 5;
-    const int threads = a.count("--threads") ? static_cast<int>(t2a::sim::parse_int_flag("--threads", a["--threads"], 0, 256)) : 0;
+    const int episodes = a.count("--episodes")
+                             ? static_cast<int>(t2a::sim::parse_int_flag("--episodes", a["--episodes"], 1, 100000))
+                             : 5;
+    const int threads =
+        a.count("--threads") ? static_cast<int>(t2a::sim::parse_int_flag("--threads", a["--threads"], 0, 256)) : 0;
 
     t2a::sim::EpisodeConfig base;
-    base.max_steps = a.count("--steps") ? static_cast<int>(t2a::sim::parse_int_flag("--steps", a["--steps"], 1, 10000)) : 50;
+    base.max_steps =
+        a.count("--steps") ? static_cast<int>(t2a::sim::parse_int_flag("--steps", a["--steps"], 1, 10000)) : 50;
     base.position_jitter = 0.02;
     if (a.count("--jitter")) {
       char* end = nullptr;
@@ -208,13 +214,15 @@ int main(int argc, char** argv) {
     po.num_threads = threads;
     if (a.count("--policy-weights")) {
       t2a::sim::warn_if_untrained(a["--policy-weights"], "t2a-eval");
-      modes.emplace_back(t2a::policy::ControlMode::kResidual, std::make_unique<t2a::policy::ResidualPolicy>(
-                                                                   t2a::policy::ResidualPolicy::load(a["--policy-weights"], po)));
+      modes.emplace_back(
+          t2a::policy::ControlMode::kResidual,
+          std::make_unique<t2a::policy::ResidualPolicy>(t2a::policy::ResidualPolicy::load(a["--policy-weights"], po)));
     }
     if (a.count("--actions-weights")) {
       t2a::sim::warn_if_untrained(a["--actions-weights"], "t2a-eval");
-      modes.emplace_back(t2a::policy::ControlMode::kActions, std::make_unique<t2a::policy::ResidualPolicy>(
-                                                                  t2a::policy::ResidualPolicy::load(a["--actions-weights"], po)));
+      modes.emplace_back(
+          t2a::policy::ControlMode::kActions,
+          std::make_unique<t2a::policy::ResidualPolicy>(t2a::policy::ResidualPolicy::load(a["--actions-weights"], po)));
     }
     if (modes.empty()) {
       throw t2a::InvalidArgument("--skip-open-loop leaves no mode: give --policy-weights or --actions-weights");
@@ -241,9 +249,15 @@ int main(int argc, char** argv) {
           std::fprintf(stderr, "%-18s %-4s %-9s #%-3d %-8s %-15s error %.3f\n", task.name.c_str(), task.level.c_str(),
                        t2a::policy::to_string(mode), k, out.success.success ? "success" : "fail",
                        t2a::robot::to_string(out.run.status), error);
-          records.push_back({{"task", task.name}, {"level", task.level}, {"mode", t2a::policy::to_string(mode)},
-                             {"seed", k}, {"success", out.success.success}, {"status", t2a::robot::to_string(out.run.status)},
-                             {"message", out.run.message}, {"error", error}, {"plan_seconds", out.plan_seconds},
+          records.push_back({{"task", task.name},
+                             {"level", task.level},
+                             {"mode", t2a::policy::to_string(mode)},
+                             {"seed", k},
+                             {"success", out.success.success},
+                             {"status", t2a::robot::to_string(out.run.status)},
+                             {"message", out.run.message},
+                             {"error", error},
+                             {"plan_seconds", out.plan_seconds},
                              {"policy_seconds", out.policy_seconds}});
         }
       }

@@ -56,8 +56,8 @@ long long parse_int(const std::string& flag, const std::string& v, long long lo,
   char* end = nullptr;
   const long long x = std::strtoll(v.c_str(), &end, 10);
   if (v.empty() || *end != '\0' || x < lo || x > hi) {
-    throw UsageError(flag + " must be an integer in " + std::to_string(lo) + ".." + std::to_string(hi) + ", got '" +
-                     v + "'");
+    throw UsageError(flag + " must be an integer in " + std::to_string(lo) + ".." + std::to_string(hi) + ", got '" + v +
+                     "'");
   }
   return x;
 }
@@ -76,10 +76,20 @@ int main(int argc, char** argv) {
         std::fputs(kUsage, stdout);
         return 0;
       }
-      static const char* known[] = {"--out", "--track-samples", "--demo-episodes", "--samples-per-shard",
-                                    "--episodes-per-shard", "--demo-steps", "--grid-fraction", "--seed",
-                                    "--demonstrator", "--track-scale", "--exact-fraction", "--demo-track-weights",
-                                    "--predicted-fraction", "--demo-sampler"};
+      static const char* known[] = {"--out",
+                                    "--track-samples",
+                                    "--demo-episodes",
+                                    "--samples-per-shard",
+                                    "--episodes-per-shard",
+                                    "--demo-steps",
+                                    "--grid-fraction",
+                                    "--seed",
+                                    "--demonstrator",
+                                    "--track-scale",
+                                    "--exact-fraction",
+                                    "--demo-track-weights",
+                                    "--predicted-fraction",
+                                    "--demo-sampler"};
       bool ok = false;
       for (const char* n : known) ok = ok || k == n;
       if (!ok) throw UsageError("unknown argument '" + k + "'");
@@ -89,11 +99,16 @@ int main(int argc, char** argv) {
     }
     if (!a.count("--out") || a["--out"].empty()) throw UsageError("--out DIR is required");
     o.out_dir = a["--out"];
-    if (a.count("--track-samples")) o.track_samples = static_cast<int>(parse_int("--track-samples", a["--track-samples"], 0, 10000000));
-    if (a.count("--demo-episodes")) o.demo_episodes = static_cast<int>(parse_int("--demo-episodes", a["--demo-episodes"], 0, 1000000));
-    if (a.count("--samples-per-shard")) o.samples_per_shard = static_cast<int>(parse_int("--samples-per-shard", a["--samples-per-shard"], 1, 100000));
-    if (a.count("--episodes-per-shard")) o.episodes_per_shard = static_cast<int>(parse_int("--episodes-per-shard", a["--episodes-per-shard"], 1, 10000));
-    if (a.count("--demo-steps")) o.demo_steps = static_cast<int>(parse_int("--demo-steps", a["--demo-steps"], 1, 10000));
+    if (a.count("--track-samples"))
+      o.track_samples = static_cast<int>(parse_int("--track-samples", a["--track-samples"], 0, 10000000));
+    if (a.count("--demo-episodes"))
+      o.demo_episodes = static_cast<int>(parse_int("--demo-episodes", a["--demo-episodes"], 0, 1000000));
+    if (a.count("--samples-per-shard"))
+      o.samples_per_shard = static_cast<int>(parse_int("--samples-per-shard", a["--samples-per-shard"], 1, 100000));
+    if (a.count("--episodes-per-shard"))
+      o.episodes_per_shard = static_cast<int>(parse_int("--episodes-per-shard", a["--episodes-per-shard"], 1, 10000));
+    if (a.count("--demo-steps"))
+      o.demo_steps = static_cast<int>(parse_int("--demo-steps", a["--demo-steps"], 1, 10000));
     if (a.count("--grid-fraction")) o.grid_fraction = parse_number("--grid-fraction", a["--grid-fraction"], 0.0, 1.0);
     if (a.count("--exact-fraction")) {
       o.demo_exact_fraction = parse_number("--exact-fraction", a["--exact-fraction"], 0.0, 1.0);
@@ -124,8 +139,9 @@ int main(int argc, char** argv) {
         throw UsageError("--demo-track-weights needs the oracle-plan demonstrator");
       }
       o.demo_track_model = a["--demo-track-weights"];
-      o.demo_predicted_fraction =
-          a.count("--predicted-fraction") ? parse_number("--predicted-fraction", a["--predicted-fraction"], 0.0, 1.0) : 0.5;
+      o.demo_predicted_fraction = a.count("--predicted-fraction")
+                                      ? parse_number("--predicted-fraction", a["--predicted-fraction"], 0.0, 1.0)
+                                      : 0.5;
       const std::string sampler = a.count("--demo-sampler") ? a["--demo-sampler"] : "dpmpp:10";
       const auto colon = sampler.find(':');
       if (colon == std::string::npos) throw UsageError("--demo-sampler must be KIND:STEPS, got '" + sampler + "'");
@@ -147,7 +163,7 @@ int main(int argc, char** argv) {
     if (!o.demo_track_model.empty()) {
       predictor.emplace(t2a::predict::TrackPredictor::load(o.demo_track_model, 1));
       o.demo_predict_tracks = [&predictor, sampler_options](const t2a::io::Image& start, const t2a::io::Image& goal,
-                                                             const t2a::Points2f& queries, std::uint32_t seed) {
+                                                            const t2a::Points2f& queries, std::uint32_t seed) {
         t2a::predict::PredictOptions po;
         po.sampler = sampler_options;
         po.seed = seed;
@@ -155,9 +171,11 @@ int main(int argc, char** argv) {
       };
     }
     const auto s = ds::write_dataset(o);
-    std::printf("wrote %s: %d track samples in %.1f s, %d demo episodes in %.1f s (the demonstrator reached the goal in %d of %d)\n",
-                o.out_dir.c_str(), o.track_samples, s.track_seconds, o.demo_episodes, s.demo_seconds,
-                s.demo_successes, o.demo_episodes);
+    std::printf(
+        "wrote %s: %d track samples in %.1f s, %d demo episodes in %.1f s (the demonstrator reached the goal in %d of "
+        "%d)\n",
+        o.out_dir.c_str(), o.track_samples, s.track_seconds, o.demo_episodes, s.demo_seconds, s.demo_successes,
+        o.demo_episodes);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "t2a-make-dataset: error: %s\n", e.what());
     return 1;

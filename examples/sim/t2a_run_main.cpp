@@ -22,7 +22,6 @@ const char* kUsage =
     "               [--jitter M] [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--queries grid|change]\n"
     "               [--threads T] [--out DIR] [--frames]\n";
 
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -38,9 +37,9 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  static const char* known[] = {"--task", "--track-weights", "--oracle-tracks", "--expert", "--policy-weights",
-                                "--mode", "--steps", "--seed", "--jitter", "--sampler", "--sampling-steps", "--queries",
-                                "--threads", "--out", "--frames"};
+  static const char* known[] = {
+      "--task",   "--track-weights", "--oracle-tracks",  "--expert",  "--policy-weights", "--mode", "--steps", "--seed",
+      "--jitter", "--sampler",       "--sampling-steps", "--queries", "--threads",        "--out",  "--frames"};
   for (const auto& [k, v] : a) {
     bool ok = false;
     for (const char* n : known) ok = ok || k == n;
@@ -56,25 +55,29 @@ int main(int argc, char** argv) {
   try {
     const auto task = t2a::sim::load_task(a["--task"]);
     t2a::sim::EpisodeConfig config;
-    const int threads = a.count("--threads") ? static_cast<int>(t2a::sim::parse_int_flag("--threads", a["--threads"], 0, 256)) : 0;
+    const int threads =
+        a.count("--threads") ? static_cast<int>(t2a::sim::parse_int_flag("--threads", a["--threads"], 0, 256)) : 0;
     const auto predictor = t2a::sim::choose_plan_source(a, config, threads, "t2a-run");
     std::unique_ptr<t2a::policy::ResidualPolicy> policy;
     if (a.count("--policy-weights")) {
       t2a::policy::ResidualPolicyOptions po;
       po.num_threads = threads;
       t2a::sim::warn_if_untrained(a["--policy-weights"], "t2a-run");
-      policy = std::make_unique<t2a::policy::ResidualPolicy>(t2a::policy::ResidualPolicy::load(a["--policy-weights"], po));
+      policy =
+          std::make_unique<t2a::policy::ResidualPolicy>(t2a::policy::ResidualPolicy::load(a["--policy-weights"], po));
       config.policy = policy.get();
     }
     config.mode = a.count("--mode") ? t2a::policy::control_mode_from_string(a["--mode"])
-                  : policy ? policy->mode()
-                           : t2a::policy::ControlMode::kOpenLoop;
+                  : policy          ? policy->mode()
+                                    : t2a::policy::ControlMode::kOpenLoop;
     if (config.mode != t2a::policy::ControlMode::kOpenLoop && !policy) {
       throw t2a::InvalidArgument(std::string("--mode ") + t2a::policy::to_string(config.mode) +
                                  " needs --policy-weights");
     }
-    config.max_steps = a.count("--steps") ? static_cast<int>(t2a::sim::parse_int_flag("--steps", a["--steps"], 1, 10000)) : 50;
-    config.seed = a.count("--seed") ? static_cast<unsigned>(t2a::sim::parse_int_flag("--seed", a["--seed"], 0, 1L << 31)) : 0;
+    config.max_steps =
+        a.count("--steps") ? static_cast<int>(t2a::sim::parse_int_flag("--steps", a["--steps"], 1, 10000)) : 50;
+    config.seed =
+        a.count("--seed") ? static_cast<unsigned>(t2a::sim::parse_int_flag("--seed", a["--seed"], 0, 1L << 31)) : 0;
     if (a.count("--jitter")) {
       char* end = nullptr;
       config.position_jitter = std::strtod(a["--jitter"].c_str(), &end);
@@ -88,8 +91,8 @@ int main(int argc, char** argv) {
     const auto out = t2a::sim::run_episode(task, config);
     const auto& s = out.success;
     std::printf("task        %s (%s): %s\n", task.name.c_str(), task.level.c_str(), task.description.c_str());
-    std::printf("plan        %s, %zu control steps%s%s\n", t2a::sim::to_string(config.plan_source),
-                out.run.plan.size(), out.plan_message.empty() ? "" : "; ", out.plan_message.c_str());
+    std::printf("plan        %s, %zu control steps%s%s\n", t2a::sim::to_string(config.plan_source), out.run.plan.size(),
+                out.plan_message.empty() ? "" : "; ", out.plan_message.c_str());
     std::printf("mode        %s\n", t2a::policy::to_string(config.mode));
     std::printf("episode     %s: %s\n", t2a::robot::to_string(out.run.status), out.run.message.c_str());
     std::printf("timing      planning %.2f s, policy %.2f s over %zu steps\n", out.plan_seconds, out.policy_seconds,

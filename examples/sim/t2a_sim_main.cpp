@@ -28,10 +28,14 @@ int main(int argc, char** argv) {
       }
       return argv[++i];
     };
-    if (a == "--tasks") tasks_dir = value();
-    else if (a == "--task") task_file = value();
-    else if (a == "--out") out = value();
-    else if (a == "--horizon") horizon = std::atoi(value().c_str());
+    if (a == "--tasks")
+      tasks_dir = value();
+    else if (a == "--task")
+      task_file = value();
+    else if (a == "--out")
+      out = value();
+    else if (a == "--horizon")
+      horizon = std::atoi(value().c_str());
     else {
       std::fprintf(stderr, "usage: t2a-sim [--tasks DIR | --task FILE.json] [--out DIR] [--horizon H]\n");
       return 2;

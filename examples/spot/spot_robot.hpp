@@ -97,8 +97,8 @@ inline geometry::PinholeCamera intrinsics_from_source(const ::bosdyn::api::Image
   const geometry::PinholeCamera cam(k.focal_length().x(), k.focal_length().y(), k.principal_point().x(),
                                     k.principal_point().y());
   if (!cam.is_valid()) {
-    throw FormatError("Spot: image source '" + source.name() + "' has invalid intrinsics fx = " +
-                      std::to_string(cam.fx) + ", fy = " + std::to_string(cam.fy));
+    throw FormatError("Spot: image source '" + source.name() +
+                      "' has invalid intrinsics fx = " + std::to_string(cam.fx) + ", fy = " + std::to_string(cam.fy));
   }
   return cam;
 }
@@ -118,8 +118,8 @@ inline io::Image rgb_from_image(const ::bosdyn::api::Image& image, const std::st
     case ::bosdyn::api::Image::PIXEL_FORMAT_RGB_U8: channels = 3; break;
     case ::bosdyn::api::Image::PIXEL_FORMAT_RGBA_U8: channels = 4; break;
     default:
-      throw FormatError("Spot: " + source + ": RAW pixel format " + std::to_string(static_cast<int>(image.pixel_format())) +
-                        " is not an 8-bit colour format");
+      throw FormatError("Spot: " + source + ": RAW pixel format " +
+                        std::to_string(static_cast<int>(image.pixel_format())) + " is not an 8-bit colour format");
   }
   const int w = image.cols(), h = image.rows();
   if (w <= 0 || h <= 0 || data.size() != static_cast<size_t>(w) * static_cast<size_t>(h) * channels) {
@@ -141,7 +141,8 @@ inline robot::DepthImage depth_from_image_response(const ::bosdyn::api::ImageRes
   if (image.format() != ::bosdyn::api::Image::FORMAT_RAW ||
       image.pixel_format() != ::bosdyn::api::Image::PIXEL_FORMAT_DEPTH_U16) {
     throw FormatError("Spot: " + source + ": depth must be RAW DEPTH_U16 (got format " +
-                      std::to_string(static_cast<int>(image.format())) + ", pixel format " + std::to_string(static_cast<int>(image.pixel_format())) + ")");
+                      std::to_string(static_cast<int>(image.format())) + ", pixel format " +
+                      std::to_string(static_cast<int>(image.pixel_format())) + ")");
   }
   const int w = image.cols(), h = image.rows();
   const std::string& data = image.data();
@@ -188,25 +189,25 @@ inline void check(const ::bosdyn::common::Status& status, const std::string& wha
 // ---- The adapter ----
 
 struct SpotRobotOptions {
-  std::string address;                    // robot IP or hostname
-  std::string username, password;         // from_env(): BOSDYN_CLIENT_USERNAME / BOSDYN_CLIENT_PASSWORD
+  std::string address;             // robot IP or hostname
+  std::string username, password;  // from_env(): BOSDYN_CLIENT_USERNAME / BOSDYN_CLIENT_PASSWORD
   std::string client_name = "t2a-spot";
   std::string rgb_source = "hand_color_image";
-  std::string depth_source = "hand_depth_in_hand_color_frame";  // depth registered to the colour camera
+  std::string depth_source = "hand_depth_in_hand_color_frame";    // depth registered to the colour camera
   std::string base_frame = ::bosdyn::api::kGravAlignedBodyFrame;  // "flat_body": the grav-aligned body frame
   std::string hand_frame = ::bosdyn::api::kHandFrame;             // "hand"
-  double jpeg_quality = 90.0;             // percent, for the colour image
-  bool own_estop = false;                 // true: register this program as the robot's only E-Stop endpoint
-  double estop_timeout_s = 9.0;           // own E-Stop: no check-in for this long -> the robot settles and cuts power
-  bool take_lease = false;                // true: TakeLease (forcibly) instead of AcquireLease
-  bool stand_and_ready = true;            // activate(): stand and unstow the arm to "ready"
+  double jpeg_quality = 90.0;                                     // percent, for the colour image
+  bool own_estop = false;        // true: register this program as the robot's only E-Stop endpoint
+  double estop_timeout_s = 9.0;  // own E-Stop: no check-in for this long -> the robot settles and cuts power
+  bool take_lease = false;       // true: TakeLease (forcibly) instead of AcquireLease
+  bool stand_and_ready = true;   // activate(): stand and unstow the arm to "ready"
   bool stow_on_deactivate = true;
-  bool power_off_on_deactivate = true;    // safe power off (the robot sits first)
+  bool power_off_on_deactivate = true;  // safe power off (the robot sits first)
   double power_timeout_s = 60.0;
-  double arm_timeout_s = 10.0;            // ready / stow moves
+  double arm_timeout_s = 10.0;  // ready / stow moves
   double time_sync_timeout_s = 5.0;
-  double feedback_poll_s = 0.05;          // wait(): RobotCommandFeedback polling period
-  double claw_open_angle = -1.5708;       // rad at opening 1 (the SDK's ClawGripperOpenCommand)
+  double feedback_poll_s = 0.05;     // wait(): RobotCommandFeedback polling period
+  double claw_open_angle = -1.5708;  // rad at opening 1 (the SDK's ClawGripperOpenCommand)
 
   // Options for `address` with credentials from the environment (as the SDK's own examples expect).
   static SpotRobotOptions from_env(std::string address) {
@@ -235,9 +236,9 @@ class SpotRobot final : public robot::RobotInterface {
     check(robot_->Authenticate(options_.username, options_.password), "authentication failed");
 
     command_client_ = ensure_client<::bosdyn::client::RobotCommandClient>("robot command");  // robot_command_client.h
-    image_client_ = ensure_client<::bosdyn::client::ImageClient>("image");                  // image/image_client.h
-    state_client_ = ensure_client<::bosdyn::client::RobotStateClient>("robot state");       // robot_state_client.h
-    lease_client_ = ensure_client<::bosdyn::client::LeaseClient>("lease");                  // lease/lease_client.h
+    image_client_ = ensure_client<::bosdyn::client::ImageClient>("image");                   // image/image_client.h
+    state_client_ = ensure_client<::bosdyn::client::RobotStateClient>("robot state");        // robot_state_client.h
+    lease_client_ = ensure_client<::bosdyn::client::LeaseClient>("lease");                   // lease/lease_client.h
 
     // robot.h: StartTimeSyncAndGetEndpoint -> Result<TimeSyncEndpoint*>; GetTimeSyncThread -> Result<shared_ptr<
     // TimeSyncThread>>; time_sync_helpers.h: TimeSyncThread::WaitForSync(Duration) -> bool.
@@ -315,9 +316,9 @@ class SpotRobot final : public robot::RobotInterface {
         attempt([&] {
           ::bosdyn::api::RobotCommand stow = ::bosdyn::client::ArmStowCommand();
           const std::uint32_t id = send(stow, "arm stow");
-          check(::bosdyn::client::BlockUntilArmArrives(*command_client_, static_cast<int>(id), arm_timeout_int())
-                    .status,
-                "arm did not stow", SdkCall::kRequest);
+          check(
+              ::bosdyn::client::BlockUntilArmArrives(*command_client_, static_cast<int>(id), arm_timeout_int()).status,
+              "arm did not stow", SdkCall::kRequest);
         });
       }
       if (options_.power_off_on_deactivate) {

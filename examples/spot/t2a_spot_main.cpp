@@ -60,7 +60,8 @@ void save_depth_png(const t2a::robot::DepthImage& depth, const std::string& path
 int move_test(t2a::spot::SpotRobot& spot, const t2a::robot::Observation& first) {
   t2a::robot::SafetyLimits limits;
   const Eigen::Vector3d hand = first.ee_in_base.translation();
-  limits.workspace = Eigen::AlignedBox3d(hand - Eigen::Vector3d::Constant(0.10), hand + Eigen::Vector3d::Constant(0.10));
+  limits.workspace =
+      Eigen::AlignedBox3d(hand - Eigen::Vector3d::Constant(0.10), hand + Eigen::Vector3d::Constant(0.10));
   limits.max_translation_per_command = 0.04;
   limits.max_rotation_per_command = 0.1;
   limits.watchdog_timeout = 0.0;  // one command at a time here, each waited for
@@ -80,7 +81,9 @@ int move_test(t2a::spot::SpotRobot& spot, const t2a::robot::Observation& first) 
     const t2a::robot::WaitResult w = safe.wait(report.id, 6.0);
     const t2a::robot::Observation now = safe.capture();
     std::printf("move %s: %s, hand now %.1f mm from the goal\n", k == 1 ? "back" : "out",
-                w == t2a::robot::WaitResult::kDone ? "done" : w == t2a::robot::WaitResult::kTimeout ? "timeout" : "stopped",
+                w == t2a::robot::WaitResult::kDone      ? "done"
+                : w == t2a::robot::WaitResult::kTimeout ? "timeout"
+                                                        : "stopped",
                 1000.0 * (now.ee_in_base.translation() - goal.translation()).norm());
     if (w != t2a::robot::WaitResult::kDone) {
       safe.stop();
@@ -97,11 +100,16 @@ int main(int argc, char** argv) {
   bool move = false, own_estop = false, take_lease = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    if (a == "--out" && i + 1 < argc) out = argv[++i];
-    else if (a == "--move-test") move = true;
-    else if (a == "--own-estop") own_estop = true;
-    else if (a == "--take-lease") take_lease = true;
-    else if (!a.empty() && a[0] != '-' && address.empty()) address = a;
+    if (a == "--out" && i + 1 < argc)
+      out = argv[++i];
+    else if (a == "--move-test")
+      move = true;
+    else if (a == "--own-estop")
+      own_estop = true;
+    else if (a == "--take-lease")
+      take_lease = true;
+    else if (!a.empty() && a[0] != '-' && address.empty())
+      address = a;
     else {
       address.clear();
       break;

@@ -2,9 +2,9 @@
 #pragma once
 
 #include <track2act/core/error.hpp>
-#include <track2act/core/types.hpp>
 #include <track2act/core/image.hpp>
 #include <track2act/core/pose.hpp>
-#include <track2act/core/tracks.hpp>
 #include <track2act/core/random.hpp>
 #include <track2act/core/thread_pool.hpp>
+#include <track2act/core/tracks.hpp>
+#include <track2act/core/types.hpp>

@@ -2,5 +2,5 @@
 // binds the DiT).
 #pragma once
 
-#include <track2act/diffusion/schedule.hpp>
 #include <track2act/diffusion/samplers.hpp>
+#include <track2act/diffusion/schedule.hpp>

@@ -3,5 +3,5 @@
 
 #include <track2act/geometry.hpp>
 #include <track2act/geometry/ceres_se3.hpp>
-#include <track2act/geometry/trajectory_smoothing.hpp>
 #include <track2act/geometry/point_cloud.hpp>
+#include <track2act/geometry/trajectory_smoothing.hpp>

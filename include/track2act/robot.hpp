@@ -1,7 +1,6 @@
-// track2act robot: RobotInterface, SafeRobot (limits), the closed-loop Executor and the policy corrector.
+// track2act robot: RobotInterface, SafeRobot (limits) and the closed-loop Executor.
 #pragma once
 
+#include <track2act/robot/executor.hpp>
 #include <track2act/robot/robot_interface.hpp>
 #include <track2act/robot/safety.hpp>
-#include <track2act/robot/executor.hpp>
-#include <track2act/robot/policy_corrector.hpp>

@@ -9,8 +9,8 @@
 #include <string>
 #include <vector>
 
-#include "track2act/diffusion/samplers.hpp"
-#include "track2act/diffusion/schedule.hpp"
+#include <track2act/diffusion/samplers.hpp>
+#include <track2act/diffusion/schedule.hpp>
 
 namespace {
 
@@ -29,7 +29,7 @@ MatrixRowF data_point() {
 
 // The exact eps of the one-point data (and v = 0 for the learned-variance channels), at the original timestep t.
 ModelFn one_point_denoiser(const MatrixRowF& target, int out_channels) {
-  const Schedule base = Schedule::from_betas(make_betas(BetaSchedule::Linear, 1000));
+  const Schedule base = Schedule::from_betas(make_betas(BetaSchedule::kLinear, 1000));
   return [target, out_channels, base](float t, int samples, int points, const float* x, float* out) {
     const double ab = base.alphas_cumprod[static_cast<std::size_t>(t)];
     const double a = std::sqrt(ab), b = std::sqrt(1.0 - ab);
@@ -38,8 +38,7 @@ ModelFn one_point_denoiser(const MatrixRowF& target, int out_channels) {
       float* os = out + static_cast<std::size_t>(s) * out_channels * points;
       for (int c = 0; c < out_channels; ++c)
         for (int p = 0; p < points; ++p) {
-          os[c * points + p] =
-              c < kChannels ? static_cast<float>((xs[c * points + p] - a * target(c, p)) / b) : 0.0f;
+          os[c * points + p] = c < kChannels ? static_cast<float>((xs[c * points + p] - a * target(c, p)) / b) : 0.0f;
         }
     }
   };
@@ -66,12 +65,12 @@ TEST(SamplersAgainstAnAnalyticDenoiser, EverySamplerReturnsTheOneDataPoint) {
     VarianceType variance;
     double eta;
   };
-  for (const Case& c : {Case{SamplerKind::DDPM, 250, VarianceType::LearnedRange, 0.0},
-                        Case{SamplerKind::DDPM, 50, VarianceType::FixedSmall, 0.0},
-                        Case{SamplerKind::DDPM, 50, VarianceType::FixedLarge, 0.0},
-                        Case{SamplerKind::DDIM, 20, VarianceType::LearnedRange, 0.0},
-                        Case{SamplerKind::DDIM, 20, VarianceType::LearnedRange, 1.0},
-                        Case{SamplerKind::DPMSolverPP2M, 10, VarianceType::LearnedRange, 0.0}}) {
+  for (const Case& c : {Case{SamplerKind::kDDPM, 250, VarianceType::kLearnedRange, 0.0},
+                        Case{SamplerKind::kDDPM, 50, VarianceType::kFixedSmall, 0.0},
+                        Case{SamplerKind::kDDPM, 50, VarianceType::kFixedLarge, 0.0},
+                        Case{SamplerKind::kDDIM, 20, VarianceType::kLearnedRange, 0.0},
+                        Case{SamplerKind::kDDIM, 20, VarianceType::kLearnedRange, 1.0},
+                        Case{SamplerKind::kDPMSolverPP2M, 10, VarianceType::kLearnedRange, 0.0}}) {
     SamplerOptions o;
     o.kind = c.kind;
     o.steps = c.steps;
@@ -92,7 +91,7 @@ TEST(SamplersAgainstAnAnalyticDenoiser, AWrongDenoiserDoesNotReturnThePoint) {
   MatrixRowF other = target;
   other.bottomRows(kChannels - 2).array() += 0.25f;
   SamplerOptions o;
-  o.kind = SamplerKind::DDIM;
+  o.kind = SamplerKind::kDDIM;
   o.steps = 20;
   const auto out = sample(one_point_denoiser(other, 2 * kChannels), one_point_problem(target, 2 * kChannels, 1), o,
                           seeded_noise(11, kChannels, kPoints));
@@ -103,7 +102,7 @@ TEST(SamplersAgainstAnAnalyticDenoiser, AWrongDenoiserDoesNotReturnThePoint) {
 TEST(Schedules, FixedVariancesAndPosteriorCoefficientsMatchTheirFormulas) {
   for (const char* spacing : {"1000", "250", "ddim20"}) {
     SCOPED_TRACE(spacing);
-    const Schedule s = Schedule::respaced(make_betas(BetaSchedule::Linear, 1000), spacing);
+    const Schedule s = Schedule::respaced(make_betas(BetaSchedule::kLinear, 1000), spacing);
     ASSERT_GT(s.size(), 1);
     for (int i = 0; i < s.size(); ++i) {
       const auto u = static_cast<std::size_t>(i);

@@ -8,11 +8,11 @@
 #include <string>
 #include <vector>
 
-#include "track2act/core/thread_pool.hpp"
-#include "track2act/predict/dit_denoiser.hpp"
-#include "track2act/diffusion/samplers.hpp"
-#include "track2act/io/safetensors.hpp"
-#include "track2act/nn/dit.hpp"
+#include <track2act/core/thread_pool.hpp>
+#include <track2act/diffusion/samplers.hpp>
+#include <track2act/io/safetensors.hpp>
+#include <track2act/nn/dit.hpp>
+#include <track2act/predict/dit_denoiser.hpp>
 
 namespace {
 
@@ -99,14 +99,14 @@ void replay(const std::string& run, SamplerKind kind, int steps, double eta = 0.
   }
 }
 
-TEST(Samplers, AncestralReplay10Steps) { replay("ddpm10", SamplerKind::DDPM, 10); }
-TEST(Samplers, AncestralReplay50Steps) { replay("ddpm50", SamplerKind::DDPM, 50); }
-TEST(Samplers, DdimReplay10StepsEta05) { replay("ddim10", SamplerKind::DDIM, 10, 0.5); }
-TEST(Samplers, DpmSolverPP2MReplay10Steps) { replay("dpmpp10", SamplerKind::DPMSolverPP2M, 10); }
+TEST(Samplers, AncestralReplay10Steps) { replay("ddpm10", SamplerKind::kDDPM, 10); }
+TEST(Samplers, AncestralReplay50Steps) { replay("ddpm50", SamplerKind::kDDPM, 50); }
+TEST(Samplers, DdimReplay10StepsEta05) { replay("ddim10", SamplerKind::kDDIM, 10, 0.5); }
+TEST(Samplers, DpmSolverPP2MReplay10Steps) { replay("dpmpp10", SamplerKind::kDPMSolverPP2M, 10); }
 
 // With x0 clipped the random model's tracks stay within the image, so the pixel figure has a realistic scale.
-TEST(Samplers, AncestralReplay50StepsClipped) { replay("ddpm50clip", SamplerKind::DDPM, 50, 0.0, true); }
-TEST(Samplers, DpmSolverPP2MReplay10StepsClipped) { replay("dpmpp10clip", SamplerKind::DPMSolverPP2M, 10, 0.0, true); }
+TEST(Samplers, AncestralReplay50StepsClipped) { replay("ddpm50clip", SamplerKind::kDDPM, 50, 0.0, true); }
+TEST(Samplers, DpmSolverPP2MReplay10StepsClipped) { replay("dpmpp10clip", SamplerKind::kDPMSolverPP2M, 10, 0.0, true); }
 
 TEST(Samplers, SameSeedSameTracksOnAnyThreadCountAndBatched) {
   SamplerOptions o;
@@ -114,15 +114,17 @@ TEST(Samplers, SameSeedSameTracksOnAnyThreadCountAndBatched) {
   std::vector<MatrixRowF> a, b;
   {
     Fixture f(1);
-    a = sample(t2a::predict::dit_denoiser(f.dit, f.y.data()), f.problem(2), o, seeded_noise(7, f.dit.in_channels(), 25));
+    a = sample(t2a::predict::dit_denoiser(f.dit, f.y.data()), f.problem(2), o,
+               seeded_noise(7, f.dit.in_channels(), 25));
   }
   {
     Fixture f(2);
-    b = sample(t2a::predict::dit_denoiser(f.dit, f.y.data()), f.problem(1), o, seeded_noise(7, f.dit.in_channels(), 25));
+    b = sample(t2a::predict::dit_denoiser(f.dit, f.y.data()), f.problem(1), o,
+               seeded_noise(7, f.dit.in_channels(), 25));
   }
   ASSERT_EQ(a.size(), 2u);
   ASSERT_EQ(b.size(), 1u);
-  EXPECT_EQ(a[0], b[0]);  // sample 0 alone, on 2 threads: bit for bit
+  EXPECT_EQ(a[0], b[0]);                                  // sample 0 alone, on 2 threads: bit for bit
   EXPECT_GT((a[0] - a[1]).cwiseAbs().maxCoeff(), 1e-3f);  // two samples differ
 }
 
@@ -151,14 +153,16 @@ TEST(Samplers, MissingOrMisShapedNoiseIsAClearError) {
   NoiseTensors nt;
   nt.initial.push_back(std::vector<float>(16 * 25));
   nt.steps.emplace_back(9, std::vector<float>(16 * 25));  // one short
-  EXPECT_THROW(sample(t2a::predict::dit_denoiser(f.dit, f.y.data()), f.problem(), o, tensor_noise(nt, 16, 25)), t2a::NotFoundError);
+  EXPECT_THROW(sample(t2a::predict::dit_denoiser(f.dit, f.y.data()), f.problem(), o, tensor_noise(nt, 16, 25)),
+               t2a::NotFoundError);
   nt.steps[0].emplace_back(16 * 24);
-  EXPECT_THROW(sample(t2a::predict::dit_denoiser(f.dit, f.y.data()), f.problem(), o, tensor_noise(nt, 16, 25)), t2a::ShapeError);
+  EXPECT_THROW(sample(t2a::predict::dit_denoiser(f.dit, f.y.data()), f.problem(), o, tensor_noise(nt, 16, 25)),
+               t2a::ShapeError);
 }
 
 TEST(Samplers, FixedVariancesAndClippingRun) {
   Fixture f;
-  for (auto var : {VarianceType::FixedSmall, VarianceType::FixedLarge}) {
+  for (auto var : {VarianceType::kFixedSmall, VarianceType::kFixedLarge}) {
     SamplerOptions o;
     o.steps = 5;
     o.variance = var;

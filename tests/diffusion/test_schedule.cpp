@@ -4,8 +4,8 @@
 #include <string>
 #include <vector>
 
-#include "track2act/diffusion/schedule.hpp"
-#include "track2act/io/safetensors.hpp"
+#include <track2act/diffusion/schedule.hpp>
+#include <track2act/io/safetensors.hpp>
 
 namespace {
 
@@ -62,8 +62,9 @@ TEST(Schedule, RespacedTimestepSetsMatchThePythonRuleExactly) {
     for (std::size_t i = 0; i < got.size(); ++i) EXPECT_EQ(got[i], expected[i]) << spacing << " #" << i;
     const Schedule r = Schedule::respaced(linear_betas(1000), spacing);
     EXPECT_LT(rel_diff(r.betas, f.to_double("respaced_betas." + name)), 1e-13) << spacing;
-    EXPECT_LT(rel_diff(r.posterior_log_variance_clipped,
-                       f.to_double("respaced_posterior_log_variance_clipped." + name)), 1e-13)
+    EXPECT_LT(
+        rel_diff(r.posterior_log_variance_clipped, f.to_double("respaced_posterior_log_variance_clipped." + name)),
+        1e-13)
         << spacing;
     EXPECT_EQ(r.timestep_map, got);
   }

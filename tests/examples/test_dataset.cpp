@@ -85,10 +85,10 @@ TEST(Dataset, ShardsParseWithTheDocumentedDtypesAndShapes) {
   for (const auto& entry : manifest["tracks"]) {
     const auto f = SafeTensors::open(dir + "/" + entry["file"].get<std::string>());
     const std::int64_t N = entry["samples"];
-    expect_tensor(f, "initial", Dtype::U8, {N, 128, 128, 3});
-    expect_tensor(f, "goal", Dtype::U8, {N, 128, 128, 3});
-    expect_tensor(f, "tracks", Dtype::F32, {N, 400, 8, 2});
-    expect_tensor(f, "visible", Dtype::U8, {N, 400, 8});
+    expect_tensor(f, "initial", Dtype::kU8, {N, 128, 128, 3});
+    expect_tensor(f, "goal", Dtype::kU8, {N, 128, 128, 3});
+    expect_tensor(f, "tracks", Dtype::kF32, {N, 400, 8, 2});
+    expect_tensor(f, "visible", Dtype::kU8, {N, 400, 8});
     EXPECT_EQ(f.metadata_or("format", ""), "track2act.dataset.tracks");
     EXPECT_EQ(f.metadata_or("version", ""), "1");
     const auto samples = nlohmann::json::parse(f.metadata_or("samples", "[]"));
@@ -102,13 +102,13 @@ TEST(Dataset, ShardsParseWithTheDocumentedDtypesAndShapes) {
     }
   }
   const auto d = SafeTensors::open(dir + "/demos_0000.safetensors");
-  expect_tensor(d, "images", Dtype::U8, {2, 10, 128, 128, 3});
-  expect_tensor(d, "goal", Dtype::U8, {2, 128, 128, 3});
-  expect_tensor(d, "tracks", Dtype::F32, {2, 400, 8, 2});
-  expect_tensor(d, "plan", Dtype::F32, {2, 10, 10});
-  expect_tensor(d, "action", Dtype::F32, {2, 10, 7});
-  expect_tensor(d, "residual", Dtype::F32, {2, 10, 7});
-  expect_tensor(d, "length", Dtype::I32, {2});
+  expect_tensor(d, "images", Dtype::kU8, {2, 10, 128, 128, 3});
+  expect_tensor(d, "goal", Dtype::kU8, {2, 128, 128, 3});
+  expect_tensor(d, "tracks", Dtype::kF32, {2, 400, 8, 2});
+  expect_tensor(d, "plan", Dtype::kF32, {2, 10, 10});
+  expect_tensor(d, "action", Dtype::kF32, {2, 10, 7});
+  expect_tensor(d, "residual", Dtype::kF32, {2, 10, 7});
+  expect_tensor(d, "length", Dtype::kI32, {2});
   EXPECT_EQ(d.metadata_or("format", ""), "track2act.dataset.demos");
   for (auto l : d.to_int64("length")) EXPECT_EQ(l, 10);
   // The demo tracks start on the default 20x20 grid (of the 256 image, in 128-px pixels).

@@ -72,7 +72,8 @@ TEST(Pipeline, ChangeFocusedQueriesPutMoreTracksOnTheObject) {
   EXPECT_EQ(focused.tracks->num_points(), 400);
   const auto moving = [](const t2a::Tracks& t) { return (t2a::max_displacement(t).array() > 5.0f).count(); };
   EXPECT_GE(moving(*focused.tracks), 3 * moving(*grid.tracks) + 1)
-      << moving(*focused.tracks) << " moving tracks at change-focused queries, " << moving(*grid.tracks) << " on the grid";
+      << moving(*focused.tracks) << " moving tracks at change-focused queries, " << moving(*grid.tracks)
+      << " on the grid";
   EXPECT_TRUE(focused.run.ok()) << focused.run.message;
   EXPECT_TRUE(focused.success.success) << "position error " << focused.success.position_error;
 }

@@ -226,7 +226,8 @@ TEST(SimTasks, EveryShippedTaskLoadsAndItsGoalSatisfiesItsOwnTestButItsStartDoes
     ++count;
   }
   EXPECT_GE(count, 8);
-  for (const char* level : {"MG", "G", "CG", "TG"}) EXPECT_NE(std::find(levels.begin(), levels.end(), level), levels.end());
+  for (const char* level : {"MG", "G", "CG", "TG"})
+    EXPECT_NE(std::find(levels.begin(), levels.end(), level), levels.end());
   for (auto kind : {ObjectKind::kBox, ObjectKind::kCylinder, ObjectKind::kJug, ObjectKind::kDrawer, ObjectKind::kDoor})
     EXPECT_NE(std::find(kinds.begin(), kinds.end(), kind), kinds.end()) << t2a::sim::to_string(kind);
 }
@@ -240,14 +241,17 @@ TEST(SimTasks, BadTaskFilesNameTheProblem) {
     }
     return "";
   };
-  const std::string scene = R"("scene": {"objects": [{"name": "d", "kind": "drawer", "position": [0.7, 0], "size": [0.1, 0.1, 0.1]}]})";
+  const std::string scene =
+      R"("scene": {"objects": [{"name": "d", "kind": "drawer", "position": [0.7, 0], "size": [0.1, 0.1, 0.1]}]})";
   EXPECT_NE(error_of(R"({"name": "x", "level": "XX", )" + scene + "}").find("level"), std::string::npos);
   EXPECT_NE(error_of(R"({"name": "x", "level": "MG", )" + scene + R"(, "goal": {"object": "zz"}})").find("'zz'"),
             std::string::npos);
   EXPECT_NE(error_of(R"({"name": "x", "level": "MG", )" + scene + R"(, "goal": {"object": "d", "joint": 3}})")
                 .find("outside"),
             std::string::npos);
-  EXPECT_NE(error_of(R"({"name": "x", "level": "MG", "scene": {"objects": [{"name": "d", "kind": "sofa", "position": [0, 0], "size": [1, 1, 1]}]}})")
-                .find("unknown object kind 'sofa'"),
-            std::string::npos);
+  EXPECT_NE(
+      error_of(
+          R"({"name": "x", "level": "MG", "scene": {"objects": [{"name": "d", "kind": "sofa", "position": [0, 0], "size": [1, 1, 1]}]}})")
+          .find("unknown object kind 'sofa'"),
+      std::string::npos);
 }

@@ -64,8 +64,6 @@ inline Problem make_problem(std::mt19937_64& rng, int n, double outlier_ratio, d
 inline double rotation_error_deg(const Se3d& a, const Se3d& b) {
   return rotation_angle_between<double>(a.rotation(), b.rotation()) * 180.0 / kPi;
 }
-inline double translation_error(const Se3d& a, const Se3d& b) {
-  return (a.translation() - b.translation()).norm();
-}
+inline double translation_error(const Se3d& a, const Se3d& b) { return (a.translation() - b.translation()).norm(); }
 
 }  // namespace t2a::geometry::testing

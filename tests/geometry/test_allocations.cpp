@@ -57,7 +57,7 @@ TEST(Allocations, HotLoopsDoNotAllocate) {
   Se3d pose;
   const RansacStats stats = lo_ransac(estimator, RansacOptions(), &pose);
   EXPECT_LE(g_allocations.load() - before, 1);  // the model buffer, reserved once per call
-  ASSERT_EQ(stats.status, RansacStatus::Success);
+  ASSERT_EQ(stats.status, RansacStatus::kSuccess);
   EXPECT_GT(stats.num_models, 100u);
 
   before = g_allocations.load();

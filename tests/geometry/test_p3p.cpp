@@ -41,7 +41,8 @@ TEST(P3p, RecoversTheTruePoseOnExactData) {
     total += n;
     double best = 1e9;
     for (const Se3d& P : poses) {
-      best = std::min(best, (P.rotation() - t.truth.rotation()).norm() + (P.translation() - t.truth.translation()).norm());
+      best =
+          std::min(best, (P.rotation() - t.truth.rotation()).norm() + (P.translation() - t.truth.translation()).norm());
       // Every candidate explains the three correspondences with positive depth.
       for (int i = 0; i < 3; ++i) {
         const Eigen::Vector3d Y = P * t.points[i];

@@ -58,7 +58,7 @@ TEST_P(GeneralScenes, MatchesTheOracleAndFlagsTheOutliers) {
     EXPECT_LT(translation_error(r.pose, p.truth), 0.01);
     EXPECT_GT(r.rms_error, 0.8);
     EXPECT_LT(r.rms_error, 2.0);
-    EXPECT_EQ(r.ransac.status, RansacStatus::Success);
+    EXPECT_EQ(r.ransac.status, RansacStatus::kSuccess);
     EXPECT_GT(r.ransac.iterations, 0u);
     err += rotation_error_deg(r.pose, p.truth);
     oracle_err += rotation_error_deg(oracle(p), p.truth);
@@ -98,7 +98,8 @@ TEST(SolvePnpRansac, NearDegenerateThinSlabAndSmallDistantObject) {
   const PinholeCamera cam = test_camera();
   std::normal_distribution<double> G(0.0, 1.0);
   for (std::size_t i = 0; i < slab.points.size(); ++i) {
-    if (slab.is_inlier[i]) slab.pixels[i] = cam.project<double>(slab.truth * slab.points[i]) + Eigen::Vector2d(G(rng), G(rng));
+    if (slab.is_inlier[i])
+      slab.pixels[i] = cam.project<double>(slab.truth * slab.points[i]) + Eigen::Vector2d(G(rng), G(rng));
   }
   const PnpResult r = solve_pnp_ransac(slab.points, slab.pixels, cam);
   ASSERT_TRUE(r.ok()) << r.message;
@@ -161,11 +162,11 @@ TEST(SolvePnpRansac, FewerThanFourPoints) {
   std::mt19937_64 rng(13);
   const Problem p = make_problem(rng, 3, 0.0, 0.0);
   const PnpResult r = solve_pnp_ransac(p.points, p.pixels, test_camera());
-  EXPECT_EQ(r.status, PnpStatus::TooFewPoints);
+  EXPECT_EQ(r.status, PnpStatus::kTooFewPoints);
   expect_finite_identity_on_failure(r);
   EXPECT_NE(r.message.find("at least 4"), std::string::npos) << r.message;
   const PnpResult e = solve_pnp_ransac({}, {}, test_camera());
-  EXPECT_EQ(e.status, PnpStatus::TooFewPoints);
+  EXPECT_EQ(e.status, PnpStatus::kTooFewPoints);
 }
 
 TEST(SolvePnpRansac, MismatchedSizesAndBadCameraAndBadThreshold) {
@@ -173,15 +174,15 @@ TEST(SolvePnpRansac, MismatchedSizesAndBadCameraAndBadThreshold) {
   Problem p = make_problem(rng, 20, 0.0);
   std::vector<Eigen::Vector2d> fewer(p.pixels.begin(), p.pixels.end() - 1);
   const PnpResult r = solve_pnp_ransac(p.points, fewer, test_camera());
-  EXPECT_EQ(r.status, PnpStatus::InvalidInput);
+  EXPECT_EQ(r.status, PnpStatus::kInvalidInput);
   EXPECT_NE(r.message.find("20"), std::string::npos);
   EXPECT_NE(r.message.find("19"), std::string::npos);
   const PnpResult c = solve_pnp_ransac(p.points, p.pixels, PinholeCamera(-1.0, 1.0, 0.0, 0.0));
-  EXPECT_EQ(c.status, PnpStatus::InvalidInput);
+  EXPECT_EQ(c.status, PnpStatus::kInvalidInput);
   expect_finite_identity_on_failure(c);
   PnpRansacOptions opt;
   opt.max_reprojection_error = std::nan("");
-  EXPECT_EQ(solve_pnp_ransac(p.points, p.pixels, test_camera(), opt).status, PnpStatus::InvalidInput);
+  EXPECT_EQ(solve_pnp_ransac(p.points, p.pixels, test_camera(), opt).status, PnpStatus::kInvalidInput);
 }
 
 TEST(SolvePnpRansac, NonFiniteCorrespondencesAreIgnoredAndReported) {
@@ -202,7 +203,7 @@ TEST(SolvePnpRansac, NonFiniteCorrespondencesAreIgnoredAndReported) {
   std::vector<Eigen::Vector3d> nan_points(10, Eigen::Vector3d::Constant(std::nan("")));
   std::vector<Eigen::Vector2d> pixels(10, Eigen::Vector2d(1, 2));
   const PnpResult all = solve_pnp_ransac(nan_points, pixels, test_camera());
-  EXPECT_EQ(all.status, PnpStatus::TooFewPoints);
+  EXPECT_EQ(all.status, PnpStatus::kTooFewPoints);
   EXPECT_EQ(all.num_ignored, 10u);
   expect_finite_identity_on_failure(all);
 }
@@ -250,11 +251,11 @@ TEST(SolvePnpRansac, CollinearAndCoincidentPointsAreDegenerate) {
     pixels.emplace_back(100.0 + i, 120.0 + 2 * i);
   }
   const PnpResult a = solve_pnp_ransac(line, pixels, test_camera());
-  EXPECT_EQ(a.status, PnpStatus::DegenerateGeometry);
+  EXPECT_EQ(a.status, PnpStatus::kDegenerateGeometry);
   EXPECT_NE(a.message.find("collinear"), std::string::npos);
   expect_finite_identity_on_failure(a);
   const PnpResult b = solve_pnp_ransac(same, pixels, test_camera());
-  EXPECT_EQ(b.status, PnpStatus::DegenerateGeometry);
+  EXPECT_EQ(b.status, PnpStatus::kDegenerateGeometry);
   EXPECT_NE(b.message.find("coincide"), std::string::npos);
   expect_finite_identity_on_failure(b);
 }
@@ -275,7 +276,7 @@ TEST(SolvePnpRansac, EverythingAnOutlierIsNoConsensus) {
   std::mt19937_64 rng(18);
   const Problem p = make_problem(rng, 300, 1.0);
   const PnpResult r = solve_pnp_ransac(p.points, p.pixels, test_camera());
-  EXPECT_EQ(r.status, PnpStatus::NoConsensus);
+  EXPECT_EQ(r.status, PnpStatus::kNoConsensus);
   EXPECT_NE(r.message.find("explains only"), std::string::npos) << r.message;
   expect_finite_identity_on_failure(r);
   EXPECT_EQ(r.inliers.size(), 300u);

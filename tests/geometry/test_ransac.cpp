@@ -1,9 +1,9 @@
 // lo_ransac on a small 2D line estimator: the template is tested apart from PnP.
 #include <track2act/geometry/ransac.hpp>
 
+#include <gtest/gtest.h>
 #include <Eigen/Core>
 #include <Eigen/Eigenvalues>
-#include <gtest/gtest.h>
 
 #include <random>
 
@@ -102,7 +102,7 @@ TEST(LoRansac, FindsTheLineAmongManyOutliers) {
   LineEstimator est(pts, 0.2);
   Line best;
   const RansacStats stats = lo_ransac(est, RansacOptions(), &best);
-  ASSERT_EQ(stats.status, RansacStatus::Success);
+  ASSERT_EQ(stats.status, RansacStatus::kSuccess);
   EXPECT_NEAR(slope(best), 0.5, 0.01);
   EXPECT_NEAR(best.d / best.n.y(), 1.0, 0.02);
   EXPECT_GE(stats.num_inliers, 140u);
@@ -139,7 +139,7 @@ TEST(LoRansac, SameSeedSameModel) {
   EXPECT_EQ(a.d, b.d);
   opt.seed = 12345;
   const RansacStats sc = lo_ransac(e3, opt, &c);
-  EXPECT_EQ(sc.status, RansacStatus::Success);
+  EXPECT_EQ(sc.status, RansacStatus::kSuccess);
   EXPECT_NEAR(slope(c), 0.5, 0.01);
 }
 
@@ -152,20 +152,20 @@ TEST(LoRansac, LocalOptimisationCanBeSwitchedOff) {
   const RansacStats stats = lo_ransac(est, opt, &best);
   EXPECT_EQ(stats.num_local_optimizations, 0u);
   EXPECT_EQ(est.refinements, 0);
-  EXPECT_EQ(stats.status, RansacStatus::Success);
+  EXPECT_EQ(stats.status, RansacStatus::kSuccess);
 }
 
 TEST(LoRansac, ReportsNotEnoughDataAndNoModel) {
   const std::vector<Eigen::Vector2d> one{Eigen::Vector2d(1, 2)};
   LineEstimator est(one, 0.2);
   Line best;
-  EXPECT_EQ(lo_ransac(est, RansacOptions(), &best).status, RansacStatus::NotEnoughData);
+  EXPECT_EQ(lo_ransac(est, RansacOptions(), &best).status, RansacStatus::kNotEnoughData);
   const std::vector<Eigen::Vector2d> same(10, Eigen::Vector2d(1, 2));  // every sample is degenerate
   LineEstimator est2(same, 0.2);
   RansacOptions opt;
   opt.max_iterations = 50;
   const RansacStats stats = lo_ransac(est2, opt, &best);
-  EXPECT_EQ(stats.status, RansacStatus::NoModel);
+  EXPECT_EQ(stats.status, RansacStatus::kNoModel);
   EXPECT_EQ(stats.iterations, 50u);
 }
 

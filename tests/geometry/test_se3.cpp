@@ -23,8 +23,8 @@ Eigen::Vector3d random_unit(std::mt19937_64& rng) {
 std::vector<Eigen::Vector3d> test_rotation_vectors() {
   std::mt19937_64 rng(7);
   std::vector<Eigen::Vector3d> out;
-  for (double angle : {0.0, 1e-12, 1e-9, 1e-6, 1e-4, 1e-2, 0.5, 1.0, 2.0, 3.0, kPi - 1e-2, kPi - 1e-4, kPi - 1e-7,
-                       kPi - 1e-10, kPi}) {
+  for (double angle :
+       {0.0, 1e-12, 1e-9, 1e-6, 1e-4, 1e-2, 0.5, 1.0, 2.0, 3.0, kPi - 1e-2, kPi - 1e-4, kPi - 1e-7, kPi - 1e-10, kPi}) {
     for (int k = 0; k < 6; ++k) out.push_back(random_unit(rng) * angle);
   }
   out.push_back(Eigen::Vector3d(kPi, 0, 0));
@@ -177,8 +177,8 @@ TEST(Se3, InterpolationHitsEndpointsAndHalvesTheMotion) {
 
 TEST(Se3, WorksWithCeresJets) {
   using J = ceres::Jet<double, 3>;
-  for (const Eigen::Vector3d& w0 : {Eigen::Vector3d(0.1, -0.2, 0.3), Eigen::Vector3d(1e-8, 0, 0),
-                                   Eigen::Vector3d(0.0, 2.5, 1.0)}) {
+  for (const Eigen::Vector3d& w0 :
+       {Eigen::Vector3d(0.1, -0.2, 0.3), Eigen::Vector3d(1e-8, 0, 0), Eigen::Vector3d(0.0, 2.5, 1.0)}) {
     Vector3<J> w;
     for (int k = 0; k < 3; ++k) w(k) = J(w0(k), k);
     // log(exp(w)) is the identity map, so its derivative is the identity matrix.

@@ -49,7 +49,8 @@ TEST(PointCloud, StatisticalOutlierRemovalDropsIsolatedPointsAndNaNs) {
 }
 
 TEST(PointCloud, CentroidIsTheMean) {
-  EXPECT_TRUE(t2a::geometry::centroid({Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(2, 4, 6)}).isApprox(Eigen::Vector3d(1, 2, 3)));
+  EXPECT_TRUE(
+      t2a::geometry::centroid({Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(2, 4, 6)}).isApprox(Eigen::Vector3d(1, 2, 3)));
   EXPECT_THROW(t2a::geometry::centroid({}), t2a::InvalidArgument);
 }
 

@@ -99,7 +99,11 @@ Errors smoothing_errors(t2a::test::Motion motion, unsigned seed) {
     rs.push_back(t2a::test::rotation_error_deg(smooth.poses[t], scene.truth[t]));
     ts.push_back(t2a::test::translation_error(smooth.poses[t], scene.truth[t]));
   }
-  return {median(rp), median(tp), median(rs), median(ts), *std::max_element(rs.begin(), rs.end()),
+  return {median(rp),
+          median(tp),
+          median(rs),
+          median(ts),
+          *std::max_element(rs.begin(), rs.end()),
           *std::max_element(ts.begin(), ts.end())};
 }
 

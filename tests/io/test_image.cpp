@@ -4,9 +4,9 @@
 
 #include "io_test_util.hpp"
 
-#include <fstream>
 #include <algorithm>
 #include <cmath>
+#include <fstream>
 #include <iterator>
 
 #include <string>
@@ -46,8 +46,8 @@ TEST(Image, BadInputIsAClearError) {
 
 TEST(Image, RefusesHugeDimensionsBeforeDecoding) {
   // A valid PNG signature and IHDR claiming 100000 x 100000 pixels, with no image data.
-  std::vector<std::uint8_t> png = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n', 0, 0, 0, 13, 'I', 'H', 'D', 'R',
-                                   0, 1, 0x86, 0xa0, 0, 1, 0x86, 0xa0, 8, 2, 0, 0, 0, 0, 0, 0, 0};
+  std::vector<std::uint8_t> png = {0x89, 'P',  'N',  'G', '\r', '\n', 0x1a, '\n', 0, 0, 0, 13, 'I', 'H', 'D', 'R', 0,
+                                   1,    0x86, 0xa0, 0,   1,    0x86, 0xa0, 8,    2, 0, 0, 0,  0,   0,   0,   0};
   try {
     t2a::io::decode_image(png.data(), png.size(), 3, "huge.png");
     FAIL() << "no error";
@@ -83,7 +83,8 @@ std::vector<std::uint8_t> encoded(const t2a::io::Image& image, const char* forma
   std::vector<std::uint8_t> out;
   const std::string f = format;
   if (f == "jpg") stbi_write_jpg_to_func(append_bytes, &out, image.width, image.height, 3, image.pixels.data(), 90);
-  if (f == "png") stbi_write_png_to_func(append_bytes, &out, image.width, image.height, 3, image.pixels.data(), image.width * 3);
+  if (f == "png")
+    stbi_write_png_to_func(append_bytes, &out, image.width, image.height, 3, image.pixels.data(), image.width * 3);
   if (f == "bmp") stbi_write_bmp_to_func(append_bytes, &out, image.width, image.height, 3, image.pixels.data());
   if (f == "tga") stbi_write_tga_to_func(append_bytes, &out, image.width, image.height, 3, image.pixels.data());
   return out;
@@ -101,8 +102,9 @@ TEST(Image, SixteenBitDepthPngIsReadExactly) {
   ASSERT_EQ(depth.channels, 1);
   for (int y = 0; y < 3; ++y)
     for (int x = 0; x < 4; ++x) EXPECT_EQ(depth.at(x, y), (x == 3 && y == 2) ? 65535 : 1000 * y + 250 * x + 7);
-  EXPECT_NE(format_error_of([] { t2a::io::load_image16(kData + "/io/rgb16.png"); })
-                .find("rgb16.png: a depth image must be a 16-bit single-channel PNG, found 16-bit with 3 channels"),
+  EXPECT_NE(format_error_of([] {
+              t2a::io::load_image16(kData + "/io/rgb16.png");
+            }).find("rgb16.png: a depth image must be a 16-bit single-channel PNG, found 16-bit with 3 channels"),
             std::string::npos);
 }
 
@@ -112,10 +114,12 @@ TEST(Image, JpegIsReadAndOtherFormatsAreRefusedBySignature) {
   const auto back = t2a::io::decode_image(jpg.data(), jpg.size(), 3, "camera.jpg");
   EXPECT_EQ(back.size(), image.size());
   double error = 0;
-  for (size_t i = 0; i < image.pixels.size(); ++i) error = std::max(error, std::abs(double(back.pixels[i]) - image.pixels[i]));
+  for (size_t i = 0; i < image.pixels.size(); ++i)
+    error = std::max(error, std::abs(double(back.pixels[i]) - image.pixels[i]));
   EXPECT_LT(error, 24.0);  // lossy, but the same picture
-  EXPECT_NE(format_error_of([&] { t2a::io::decode_image16(jpg.data(), jpg.size(), "camera.jpg"); })
-                .find("camera.jpg: a depth image must be a 16-bit PNG, found JPEG"),
+  EXPECT_NE(format_error_of([&] {
+              t2a::io::decode_image16(jpg.data(), jpg.size(), "camera.jpg");
+            }).find("camera.jpg: a depth image must be a 16-bit PNG, found JPEG"),
             std::string::npos);
   // stb decodes BMP and TGA, but no camera sends them: refused before any decoder runs.
   for (const char* format : {"bmp", "tga"}) {
@@ -128,8 +132,9 @@ TEST(Image, JpegIsReadAndOtherFormatsAreRefusedBySignature) {
 TEST(Image, TheSizeAskedForIsCheckedBeforeDecoding) {
   const auto png = encoded(gradient(16, 8), "png");
   EXPECT_EQ(t2a::io::decode_image(png.data(), png.size(), 3, "a.png", {16, 8}).width, 16);
-  EXPECT_NE(format_error_of([&] { t2a::io::decode_image(png.data(), png.size(), 3, "a.png", {640, 480}); })
-                .find("a.png: image of 16x8 pixels, expected 640x480"),
+  EXPECT_NE(format_error_of([&] {
+              t2a::io::decode_image(png.data(), png.size(), 3, "a.png", {640, 480});
+            }).find("a.png: image of 16x8 pixels, expected 640x480"),
             std::string::npos);
 }
 
@@ -140,10 +145,11 @@ TEST(Image, TruncatedAndForgedPngsAreFormatErrors) {
     EXPECT_NE(e.find("cut.png: "), std::string::npos) << n << " bytes: " << e;
   }
   // IHDR claiming 4000 x 4000 RGB in a 33-byte file: deflate cannot expand that far, refused before allocating.
-  std::vector<std::uint8_t> forged = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n', 0, 0, 0, 13, 'I', 'H', 'D', 'R',
-                                      0, 0, 0x0f, 0xa0, 0, 0, 0x0f, 0xa0, 8, 2, 0, 0, 0, 0, 0, 0, 0};
-  EXPECT_NE(format_error_of([&] { t2a::io::decode_image(forged.data(), forged.size(), 3, "forged.png"); })
-                .find("forged.png: a PNG of 33 bytes cannot hold 4000x4000 pixels"),
+  std::vector<std::uint8_t> forged = {0x89, 'P',  'N',  'G', '\r', '\n', 0x1a, '\n', 0, 0, 0, 13, 'I', 'H', 'D', 'R', 0,
+                                      0,    0x0f, 0xa0, 0,   0,    0x0f, 0xa0, 8,    2, 0, 0, 0,  0,   0,   0,   0};
+  EXPECT_NE(format_error_of([&] {
+              t2a::io::decode_image(forged.data(), forged.size(), 3, "forged.png");
+            }).find("forged.png: a PNG of 33 bytes cannot hold 4000x4000 pixels"),
             std::string::npos);
 }
 
@@ -163,12 +169,14 @@ TEST(ImageRegressions, PpmHeaderGivenToTheDepthLoaderIsRefused) {
 TEST(ImageRegressions, PngChunksDeclaredPastTheEndOfTheFileAreRefusedBeforeStbAllocates) {
   // Found by fuzzing: an IDAT chunk declaring ~800 MB in a 76-byte file made stb allocate that much.
   const auto png = file_bytes(kCorpus + "/image/png-chunk-length-past-end-oom.png");
-  EXPECT_NE(format_error_of([&] { t2a::io::decode_image(png.data(), png.size(), 3, "a.png"); })
-                .find("a.png: corrupt PNG: chunk '"),
+  EXPECT_NE(format_error_of([&] {
+              t2a::io::decode_image(png.data(), png.size(), 3, "a.png");
+            }).find("a.png: corrupt PNG: chunk '"),
             std::string::npos);
   const auto png16 = file_bytes(kCorpus + "/image16/png16-chunk-length-past-end-oom.png");
-  EXPECT_NE(format_error_of([&] { t2a::io::decode_image16(png16.data(), png16.size(), "d.png"); })
-                .find("past the end of the file"),
+  EXPECT_NE(format_error_of([&] {
+              t2a::io::decode_image16(png16.data(), png16.size(), "d.png");
+            }).find("past the end of the file"),
             std::string::npos);
 }
 

@@ -33,7 +33,8 @@ TEST(JsonFields, TypedAccessNamesThePathAndWhatWasFound) {
   EXPECT_EQ(format_error_of([&] { root["s"]["x"]; }), "f.json: s: expected an object, found a string");
   EXPECT_EQ(format_error_of([&] { root["a"].size(); }), "f.json: a: expected an array, found an object");
   EXPECT_EQ(format_error_of([&] { root["n"].integer(0, 5); }), "f.json: n: is -3, outside 0..5");
-  EXPECT_EQ(format_error_of([&] { root["big"].integer(0, 1000); }), "f.json: big: is 18446744073709551615, outside 0..1000");
+  EXPECT_EQ(format_error_of([&] { root["big"].integer(0, 1000); }),
+            "f.json: big: is 18446744073709551615, outside 0..1000");
   EXPECT_EQ(format_error_of([&] { root["s"].integer(0, 5); }), "f.json: s: expected an integer, found a string");
   EXPECT_EQ(format_error_of([&] { root["n"].number(0.0, 0.25); }), "f.json: n: is -3, outside 0..0.25");
   EXPECT_EQ(format_error_of([&] { root["t"].number(); }), "f.json: t: expected a number, found a boolean");
@@ -45,14 +46,17 @@ TEST(JsonFields, TypedAccessNamesThePathAndWhatWasFound) {
 TEST(JsonFields, NonFiniteNumbersAreRefused) {
   // The parser refuses 1e400 in a file (read_json_file: FormatError); a value built in code may still be infinite.
   const nlohmann::json j = nlohmann::json::array({std::numeric_limits<double>::infinity()});
-  EXPECT_EQ(format_error_of([&] { t2a::io::JsonField(j, "f.json")[0].number(); }), "f.json: [0]: must be a finite number");
+  EXPECT_EQ(format_error_of([&] { t2a::io::JsonField(j, "f.json")[0].number(); }),
+            "f.json: [0]: must be a finite number");
   const std::string path = ::testing::TempDir() + "/t2a_huge.json";
   std::ofstream(path) << "[1e400]";
-  EXPECT_NE(format_error_of([&] { t2a::io::read_json_file(path); }).find("t2a_huge.json: not valid JSON"), std::string::npos);
+  EXPECT_NE(format_error_of([&] { t2a::io::read_json_file(path); }).find("t2a_huge.json: not valid JSON"),
+            std::string::npos);
 }
 
 TEST(PointsFile, PairsInsideTheImageLoad) {
-  const auto points = t2a::io::points_from_json(nlohmann::json::parse("[[0, 0], [10.5, 20], [256, 192]]"), {256, 192}, "p.json");
+  const auto points =
+      t2a::io::points_from_json(nlohmann::json::parse("[[0, 0], [10.5, 20], [256, 192]]"), {256, 192}, "p.json");
   ASSERT_EQ(points.rows(), 3);
   EXPECT_FLOAT_EQ(points(1, 0), 10.5f);
   EXPECT_FLOAT_EQ(points(2, 1), 192.0f);

@@ -41,8 +41,8 @@ SafeTensors sample() {
   const std::int64_t b[2] = {-5, 9};
   const std::uint16_t h[2] = {0x3c00, 0xc000};  // 1.0, -2.0 in half
   w.add_f32("blocks.0.attn.qkv.weight", {2, 3}, a);
-  w.add("blocks.0.step", Dtype::I64, {2}, b, sizeof b);
-  w.add("blocks.0.half", Dtype::F16, {2}, h, sizeof h);
+  w.add("blocks.0.step", Dtype::kI64, {2}, b, sizeof b);
+  w.add("blocks.0.half", Dtype::kF16, {2}, h, sizeof h);
   w.set_metadata("num_heads", "4");
   return SafeTensors::from_bytes(w.serialize(), "sample.safetensors");
 }
@@ -55,7 +55,7 @@ TEST(SafeTensors, RoundTripsTensorsAndMetadataThroughTheWriter) {
   EXPECT_EQ(f.metadata().at("num_heads"), "4");
   EXPECT_EQ(f.metadata_or("missing", "x"), "x");
   const auto& info = f.info("blocks.0.attn.qkv.weight");
-  EXPECT_EQ(info.dtype, Dtype::F32);
+  EXPECT_EQ(info.dtype, Dtype::kF32);
   EXPECT_EQ(info.shape, (std::vector<std::int64_t>{2, 3}));
   EXPECT_EQ(f.to_float("blocks.0.attn.qkv.weight"), (std::vector<float>{1, 2, 3, 4, 5, 6}));
   EXPECT_EQ(f.to_int64("blocks.0.step"), (std::vector<std::int64_t>{-5, 9}));
@@ -85,7 +85,7 @@ TEST(SafeTensors, OpensFilesByMappingThem) {
   const std::string path = ::testing::TempDir() + "/t2a_sample.safetensors";
   SafeTensorsWriter w;
   const double v[3] = {0.5, -1.25, 3.0};
-  w.add("v", Dtype::F64, {3}, v, sizeof v);
+  w.add("v", Dtype::kF64, {3}, v, sizeof v);
   w.write(path);
   const SafeTensors f = SafeTensors::open(path);
   EXPECT_EQ(f.source(), path);
@@ -108,8 +108,8 @@ TEST(SafeTensors, WriterRejectsMisuse) {
   const float a[2] = {1, 2};
   w.add_f32("a", {2}, a);
   EXPECT_THROW(w.add_f32("a", {2}, a), t2a::InvalidArgument);
-  EXPECT_THROW(w.add("b", Dtype::F32, {3}, a, sizeof a), t2a::ShapeError);
-  EXPECT_THROW(w.add("__metadata__", Dtype::F32, {2}, a, sizeof a), t2a::InvalidArgument);
+  EXPECT_THROW(w.add("b", Dtype::kF32, {3}, a, sizeof a), t2a::ShapeError);
+  EXPECT_THROW(w.add("__metadata__", Dtype::kF32, {2}, a, sizeof a), t2a::InvalidArgument);
 }
 
 TEST(SafeTensors, HalfAndBfloat16ConversionsAreExact) {
@@ -169,9 +169,8 @@ TEST(SafeTensorsMalformed, NegativeFractionalOrAbsurdDimensions) {
   expect_format_error(raw_file(R"({"a": {"dtype": "F32", "shape": [-1], "data_offsets": [0, 4]}})", 4), "negative");
   expect_format_error(raw_file(R"({"a": {"dtype": "F32", "shape": [1.5], "data_offsets": [0, 4]}})", 4),
                       "not a non-negative integer");
-  expect_format_error(
-      raw_file(R"({"a": {"dtype": "F32", "shape": [65536, 65536], "data_offsets": [0, 4]}})", 4),
-      "do not match");
+  expect_format_error(raw_file(R"({"a": {"dtype": "F32", "shape": [65536, 65536], "data_offsets": [0, 4]}})", 4),
+                      "do not match");
   expect_format_error(raw_file(R"({"a": {"dtype": "F32", "shape": [1099511627777], "data_offsets": [0, 4]}})", 4),
                       "absurd dimension");
   expect_format_error(

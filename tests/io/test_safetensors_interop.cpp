@@ -37,15 +37,15 @@ void check_against_expected(const std::string& stem) {
     EXPECT_EQ(info.shape, t["shape"].get<std::vector<std::int64_t>>());
     EXPECT_EQ(hex_of(file.bytes(info), info.num_bytes()), t["hex"].get<std::string>());
     const auto values = t["values"].get<std::vector<double>>();
-    const bool is_float = info.dtype == t2a::io::Dtype::F32 || info.dtype == t2a::io::Dtype::F16 ||
-                          info.dtype == t2a::io::Dtype::BF16 || info.dtype == t2a::io::Dtype::F64;
+    const bool is_float = info.dtype == t2a::io::Dtype::kF32 || info.dtype == t2a::io::Dtype::kF16 ||
+                          info.dtype == t2a::io::Dtype::kBF16 || info.dtype == t2a::io::Dtype::kF64;
     const auto as_double = file.to_double(name);
     ASSERT_EQ(as_double.size(), values.size());
     for (std::size_t i = 0; i < values.size(); ++i) EXPECT_EQ(as_double[i], values[i]) << "element " << i;
     if (!is_float) {
       const auto as_int = file.to_int64(name);
       for (std::size_t i = 0; i < values.size(); ++i) EXPECT_EQ(static_cast<double>(as_int[i]), values[i]);
-    } else if (info.dtype != t2a::io::Dtype::F64) {
+    } else if (info.dtype != t2a::io::Dtype::kF64) {
       const auto as_float = file.to_float(name);  // F32/F16/BF16 are exact in float
       for (std::size_t i = 0; i < values.size(); ++i) EXPECT_EQ(static_cast<double>(as_float[i]), values[i]);
     }

@@ -59,8 +59,10 @@ TEST(TracksIo, SafetensorsRoundTripIsExact) {
 TEST(TracksIo, BadJsonNamesTheField) {
   expect_json_error("[]", "not a JSON object");
   expect_json_error(R"({"tracks": []})", "in.json: missing 'image_size'");
-  expect_json_error(R"({"image_size": {"width": 0, "height": 5}, "tracks": []})", "image_size.width: is 0, outside 1..1048576");
-  expect_json_error(R"({"image_size": {"width": 4.5, "height": 5}, "tracks": []})", "image_size.width: expected an integer");
+  expect_json_error(R"({"image_size": {"width": 0, "height": 5}, "tracks": []})",
+                    "image_size.width: is 0, outside 1..1048576");
+  expect_json_error(R"({"image_size": {"width": 4.5, "height": 5}, "tracks": []})",
+                    "image_size.width: expected an integer");
   expect_json_error(R"({"image_size": {"width": 4, "height": 5}})", "in.json: missing 'tracks'");
   expect_json_error(R"({"image_size": {"width": 4, "height": 5}, "tracks": [[[1, 2]], [[1, 2], [3, 4]]]})",
                     "in.json: tracks[1]: must hold 1 steps");

@@ -56,7 +56,7 @@ struct SceneOptions {
   double track_noise = 1.0;       // px
   double depth_noise = 0.002;     // m
   bool with_hand = true;
-  int grid = 32;                  // query points: grid x grid over the image
+  int grid = 32;  // query points: grid x grid over the image
   unsigned seed = 1;
 };
 

@@ -82,8 +82,8 @@ TEST(DensifyPlan, StepsStayWithinTheLimitsAndEndOnEveryWaypoint) {
   a.translation() = Eigen::Vector3d(0.5, 0.1, 0.1);
   Pose b = a;
   b.linear() = Eigen::AngleAxisd(0.5, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-  const std::vector<PlanStep> waypoints = {{a, 1.0, PlanPhase::kGrasp}, {a, 0.0, PlanPhase::kGrasp},
-                                           {b, 0.0, PlanPhase::kMove}};
+  const std::vector<PlanStep> waypoints = {
+      {a, 1.0, PlanPhase::kGrasp}, {a, 0.0, PlanPhase::kGrasp}, {b, 0.0, PlanPhase::kMove}};
   t2a::policy::DensifyOptions o;
   o.max_translation = 0.03;
   o.max_rotation = 0.1;

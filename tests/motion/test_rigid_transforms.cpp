@@ -32,10 +32,12 @@ void expect_recovers(Motion motion, unsigned seed) {
   size_t moving_object = 0;
   for (int p : scene.object) moving_object += moved[p] > 0.02f * std::hypot(256.0f, 256.0f);
   EXPECT_GE(result.object_points.size(), moving_object * 9 / 10);
-  for (int p : scene.background) EXPECT_EQ(std::find(result.moving.begin(), result.moving.end(), p), result.moving.end());
+  for (int p : scene.background)
+    EXPECT_EQ(std::find(result.moving.begin(), result.moving.end(), p), result.moving.end());
   ASSERT_GE(result.other_groups.size(), 1u);
   int hand_in_group = 0;
-  for (int p : result.other_groups[0]) hand_in_group += std::find(scene.hand.begin(), scene.hand.end(), p) != scene.hand.end();
+  for (int p : result.other_groups[0])
+    hand_in_group += std::find(scene.hand.begin(), scene.hand.end(), p) != scene.hand.end();
   EXPECT_GE(hand_in_group, static_cast<int>(scene.hand.size()) * 8 / 10);
   EXPECT_EQ(result.object_points_3d.size(), result.object_points.size());
 }
@@ -76,7 +78,8 @@ TEST(RigidTransforms, NaNTracksAndMismatchedImagesAreInvalidInput) {
   auto scene = t2a::test::make_scene({});
   auto nan_tracks = scene.tracks;
   nan_tracks.x(5, 3) = NAN;
-  EXPECT_EQ(rigid_transforms_from_tracks(nan_tracks, scene.depth, scene.camera).status, RigidTransformStatus::kInvalidInput);
+  EXPECT_EQ(rigid_transforms_from_tracks(nan_tracks, scene.depth, scene.camera).status,
+            RigidTransformStatus::kInvalidInput);
   const auto other_size = t2a::rescaled(scene.tracks, {512, 512});
   const auto r = rigid_transforms_from_tracks(other_size, scene.depth, scene.camera);
   EXPECT_EQ(r.status, RigidTransformStatus::kInvalidInput);

@@ -7,7 +7,7 @@
 #include <exception>
 #include <vector>
 
-#include "track2act/nn/track_network.hpp"
+#include <track2act/nn/track_network.hpp>
 
 int main(int argc, char** argv) {
   if (argc != 3) {
@@ -33,8 +33,8 @@ int main(int argc, char** argv) {
       scale = std::max(scale, std::abs(double(expected[i])));
     }
     const double rel = diff / scale;
-    std::printf("depth %d, hidden %d, heads %d: max relative error %.3e\n", net.dit().depth(),
-                net.dit().hidden_size(), net.dit().num_heads(), rel);
+    std::printf("depth %d, hidden %d, heads %d: max relative error %.3e\n", net.dit().depth(), net.dit().hidden_size(),
+                net.dit().num_heads(), rel);
     return rel < 1e-4 ? 0 : 1;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "error: %s\n", e.what());

@@ -15,7 +15,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "track2act/io/safetensors.hpp"
+#include <track2act/io/safetensors.hpp>
 
 namespace t2a_test {
 

@@ -6,9 +6,9 @@
 #include <new>
 #include <vector>
 
+#include <track2act/nn/dit.hpp>
+#include <track2act/nn/resnet.hpp>
 #include "nn_test_util.hpp"
-#include "track2act/nn/dit.hpp"
-#include "track2act/nn/resnet.hpp"
 
 #if defined(__GNUC__) && !defined(__clang__)
 // GCC sees through the replaced operators below and mistakes free() of their malloc() for a mismatch.

@@ -5,8 +5,8 @@
 #include <string>
 #include <vector>
 
+#include <track2act/nn/dit.hpp>
 #include "nn_test_util.hpp"
-#include "track2act/nn/dit.hpp"
 
 namespace {
 

@@ -8,9 +8,9 @@
 #include <stdexcept>
 #include <vector>
 
-#include "track2act/core/thread_pool.hpp"
-#include "track2act/nn/attention.hpp"
-#include "track2act/nn/layers.hpp"
+#include <track2act/core/thread_pool.hpp>
+#include <track2act/nn/attention.hpp>
+#include <track2act/nn/layers.hpp>
 
 namespace {
 
@@ -36,9 +36,11 @@ TEST(ThreadPool, RunsEveryItemOnceAndRethrows) {
     });
   }
   for (auto& h : hits) EXPECT_EQ(h.load(), 50);
-  EXPECT_THROW(pool.parallel_for(100, [](std::size_t i, int) {
-    if (i == 37) throw std::runtime_error("item 37");
-  }), std::runtime_error);
+  EXPECT_THROW(pool.parallel_for(100,
+                                 [](std::size_t i, int) {
+                                   if (i == 37) throw std::runtime_error("item 37");
+                                 }),
+               std::runtime_error);
   // Still usable afterwards, and nested calls run inline.
   std::atomic<int> count{0};
   pool.parallel_for(4, [&](std::size_t, int) { pool.parallel_for(3, [&](std::size_t, int) { count++; }); });

@@ -5,8 +5,8 @@
 #include <string>
 #include <vector>
 
+#include <track2act/nn/resnet.hpp>
 #include "nn_test_util.hpp"
-#include "track2act/nn/resnet.hpp"
 
 namespace {
 
@@ -129,7 +129,7 @@ TEST(ResNet18GN, PoolGridIsAdaptiveAveragePoolingFlattenedChannelMajor) {
     std::vector<float> emb(static_cast<std::size_t>(net.embedding_size()), -1.f);
     t2a::nn::ResNetTrace trace;
     net.forward(images.data(), c.h, c.w, emb.data(), &trace);  // 96x128: the same buffer read as 96 rows
-    const auto& map = trace.layers.back();  // (hh * ww, 128) channel-last
+    const auto& map = trace.layers.back();                     // (hh * ww, 128) channel-last
     const int hh = trace.heights.back(), ww = trace.widths.back();
     for (int q = 0; q < 128; ++q) {
       for (int i = 0; i < c.g; ++i) {
@@ -143,7 +143,8 @@ TEST(ResNet18GN, PoolGridIsAdaptiveAveragePoolingFlattenedChannelMajor) {
             for (int col = c0; col < c1; ++col) sum += map(r * ww + col, q);
           }
           const float expected = static_cast<float>(sum / ((r1 - r0) * (c1 - c0)));
-          EXPECT_NEAR(emb[static_cast<std::size_t>((q * c.g + i) * c.g + j)], expected, 1e-4f * (1 + std::abs(expected)))
+          EXPECT_NEAR(emb[static_cast<std::size_t>((q * c.g + i) * c.g + j)], expected,
+                      1e-4f * (1 + std::abs(expected)))
               << c.h << "x" << c.w << " g " << c.g << " channel " << q << " cell " << i << "," << j;
         }
       }

@@ -17,13 +17,13 @@ struct TinyPolicyConfig {
   int hidden = 32;
   int depth = 2;
   int heads = 4;
-  int horizon = 8;       // H
-  int plan_horizon = 4;  // h
-  bool zero_output = false;  // fc2 (weight and bias) zero: an untrained policy
-  bool with_encoder = false; // random vision_encoder.* tensors too
+  int horizon = 8;            // H
+  int plan_horizon = 4;       // h
+  bool zero_output = false;   // fc2 (weight and bias) zero: an untrained policy
+  bool with_encoder = false;  // random vision_encoder.* tensors too
   int encoder_width = 64;
   std::string mode = "residual";
-  std::set<std::string> skip;  // tensors to leave out (for load-error tests)
+  std::set<std::string> skip;                                            // tensors to leave out (for load-error tests)
   std::vector<std::pair<std::string, std::vector<std::int64_t>>> extra;  // tensors to add
 };
 

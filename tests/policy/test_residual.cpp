@@ -36,8 +36,8 @@ TEST(Compose, TranslationAddsRotationComposesOnTheLeft) {
   d.rotation = Eigen::Vector3d(0.0, 0.0, 0.2);
   const PlanStep b = t2a::policy::compose(a, d);
   EXPECT_TRUE(b.ee_in_base.translation().isApprox(a.ee_in_base.translation() + d.translation, 1e-15));
-  const Eigen::Matrix3d expected = Eigen::AngleAxisd(0.2, Eigen::Vector3d::UnitZ()).toRotationMatrix() *
-                                   a.ee_in_base.linear();
+  const Eigen::Matrix3d expected =
+      Eigen::AngleAxisd(0.2, Eigen::Vector3d::UnitZ()).toRotationMatrix() * a.ee_in_base.linear();
   EXPECT_TRUE(b.ee_in_base.linear().isApprox(expected, 1e-12));
   // Still a rotation.
   EXPECT_NEAR((b.ee_in_base.linear() * b.ee_in_base.linear().transpose() - Eigen::Matrix3d::Identity()).norm(), 0.0,

@@ -4,18 +4,18 @@
 
 #include <gtest/gtest.h>
 
+#include <unistd.h>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <map>
 #include <stdexcept>
-#include <system_error>
 #include <string>
-#include <unistd.h>
+#include <system_error>
 
+#include <track2act/io/image.hpp>
+#include <track2act/io/safetensors.hpp>
 #include "../nn/nn_test_util.hpp"
-#include "track2act/io/image.hpp"
-#include "track2act/io/safetensors.hpp"
 
 namespace t2a_test {
 

@@ -1,6 +1,6 @@
 #include <gtest/gtest.h>
 
-#include "track2act/predict/track_metric.hpp"
+#include <track2act/predict/track_metric.hpp>
 
 namespace {
 

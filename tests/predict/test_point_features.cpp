@@ -15,12 +15,12 @@
 
 #include <nlohmann/json.hpp>
 
+#include <track2act/core/error.hpp>
+#include <track2act/io/safetensors.hpp>
+#include <track2act/nn/point_features.hpp>
+#include <track2act/nn/track_network.hpp>
+#include <track2act/predict/track_predictor.hpp>
 #include "predict_test_util.hpp"
-#include "track2act/core/error.hpp"
-#include "track2act/io/safetensors.hpp"
-#include "track2act/nn/point_features.hpp"
-#include "track2act/nn/track_network.hpp"
-#include "track2act/predict/track_predictor.hpp"
 
 namespace {
 
@@ -43,8 +43,8 @@ SafeTensorsWriter model_writer(const std::map<std::string, std::string>& changes
                                const std::string& name = kPointFeatures) {
   SafeTensorsWriter w;
   t2a_test::add_generated_weights(reference(name), w);
-  std::map<std::string, std::string> meta =
-      nlohmann::json::parse(reference(name).metadata_or("model_metadata", "{}")).get<std::map<std::string, std::string>>();
+  std::map<std::string, std::string> meta = nlohmann::json::parse(reference(name).metadata_or("model_metadata", "{}"))
+                                                .get<std::map<std::string, std::string>>();
   for (const auto& [k, v] : changes) {
     if (v.empty()) {
       meta.erase(k);
@@ -108,12 +108,12 @@ void expect_intermediates_match(const std::string& name) {
     std::vector<float> distributions(expected.size());
     net.correlation_inputs_rows(query.data(), p, distributions.data());
     t2a_test::expect_parity(tag + ".correlation", distributions.data(), expected);
-    for (int i = 0; i < p; ++i) {  // each stage's part is a distribution
+    for (int i = 0; i < p; ++i) {  // each stage's part is a distribution times its cells: mean 1
       double first = 0, second = 0;
       for (int j = 0; j < 256; ++j) first += distributions[static_cast<std::size_t>(i * 320 + j)];
       for (int j = 256; j < 320; ++j) second += distributions[static_cast<std::size_t>(i * 320 + j)];
-      EXPECT_NEAR(first, 1.0, 1e-5);
-      EXPECT_NEAR(second, 1.0, 1e-5);
+      EXPECT_NEAR(first / 256, 1.0, 1e-5);
+      EXPECT_NEAR(second / 64, 1.0, 1e-5);
     }
   }
   std::vector<float> offsets(static_cast<std::size_t>(p) * static_cast<std::size_t>(d));
@@ -178,7 +178,7 @@ void expect_prediction_matches(const std::string& name) {
   nt.initial.push_back(ref.to_float("ddim.initial"));
   nt.steps.emplace_back(static_cast<std::size_t>(steps), std::vector<float>(nt.initial[0].size(), 0.f));
   t2a::predict::PredictOptions o;
-  o.sampler.kind = t2a::diffusion::SamplerKind::DDIM;
+  o.sampler.kind = t2a::diffusion::SamplerKind::kDDIM;
   o.sampler.spacing = "ddim" + std::to_string(steps);
   o.sampler.clip_x0 = true;
   o.noise = t2a::diffusion::tensor_noise(nt, 16, static_cast<int>(query.rows()));
@@ -219,8 +219,9 @@ TEST(PointFeatures, BadWeightsAreRefusedByName) {
   EXPECT_NE(load_error<t2a::FormatError>(model_writer({{"point_features", ""}})).find("point_embedder.weight"),
             std::string::npos);
   // Metadata naming fewer stages than the projection was trained on: its shape disagrees, named.
-  EXPECT_NE(load_error<t2a::ShapeError>(model_writer({{"point_features", "layer2,layer3"}})).find("point_embedder.weight"),
-            std::string::npos);
+  EXPECT_NE(
+      load_error<t2a::ShapeError>(model_writer({{"point_features", "layer2,layer3"}})).find("point_embedder.weight"),
+      std::string::npos);
   // Metadata naming point features for weights without the projection.
   SafeTensorsWriter w;
   {
@@ -375,18 +376,19 @@ TEST(PointFeatures, SamplingClampsToTheMapAndInterpolatesCellCentres) {
 
 namespace {
 
-// The committed point-feature checkpoint (models/track_small_pf.safetensors) loads and predicts finite tracks that
-// start at the queries.
+// The committed checkpoint with point features and correlation (models/track_small_corr.safetensors) loads and
+// predicts finite tracks that start at the queries.
 TEST(PointFeatures, TheCommittedCheckpointLoadsAndPredicts) {
-  const std::string path = std::string(T2A_TEST_DATA_DIR) + "/../../models/track_small_pf.safetensors";
+  const std::string path = std::string(T2A_TEST_DATA_DIR) + "/../../models/track_small_corr.safetensors";
   auto predictor = t2a::predict::TrackPredictor::load(path, 1);
   ASSERT_TRUE(predictor.network().has_point_features());
   EXPECT_EQ(predictor.network().point_feature_stages(), (std::vector<int>{1, 2, 3}));
-  EXPECT_EQ(predictor.step_encoding().kind, t2a::predict::StepEncoding::Kind::Displacement);
+  EXPECT_EQ(predictor.network().correlation_stages(), (std::vector<int>{1, 2}));
+  EXPECT_EQ(predictor.step_encoding().kind, t2a::predict::StepEncoding::Kind::kDisplacement);
   const auto init = t2a_test::test_image(256, 256, 100, 120), goal = t2a_test::test_image(256, 256, 140, 120);
   const auto query = t2a::default_query_grid(init.size(), 5);
   t2a::predict::PredictOptions o;
-  o.sampler.kind = t2a::diffusion::SamplerKind::DPMSolverPP2M;
+  o.sampler.kind = t2a::diffusion::SamplerKind::kDPMSolverPP2M;
   o.sampler.steps = 10;
   const auto tracks = predictor.predict(init, goal, query, o);
   for (Eigen::Index p = 0; p < query.rows(); ++p) {

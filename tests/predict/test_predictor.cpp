@@ -2,19 +2,19 @@
 
 #include <cmath>
 #include <cstdio>
-#include <map>
 #include <cstdlib>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <string>
 #include <vector>
 
+#include <track2act/diffusion/samplers.hpp>
+#include <track2act/io/image.hpp>
+#include <track2act/io/safetensors.hpp>
+#include <track2act/io/tracks_io.hpp>
+#include <track2act/predict/track_predictor.hpp>
 #include "predict_test_util.hpp"
-#include "track2act/diffusion/samplers.hpp"
-#include "track2act/io/image.hpp"
-#include "track2act/io/safetensors.hpp"
-#include "track2act/io/tracks_io.hpp"
-#include "track2act/predict/track_predictor.hpp"
 
 #include <nlohmann/json.hpp>
 
@@ -83,11 +83,13 @@ TEST(TrackPredictor, BadInputIsRefused) {
 // as displacements from the query (scaled) instead of normalised absolute coordinates.
 TEST(TrackPredictor, DisplacementStepsAreDecodedFromTheQuery) {
   constexpr float kScale = 8.0f;
-  auto disp = TrackPredictor::load(t2a_test::predictor_weights_with(
-      {{"track_steps", "displacement"}, {"displacement_scale", "8"}}, "displacement.safetensors"), 1);
-  ASSERT_EQ(disp.step_encoding().kind, t2a::predict::StepEncoding::Kind::Displacement);
+  auto disp = TrackPredictor::load(
+      t2a_test::predictor_weights_with({{"track_steps", "displacement"}, {"displacement_scale", "8"}},
+                                       "displacement.safetensors"),
+      1);
+  ASSERT_EQ(disp.step_encoding().kind, t2a::predict::StepEncoding::Kind::kDisplacement);
   EXPECT_EQ(disp.step_encoding().displacement_scale, kScale);
-  EXPECT_EQ(predictor().step_encoding().kind, t2a::predict::StepEncoding::Kind::Absolute);
+  EXPECT_EQ(predictor().step_encoding().kind, t2a::predict::StepEncoding::Kind::kAbsolute);
 
   const auto init = t2a_test::test_image(160, 120, 50, 60), goal = t2a_test::test_image(160, 120, 90, 40);
   const auto query = t2a::default_query_grid(init.size(), 4);
@@ -174,7 +176,8 @@ TEST(TrackPredictCli, WritesTracksAndOverlayFromTwoPngs) {
   EXPECT_EQ(tracks.horizon(), 8);
   EXPECT_EQ(tracks.image_size().width, 160);
   {  // Δ of the tracks against themselves is 1.
-    const std::string cmd = std::string(T2A_EVAL_TRACKS_EXE) + " " + d + "/tracks.json " + d + "/tracks.json > " + d + "/eval.txt";
+    const std::string cmd =
+        std::string(T2A_EVAL_TRACKS_EXE) + " " + d + "/tracks.json " + d + "/tracks.json > " + d + "/eval.txt";
     ASSERT_EQ(std::system(cmd.c_str()), 0);
     std::ifstream f(d + "/eval.txt");
     std::string first;
@@ -188,7 +191,8 @@ TEST(TrackPredictCli, WritesTracksAndOverlayFromTwoPngs) {
   // The library with the same seed gives the same tracks.
   const auto lib = predictor().predict(t2a::io::load_image(d + "/a.png"), t2a::io::load_image(d + "/b.png"),
                                        t2a::default_query_grid({160, 120}, 5), options(10, 5));
-  for (std::size_t i = 0; i < lib.data().size(); ++i) EXPECT_NEAR(tracks.data()[i], lib.data()[i], 1e-3 * (1 + std::abs(lib.data()[i])));
+  for (std::size_t i = 0; i < lib.data().size(); ++i)
+    EXPECT_NEAR(tracks.data()[i], lib.data()[i], 1e-3 * (1 + std::abs(lib.data()[i])));
 
   // --noise: initial + step_0..step_9; a missing tensor is one clear line.
   t2a::io::SafeTensorsWriter w;
@@ -305,7 +309,8 @@ TEST(TrackPredictor, WholePipelineMatchesPyTorch) {
   const std::size_t n = nt.initial[0].size();
   nt.steps.emplace_back();
   for (std::size_t k = 0; k < 10; ++k) {
-    nt.steps[0].emplace_back(all.begin() + static_cast<std::ptrdiff_t>(k * n), all.begin() + static_cast<std::ptrdiff_t>((k + 1) * n));
+    nt.steps[0].emplace_back(all.begin() + static_cast<std::ptrdiff_t>(k * n),
+                             all.begin() + static_cast<std::ptrdiff_t>((k + 1) * n));
   }
   PredictOptions o = options(10);
   o.sampler.clip_x0 = true;
@@ -314,7 +319,8 @@ TEST(TrackPredictor, WholePipelineMatchesPyTorch) {
   const auto expected = ref.to_float("tracks");
   ASSERT_EQ(tracks.data().size(), expected.size());
   double worst = 0;
-  for (std::size_t i = 0; i < expected.size(); ++i) worst = std::max(worst, static_cast<double>(std::abs(tracks.data()[i] - expected[i])));
+  for (std::size_t i = 0; i < expected.size(); ++i)
+    worst = std::max(worst, static_cast<double>(std::abs(tracks.data()[i] - expected[i])));
   std::printf("[ pipeline ] images -> tracks: max |C++ - PyTorch| = %.5f px (96x72 input)\n", worst);
   EXPECT_LT(worst, 0.05);
 }

@@ -3,8 +3,8 @@
 #include <cstdio>
 #include <string>
 
-#include "track2act/io/safetensors.hpp"
-#include "track2act/predict/resize.hpp"
+#include <track2act/io/safetensors.hpp>
+#include <track2act/predict/resize.hpp>
 
 namespace {
 

@@ -135,14 +135,12 @@ class ScriptedCorrector final : public Corrector {
 };
 
 ScriptedCorrector constant(int h, const ActionDelta& d) {
-  return ScriptedCorrector(h, [h, d](int, const std::vector<PlanStep>&) {
-    return std::vector<ActionDelta>(static_cast<size_t>(h), d);
-  });
+  return ScriptedCorrector(
+      h, [h, d](int, const std::vector<PlanStep>&) { return std::vector<ActionDelta>(static_cast<size_t>(h), d); });
 }
 
 bool same_step(const PlanStep& a, const PlanStep& b) {
-  return a.ee_in_base.matrix() == b.ee_in_base.matrix() && a.gripper_opening == b.gripper_opening &&
-         a.phase == b.phase;
+  return a.ee_in_base.matrix() == b.ee_in_base.matrix() && a.gripper_opening == b.gripper_opening && a.phase == b.phase;
 }
 
 bool has_event(const StepRecord& r, LimitEvent e) {
@@ -345,8 +343,8 @@ TEST_F(Executor, ClampedCommandsAreLoggedAndTheEpisodeGoesOn) {
   EXPECT_TRUE(r.pose_sent);
   EXPECT_TRUE(has_event(r, LimitEvent::kTranslationStep));
   EXPECT_NE(r.message.find("translation_step"), std::string::npos);
-  EXPECT_NEAR((r.sent_pose.translation() - r.measured_pose.translation()).norm(),
-              limits.max_translation_per_command, 1e-12);
+  EXPECT_NEAR((r.sent_pose.translation() - r.measured_pose.translation()).norm(), limits.max_translation_per_command,
+              1e-12);
   EXPECT_TRUE(r.commanded_pose.isApprox(plan[2].ee_in_base, 0.0));  // the record keeps what was asked
 }
 
@@ -602,4 +600,61 @@ TEST(ExecutorOptions, StatusNames) {
   EXPECT_STREQ(t2a::robot::to_string(EpisodeStatus::kCompleted), "completed");
   EXPECT_STREQ(t2a::robot::to_string(EpisodeStatus::kSafetyStop), "safety_stop");
   EXPECT_STREQ(t2a::robot::to_string(EpisodeStatus::kPolicyError), "policy_error");
+}
+
+// The planner makes the corrector together with the plan (what run_pipeline does: the residual policy needs the
+// tracks that planning predicted), so no forwarding corrector is needed.
+TEST_F(Executor, APlannerCanMakeTheCorrectorWithThePlan) {
+  const auto plan = line_plan(4);
+  ActionDelta up;
+  up.translation = Eigen::Vector3d(0.0, 0.0, 0.01);
+  // The corrector belongs to the episode (it is gone when run() returns): it reports through these.
+  std::vector<int> steps;
+  std::vector<std::size_t> window_sizes;
+  const t2a::robot::EpisodePlanner planner = [&](const Observation& first) {
+    EXPECT_TRUE(first.ee_in_base.isApprox(kStart));
+    t2a::robot::EpisodePlan p;
+    p.steps = plan;
+    p.corrector = std::make_unique<ScriptedCorrector>(2, [&](int step, const std::vector<PlanStep>& window) {
+      steps.push_back(step);
+      window_sizes.push_back(window.size());
+      return std::vector<ActionDelta>(2, up);
+    });
+    return p;
+  };
+  t2a::robot::Executor executor(robot(), options(ControlMode::kResidual, 3));
+  const auto result = executor.run(planner);
+  ASSERT_TRUE(result.ok()) << result.message;
+  EXPECT_EQ(steps, (std::vector<int>{0, 1, 2}));
+  EXPECT_EQ(window_sizes, (std::vector<std::size_t>{2, 2, 2}));  // its own horizon
+  ASSERT_EQ(fake.sent.size(), 3u);
+  EXPECT_NEAR(fake.sent[0].translation().z(), plan[0].ee_in_base.translation().z() + 0.01, 1e-12);
+}
+
+TEST_F(Executor, APlannerThatMakesNoUsableCorrectorEndsTheEpisodeUnmoved) {
+  const auto plan = line_plan(4);
+  {
+    const t2a::robot::EpisodePlanner none = [&](const Observation&) { return t2a::robot::EpisodePlan{plan, nullptr}; };
+    t2a::robot::Executor executor(robot(), options(ControlMode::kResidual, 3));
+    const auto result = executor.run(none);
+    EXPECT_EQ(result.status, EpisodeStatus::kPlanningFailed);
+    EXPECT_NE(result.message.find("made no corrector for the residual mode"), std::string::npos) << result.message;
+  }
+  {
+    const t2a::robot::EpisodePlanner zero = [&](const Observation&) {
+      return t2a::robot::EpisodePlan{plan, std::make_unique<ScriptedCorrector>(constant(0, ActionDelta{}))};
+    };
+    t2a::robot::Executor executor(robot(), options(ControlMode::kActions, 3));
+    const auto result = executor.run(zero);
+    EXPECT_EQ(result.status, EpisodeStatus::kPolicyError);
+    EXPECT_NE(result.message.find("horizon must be positive"), std::string::npos) << result.message;
+  }
+  {  // open loop needs none, and ignores one it is given
+    const t2a::robot::EpisodePlanner none = [&](const Observation&) { return t2a::robot::EpisodePlan{plan, nullptr}; };
+    t2a::robot::Executor executor(robot(), options(ControlMode::kOpenLoop, 2));
+    EXPECT_TRUE(executor.run(none).ok());
+  }
+  EXPECT_EQ(fake.sent.size(), 2u);  // only the open-loop episode moved
+  t2a::robot::Executor executor(robot(), options(ControlMode::kOpenLoop, 2));
+  EXPECT_THROW(executor.run(t2a::robot::EpisodePlanner{}), t2a::InvalidArgument);
 }

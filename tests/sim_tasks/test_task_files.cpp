@@ -56,11 +56,13 @@ TEST(TaskFileRegressions, TheFilesThatCrashedOrWereAcceptedAreRefusedByName) {
   EXPECT_EQ(error_of_file(dir + "task-kind-array-aborts.json"),
             dir + "task-kind-array-aborts.json: scene.objects[0].kind: expected a string, found an array");
   EXPECT_EQ(error_of_file(dir + "task-object-50m-away-accepted.json"),
-            dir + "task-object-50m-away-accepted.json: scene.objects[0].position: the box 'box' at (50, -0.1) m is not "
-                  "on the table (the table is x 0.2..1 m, y -0.6..0.6 m)");
+            dir +
+                "task-object-50m-away-accepted.json: scene.objects[0].position: the box 'box' at (50, -0.1) m is not "
+                "on the table (the table is x 0.2..1 m, y -0.6..0.6 m)");
   EXPECT_EQ(error_of_file(dir + "task-goal-15m-accepted.json"),
-            dir + "task-goal-15m-accepted.json: goal.translation: moves the box to (0.5, 14.9) m, off the table (the "
-                  "table is x 0.2..1 m, y -0.6..0.6 m)");
+            dir +
+                "task-goal-15m-accepted.json: goal.translation: moves the box to (0.5, 14.9) m, off the table (the "
+                "table is x 0.2..1 m, y -0.6..0.6 m)");
 }
 
 TEST(TaskFiles, WrongTypesNameTheField) {
@@ -76,8 +78,9 @@ TEST(TaskFiles, WrongTypesNameTheField) {
             "task.json: goal.yaw_deg: expected a number, found null");
   EXPECT_EQ(error_of(box_task(kBox, kPush, R"(, "success": {"position_tolerance": true})")),
             "task.json: success.position_tolerance: expected a number, found a boolean");
-  EXPECT_EQ(error_of(box_task(R"({"name": "box", "kind": "box", "position": [0.5, -0.1], "size": [0.03, 0.03, 0.03], "color": {}})",
-                              kPush)),
+  EXPECT_EQ(error_of(box_task(
+                R"({"name": "box", "kind": "box", "position": [0.5, -0.1], "size": [0.03, 0.03, 0.03], "color": {}})",
+                kPush)),
             "task.json: scene.objects[0].color: expected an array of 3 numbers");
   EXPECT_EQ(error_of(R"({"name": "t", "level": "MG", "scene": {"objects": {}}})"),
             "task.json: scene.objects: must be a non-empty array");
@@ -85,10 +88,12 @@ TEST(TaskFiles, WrongTypesNameTheField) {
 
 TEST(TaskFiles, ScenesAndGoalsOutsideTheRobotsWorldAreRefusedWithTheLimit) {
   // Beside the table, behind the camera, the gripper outside the workspace, an unusable camera.
-  EXPECT_EQ(error_of(box_task(R"({"name": "box", "kind": "box", "position": [0.5, 0.7], "size": [0.03, 0.03, 0.03]})", kPush)),
+  EXPECT_EQ(error_of(box_task(R"({"name": "box", "kind": "box", "position": [0.5, 0.7], "size": [0.03, 0.03, 0.03]})",
+                              kPush)),
             "task.json: scene.objects[0].position: the box 'box' at (0.5, 0.7) m is not on the table (the table is x "
             "0.2..1 m, y -0.6..0.6 m)");
-  EXPECT_EQ(error_of(box_task(R"({"name": "box", "kind": "box", "position": [0.25, -0.5], "size": [0.03, 0.03, 0.03]})", kPush)),
+  EXPECT_EQ(error_of(box_task(R"({"name": "box", "kind": "box", "position": [0.25, -0.5], "size": [0.03, 0.03, 0.03]})",
+                              kPush)),
             "task.json: scene.objects[0].position: the box 'box' at (0.25, -0.5) m is outside the camera's view");
   EXPECT_NE(error_of(R"({"name": "t", "level": "MG", "scene": {"objects": [)" + kBox +
                      R"(], "gripper_start": [0.3, 0, 2]}, "goal": )" + kPush + "}")
@@ -97,20 +102,23 @@ TEST(TaskFiles, ScenesAndGoalsOutsideTheRobotsWorldAreRefusedWithTheLimit) {
   EXPECT_EQ(error_of(R"({"name": "t", "level": "MG", "scene": {"objects": [)" + kBox +
                      R"(], "camera": {"fovy_deg": 170}}, "goal": )" + kPush + "}"),
             "task.json: scene.camera.fovy_deg: 170.000000 outside 10..120");
-  EXPECT_EQ(error_of(R"({"name": "t", "level": "MG", "scene": {"objects": [)" + kBox +
-                     R"(], "camera": {"position": [0.6, 0, 0.06], "target": [0.62, 0.02, 0.06]}}, "goal": )" + kPush + "}"),
-            "task.json: scene.camera.target: less than 5 cm from the camera's position");
+  EXPECT_EQ(
+      error_of(R"({"name": "t", "level": "MG", "scene": {"objects": [)" + kBox +
+               R"(], "camera": {"position": [0.6, 0, 0.06], "target": [0.62, 0.02, 0.06]}}, "goal": )" + kPush + "}"),
+      "task.json: scene.camera.target: less than 5 cm from the camera's position");
   // Goals: lifted, out of view, turned more than half a turn; tolerances that are not positive.
   EXPECT_EQ(error_of(box_task(kBox, R"({"object": "box", "translation": [0, 0, 0.5]})")),
             "task.json: goal.translation: lifts the object 0.500000 m (at most 0.3 m)");
   EXPECT_EQ(error_of(box_task(kBox, R"({"object": "box", "translation": [-0.25, -0.35, 0]})")),
             "task.json: goal.translation: moves the box to (0.25, -0.45) m, outside the camera's view");
-  EXPECT_EQ(error_of(box_task(kBox, R"({"object": "box", "yaw_deg": 200})")), "task.json: goal.yaw_deg: outside -180..180");
+  EXPECT_EQ(error_of(box_task(kBox, R"({"object": "box", "yaw_deg": 200})")),
+            "task.json: goal.yaw_deg: outside -180..180");
   EXPECT_EQ(error_of(box_task(kBox, kPush, R"(, "success": {"position_tolerance": 0})")),
             "task.json: success.position_tolerance: 0.000000 m outside (0, 0.5]");
   EXPECT_EQ(error_of(box_task(kBox, kPush, R"(, "success": {"yaw_tolerance_deg": -5})")),
             "task.json: success.yaw_tolerance_deg: -5.000000 outside (0, 180]");
-  const std::string drawer = R"({"name": "d", "kind": "drawer", "position": [0.72, -0.05], "size": [0.12, 0.15, 0.08]})";
+  const std::string drawer =
+      R"({"name": "d", "kind": "drawer", "position": [0.72, -0.05], "size": [0.12, 0.15, 0.08]})";
   EXPECT_EQ(error_of(box_task(drawer, R"({"object": "d", "joint": 0.3})")),
             "task.json: goal.joint: joint goal 0.300000 outside 0..0.250000 m");
   EXPECT_EQ(error_of(box_task(drawer, R"({"object": "d", "joint": 0.1})", R"(, "success": {"joint_tolerance": -1})")),

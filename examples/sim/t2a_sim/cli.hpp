@@ -41,7 +41,7 @@ inline std::unique_ptr<predict::TrackPredictor> choose_plan_source(std::map<std:
     s.kind = diffusion::parse_sampler(a.count("--sampler") ? a["--sampler"] : "ddim");
     s.steps = a.count("--sampling-steps")
                   ? static_cast<int>(parse_int_flag("--sampling-steps", a["--sampling-steps"], 1, 1000))
-                  : (s.kind == diffusion::SamplerKind::DDPM ? 250 : 20);
+                  : (s.kind == diffusion::SamplerKind::kDDPM ? 250 : 20);
     config.predictor = predictor.get();
   } else if (a.count("--expert")) {
     config.plan_source = PlanSource::kExpert;

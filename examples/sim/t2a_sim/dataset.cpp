@@ -69,7 +69,8 @@ DemoEpisode make_demo_episode(std::uint32_t seed, const DemoOptions& options, in
     if (options.demonstrator == Demonstrator::kOraclePlan && options.predicted_fraction > 0.0) {
       std::mt19937 pick(derived_seed(scene_seed, 302, 0));
       if (std::uniform_real_distribution<double>(0.0, 1.0)(pick) < options.predicted_fraction) {
-        const Tracks predicted = options.predict_tracks(obs.rgb, goal_rgb, default_query_grid(obs.rgb.size()), scene_seed);
+        const Tracks predicted =
+            options.predict_tracks(obs.rgb, goal_rgb, default_query_grid(obs.rgb.size()), scene_seed);
         auto p = plan_of(predicted);
         if (p.ok && !p.steps.empty()) {
           plan_tracks = predicted;
@@ -86,9 +87,9 @@ DemoEpisode make_demo_episode(std::uint32_t seed, const DemoOptions& options, in
       const bool exact_scale = options.exact_fraction > 0.0 &&
                                std::uniform_real_distribution<double>(0.0, 1.0)(track_rng) < options.exact_fraction;
       for (int draw = 0; draw < 3; ++draw) {
-        const double scale =
-            exact_scale ? 1.0
-                        : std::uniform_real_distribution<double>(options.track_scale_min, options.track_scale_max)(track_rng);
+        const double scale = exact_scale ? 1.0
+                                         : std::uniform_real_distribution<double>(options.track_scale_min,
+                                                                                  options.track_scale_max)(track_rng);
         const Tracks degraded = detail::degraded_tracks(grid_tracks, scale, options.track_noise, track_rng);
         auto p = plan_of(degraded);
         if (p.ok && !p.steps.empty()) {
@@ -175,8 +176,8 @@ DemoEpisode make_demo_episode(std::uint32_t seed, const DemoOptions& options, in
     ep.meta["demonstrator_steps"] = dense.size();
     ep.meta["track_scale"] = ep.track_scale;
     ep.meta["plan_source"] = ep.plan_source;
-    ep.meta["final_error"] = {{"joint", ep.report.joint_error}, {"position", ep.report.position_error},
-                              {"yaw", ep.report.yaw_error}};
+    ep.meta["final_error"] = {
+        {"joint", ep.report.joint_error}, {"position", ep.report.position_error}, {"yaw", ep.report.yaw_error}};
     if (!plan.message.empty()) ep.meta["plan_message"] = plan.message;
     return ep;
   }

@@ -38,10 +38,10 @@
 
 namespace t2a::sim::dataset {
 
-constexpr int kModelImage = 128;  // the track model's input size
-constexpr int kPoints = 400;      // P
-constexpr int kHorizon = 8;       // H
-constexpr int kDemoSteps = 50;    // T
+constexpr int kModelImage = 128;            // the track model's input size
+constexpr int kPoints = 400;                // P
+constexpr int kHorizon = 8;                 // H
+constexpr int kDemoSteps = 50;              // T
 constexpr double kHeldOutTolerance = 0.10;  // sizes within +-10% of a held-out instance are not sampled
 
 // ---- Seeds -----------------------------------------------------------------------------------------
@@ -97,7 +97,9 @@ inline bool allowed_in_training(const SceneSpec& s) {
 inline nlohmann::json held_out_json() {
   nlohmann::json inst = nlohmann::json::array();
   for (const auto& h : held_out_instances()) {
-    inst.push_back({{"task", h.task}, {"level", "G"}, {"kind", to_string(h.kind)},
+    inst.push_back({{"task", h.task},
+                    {"level", "G"},
+                    {"kind", to_string(h.kind)},
                     {"size", {h.size.x(), h.size.y(), h.size.z()}}});
   }
   return {{"trained_kinds", {"box", "drawer", "door"}},
@@ -184,7 +186,8 @@ inline TaskSpec random_task(std::uint32_t seed) {
   }
   t.scene.objects = {o};
   t.scene.light += Eigen::Vector3d(uniform(rng, -0.25, 0.25), uniform(rng, -0.25, 0.25), uniform(rng, -0.3, 0.3));
-  t.scene.table_color += Eigen::Vector3d(uniform(rng, -0.08, 0.08), uniform(rng, -0.08, 0.08), uniform(rng, -0.08, 0.08));
+  t.scene.table_color +=
+      Eigen::Vector3d(uniform(rng, -0.08, 0.08), uniform(rng, -0.08, 0.08), uniform(rng, -0.08, 0.08));
   for (int i = 0; i < 3; ++i) t.scene.camera.position[i] += uniform(rng, -0.02, 0.02);
   for (int i = 0; i < 3; ++i) t.scene.camera.target[i] += uniform(rng, -0.02, 0.02);
   t.name = std::string(to_string(o.kind)) + "_" + std::to_string(seed);
@@ -210,8 +213,11 @@ inline nlohmann::json task_json(const TaskSpec& t, std::uint32_t seed) {
           {"level", t.level},
           {"seed", seed},
           {"object",
-           {{"size", vec_json(o.size)}, {"color", vec_json(o.color)}, {"color2", vec_json(o.color2)},
-            {"position", vec_json(o.position)}, {"yaw_deg", o.yaw * 180.0 / M_PI}}},
+           {{"size", vec_json(o.size)},
+            {"color", vec_json(o.color)},
+            {"color2", vec_json(o.color2)},
+            {"position", vec_json(o.position)},
+            {"yaw_deg", o.yaw * 180.0 / M_PI}}},
           {"goal", goal},
           {"camera", {{"position", vec_json(t.scene.camera.position)}, {"target", vec_json(t.scene.camera.target)}}},
           {"light", vec_json(t.scene.light)}};
@@ -242,7 +248,9 @@ inline std::vector<Eigen::Vector2i> silhouette_cells(const SimWorld& world, int 
   return cells;
 }
 
-inline io::Image to_model_image(const io::Image& rgb) { return predict::resize_like_pil(rgb, kModelImage, kModelImage); }
+inline io::Image to_model_image(const io::Image& rgb) {
+  return predict::resize_like_pil(rgb, kModelImage, kModelImage);
+}
 
 // Tracks in pixels of a W-wide image to the 128x128 model image.
 inline Tracks to_model_pixels(const Tracks& in) {
@@ -280,7 +288,8 @@ struct SampleQueries {
 // The default grid, when at least kMinGridObjectPoints of it hit the object.
 inline std::optional<SampleQueries> grid_queries(const SimWorld& world, int body) {
   SampleQueries q{default_query_grid({world.image_size(), world.image_size()}), 0};
-  for (int p = 0; p < kPoints; ++p) q.object_points += world.cast(q.points.row(p).transpose().cast<double>()).body == body;
+  for (int p = 0; p < kPoints; ++p)
+    q.object_points += world.cast(q.points.row(p).transpose().cast<double>()).body == body;
   if (q.object_points < kMinGridObjectPoints) return std::nullopt;
   return q;
 }
@@ -364,7 +373,7 @@ using PredictTracksFn =
     std::function<Tracks(const io::Image& start, const io::Image& goal, const Points2f& queries, std::uint32_t seed)>;
 
 struct DemoOptions {
-  int steps = kDemoSteps;            // T
+  int steps = kDemoSteps;  // T
   Demonstrator demonstrator = Demonstrator::kOraclePlan;
   // kOraclePlan: the tracks the policy's plan ā is made from (and the tracks stored with the episode) are the
   // exact ones with every point's displacement scaled by one factor per episode, plus Gaussian noise of
@@ -382,10 +391,10 @@ struct DemoOptions {
   // episode falls back to a degradation. Drawn from a stream of its own: fraction 0 changes nothing.
   PredictTracksFn predict_tracks;
   double predicted_fraction = 0.0;
-  double noise_fraction = 0.3;       // steps whose executed command gets small Gaussian noise
-  double noise_translation = 0.01;   // m, per axis
-  double noise_rotation = 0.05;      // rad, per axis
-  double kick_fraction = 0.05;       // steps with a larger perturbation (not while grasping)
+  double noise_fraction = 0.3;      // steps whose executed command gets small Gaussian noise
+  double noise_translation = 0.01;  // m, per axis
+  double noise_rotation = 0.05;     // rad, per axis
+  double kick_fraction = 0.05;      // steps with a larger perturbation (not while grasping)
   double kick_translation = 0.03;
   double kick_rotation = 0.15;
   double max_step_translation = 0.035;  // m: the expert's label moves at most this far from the measured pose
@@ -403,13 +412,13 @@ inline Demonstrator demonstrator_from_string(const std::string& s) {
 struct DemoEpisode {
   TaskSpec task;
   std::uint32_t seed = 0;
-  io::Image goal;                      // 128x128
-  std::vector<io::Image> images;       // T observations, 128x128
-  Tracks tracks;                       // the 20x20 grid's tracks ā was made from (degraded or exact), 128-px
-  std::vector<policy::PlanStep> plan;  // ā_t, t < T (padded with the last step)
-  std::vector<policy::PlanStep> label; // the clean demonstrator action at each step
-  double track_scale = 1.0;            // the degradation of `tracks` (1 and no noise: the exact tracks)
-  std::string plan_source = "exact";   // where `tracks` come from: exact, degraded or predicted
+  io::Image goal;                       // 128x128
+  std::vector<io::Image> images;        // T observations, 128x128
+  Tracks tracks;                        // the 20x20 grid's tracks ā was made from (degraded or exact), 128-px
+  std::vector<policy::PlanStep> plan;   // ā_t, t < T (padded with the last step)
+  std::vector<policy::PlanStep> label;  // the clean demonstrator action at each step
+  double track_scale = 1.0;             // the degradation of `tracks` (1 and no noise: the exact tracks)
+  std::string plan_source = "exact";    // where `tracks` come from: exact, degraded or predicted
   int length = 0;
   bool success = false;
   SuccessReport report;
@@ -506,10 +515,10 @@ inline void write_track_shard(const std::vector<TrackSample>& samples, const std
     meta.push_back(s.meta);
   }
   io::SafeTensorsWriter w;
-  w.add("initial", io::Dtype::U8, {N, kModelImage, kModelImage, 3}, initial.data(), initial.size());
-  w.add("goal", io::Dtype::U8, {N, kModelImage, kModelImage, 3}, goal.data(), goal.size());
+  w.add("initial", io::Dtype::kU8, {N, kModelImage, kModelImage, 3}, initial.data(), initial.size());
+  w.add("goal", io::Dtype::kU8, {N, kModelImage, kModelImage, 3}, goal.data(), goal.size());
   w.add_f32("tracks", {N, kPoints, kHorizon, 2}, tracks.data());
-  w.add("visible", io::Dtype::U8, {N, kPoints, kHorizon}, visible.data(), visible.size());
+  w.add("visible", io::Dtype::kU8, {N, kPoints, kHorizon}, visible.data(), visible.size());
   w.set_metadata("format", "track2act.dataset.tracks");
   w.set_metadata("version", "1");
   w.set_metadata("samples", meta.dump());
@@ -545,15 +554,15 @@ inline void write_demo_shard(const std::vector<DemoEpisode>& episodes, int T, co
     meta.push_back(e.meta);
   }
   io::SafeTensorsWriter w;
-  w.add("images", io::Dtype::U8, {E, T, kModelImage, kModelImage, 3}, images.data(), images.size());
-  w.add("goal", io::Dtype::U8, {E, kModelImage, kModelImage, 3}, goal.data(), goal.size());
+  w.add("images", io::Dtype::kU8, {E, T, kModelImage, kModelImage, 3}, images.data(), images.size());
+  w.add("goal", io::Dtype::kU8, {E, kModelImage, kModelImage, 3}, goal.data(), goal.size());
   w.add_f32("tracks", {E, kPoints, kHorizon, 2}, tracks.data());
   w.add_f32("plan", {E, T, 10}, plan.data());
   w.add_f32("action", {E, T, 7}, action.data());
   w.add_f32("residual", {E, T, 7}, residual.data());
   w.add_f32("action_token", {E, T, 10}, action_token.data());
-  w.add("length", io::Dtype::I32, {E}, length.data(), length.size() * sizeof(std::int32_t));
-  w.add("success", io::Dtype::U8, {E}, success.data(), success.size());
+  w.add("length", io::Dtype::kI32, {E}, length.data(), length.size() * sizeof(std::int32_t));
+  w.add("success", io::Dtype::kU8, {E}, success.data(), success.size());
   w.set_metadata("format", "track2act.dataset.demos");
   w.set_metadata("version", "1");
   w.set_metadata("samples", meta.dump());
@@ -566,19 +575,19 @@ struct DatasetOptions {
   std::string out_dir;
   int track_samples = 1000;
   int demo_episodes = 50;
-  int samples_per_shard = 256;   // track samples per shard
-  int episodes_per_shard = 16;   // demo episodes per shard (an episode holds T images)
-  int demo_steps = kDemoSteps;   // T
-  double grid_fraction = 0.0;    // fraction of track samples with QueryLayout::kGrid (drawn per sample)
+  int samples_per_shard = 256;  // track samples per shard
+  int episodes_per_shard = 16;  // demo episodes per shard (an episode holds T images)
+  int demo_steps = kDemoSteps;  // T
+  double grid_fraction = 0.0;   // fraction of track samples with QueryLayout::kGrid (drawn per sample)
   Demonstrator demonstrator = Demonstrator::kOraclePlan;
   double demo_track_scale_min = DemoOptions().track_scale_min;  // the demonstrations' degradation (DemoOptions)
   double demo_track_scale_max = DemoOptions().track_scale_max;
   double demo_exact_fraction = DemoOptions().exact_fraction;
   PredictTracksFn demo_predict_tracks;  // DemoOptions::predict_tracks / predicted_fraction
   double demo_predicted_fraction = 0.0;
-  std::string demo_track_model;         // recorded in the manifest: the weights behind demo_predict_tracks
+  std::string demo_track_model;  // recorded in the manifest: the weights behind demo_predict_tracks
   std::uint64_t seed = 0;
-  std::string command;           // recorded in the manifest
+  std::string command;                               // recorded in the manifest
   std::function<void(const std::string&)> progress;  // one line per call; null: silent
 };
 
@@ -619,7 +628,8 @@ inline DatasetSummary write_dataset(const DatasetOptions& o) {
     for (int i = first; i < first + n; ++i) {
       const auto u = static_cast<std::uint64_t>(i);
       const bool grid = static_cast<double>(derived_seed(o.seed, 2, u)) < o.grid_fraction * 4294967296.0;
-      samples.push_back(make_track_sample(derived_seed(o.seed, 0, u), grid ? QueryLayout::kGrid : QueryLayout::kObjectQuarter));
+      samples.push_back(
+          make_track_sample(derived_seed(o.seed, 0, u), grid ? QueryLayout::kGrid : QueryLayout::kObjectQuarter));
       if ((i + 1) % 25 == 0 || i + 1 == o.track_samples) {
         char line[128];
         std::snprintf(line, sizeof line, "tracks %d/%d (%.1f s)", i + 1, o.track_samples, seconds_since(t0));
@@ -646,13 +656,15 @@ inline DatasetSummary write_dataset(const DatasetOptions& o) {
     const int n = std::min(o.episodes_per_shard, o.demo_episodes - first);
     std::vector<DemoEpisode> episodes;
     for (int i = first; i < first + n; ++i) {
-      episodes.push_back(make_demo_episode(derived_seed(o.seed, 1, static_cast<std::uint64_t>(i)), demo_options, &redrawn));
+      episodes.push_back(
+          make_demo_episode(derived_seed(o.seed, 1, static_cast<std::uint64_t>(i)), demo_options, &redrawn));
       summary.demo_successes += episodes.back().success;
       predicted += episodes.back().plan_source == "predicted";
       char line[200];
-      std::snprintf(line, sizeof line, "demos %d/%d (%.1f s), the demonstrator reached the goal in %d%s", i + 1,
-                    o.demo_episodes, seconds_since(t1), summary.demo_successes,
-                    o.demo_predicted_fraction > 0 ? (", plans from predicted tracks: " + std::to_string(predicted)).c_str() : "");
+      std::snprintf(
+          line, sizeof line, "demos %d/%d (%.1f s), the demonstrator reached the goal in %d%s", i + 1, o.demo_episodes,
+          seconds_since(t1), summary.demo_successes,
+          o.demo_predicted_fraction > 0 ? (", plans from predicted tracks: " + std::to_string(predicted)).c_str() : "");
       say(line);
     }
     const std::string name = shard_name("demos", shard);
@@ -684,10 +696,11 @@ inline DatasetSummary write_dataset(const DatasetOptions& o) {
   }
   m["image_size"] = kModelImage;
   m["pixels"] = "tracks in pixels of the 128x128 model image (the 256-px renders scaled by 0.5)";
-  m["demonstrator_success"] = {{"episodes", o.demo_episodes},
-                         {"successes", summary.demo_successes},
-                         {"fraction", o.demo_episodes > 0 ? static_cast<double>(summary.demo_successes) / o.demo_episodes : 0.0},
-                         {"scenes_redrawn_for_failed_plans", redrawn}};
+  m["demonstrator_success"] = {
+      {"episodes", o.demo_episodes},
+      {"successes", summary.demo_successes},
+      {"fraction", o.demo_episodes > 0 ? static_cast<double>(summary.demo_successes) / o.demo_episodes : 0.0},
+      {"scenes_redrawn_for_failed_plans", redrawn}};
   std::ofstream f(o.out_dir + "/manifest.json", std::ios::trunc);
   if (!f) throw IoError(o.out_dir + "/manifest.json: cannot open for writing");
   f << m.dump(2) << "\n";

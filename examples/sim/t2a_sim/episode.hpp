@@ -12,8 +12,8 @@
 
 #include <track2act/io/image.hpp>
 #include <track2act/io/safetensors.hpp>
-#include <track2act/policy/track_planner_options.hpp>
 #include <track2act/policy/residual_policy.hpp>
+#include <track2act/policy/track_planner_options.hpp>
 #include <track2act/predict/query_points.hpp>
 #include <track2act/predict/track_predictor.hpp>
 #include <track2act/robot/executor.hpp>
@@ -46,20 +46,20 @@ struct EpisodeConfig {
   PlanSource plan_source = PlanSource::kOracleTracks;
   predict::TrackPredictor* predictor = nullptr;  // for kTrackModel
   predict::PredictOptions predict_options;
-  policy::ResidualPolicy* policy = nullptr;      // for the residual and actions modes
+  policy::ResidualPolicy* policy = nullptr;  // for the residual and actions modes
   policy::ControlMode mode = policy::ControlMode::kOpenLoop;
   int max_steps = 50;
-  unsigned seed = 0;           // start-state jitter (and the sampler's seed)
+  unsigned seed = 0;             // start-state jitter (and the sampler's seed)
   double position_jitter = 0.0;  // m, uniform on each axis of every object's table position
   double yaw_jitter = 0.0;       // rad
-  int track_horizon = 8;       // H of oracle tracks
+  int track_horizon = 8;         // H of oracle tracks
   // Where tracks are asked for (predicted and oracle alike): empty, the reference's 20x20 grid; set, a quarter of
   // the points where the goal image differs from the first observation (predict::change_focused_queries).
   std::optional<predict::ChangeQueryOptions> change_queries;
   policy::TrackPlannerOptions planner;
   robot::SafetyLimits limits = default_limits();
-  std::string out_dir;         // empty: write nothing
-  bool save_frames = false;    // every step's RGB as PNG under out_dir/frames
+  std::string out_dir;       // empty: write nothing
+  bool save_frames = false;  // every step's RGB as PNG under out_dir/frames
 
   static robot::SafetyLimits default_limits() { return default_sim_limits(); }
 };

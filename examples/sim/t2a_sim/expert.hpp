@@ -15,10 +15,10 @@
 namespace t2a::sim {
 
 struct ExpertOptions {
-  int path_steps = 10;         // waypoints along the object's motion
-  double pre_grasp = 0.08;     // m above the grasp along the approach axis
-  double overshoot = 0.0;      // fraction of the motion added past the goal (e.g. against a door's spring-back)
-  double lift = 0.015;         // m a free object is raised while carried (no table friction to twist it)
+  int path_steps = 10;      // waypoints along the object's motion
+  double pre_grasp = 0.08;  // m above the grasp along the approach axis
+  double overshoot = 0.0;   // fraction of the motion added past the goal (e.g. against a door's spring-back)
+  double lift = 0.015;      // m a free object is raised while carried (no table friction to twist it)
 };
 
 // The pinch point (between the fingertips) in the gripper frame.

@@ -40,9 +40,19 @@ class GlContext {
       throw Error("EGL: no display (install libegl-mesa0 and libgl1-mesa-dri for headless rendering)");
     }
     // The default surface type is "window", which a surfaceless display has none of: ask for pbuffer.
-    const EGLint attributes[] = {EGL_RED_SIZE,        8, EGL_GREEN_SIZE,        8, EGL_BLUE_SIZE,    8,
-                                 EGL_DEPTH_SIZE,      24, EGL_RENDERABLE_TYPE, EGL_OPENGL_BIT, EGL_SURFACE_TYPE,
-                                 EGL_PBUFFER_BIT,     EGL_NONE};
+    const EGLint attributes[] = {EGL_RED_SIZE,
+                                 8,
+                                 EGL_GREEN_SIZE,
+                                 8,
+                                 EGL_BLUE_SIZE,
+                                 8,
+                                 EGL_DEPTH_SIZE,
+                                 24,
+                                 EGL_RENDERABLE_TYPE,
+                                 EGL_OPENGL_BIT,
+                                 EGL_SURFACE_TYPE,
+                                 EGL_PBUFFER_BIT,
+                                 EGL_NONE};
     EGLConfig config;
     EGLint count = 0;
     if (!eglChooseConfig(display_, attributes, &config, 1, &count) || count < 1) {

@@ -43,7 +43,7 @@ struct ObjectSpec {
   // Box: half extents. Cylinder and jug: (radius, unused, half height). Drawer: cabinet half extents.
   // Door: (half width, half thickness, half height).
   Eigen::Vector3d size{0.03, 0.03, 0.03};
-  Eigen::Vector3d color{0.8, 0.2, 0.2};   // checker colours: texture makes point tracks well defined
+  Eigen::Vector3d color{0.8, 0.2, 0.2};  // checker colours: texture makes point tracks well defined
   Eigen::Vector3d color2{0.95, 0.9, 0.3};
 };
 
@@ -125,7 +125,8 @@ inline bool on_table(const Eigen::Vector2d& p) {
 
 inline std::string table_text() {
   std::ostringstream s;
-  s << "the table is x " << kTableMinX << ".." << kTableMaxX << " m, y " << -kTableHalfWidth << ".." << kTableHalfWidth << " m";
+  s << "the table is x " << kTableMinX << ".." << kTableMaxX << " m, y " << -kTableHalfWidth << ".." << kTableHalfWidth
+    << " m";
   return s.str();
 }
 
@@ -139,7 +140,8 @@ inline void validate_scene(const SceneSpec& s, const std::string& where) {
     throw FormatError(where + "." + field + ": " + what);
   };
   const CameraSpec& c = s.camera;
-  if (!(c.fovy_deg >= 10.0 && c.fovy_deg <= 120.0)) fail("camera.fovy_deg", std::to_string(c.fovy_deg) + " outside 10..120");
+  if (!(c.fovy_deg >= 10.0 && c.fovy_deg <= 120.0))
+    fail("camera.fovy_deg", std::to_string(c.fovy_deg) + " outside 10..120");
   if ((c.position.array().abs() > 3.0).any()) fail("camera.position", "outside the room (|x|, |y|, |z| <= 3 m)");
   if ((c.target - c.position).norm() < 0.05) fail("camera.target", "less than 5 cm from the camera's position");
   if (s.objects.empty()) fail("objects", "the scene holds no object");
@@ -148,16 +150,18 @@ inline void validate_scene(const SceneSpec& s, const std::string& where) {
     const ObjectSpec& o = s.objects[i];
     const std::string field = "objects[" + std::to_string(i) + "]";
     if (!detail::on_table(o.position)) {
-      fail(field + ".position", "the " + std::string(to_string(o.kind)) + " '" + o.name + "' at " + detail::xy_text(o.position) +
-                                    " m is not on the table (" + detail::table_text() + ")");
+      fail(field + ".position", "the " + std::string(to_string(o.kind)) + " '" + o.name + "' at " +
+                                    detail::xy_text(o.position) + " m is not on the table (" + detail::table_text() +
+                                    ")");
     }
     if (!camera_sees(c, object_centre(o))) {
-      fail(field + ".position", "the " + std::string(to_string(o.kind)) + " '" + o.name + "' at " + detail::xy_text(o.position) +
-                                    " m is outside the camera's view");
+      fail(field + ".position", "the " + std::string(to_string(o.kind)) + " '" + o.name + "' at " +
+                                    detail::xy_text(o.position) + " m is outside the camera's view");
     }
     if (!(std::abs(o.yaw) <= 2 * M_PI)) fail(field + ".yaw_deg", "outside -360..360");
   }
-  if (!robot_workspace().contains(s.gripper_start)) fail("gripper_start", "outside the robot's workspace (x 0.05..1.2, y -0.6..0.6, z 0..0.8 m)");
+  if (!robot_workspace().contains(s.gripper_start))
+    fail("gripper_start", "outside the robot's workspace (x 0.05..1.2, y -0.6..0.6, z 0..0.8 m)");
 }
 
 // ---- JSON -----------------------------------------------------------------------------------------
@@ -183,12 +187,18 @@ inline ObjectSpec object_from_json(const io::JsonField& j) {
     }
   }
   const std::string kind = j["kind"].string();
-  if (kind == "box") o.kind = ObjectKind::kBox;
-  else if (kind == "cylinder") o.kind = ObjectKind::kCylinder;
-  else if (kind == "jug") o.kind = ObjectKind::kJug;
-  else if (kind == "drawer") o.kind = ObjectKind::kDrawer;
-  else if (kind == "door") o.kind = ObjectKind::kDoor;
-  else j["kind"].fail("unknown object kind '" + kind + "' (box, cylinder, jug, drawer, door)");
+  if (kind == "box")
+    o.kind = ObjectKind::kBox;
+  else if (kind == "cylinder")
+    o.kind = ObjectKind::kCylinder;
+  else if (kind == "jug")
+    o.kind = ObjectKind::kJug;
+  else if (kind == "drawer")
+    o.kind = ObjectKind::kDrawer;
+  else if (kind == "door")
+    o.kind = ObjectKind::kDoor;
+  else
+    j["kind"].fail("unknown object kind '" + kind + "' (box, cylinder, jug, drawer, door)");
   o.position = detail::json_vector(j["position"], 2);
   o.yaw = j.number_or("yaw_deg", 0.0) * M_PI / 180.0;
   o.size = detail::json_vector(j["size"], 3);
@@ -242,7 +252,8 @@ inline std::string material(const ObjectSpec& o) {
   std::ostringstream s;
   s << "    <texture name=\"" << o.name << "_tex\" type=\"2d\" builtin=\"checker\" width=\"64\" height=\"64\" rgb1=\""
     << vec(o.color) << "\" rgb2=\"" << vec(o.color2) << "\" mark=\"random\" random=\"0.05\" markrgb=\"1 1 1\"/>\n"
-    << "    <material name=\"" << o.name << "_mat\" texture=\"" << o.name << "_tex\" texrepeat=\"30 30\" texuniform=\"true\"/>\n";
+    << "    <material name=\"" << o.name << "_mat\" texture=\"" << o.name
+    << "_tex\" texrepeat=\"30 30\" texuniform=\"true\"/>\n";
   return s.str();
 }
 
@@ -258,8 +269,8 @@ inline std::string free_object(const ObjectSpec& o) {
   std::ostringstream s;
   s.precision(9);
   const double half_height = o.kind == ObjectKind::kBox ? o.size.z() : o.size.z();
-  s << "    <body name=\"" << o.name << "\" pos=\"" << o.position.x() << " " << o.position.y() << " " << half_height + 0.001
-    << "\" euler=\"0 0 " << o.yaw << "\">\n"
+  s << "    <body name=\"" << o.name << "\" pos=\"" << o.position.x() << " " << o.position.y() << " "
+    << half_height + 0.001 << "\" euler=\"0 0 " << o.yaw << "\">\n"
     << "      <freejoint name=\"" << o.name << "_free\"/>\n";
   const std::string common = std::string(kFree) + " material=\"" + o.name + "_mat\" friction=\"1.2 0.01 0.001\"";
   if (o.kind == ObjectKind::kBox) {
@@ -288,24 +299,35 @@ inline std::string drawer(const ObjectSpec& o) {
   s << "    <body name=\"" << o.name << "_cabinet\" pos=\"" << o.position.x() << " " << o.position.y() << " " << hz
     << "\" euler=\"0 0 " << o.yaw << "\">\n";
   const std::string frame = std::string(kFrame) + " material=\"" + o.name + "_mat\"";
-  s << "      <geom type=\"box\" pos=\"0 0 " << hz - w << "\" size=\"" << hx << " " << hy << " " << w << "\" " << frame << "/>\n"
-    << "      <geom type=\"box\" pos=\"0 0 " << -hz + w << "\" size=\"" << hx << " " << hy << " " << w << "\" " << frame << "/>\n"
-    << "      <geom type=\"box\" pos=\"0 " << hy - w << " 0\" size=\"" << hx << " " << w << " " << hz << "\" " << frame << "/>\n"
-    << "      <geom type=\"box\" pos=\"0 " << -hy + w << " 0\" size=\"" << hx << " " << w << " " << hz << "\" " << frame << "/>\n"
-    << "      <geom type=\"box\" pos=\"" << hx - w << " 0 0\" size=\"" << w << " " << hy << " " << hz << "\" " << frame << "/>\n";
+  s << "      <geom type=\"box\" pos=\"0 0 " << hz - w << "\" size=\"" << hx << " " << hy << " " << w << "\" " << frame
+    << "/>\n"
+    << "      <geom type=\"box\" pos=\"0 0 " << -hz + w << "\" size=\"" << hx << " " << hy << " " << w << "\" " << frame
+    << "/>\n"
+    << "      <geom type=\"box\" pos=\"0 " << hy - w << " 0\" size=\"" << hx << " " << w << " " << hz << "\" " << frame
+    << "/>\n"
+    << "      <geom type=\"box\" pos=\"0 " << -hy + w << " 0\" size=\"" << hx << " " << w << " " << hz << "\" " << frame
+    << "/>\n"
+    << "      <geom type=\"box\" pos=\"" << hx - w << " 0 0\" size=\"" << w << " " << hy << " " << hz << "\" " << frame
+    << "/>\n";
   const double dx = hx - 2 * w, dy = hy - 2.5 * w, dz = hz - 2.5 * w;
   const std::string moving = std::string(kMoving) + " material=\"" + o.name + "_mat\"";
   s << "      <body name=\"" << o.name << "\" pos=\"0 0 0\">\n"
     << "        <joint name=\"" << o.name << "_slide\" type=\"slide\" axis=\"-1 0 0\" range=\"0 " << kDrawerTravel
     << "\" limited=\"true\" damping=\"8\" frictionloss=\"0.2\"/>\n"
-    << "        <geom type=\"box\" pos=\"" << -hx + w << " 0 0\" size=\"" << w << " " << dy << " " << dz << "\" mass=\"0.3\" " << moving << "/>\n"
-    << "        <geom type=\"box\" pos=\"0 0 " << -dz + w << "\" size=\"" << dx << " " << dy << " " << w << "\" mass=\"0.2\" " << moving << "/>\n"
-    << "        <geom type=\"box\" pos=\"0 " << dy - w << " 0\" size=\"" << dx << " " << w << " " << 0.6 * dz << "\" mass=\"0.1\" " << moving << "/>\n"
-    << "        <geom type=\"box\" pos=\"0 " << -dy + w << " 0\" size=\"" << dx << " " << w << " " << 0.6 * dz << "\" mass=\"0.1\" " << moving << "/>\n"
+    << "        <geom type=\"box\" pos=\"" << -hx + w << " 0 0\" size=\"" << w << " " << dy << " " << dz
+    << "\" mass=\"0.3\" " << moving << "/>\n"
+    << "        <geom type=\"box\" pos=\"0 0 " << -dz + w << "\" size=\"" << dx << " " << dy << " " << w
+    << "\" mass=\"0.2\" " << moving << "/>\n"
+    << "        <geom type=\"box\" pos=\"0 " << dy - w << " 0\" size=\"" << dx << " " << w << " " << 0.6 * dz
+    << "\" mass=\"0.1\" " << moving << "/>\n"
+    << "        <geom type=\"box\" pos=\"0 " << -dy + w << " 0\" size=\"" << dx << " " << w << " " << 0.6 * dz
+    << "\" mass=\"0.1\" " << moving << "/>\n"
     << "        <geom type=\"capsule\" fromto=\"" << -hx - 0.03 << " " << -0.4 * dy << " 0 " << -hx - 0.03 << " "
     << 0.4 * dy << " 0\" size=\"0.008\" mass=\"0.05\" rgba=\"0.2 0.2 0.2 1\" " << kMoving << "/>\n"
-    << "        <geom type=\"box\" pos=\"" << -hx - 0.015 << " " << -0.4 * dy << " 0\" size=\"0.015 0.006 0.006\" rgba=\"0.2 0.2 0.2 1\" " << kMoving << "/>\n"
-    << "        <geom type=\"box\" pos=\"" << -hx - 0.015 << " " << 0.4 * dy << " 0\" size=\"0.015 0.006 0.006\" rgba=\"0.2 0.2 0.2 1\" " << kMoving << "/>\n"
+    << "        <geom type=\"box\" pos=\"" << -hx - 0.015 << " " << -0.4 * dy
+    << " 0\" size=\"0.015 0.006 0.006\" rgba=\"0.2 0.2 0.2 1\" " << kMoving << "/>\n"
+    << "        <geom type=\"box\" pos=\"" << -hx - 0.015 << " " << 0.4 * dy
+    << " 0\" size=\"0.015 0.006 0.006\" rgba=\"0.2 0.2 0.2 1\" " << kMoving << "/>\n"
     << "        <site name=\"" << o.name << "_handle\" pos=\"" << -hx - 0.03 << " 0 0\" size=\"0.005\"/>\n"
     << "      </body>\n"
     << "    </body>\n";
@@ -326,12 +348,13 @@ inline std::string door(const ObjectSpec& o) {
     << "      <body name=\"" << o.name << "\" pos=\"0 " << hw << " 0\">\n"
     << "        <joint name=\"" << o.name << "_hinge\" type=\"hinge\" axis=\"0 0 -1\" range=\"0 " << kDoorMaxAngle
     << "\" limited=\"true\" damping=\"0.8\" frictionloss=\"0.05\"/>\n"
-    << "        <geom type=\"box\" pos=\"" << -ht - 0.002 << " " << -hw << " 0\" size=\"" << ht << " " << hw - 0.004 << " "
-    << hh - 0.004 << "\" mass=\"0.5\" material=\"" << o.name << "_mat\" " << kMoving << "/>\n"
+    << "        <geom type=\"box\" pos=\"" << -ht - 0.002 << " " << -hw << " 0\" size=\"" << ht << " " << hw - 0.004
+    << " " << hh - 0.004 << "\" mass=\"0.5\" material=\"" << o.name << "_mat\" " << kMoving << "/>\n"
     << "        <geom type=\"capsule\" fromto=\"" << -2 * ht - 0.03 << " " << -1.75 * hw << " " << -0.12 * hh << " "
-    << -2 * ht - 0.03 << " " << -1.75 * hw << " " << 0.12 * hh << "\" size=\"0.008\" rgba=\"0.2 0.2 0.2 1\" "
-    << kMoving << "/>\n"
-    << "        <geom type=\"box\" pos=\"" << -2 * ht - 0.015 << " " << -1.75 * hw << " 0\" size=\"0.015 0.006 0.006\" rgba=\"0.2 0.2 0.2 1\" " << kMoving << "/>\n"
+    << -2 * ht - 0.03 << " " << -1.75 * hw << " " << 0.12 * hh << "\" size=\"0.008\" rgba=\"0.2 0.2 0.2 1\" " << kMoving
+    << "/>\n"
+    << "        <geom type=\"box\" pos=\"" << -2 * ht - 0.015 << " " << -1.75 * hw
+    << " 0\" size=\"0.015 0.006 0.006\" rgba=\"0.2 0.2 0.2 1\" " << kMoving << "/>\n"
     << "        <site name=\"" << o.name << "_handle\" pos=\"" << -2 * ht - 0.03 << " " << -1.75 * hw
     << " 0\" size=\"0.005\"/>\n"
     << "      </body>\n"
@@ -364,43 +387,60 @@ inline std::string to_mjcf(const SceneSpec& scene) {
     << detail::vec(scene.table_color) << "\" rgb2=\"" << detail::vec(scene.table_color * 0.8)
     << "\" mark=\"random\" random=\"0.03\" markrgb=\"0.9 0.9 0.9\"/>\n"
     << "    <material name=\"table_mat\" texture=\"table_tex\" texrepeat=\"6 6\" texuniform=\"true\"/>\n"
-    << "    <texture name=\"wall_tex\" type=\"2d\" builtin=\"gradient\" width=\"64\" height=\"64\" rgb1=\"0.75 0.78 0.8\" rgb2=\"0.55 0.6 0.65\"/>\n"
+    << "    <texture name=\"wall_tex\" type=\"2d\" builtin=\"gradient\" width=\"64\" height=\"64\" rgb1=\"0.75 0.78 "
+       "0.8\" rgb2=\"0.55 0.6 0.65\"/>\n"
     << "    <material name=\"wall_mat\" texture=\"wall_tex\"/>\n";
   for (const auto& o : scene.objects) s << detail::material(o);
   s << "  </asset>\n"
     << "  <worldbody>\n"
-    << "    <light pos=\"" << detail::vec(scene.light) << "\" dir=\"0.2 0.1 -1\" diffuse=\"0.8 0.8 0.8\" castshadow=\"true\"/>\n"
+    << "    <light pos=\"" << detail::vec(scene.light)
+    << "\" dir=\"0.2 0.1 -1\" diffuse=\"0.8 0.8 0.8\" castshadow=\"true\"/>\n"
     << "    <light pos=\"0.6 0.4 1.2\" dir=\"0 -0.3 -1\" diffuse=\"0.3 0.3 0.3\" castshadow=\"false\"/>\n"
-    << "    <geom name=\"floor\" type=\"plane\" pos=\"0 0 -0.75\" size=\"3 3 0.1\" rgba=\"0.4 0.4 0.42 1\" " << detail::kStatic << "/>\n"
-    << "    <geom name=\"table\" type=\"box\" pos=\"0.6 0 -0.025\" size=\"0.4 0.6 0.025\" material=\"table_mat\" " << detail::kStatic << "/>\n"
-    << "    <geom name=\"wall_back\" type=\"box\" pos=\"1.3 0 0.5\" size=\"0.02 1.5 1.25\" material=\"wall_mat\" " << detail::kStatic << "/>\n"
-    << "    <geom name=\"wall_left\" type=\"box\" pos=\"0.5 1.0 0.5\" size=\"1.0 0.02 1.25\" material=\"wall_mat\" " << detail::kStatic << "/>\n"
+    << "    <geom name=\"floor\" type=\"plane\" pos=\"0 0 -0.75\" size=\"3 3 0.1\" rgba=\"0.4 0.4 0.42 1\" "
+    << detail::kStatic << "/>\n"
+    << "    <geom name=\"table\" type=\"box\" pos=\"0.6 0 -0.025\" size=\"0.4 0.6 0.025\" material=\"table_mat\" "
+    << detail::kStatic << "/>\n"
+    << "    <geom name=\"wall_back\" type=\"box\" pos=\"1.3 0 0.5\" size=\"0.02 1.5 1.25\" material=\"wall_mat\" "
+    << detail::kStatic << "/>\n"
+    << "    <geom name=\"wall_left\" type=\"box\" pos=\"0.5 1.0 0.5\" size=\"1.0 0.02 1.25\" material=\"wall_mat\" "
+    << detail::kStatic << "/>\n"
     << "    <camera name=\"rgbd\" pos=\"" << detail::vec(scene.camera.position) << "\" xyaxes=\""
     << detail::camera_xyaxes(scene.camera) << "\" fovy=\"" << scene.camera.fovy_deg << "\"/>\n";
   for (const auto& o : scene.objects) {
-    if (o.kind == ObjectKind::kDrawer) s << detail::drawer(o);
-    else if (o.kind == ObjectKind::kDoor) s << detail::door(o);
-    else s << detail::free_object(o);
+    if (o.kind == ObjectKind::kDrawer)
+      s << detail::drawer(o);
+    else if (o.kind == ObjectKind::kDoor)
+      s << detail::door(o);
+    else
+      s << detail::free_object(o);
   }
   // The gripper: a mocap body (z = approach axis, pointing down at the start) with two slide fingers.
   const double ft = kFingerTravel;
-  s << "    <body name=\"gripper\" mocap=\"true\" pos=\"" << detail::vec(scene.gripper_start) << "\" quat=\"0 1 0 0\">\n"
-    << "      <geom name=\"palm\" type=\"box\" size=\"0.012 0.055 0.02\" rgba=\"0.25 0.25 0.28 1\" " << detail::kGripper << "/>\n"
-    << "      <geom name=\"wrist\" type=\"cylinder\" pos=\"0 0 -0.06\" size=\"0.02 0.04\" rgba=\"0.35 0.35 0.38 1\" contype=\"0\" conaffinity=\"0\"/>\n"
+  s << "    <body name=\"gripper\" mocap=\"true\" pos=\"" << detail::vec(scene.gripper_start)
+    << "\" quat=\"0 1 0 0\">\n"
+    << "      <geom name=\"palm\" type=\"box\" size=\"0.012 0.055 0.02\" rgba=\"0.25 0.25 0.28 1\" " << detail::kGripper
+    << "/>\n"
+    << "      <geom name=\"wrist\" type=\"cylinder\" pos=\"0 0 -0.06\" size=\"0.02 0.04\" rgba=\"0.35 0.35 0.38 1\" "
+       "contype=\"0\" conaffinity=\"0\"/>\n"
     << "      <site name=\"pinch\" pos=\"0 0 0.06\" size=\"0.005\"/>\n"
     << "      <body name=\"finger_left\" pos=\"0 0.045 0.05\">\n"
     << "        <joint name=\"finger_left\" type=\"slide\" axis=\"0 -1 0\" range=\"0 " << ft << "\" damping=\"5\"/>\n"
-    << "        <geom type=\"box\" size=\"0.01 0.005 0.03\" mass=\"0.05\" rgba=\"0.15 0.15 0.15 1\" friction=\"1.5 0.02 0.001\" " << detail::kGripper << "/>\n"
+    << "        <geom type=\"box\" size=\"0.01 0.005 0.03\" mass=\"0.05\" rgba=\"0.15 0.15 0.15 1\" friction=\"1.5 "
+       "0.02 0.001\" "
+    << detail::kGripper << "/>\n"
     << "      </body>\n"
     << "      <body name=\"finger_right\" pos=\"0 -0.045 0.05\">\n"
     << "        <joint name=\"finger_right\" type=\"slide\" axis=\"0 1 0\" range=\"0 " << ft << "\" damping=\"5\"/>\n"
-    << "        <geom type=\"box\" size=\"0.01 0.005 0.03\" mass=\"0.05\" rgba=\"0.15 0.15 0.15 1\" friction=\"1.5 0.02 0.001\" " << detail::kGripper << "/>\n"
+    << "        <geom type=\"box\" size=\"0.01 0.005 0.03\" mass=\"0.05\" rgba=\"0.15 0.15 0.15 1\" friction=\"1.5 "
+       "0.02 0.001\" "
+    << detail::kGripper << "/>\n"
     << "      </body>\n"
     << "    </body>\n"
     << "  </worldbody>\n"
     << "  <equality>\n";
   for (const auto& o : scene.objects) {
-    s << "    <weld name=\"grasp_" << o.name << "\" body1=\"gripper\" body2=\"" << o.name << "\" active=\"false\" solref=\"0.01 1\"/>\n";
+    s << "    <weld name=\"grasp_" << o.name << "\" body1=\"gripper\" body2=\"" << o.name
+      << "\" active=\"false\" solref=\"0.01 1\"/>\n";
   }
   s << "  </equality>\n"
     << "  <actuator>\n"

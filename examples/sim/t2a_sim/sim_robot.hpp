@@ -2,8 +2,8 @@
 // gripper: each command moves it on a straight line (and a slerp) from where it is to the target,
 // arriving after the command's duration or later when the speed limits demand it, while physics
 // steps at the model's 2 ms. Grasping switches on a weld constraint between gripper and object when
-// the gripper closes with the pinch point within reach of the object's surface or its handle site (so a drawer still slides and a door
-// still swings only along their joints: the weld pulls, the joints constrain), and off when it opens.
+// the gripper closes with the pinch point within reach of the object's surface or its handle site (so a drawer still
+// slides and a door still swings only along their joints: the weld pulls, the joints constrain), and off when it opens.
 #pragma once
 
 #include "sim_world.hpp"
@@ -72,8 +72,8 @@ class SimRobot final : public robot::RobotInterface {
   robot::WaitResult wait(robot::CommandId id, double timeout_s) override {
     const double end = world_.time() + timeout_s;
     while (world_.time() < end - 1e-9) {
-      if (!motion_ || motion_->id != id) return id <= last_id_ && !stopped_id(id) ? robot::WaitResult::kDone
-                                                                                : robot::WaitResult::kStopped;
+      if (!motion_ || motion_->id != id)
+        return id <= last_id_ && !stopped_id(id) ? robot::WaitResult::kDone : robot::WaitResult::kStopped;
       step();
     }
     return motion_ && motion_->id == id ? robot::WaitResult::kTimeout : robot::WaitResult::kDone;

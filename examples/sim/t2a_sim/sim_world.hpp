@@ -34,8 +34,8 @@ struct SimState {
 };
 
 struct RgbdFrame {
-  io::Image rgb;                   // 8-bit RGB, row 0 at the top
-  io::BasicImage<float> depth;     // metres along the optical axis; 0 where nothing was hit
+  io::Image rgb;                // 8-bit RGB, row 0 at the top
+  io::BasicImage<float> depth;  // metres along the optical axis; 0 where nothing was hit
 };
 
 class SimWorld {
@@ -122,7 +122,9 @@ class SimWorld {
     const int s = id(mjOBJ_SITE, name);
     return Eigen::Vector3d(data_->site_xpos[3 * s], data_->site_xpos[3 * s + 1], data_->site_xpos[3 * s + 2]);
   }
-  double joint_value(const std::string& joint) const { return data_->qpos[model_->jnt_qposadr[id(mjOBJ_JOINT, joint)]]; }
+  double joint_value(const std::string& joint) const {
+    return data_->qpos[model_->jnt_qposadr[id(mjOBJ_JOINT, joint)]];
+  }
   void set_joint_value(const std::string& joint, double value) {
     data_->qpos[model_->jnt_qposadr[id(mjOBJ_JOINT, joint)]] = value;
     mj_forward(model_, data_);
@@ -190,7 +192,8 @@ class SimWorld {
   Hit cast(const Eigen::Vector2d& pixel) const {
     const Pose cam = camera_to_base();
     const auto K = intrinsics();
-    const Eigen::Vector3d dir = cam.linear() * Eigen::Vector3d((pixel.x() - K.cx) / K.fx, (pixel.y() - K.cy) / K.fy, 1.0);
+    const Eigen::Vector3d dir =
+        cam.linear() * Eigen::Vector3d((pixel.x() - K.cx) / K.fx, (pixel.y() - K.cy) / K.fy, 1.0);
     const Eigen::Vector3d unit = dir.normalized();
     int geom = -1;
     const double dist = mj_ray(model_, data_, cam.translation().data(), unit.data(), nullptr, 1, -1, &geom);

@@ -62,12 +62,14 @@ inline void validate_task(const TaskSpec& t, const std::string& source) {
                              (o->kind == ObjectKind::kDrawer ? " m" : " rad"));
     }
     if (!(t.success.joint_tolerance > 0.0 && t.success.joint_tolerance <= limit)) {
-      fail("success.joint_tolerance", std::to_string(t.success.joint_tolerance) + " outside (0, " + std::to_string(limit) + "]");
+      fail("success.joint_tolerance",
+           std::to_string(t.success.joint_tolerance) + " outside (0, " + std::to_string(limit) + "]");
     }
     return;
   }
   const Eigen::Vector3d& d = t.goal.translation;
-  if (!(std::abs(d.z()) <= 0.3)) fail("goal.translation", "lifts the object " + std::to_string(d.z()) + " m (at most 0.3 m)");
+  if (!(std::abs(d.z()) <= 0.3))
+    fail("goal.translation", "lifts the object " + std::to_string(d.z()) + " m (at most 0.3 m)");
   const Eigen::Vector2d to = o->position + d.head<2>();
   const Eigen::Vector3d to_centre(to.x(), to.y(), o->size.z() + d.z());
   if (!detail::on_table(to)) {

@@ -21,8 +21,8 @@ constexpr float kMovingPx = 2.0f;  // 128-px pixels
 
 struct TrackEvalSample {
   io::Image start_rgb, goal_rgb;
-  Points2f query;        // the default grid in the camera image's pixels (what run_episode queries)
-  Tracks ground_truth;   // 128x128 pixels
+  Points2f query;       // the default grid in the camera image's pixels (what run_episode queries)
+  Tracks ground_truth;  // 128x128 pixels
 };
 
 // The start and goal images and exact tracks of one evaluation episode (as run_episode sets it up).

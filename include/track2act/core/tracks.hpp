@@ -83,9 +83,8 @@ class Tracks {
  private:
   size_t flat(int p, int t) const {
     if (p < 0 || p >= num_points_ || t < 0 || t >= horizon_) {
-      throw InvalidArgument("Tracks: index (point " + std::to_string(p) + ", step " + std::to_string(t) +
-                            ") outside " + std::to_string(num_points_) + " points x " + std::to_string(horizon_) +
-                            " steps");
+      throw InvalidArgument("Tracks: index (point " + std::to_string(p) + ", step " + std::to_string(t) + ") outside " +
+                            std::to_string(num_points_) + " points x " + std::to_string(horizon_) + " steps");
     }
     return static_cast<size_t>(p) * static_cast<size_t>(horizon_) + static_cast<size_t>(t);
   }

@@ -32,39 +32,37 @@
 
 namespace t2a::diffusion {
 
-enum class SamplerKind { DDPM, DDIM, DPMSolverPP2M };
-enum class VarianceType { LearnedRange, FixedSmall, FixedLarge };
+enum class SamplerKind { kDDPM, kDDIM, kDPMSolverPP2M };
+enum class VarianceType { kLearnedRange, kFixedSmall, kFixedLarge };
 
 inline const char* sampler_name(SamplerKind k) {
   switch (k) {
-    case SamplerKind::DDPM: return "ddpm";
-    case SamplerKind::DDIM: return "ddim";
-    case SamplerKind::DPMSolverPP2M: return "dpmpp";
+    case SamplerKind::kDDPM: return "ddpm";
+    case SamplerKind::kDDIM: return "ddim";
+    case SamplerKind::kDPMSolverPP2M: return "dpmpp";
   }
   return "?";
 }
 
 inline SamplerKind parse_sampler(const std::string& s) {
-  if (s == "ddpm") return SamplerKind::DDPM;
-  if (s == "ddim") return SamplerKind::DDIM;
-  if (s == "dpmpp" || s == "dpm++" || s == "dpmpp2m") return SamplerKind::DPMSolverPP2M;
+  if (s == "ddpm") return SamplerKind::kDDPM;
+  if (s == "ddim") return SamplerKind::kDDIM;
+  if (s == "dpmpp" || s == "dpm++" || s == "dpmpp2m") return SamplerKind::kDPMSolverPP2M;
   throw InvalidArgument("unknown sampler '" + s + "' (expected ddpm, ddim or dpmpp)");
 }
 
 struct SamplerOptions {
-  SamplerKind kind = SamplerKind::DDPM;
-  int steps = 250;                 // respaced steps, used when `spacing` is empty (spacing = "<steps>")
-  std::string spacing;             // IDDPM spacing string ("250", "10,20,30", "ddim50"); overrides steps
-  VarianceType variance = VarianceType::LearnedRange;  // DDPM only
+  SamplerKind kind = SamplerKind::kDDPM;
+  int steps = 250;      // respaced steps, used when `spacing` is empty (spacing = "<steps>")
+  std::string spacing;  // IDDPM spacing string ("250", "10,20,30", "ddim50"); overrides steps
+  VarianceType variance = VarianceType::kLearnedRange;  // DDPM only
   bool clip_x0 = false;
-  double eta = 0.0;                // DDIM only
+  double eta = 0.0;  // DDIM only
   int train_steps = 1000;
-  BetaSchedule beta_schedule = BetaSchedule::Linear;
+  BetaSchedule beta_schedule = BetaSchedule::kLinear;
 
   std::string effective_spacing() const { return spacing.empty() ? std::to_string(steps) : spacing; }
-  Schedule schedule() const {
-    return Schedule::respaced(make_betas(beta_schedule, train_steps), effective_spacing());
-  }
+  Schedule schedule() const { return Schedule::respaced(make_betas(beta_schedule, train_steps), effective_spacing()); }
 };
 
 // model(t, S, P, x (S, C, P), out (S, OC, P)): the network at original timestep t for S samples at once.
@@ -119,7 +117,8 @@ inline NoiseFn tensor_noise(NoiseTensors tensors, int channels, int points) {
       src = &shared->steps[s][static_cast<std::size_t>(index)];
     }
     if (!src) {
-      throw NotFoundError("noise: no " + (index < 0 ? std::string("initial tensor") : "tensor for step " + std::to_string(index)) +
+      throw NotFoundError("noise: no " +
+                          (index < 0 ? std::string("initial tensor") : "tensor for step " + std::to_string(index)) +
                           " of sample " + std::to_string(sample));
     }
     if (src->size() != n) {
@@ -134,9 +133,9 @@ inline NoiseFn tensor_noise(NoiseTensors tensors, int channels, int points) {
 // ---- the samplers ---------------------------------------------------------------------------------------------
 
 struct SampleProblem {
-  int channels = 16;     // C = 2H
-  int out_channels = 32; // the model's output channels (2C with learned variance)
-  MatrixRowF points;     // (2, P): normalised x (row 0) and y (row 1) of the query points
+  int channels = 16;      // C = 2H
+  int out_channels = 32;  // the model's output channels (2C with learned variance)
+  MatrixRowF points;      // (2, P): normalised x (row 0) and y (row 1) of the query points
   int samples = 1;
 };
 
@@ -151,11 +150,11 @@ inline std::vector<MatrixRowF> sample(const ModelFn& model, const SampleProblem&
                           std::to_string(P) + "), samples = " + std::to_string(S));
   }
   if (OC != C && OC != 2 * C) {
-    throw ShapeError("diffusion::sample: the model gives " + std::to_string(OC) + " channels, expected C or 2C (C = " +
-                     std::to_string(C) + ")");
+    throw ShapeError("diffusion::sample: the model gives " + std::to_string(OC) +
+                     " channels, expected C or 2C (C = " + std::to_string(C) + ")");
   }
   const bool learned = OC == 2 * C;
-  if (options.kind == SamplerKind::DDPM && options.variance == VarianceType::LearnedRange && !learned) {
+  if (options.kind == SamplerKind::kDDPM && options.variance == VarianceType::kLearnedRange && !learned) {
     throw InvalidArgument("diffusion::sample: learned-range variance needs a model with learn_sigma (2C outputs)");
   }
   if (!(options.eta >= 0.0)) throw InvalidArgument("diffusion::sample: eta must be >= 0");
@@ -178,7 +177,7 @@ inline std::vector<MatrixRowF> sample(const ModelFn& model, const SampleProblem&
   };
   for (int s = 0; s < S; ++s) noise(s, -1, x.data() + static_cast<std::size_t>(s) * cp);
   condition();
-  if (options.kind == SamplerKind::DPMSolverPP2M) prev_x0.assign(Ss * cp, 0.0f);
+  if (options.kind == SamplerKind::kDPMSolverPP2M) prev_x0.assign(Ss * cp, 0.0f);
   double prev_h = 0.0;
   bool have_prev = false;
 
@@ -191,7 +190,7 @@ inline std::vector<MatrixRowF> sample(const ModelFn& model, const SampleProblem&
     const double ab = sch.alphas_cumprod[iu], abp = sch.alphas_cumprod_prev[iu];
     // DPM-Solver++ step coefficients (shared by all samples).
     double h = 0.0, cx = 0.0, cd = 0.0, r = 0.0;
-    if (options.kind == SamplerKind::DPMSolverPP2M && i != 0) {
+    if (options.kind == SamplerKind::kDPMSolverPP2M && i != 0) {
       const double lam_s = 0.5 * std::log(ab / (1 - ab)), lam_t = 0.5 * std::log(abp / (1 - abp));
       h = lam_t - lam_s;
       cx = std::sqrt(1 - abp) / std::sqrt(1 - ab);
@@ -205,14 +204,14 @@ inline std::vector<MatrixRowF> sample(const ModelFn& model, const SampleProblem&
       noise(s, k, z.data());
       for (std::size_t j = 0; j < 2 * Ps; ++j) z[j] = 0.0f;
       switch (options.kind) {
-        case SamplerKind::DDPM: {
+        case SamplerKind::kDDPM: {
           const float c1 = static_cast<float>(sch.posterior_mean_coef1[iu]);
           const float c2 = static_cast<float>(sch.posterior_mean_coef2[iu]);
           const float max_log = static_cast<float>(sch.log_betas[iu]);
           const float min_log = static_cast<float>(sch.posterior_log_variance_clipped[iu]);
-          const float fixed_log = static_cast<float>(options.variance == VarianceType::FixedSmall
-                                                         ? sch.posterior_log_variance_clipped[iu]
-                                                         : sch.fixed_large_log_variance[iu]);
+          const float fixed_log =
+              static_cast<float>(options.variance == VarianceType::kFixedSmall ? sch.posterior_log_variance_clipped[iu]
+                                                                               : sch.fixed_large_log_variance[iu]);
           for (std::size_t j = 0; j < cp; ++j) {
             float x0 = sra * xs[j] - srm1 * eps[j];
             if (options.clip_x0) x0 = std::min(1.0f, std::max(-1.0f, x0));
@@ -222,7 +221,7 @@ inline std::vector<MatrixRowF> sample(const ModelFn& model, const SampleProblem&
               continue;
             }
             float log_var = fixed_log;
-            if (options.variance == VarianceType::LearnedRange) {
+            if (options.variance == VarianceType::kLearnedRange) {
               const float frac = (v[j] + 1.0f) / 2.0f;
               log_var = frac * max_log + (1.0f - frac) * min_log;
             }
@@ -230,7 +229,7 @@ inline std::vector<MatrixRowF> sample(const ModelFn& model, const SampleProblem&
           }
           break;
         }
-        case SamplerKind::DDIM: {
+        case SamplerKind::kDDIM: {
           const double sigma = options.eta * std::sqrt((1 - abp) / (1 - ab)) * std::sqrt(1 - ab / abp);
           const float ca = static_cast<float>(std::sqrt(abp));
           const float ce = static_cast<float>(std::sqrt(std::max(1 - abp - sigma * sigma, 0.0)));
@@ -244,7 +243,7 @@ inline std::vector<MatrixRowF> sample(const ModelFn& model, const SampleProblem&
           }
           break;
         }
-        case SamplerKind::DPMSolverPP2M: {
+        case SamplerKind::kDPMSolverPP2M: {
           float* px0 = prev_x0.data() + static_cast<std::size_t>(s) * cp;
           const float fx = static_cast<float>(cx), fd = static_cast<float>(cd);
           const float a1 = have_prev ? static_cast<float>(1 + 0.5 / r) : 1.0f;
@@ -264,7 +263,7 @@ inline std::vector<MatrixRowF> sample(const ModelFn& model, const SampleProblem&
         }
       }
     }
-    if (options.kind == SamplerKind::DPMSolverPP2M && i != 0) {
+    if (options.kind == SamplerKind::kDPMSolverPP2M && i != 0) {
       prev_h = h;
       have_prev = true;
     }
@@ -277,7 +276,8 @@ inline std::vector<MatrixRowF> sample(const ModelFn& model, const SampleProblem&
     std::copy(x.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(s) * cp),
               x.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(s + 1) * cp), m.data());
     for (Eigen::Index j = 0; j < m.size(); ++j) {
-      if (!std::isfinite(m.data()[j])) throw Error("diffusion::sample: the sampler produced a non-finite value (bad weights?)");
+      if (!std::isfinite(m.data()[j]))
+        throw Error("diffusion::sample: the sampler produced a non-finite value (bad weights?)");
     }
     result.push_back(std::move(m));
   }

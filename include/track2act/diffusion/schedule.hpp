@@ -15,7 +15,7 @@
 
 namespace t2a::diffusion {
 
-enum class BetaSchedule { Linear, Cosine };
+enum class BetaSchedule { kLinear, kCosine };
 
 // np.linspace(scale * 1e-4, scale * 0.02, T) with scale = 1000 / T (i * step + start, last = stop).
 inline std::vector<double> linear_betas(int num_steps) {
@@ -53,7 +53,7 @@ inline std::vector<double> cosine_betas(int num_steps, double max_beta = 0.999) 
 }
 
 inline std::vector<double> make_betas(BetaSchedule schedule, int num_steps) {
-  return schedule == BetaSchedule::Linear ? linear_betas(num_steps) : cosine_betas(num_steps);
+  return schedule == BetaSchedule::kLinear ? linear_betas(num_steps) : cosine_betas(num_steps);
 }
 
 // The IDDPM rule: which of `num_timesteps` original steps to keep, ascending. `spacing` is "ddimN" (the smallest
@@ -124,7 +124,8 @@ struct Schedule {
     const std::size_t n = betas.size();
     if (n < 1) throw InvalidArgument("diffusion::Schedule: no betas");
     for (double b : betas) {
-      if (!(b > 0.0 && b <= 1.0)) throw InvalidArgument("diffusion::Schedule: betas must lie in (0, 1], got " + std::to_string(b));
+      if (!(b > 0.0 && b <= 1.0))
+        throw InvalidArgument("diffusion::Schedule: betas must lie in (0, 1], got " + std::to_string(b));
     }
     if (timestep_map.empty()) {
       for (std::size_t i = 0; i < n; ++i) timestep_map.push_back(static_cast<int>(i));

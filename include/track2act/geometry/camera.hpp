@@ -45,8 +45,7 @@ struct PinholeCamera {
 
   // Finite intrinsics with positive focal lengths.
   bool is_valid() const {
-    return std::isfinite(fx) && std::isfinite(fy) && std::isfinite(cx) && std::isfinite(cy) && fx > 0.0 &&
-           fy > 0.0;
+    return std::isfinite(fx) && std::isfinite(fy) && std::isfinite(cx) && std::isfinite(cy) && fx > 0.0 && fy > 0.0;
   }
 
   // Pixel of a camera-frame point (caller checks X.z() > 0). Templated so ceres::Jet works.

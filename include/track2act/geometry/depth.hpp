@@ -8,8 +8,8 @@
 #pragma once
 
 #include <track2act/core/error.hpp>
-#include <track2act/geometry/camera.hpp>
 #include <track2act/core/image.hpp>
+#include <track2act/geometry/camera.hpp>
 
 #include <Eigen/Core>
 
@@ -42,11 +42,11 @@ inline const char* to_string(DepthStatus s) {
 inline bool usable(DepthStatus s) { return s == DepthStatus::kValid || s == DepthStatus::kFilled; }
 
 struct DepthOptions {
-  double metres_per_unit = 1.0;  // 1 for float metres, 0.001 for uint16 millimetres
-  double min_depth = 0.05;       // m; closer readings are holes
-  double max_depth = 20.0;       // m; farther readings are holes
-  int search_radius = 4;         // px, for filling holes
-  int neighbourhood = 1;         // px: the (2n+1)^2 window that judges flying pixels (0: no check)
+  double metres_per_unit = 1.0;    // 1 for float metres, 0.001 for uint16 millimetres
+  double min_depth = 0.05;         // m; closer readings are holes
+  double max_depth = 20.0;         // m; farther readings are holes
+  int search_radius = 4;           // px, for filling holes
+  int neighbourhood = 1;           // px: the (2n+1)^2 window that judges flying pixels (0: no check)
   double flying_tolerance = 0.02;  // m + 2% of the depth: neighbours this close share the depth
   int min_agreeing = 2;            // fewer agreeing neighbours (of at least 3 valid ones) is flying
 };

@@ -21,7 +21,7 @@ namespace detail {
 // The largest real root of x^3 + b x^2 + c x + d (one always exists): closed form, then Newton polish.
 inline double cubic_largest_root(double b, double c, double d) {
   const double b3 = b / 3.0;
-  const double p = c - b * b3;                         // depressed cubic y^3 + p y + q, x = y - b/3
+  const double p = c - b * b3;  // depressed cubic y^3 + p y + q, x = y - b/3
   const double q = (2.0 * b3 * b3 - c) * b3 + d;
   const double disc = 0.25 * q * q + p * p * p / 27.0;
   double y;
@@ -92,8 +92,8 @@ inline int p3p(const std::array<Eigen::Vector3d, 3>& bearings, const std::array<
   D1 << a12, -a12 * c01, 0.0,            //
       -a12 * c01, a12 - a01, a01 * c12,  //
       0.0, a01 * c12, -a01;
-  D2 << a12, 0.0, -a12 * c02,            //
-      0.0, -a02, a02 * c12,              //
+  D2 << a12, 0.0, -a12 * c02,  //
+      0.0, -a02, a02 * c12,    //
       -a12 * c02, a02 * c12, a12 - a02;
 
   // det(D1 + g D2) = k3 g^3 + k2 g^2 + k1 g + k0, expanded column by column.

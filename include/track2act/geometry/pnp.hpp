@@ -26,26 +26,26 @@
 namespace t2a::geometry {
 
 enum class PnpStatus {
-  Success,
-  InvalidInput,        // mismatched sizes, invalid camera
-  TooFewPoints,        // fewer than 4 usable correspondences
-  DegenerateGeometry,  // object points coincide or are collinear: the pose is not determined
-  NoConsensus,         // no pose is supported by enough correspondences
+  kSuccess,
+  kInvalidInput,        // mismatched sizes, invalid camera
+  kTooFewPoints,        // fewer than 4 usable correspondences
+  kDegenerateGeometry,  // object points coincide or are collinear: the pose is not determined
+  kNoConsensus,         // no pose is supported by enough correspondences
 };
 
 inline const char* to_string(PnpStatus status) {
   switch (status) {
-    case PnpStatus::Success: return "success";
-    case PnpStatus::InvalidInput: return "invalid input";
-    case PnpStatus::TooFewPoints: return "too few points";
-    case PnpStatus::DegenerateGeometry: return "degenerate geometry";
-    case PnpStatus::NoConsensus: return "no consensus";
+    case PnpStatus::kSuccess: return "success";
+    case PnpStatus::kInvalidInput: return "invalid input";
+    case PnpStatus::kTooFewPoints: return "too few points";
+    case PnpStatus::kDegenerateGeometry: return "degenerate geometry";
+    case PnpStatus::kNoConsensus: return "no consensus";
   }
   return "unknown";
 }
 
 struct PnpResult {
-  PnpStatus status = PnpStatus::NoConsensus;
+  PnpStatus status = PnpStatus::kNoConsensus;
   std::string message;        // why it failed, or notes (ignored correspondences) on success
   Se3d pose;                  // identity unless status == Success; never NaN
   std::vector<char> inliers;  // (N,) 1 = inlier of the final pose, 0 = outlier or unusable input
@@ -55,7 +55,7 @@ struct PnpResult {
   RansacStats ransac;
   RefineStats refine;
 
-  bool ok() const { return status == PnpStatus::Success; }
+  bool ok() const { return status == PnpStatus::kSuccess; }
 };
 
 // The RANSAC estimator for absolute pose (see the contract in ransac.hpp). Holds its buffers; never allocates
@@ -205,14 +205,14 @@ inline bool pnp_check_input(const std::vector<Eigen::Vector3d>& points3d, const 
                             const PinholeCamera& camera, PnpResult* result, std::vector<std::uint32_t>* usable) {
   result->inliers.assign(points3d.size(), 0);
   if (points3d.size() != pixels.size()) {
-    result->status = PnpStatus::InvalidInput;
-    result->message = "points3d has " + std::to_string(points3d.size()) + " entries but pixels has " +
-                      std::to_string(pixels.size());
+    result->status = PnpStatus::kInvalidInput;
+    result->message =
+        "points3d has " + std::to_string(points3d.size()) + " entries but pixels has " + std::to_string(pixels.size());
     result->inliers.clear();
     return false;
   }
   if (!camera.is_valid()) {
-    result->status = PnpStatus::InvalidInput;
+    result->status = PnpStatus::kInvalidInput;
     result->message = "camera intrinsics must be finite with fx, fy > 0";
     return false;
   }
@@ -232,7 +232,7 @@ inline bool pnp_check_input(const std::vector<Eigen::Vector3d>& points3d, const 
     }
   }
   if (usable->size() < 4) {
-    result->status = PnpStatus::TooFewPoints;
+    result->status = PnpStatus::kTooFewPoints;
     const std::string note = result->message.empty() ? "" : "; " + result->message;
     result->message = "PnP needs at least 4 usable correspondences, got " + std::to_string(usable->size()) + note;
     return false;
@@ -243,12 +243,12 @@ inline bool pnp_check_input(const std::vector<Eigen::Vector3d>& points3d, const 
   const PointCloudShape shape = point_cloud_shape(pts);
   const double extent = shape.centroid.norm() + shape.rms_radius;
   if (!(shape.rms_radius > 1e-9 * extent) || !(shape.rms_radius > 0.0)) {
-    result->status = PnpStatus::DegenerateGeometry;
+    result->status = PnpStatus::kDegenerateGeometry;
     result->message = "all " + std::to_string(usable->size()) + " object points coincide";
     return false;
   }
   if (shape.thinness() < 1e-6) {
-    result->status = PnpStatus::DegenerateGeometry;
+    result->status = PnpStatus::kDegenerateGeometry;
     result->message = "object points are collinear: rotation about their line is not determined";
     return false;
   }
@@ -267,7 +267,7 @@ inline std::size_t min_significant_inliers(std::size_t n, double p, std::size_t 
   std::size_t k = static_cast<std::size_t>(std::ceil(m * p));
   double kk = static_cast<double>(k);
   double log_t = kk * std::log(p) + (m - kk) * std::log1p(-p);  // + log C(m, k), without lgamma (not
-  for (std::size_t j = 1; j <= k; ++j) {                           // thread-safe in glibc: it sets signgam)
+  for (std::size_t j = 1; j <= k; ++j) {                        // thread-safe in glibc: it sets signgam)
     log_t += std::log((m - kk + static_cast<double>(j)) / static_cast<double>(j));
   }
   const double log_odds = std::log(p) - std::log1p(-p);
@@ -317,7 +317,7 @@ PnpResult solve_pnp_ransac(const std::vector<Eigen::Vector3d>& points3d, const s
   std::vector<std::uint32_t> usable;
   if (!detail::pnp_check_input(points3d, pixels, camera, &result, &usable)) return result;
   if (!(options.max_reprojection_error > 0.0) || !std::isfinite(options.max_reprojection_error)) {
-    result.status = PnpStatus::InvalidInput;
+    result.status = PnpStatus::kInvalidInput;
     result.message = "max_reprojection_error must be a positive number of pixels";
     return result;
   }
@@ -334,14 +334,14 @@ PnpResult solve_pnp_ransac(const std::vector<Eigen::Vector3d>& points3d, const s
       detail::min_significant_inliers(n, detail::chance_inlier_probability(data, options.max_reprojection_error),
                                       result.ransac.num_models));
   auto fail = [&](const std::string& why) {
-    result.status = PnpStatus::NoConsensus;
+    result.status = PnpStatus::kNoConsensus;
     result.message = result.message.empty() ? why : why + "; " + result.message;
     result.pose = Se3d();
     std::fill(result.inliers.begin(), result.inliers.end(), 0);
     result.num_inliers = 0;
     return result;
   };
-  if (result.ransac.status != RansacStatus::Success) {
+  if (result.ransac.status != RansacStatus::kSuccess) {
     return fail("no minimal sample gave a pose (degenerate correspondences)");
   }
   if (result.ransac.num_inliers < min_inliers) {
@@ -378,7 +378,7 @@ PnpResult solve_pnp_ransac(const std::vector<Eigen::Vector3d>& points3d, const s
   result.num_inliers = count;
   result.rms_error = std::sqrt(sum2 / static_cast<double>(count));
   result.pose = pose;
-  result.status = PnpStatus::Success;
+  result.status = PnpStatus::kSuccess;
   return result;
 }
 
@@ -416,7 +416,7 @@ PnpResult solve_pnp(const std::vector<Eigen::Vector3d>& points3d, const std::vec
     }
   }
   if (!(best < std::numeric_limits<double>::infinity())) {
-    result.status = PnpStatus::NoConsensus;
+    result.status = PnpStatus::kNoConsensus;
     result.message = "no linear solution (degenerate correspondences)";
     result.pose = Se3d();
     return result;
@@ -433,7 +433,7 @@ PnpResult solve_pnp(const std::vector<Eigen::Vector3d>& points3d, const std::vec
   }
   result.num_inliers = count;
   result.rms_error = count ? std::sqrt(sum2 / static_cast<double>(count)) : 0.0;
-  result.status = PnpStatus::Success;
+  result.status = PnpStatus::kSuccess;
   return result;
 }
 

@@ -26,9 +26,13 @@ struct PointCloudShape {
   double rms_radius = 0.0;
 
   // sqrt(smallest / largest eigenvalue): 0 for coplanar points.
-  double flatness() const { return eigenvalues(2) > 0.0 ? std::sqrt(std::max(0.0, eigenvalues(0)) / eigenvalues(2)) : 0.0; }
+  double flatness() const {
+    return eigenvalues(2) > 0.0 ? std::sqrt(std::max(0.0, eigenvalues(0)) / eigenvalues(2)) : 0.0;
+  }
   // sqrt(middle / largest eigenvalue): 0 for collinear points.
-  double thinness() const { return eigenvalues(2) > 0.0 ? std::sqrt(std::max(0.0, eigenvalues(1)) / eigenvalues(2)) : 0.0; }
+  double thinness() const {
+    return eigenvalues(2) > 0.0 ? std::sqrt(std::max(0.0, eigenvalues(1)) / eigenvalues(2)) : 0.0;
+  }
 };
 
 inline PointCloudShape point_cloud_shape(const std::vector<Eigen::Vector3d>& points) {
@@ -165,9 +169,8 @@ inline int pnp_planar(const std::vector<Eigen::Vector3d>& bearings, const std::v
   // J = (1/d) [I | -v0] R(:, 0:2). With Rv = [a b that], that = (v0, 1)/|(v0, 1)|, the top 2x2 block of
   // Rv^T R(:, 0:2) is d B^-1 J, B = [I | -v0] [a b]; its largest singular value is 1.
   const Eigen::Vector3d that = Eigen::Vector3d(v0.x(), v0.y(), 1.0).normalized();
-  const Eigen::Vector3d a = (std::abs(that.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY())
-                                .cross(that)
-                                .normalized();
+  const Eigen::Vector3d a =
+      (std::abs(that.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY()).cross(that).normalized();
   const Eigen::Vector3d b = that.cross(a);
   Eigen::Matrix3d Rv;
   Rv.col(0) = a;

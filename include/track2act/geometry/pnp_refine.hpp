@@ -188,9 +188,10 @@ double pnp_normal_equations_dense(const PnpData& d, std::size_t count, const Se3
   }
   if (with_jacobian && n8 > 0) {
     // Order of h[]: (0,0..5), (1,1..5), (2,2..5), (3,3..5), (4,4..5), (5,5).
-    const double vals[21] = {lane_sum(h00), 0.0,       lane_sum(h02), lane_sum(h03), lane_sum(h04), lane_sum(h05), lane_sum(h11),
-                             lane_sum(h12), lane_sum(h13), lane_sum(h14), lane_sum(h15), lane_sum(h22), lane_sum(h23), lane_sum(h24),
-                             lane_sum(h25), lane_sum(h33), lane_sum(h34), lane_sum(h35), lane_sum(h44), lane_sum(h45), lane_sum(h55)};
+    const double vals[21] = {lane_sum(h00), 0.0,           lane_sum(h02), lane_sum(h03), lane_sum(h04), lane_sum(h05),
+                             lane_sum(h11), lane_sum(h12), lane_sum(h13), lane_sum(h14), lane_sum(h15), lane_sum(h22),
+                             lane_sum(h23), lane_sum(h24), lane_sum(h25), lane_sum(h33), lane_sum(h34), lane_sum(h35),
+                             lane_sum(h44), lane_sum(h45), lane_sum(h55)};
     for (int k = 0; k < 21; ++k) h[k] += vals[k];
     gg[0] += lane_sum(g0);
     gg[1] += lane_sum(g1);
@@ -227,10 +228,11 @@ double pnp_normal_equations(const PnpData& d, const std::uint32_t* idx, std::siz
 }  // namespace detail
 
 // Minimises sum_i rho(|pi(K (R X_i + t)) - x_i|^2) over the correspondences idx[0..count) of data (the first
-// count of them when idx is null: that contiguous layout runs in SIMD lanes), starting from *pose. Never allocates. The pose is left unchanged unless the cost drops.
+// count of them when idx is null: that contiguous layout runs in SIMD lanes), starting from *pose. Never allocates. The
+// pose is left unchanged unless the cost drops.
 template <typename Loss>
-RefineStats refine_pnp(const PnpData& data, const std::uint32_t* idx, std::size_t count, const Loss& loss,
-                       Se3d* pose, const RefineOptions& options = {}) {
+RefineStats refine_pnp(const PnpData& data, const std::uint32_t* idx, std::size_t count, const Loss& loss, Se3d* pose,
+                       const RefineOptions& options = {}) {
   RefineStats stats;
   stats.num_residuals = count;
   Matrix6<double> H;

@@ -32,28 +32,28 @@ namespace t2a::geometry {
 // Estimators keep their own preallocated buffers: nothing in the loop allocates.
 
 struct RansacOptions {
-  std::size_t max_iterations = 10000;  // samples drawn, at most
-  std::size_t min_iterations = 10;     // samples drawn, at least (guards against a lucky early stop)
+  std::size_t max_iterations = 10000;   // samples drawn, at most
+  std::size_t min_iterations = 10;      // samples drawn, at least (guards against a lucky early stop)
   double success_probability = 0.9999;  // adaptive bound: P(at least one all-inlier sample)
   std::uint64_t seed = 0x7472616b32616374ULL;
   bool local_optimization = true;  // refine_model() on every new best model
 };
 
 enum class RansacStatus {
-  Success,       // a model was found
-  NotEnoughData, // fewer data than the sample size
-  NoModel,       // no sample gave a model
+  kSuccess,        // a model was found
+  kNotEnoughData,  // fewer data than the sample size
+  kNoModel,        // no sample gave a model
 };
 
 struct RansacStats {
-  std::size_t iterations = 0;          // samples drawn
-  std::size_t num_models = 0;          // models scored
+  std::size_t iterations = 0;  // samples drawn
+  std::size_t num_models = 0;  // models scored
   std::size_t num_local_optimizations = 0;
-  std::size_t num_inliers = 0;         // of the best model
+  std::size_t num_inliers = 0;  // of the best model
   double inlier_ratio = 0.0;
   double score = std::numeric_limits<double>::infinity();  // MSAC score of the best model
-  double refinement_cost = 0.0;        // filled by callers that refine afterwards (robust cost, pixels^2)
-  RansacStatus status = RansacStatus::NoModel;
+  double refinement_cost = 0.0;  // filled by callers that refine afterwards (robust cost, pixels^2)
+  RansacStatus status = RansacStatus::kNoModel;
 };
 
 using t2a::SplitMix64;  // core/random.hpp
@@ -77,7 +77,7 @@ RansacStats lo_ransac(Estimator& estimator, const RansacOptions& options, typena
   RansacStats stats;
   const std::size_t n = estimator.num_data();
   if (n < s || n > std::numeric_limits<std::uint32_t>::max()) {
-    stats.status = RansacStatus::NotEnoughData;
+    stats.status = RansacStatus::kNotEnoughData;
     return stats;
   }
   SplitMix64 rng(options.seed);
@@ -127,10 +127,10 @@ RansacStats lo_ransac(Estimator& estimator, const RansacOptions& options, typena
     }
   }
   if (best_score == std::numeric_limits<double>::infinity()) {
-    stats.status = RansacStatus::NoModel;
+    stats.status = RansacStatus::kNoModel;
     return stats;
   }
-  stats.status = RansacStatus::Success;
+  stats.status = RansacStatus::kSuccess;
   stats.score = best_score;
   stats.num_inliers = best_inliers;
   stats.inlier_ratio = static_cast<double>(best_inliers) / static_cast<double>(n);

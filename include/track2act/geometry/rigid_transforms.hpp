@@ -47,22 +47,22 @@ inline const char* to_string(RigidTransformStatus s) {
 }
 
 struct StepTransform {
-  Se3d T;                     // object motion from step 0 to this step, camera frame
-  std::vector<int> inliers;   // track indices supporting T
-  double rms_error = 0.0;     // px over the inliers
-  PnpStatus status = PnpStatus::Success;
+  Se3d T;                    // object motion from step 0 to this step, camera frame
+  std::vector<int> inliers;  // track indices supporting T
+  double rms_error = 0.0;    // px over the inliers
+  PnpStatus status = PnpStatus::kSuccess;
   std::string message;
 };
 
 struct RigidTransforms {
   RigidTransformStatus status = RigidTransformStatus::kInvalidInput;
   std::string message;
-  std::vector<StepTransform> steps;           // H entries, steps[0].T = identity; identities on failure
-  std::vector<int> object_points;             // track indices of the object (largest rigid group)
+  std::vector<StepTransform> steps;               // H entries, steps[0].T = identity; identities on failure
+  std::vector<int> object_points;                 // track indices of the object (largest rigid group)
   std::vector<Eigen::Vector3d> object_points_3d;  // their step-0 points, camera frame (same order)
-  std::vector<std::vector<int>> other_groups;  // further rigid groups, largest first
-  std::vector<int> moving;                    // every track that moved
-  std::vector<DepthStatus> depth_status;      // per track (kHole etc. for dropped ones; kValid if not moving)
+  std::vector<std::vector<int>> other_groups;     // further rigid groups, largest first
+  std::vector<int> moving;                        // every track that moved
+  std::vector<DepthStatus> depth_status;          // per track (kHole etc. for dropped ones; kValid if not moving)
 
   bool ok() const { return status == RigidTransformStatus::kSuccess; }
   std::vector<Se3d> poses() const {
@@ -77,7 +77,8 @@ namespace detail {
 // Pose at every step t >= 1 for the given points, or false when a step fails. Warm start: each step's
 // RANSAC result competes with an LM refinement started from the previous step's pose.
 inline bool fit_group_steps(const Tracks& tracks, const std::vector<int>& ids, const std::vector<Eigen::Vector3d>& X,
-                            const PinholeCamera& camera, const PnpRansacOptions& pnp, std::vector<StepTransform>* steps) {
+                            const PinholeCamera& camera, const PnpRansacOptions& pnp,
+                            std::vector<StepTransform>* steps) {
   steps->assign(static_cast<size_t>(tracks.horizon()), StepTransform{});
   for (int i : ids) (*steps)[0].inliers.push_back(i);
   std::vector<Eigen::Vector3d> points;
@@ -123,8 +124,9 @@ inline bool fit_group_steps(const Tracks& tracks, const std::vector<int>& ids, c
 
 // Tracks among `ids` that follow `steps` within `threshold` px at every step.
 inline std::vector<int> consistent_points(const Tracks& tracks, const std::vector<int>& ids,
-                                          const std::vector<Eigen::Vector3d>& X, const std::vector<StepTransform>& steps,
-                                          const PinholeCamera& camera, double threshold) {
+                                          const std::vector<Eigen::Vector3d>& X,
+                                          const std::vector<StepTransform>& steps, const PinholeCamera& camera,
+                                          double threshold) {
   std::vector<int> keep;
   for (size_t k = 0; k < ids.size(); ++k) {
     bool ok = true;
@@ -140,7 +142,8 @@ inline std::vector<int> consistent_points(const Tracks& tracks, const std::vecto
 // Refines every step's pose (t >= 1) by robust LM from its current value over the given points, and
 // recomputes each step's inliers and RMS error. False when a step keeps fewer than 6 inliers.
 inline bool refine_group_steps(const Tracks& tracks, const std::vector<int>& ids, const std::vector<Eigen::Vector3d>& X,
-                               const PinholeCamera& camera, const PnpRansacOptions& pnp, std::vector<StepTransform>* steps) {
+                               const PinholeCamera& camera, const PnpRansacOptions& pnp,
+                               std::vector<StepTransform>* steps) {
   bool all_ok = true;
   std::vector<Eigen::Vector2d> pixels;
   const double thr2 = pnp.max_reprojection_error * pnp.max_reprojection_error;
@@ -171,7 +174,8 @@ inline bool refine_group_steps(const Tracks& tracks, const std::vector<int>& ids
 }
 
 // Indices (into ids) of the `k` tracks nearest to ids[centre] in the step-0 image, itself included.
-inline std::vector<size_t> nearest_in_image(const Tracks& tracks, const std::vector<int>& ids, size_t centre, size_t k) {
+inline std::vector<size_t> nearest_in_image(const Tracks& tracks, const std::vector<int>& ids, size_t centre,
+                                            size_t k) {
   std::vector<std::pair<float, size_t>> by_distance;
   const Eigen::Vector2f c = tracks.point(ids[centre], 0);
   for (size_t i = 0; i < ids.size(); ++i) by_distance.emplace_back((tracks.point(ids[i], 0) - c).squaredNorm(), i);
@@ -200,10 +204,10 @@ RigidTransforms rigid_transforms_from_tracks(const Tracks& tracks, const io::Bas
   if (!camera.is_valid()) return fail(RigidTransformStatus::kInvalidInput, "invalid camera intrinsics");
   if (depth.empty()) return fail(RigidTransformStatus::kInvalidInput, "empty depth image");
   if (tracks.image_size() != depth.size()) {
-    return fail(RigidTransformStatus::kInvalidInput,
-                "tracks refer to a " + std::to_string(tracks.image_size().width) + "x" +
-                    std::to_string(tracks.image_size().height) + " image, the depth is " + std::to_string(depth.width) +
-                    "x" + std::to_string(depth.height) + ": rescale the tracks first");
+    return fail(RigidTransformStatus::kInvalidInput, "tracks refer to a " + std::to_string(tracks.image_size().width) +
+                                                         "x" + std::to_string(tracks.image_size().height) +
+                                                         " image, the depth is " + std::to_string(depth.width) + "x" +
+                                                         std::to_string(depth.height) + ": rescale the tracks first");
   }
   if (!tracks.all_finite()) return fail(RigidTransformStatus::kInvalidInput, "tracks hold NaN or Inf coordinates");
   if (tracks.horizon() < 2) return fail(RigidTransformStatus::kInvalidInput, "tracks need at least 2 steps");
@@ -272,16 +276,19 @@ RigidTransforms rigid_transforms_from_tracks(const Tracks& tracks, const io::Bas
     }
     std::vector<int> members;
     std::vector<StepTransform> steps;
-    if (seed_ids.size() >= min_group && detail::fit_group_steps(tracks, seed_ids, seed_X, camera, options.pnp, &steps)) {
+    if (seed_ids.size() >= min_group &&
+        detail::fit_group_steps(tracks, seed_ids, seed_X, camera, options.pnp, &steps)) {
       members = detail::consistent_points(tracks, rest_ids, rest_X, steps, camera, options.group_threshold);
     }
     for (int round = 0; round < 3 && members.size() >= min_group; ++round) {  // grow by refitting
       std::vector<int> member_ids;
       std::vector<Eigen::Vector3d> member_X;
-      for (int k : members) member_ids.push_back(rest_ids[static_cast<size_t>(k)]), member_X.push_back(rest_X[static_cast<size_t>(k)]);
+      for (int k : members)
+        member_ids.push_back(rest_ids[static_cast<size_t>(k)]), member_X.push_back(rest_X[static_cast<size_t>(k)]);
       std::vector<StepTransform> refit = steps;
       if (!detail::refine_group_steps(tracks, member_ids, member_X, camera, options.pnp, &refit)) break;
-      std::vector<int> again = detail::consistent_points(tracks, rest_ids, rest_X, refit, camera, options.group_threshold);
+      std::vector<int> again =
+          detail::consistent_points(tracks, rest_ids, rest_X, refit, camera, options.group_threshold);
       if (again.size() < members.size()) break;
       const bool grew = again.size() > members.size();
       members.swap(again);
@@ -292,7 +299,9 @@ RigidTransforms rigid_transforms_from_tracks(const Tracks& tracks, const io::Bas
     std::vector<int> g;
     std::vector<Eigen::Vector3d> gX;
     std::vector<char> taken(rest_ids.size(), 0);
-    for (int k : members) g.push_back(rest_ids[static_cast<size_t>(k)]), gX.push_back(rest_X[static_cast<size_t>(k)]), taken[static_cast<size_t>(k)] = 1;
+    for (int k : members)
+      g.push_back(rest_ids[static_cast<size_t>(k)]), gX.push_back(rest_X[static_cast<size_t>(k)]),
+          taken[static_cast<size_t>(k)] = 1;
     std::vector<int> next_ids;
     std::vector<Eigen::Vector3d> next_X;
     for (size_t k = 0; k < rest_ids.size(); ++k)
@@ -317,8 +326,9 @@ RigidTransforms rigid_transforms_from_tracks(const Tracks& tracks, const io::Bas
   const bool all_steps =
       detail::refine_group_steps(tracks, out.object_points, out.object_points_3d, camera, options.pnp, &out.steps);
   out.status = all_steps ? RigidTransformStatus::kSuccess : RigidTransformStatus::kPartial;
-  out.message = std::to_string(out.moving.size()) + " moving tracks, " + std::to_string(ids.size()) + " with depth, object group of " +
-                std::to_string(out.object_points.size()) + ", " + std::to_string(out.other_groups.size()) + " other group(s)";
+  out.message = std::to_string(out.moving.size()) + " moving tracks, " + std::to_string(ids.size()) +
+                " with depth, object group of " + std::to_string(out.object_points.size()) + ", " +
+                std::to_string(out.other_groups.size()) + " other group(s)";
   return out;
 }
 

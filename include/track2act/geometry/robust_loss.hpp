@@ -25,7 +25,9 @@ struct TrivialLoss {
   double cost(double s) const { return s; }
   double weight(double /*s*/) const { return 1.0; }
   template <int N>
-  Eigen::Array<double, N, 1> cost(const Eigen::Array<double, N, 1>& s) const { return s; }
+  Eigen::Array<double, N, 1> cost(const Eigen::Array<double, N, 1>& s) const {
+    return s;
+  }
   template <int N>
   Eigen::Array<double, N, 1> weight(const Eigen::Array<double, N, 1>& /*s*/) const {
     return Eigen::Array<double, N, 1>::Ones();

@@ -202,7 +202,9 @@ class Se3 {
     return T;
   }
   // From an isometry; its linear part is taken as the rotation (re-orthonormalise first if it may have drifted).
-  static Se3 from_isometry(const Eigen::Transform<Scalar, 3, Eigen::Isometry>& T) { return Se3(T.linear(), T.translation()); }
+  static Se3 from_isometry(const Eigen::Transform<Scalar, 3, Eigen::Isometry>& T) {
+    return Se3(T.linear(), T.translation());
+  }
 
   Se3 inverse() const {
     const Matrix3<Scalar> Rt = R_.transpose();

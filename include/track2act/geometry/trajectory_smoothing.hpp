@@ -21,8 +21,8 @@ namespace t2a::geometry {
 
 struct SmoothingResult {
   bool converged = false;
-  std::string message;          // Ceres' brief report
-  std::vector<Se3d> poses;      // H poses, poses[0] = identity
+  std::string message;      // Ceres' brief report
+  std::vector<Se3d> poses;  // H poses, poses[0] = identity
   double initial_cost = 0.0;
   double final_cost = 0.0;
 };
@@ -73,7 +73,8 @@ inline SmoothingResult smooth_trajectory(const std::vector<Se3d>& initial, const
     throw ShapeError("smooth_trajectory: pixels and inliers need one entry per step (" + std::to_string(H) + ")");
   }
   for (size_t t = 0; t < H; ++t) {
-    if (!initial[t].matrix().allFinite()) throw InvalidArgument("smooth_trajectory: pose " + std::to_string(t) + " is not finite");
+    if (!initial[t].matrix().allFinite())
+      throw InvalidArgument("smooth_trajectory: pose " + std::to_string(t) + " is not finite");
     for (int i : inliers[t]) {
       if (i < 0 || static_cast<size_t>(i) >= points.size() || static_cast<size_t>(i) >= pixels[t].size()) {
         throw InvalidArgument("smooth_trajectory: inlier index " + std::to_string(i) + " at step " + std::to_string(t) +
@@ -105,11 +106,10 @@ inline SmoothingResult smooth_trajectory(const std::vector<Se3d>& initial, const
   const double per_step = H > 1 ? static_cast<double>(total_points) / static_cast<double>(H - 1) : 0.0;
   const double w = options.smoothness_weight * std::sqrt(std::max(per_step, 1.0));
   for (size_t t = 1; t + 1 < H; ++t) {
-    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<detail::ConstantVelocityTerm, 6, kSe3BlockSize,
-                                                             kSe3BlockSize, kSe3BlockSize>(
-                                 new detail::ConstantVelocityTerm(w, w * options.rotation_weight)),
-                             nullptr, &blocks[(t - 1) * kSe3BlockSize], &blocks[t * kSe3BlockSize],
-                             &blocks[(t + 1) * kSe3BlockSize]);
+    problem.AddResidualBlock(
+        new ceres::AutoDiffCostFunction<detail::ConstantVelocityTerm, 6, kSe3BlockSize, kSe3BlockSize, kSe3BlockSize>(
+            new detail::ConstantVelocityTerm(w, w * options.rotation_weight)),
+        nullptr, &blocks[(t - 1) * kSe3BlockSize], &blocks[t * kSe3BlockSize], &blocks[(t + 1) * kSe3BlockSize]);
   }
   ceres::Solver::Options solver;
   solver.linear_solver_type = ceres::DENSE_QR;  // 6 (H - 1) unknowns: tiny
@@ -143,7 +143,8 @@ inline SmoothingResult smooth_rigid_transforms(const RigidTransforms& rigid, con
   }
   const size_t H = rigid.steps.size();
   std::vector<int> slot(static_cast<size_t>(tracks.num_points()), -1);  // track index -> object point index
-  for (size_t k = 0; k < rigid.object_points.size(); ++k) slot[static_cast<size_t>(rigid.object_points[k])] = static_cast<int>(k);
+  for (size_t k = 0; k < rigid.object_points.size(); ++k)
+    slot[static_cast<size_t>(rigid.object_points[k])] = static_cast<int>(k);
   std::vector<std::vector<Eigen::Vector2d>> pixels(H);
   std::vector<std::vector<int>> inliers(H);
   for (size_t t = 0; t < H; ++t) {

@@ -49,7 +49,7 @@ struct ImageInfo {
   ImageFormat format = ImageFormat::kUnknown;
   int width = 0;
   int height = 0;
-  int channels = 0;        // as stored: 1 gray, 2 gray + alpha, 3 RGB, 4 RGBA
+  int channels = 0;  // as stored: 1 gray, 2 gray + alpha, 3 RGB, 4 RGBA
   int bits_per_channel = 8;
 };
 
@@ -145,8 +145,8 @@ inline void check_png_structure(const std::uint8_t* data, size_t size, const std
   const long long bound = needed + needed / 8 + 1024;
   if (bound > INT32_MAX) fail("image too large");
   std::vector<char> raw(static_cast<size_t>(bound));
-  const int inflated = stbi_zlib_decode_buffer(raw.data(), static_cast<int>(bound), reinterpret_cast<const char*>(idat.data()),
-                                               static_cast<int>(idat.size()));
+  const int inflated = stbi_zlib_decode_buffer(
+      raw.data(), static_cast<int>(bound), reinterpret_cast<const char*>(idat.data()), static_cast<int>(idat.size()));
   if (inflated < 0) fail("the IDAT stream is not valid zlib data, or inflates past what the image needs");
   if (inflated < needed) {
     fail("the IDAT stream holds " + std::to_string(inflated) + " bytes, the image needs " + std::to_string(needed));
@@ -180,7 +180,8 @@ inline ImageInfo probe_image(const std::uint8_t* data, size_t size, const std::s
     }
     info.bits_per_channel = stbi_is_16_bit_from_memory(data, n) ? 16 : 8;
   }
-  if (info.width <= 0 || info.height <= 0 || info.width > detail::kMaxImageSide || info.height > detail::kMaxImageSide ||
+  if (info.width <= 0 || info.height <= 0 || info.width > detail::kMaxImageSide ||
+      info.height > detail::kMaxImageSide ||
       static_cast<long long>(info.width) * info.height > detail::kMaxImagePixels) {
     throw FormatError(source + ": image of " + std::to_string(info.width) + "x" + std::to_string(info.height) +
                       " pixels is outside 1.." + std::to_string(detail::kMaxImageSide) + " per side and " +
@@ -192,8 +193,9 @@ inline ImageInfo probe_image(const std::uint8_t* data, size_t size, const std::s
   const long long bytes =
       static_cast<long long>(info.width) * info.height * info.channels * (info.bits_per_channel / 8);
   if (info.format == ImageFormat::kPng && bytes > detail::kMaxPngExpansion * static_cast<long long>(size)) {
-    throw FormatError(source + ": a PNG of " + std::to_string(size) + " bytes cannot hold " + std::to_string(info.width) +
-                      "x" + std::to_string(info.height) + " pixels (truncated or forged header)");
+    throw FormatError(source + ": a PNG of " + std::to_string(size) + " bytes cannot hold " +
+                      std::to_string(info.width) + "x" + std::to_string(info.height) +
+                      " pixels (truncated or forged header)");
   }
   if (info.format == ImageFormat::kPng) detail::check_png_structure(data, size, source);
   return info;
@@ -211,11 +213,12 @@ inline void check_expected_size(const ImageInfo& info, ImageSize expected, const
 // stb's result must be the image the header announced; copied only then.
 template <class T>
 BasicImage<T> adopt_decoded(T* p, int w, int h, const ImageInfo& info, int channels, const std::string& source) {
-  if (p == nullptr) throw FormatError(source + ": cannot decode " + to_string(info.format) + " (" + stbi_failure_reason() + ")");
+  if (p == nullptr)
+    throw FormatError(source + ": cannot decode " + to_string(info.format) + " (" + stbi_failure_reason() + ")");
   if (w != info.width || h != info.height) {
     stbi_image_free(p);
-    throw FormatError(source + ": decoded " + std::to_string(w) + "x" + std::to_string(h) + " pixels, the header said " +
-                      std::to_string(info.width) + "x" + std::to_string(info.height));
+    throw FormatError(source + ": decoded " + std::to_string(w) + "x" + std::to_string(h) +
+                      " pixels, the header said " + std::to_string(info.width) + "x" + std::to_string(info.height));
   }
   BasicImage<T> image(w, h, channels);
   std::copy(p, p + image.pixels.size(), image.pixels.begin());
@@ -228,8 +231,8 @@ BasicImage<T> adopt_decoded(T* p, int w, int h, const ImageInfo& info, int chann
 // Decodes a PNG or JPEG from memory into `channels` (1 gray, 3 RGB, 4 RGBA) 8-bit channels (16-bit PNGs
 // are reduced to 8 bits). `expected` (when positive) is the size the caller asked for: another size is a
 // FormatError before anything is decoded.
-inline Image decode_image(const std::uint8_t* data, size_t size, int channels = 3, const std::string& source = "<memory>",
-                          ImageSize expected = {}) {
+inline Image decode_image(const std::uint8_t* data, size_t size, int channels = 3,
+                          const std::string& source = "<memory>", ImageSize expected = {}) {
   if (channels < 1 || channels > 4) throw InvalidArgument("decode_image: channels must be 1..4");
   const ImageInfo info = probe_image(data, size, source);
   detail::check_expected_size(info, expected, source);
@@ -242,7 +245,8 @@ inline Image decode_image(const std::uint8_t* data, size_t size, int channels = 
     image.height = header.height;
     image.channels = channels;
     if (header.width != info.width || header.height != info.height ||
-        image.pixels.size() != static_cast<size_t>(header.width) * static_cast<size_t>(header.height) * static_cast<size_t>(channels)) {
+        image.pixels.size() !=
+            static_cast<size_t>(header.width) * static_cast<size_t>(header.height) * static_cast<size_t>(channels)) {
       throw FormatError(source + ": the decoded JPEG is not the image its header announced");
     }
     return image;
@@ -265,8 +269,8 @@ inline Image16 decode_image16(const std::uint8_t* data, size_t size, const std::
   if (info.format != ImageFormat::kPng) throw FormatError(source + ": a depth image must be a 16-bit PNG, found JPEG");
   if (info.bits_per_channel != 16 || info.channels != 1) {
     throw FormatError(source + ": a depth image must be a 16-bit single-channel PNG, found " +
-                      std::to_string(info.bits_per_channel) + "-bit with " + std::to_string(info.channels) + " channel" +
-                      (info.channels == 1 ? "" : "s"));
+                      std::to_string(info.bits_per_channel) + "-bit with " + std::to_string(info.channels) +
+                      " channel" + (info.channels == 1 ? "" : "s"));
   }
   detail::check_expected_size(info, expected, source);
   int w = 0, h = 0, c = 0;

@@ -6,8 +6,8 @@
 
 #include <track2act/core/error.hpp>
 
-#include <cstddef>
 #include <csetjmp>
+#include <cstddef>
 #include <cstdint>
 #include <cstdio>  // jpeglib.h needs FILE and size_t declared first
 #include <string>
@@ -67,7 +67,8 @@ inline std::string jpeg_decode(const std::uint8_t* data, std::size_t size, int c
   }
   info.out_color_space = channels == 1 ? JCS_GRAYSCALE : channels == 3 ? JCS_RGB : JCS_EXT_RGBA;
   jpeg_start_decompress(&info);
-  const std::size_t row = static_cast<std::size_t>(info.output_width) * static_cast<std::size_t>(info.output_components);
+  const std::size_t row =
+      static_cast<std::size_t>(info.output_width) * static_cast<std::size_t>(info.output_components);
   pixels->resize(row * info.output_height);
   while (info.output_scanline < info.output_height) {
     JSAMPROW rows[1] = {pixels->data() + row * info.output_scanline};

@@ -41,7 +41,8 @@ class JsonField {
   // An element of an array (bounds-checked).
   JsonField operator[](std::size_t i) const {
     expect_array();
-    if (i >= value_->size()) fail("has no element " + std::to_string(i) + " (" + std::to_string(value_->size()) + " elements)");
+    if (i >= value_->size())
+      fail("has no element " + std::to_string(i) + " (" + std::to_string(value_->size()) + " elements)");
     return JsonField((*value_)[i], source_, path_ + "[" + std::to_string(i) + "]");
   }
   std::size_t size() const {
@@ -76,7 +77,8 @@ class JsonField {
   // A finite number in [min, max].
   double number(double min, double max) const {
     const double v = number();
-    if (v < min || v > max) fail("is " + format_number(v) + ", outside " + format_number(min) + ".." + format_number(max));
+    if (v < min || v > max)
+      fail("is " + format_number(v) + ", outside " + format_number(min) + ".." + format_number(max));
     return v;
   }
   // An integer in [min, max].
@@ -87,7 +89,8 @@ class JsonField {
       fail("is " + value_->dump() + ", outside " + std::to_string(min) + ".." + std::to_string(max));
     }
     const long long v = value_->get<long long>();
-    if (v < min || v > max) fail("is " + std::to_string(v) + ", outside " + std::to_string(min) + ".." + std::to_string(max));
+    if (v < min || v > max)
+      fail("is " + std::to_string(v) + ", outside " + std::to_string(min) + ".." + std::to_string(max));
     return v;
   }
   // An array of exactly n finite numbers.
@@ -102,7 +105,9 @@ class JsonField {
   std::string string_or(const std::string& key, const std::string& fallback) const {
     return has(key) ? (*this)[key].string() : fallback;
   }
-  double number_or(const std::string& key, double fallback) const { return has(key) ? (*this)[key].number() : fallback; }
+  double number_or(const std::string& key, double fallback) const {
+    return has(key) ? (*this)[key].number() : fallback;
+  }
   bool boolean_or(const std::string& key, bool fallback) const { return has(key) ? (*this)[key].boolean() : fallback; }
 
   [[noreturn]] void fail(const std::string& what) const { throw FormatError(where() + ": " + what); }

@@ -52,7 +52,8 @@ inline Image draw_tracks(const Image& image, const Tracks& tracks) {
     if (!std::isfinite(t.x(p, 0)) || !std::isfinite(t.y(p, 0))) continue;
     const auto colour = rainbow(t.y(p, 0) / static_cast<float>(image.height));
     for (int s = 1; s < t.horizon(); ++s) {
-      if (std::isfinite(t.x(p, s)) && std::isfinite(t.y(p, s))) detail::line(out, t.point(p, s - 1), t.point(p, s), colour);
+      if (std::isfinite(t.x(p, s)) && std::isfinite(t.y(p, s)))
+        detail::line(out, t.point(p, s - 1), t.point(p, s), colour);
     }
     const int x = static_cast<int>(std::floor(t.x(p, 0))), y = static_cast<int>(std::floor(t.y(p, 0)));
     for (int dy = -1; dy <= 1; ++dy)
@@ -70,7 +71,8 @@ inline Image contact_sheet(const std::vector<Image>& images, int columns) {
   Image sheet(columns * (w + gap) + gap, rows * (h + gap) + gap, 3, 255);
   for (size_t i = 0; i < images.size(); ++i) {
     const Image& im = images[i];
-    if (im.width != w || im.height != h || im.channels < 3) throw InvalidArgument("contact_sheet: images differ in size");
+    if (im.width != w || im.height != h || im.channels < 3)
+      throw InvalidArgument("contact_sheet: images differ in size");
     const int ox = gap + static_cast<int>(i % static_cast<size_t>(columns)) * (w + gap);
     const int oy = gap + static_cast<int>(i / static_cast<size_t>(columns)) * (h + gap);
     for (int y = 0; y < h; ++y)

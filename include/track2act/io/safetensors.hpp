@@ -23,36 +23,36 @@
 
 namespace t2a::io {
 
-enum class Dtype { BOOL, U8, I8, I16, I32, I64, F16, BF16, F32, F64 };
+enum class Dtype { kBool, kU8, kI8, kI16, kI32, kI64, kF16, kBF16, kF32, kF64 };
 
 inline std::size_t dtype_size(Dtype d) {
   switch (d) {
-    case Dtype::BOOL:
-    case Dtype::U8:
-    case Dtype::I8: return 1;
-    case Dtype::I16:
-    case Dtype::F16:
-    case Dtype::BF16: return 2;
-    case Dtype::I32:
-    case Dtype::F32: return 4;
-    case Dtype::I64:
-    case Dtype::F64: return 8;
+    case Dtype::kBool:
+    case Dtype::kU8:
+    case Dtype::kI8: return 1;
+    case Dtype::kI16:
+    case Dtype::kF16:
+    case Dtype::kBF16: return 2;
+    case Dtype::kI32:
+    case Dtype::kF32: return 4;
+    case Dtype::kI64:
+    case Dtype::kF64: return 8;
   }
   return 0;
 }
 
 inline const char* dtype_name(Dtype d) {
   switch (d) {
-    case Dtype::BOOL: return "BOOL";
-    case Dtype::U8: return "U8";
-    case Dtype::I8: return "I8";
-    case Dtype::I16: return "I16";
-    case Dtype::I32: return "I32";
-    case Dtype::I64: return "I64";
-    case Dtype::F16: return "F16";
-    case Dtype::BF16: return "BF16";
-    case Dtype::F32: return "F32";
-    case Dtype::F64: return "F64";
+    case Dtype::kBool: return "BOOL";
+    case Dtype::kU8: return "U8";
+    case Dtype::kI8: return "I8";
+    case Dtype::kI16: return "I16";
+    case Dtype::kI32: return "I32";
+    case Dtype::kI64: return "I64";
+    case Dtype::kF16: return "F16";
+    case Dtype::kBF16: return "BF16";
+    case Dtype::kF32: return "F32";
+    case Dtype::kF64: return "F64";
   }
   return "?";
 }
@@ -60,8 +60,8 @@ inline const char* dtype_name(Dtype d) {
 // Parses a dtype name; false when the name is not one of ours.
 inline bool parse_dtype(const std::string& s, Dtype& out) {
   static const std::pair<const char*, Dtype> names[] = {
-      {"BOOL", Dtype::BOOL}, {"U8", Dtype::U8},     {"I8", Dtype::I8},   {"I16", Dtype::I16}, {"I32", Dtype::I32},
-      {"I64", Dtype::I64},   {"F16", Dtype::F16},   {"BF16", Dtype::BF16}, {"F32", Dtype::F32}, {"F64", Dtype::F64}};
+      {"BOOL", Dtype::kBool}, {"U8", Dtype::kU8},   {"I8", Dtype::kI8},     {"I16", Dtype::kI16}, {"I32", Dtype::kI32},
+      {"I64", Dtype::kI64},   {"F16", Dtype::kF16}, {"BF16", Dtype::kBF16}, {"F32", Dtype::kF32}, {"F64", Dtype::kF64}};
   for (const auto& [name, d] : names) {
     if (s == name) {
       out = d;
@@ -106,7 +106,7 @@ inline float bfloat16_to_float(std::uint16_t b) {
 // Where a tensor sits and what it holds. Offsets are relative to the start of the data section.
 struct TensorInfo {
   std::string name;
-  Dtype dtype = Dtype::F32;
+  Dtype dtype = Dtype::kF32;
   std::vector<std::int64_t> shape;
   std::size_t begin = 0;
   std::size_t end = 0;
@@ -244,8 +244,8 @@ inline void check_tiling(std::vector<const TensorInfo*> order, std::size_t data_
       throw FormatError(source + ": tensors '" + previous->name + "' and '" + t->name + "' overlap");
     }
     if (t->begin > cursor) {
-      throw FormatError(source + ": gap of " + std::to_string(t->begin - cursor) + " bytes before tensor '" +
-                        t->name + "'");
+      throw FormatError(source + ": gap of " + std::to_string(t->begin - cursor) + " bytes before tensor '" + t->name +
+                        "'");
     }
     cursor = t->end;
     previous = t;
@@ -340,7 +340,7 @@ class SafeTensors {
   // Integer tensors (BOOL, U8, I8, I16, I32, I64) widened to int64; floats are refused.
   std::vector<std::int64_t> to_int64(const std::string& name) const {
     const TensorInfo& t = info(name);
-    if (t.dtype == Dtype::F16 || t.dtype == Dtype::BF16 || t.dtype == Dtype::F32 || t.dtype == Dtype::F64) {
+    if (t.dtype == Dtype::kF16 || t.dtype == Dtype::kBF16 || t.dtype == Dtype::kF32 || t.dtype == Dtype::kF64) {
       throw FormatError(source_ + ": tensor '" + name + "' is " + dtype_name(t.dtype) + ", expected an integer dtype");
     }
     std::vector<std::int64_t> out(t.num_elements());
@@ -414,36 +414,38 @@ class SafeTensors {
     const std::size_t n = t.num_elements();
     if (n == 0) return;  // empty tensors: `out` may be null
     switch (t.dtype) {
-      case Dtype::F32:
+      case Dtype::kF32:
         if constexpr (std::is_same_v<Out, float>) {
           std::memcpy(out, p, n * 4);
         } else {
           for (std::size_t i = 0; i < n; ++i) out[i] = static_cast<Out>(detail::load_le<float>(p + 4 * i));
         }
         break;
-      case Dtype::F64:
+      case Dtype::kF64:
         for (std::size_t i = 0; i < n; ++i) out[i] = static_cast<Out>(detail::load_le<double>(p + 8 * i));
         break;
-      case Dtype::F16:
-        for (std::size_t i = 0; i < n; ++i) out[i] = static_cast<Out>(half_to_float(detail::load_le<std::uint16_t>(p + 2 * i)));
+      case Dtype::kF16:
+        for (std::size_t i = 0; i < n; ++i)
+          out[i] = static_cast<Out>(half_to_float(detail::load_le<std::uint16_t>(p + 2 * i)));
         break;
-      case Dtype::BF16:
-        for (std::size_t i = 0; i < n; ++i) out[i] = static_cast<Out>(bfloat16_to_float(detail::load_le<std::uint16_t>(p + 2 * i)));
+      case Dtype::kBF16:
+        for (std::size_t i = 0; i < n; ++i)
+          out[i] = static_cast<Out>(bfloat16_to_float(detail::load_le<std::uint16_t>(p + 2 * i)));
         break;
-      case Dtype::I64:
+      case Dtype::kI64:
         for (std::size_t i = 0; i < n; ++i) out[i] = static_cast<Out>(detail::load_le<std::int64_t>(p + 8 * i));
         break;
-      case Dtype::I32:
+      case Dtype::kI32:
         for (std::size_t i = 0; i < n; ++i) out[i] = static_cast<Out>(detail::load_le<std::int32_t>(p + 4 * i));
         break;
-      case Dtype::I16:
+      case Dtype::kI16:
         for (std::size_t i = 0; i < n; ++i) out[i] = static_cast<Out>(detail::load_le<std::int16_t>(p + 2 * i));
         break;
-      case Dtype::I8:
+      case Dtype::kI8:
         for (std::size_t i = 0; i < n; ++i) out[i] = static_cast<Out>(static_cast<std::int8_t>(p[i]));
         break;
-      case Dtype::U8:
-      case Dtype::BOOL:
+      case Dtype::kU8:
+      case Dtype::kBool:
         for (std::size_t i = 0; i < n; ++i) out[i] = static_cast<Out>(p[i]);
         break;
     }
@@ -473,7 +475,8 @@ class SafeTensorsWriter {
  public:
   void add(const std::string& name, Dtype dtype, const std::vector<std::int64_t>& shape, const void* data,
            std::size_t num_bytes) {
-    if (name.empty() || name == "__metadata__") throw InvalidArgument("SafeTensorsWriter: bad tensor name '" + name + "'");
+    if (name.empty() || name == "__metadata__")
+      throw InvalidArgument("SafeTensorsWriter: bad tensor name '" + name + "'");
     for (const auto& t : tensors_) {
       if (t.name == name) throw InvalidArgument("SafeTensorsWriter: tensor '" + name + "' added twice");
     }
@@ -501,7 +504,7 @@ class SafeTensorsWriter {
   void add_f32(const std::string& name, const std::vector<std::int64_t>& shape, const float* data) {
     std::size_t n = 1;
     for (auto d : shape) n *= static_cast<std::size_t>(std::max<std::int64_t>(d, 0));
-    add(name, Dtype::F32, shape, data, n * sizeof(float));
+    add(name, Dtype::kF32, shape, data, n * sizeof(float));
   }
   void set_metadata(const std::string& key, const std::string& value) { metadata_[key] = value; }
 

@@ -90,16 +90,14 @@ inline void save_tracks_json(const Tracks& tracks, const std::string& path) {
   if (!f) throw IoError(path + ": write failed");
 }
 
-inline Tracks load_tracks_json(const std::string& path) {
-  return tracks_from_json(read_json_file(path), path);
-}
+inline Tracks load_tracks_json(const std::string& path) { return tracks_from_json(read_json_file(path), path); }
 
 // Adds "<prefix>tracks" (and "<prefix>visibility") to a writer, with the image size as metadata.
 inline void add_tracks(SafeTensorsWriter& writer, const Tracks& tracks, const std::string& prefix = "") {
   const std::int64_t P = tracks.num_points(), H = tracks.horizon();
   writer.add_f32(prefix + "tracks", {P, H, 2}, tracks.data().data());
   if (tracks.has_visibility()) {
-    writer.add(prefix + "visibility", Dtype::U8, {P, H}, tracks.visibility().data(), tracks.visibility().size());
+    writer.add(prefix + "visibility", Dtype::kU8, {P, H}, tracks.visibility().data(), tracks.visibility().size());
   }
   writer.set_metadata(prefix + "image_width", std::to_string(tracks.image_size().width));
   writer.set_metadata(prefix + "image_height", std::to_string(tracks.image_size().height));
@@ -119,7 +117,8 @@ inline Tracks read_tracks(const SafeTensors& file, const std::string& prefix = "
       if (used == text.size() && v > 0) return v;
     } catch (const std::exception&) {
     }
-    throw FormatError(file.source() + ": metadata '" + prefix + key + "' must be a positive integer, got '" + text + "'");
+    throw FormatError(file.source() + ": metadata '" + prefix + key + "' must be a positive integer, got '" + text +
+                      "'");
   };
   Tracks tracks(static_cast<int>(info.shape[0]), static_cast<int>(info.shape[1]),
                 ImageSize{dimension("image_width"), dimension("image_height")});

@@ -13,13 +13,13 @@
 
 #include <Eigen/Core>
 
-#include "track2act/core/error.hpp"
-#include "track2act/core/thread_pool.hpp"
-#include "track2act/core/types.hpp"
-#include "track2act/nn/attention.hpp"
-#include "track2act/nn/gemm.hpp"
-#include "track2act/nn/layers.hpp"
-#include "track2act/nn/weights.hpp"
+#include <track2act/core/error.hpp>
+#include <track2act/core/thread_pool.hpp>
+#include <track2act/core/types.hpp>
+#include <track2act/nn/attention.hpp>
+#include <track2act/nn/gemm.hpp>
+#include <track2act/nn/layers.hpp>
+#include <track2act/nn/weights.hpp>
 
 namespace t2a::nn {
 
@@ -28,8 +28,8 @@ class AdaLnBlocks {
   // Loads blocks {prefix}0, {prefix}1, ... until one is missing; at least one must exist.
   void load_from(WeightStore& w, const std::string& prefix, int hidden, int heads) {
     if (heads <= 0 || hidden % heads != 0) {
-      throw InvalidArgument(w.file().source() + ": hidden size " + std::to_string(hidden) +
-                            " does not split into " + std::to_string(heads) + " heads");
+      throw InvalidArgument(w.file().source() + ": hidden size " + std::to_string(hidden) + " does not split into " +
+                            std::to_string(heads) + " heads");
     }
     hidden_ = hidden;
     heads_ = heads;
@@ -84,16 +84,19 @@ class AdaLnBlocks {
       layer_norm_modulate_packed(xs, p, d, 1e-6f, shift_mlp, scale_mlp, a, pool);
       const int hidden = mlp_hidden_;
       const float* b1 = blk.fc1.bias();
-      gemm_packed(a, p, blk.fc1.packed_weight(), [&](int i0, int rows, int j0, int cols, const float* tile) {
-        alignas(64) float v[kGemmNR < 16 ? 16 : kGemmNR];  // >= one AVX-512 packet: GCC 12 warns otherwise
-        for (int r = 0; r < rows; ++r) {
-          const float* t = tile + r * kGemmNR;
-          for (int q = 0; q < cols; ++q) v[q] = t[q] + b1[j0 + q];
-          gelu_tanh_inplace(v, static_cast<std::size_t>(cols));
-          float* dst = hbuf + packed_a_index(i0 + r, j0, hidden);
-          for (int q = 0; q < cols; ++q) dst[static_cast<std::size_t>(q) * kGemmMR] = v[q];
-        }
-      }, pool);
+      gemm_packed(
+          a, p, blk.fc1.packed_weight(),
+          [&](int i0, int rows, int j0, int cols, const float* tile) {
+            alignas(64) float v[kGemmNR < 16 ? 16 : kGemmNR];  // >= one AVX-512 packet: GCC 12 warns otherwise
+            for (int r = 0; r < rows; ++r) {
+              const float* t = tile + r * kGemmNR;
+              for (int q = 0; q < cols; ++q) v[q] = t[q] + b1[j0 + q];
+              gelu_tanh_inplace(v, static_cast<std::size_t>(cols));
+              float* dst = hbuf + packed_a_index(i0 + r, j0, hidden);
+              for (int q = 0; q < cols; ++q) dst[static_cast<std::size_t>(q) * kGemmMR] = v[q];
+            }
+          },
+          pool);
       zero_packed_a_padding(hbuf, p, hidden);
       gemm_packed(hbuf, p, blk.fc2.packed_weight(), GatedResidual{xs, ds, blk.fc2.bias(), gate_mlp}, pool);
       if (trace) trace->push_back(Eigen::Map<const MatrixRowF>(xs, p, d));
@@ -106,8 +109,8 @@ class AdaLnBlocks {
     const double D = hidden_;
     const double H = mlp_hidden_;
     const double hd = D / heads_;
-    const double per_block = 2 * P * D * (3 * D) + 2 * P * D * D + 2 * P * D * H * 2 + 2 * D * 6 * D +
-                             heads_ * (2 * P * P * hd * 2);
+    const double per_block =
+        2 * P * D * (3 * D) + 2 * P * D * D + 2 * P * D * H * 2 + 2 * D * 6 * D + heads_ * (2 * P * P * hd * 2);
     return depth() * per_block;
   }
 

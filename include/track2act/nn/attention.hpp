@@ -12,18 +12,18 @@
 
 #include <Eigen/Core>
 
-#include "track2act/core/error.hpp"
-#include "track2act/core/thread_pool.hpp"
-#include "track2act/nn/gemm.hpp"
-#include "track2act/nn/layers.hpp"
-#include "track2act/nn/weights.hpp"
+#include <track2act/core/error.hpp>
+#include <track2act/core/thread_pool.hpp>
+#include <track2act/nn/gemm.hpp>
+#include <track2act/nn/layers.hpp>
+#include <track2act/nn/weights.hpp>
 
 namespace t2a::nn {
 
 // Per-worker scratch of the attention core; grows on first use and is reused afterwards.
 struct AttentionScratch {
-  FloatBuffer q;       // packed Q of one head
-  FloatBuffer s;       // scores / probabilities (P, P)
+  FloatBuffer q;  // packed Q of one head
+  FloatBuffer s;  // scores / probabilities (P, P)
   FloatBuffer s_packed;
   FloatBuffer inv_sum;  // (P)
   PackedB k;
@@ -91,7 +91,8 @@ inline void attention_core(const float* qkv, int p, int d, int heads, float* out
         if (packed_out) {
           for (int c = 0; c < cols; ++c) out[packed_a_index(i, static_cast<int>(col0) + j0 + c, d)] = t[c] * f;
         } else {
-          float* dst = out + static_cast<std::size_t>(i) * static_cast<std::size_t>(d) + col0 + static_cast<std::size_t>(j0);
+          float* dst =
+              out + static_cast<std::size_t>(i) * static_cast<std::size_t>(d) + col0 + static_cast<std::size_t>(j0);
           for (int c = 0; c < cols; ++c) dst[c] = t[c] * f;
         }
       }
@@ -110,8 +111,8 @@ class MultiHeadSelfAttention {
  public:
   void load(WeightStore& w, const std::string& prefix, int dim, int num_heads) {
     if (num_heads <= 0 || dim % num_heads != 0) {
-      throw InvalidArgument("attention '" + prefix + "': hidden size " + std::to_string(dim) +
-                            " does not split into " + std::to_string(num_heads) + " heads");
+      throw InvalidArgument("attention '" + prefix + "': hidden size " + std::to_string(dim) + " does not split into " +
+                            std::to_string(num_heads) + " heads");
     }
     dim_ = dim;
     heads_ = num_heads;

@@ -19,14 +19,14 @@
 #include <string>
 #include <vector>
 
-#include "track2act/core/error.hpp"
-#include "track2act/core/thread_pool.hpp"
-#include "track2act/core/types.hpp"
-#include "track2act/io/safetensors.hpp"
-#include "track2act/nn/adaln_blocks.hpp"
-#include "track2act/nn/gemm.hpp"
-#include "track2act/nn/layers.hpp"
-#include "track2act/nn/weights.hpp"
+#include <track2act/core/error.hpp>
+#include <track2act/core/thread_pool.hpp>
+#include <track2act/core/types.hpp>
+#include <track2act/io/safetensors.hpp>
+#include <track2act/nn/adaln_blocks.hpp>
+#include <track2act/nn/gemm.hpp>
+#include <track2act/nn/layers.hpp>
+#include <track2act/nn/weights.hpp>
 
 namespace t2a::nn {
 
@@ -90,8 +90,8 @@ class DiT {
                             ": the head count is neither in the metadata ('num_heads') nor given in DiTOptions");
     }
     if (hidden_ % heads_ != 0) {
-      throw InvalidArgument(w.file().source() + ": hidden size " + std::to_string(hidden_) +
-                            " does not split into " + std::to_string(heads_) + " heads");
+      throw InvalidArgument(w.file().source() + ": hidden size " + std::to_string(hidden_) + " does not split into " +
+                            std::to_string(heads_) + " heads");
     }
     const auto& fl = w.shape(pre + "final_layer.linear.weight");
     out_channels_ = static_cast<int>(fl.at(0));
@@ -185,22 +185,25 @@ class DiT {
     pack_a(tokens, p, in_channels_, static_cast<std::size_t>(in_channels_), a);
     const float* pos = has_pos_embed() ? pos_embed_.data() : nullptr;
     const float* xb = x_embedder_.bias();
-    gemm_packed(a, p, x_embedder_.packed_weight(), [&](int i0, int rows, int j0, int cols, const float* tile) {
-      for (int r = 0; r < rows; ++r) {
-        const std::size_t i = static_cast<std::size_t>(i0 + r);
-        float* dst = xs + i * ds + static_cast<std::size_t>(j0);
-        const float* t = tile + r * kGemmNR;
-        for (int q = 0; q < cols; ++q) dst[q] = t[q] + xb[j0 + q];
-        if (pos) {
-          const float* pr = pos + i * ds + static_cast<std::size_t>(j0);
-          for (int q = 0; q < cols; ++q) dst[q] += pr[q];
-        }
-        if (extra.point_offsets) {
-          const float* off = extra.point_offsets + i * ds + static_cast<std::size_t>(j0);
-          for (int q = 0; q < cols; ++q) dst[q] += off[q];
-        }
-      }
-    }, pool);
+    gemm_packed(
+        a, p, x_embedder_.packed_weight(),
+        [&](int i0, int rows, int j0, int cols, const float* tile) {
+          for (int r = 0; r < rows; ++r) {
+            const std::size_t i = static_cast<std::size_t>(i0 + r);
+            float* dst = xs + i * ds + static_cast<std::size_t>(j0);
+            const float* t = tile + r * kGemmNR;
+            for (int q = 0; q < cols; ++q) dst[q] = t[q] + xb[j0 + q];
+            if (pos) {
+              const float* pr = pos + i * ds + static_cast<std::size_t>(j0);
+              for (int q = 0; q < cols; ++q) dst[q] += pr[q];
+            }
+            if (extra.point_offsets) {
+              const float* off = extra.point_offsets + i * ds + static_cast<std::size_t>(j0);
+              for (int q = 0; q < cols; ++q) dst[q] += off[q];
+            }
+          }
+        },
+        pool);
     if (trace) {
       trace->x_embed = Eigen::Map<const MatrixRowF>(xs, p, d);
     }
@@ -216,14 +219,17 @@ class DiT {
     final_ada_.forward_vector(sc, mod, pool);
     layer_norm_modulate_packed(xs, p, d, 1e-6f, mod, mod + ds, a, pool);
     const float* fb = final_linear_.bias();
-    gemm_packed(a, p, final_linear_.packed_weight(), [&](int i0, int rows, int j0, int cols, const float* tile) {
-      for (int r = 0; r < rows; ++r) {
-        const float* t = tile + r * kGemmNR;
-        for (int q = 0; q < cols; ++q) {
-          out[static_cast<std::size_t>(j0 + q) * ps + static_cast<std::size_t>(i0 + r)] = t[q] + fb[j0 + q];
-        }
-      }
-    }, pool);
+    gemm_packed(
+        a, p, final_linear_.packed_weight(),
+        [&](int i0, int rows, int j0, int cols, const float* tile) {
+          for (int r = 0; r < rows; ++r) {
+            const float* t = tile + r * kGemmNR;
+            for (int q = 0; q < cols; ++q) {
+              out[static_cast<std::size_t>(j0 + q) * ps + static_cast<std::size_t>(i0 + r)] = t[q] + fb[j0 + q];
+            }
+          }
+        },
+        pool);
   }
 
   // Convenience: out = DiT(x, t_embedder(t) + y), with the extensions' token inputs when given.

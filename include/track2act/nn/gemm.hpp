@@ -17,8 +17,8 @@
 #include <new>
 #include <string>
 
-#include "track2act/core/error.hpp"
-#include "track2act/core/thread_pool.hpp"
+#include <track2act/core/error.hpp>
+#include <track2act/core/thread_pool.hpp>
 
 #if defined(T2A_NN_PORTABLE_KERNEL)
 #define T2A_NN_KERNEL_SCALAR 1

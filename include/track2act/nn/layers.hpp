@@ -15,10 +15,10 @@
 
 #include <Eigen/Core>
 
-#include "track2act/core/error.hpp"
-#include "track2act/core/thread_pool.hpp"
-#include "track2act/nn/gemm.hpp"
-#include "track2act/nn/weights.hpp"
+#include <track2act/core/error.hpp>
+#include <track2act/core/thread_pool.hpp>
+#include <track2act/nn/gemm.hpp>
+#include <track2act/nn/weights.hpp>
 
 namespace t2a::nn {
 
@@ -399,7 +399,9 @@ class Conv2d {
 // ---------------------------------------------------------------------------------------------------------------
 // Pooling and layout helpers (channel-last).
 
-inline int pool_out_size(int in, int kernel, int stride, int padding) { return (in + 2 * padding - kernel) / stride + 1; }
+inline int pool_out_size(int in, int kernel, int stride, int padding) {
+  return (in + 2 * padding - kernel) / stride + 1;
+}
 
 // MaxPool2d(kernel, stride, padding) with implicit -inf padding: (h*w, C) -> (Ho*Wo, C).
 inline void max_pool2d(const float* x, int h, int w, int c, int kernel, int stride, int padding, float* y) {
@@ -448,7 +450,8 @@ inline void adaptive_avg_pool_flat(const float* x, int h, int w, int c, int g, f
       for (std::size_t q = 0; q < cs; ++q) y[q * cells + cell] = 0.f;
       for (int r = r0; r < r1; ++r) {
         for (int col = c0; col < c1; ++col) {
-          const float* px = x + (static_cast<std::size_t>(r) * static_cast<std::size_t>(w) + static_cast<std::size_t>(col)) * cs;
+          const float* px =
+              x + (static_cast<std::size_t>(r) * static_cast<std::size_t>(w) + static_cast<std::size_t>(col)) * cs;
           for (std::size_t q = 0; q < cs; ++q) y[q * cells + cell] += px[q];
         }
       }
@@ -462,7 +465,8 @@ inline void adaptive_avg_pool_flat(const float* x, int h, int w, int c, int g, f
 inline void chw_to_hwc(const float* x, int c, int h, int w, float* y) {
   const std::size_t hw = static_cast<std::size_t>(h) * static_cast<std::size_t>(w);
   for (std::size_t p = 0; p < hw; ++p) {
-    for (int q = 0; q < c; ++q) y[p * static_cast<std::size_t>(c) + static_cast<std::size_t>(q)] = x[static_cast<std::size_t>(q) * hw + p];
+    for (int q = 0; q < c; ++q)
+      y[p * static_cast<std::size_t>(c) + static_cast<std::size_t>(q)] = x[static_cast<std::size_t>(q) * hw + p];
   }
 }
 
@@ -470,7 +474,8 @@ inline void chw_to_hwc(const float* x, int c, int h, int w, float* y) {
 inline void hwc_to_chw(const float* x, int c, int h, int w, float* y) {
   const std::size_t hw = static_cast<std::size_t>(h) * static_cast<std::size_t>(w);
   for (std::size_t p = 0; p < hw; ++p) {
-    for (int q = 0; q < c; ++q) y[static_cast<std::size_t>(q) * hw + p] = x[p * static_cast<std::size_t>(c) + static_cast<std::size_t>(q)];
+    for (int q = 0; q < c; ++q)
+      y[static_cast<std::size_t>(q) * hw + p] = x[p * static_cast<std::size_t>(c) + static_cast<std::size_t>(q)];
   }
 }
 

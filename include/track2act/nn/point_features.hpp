@@ -8,7 +8,8 @@
 // Correlation (metadata correlation, the same kind of extension): for each named stage, the start map sampled at the
 // query point is compared with every cell of the goal map, both centred on the goal map's mean and normalised
 // (cosine similarity), times a learned scale; the softmax over the cells says where the point's look went in the goal
-// image, and `correlation_embedder` (Linear sum(h w) -> D) adds the stages' distributions to the point's token. This
+// image, and `correlation_embedder` (Linear sum(h w) -> D) adds the stages' distributions, each times its number of
+// cells (mean 1), to the point's token. This
 // is the point trackers' cost volume, global because the objects move up to half the image.
 #pragma once
 
@@ -20,8 +21,8 @@
 #include <string>
 #include <vector>
 
-#include "track2act/core/error.hpp"
-#include "track2act/nn/gemm.hpp"
+#include <track2act/core/error.hpp>
+#include <track2act/nn/gemm.hpp>
 
 namespace t2a::nn {
 
@@ -93,8 +94,8 @@ inline void sample_stage_map(const StageMap& map, float x, float y, int image_si
   const float fy = v - static_cast<float>(y0);
   const std::size_t c = static_cast<std::size_t>(map.channels);
   const auto at = [&](int yy, int xx) {
-    return map.values.data() + (static_cast<std::size_t>(yy) * static_cast<std::size_t>(map.width) +
-                                static_cast<std::size_t>(xx)) * c;
+    return map.values.data() +
+           (static_cast<std::size_t>(yy) * static_cast<std::size_t>(map.width) + static_cast<std::size_t>(xx)) * c;
   };
   const float* a = at(y0, x0);
   const float* b = at(y0, x1);

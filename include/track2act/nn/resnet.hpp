@@ -16,14 +16,14 @@
 #include <utility>
 #include <vector>
 
-#include "track2act/core/error.hpp"
-#include "track2act/core/thread_pool.hpp"
-#include "track2act/core/types.hpp"
-#include "track2act/io/safetensors.hpp"
-#include "track2act/nn/gemm.hpp"
-#include "track2act/nn/layers.hpp"
-#include "track2act/nn/point_features.hpp"
-#include "track2act/nn/weights.hpp"
+#include <track2act/core/error.hpp>
+#include <track2act/core/thread_pool.hpp>
+#include <track2act/core/types.hpp>
+#include <track2act/io/safetensors.hpp>
+#include <track2act/nn/gemm.hpp>
+#include <track2act/nn/layers.hpp>
+#include <track2act/nn/point_features.hpp>
+#include <track2act/nn/weights.hpp>
 
 namespace t2a::nn {
 
@@ -61,9 +61,9 @@ class BasicBlock {
     const int wo = out_size(w);
     const int pixels = ho * wo;
     const std::size_t out = static_cast<std::size_t>(pixels) * static_cast<std::size_t>(out_);
-    float* t = scratch;             // conv1 / bn1 output
+    float* t = scratch;  // conv1 / bn1 output
     float* identity = scratch + out;
-    float* gn = identity + out;     // 2*out_ floats
+    float* gn = identity + out;  // 2*out_ floats
     float* conv = gn + 2 * static_cast<std::size_t>(out_);
     conv1_.forward(x, h, w, t, conv, pool);
     bn1_.forward(t, pixels, t, nullptr, true, gn, pool);

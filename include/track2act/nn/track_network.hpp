@@ -18,13 +18,13 @@
 #include <string>
 #include <vector>
 
-#include "track2act/core/thread_pool.hpp"
-#include "track2act/io/safetensors.hpp"
-#include "track2act/nn/dit.hpp"
-#include "track2act/nn/layers.hpp"
-#include "track2act/nn/point_features.hpp"
-#include "track2act/nn/resnet.hpp"
-#include "track2act/nn/weights.hpp"
+#include <track2act/core/thread_pool.hpp>
+#include <track2act/io/safetensors.hpp>
+#include <track2act/nn/dit.hpp>
+#include <track2act/nn/layers.hpp>
+#include <track2act/nn/point_features.hpp>
+#include <track2act/nn/resnet.hpp>
+#include <track2act/nn/weights.hpp>
 
 namespace t2a::nn {
 
@@ -64,8 +64,8 @@ class TrackNetwork {
   bool has_context_tokens() const { return context_stage_ >= 0; }
   bool has_correlation() const { return !correlation_stages_.empty(); }
   bool has_point_inputs() const { return has_point_features() || has_correlation(); }  // embed_points gives offsets
-  int context_token_count() const { return 2 * context_cells_; }  // K: start and goal image cells
-  const std::vector<int>& point_feature_stages() const { return point_stages_; }  // 0..3 = layer1..layer4
+  int context_token_count() const { return 2 * context_cells_; }                       // K: start and goal image cells
+  const std::vector<int>& point_feature_stages() const { return point_stages_; }       // 0..3 = layer1..layer4
   const std::vector<int>& correlation_stages() const { return correlation_stages_; }
   ResNet18GN& encoder() { return encoder_; }
   DiT& dit() { return dit_; }
@@ -122,9 +122,11 @@ class TrackNetwork {
   }
 
   // The correlation embedder's inputs (P, sum h w): row p = each correlation stage's distribution over the goal
-  // map's cells for point p (nn::correlation_distribution), stages in the metadata's order (for tests too).
+  // map's cells for point p (nn::correlation_distribution) times its number of cells (mean 1: inputs of the size of
+  // the other features), stages in the metadata's order (for tests too).
   void correlation_inputs_rows(const float* query_xy, int p, float* rows) {
-    if (!has_correlation()) throw InvalidArgument("TrackNetwork::correlation_inputs_rows: the weights have no correlation");
+    if (!has_correlation())
+      throw InvalidArgument("TrackNetwork::correlation_inputs_rows: the weights have no correlation");
     if (encoded_size_ == 0) throw InvalidArgument("TrackNetwork::correlation_inputs_rows: call encode() first");
     std::size_t cells = 0, channels = 0;
     for (const CorrelationTarget& t : targets_) {
@@ -143,6 +145,8 @@ class TrackNetwork {
       for (std::size_t k = 0; k < targets_.size(); ++k) {
         const StageMap& start = maps_[0].maps[static_cast<std::size_t>(correlation_stages_[k])];
         correlation_distribution(start, targets_[k], x, y, encoded_size_, correlation_scale_[k], feature, row);
+        const float cells_k = static_cast<float>(targets_[k].cells);
+        for (int j = 0; j < targets_[k].cells; ++j) row[j] *= cells_k;
         row += targets_[k].cells;
       }
     }
@@ -200,8 +204,9 @@ class TrackNetwork {
     const std::string name = prefix + "point_embedder";
     if (point_stages_.empty()) {
       if (store.contains(name + ".weight")) {
-        throw FormatError(file.source() + ": tensor '" + name + ".weight' but no metadata point_features naming the "
-                                          "encoder stages it projects");
+        throw FormatError(file.source() + ": tensor '" + name +
+                          ".weight' but no metadata point_features naming the "
+                          "encoder stages it projects");
       }
       return;
     }
@@ -225,8 +230,9 @@ class TrackNetwork {
     if (text.empty() || text == "none") {
       for (const std::string& name : {embedder + ".weight", prefix + "context_pos", prefix + "context_type"}) {
         if (store.contains(name)) {
-          throw FormatError(file.source() + ": tensor '" + name + "' but no metadata context_tokens naming the "
-                                            "encoder stage whose maps become tokens");
+          throw FormatError(file.source() + ": tensor '" + name +
+                            "' but no metadata context_tokens naming the "
+                            "encoder stage whose maps become tokens");
         }
       }
       return;
@@ -235,7 +241,8 @@ class TrackNetwork {
     if (stage.size() != 1) {
       throw FormatError(file.source() + ": metadata context_tokens is '" + text + "', expected one of layer1..layer4");
     }
-    if (!has_encoder_) throw FormatError(file.source() + ": metadata context_tokens needs the 'vision_encoder' tensors");
+    if (!has_encoder_)
+      throw FormatError(file.source() + ": metadata context_tokens needs the 'vision_encoder' tensors");
     context_stage_ = stage[0];
     maps_[0].wanted[static_cast<std::size_t>(context_stage_)] = true;
     maps_[1].wanted[static_cast<std::size_t>(context_stage_)] = true;
@@ -262,8 +269,9 @@ class TrackNetwork {
     if (correlation_stages_.empty()) {
       for (const std::string& name : {embedder + ".weight", scale}) {
         if (store.contains(name)) {
-          throw FormatError(file.source() + ": tensor '" + name + "' but no metadata correlation naming the "
-                                            "encoder stages it compares");
+          throw FormatError(file.source() + ": tensor '" + name +
+                            "' but no metadata correlation naming the "
+                            "encoder stages it compares");
         }
       }
       return;

@@ -7,8 +7,8 @@
 #include <string>
 #include <vector>
 
-#include "track2act/core/error.hpp"
-#include "track2act/io/safetensors.hpp"
+#include <track2act/core/error.hpp>
+#include <track2act/io/safetensors.hpp>
 
 namespace t2a::nn {
 

@@ -22,7 +22,7 @@ namespace t2a::policy {
 using t2a::Pose;  // core/pose.hpp
 
 struct PlanOptions {
-  double grasp_backoff = 0.0;     // m back from the object centre along the approach axis
+  double grasp_backoff = 0.0;      // m back from the object centre along the approach axis
   double pre_grasp_offset = 0.08;  // m: a waypoint this far back along the approach axis before e1 (0: none)
 };
 
@@ -107,8 +107,9 @@ inline std::vector<PlanStep> densify_plan(const std::vector<PlanStep>& waypoints
     const Eigen::Quaterniond qa(from.linear()), qb(to.ee_in_base.linear());
     const double distance = (to.ee_in_base.translation() - from.translation()).norm();
     const double angle = qa.angularDistance(qb);
-    const int n = std::max(1, static_cast<int>(std::ceil(std::max(distance / options.max_translation,
-                                                                  angle / options.max_rotation) - 1e-9)));
+    const int n = std::max(
+        1,
+        static_cast<int>(std::ceil(std::max(distance / options.max_translation, angle / options.max_rotation) - 1e-9)));
     for (int k = 1; k <= n; ++k) {
       const double s = static_cast<double>(k) / n;
       PlanStep step = to;

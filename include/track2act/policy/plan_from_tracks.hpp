@@ -8,12 +8,12 @@
 // themselves stay usable alone from their own, lighter headers.
 #pragma once
 
+#include <track2act/core/image.hpp>
 #include <track2act/core/tracks.hpp>
 #include <track2act/geometry/camera.hpp>
 #include <track2act/geometry/point_cloud.hpp>
 #include <track2act/geometry/rigid_transforms.hpp>
 #include <track2act/geometry/trajectory_smoothing.hpp>
-#include <track2act/core/image.hpp>
 #include <track2act/policy/open_loop_plan.hpp>
 #include <track2act/policy/track_planner_options.hpp>
 
@@ -24,12 +24,12 @@ namespace t2a::policy {
 
 struct TrackPlan {
   bool ok = false;
-  std::string message;                       // why planning failed, or a note (e.g. "partial: ...")
-  geometry::RigidTransforms rigid;           // Algorithm 1's output
-  std::vector<geometry::Se3d> motions;       // T_t used for the plan (smoothed when asked), camera frame
+  std::string message;                  // why planning failed, or a note (e.g. "partial: ...")
+  geometry::RigidTransforms rigid;      // Algorithm 1's output
+  std::vector<geometry::Se3d> motions;  // T_t used for the plan (smoothed when asked), camera frame
   Eigen::Vector3d object_centre_in_camera = Eigen::Vector3d::Zero();
-  std::vector<PlanStep> waypoints;           // open_loop_plan
-  std::vector<PlanStep> steps;               // one per control step, from e0 (densify_plan)
+  std::vector<PlanStep> waypoints;  // open_loop_plan
+  std::vector<PlanStep> steps;      // one per control step, from e0 (densify_plan)
 };
 
 // `tracks` in pixels of `depth` (metres, same image), `e0_in_base` and `e0_opening` the end effector now.

@@ -104,7 +104,7 @@ inline PlanToken plan_token(const PlanStep& step) {
   PlanToken tok;
   const Eigen::Matrix3d R = step.ee_in_base.linear();
   const Eigen::Vector3d p = step.ee_in_base.translation();
-  tok << static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()),    //
+  tok << static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()),     //
       static_cast<float>(R(0, 0)), static_cast<float>(R(1, 0)), static_cast<float>(R(2, 0)),  //
       static_cast<float>(R(0, 1)), static_cast<float>(R(1, 1)), static_cast<float>(R(2, 1)),  //
       static_cast<float>(step.gripper_opening);

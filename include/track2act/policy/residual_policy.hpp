@@ -30,18 +30,18 @@
 #include <utility>
 #include <vector>
 
-#include "track2act/core/error.hpp"
-#include "track2act/core/thread_pool.hpp"
-#include "track2act/core/tracks.hpp"
-#include "track2act/core/types.hpp"
-#include "track2act/io/safetensors.hpp"
-#include "track2act/nn/adaln_blocks.hpp"
-#include "track2act/nn/dit.hpp"
-#include "track2act/nn/gemm.hpp"
-#include "track2act/nn/layers.hpp"
-#include "track2act/nn/resnet.hpp"
-#include "track2act/nn/weights.hpp"
-#include "track2act/policy/residual.hpp"
+#include <track2act/core/error.hpp>
+#include <track2act/core/thread_pool.hpp>
+#include <track2act/core/tracks.hpp>
+#include <track2act/core/types.hpp>
+#include <track2act/io/safetensors.hpp>
+#include <track2act/nn/adaln_blocks.hpp>
+#include <track2act/nn/dit.hpp>
+#include <track2act/nn/gemm.hpp>
+#include <track2act/nn/layers.hpp>
+#include <track2act/nn/resnet.hpp>
+#include <track2act/nn/weights.hpp>
+#include <track2act/policy/residual.hpp>
 
 namespace t2a::policy {
 
@@ -57,17 +57,17 @@ struct ResidualPolicyConfig {
   int hidden = 512;
   int depth = 12;
   int heads = 8;
-  int horizon = 8;       // H, steps per track
-  int plan_horizon = 4;  // h
+  int horizon = 8;            // H, steps per track
+  int plan_horizon = 4;       // h
   int encoder_width = 64;     // ResNet18-GN base width: image embeddings of 8 x this (512 at the torchvision width)
   bool with_encoder = false;  // list the vision_encoder.* tensors too
 };
 
 // Intermediates of one forward, for tests (copies; the normal forward does not make them).
 struct ResidualPolicyTrace {
-  std::vector<float> condition;        // c (D)
-  MatrixRowF tokens;                   // (P + h, D) after the embedders
-  std::vector<MatrixRowF> blocks;      // (P + h, D) after every block
+  std::vector<float> condition;    // c (D)
+  MatrixRowF tokens;               // (P + h, D) after the embedders
+  std::vector<MatrixRowF> blocks;  // (P + h, D) after every block
 };
 
 class ResidualPolicy {
@@ -97,21 +97,30 @@ class ResidualPolicy {
   static std::vector<std::pair<std::string, std::vector<std::int64_t>>> tensor_shapes(const ResidualPolicyConfig& c) {
     const std::int64_t D = c.hidden;
     std::vector<std::pair<std::string, std::vector<std::int64_t>>> t = {
-        {"track_embedder.weight", {D, 2 * c.horizon}}, {"track_embedder.bias", {D}},
-        {"plan_embedder.weight", {D, kPlanTokenSize}}, {"plan_embedder.bias", {D}},
-        {"plan_pos_embed", {1, c.plan_horizon, D}},    {"t_embedder.mlp.0.weight", {D, 256}},
-        {"t_embedder.mlp.0.bias", {D}},                {"t_embedder.mlp.2.weight", {D, D}},
-        {"t_embedder.mlp.2.bias", {D}},                {"y_embedder.weight", {D, 2 * 8 * c.encoder_width}},
+        {"track_embedder.weight", {D, 2 * c.horizon}},
+        {"track_embedder.bias", {D}},
+        {"plan_embedder.weight", {D, kPlanTokenSize}},
+        {"plan_embedder.bias", {D}},
+        {"plan_pos_embed", {1, c.plan_horizon, D}},
+        {"t_embedder.mlp.0.weight", {D, 256}},
+        {"t_embedder.mlp.0.bias", {D}},
+        {"t_embedder.mlp.2.weight", {D, D}},
+        {"t_embedder.mlp.2.bias", {D}},
+        {"y_embedder.weight", {D, 2 * 8 * c.encoder_width}},
         {"y_embedder.bias", {D}},
     };
     if (c.with_encoder) {
-      for (auto& [name, shape] : nn::ResNet18GN::tensor_shapes(c.encoder_width)) t.push_back({"vision_encoder." + name, shape});
+      for (auto& [name, shape] : nn::ResNet18GN::tensor_shapes(c.encoder_width))
+        t.push_back({"vision_encoder." + name, shape});
     }
     for (int i = 0; i < c.depth; ++i) {
       const std::string b = "blocks." + std::to_string(i) + ".";
-      for (const auto& [name, rows, cols] : std::vector<std::tuple<const char*, std::int64_t, std::int64_t>>{
-               {"attn.qkv", 3 * D, D}, {"attn.proj", D, D}, {"mlp.fc1", 4 * D, D}, {"mlp.fc2", D, 4 * D},
-               {"adaLN_modulation.1", 6 * D, D}}) {
+      for (const auto& [name, rows, cols] :
+           std::vector<std::tuple<const char*, std::int64_t, std::int64_t>>{{"attn.qkv", 3 * D, D},
+                                                                            {"attn.proj", D, D},
+                                                                            {"mlp.fc1", 4 * D, D},
+                                                                            {"mlp.fc2", D, 4 * D},
+                                                                            {"adaLN_modulation.1", 6 * D, D}}) {
         t.push_back({b + name + ".weight", {rows, cols}});
         t.push_back({b + name + ".bias", {rows}});
       }
@@ -129,7 +138,7 @@ class ResidualPolicy {
   int depth() const { return blocks_.depth(); }
   int num_heads() const { return blocks_.num_heads(); }
   int horizon() const { return track_channels_ / 2; }  // H: steps per track
-  int plan_horizon() const { return plan_h_; }          // h: plan tokens in, actions out
+  int plan_horizon() const { return plan_h_; }         // h: plan tokens in, actions out
   ControlMode mode() const { return mode_; }
   const CoordinateNormalization& normalization() const { return norm_; }
   bool has_encoder() const { return has_encoder_; }
@@ -176,8 +185,9 @@ class ResidualPolicy {
 
     // Track tokens (P, D) from tracks (2H, P).
     for (int ch = 0; ch < C; ++ch) {
-      for (int i = 0; i < p; ++i) tokens[static_cast<std::size_t>(i) * cs + static_cast<std::size_t>(ch)] =
-          tracks[static_cast<std::size_t>(ch) * ps + static_cast<std::size_t>(i)];
+      for (int i = 0; i < p; ++i)
+        tokens[static_cast<std::size_t>(i) * cs + static_cast<std::size_t>(ch)] =
+            tracks[static_cast<std::size_t>(ch) * ps + static_cast<std::size_t>(i)];
     }
     nn::pack_a(tokens, p, C, cs, a);
     nn::gemm_packed(a, p, track_embedder_.packed_weight(), nn::StoreBias{xs, ds, track_embedder_.bias()}, pool);

@@ -6,8 +6,8 @@
 #pragma once
 
 #include <track2act/core/error.hpp>
-#include <track2act/core/tracks.hpp>
 #include <track2act/core/image.hpp>
+#include <track2act/core/tracks.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -28,9 +28,9 @@ struct ChangeQueryOptions {
 };
 
 struct QueryPoints {
-  Points2f points;          // P x 2, pixels of the start image
-  int focused = 0;          // points drawn in the changed region (0 when the grid was returned)
-  int changed_pixels = 0;   // size of the changed region
+  Points2f points;         // P x 2, pixels of the start image
+  int focused = 0;         // points drawn in the changed region (0 when the grid was returned)
+  int changed_pixels = 0;  // size of the changed region
   bool fell_back_to_grid = false;
 };
 

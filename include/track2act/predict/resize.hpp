@@ -32,7 +32,7 @@ constexpr int kPrecisionBits = 32 - 8 - 2;
 
 struct ResampleCoeffs {
   int ksize = 0;
-  std::vector<int> bounds;  // (xmin, count) per output
+  std::vector<int> bounds;      // (xmin, count) per output
   std::vector<std::int32_t> k;  // ksize per output
 };
 
@@ -130,7 +130,8 @@ inline std::vector<float> to_planar_float(const io::Image& im) {
   const std::size_t plane = static_cast<std::size_t>(im.width) * static_cast<std::size_t>(im.height);
   for (std::size_t i = 0; i < plane; ++i) {
     for (int c = 0; c < im.channels; ++c) {
-      out[static_cast<std::size_t>(c) * plane + i] = static_cast<float>(im.pixels[i * static_cast<std::size_t>(im.channels) + static_cast<std::size_t>(c)]);
+      out[static_cast<std::size_t>(c) * plane + i] =
+          static_cast<float>(im.pixels[i * static_cast<std::size_t>(im.channels) + static_cast<std::size_t>(c)]);
     }
   }
   return out;

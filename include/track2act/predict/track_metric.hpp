@@ -14,8 +14,8 @@
 namespace t2a::predict {
 
 struct TrackMetric {
-  double delta = 0.0;                  // Δ
-  std::array<double, 10> delta_x{};    // δ^x averaged over steps, x = 1..10
+  double delta = 0.0;                // Δ
+  std::array<double, 10> delta_x{};  // δ^x averaged over steps, x = 1..10
 };
 
 inline TrackMetric track_metric(const Tracks& predicted, const Tracks& ground_truth) {
@@ -26,8 +26,8 @@ inline TrackMetric track_metric(const Tracks& predicted, const Tracks& ground_tr
   }
   const int P = ground_truth.num_points(), H = ground_truth.horizon();
   if (P < 1 || H < 2) throw InvalidArgument("track_metric: need at least one point and two steps");
-  const Tracks pred = predicted.image_size() == ground_truth.image_size() ? predicted
-                                                                         : rescaled(predicted, ground_truth.image_size());
+  const Tracks pred =
+      predicted.image_size() == ground_truth.image_size() ? predicted : rescaled(predicted, ground_truth.image_size());
   TrackMetric m;
   for (int t = 1; t < H; ++t) {
     for (int p = 0; p < P; ++p) {

@@ -14,10 +14,10 @@
 #pragma once
 
 #include <track2act/core/error.hpp>
+#include <track2act/core/image.hpp>
 #include <track2act/core/thread_pool.hpp>
 #include <track2act/core/tracks.hpp>
 #include <track2act/diffusion/samplers.hpp>
-#include <track2act/core/image.hpp>
 #include <track2act/io/safetensors.hpp>
 #include <track2act/nn/track_network.hpp>
 #include <track2act/predict/dit_denoiser.hpp>
@@ -41,17 +41,17 @@ struct PredictOptions {
 
 // How the model's channels 2.. (steps t >= 1) encode a track; channels 0 and 1 are always the normalised queries.
 struct StepEncoding {
-  enum class Kind { Absolute, Displacement };
-  Kind kind = Kind::Absolute;
-  float displacement_scale = 1.0f;  // 128-px pixels per unit (Displacement only)
+  enum class Kind { kAbsolute, kDisplacement };
+  Kind kind = Kind::kAbsolute;
+  float displacement_scale = 1.0f;  // 128-px pixels per unit (kDisplacement only)
 
   // Channel value -> coordinate in 128-px pixels, given the query's coordinate in 128-px pixels.
   float decode(float value, float query_px, const CoordinateNormalization& norm) const {
-    return kind == Kind::Absolute ? norm.denormalize(value) : query_px + displacement_scale * value;
+    return kind == Kind::kAbsolute ? norm.denormalize(value) : query_px + displacement_scale * value;
   }
 
   void validate() const {
-    if (kind == Kind::Displacement && !(std::isfinite(displacement_scale) && displacement_scale > 0)) {
+    if (kind == Kind::kDisplacement && !(std::isfinite(displacement_scale) && displacement_scale > 0)) {
       throw InvalidArgument("StepEncoding: displacement_scale must be finite and > 0, got " +
                             std::to_string(displacement_scale));
     }
@@ -62,7 +62,7 @@ struct StepEncoding {
     StepEncoding e;
     const std::string kind = file.metadata_or("track_steps", "absolute");
     if (kind == "displacement") {
-      e.kind = Kind::Displacement;
+      e.kind = Kind::kDisplacement;
       try {
         e.displacement_scale = std::stof(file.metadata_or("displacement_scale", ""));
       } catch (const std::exception&) {
@@ -86,13 +86,26 @@ class TrackPredictor {
 
   // Loads encoder + DiT from one safetensors file (tools/convert_checkpoint.py); refuses a file without encoder.
   static TrackPredictor load(const std::string& weights_path, int num_threads = 0) {
-    const auto file = io::SafeTensors::open(weights_path);
     nn::DiTOptions o;
     o.num_threads = num_threads;
+    return load(weights_path, o);
+  }
+
+  // The same on a thread pool shared with other models (the residual policy's ResidualPolicyOptions::pool).
+  static TrackPredictor load(const std::string& weights_path, std::shared_ptr<ThreadPool> pool) {
+    if (!pool) throw InvalidArgument("TrackPredictor::load: the thread pool is null");
+    nn::DiTOptions o;
+    o.pool = std::move(pool);
+    return load(weights_path, o);
+  }
+
+  static TrackPredictor load(const std::string& weights_path, const nn::DiTOptions& o) {
+    const auto file = io::SafeTensors::open(weights_path);
     TrackPredictor p(std::make_unique<nn::TrackNetwork>(nn::TrackNetwork::load(file, o)));
     if (!p.net_->has_encoder()) {
-      throw NotFoundError(weights_path + ": no 'vision_encoder.*' tensors: these are DiT-only weights, the predictor "
-                                         "needs the whole Track2Act network");
+      throw NotFoundError(weights_path +
+                          ": no 'vision_encoder.*' tensors: these are DiT-only weights, the predictor "
+                          "needs the whole Track2Act network");
     }
     try {
       p.norm_.lo = std::stof(file.metadata_or("coord_lo", "0"));
@@ -117,6 +130,8 @@ class TrackPredictor {
   const CoordinateNormalization& normalization() const { return norm_; }
   const StepEncoding& step_encoding() const { return steps_; }
   nn::TrackNetwork& network() { return *net_; }
+  // The pool the network runs on: give it to the residual policy (ResidualPolicyOptions::pool) to share the cores.
+  std::shared_ptr<ThreadPool> thread_pool() { return net_->dit().thread_pool(); }
 
   // One Tracks per sample, in pixels of `initial`; `query` (P, 2) in pixels of `initial`.
   std::vector<Tracks> predict_samples(const io::Image& initial, const io::Image& goal, const Points2f& query,
@@ -156,7 +171,8 @@ class TrackPredictor {
     std::vector<float> offsets, context;
     nn::TokenInputs extra;
     if (net_->has_context_tokens()) {
-      context.resize(static_cast<std::size_t>(net_->context_token_count()) * static_cast<std::size_t>(dit.hidden_size()));
+      context.resize(static_cast<std::size_t>(net_->context_token_count()) *
+                     static_cast<std::size_t>(dit.hidden_size()));
       net_->embed_context(context.data());
       extra.context = context.data();
       extra.context_tokens = net_->context_token_count();
@@ -204,7 +220,8 @@ class TrackPredictor {
 
  private:
   static void check_image(const io::Image& im, const char* what) {
-    if (im.empty() || im.width <= 0 || im.height <= 0) throw InvalidArgument(std::string("TrackPredictor: empty ") + what);
+    if (im.empty() || im.width <= 0 || im.height <= 0)
+      throw InvalidArgument(std::string("TrackPredictor: empty ") + what);
     if (im.channels != 3) {
       throw InvalidArgument(std::string("TrackPredictor: the ") + what + " must be RGB, it has " +
                             std::to_string(im.channels) + " channels");

@@ -6,6 +6,8 @@
 //                 open loop: â_t = ā_t (no corrector call),
 //               then command_ee_pose(â_t, 1 / rate), command_gripper, and wait for the pose command to finish.
 // The plan is held at its last step past its end and cut at N = max_steps. Poses are in the robot base frame.
+// The corrector is either given to run() or made by the planner together with the plan (EpisodePlanner), for a
+// corrector that needs what planning found (the residual policy needs the predicted tracks).
 // Robot, planner and corrector failures end the episode with a status and a stopped robot; they are not thrown.
 #pragma once
 
@@ -24,6 +26,7 @@
 #include <exception>
 #include <fstream>
 #include <functional>
+#include <memory>
 #include <optional>
 #include <string>
 #include <utility>
@@ -44,11 +47,19 @@ class Corrector {
 // First-step planning (track prediction, rigid transforms, open-loop plan), a function of the first observation.
 using Planner = std::function<std::vector<policy::PlanStep>(const Observation& first)>;
 
+// What an EpisodePlanner makes of the first observation: the plan and, for the residual and actions modes, the
+// corrector that will follow it.
+struct EpisodePlan {
+  std::vector<policy::PlanStep> steps;
+  std::unique_ptr<Corrector> corrector;  // may be null in open loop
+};
+using EpisodePlanner = std::function<EpisodePlan(const Observation& first)>;
+
 struct ExecutorOptions {
   double control_rate_hz = 5.0;  // one command per period; command duration = 1 / rate
   int max_steps = 50;            // control steps (the paper's horizon 50); the plan is padded with its last step / cut
   policy::ControlMode mode = policy::ControlMode::kResidual;
-  std::string log_path;          // JSON lines, one per step; empty: no file (records are always returned)
+  std::string log_path;  // JSON lines, one per step; empty: no file (records are always returned)
   std::function<void(int step, const Observation&)> on_frame;  // optional: called with every captured observation
   bool stop_on_rejected_command = true;  // false: a rejected step is logged, nothing is sent, the episode goes on
 
@@ -78,15 +89,15 @@ struct StepRecord {
   policy::ActionDelta residual;  // the corrector's first output (an absolute action in kActions; zero in open loop)
   Pose commanded_pose = Pose::Identity();  // â_t, before the safety layer
   double commanded_gripper = 1.0;
-  bool pose_sent = false;                  // sent_* hold values only when sent
-  Pose sent_pose = Pose::Identity();       // after SafeRobot (clamped, re-orthonormalised)
+  bool pose_sent = false;             // sent_* hold values only when sent
+  Pose sent_pose = Pose::Identity();  // after SafeRobot (clamped, re-orthonormalised)
   bool gripper_sent = false;
   double sent_gripper = 0.0;
-  Pose measured_pose = Pose::Identity();   // end effector in the step's observation (before the command)
+  Pose measured_pose = Pose::Identity();  // end effector in the step's observation (before the command)
   double measured_gripper = 1.0;
-  std::vector<LimitEvent> events;          // every limit that tripped this step (watchdog included)
-  std::string message;                     // their messages, and the error that ended the episode here, if any
-  std::optional<WaitResult> wait;          // of the pose command; empty when none was sent
+  std::vector<LimitEvent> events;  // every limit that tripped this step (watchdog included)
+  std::string message;             // their messages, and the error that ended the episode here, if any
+  std::optional<WaitResult> wait;  // of the pose command; empty when none was sent
 };
 
 enum class EpisodeStatus { kCompleted, kSafetyStop, kRobotError, kPlanningFailed, kPolicyError };
@@ -192,18 +203,34 @@ class Executor {
   // watchdog does not later report the finished episode as a hung loop).
   EpisodeResult run(const Planner& planner, Corrector* corrector) {
     if (!planner) throw InvalidArgument("Executor::run: the planner is empty");
-    int horizon = 0;
     if (options_.mode != policy::ControlMode::kOpenLoop) {
       if (corrector == nullptr) {
         throw InvalidArgument(std::string("Executor::run: ") + policy::to_string(options_.mode) +
                               " mode needs a corrector (null given)");
       }
-      horizon = corrector->horizon();
-      if (horizon <= 0) {
+      if (corrector->horizon() <= 0) {
         throw InvalidArgument("Executor::run: the corrector's horizon must be positive (got " +
-                              std::to_string(horizon) + ")");
+                              std::to_string(corrector->horizon()) + ")");
       }
     }
+    return run_episode(
+        [&planner](const Observation& first) {
+          return EpisodePlan{planner(first), nullptr};
+        },
+        corrector);
+  }
+
+  // One episode whose corrector the planner makes with the plan (null in open loop is fine). A corrector missing
+  // in the residual or actions mode ends the episode as kPlanningFailed, a non-positive horizon as kPolicyError.
+  EpisodeResult run(const EpisodePlanner& planner) {
+    if (!planner) throw InvalidArgument("Executor::run: the planner is empty");
+    return run_episode(planner, nullptr);
+  }
+
+ private:
+  using End = std::optional<std::pair<EpisodeStatus, std::string>>;
+
+  EpisodeResult run_episode(const EpisodePlanner& planner, Corrector* given) {
     std::ofstream log;
     if (!options_.log_path.empty()) {
       log.open(options_.log_path, std::ios::out | std::ios::trunc);
@@ -211,7 +238,7 @@ class Executor {
     }
     EpisodeResult result;
     try {
-      episode(planner, corrector, horizon, log, result);
+      episode(planner, given, log, result);
     } catch (...) {
       // Only the caller's on_frame and the log writer get here: robot, planner and corrector failures are statuses.
       halt();
@@ -220,10 +247,7 @@ class Executor {
     return result;
   }
 
- private:
-  using End = std::optional<std::pair<EpisodeStatus, std::string>>;
-
-  void episode(const Planner& planner, Corrector* corrector, int horizon, std::ofstream& log, EpisodeResult& result) {
+  void episode(const EpisodePlanner& planner, Corrector* given, std::ofstream& log, EpisodeResult& result) {
     const double period = 1.0 / options_.control_rate_hz;
     Observation obs;
     if (!guard(result, "activate", [&] {
@@ -232,13 +256,28 @@ class Executor {
       return;
     }
     if (!guard(result, "step 0: capture", [&] { obs = robot_.capture(); })) return;
+    EpisodePlan plan;
     try {
-      result.plan = planner(obs);
+      plan = planner(obs);
     } catch (const std::exception& e) {
       return fail(result, EpisodeStatus::kPlanningFailed, std::string("planner: ") + e.what());
     }
+    result.plan = std::move(plan.steps);
     if (const std::string why = check_plan(result.plan); !why.empty()) {
       return fail(result, EpisodeStatus::kPlanningFailed, why);
+    }
+    Corrector* corrector = plan.corrector ? plan.corrector.get() : given;
+    int horizon = 0;
+    if (options_.mode != policy::ControlMode::kOpenLoop) {
+      if (corrector == nullptr) {
+        return fail(result, EpisodeStatus::kPlanningFailed,
+                    std::string("planner: made no corrector for the ") + policy::to_string(options_.mode) + " mode");
+      }
+      horizon = corrector->horizon();
+      if (horizon <= 0) {
+        return fail(result, EpisodeStatus::kPolicyError,
+                    "the corrector's horizon must be positive (got " + std::to_string(horizon) + ")");
+      }
     }
     size_t limit_log_seen = robot_.limit_log().size();
 

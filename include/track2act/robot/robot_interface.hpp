@@ -31,13 +31,13 @@ inline DepthImage depth_from_u16(const io::Image16& raw, double metres_per_unit)
 
 // One synchronised snapshot of the robot and its camera.
 struct Observation {
-  io::Image rgb;                        // 8-bit RGB
-  DepthImage depth;                     // metres, same size as rgb
-  geometry::PinholeCamera intrinsics;   // of rgb (and depth)
+  io::Image rgb;                       // 8-bit RGB
+  DepthImage depth;                    // metres, same size as rgb
+  geometry::PinholeCamera intrinsics;  // of rgb (and depth)
   Pose camera_to_base = Pose::Identity();
   Pose ee_in_base = Pose::Identity();
-  double gripper_opening = 1.0;         // 0 closed .. 1 fully open
-  double timestamp = 0.0;               // seconds, the adapter's clock (simulation time in the sim)
+  double gripper_opening = 1.0;  // 0 closed .. 1 fully open
+  double timestamp = 0.0;        // seconds, the adapter's clock (simulation time in the sim)
 };
 
 using CommandId = std::uint64_t;

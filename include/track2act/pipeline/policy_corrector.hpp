@@ -2,11 +2,13 @@
 // (the goal image once, at construction), turns the predicted tracks and the plan window into tokens and returns
 // the network's h actions. Images are prepared as for the track model (resized to 128x128 like PIL's bicubic,
 // float 0..255); tracks are rescaled to the 128x128 model image and normalised with the policy's (lo, hi).
+// It joins the policy network (policy), the image resize (predict) and the executor's interface (robot): the
+// pipeline layer, above all three.
 #pragma once
 
 #include <track2act/core/error.hpp>
-#include <track2act/core/tracks.hpp>
 #include <track2act/core/image.hpp>
+#include <track2act/core/tracks.hpp>
 #include <track2act/policy/residual.hpp>
 #include <track2act/policy/residual_policy.hpp>
 #include <track2act/predict/resize.hpp>
@@ -15,9 +17,9 @@
 #include <string>
 #include <vector>
 
-namespace t2a::robot {
+namespace t2a::pipeline {
 
-class PolicyCorrector final : public Corrector {
+class PolicyCorrector final : public robot::Corrector {
  public:
   // `tracks`: the episode's predicted tracks in pixels of `goal`'s (and the camera's) image.
   PolicyCorrector(policy::ResidualPolicy& policy, const io::Image& goal, const Tracks& tracks) : policy_(policy) {
@@ -45,7 +47,7 @@ class PolicyCorrector final : public Corrector {
 
   int horizon() const override { return policy_.plan_horizon(); }
 
-  std::vector<policy::ActionDelta> predict(const Observation& now, int step,
+  std::vector<policy::ActionDelta> predict(const robot::Observation& now, int step,
                                            const std::vector<policy::PlanStep>& window) override {
     if (static_cast<int>(window.size()) != horizon()) {
       throw InvalidArgument("PolicyCorrector: a plan window of " + std::to_string(window.size()) + " steps, need " +
@@ -83,4 +85,4 @@ class PolicyCorrector final : public Corrector {
   int points_ = 0;
 };
 
-}  // namespace t2a::robot
+}  // namespace t2a::pipeline

@@ -1,0 +1,158 @@
+// The whole Track2Act pipeline as one call (docs/design.md §1), over any robot behind SafeRobot:
+//   capture o_0 -> query points (the 20 x 20 grid, or a share where the goal differs: change_focused_queries)
+//   -> tracks from o_0's image to the goal image (a TrackSource: the track model, or any other source)
+//   -> rigid motions, SE(3) smoothing, open-loop plan from o_0's depth (policy::plan_from_tracks)
+//   -> Executor: open loop, or closed loop with the corrector a CorrectorFactory makes from the goal and the tracks.
+// Images and tracks are in pixels of the robot's camera image; poses in the robot base frame. Failures of the
+// robot, the track source, the planner or the corrector end the episode with a status (PipelineResult::run), as
+// the Executor's do; misuse (a residual mode without a factory) throws InvalidArgument before the robot moves.
+#pragma once
+
+#include <track2act/core/error.hpp>
+#include <track2act/core/image.hpp>
+#include <track2act/core/tracks.hpp>
+#include <track2act/pipeline/policy_corrector.hpp>
+#include <track2act/policy/plan_from_tracks.hpp>
+#include <track2act/policy/residual_policy.hpp>
+#include <track2act/policy/track_planner_options.hpp>
+#include <track2act/predict/query_points.hpp>
+#include <track2act/predict/track_predictor.hpp>
+#include <track2act/robot/executor.hpp>
+#include <track2act/robot/safety.hpp>
+
+#include <chrono>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace t2a::pipeline {
+
+// Tracks from `start` to `goal` at `queries` (pixels of `start`), in pixels of `start`.
+using TrackSource = std::function<Tracks(const io::Image& start, const io::Image& goal, const Points2f& queries)>;
+
+// The corrector of one episode, made once its tracks are known.
+using CorrectorFactory = std::function<std::unique_ptr<robot::Corrector>(const io::Image& goal, const Tracks& tracks)>;
+
+// The track model as a TrackSource. `predictor` must outlive the returned function.
+inline TrackSource predicted_tracks(predict::TrackPredictor& predictor, predict::PredictOptions options = {}) {
+  return [&predictor, options](const io::Image& start, const io::Image& goal, const Points2f& queries) {
+    return predictor.predict(start, goal, queries, options);
+  };
+}
+
+// The residual (or actions) policy as a CorrectorFactory. `policy` must outlive the returned function.
+inline CorrectorFactory policy_corrector(policy::ResidualPolicy& policy) {
+  return [&policy](const io::Image& goal, const Tracks& tracks) -> std::unique_ptr<robot::Corrector> {
+    return std::make_unique<PolicyCorrector>(policy, goal, tracks);
+  };
+}
+
+struct PipelineConfig {
+  // Empty: the reference's 20 x 20 grid; set: a share of the points where the goal differs from o_0.
+  std::optional<predict::ChangeQueryOptions> change_queries;
+  policy::TrackPlannerOptions planner;  // set planner.plan.grasp_backoff to the robot's gripper
+  robot::ExecutorOptions executor;      // the mode (open loop, residual, actions), rate, steps, log, on_frame
+};
+
+struct PipelineResult {
+  robot::EpisodeResult run;      // status, message, the plan and every step
+  io::Image start_rgb;           // o_0's image
+  Points2f queries;              // where tracks were asked for (empty when the episode ended before)
+  std::optional<Tracks> tracks;  // the tracks the plan was made from
+  std::string plan_message;      // plan_from_tracks' note or failure
+  double track_seconds = 0.0;    // wall time of the track source
+  double plan_seconds = 0.0;     // of plan_from_tracks
+  double policy_seconds = 0.0;   // of all corrector calls
+
+  bool ok() const { return run.ok(); }
+};
+
+namespace detail {
+
+// Adds the wrapped corrector's wall time to `seconds`.
+class TimedCorrector final : public robot::Corrector {
+ public:
+  TimedCorrector(std::unique_ptr<robot::Corrector> inner, double& seconds)
+      : inner_(std::move(inner)), seconds_(seconds) {}
+  int horizon() const override { return inner_->horizon(); }
+  std::vector<policy::ActionDelta> predict(const robot::Observation& now, int step,
+                                           const std::vector<policy::PlanStep>& window) override {
+    const auto t0 = std::chrono::steady_clock::now();
+    auto out = inner_->predict(now, step, window);
+    seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return out;
+  }
+
+ private:
+  std::unique_ptr<robot::Corrector> inner_;
+  double& seconds_;
+};
+
+inline double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+}  // namespace detail
+
+// One episode towards `goal` (an image of the camera's view of the goal state). `corrector` may be empty only in
+// open loop. `robot` must be in a state to start (the Executor activates it if needed).
+inline PipelineResult run_pipeline(robot::SafeRobot& robot, const io::Image& goal, const TrackSource& tracks,
+                                   const CorrectorFactory& corrector, const PipelineConfig& config) {
+  if (!tracks) throw InvalidArgument("run_pipeline: the track source is empty");
+  if (goal.empty() || goal.channels != 3) throw InvalidArgument("run_pipeline: the goal must be an 8-bit RGB image");
+  const policy::ControlMode mode = config.executor.mode;
+  if (mode != policy::ControlMode::kOpenLoop && !corrector) {
+    throw InvalidArgument(std::string("run_pipeline: the ") + policy::to_string(mode) +
+                          " mode needs a corrector factory (e.g. policy_corrector(policy))");
+  }
+  PipelineResult result;
+  robot::EpisodePlanner planner = [&](const robot::Observation& first) {
+    result.start_rgb = first.rgb;
+    if (first.rgb.size() != goal.size()) {
+      throw InvalidArgument("the goal image is " + std::to_string(goal.width) + "x" + std::to_string(goal.height) +
+                            ", the camera's " + std::to_string(first.rgb.width) + "x" +
+                            std::to_string(first.rgb.height));
+    }
+    result.queries = config.change_queries
+                         ? predict::change_focused_queries(first.rgb, goal, *config.change_queries).points
+                         : default_query_grid(first.rgb.size());
+    auto t0 = std::chrono::steady_clock::now();
+    result.tracks = tracks(first.rgb, goal, result.queries);
+    result.track_seconds = detail::seconds_since(t0);
+    t0 = std::chrono::steady_clock::now();
+    const auto plan = policy::plan_from_tracks(*result.tracks, first.depth, first.intrinsics, first.camera_to_base,
+                                               first.ee_in_base, first.gripper_opening, config.planner);
+    result.plan_seconds = detail::seconds_since(t0);
+    result.plan_message = plan.message;
+    if (!plan.ok) throw Error(plan.message);
+    robot::EpisodePlan out;
+    out.steps = plan.steps;
+    if (mode != policy::ControlMode::kOpenLoop) {
+      std::unique_ptr<robot::Corrector> made = corrector(goal, *result.tracks);
+      if (!made) throw Error("the corrector factory made no corrector");
+      out.corrector = std::make_unique<detail::TimedCorrector>(std::move(made), result.policy_seconds);
+    }
+    return out;
+  };
+  robot::Executor executor(robot, config.executor);
+  result.run = executor.run(planner);
+  return result;
+}
+
+// The same with the track model and, for the residual and actions modes, a policy (null in open loop).
+inline PipelineResult run_pipeline(robot::SafeRobot& robot, const io::Image& goal, predict::TrackPredictor& predictor,
+                                   policy::ResidualPolicy* policy, const PipelineConfig& config,
+                                   const predict::PredictOptions& predict_options = {}) {
+  const policy::ControlMode mode = config.executor.mode;
+  if (policy != nullptr && mode != policy::ControlMode::kOpenLoop && policy->mode() != mode) {
+    throw InvalidArgument(std::string("run_pipeline: the policy weights were trained for the ") +
+                          policy::to_string(policy->mode()) + " mode, not " + policy::to_string(mode));
+  }
+  return run_pipeline(robot, goal, predicted_tracks(predictor, predict_options),
+                      policy ? policy_corrector(*policy) : CorrectorFactory{}, config);
+}
+
+}  // namespace t2a::pipeline

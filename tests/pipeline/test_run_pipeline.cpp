@@ -1,0 +1,259 @@
+// pipeline::run_pipeline over a robot whose camera sees a flat slab on a table (depth only: the tracks come from a
+// scripted source), so that every stage after the track model runs for real: the slab's points slide 12 px along
+// x, plan_from_tracks finds the rigid motion, and the Executor carries the plan out with or without a corrector.
+#include <track2act/pipeline/run_pipeline.hpp>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace {
+
+using t2a::Points2f;
+using t2a::Tracks;
+using t2a::io::Image;
+using t2a::pipeline::CorrectorFactory;
+using t2a::pipeline::PipelineConfig;
+using t2a::pipeline::PipelineResult;
+using t2a::pipeline::TrackSource;
+using t2a::policy::ActionDelta;
+using t2a::policy::ControlMode;
+using t2a::policy::PlanStep;
+using t2a::robot::CommandId;
+using t2a::robot::EpisodeStatus;
+using t2a::robot::Observation;
+using t2a::robot::Pose;
+using t2a::robot::WaitResult;
+
+constexpr int kSize = 128;
+constexpr double kFocal = 120.0;
+constexpr double kTable = 1.0, kSlabTop = 0.9;                         // m from the camera
+constexpr int kSlabX0 = 36, kSlabX1 = 68, kSlabY0 = 48, kSlabY1 = 80;  // pixels
+
+bool on_slab(double x, double y) { return x >= kSlabX0 && x < kSlabX1 && y >= kSlabY0 && y < kSlabY1; }
+
+// A camera looking down at a table with a slab on it; the end effector jumps to each target.
+class SlabRobot final : public t2a::robot::RobotInterface {
+ public:
+  SlabRobot() { ee.translation() = Eigen::Vector3d(0.0, 0.0, 0.6); }
+  void activate() override { active = true; }
+  void deactivate() override { active = false; }
+  bool is_active() const override { return active; }
+  Observation capture() override {
+    Observation o;
+    o.rgb = Image(kSize, kSize, 3);
+    o.depth = t2a::robot::DepthImage(kSize, kSize, 1);
+    for (int y = 0; y < kSize; ++y) {
+      for (int x = 0; x < kSize; ++x) {
+        o.depth.pixels[static_cast<std::size_t>(y * kSize + x)] = on_slab(x, y) ? kSlabTop : kTable;
+      }
+    }
+    o.intrinsics = t2a::geometry::PinholeCamera(kFocal, kFocal, kSize / 2.0, kSize / 2.0);
+    o.ee_in_base = ee;
+    o.gripper_opening = gripper;
+    o.timestamp = 0.2 * captures++;
+    return o;
+  }
+  CommandId send_ee_pose(const Pose& target, double) override {
+    ee = target;
+    return static_cast<CommandId>(++sent);
+  }
+  WaitResult wait(CommandId, double) override { return WaitResult::kDone; }
+  void set_gripper(double opening) override { gripper = opening; }
+  void stop() override {}
+
+  bool active = true;
+  int captures = 0;
+  int sent = 0;
+  Pose ee = Pose::Identity();
+  double gripper = 1.0;
+};
+
+// The slab's points slide 12 px along x over the 8 steps (2 cm at its depth), everything else stays.
+Tracks slab_tracks(const Points2f& queries) {
+  const int p = static_cast<int>(queries.rows());
+  Tracks t(p, 8, {kSize, kSize});
+  for (int i = 0; i < p; ++i) {
+    const bool moves = on_slab(queries(i, 0), queries(i, 1));
+    for (int s = 0; s < 8; ++s) {
+      t.x(i, s) = static_cast<float>(queries(i, 0) + (moves ? 12.0 * s / 7.0 : 0.0));
+      t.y(i, s) = static_cast<float>(queries(i, 1));
+    }
+  }
+  return t;
+}
+
+struct Fixture {
+  SlabRobot sim;
+  t2a::robot::SafetyLimits limits = [] {
+    t2a::robot::SafetyLimits l;
+    l.workspace = Eigen::AlignedBox3d(Eigen::Vector3d(-2, -2, -2), Eigen::Vector3d(2, 2, 2));
+    l.watchdog_timeout = 0.0;
+    return l;
+  }();
+  t2a::robot::SafeRobot robot{sim, limits, [this] { return 0.2 * sim.captures; }};
+  Image goal{kSize, kSize, 3};
+  int source_calls = 0;
+  Points2f seen_queries;
+  TrackSource source = [this](const Image& start, const Image& g, const Points2f& queries) {
+    ++source_calls;
+    EXPECT_EQ(start.size(), g.size());
+    seen_queries = queries;
+    return slab_tracks(queries);
+  };
+  PipelineConfig config = [] {
+    PipelineConfig c;
+    c.executor.max_steps = 20;
+    c.executor.mode = ControlMode::kOpenLoop;
+    return c;
+  }();
+};
+
+// Returns zero residuals and counts its calls; records the tracks it was made with.
+class ZeroCorrector final : public t2a::robot::Corrector {
+ public:
+  explicit ZeroCorrector(int& calls) : calls_(calls) {}
+  int horizon() const override { return 4; }
+  std::vector<ActionDelta> predict(const Observation&, int, const std::vector<PlanStep>& window) override {
+    ++calls_;
+    return std::vector<ActionDelta>(window.size());
+  }
+
+ private:
+  int& calls_;
+};
+
+TEST(RunPipeline, OpenLoopPlansFromTheTracksAndCarriesThePlanOut) {
+  Fixture f;
+  const PipelineResult r = t2a::pipeline::run_pipeline(f.robot, f.goal, f.source, {}, f.config);
+  ASSERT_TRUE(r.ok()) << r.run.message << " / " << r.plan_message;
+  EXPECT_EQ(f.source_calls, 1);
+  EXPECT_EQ(r.queries.rows(), 400);  // the reference's 20 x 20 grid
+  ASSERT_TRUE(r.tracks.has_value());
+  EXPECT_EQ(r.tracks->data(), slab_tracks(r.queries).data());
+  EXPECT_EQ(r.start_rgb.size(), f.goal.size());
+  ASSERT_FALSE(r.run.plan.empty());
+  EXPECT_EQ(r.run.steps.size(), 20u);
+  EXPECT_EQ(f.sim.sent, 20);
+  // The plan moves the end effector along +x (the slab's motion in the camera frame, here the base frame).
+  const double dx = r.run.plan.back().ee_in_base.translation().x() - r.run.plan.front().ee_in_base.translation().x();
+  EXPECT_GT(dx, 0.0);
+  EXPECT_GE(r.track_seconds, 0.0);
+  EXPECT_GT(r.plan_seconds, 0.0);
+  EXPECT_EQ(r.policy_seconds, 0.0);
+}
+
+TEST(RunPipeline, TheCorrectorIsMadeFromTheEpisodesTracksAndRunsEveryStep) {
+  Fixture f;
+  f.config.executor.mode = ControlMode::kResidual;
+  int made = 0, calls = 0;
+  std::vector<float> made_from;
+  const CorrectorFactory factory = [&](const Image& goal,
+                                       const Tracks& tracks) -> std::unique_ptr<t2a::robot::Corrector> {
+    ++made;
+    EXPECT_EQ(goal.size(), f.goal.size());
+    made_from = tracks.data();
+    return std::make_unique<ZeroCorrector>(calls);
+  };
+  const PipelineResult r = t2a::pipeline::run_pipeline(f.robot, f.goal, f.source, factory, f.config);
+  ASSERT_TRUE(r.ok()) << r.run.message;
+  EXPECT_EQ(made, 1);
+  EXPECT_EQ(made_from, r.tracks->data());
+  EXPECT_EQ(calls, 20);
+  EXPECT_GE(r.policy_seconds, 0.0);
+  // Zero residuals: the commands are the plan.
+  for (const auto& step : r.run.steps) {
+    EXPECT_TRUE(step.commanded_pose.isApprox(step.planned_pose, 1e-12)) << "step " << step.step;
+  }
+}
+
+TEST(RunPipeline, FailuresBecomeStatusesBeforeTheRobotMoves) {
+  {  // the track source throws
+    Fixture f;
+    f.source = [](const Image&, const Image&, const Points2f&) -> Tracks { throw std::runtime_error("model gone"); };
+    const PipelineResult r = t2a::pipeline::run_pipeline(f.robot, f.goal, f.source, {}, f.config);
+    EXPECT_EQ(r.run.status, EpisodeStatus::kPlanningFailed);
+    EXPECT_NE(r.run.message.find("model gone"), std::string::npos) << r.run.message;
+    EXPECT_EQ(f.sim.sent, 0);
+  }
+  {  // nothing moves: plan_from_tracks says so
+    Fixture f;
+    f.source = [](const Image&, const Image&, const Points2f& q) {
+      Tracks t = slab_tracks(q);
+      for (int i = 0; i < t.num_points(); ++i) {
+        for (int s = 1; s < t.horizon(); ++s) t.x(i, s) = t.x(i, 0);
+      }
+      return t;
+    };
+    const PipelineResult r = t2a::pipeline::run_pipeline(f.robot, f.goal, f.source, {}, f.config);
+    EXPECT_EQ(r.run.status, EpisodeStatus::kPlanningFailed);
+    EXPECT_FALSE(r.plan_message.empty());
+    EXPECT_EQ(f.sim.sent, 0);
+  }
+  {  // a goal image of another size than the camera's
+    Fixture f;
+    const Image small(64, 64, 3);
+    const PipelineResult r = t2a::pipeline::run_pipeline(f.robot, small, f.source, {}, f.config);
+    EXPECT_EQ(r.run.status, EpisodeStatus::kPlanningFailed);
+    EXPECT_NE(r.run.message.find("64x64"), std::string::npos) << r.run.message;
+    EXPECT_EQ(f.source_calls, 0);
+  }
+  {  // a factory that makes nothing
+    Fixture f;
+    f.config.executor.mode = ControlMode::kResidual;
+    const CorrectorFactory none = [](const Image&, const Tracks&) { return std::unique_ptr<t2a::robot::Corrector>(); };
+    const PipelineResult r = t2a::pipeline::run_pipeline(f.robot, f.goal, f.source, none, f.config);
+    EXPECT_EQ(r.run.status, EpisodeStatus::kPlanningFailed);
+    EXPECT_NE(r.run.message.find("made no corrector"), std::string::npos) << r.run.message;
+    EXPECT_EQ(f.sim.sent, 0);
+  }
+}
+
+TEST(RunPipeline, MisuseIsRefusedBeforeTheEpisode) {
+  Fixture f;
+  f.config.executor.mode = ControlMode::kResidual;
+  EXPECT_THROW(t2a::pipeline::run_pipeline(f.robot, f.goal, f.source, {}, f.config), t2a::InvalidArgument);
+  f.config.executor.mode = ControlMode::kOpenLoop;
+  EXPECT_THROW(t2a::pipeline::run_pipeline(f.robot, f.goal, TrackSource{}, {}, f.config), t2a::InvalidArgument);
+  EXPECT_THROW(t2a::pipeline::run_pipeline(f.robot, Image{}, f.source, {}, f.config), t2a::InvalidArgument);
+  EXPECT_EQ(f.sim.captures, 0);
+}
+
+}  // namespace
+
+namespace {
+
+// The README's program, with the shipped models, over the slab robot (blank images: whatever the track model
+// makes of them, the episode ends with a status and the call returns).
+TEST(RunPipeline, TheReadmeProgramRuns) {
+  const std::string models = std::string(T2A_TEST_DATA_DIR) + "/../../models/";
+  SlabRobot arm;
+  t2a::robot::SafetyLimits limits;
+  limits.watchdog_timeout = 0.0;
+  t2a::robot::SafeRobot robot(arm, limits);
+  auto tracks = t2a::predict::TrackPredictor::load(models + "track_small_corr.safetensors", 2);
+  t2a::policy::ResidualPolicyOptions po;
+  po.pool = tracks.thread_pool();
+  auto policy = t2a::policy::ResidualPolicy::load(models + "residual_small.safetensors", po);
+  t2a::pipeline::PipelineConfig config;
+  config.executor.mode = t2a::policy::ControlMode::kResidual;
+  config.executor.max_steps = 3;
+  config.planner.plan.grasp_backoff = 0.1;
+  t2a::predict::PredictOptions fast;
+  fast.sampler.kind = t2a::diffusion::SamplerKind::kDPMSolverPP2M;
+  fast.sampler.steps = 10;
+  const Image goal(kSize, kSize, 3);
+  const auto result = t2a::pipeline::run_pipeline(robot, goal, tracks, &policy, config, fast);
+  EXPECT_FALSE(result.run.message.empty() && !result.ok());  // a failure always says why
+  ASSERT_TRUE(result.tracks.has_value());
+  EXPECT_EQ(result.tracks->num_points(), 400);
+  // A policy trained for the residual mode refuses to run as the actions ablation.
+  config.executor.mode = t2a::policy::ControlMode::kActions;
+  EXPECT_THROW(t2a::pipeline::run_pipeline(robot, goal, tracks, &policy, config, fast), t2a::InvalidArgument);
+}
+
+}  // namespace
