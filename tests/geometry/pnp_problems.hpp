@@ -10,6 +10,8 @@
 #include <random>
 #include <vector>
 
+#include "../test_random.hpp"
+
 namespace t2a::geometry::testing {
 
 inline constexpr double kPi = 3.14159265358979323846;
@@ -26,8 +28,9 @@ inline PinholeCamera test_camera() { return PinholeCamera(256.0, 256.0, 128.0, 1
 inline Se3d random_pose(std::mt19937_64& rng, double max_angle_deg = 30.0, double max_shift = 0.15) {
   std::uniform_real_distribution<double> U(0.0, 1.0);
   std::normal_distribution<double> G(0.0, 1.0);
-  const Eigen::Vector3d axis = Eigen::Vector3d(G(rng), G(rng), G(rng)).normalized();
-  const Eigen::Vector3d shift = Eigen::Vector3d(G(rng), G(rng), G(rng)).normalized() * (U(rng) * max_shift);
+  const Eigen::Vector3d axis = t2a_test::draw3(G, rng).normalized();
+  const double shift_length = U(rng) * max_shift;  // drawn before the direction, as g++ did (test_random.hpp)
+  const Eigen::Vector3d shift = t2a_test::draw3(G, rng).normalized() * shift_length;
   return Se3d(so3_exp<double>(axis * (U(rng) * max_angle_deg * kPi / 180.0)), shift);
 }
 
@@ -46,16 +49,18 @@ inline Problem make_problem(std::mt19937_64& rng, int n, double outlier_ratio, d
   p.truth = Se3d(motion.rotation(), motion.translation() + centre - motion.rotation() * centre);
   const Eigen::Matrix3d tilt = so3_exp<double>(Eigen::Vector3d(0.5, 0.2, 0.0));
   for (int i = 0; i < n; ++i) {
-    Eigen::Vector3d d(U(rng) - 0.5, U(rng) - 0.5, planar ? 0.0 : U(rng) - 0.5);
+    const double dz = planar ? 0.0 : U(rng) - 0.5;  // last coordinate first, as g++ did (test_random.hpp)
+    const double dy = U(rng) - 0.5, dx = U(rng) - 0.5;
+    Eigen::Vector3d d(dx, dy, dz);
     if (planar) d = tilt * d;
     const Eigen::Vector3d X = centre + d * size;
     p.points.push_back(X);
-    p.pixels.push_back(cam.project<double>(p.truth * X) + noise_px * Eigen::Vector2d(G(rng), G(rng)));
+    p.pixels.push_back(cam.project<double>(p.truth * X) + noise_px * t2a_test::draw2(G, rng));
     p.is_inlier.push_back(1);
   }
   const int outliers = static_cast<int>(std::lround(outlier_ratio * n));
   for (int i = 0; i < outliers; ++i) {
-    p.pixels[i] = Eigen::Vector2d(256.0 * U(rng), 256.0 * U(rng));
+    p.pixels[i] = 256.0 * t2a_test::draw2(U, rng);
     p.is_inlier[i] = 0;
   }
   return p;

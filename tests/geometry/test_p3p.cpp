@@ -4,6 +4,8 @@
 
 #include <random>
 
+#include "../test_random.hpp"
+
 namespace {
 
 using namespace t2a::geometry;
@@ -16,10 +18,11 @@ struct Triple {
 Triple random_triple(std::mt19937_64& rng) {
   std::uniform_real_distribution<double> U(-1.0, 1.0);
   Triple t;
-  t.truth = Se3d(so3_exp<double>(Eigen::Vector3d(U(rng), U(rng), U(rng)) * 3.0),
-                 Eigen::Vector3d(U(rng), U(rng), U(rng)) * 0.5);
+  const Eigen::Vector3d shift = t2a_test::draw3(U, rng) * 0.5;  // drawn first, as g++ did (test_random.hpp)
+  t.truth = Se3d(so3_exp<double>(t2a_test::draw3(U, rng) * 3.0), shift);
   for (int i = 0; i < 3; ++i) {
-    const Eigen::Vector3d Xc(U(rng) * 0.6, U(rng) * 0.6, 1.5 + U(rng));
+    const Eigen::Vector3d Xc =
+        t2a_test::draw3(U, rng).cwiseProduct(Eigen::Vector3d(0.6, 0.6, 1.0)) + Eigen::Vector3d(0.0, 0.0, 1.5);
     t.points[i] = t.truth.inverse() * Xc;
     t.bearings[i] = Xc.normalized();
   }

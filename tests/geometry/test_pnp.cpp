@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include "../test_random.hpp"
 #include "pnp_problems.hpp"
 
 namespace {
@@ -98,8 +99,7 @@ TEST(SolvePnpRansac, NearDegenerateThinSlabAndSmallDistantObject) {
   const PinholeCamera cam = test_camera();
   std::normal_distribution<double> G(0.0, 1.0);
   for (std::size_t i = 0; i < slab.points.size(); ++i) {
-    if (slab.is_inlier[i])
-      slab.pixels[i] = cam.project<double>(slab.truth * slab.points[i]) + Eigen::Vector2d(G(rng), G(rng));
+    if (slab.is_inlier[i]) slab.pixels[i] = cam.project<double>(slab.truth * slab.points[i]) + t2a_test::draw2(G, rng);
   }
   const PnpResult r = solve_pnp_ransac(slab.points, slab.pixels, cam);
   ASSERT_TRUE(r.ok()) << r.message;

@@ -7,6 +7,8 @@
 
 #include <random>
 
+#include "../test_random.hpp"
+
 namespace {
 
 using namespace t2a::geometry;
@@ -86,7 +88,7 @@ std::vector<Eigen::Vector2d> line_data(std::uint64_t seed, int n, double outlier
   std::vector<Eigen::Vector2d> pts;
   for (int i = 0; i < n; ++i) {
     if (i < outlier_ratio * n) {
-      pts.emplace_back(U(rng), U(rng));
+      pts.push_back(t2a_test::draw2(U, rng));
     } else {
       const double x = U(rng);
       pts.emplace_back(x, 0.5 * x + 1.0 + G(rng));  // y = 0.5 x + 1

@@ -9,6 +9,8 @@
 #include <random>
 #include <vector>
 
+#include "../test_random.hpp"
+
 namespace {
 
 using namespace t2a::geometry;
@@ -16,7 +18,7 @@ constexpr double kPi = 3.14159265358979323846;
 
 Eigen::Vector3d random_unit(std::mt19937_64& rng) {
   std::normal_distribution<double> G(0.0, 1.0);
-  return Eigen::Vector3d(G(rng), G(rng), G(rng)).normalized();
+  return t2a_test::draw3(G, rng).normalized();
 }
 
 // Rotation vectors that exercise every branch: tiny, small, generic, close to pi and at pi.
@@ -99,7 +101,8 @@ TEST(So3, AngleBetweenIsAccurateForTinyAngles) {
 
 Se3d random_se3(std::mt19937_64& rng, double angle) {
   std::normal_distribution<double> G(0.0, 1.0);
-  return Se3d(so3_exp<double>(random_unit(rng) * angle), Eigen::Vector3d(G(rng), G(rng), G(rng)));
+  const Eigen::Vector3d shift = t2a_test::draw3(G, rng);  // drawn first, as g++ did (test_random.hpp)
+  return Se3d(so3_exp<double>(random_unit(rng) * angle), shift);
 }
 
 TEST(Se3, ExpLogRoundTrip) {

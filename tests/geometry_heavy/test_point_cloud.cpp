@@ -4,6 +4,8 @@
 
 #include <random>
 
+#include "../test_random.hpp"
+
 namespace {
 
 // Points on the surface of a box with half extents (0.1, 0.05, 0.02), rotated and moved.
@@ -14,7 +16,7 @@ std::vector<Eigen::Vector3d> box_surface(const Eigen::Isometry3d& pose, int n, u
   const Eigen::Vector3d half(0.1, 0.05, 0.02);
   std::vector<Eigen::Vector3d> points;
   for (int i = 0; i < n; ++i) {
-    Eigen::Vector3d p(u(rng), u(rng), u(rng));
+    Eigen::Vector3d p = t2a_test::draw3(u, rng);
     const int f = face(rng);
     p[f / 2] = (f % 2) ? 1.0 : -1.0;
     points.push_back(pose * p.cwiseProduct(half));

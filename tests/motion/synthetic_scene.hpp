@@ -12,6 +12,8 @@
 #include <random>
 #include <vector>
 
+#include "../test_random.hpp"
+
 namespace t2a::test {
 
 enum class Motion { kDrawerPull, kDoorSwing, kLiftAndPour };
@@ -98,7 +100,7 @@ inline SyntheticScene make_scene(const SceneOptions& o) {
       if (on_object) Xt = s.truth[static_cast<size_t>(t)] * X0;
       if (on_hand) Xt = X0 + Eigen::Vector3d(0.12, -0.05, 0.0) * (static_cast<double>(t) / (o.horizon - 1));
       Eigen::Vector2d uv = s.camera.project(Xt);
-      if (t > 0) uv += o.track_noise * Eigen::Vector2d(noise(rng), noise(rng));
+      if (t > 0) uv += o.track_noise * t2a_test::draw2(noise, rng);
       s.tracks.set_point(p, t, uv.cast<float>());
     }
   }
@@ -108,7 +110,7 @@ inline SyntheticScene make_scene(const SceneOptions& o) {
   s.outliers.assign(s.object.begin(), s.object.begin() + static_cast<std::ptrdiff_t>(n_out));
   s.object.erase(s.object.begin(), s.object.begin() + static_cast<std::ptrdiff_t>(n_out));
   for (int p : s.outliers)
-    for (int t = 1; t < o.horizon; ++t) s.tracks.set_point(p, t, Eigen::Vector2f(uniform(rng), uniform(rng)));
+    for (int t = 1; t < o.horizon; ++t) s.tracks.set_point(p, t, t2a_test::draw2(uniform, rng).cast<float>());
   return s;
 }
 

@@ -304,13 +304,16 @@ inline std::optional<SampleQueries> object_quarter_queries(const SimWorld& world
   const int on_object = kPoints / 4, n = world.image_size();
   for (int tries = 0; static_cast<int>(points.size()) < on_object && tries < 100 * on_object; ++tries) {
     const auto& c = cells[std::uniform_int_distribution<size_t>(0, cells.size() - 1)(rng)];
-    const Eigen::Vector2d px(c.x() + kSilhouetteCell * unit(rng), c.y() + kSilhouetteCell * unit(rng));
+    // y before x: g++'s order for the former one-call form (argument order is unspecified; see episode.hpp).
+    const double uy = unit(rng), ux = unit(rng);
+    const Eigen::Vector2d px(c.x() + kSilhouetteCell * ux, c.y() + kSilhouetteCell * uy);
     if (world.cast(px).body == body) points.push_back(px.cast<float>());
   }
   if (static_cast<int>(points.size()) < on_object) return std::nullopt;
   SampleQueries q{Points2f(kPoints, 2), static_cast<int>(points.size())};
   while (static_cast<int>(points.size()) < kPoints) {
-    points.emplace_back(static_cast<float>(n * unit(rng)), static_cast<float>(n * unit(rng)));
+    const double uy = unit(rng), ux = unit(rng);  // y first, as above
+    points.emplace_back(static_cast<float>(n * ux), static_cast<float>(n * uy));
   }
   std::shuffle(points.begin(), points.end(), rng);
   for (int p = 0; p < kPoints; ++p) q.points.row(p) = points[static_cast<size_t>(p)].transpose();

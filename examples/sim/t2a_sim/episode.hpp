@@ -81,7 +81,10 @@ inline TaskSpec jittered(const TaskSpec& task, unsigned seed, double position_ji
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   for (auto& o : t.scene.objects) {
-    o.position += position_jitter * Eigen::Vector2d(u(rng), u(rng));
+    // y before x, in statements of their own: the order g++ evaluated the former Vector2d(u(rng), u(rng)) in
+    // (argument order is unspecified), so every compiler jitters alike and the published episodes stay the same.
+    const double dy = u(rng), dx = u(rng);
+    o.position += position_jitter * Eigen::Vector2d(dx, dy);
     o.yaw += yaw_jitter * u(rng);
   }
   return t;

@@ -115,10 +115,14 @@ inline QueryPoints change_focused_queries(const io::Image& start, const io::Imag
   points.reserve(static_cast<size_t>(P));
   for (int i = 0; i < q.focused; ++i) {
     const int px = changed[pick(rng)];
-    points.emplace_back(static_cast<float>(px % W) + unit(rng), static_cast<float>(px / W) + unit(rng));
+    // y is drawn before x, in statements of their own: the order in which g++ evaluated the arguments of the
+    // former one-call form (argument order is unspecified), so every compiler now draws the same points.
+    const float dy = unit(rng), dx = unit(rng);
+    points.emplace_back(static_cast<float>(px % W) + dx, static_cast<float>(px / W) + dy);
   }
   while (static_cast<int>(points.size()) < P) {
-    points.emplace_back(static_cast<float>(W) * unit(rng), static_cast<float>(H) * unit(rng));
+    const float fy = unit(rng), fx = unit(rng);  // y first, as above
+    points.emplace_back(static_cast<float>(W) * fx, static_cast<float>(H) * fy);
   }
   std::shuffle(points.begin(), points.end(), rng);  // as in training: no index says which points are focused
   q.points.resize(P, 2);
