@@ -172,8 +172,6 @@ struct Fixture : ::testing::Test {
   std::unique_ptr<SafeRobot> safe;
 };
 
-}  // namespace
-
 using Executor = Fixture;
 
 TEST_F(Executor, OpenLoopExecutesThePlanPaddedWithItsLastStep) {
@@ -658,3 +656,5 @@ TEST_F(Executor, APlannerThatMakesNoUsableCorrectorEndsTheEpisodeUnmoved) {
   t2a::robot::Executor executor(robot(), options(ControlMode::kOpenLoop, 2));
   EXPECT_THROW(executor.run(t2a::robot::EpisodePlanner{}), t2a::InvalidArgument);
 }
+
+}  // namespace

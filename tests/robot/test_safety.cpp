@@ -16,7 +16,7 @@ using t2a::robot::SafeRobot;
 using t2a::robot::SafetyLimits;
 
 // Records what reaches the adapter; the end effector jumps to each target.
-class FakeRobot final : public t2a::robot::RobotInterface {
+class JumpingRobot final : public t2a::robot::RobotInterface {
  public:
   void activate() override { active = true; }
   void deactivate() override { active = false; }
@@ -43,41 +43,39 @@ class FakeRobot final : public t2a::robot::RobotInterface {
   std::atomic<int> stops{0};
 };
 
-Pose translated(double x, double y, double z) {
+Pose pose_at(double x, double y, double z) {
   Pose p = Pose::Identity();
   p.translation() = Eigen::Vector3d(x, y, z);
   return p;
 }
 
-struct Fixture : ::testing::Test {
+struct SafetyFixture : ::testing::Test {
   void SetUp() override {
-    fake.ee = translated(0.5, 0.0, 0.3);
+    fake.ee = pose_at(0.5, 0.0, 0.3);
     fake.active = true;
   }
-  FakeRobot fake;
+  JumpingRobot fake;
   double now = 0.0;
   SafeRobot::Clock clock = [this] { return now; };
 };
 
-}  // namespace
-
-using Safety = Fixture;
+using Safety = SafetyFixture;
 
 TEST_F(Safety, PassesASmallCommandUnchanged) {
   SafeRobot robot(fake, SafetyLimits{}, clock);
   robot.capture();
-  const auto report = robot.command_ee_pose(translated(0.52, 0.01, 0.3), 0.2);
+  const auto report = robot.command_ee_pose(pose_at(0.52, 0.01, 0.3), 0.2);
   EXPECT_TRUE(report.sent);
   EXPECT_TRUE(report.events.empty()) << report.message;
   ASSERT_EQ(fake.sent.size(), 1u);
-  EXPECT_TRUE(fake.sent[0].isApprox(translated(0.52, 0.01, 0.3)));
+  EXPECT_TRUE(fake.sent[0].isApprox(pose_at(0.52, 0.01, 0.3)));
 }
 
 TEST_F(Safety, RejectsCommandsWhileInactive) {
   SafeRobot robot(fake, SafetyLimits{}, clock);
   robot.capture();
   fake.active = false;
-  const auto report = robot.command_ee_pose(translated(0.5, 0, 0.3), 0.2);
+  const auto report = robot.command_ee_pose(pose_at(0.5, 0, 0.3), 0.2);
   EXPECT_FALSE(report.sent);
   EXPECT_TRUE(report.tripped(LimitEvent::kInactive));
   EXPECT_TRUE(robot.command_gripper(0.5).tripped(LimitEvent::kInactive));
@@ -87,7 +85,7 @@ TEST_F(Safety, RejectsCommandsWhileInactive) {
 
 TEST_F(Safety, RejectsCommandsBeforeAnyObservation) {
   SafeRobot robot(fake, SafetyLimits{}, clock);
-  const auto report = robot.command_ee_pose(translated(0.5, 0, 0.3), 0.2);
+  const auto report = robot.command_ee_pose(pose_at(0.5, 0, 0.3), 0.2);
   EXPECT_FALSE(report.sent);
   EXPECT_TRUE(report.tripped(LimitEvent::kNoObservation));
 }
@@ -95,11 +93,11 @@ TEST_F(Safety, RejectsCommandsBeforeAnyObservation) {
 TEST_F(Safety, RejectsNonFiniteTargetsDurationsAndGripperValues) {
   SafeRobot robot(fake, SafetyLimits{}, clock);
   robot.capture();
-  Pose bad = translated(0.5, 0, 0.3);
+  Pose bad = pose_at(0.5, 0, 0.3);
   bad.translation().y() = std::nan("");
   EXPECT_TRUE(robot.command_ee_pose(bad, 0.2).tripped(LimitEvent::kNonFinite));
-  EXPECT_TRUE(robot.command_ee_pose(translated(0.5, 0, 0.3), INFINITY).tripped(LimitEvent::kNonFinite));
-  EXPECT_TRUE(robot.command_ee_pose(translated(0.5, 0, 0.3), 0.0).tripped(LimitEvent::kBadDuration));
+  EXPECT_TRUE(robot.command_ee_pose(pose_at(0.5, 0, 0.3), INFINITY).tripped(LimitEvent::kNonFinite));
+  EXPECT_TRUE(robot.command_ee_pose(pose_at(0.5, 0, 0.3), 0.0).tripped(LimitEvent::kBadDuration));
   EXPECT_TRUE(robot.command_gripper(std::nan("")).tripped(LimitEvent::kNonFinite));
   EXPECT_TRUE(fake.sent.empty());
   EXPECT_EQ(robot.limit_log().size(), 4u);
@@ -111,7 +109,7 @@ TEST_F(Safety, ClampsTargetsIntoTheWorkspace) {
   limits.max_translation_per_command = 1.0;
   SafeRobot robot(fake, limits, clock);
   robot.capture();
-  const auto report = robot.command_ee_pose(translated(0.5, 0.6, 0.3), 0.2);
+  const auto report = robot.command_ee_pose(pose_at(0.5, 0.6, 0.3), 0.2);
   EXPECT_TRUE(report.sent);
   EXPECT_TRUE(report.tripped(LimitEvent::kWorkspace));
   EXPECT_NE(report.message.find("workspace"), std::string::npos);
@@ -123,7 +121,7 @@ TEST_F(Safety, LimitsTranslationPerCommand) {
   limits.max_translation_per_command = 0.05;
   SafeRobot robot(fake, limits, clock);
   robot.capture();
-  const auto report = robot.command_ee_pose(translated(0.7, 0.0, 0.3), 0.2);
+  const auto report = robot.command_ee_pose(pose_at(0.7, 0.0, 0.3), 0.2);
   EXPECT_TRUE(report.tripped(LimitEvent::kTranslationStep));
   EXPECT_NEAR((fake.sent.at(0).translation() - Eigen::Vector3d(0.5, 0, 0.3)).norm(), 0.05, 1e-12);
   EXPECT_NEAR(fake.sent.at(0).translation().x(), 0.55, 1e-12);  // along the requested direction
@@ -148,7 +146,7 @@ TEST_F(Safety, RejectModeSendsNothingOnAViolation) {
   limits.action = SafetyLimits::Action::kReject;
   SafeRobot robot(fake, limits, clock);
   robot.capture();
-  const auto report = robot.command_ee_pose(translated(0.9, 0.0, 0.3), 0.2);
+  const auto report = robot.command_ee_pose(pose_at(0.9, 0.0, 0.3), 0.2);
   EXPECT_FALSE(report.sent);
   EXPECT_TRUE(report.tripped(LimitEvent::kTranslationStep));
   EXPECT_NE(report.message.find("rejected"), std::string::npos);
@@ -168,7 +166,7 @@ TEST_F(Safety, WatchdogStopsTheRobotWhenCommandsStop) {
   limits.watchdog_timeout = 0.5;
   SafeRobot robot(fake, limits, clock);
   robot.capture();
-  robot.command_ee_pose(translated(0.51, 0, 0.3), 0.2);
+  robot.command_ee_pose(pose_at(0.51, 0, 0.3), 0.2);
   now = 0.4;
   EXPECT_FALSE(robot.check_watchdog());
   now = 0.6;
@@ -184,7 +182,7 @@ TEST_F(Safety, WatchdogThreadStopsAHungLoopOnTheWallClock) {
   limits.watchdog_thread = true;
   SafeRobot robot(fake, limits);
   robot.capture();
-  robot.command_ee_pose(translated(0.51, 0, 0.3), 0.2);
+  robot.command_ee_pose(pose_at(0.51, 0, 0.3), 0.2);
   for (int i = 0; i < 200 && fake.stops == 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(5));
   EXPECT_EQ(fake.stops, 1);
 }
@@ -206,3 +204,5 @@ TEST(Depth, Uint16DepthConvertsWithItsScale) {
   EXPECT_FLOAT_EQ(depth.pixels[1], 1.5f);
   EXPECT_THROW(t2a::robot::depth_from_u16(raw, 0.0), t2a::InvalidArgument);
 }
+
+}  // namespace

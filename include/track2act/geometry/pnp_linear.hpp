@@ -55,6 +55,17 @@ inline PointCloudShape point_cloud_shape(const std::vector<Eigen::Vector3d>& poi
 
 namespace detail {
 
+// The unit vector x minimising x^T S x for a symmetric positive semi-definite N x N matrix S: the eigenvector of
+// its smallest eigenvalue, here V's last column of the SVD S = V diag(s) V^T (singular values in decreasing order).
+// Two-sided Jacobi is as accurate as SelfAdjointEigenSolver on these small matrices and, at fixed sizes, far
+// lighter to compile: the two eigensolvers this header used cost every file that includes it about 11 s of g++
+// time before any code generation.
+template <int N>
+Eigen::Matrix<double, N, 1> smallest_eigenvector(const Eigen::Matrix<double, N, N>& S) {
+  const Eigen::JacobiSVD<Eigen::Matrix<double, N, N>> svd(S, Eigen::ComputeFullV);
+  return svd.matrixV().col(N - 1);
+}
+
 // Translation minimising the algebraic error u (RX + t)_z - (RX + t)_x = 0 (and likewise v) for fixed R.
 inline bool pnp_translation_for_rotation(const std::vector<Eigen::Vector3d>& bearings,
                                          const std::vector<Eigen::Vector3d>& points, const Eigen::Matrix3d& R,
@@ -93,8 +104,7 @@ inline int pnp_dlt(const std::vector<Eigen::Vector3d>& bearings, const std::vect
     rb << 0.0, 0.0, 0.0, 0.0, X.x(), X.y(), X.z(), 1.0, -v * X.x(), -v * X.y(), -v * X.z(), -v;
     AtA.noalias() += ra * ra.transpose() + rb * rb.transpose();
   }
-  const Eigen::SelfAdjointEigenSolver<Matrix12> es(AtA);
-  const Eigen::Matrix<double, 12, 1> p = es.eigenvectors().col(0);
+  const Eigen::Matrix<double, 12, 1> p = detail::smallest_eigenvector<12>(AtA);
   Eigen::Matrix3d M;
   M << p(0), p(1), p(2), p(4), p(5), p(6), p(8), p(9), p(10);
   Eigen::Vector3d m4(p(3), p(7), p(11));
@@ -151,8 +161,7 @@ inline int pnp_planar(const std::vector<Eigen::Vector3d>& bearings, const std::v
     rb << 0.0, 0.0, 0.0, q.x(), q.y(), 1.0, -x.y() * q.x(), -x.y() * q.y(), -x.y();
     AtA.noalias() += ra * ra.transpose() + rb * rb.transpose();
   }
-  const Eigen::SelfAdjointEigenSolver<Matrix9> es(AtA);
-  const Eigen::Matrix<double, 9, 1> h = es.eigenvectors().col(0);
+  const Eigen::Matrix<double, 9, 1> h = detail::smallest_eigenvector<9>(AtA);
   Eigen::Matrix3d Hn;
   Hn << h(0), h(1), h(2), h(3), h(4), h(5), h(6), h(7), h(8);
   // Undo both normalisations: H maps metric plane coordinates (centroid at 0) to normalised image points.
