@@ -2,9 +2,9 @@
 // and the mean object error.
 //   t2a-eval [--tasks DIR] [--episodes K] [--track-weights M.safetensors | --oracle-tracks | --expert]
 //            [--policy-weights R.safetensors] [--actions-weights A.safetensors] [--steps N] [--jitter M]
-//            [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--queries grid|change] [--threads T]
-//            [--skip-open-loop] [--json OUT.json]
-//   t2a-eval --track-weights M.safetensors --delta ddpm:250,ddim:20,dpmpp:10 [--tasks DIR] [--episodes K] ...
+//            [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--track-samples K] [--queries grid|change]
+//            [--threads T] [--skip-open-loop] [--json OUT.json]
+//   t2a-eval --track-weights M.safetensors --delta ddpm:250,ddim:20,dpmpp:10 [--track-samples K] [--tasks DIR] ...
 // --skip-open-loop: only the policy modes (open loop runs by default).
 // Episode k of a task uses seed k (start-state jitter and sampler noise), so runs are repeatable.
 // --delta scores the track model alone on the same episodes: Δ per sampler against two baselines (track_eval.hpp).
@@ -33,10 +33,11 @@ namespace {
 const char* kUsage =
     "usage: t2a-eval [--tasks DIR] [--episodes K] [--track-weights M.safetensors | --oracle-tracks | --expert]\n"
     "                [--policy-weights R.safetensors] [--actions-weights A.safetensors] [--steps N] [--jitter M]\n"
-    "                [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--queries grid|change] [--threads T]\n"
-    "                [--skip-open-loop] [--json OUT.json]\n"
-    "       t2a-eval --track-weights M.safetensors --delta SAMPLER:STEPS[,SAMPLER:STEPS...] [--tasks DIR]\n"
-    "                [--episodes K] [--jitter M] [--threads T] [--json OUT.json]\n";
+    "                [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--track-samples K] [--queries grid|change]\n"
+    "                [--threads T] [--skip-open-loop] [--json OUT.json]\n"
+    "       t2a-eval --track-weights M.safetensors --delta SAMPLER:STEPS[,SAMPLER:STEPS...] [--track-samples K]\n"
+    "                [--tasks DIR] [--episodes K] [--jitter M] [--threads T] [--json OUT.json]\n"
+    "--track-samples K: tracks are the per-coordinate median of K samples (default 1)\n";
 
 struct Cell {
   int episodes = 0, successes = 0;
@@ -80,7 +81,8 @@ struct DeltaCell {
 
 // The track model alone: Δ of every sampler and of the two baselines on each task's K episodes, by level.
 int run_delta_eval(const std::vector<std::string>& files, int episodes, double jitter,
-                   t2a::predict::TrackPredictor& predictor, const std::string& samplers, const std::string& json_path) {
+                   t2a::predict::TrackPredictor& predictor, const std::string& samplers, int track_samples,
+                   const std::string& json_path) {
   namespace sim = t2a::sim;
   const auto options = parse_sampler_list(samplers);
   std::vector<std::string> methods = {"no motion", "linear to GT"};
@@ -112,6 +114,7 @@ int run_delta_eval(const std::vector<std::string>& files, int episodes, double j
         t2a::predict::PredictOptions po;
         po.sampler = options[i];
         po.seed = static_cast<std::uint64_t>(k);
+        po.samples = track_samples;
         const auto t0 = std::chrono::steady_clock::now();
         const auto tracks = predictor.predict(sample.start_rgb, sample.goal_rgb, sample.query, po);
         seconds[methods[2 + i]] += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -158,10 +161,10 @@ int run_delta_eval(const std::vector<std::string>& files, int episodes, double j
 
 int main(int argc, char** argv) {
   std::map<std::string, std::string> a;
-  const std::vector<std::string> known = {"--tasks",   "--episodes",       "--track-weights",   "--oracle-tracks",
-                                          "--expert",  "--policy-weights", "--actions-weights", "--steps",
-                                          "--jitter",  "--sampler",        "--sampling-steps",  "--queries",
-                                          "--threads", "--json",           "--delta",           "--skip-open-loop"};
+  const std::vector<std::string> known = {
+      "--tasks",           "--episodes", "--track-weights", "--oracle-tracks",  "--expert",         "--policy-weights",
+      "--actions-weights", "--steps",    "--jitter",        "--sampler",        "--sampling-steps", "--queries",
+      "--threads",         "--json",     "--delta",         "--skip-open-loop", "--track-samples"};
   for (int i = 1; i < argc; ++i) {
     const std::string k = argv[i];
     if (std::find(known.begin(), known.end(), k) == known.end()) {
@@ -206,7 +209,7 @@ int main(int argc, char** argv) {
     if (a.count("--delta")) {
       if (!predictor) throw t2a::InvalidArgument("--delta scores a track model: it needs --track-weights");
       return run_delta_eval(files, episodes, base.position_jitter, *predictor, a["--delta"],
-                            a.count("--json") ? a["--json"] : "");
+                            base.predict_options.samples, a.count("--json") ? a["--json"] : "");
     }
     std::vector<std::pair<t2a::policy::ControlMode, std::unique_ptr<t2a::policy::ResidualPolicy>>> modes;
     if (!a.count("--skip-open-loop")) modes.emplace_back(t2a::policy::ControlMode::kOpenLoop, nullptr);

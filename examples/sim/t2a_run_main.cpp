@@ -1,8 +1,8 @@
 // t2a-run: one episode of the full pipeline on the simulated robot.
 //   t2a-run --task TASK.json [--track-weights M.safetensors | --oracle-tracks | --expert]
 //           [--policy-weights R.safetensors] [--mode open-loop|residual|actions] [--steps N] [--seed S]
-//           [--jitter M] [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--queries grid|change] [--threads T]
-//           [--out DIR] [--frames]
+//           [--jitter M] [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--track-samples K]
+//           [--queries grid|change] [--threads T] [--out DIR] [--frames]
 // Prints success, the final object error against the goal, and where the log and images are.
 #include <t2a_sim/cli.hpp>
 #include <t2a_sim/episode.hpp>
@@ -19,8 +19,9 @@ namespace {
 const char* kUsage =
     "usage: t2a-run --task TASK.json [--track-weights M.safetensors | --oracle-tracks | --expert]\n"
     "               [--policy-weights R.safetensors] [--mode open-loop|residual|actions] [--steps N] [--seed S]\n"
-    "               [--jitter M] [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--queries grid|change]\n"
-    "               [--threads T] [--out DIR] [--frames]\n";
+    "               [--jitter M] [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--track-samples K]\n"
+    "               [--queries grid|change] [--threads T] [--out DIR] [--frames]\n"
+    "--track-samples K: the plan's tracks are the per-coordinate median of K samples (default 1)\n";
 
 }  // namespace
 
@@ -37,9 +38,10 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  static const char* known[] = {
-      "--task",   "--track-weights", "--oracle-tracks",  "--expert",  "--policy-weights", "--mode", "--steps", "--seed",
-      "--jitter", "--sampler",       "--sampling-steps", "--queries", "--threads",        "--out",  "--frames"};
+  static const char* known[] = {"--task",           "--track-weights", "--oracle-tracks",  "--expert",
+                                "--policy-weights", "--mode",          "--steps",          "--seed",
+                                "--jitter",         "--sampler",       "--sampling-steps", "--queries",
+                                "--threads",        "--out",           "--frames",         "--track-samples"};
   for (const auto& [k, v] : a) {
     bool ok = false;
     for (const char* n : known) ok = ok || k == n;

@@ -67,6 +67,14 @@ TEST(TrackPredictor, TracksInInputPixelsReplayableBySeed) {
   ASSERT_EQ(s.size(), 2u);
   EXPECT_EQ(s[0].data(), a.data());
   EXPECT_NE(s[1].data(), a.data());
+
+  // predict() with several samples returns their per-coordinate median, step 0 still the queries.
+  o.samples = 3;
+  const auto three = predictor().predict_samples(init, goal, query, o);
+  const auto median = predictor().predict(init, goal, query, o);
+  EXPECT_EQ(median.data(), t2a::predict::median_tracks(three).data());
+  EXPECT_NE(median.data(), a.data());
+  for (int p = 0; p < 25; ++p) EXPECT_EQ(median.point(p, 0), a.point(p, 0));
 }
 
 TEST(TrackPredictor, BadInputIsRefused) {

@@ -1,5 +1,5 @@
 // Command-line pieces shared by t2a-run and t2a-eval: integer flags and the plan source
-// (--track-weights FILE | --oracle-tracks | --expert, with --sampler / --sampling-steps).
+// (--track-weights FILE | --oracle-tracks | --expert, with --sampler / --sampling-steps / --track-samples).
 #pragma once
 
 #include "episode.hpp"
@@ -24,6 +24,12 @@ inline long parse_int_flag(const std::string& flag, const std::string& v, long l
   return x;
 }
 
+// --track-samples K: the plan's tracks are the per-coordinate median of K samples (PredictOptions::samples).
+inline int track_samples_flag(std::map<std::string, std::string>& a) {
+  return a.count("--track-samples") ? static_cast<int>(parse_int_flag("--track-samples", a["--track-samples"], 1, 64))
+                                    : 1;
+}
+
 // Sets config.plan_source (and the predictor and its sampler for --track-weights) from the flags; the returned
 // predictor, if any, must outlive the episodes. Oracle tracks and untrained weights are announced on stderr.
 // --queries grid|change: where tracks are asked for (EpisodeConfig::change_queries).
@@ -42,6 +48,7 @@ inline std::unique_ptr<predict::TrackPredictor> choose_plan_source(std::map<std:
     s.steps = a.count("--sampling-steps")
                   ? static_cast<int>(parse_int_flag("--sampling-steps", a["--sampling-steps"], 1, 1000))
                   : (s.kind == diffusion::SamplerKind::kDDPM ? 250 : 20);
+    config.predict_options.samples = track_samples_flag(a);
     config.predictor = predictor.get();
   } else if (a.count("--expert")) {
     config.plan_source = PlanSource::kExpert;
@@ -52,6 +59,7 @@ inline std::unique_ptr<predict::TrackPredictor> choose_plan_source(std::map<std:
                  "         this checks everything after the track model (PnP, smoothing, plan, executor, robot).\n",
                  program);
   }
+  if (a.count("--track-samples") && !predictor) throw InvalidArgument("--track-samples needs --track-weights");
   if (a.count("--queries")) {
     if (a["--queries"] == "change") {
       config.change_queries = predict::ChangeQueryOptions{};

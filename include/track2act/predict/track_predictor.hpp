@@ -22,6 +22,7 @@
 #include <track2act/nn/track_network.hpp>
 #include <track2act/predict/dit_denoiser.hpp>
 #include <track2act/predict/resize.hpp>
+#include <track2act/predict/track_consensus.hpp>
 
 #include <cmath>
 #include <cstdint>
@@ -35,7 +36,7 @@ struct PredictOptions {
   diffusion::SamplerOptions sampler;  // default: DDPM, 250 respaced steps, learned-range variance
   std::uint64_t seed = 0;             // for the seeded generator, used when `noise` is empty
   diffusion::NoiseFn noise;           // caller-supplied noise (initial + one tensor per step, per sample)
-  int samples = 1;                    // samples per call, sharing the encoder
+  int samples = 1;                    // samples per call, sharing the encoder; predict() returns their median
   diffusion::ProgressFn progress;     // called after every sampling step
 };
 
@@ -205,11 +206,11 @@ class TrackPredictor {
     return out;
   }
 
+  // One Tracks: the sample itself, or for options.samples = K > 1 the per-coordinate median of K samples
+  // (median_tracks), drawn in one batch that shares the encoder.
   Tracks predict(const io::Image& initial, const io::Image& goal, const Points2f& query,
                  const PredictOptions& options = {}) {
-    PredictOptions o = options;
-    o.samples = 1;
-    return predict_samples(initial, goal, query, o).front();
+    return median_tracks(predict_samples(initial, goal, query, options));
   }
 
   // With the default 20x20 query grid of the initial image.
