@@ -8,7 +8,7 @@ bash tools/setup-debian.sh
 cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DTRACK2ACT_BUILD_TESTS=OFF -DTRACK2ACT_BUILD_BENCHMARKS=OFF >/dev/null
 cmake --build "$build" -j"$(nproc)" >/dev/null
 
-model=models/track_small_corr.safetensors
+model=models/track_small_mw.safetensors
 policy=models/residual_small.safetensors
 cat <<'BANNER'
 ==========================================================================================
@@ -17,9 +17,9 @@ cat <<'BANNER'
  Algorithm 1 (robust PnP), SE(3) smoothing (Ceres), the grasp heuristic and the open-loop
  plan follow; the residual policy corrects the plan in closed loop, through the safety
  layer, on the MuJoCo-simulated robot. Measured (10 episodes per task, docs/results.md):
- 36 of 90 episodes solved with the residual policy, 24 of 90 open loop -- all 30 drawer
- episodes and 6 of the 10 door episodes; the boxes and the unseen object kinds NOT YET
- (their predicted tracks fan out and give no usable plan). The last table plans from the simulator's
+ 38 of 90 episodes solved open loop -- all 30 drawer episodes, 7 of the 10 door episodes
+ and one jug -- and 35 of 90 with the residual policy; the boxes and the unseen object
+ kinds NOT YET (their predicted tracks fan out and give plans that move them wrong). The last table plans from the simulator's
  exact tracks (ORACLE) instead, open loop and with the residual policy (83 of 90 measured),
  to show the rest of the pipeline with perfect tracks.
 ==========================================================================================
@@ -29,8 +29,8 @@ track=(--track-weights "$model" --sampler ddpm --sampling-steps 250 --threads 1)
 echo "--- every task's start, goal and ground-truth tracks (t2a-demo-out/sim/contact_sheet.png)"
 "$build/examples/t2a-sim" --out t2a-demo-out/sim
 echo "--- one episode from predicted tracks with the residual policy, every frame saved (t2a-demo-out/run/):"
-echo "    drawer_open_wide, seed 0 (t2a-eval's episode 0 of the task: open loop ends 3.0 cm short, the residual"
-echo "    policy finishes it)"
+echo "    drawer_open_wide, seed 0 (t2a-eval's episode 0 of the task: open loop ends 1.7 cm from the goal, the"
+echo "    residual policy 0.7 cm)"
 "$build/examples/t2a-run" --task examples/sim/tasks/drawer_open_wide.json "${track[@]}" --jitter 0.02 --seed 0 \
   --mode residual --policy-weights "$policy" --out t2a-demo-out/run --frames \
   || echo "(the episode did not succeed: see t2a-demo-out/run/log.jsonl)"

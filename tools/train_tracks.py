@@ -190,17 +190,33 @@ def draw_noise(sch, shape, gen):
     return t, torch.randn(shape, generator=gen)
 
 
-def diffusion_loss(model, sch, x0, z, t, noise, extras=None):
+def point_average(per_point, weight):
+    """(B, P) per-point losses -> (B,): their mean, or their weighted mean for weights (B, P)."""
+    if weight is None:
+        return per_point.mean(dim=1)
+    return (per_point * weight).sum(dim=1) / weight.sum(dim=1)
+
+
+def moving_point_weights(tracks_px, weight, moving_px=2.0):
+    """--moving-weight: (B, P, H, 2) tracks in 128-px pixels -> (B, P) loss weights, 1 + weight for points whose
+    final displacement is at least moving_px (the evaluation's moving points), 1 for the others; None for 0."""
+    if weight <= 0:
+        return None
+    d = np.linalg.norm(tracks_px[:, :, -1] - tracks_px[:, :, 0], axis=-1)
+    return torch.from_numpy((1.0 + weight * (d >= moving_px)).astype(np.float32))
+
+
+def diffusion_loss(model, sch, x0, z, t, noise, extras=None, point_weight=None):
     """x0 (B, C, P) normalised clean tracks, z (B, y_dim) image embeddings, t (B,) steps and noise (B, C, P) of
-    draw_noise, extras the extensions' token inputs of condition() (point features, image tokens) -> (loss, mse,
-    vb) scalar tensors (mse and vb detached, for the log)."""
+    draw_noise, extras the extensions' token inputs of condition() (point features, image tokens), point_weight
+    (B, P) or None (moving_point_weights) -> (loss, mse, vb) scalar tensors (mse and vb detached, for the log)."""
     B, C, P = x0.shape
     e = lambda a: a[t].view(B, 1, 1)  # noqa: E731
     xt = e(sch.sqrt_ab) * x0 + e(sch.sqrt_1mab) * noise
     xt = torch.cat([x0[:, :2], xt[:, 2:]], dim=1)  # point conditioning: step 0 is given
     out = model(xt, t.float(), z, **(extras or {}))
     eps, v = out[:, :C], out[:, C:]
-    mse = ((eps[:, 2:] - noise[:, 2:]) ** 2).mean(dim=(1, 2))
+    mse = point_average(((eps[:, 2:] - noise[:, 2:]) ** 2).mean(dim=1), point_weight)
     # VLB with the mean from the detached eps (only the variance learns from it), as IDDPM's hybrid loss.
     frac = (v + 1) / 2
     model_logvar = frac * e(sch.log_betas) + (1 - frac) * e(sch.post_logvar)
@@ -209,8 +225,10 @@ def diffusion_loss(model, sch, x0, z, t, noise, extras=None):
     model_mean = e(sch.coef1) * x0_hat + e(sch.coef2) * xt
     true_mean = e(sch.coef1) * x0 + e(sch.coef2) * xt
     true_logvar = e(sch.post_logvar)
-    kl = _normal_kl(true_mean, true_logvar, model_mean, model_logvar)[:, 2:].mean(dim=(1, 2)) / math.log(2.0)
-    nll = -_discretized_gaussian_log_likelihood(x0, model_mean, 0.5 * model_logvar)[:, 2:].mean(dim=(1, 2))
+    kl = point_average(_normal_kl(true_mean, true_logvar, model_mean, model_logvar)[:, 2:].mean(dim=1),
+                       point_weight) / math.log(2.0)
+    nll = -point_average(_discretized_gaussian_log_likelihood(x0, model_mean, 0.5 * model_logvar)[:, 2:].mean(dim=1),
+                         point_weight)
     nll = nll / math.log(2.0)
     vb = torch.where(t == 0, nll, kl)
     return (mse + vb).mean(), mse.mean().detach(), vb.mean().detach()
@@ -225,9 +243,9 @@ class TrackLoss(nn.Module):
         self.model = model
         self.sch = sch
 
-    def forward(self, initial, goal, query, x0, t, noise):
+    def forward(self, initial, goal, query, x0, t, noise, point_weight=None):
         z, extras = condition(self.model, initial, goal, query)
-        return diffusion_loss(self.model, self.sch, x0, z, t, noise, extras)
+        return diffusion_loss(self.model, self.sch, x0, z, t, noise, extras, point_weight)
 
 
 # ---- data ----------------------------------------------------------------------------------------------------
@@ -394,6 +412,8 @@ def main():
                    help="steps t >= 1 as normalised absolute coordinates (the reference) or as displacements from "
                         "the query divided by --displacement-scale")
     p.add_argument("--displacement-scale", type=float, default=16.0, help="128-px pixels per unit (displacement)")
+    p.add_argument("--moving-weight", type=float, default=0.0, metavar="W",
+                   help="loss weight 1 + W for points that move at least 2 px (default 0: every point alike)")
     p.add_argument("--holdout", type=float, default=0.05, help="fraction of samples held out (for --eval)")
     p.add_argument("--eval", type=int, default=0, metavar="N", help="DDIM-20 track metric on N held-in + N held-out")
     p.add_argument("--seed", type=int, default=0)
@@ -556,7 +576,9 @@ def train(args, par, model, data, train_idx, enc, n_pts):
         x0 = enc.encode(tr).to(par.device)
         t, noise = draw_noise(sch, x0.shape, gen)
         inputs = condition_inputs(data["initial"][b], data["goal"][b], tr, par.device)
-        loss, mse, vb = loss_fn(*inputs, x0, t.to(par.device), noise.to(par.device))
+        weight = moving_point_weights(tr, args.moving_weight)
+        loss, mse, vb = loss_fn(*inputs, x0, t.to(par.device), noise.to(par.device),
+                                None if weight is None else weight.to(par.device))
         if args.warmup > 0:
             for group in opt.param_groups:
                 group["lr"] = args.lr * min(1.0, (step + 1) / args.warmup)

@@ -235,7 +235,7 @@ TEST(RunPipeline, TheReadmeProgramRuns) {
   t2a::robot::SafetyLimits limits;
   limits.watchdog_timeout = 0.0;
   t2a::robot::SafeRobot robot(arm, limits);
-  auto tracks = t2a::predict::TrackPredictor::load(models + "track_small_corr.safetensors", 2);
+  auto tracks = t2a::predict::TrackPredictor::load(models + "track_small_mw.safetensors", 2);
   t2a::policy::ResidualPolicyOptions po;
   po.pool = tracks.thread_pool();
   auto policy = t2a::policy::ResidualPolicy::load(models + "residual_small.safetensors", po);

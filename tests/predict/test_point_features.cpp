@@ -376,10 +376,10 @@ TEST(PointFeatures, SamplingClampsToTheMapAndInterpolatesCellCentres) {
 
 namespace {
 
-// The committed checkpoint with point features and correlation (models/track_small_corr.safetensors) loads and
+// The committed checkpoint with point features and correlation (models/track_small_mw.safetensors) loads and
 // predicts finite tracks that start at the queries.
 TEST(PointFeatures, TheCommittedCheckpointLoadsAndPredicts) {
-  const std::string path = std::string(T2A_TEST_DATA_DIR) + "/../../models/track_small_corr.safetensors";
+  const std::string path = std::string(T2A_TEST_DATA_DIR) + "/../../models/track_small_mw.safetensors";
   auto predictor = t2a::predict::TrackPredictor::load(path, 1);
   ASSERT_TRUE(predictor.network().has_point_features());
   EXPECT_EQ(predictor.network().point_feature_stages(), (std::vector<int>{1, 2, 3}));

@@ -1,6 +1,7 @@
-# The Python tools (tools/): the dataset reader's refusals, and data-parallel training under torchrun. Both run
-# with Debian's /usr/bin/python3 and skip (exit 77) what its packages lack: numpy, torch with gloo. No C++ runs
-# here, so a sanitizer build leaves them out (they ran in the plain build).
+# The Python tools (tools/): the dataset reader's refusals, train_tracks.py's moving-point loss weights, and
+# data-parallel training under torchrun. All run with Debian's /usr/bin/python3 and skip (exit 77) what its
+# packages lack: numpy, torch with gloo. No C++ runs here, so a sanitizer build leaves them out (they ran in the
+# plain build).
 if(TRACK2ACT_SANITIZE)
   return()
 endif()
@@ -8,6 +9,11 @@ if(EXISTS /usr/bin/python3)
   add_test(NAME tools_dataset_validation
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_dataset_validation.py ${PROJECT_SOURCE_DIR})
   set_tests_properties(tools_dataset_validation PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+endif()
+if(EXISTS /usr/bin/python3)
+  add_test(NAME tools_moving_weight
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_moving_weight.py ${PROJECT_SOURCE_DIR})
+  set_tests_properties(tools_moving_weight PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
 endif()
 add_test(NAME tools_ddp COMMAND /bin/sh ${CMAKE_CURRENT_SOURCE_DIR}/test_ddp.sh ${PROJECT_SOURCE_DIR})
 set_tests_properties(tools_ddp PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
