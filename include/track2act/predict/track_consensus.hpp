@@ -1,8 +1,8 @@
 // predict::median_tracks: several sampled Tracks of the same query points -> one Tracks whose every coordinate
 // (point p, step t, x or y) is the median of that coordinate over the samples (for an even count, the mean of the
-// two middle values); a point is visible at a step when more than half of the samples say so. One diffusion sample
-// scatters the points of a small object in several directions; their median over samples drawn with different noise
-// is the consensus that the rigid-motion fit downstream needs (docs/design.md §3, "samples").
+// two middle values); a point is visible at a step when more than half of the samples say so. It pulls the points
+// of a large object together; where the samples disagree in direction (small objects) the median moves less than
+// any sample (docs/design.md §3, "samples"; docs/results.md has both measured).
 #pragma once
 
 #include <track2act/core/error.hpp>
