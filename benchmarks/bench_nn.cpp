@@ -4,7 +4,10 @@
 //   BM_DiTBlock        one DiT block (hidden 1024, 16 heads, 400 tokens; a depth-1 DiT, embed + final included)
 //   BM_DiTForward      the whole released DiT forward (24 blocks)
 //   BM_Encoder         ResNet18-GN on two 128x128 images
-// The argument is the thread count. Counters: GFLOP/s (multiply-adds count 2).
+//   BM_PeakFp32        the machine's fp32 peak: independent vfmadd231ps chains in registers, per thread
+//   BM_PeakBf16        the machine's bf16 peak: independent vdpbf16ps chains in registers, per thread
+// Arguments: the thread count, and bf16 (0: the fp32 path, 1: the bf16 path; skipped without AVX512_BF16).
+// Counters: GFLOP/s (multiply-adds count 2).
 // benchmarks/compare_pytorch.py runs this binary and the same shapes in PyTorch.
 #include <benchmark/benchmark.h>
 
@@ -23,11 +26,24 @@
 #include <track2act/nn/attention.hpp>
 #include <track2act/nn/dit.hpp>
 #include <track2act/nn/gemm.hpp>
+#include <track2act/nn/gemm_bf16.hpp>
+#include <track2act/nn/layers.hpp>
 #include <track2act/nn/resnet.hpp>
 
 namespace {
 
 using t2a::ThreadPool;
+using t2a::nn::Precision;
+
+// The precision of argument `index` (0 fp32, 1 bf16); false (and the benchmark skipped) when bf16 cannot run.
+bool precision_arg(benchmark::State& state, int index, Precision* precision) {
+  *precision = state.range(index) != 0 ? Precision::bf16 : Precision::fp32;
+  if (*precision == Precision::bf16 && !t2a::nn::cpu_supports_bf16()) {
+    state.SkipWithError(("bf16 needs " + t2a::nn::bf16_missing_features()).c_str());
+    return false;
+  }
+  return true;
+}
 
 // Uniform values in [-scale, scale) from a xorshift generator.
 void fill(float* p, std::size_t n, std::uint64_t seed, float scale) {
@@ -115,6 +131,8 @@ void set_gflops(benchmark::State& state, double flops) {
 
 void BM_Gemm(benchmark::State& state) {
   const int threads = static_cast<int>(state.range(0));
+  Precision precision;
+  if (!precision_arg(state, 1, &precision)) return;
   const int m = 400, k = 1024, n = 4096;
   ThreadPool pool(threads);
   std::vector<float> a(static_cast<std::size_t>(m) * k), w(static_cast<std::size_t>(n) * k), bias(n),
@@ -122,11 +140,12 @@ void BM_Gemm(benchmark::State& state) {
   fill(a.data(), a.size(), 1, 1.f);
   fill(w.data(), w.size(), 2, 0.03f);
   fill(bias.data(), bias.size(), 3, 0.1f);
-  t2a::nn::PackedB pw;
-  pw.pack_transposed(w.data(), n, k, k);
+  t2a::nn::Linear linear;
+  linear.set(w.data(), bias.data(), k, n);
+  linear.set_precision(precision);
   t2a::nn::FloatBuffer scratch(t2a::nn::packed_a_size(m, k));
   for (auto _ : state) {
-    t2a::nn::linear_forward(a.data(), m, k, pw, bias.data(), c.data(), n, scratch.data(), &pool);
+    linear.forward(a.data(), m, c.data(), scratch.data(), &pool);
     benchmark::DoNotOptimize(c.data());
   }
   set_gflops(state, 2.0 * m * k * n);
@@ -136,13 +155,15 @@ void BM_AttentionCore(benchmark::State& state) {
   const int threads = static_cast<int>(state.range(0));
   const int p = static_cast<int>(state.range(1));
   const int heads = static_cast<int>(state.range(2));
+  Precision precision;
+  if (!precision_arg(state, 3, &precision)) return;
   const int d = heads * 64;
   ThreadPool pool(threads);
   std::vector<float> qkv(static_cast<std::size_t>(p) * 3 * d), out(static_cast<std::size_t>(p) * d);
   fill(qkv.data(), qkv.size(), 4, 2.f);
   std::vector<t2a::nn::AttentionScratch> scratch;
   for (auto _ : state) {
-    t2a::nn::attention_core(qkv.data(), p, d, heads, out.data(), false, scratch, &pool);
+    t2a::nn::attention_core(qkv.data(), p, d, heads, out.data(), false, scratch, &pool, precision);
     benchmark::DoNotOptimize(out.data());
   }
   set_gflops(state, 4.0 * heads * static_cast<double>(p) * p * 64);
@@ -150,9 +171,10 @@ void BM_AttentionCore(benchmark::State& state) {
 
 void run_dit(benchmark::State& state, int depth) {
   const int threads = static_cast<int>(state.range(0));
+  t2a::nn::DiTOptions opt;
+  if (!precision_arg(state, 1, &opt.precision)) return;
   const int d = 1024, c = 16, p = 400;
   const auto file = random_weights(dit_specs(depth, d, c), {{"num_heads", "16"}});
-  t2a::nn::DiTOptions opt;
   opt.pool = std::make_shared<ThreadPool>(threads);
   auto model = t2a::nn::DiT::load(file, opt);
   std::vector<float> x(static_cast<std::size_t>(c) * p), cond(d), out(static_cast<std::size_t>(2 * c) * p);
@@ -191,8 +213,11 @@ double encoder_flops(int size) {
 
 void BM_Encoder(benchmark::State& state) {
   const int threads = static_cast<int>(state.range(0));
+  Precision precision;
+  if (!precision_arg(state, 1, &precision)) return;
   const auto file = random_weights(resnet_specs(), {});
   auto net = t2a::nn::ResNet18GN::load(file, "", false, std::make_shared<ThreadPool>(threads));
+  net.set_precision(precision);
   std::vector<float> img(3 * 128 * 128 * 2), z(1024);
   fill(img.data(), img.size(), 7, 127.f);
   for (float& v : img) v += 128.f;
@@ -205,25 +230,108 @@ void BM_Encoder(benchmark::State& state) {
   set_gflops(state, 2 * encoder_flops(128));
 }
 
+// Peak throughput: kChains independent accumulator chains per thread, so that latency never limits.
+constexpr int kChains = 16;
+constexpr long kPeakIterations = 1 << 20;
+
+#if T2A_NN_BF16_KERNEL
+T2A_NN_BF16_TARGET double peak_bf16_loop() {
+  __m512 acc[kChains];
+  for (auto& a : acc) a = _mm512_setzero_ps();
+  const __m512bh x = reinterpret_cast<__m512bh>(_mm512_set1_epi32(0x3f803f80));  // (1, 1)
+  const __m512bh y = reinterpret_cast<__m512bh>(_mm512_set1_epi32(0x00010001));  // tiny, so nothing overflows
+  for (long i = 0; i < kPeakIterations; ++i) {
+    for (auto& a : acc) a = _mm512_dpbf16_ps(a, x, y);
+  }
+  __m512 s = _mm512_setzero_ps();
+  for (auto& a : acc) s = _mm512_add_ps(s, a);
+  return _mm512_reduce_add_ps(s);
+}
+#endif
+
+#if defined(__AVX512F__)
+double peak_fp32_loop() {
+  __m512 acc[kChains];
+  for (auto& a : acc) a = _mm512_setzero_ps();
+  const __m512 x = _mm512_set1_ps(1.f), y = _mm512_set1_ps(1e-30f);
+  for (long i = 0; i < kPeakIterations; ++i) {
+    for (auto& a : acc) a = _mm512_fmadd_ps(x, y, a);
+  }
+  __m512 s = _mm512_setzero_ps();
+  for (auto& a : acc) s = _mm512_add_ps(s, a);
+  return _mm512_reduce_add_ps(s);
+}
+#endif
+
+// Runs `loop` on every worker of a pool of `threads`; flops per thread per call: kPeakIterations kChains `per_op`.
+template <class Loop>
+void run_peak(benchmark::State& state, Loop loop, double flops_per_op) {
+  const int threads = static_cast<int>(state.range(0));
+  ThreadPool pool(threads);
+  std::vector<double> sink(static_cast<std::size_t>(threads));
+  for (auto _ : state) {
+    pool.on_each_worker([&](int worker, int) { sink[static_cast<std::size_t>(worker)] = loop(); });
+    benchmark::DoNotOptimize(sink.data());
+  }
+  set_gflops(state, static_cast<double>(threads) * kPeakIterations * kChains * flops_per_op);
+}
+
+void BM_PeakFp32(benchmark::State& state) {
+#if defined(__AVX512F__)
+  run_peak(state, peak_fp32_loop, 32.0);  // 16 lanes x multiply-add
+#else
+  state.SkipWithError("the fp32 peak kernel is written for AVX-512");
+#endif
+}
+
+void BM_PeakBf16(benchmark::State& state) {
+#if T2A_NN_BF16_KERNEL
+  if (!t2a::nn::cpu_supports_bf16()) {
+    state.SkipWithError(("bf16 needs " + t2a::nn::bf16_missing_features()).c_str());
+    return;
+  }
+  run_peak(state, peak_bf16_loop, 64.0);  // 16 lanes x two multiply-adds
+#else
+  state.SkipWithError(("bf16 needs " + t2a::nn::bf16_missing_features()).c_str());
+#endif
+}
+
 }  // namespace
 
-BENCHMARK(BM_Gemm)->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_AttentionCore)
-    ->ArgNames({"threads", "tokens", "heads"})
-    ->Args({1, 400, 16})
-    ->Args({2, 400, 16})
-    ->Args({1, 404, 8})
-    ->Args({2, 404, 8})
+BENCHMARK(BM_Gemm)
+    ->ArgNames({"threads", "bf16"})
+    ->ArgsProduct({{1, 2}, {0, 1}})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
-BENCHMARK(BM_DiTBlock)->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_AttentionCore)
+    ->ArgNames({"threads", "tokens", "heads", "bf16"})
+    ->Args({1, 400, 16, 0})
+    ->Args({2, 400, 16, 0})
+    ->Args({1, 404, 8, 0})
+    ->Args({2, 404, 8, 0})
+    ->Args({1, 400, 16, 1})
+    ->Args({2, 400, 16, 1})
+    ->Args({1, 404, 8, 1})
+    ->Args({2, 404, 8, 1})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_DiTBlock)
+    ->ArgNames({"threads", "bf16"})
+    ->ArgsProduct({{1, 2}, {0, 1}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 BENCHMARK(BM_DiTForward)
-    ->ArgName("threads")
-    ->Arg(1)
-    ->Arg(2)
+    ->ArgNames({"threads", "bf16"})
+    ->ArgsProduct({{1, 2}, {0, 1}})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->MinTime(3.0);
-BENCHMARK(BM_Encoder)->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Encoder)
+    ->ArgNames({"threads", "bf16"})
+    ->ArgsProduct({{1, 2}, {0, 1}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_PeakFp32)->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_PeakBf16)->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 BENCHMARK_MAIN();

@@ -1,6 +1,9 @@
 # Network layers, ResNet18-GN and DiT against the PyTorch reference files in tests/data/nn
 # (written by tools/make_reference.py).
-t2a_add_test(t2a_tests_nn test_layers.cpp test_dit.cpp test_resnet.cpp test_alloc.cpp)
+t2a_add_test(t2a_tests_nn test_layers.cpp test_dit.cpp test_resnet.cpp test_alloc.cpp test_bf16.cpp)
+# A build without the bf16 kernel: the errors for asking for it, and automatic falling back to fp32.
+t2a_add_test(t2a_tests_nn_no_bf16 test_bf16_unsupported.cpp)
+target_compile_definitions(t2a_tests_nn_no_bf16 PRIVATE T2A_NN_NO_BF16)
 
 # The same parity tests through the AVX2 and the portable scalar micro-kernels, so the fallbacks stay correct
 # (CI's sanitizer build skips these copies: same code, other kernels, already checked in the plain build).

@@ -57,16 +57,26 @@ void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
 
 namespace {
 
+// Both precisions; bf16 only where the processor has it.
+std::vector<t2a::nn::Precision> precisions_here() {
+  std::vector<t2a::nn::Precision> p{t2a::nn::Precision::fp32};
+  if (t2a::nn::cpu_supports_bf16()) p.push_back(t2a::nn::Precision::bf16);
+  return p;
+}
+
 TEST(NoAllocation, DiTForwardAfterTheFirstAllocatesNothing) {
   const auto weights = t2a::io::SafeTensors::open(t2a_test::nn_data("dit_small.safetensors"));
-  t2a::nn::DiTOptions opt;
-  opt.num_threads = 2;
-  auto model = t2a::nn::DiT::load(weights, opt);
-  std::vector<float> x(16 * 25, 0.25f), y(64, 0.1f), out(32 * 25);
-  model.forward(x.data(), 25, 17.f, y.data(), out.data());
-  const long before = g_allocations.load();
-  for (int i = 0; i < 3; ++i) model.forward(x.data(), 25, 100.f * i, y.data(), out.data());
-  EXPECT_EQ(g_allocations.load() - before, 0);
+  for (const auto precision : precisions_here()) {
+    t2a::nn::DiTOptions opt;
+    opt.num_threads = 2;
+    opt.precision = precision;
+    auto model = t2a::nn::DiT::load(weights, opt);
+    std::vector<float> x(16 * 25, 0.25f), y(64, 0.1f), out(32 * 25);
+    model.forward(x.data(), 25, 17.f, y.data(), out.data());
+    const long before = g_allocations.load();
+    for (int i = 0; i < 3; ++i) model.forward(x.data(), 25, 100.f * i, y.data(), out.data());
+    EXPECT_EQ(g_allocations.load() - before, 0) << t2a::nn::to_string(precision);
+  }
 }
 
 TEST(NoAllocation, EncoderForwardAfterTheFirstAllocatesNothing) {
@@ -74,12 +84,15 @@ TEST(NoAllocation, EncoderForwardAfterTheFirstAllocatesNothing) {
   t2a::io::SafeTensorsWriter w;
   t2a_test::add_generated_weights(ref, w);
   const auto file = t2a_test::to_file(w, "resnet");
-  auto net = t2a::nn::ResNet18GN::load(file, "", false, std::make_shared<t2a::ThreadPool>(2));
-  std::vector<float> img(3 * 128 * 128, 100.f), emb(512);
-  net.forward(img.data(), 128, 128, emb.data());
-  const long before = g_allocations.load();
-  net.forward(img.data(), 128, 128, emb.data());
-  EXPECT_EQ(g_allocations.load() - before, 0);
+  for (const auto precision : precisions_here()) {
+    auto net = t2a::nn::ResNet18GN::load(file, "", false, std::make_shared<t2a::ThreadPool>(2));
+    net.set_precision(precision);
+    std::vector<float> img(3 * 128 * 128, 100.f), emb(512);
+    net.forward(img.data(), 128, 128, emb.data());
+    const long before = g_allocations.load();
+    net.forward(img.data(), 128, 128, emb.data());
+    EXPECT_EQ(g_allocations.load() - before, 0) << t2a::nn::to_string(precision);
+  }
 }
 
 }  // namespace

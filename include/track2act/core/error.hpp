@@ -44,4 +44,10 @@ class InvalidArgument : public Error {
   using Error::Error;
 };
 
+// Something this processor or build cannot do (the bf16 path without AVX512_BF16, ...).
+class UnsupportedError : public Error {
+ public:
+  using Error::Error;
+};
+
 }  // namespace t2a

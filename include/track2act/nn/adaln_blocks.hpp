@@ -18,6 +18,7 @@
 #include <track2act/core/types.hpp>
 #include <track2act/nn/attention.hpp>
 #include <track2act/nn/gemm.hpp>
+#include <track2act/nn/gemm_bf16.hpp>
 #include <track2act/nn/layers.hpp>
 #include <track2act/nn/weights.hpp>
 
@@ -33,6 +34,7 @@ class AdaLnBlocks {
     }
     hidden_ = hidden;
     heads_ = heads;
+    precision_ = Precision::fp32;
     blocks_.clear();
     if (!w.contains(prefix + "0.attn.qkv.weight")) {
       throw NotFoundError(w.file().source() + ": no tensor '" + prefix + "0.attn.qkv.weight'");
@@ -57,6 +59,16 @@ class AdaLnBlocks {
   int num_heads() const { return heads_; }
   int mlp_hidden_size() const { return mlp_hidden_; }
 
+  Precision precision() const { return precision_; }
+  // Runs every product at `p` (see Linear::set_precision); the norms, GELU and softmax stay fp32.
+  void set_precision(Precision p) {
+    p = resolve_precision(p);
+    for (auto& blk : blocks_) {
+      for (Linear* l : {&blk.qkv, &blk.proj, &blk.fc1, &blk.fc2, &blk.ada}) l->set_precision(p);
+    }
+    precision_ = p;
+  }
+
   // Runs every block on x (P, D) row-major, in place; silu_c = SiLU(c) (D). With `trace`, x after every block.
   void forward(float* xs, int p, const float* silu_c, ThreadPool* pool, std::vector<MatrixRowF>* trace = nullptr) {
     const int d = hidden_;
@@ -77,15 +89,15 @@ class AdaLnBlocks {
       const float* gate_mlp = mod + 5 * ds;
       // x += gate_msa * attn(modulate(norm1(x)))
       layer_norm_modulate_packed(xs, p, d, 1e-6f, shift_msa, scale_msa, a, pool);
-      gemm_packed(a, p, blk.qkv.packed_weight(), StoreBias{qkv, 3 * ds, blk.qkv.bias()}, pool);
-      attention_core(qkv, p, d, heads_, a, true, attn_scratch_, pool);
-      gemm_packed(a, p, blk.proj.packed_weight(), GatedResidual{xs, ds, blk.proj.bias(), gate_msa}, pool);
+      blk.qkv.gemm(a, p, StoreBias{qkv, 3 * ds, blk.qkv.bias()}, pool, a16_);
+      attention_core(qkv, p, d, heads_, a, true, attn_scratch_, pool, precision_);
+      blk.proj.gemm(a, p, GatedResidual{xs, ds, blk.proj.bias(), gate_msa}, pool, a16_);
       // x += gate_mlp * mlp(modulate(norm2(x)))
       layer_norm_modulate_packed(xs, p, d, 1e-6f, shift_mlp, scale_mlp, a, pool);
       const int hidden = mlp_hidden_;
       const float* b1 = blk.fc1.bias();
-      gemm_packed(
-          a, p, blk.fc1.packed_weight(),
+      blk.fc1.gemm(
+          a, p,
           [&](int i0, int rows, int j0, int cols, const float* tile) {
             alignas(64) float v[kGemmNR < 16 ? 16 : kGemmNR];  // >= one AVX-512 packet: GCC 12 warns otherwise
             for (int r = 0; r < rows; ++r) {
@@ -96,9 +108,9 @@ class AdaLnBlocks {
               for (int q = 0; q < cols; ++q) dst[static_cast<std::size_t>(q) * kGemmMR] = v[q];
             }
           },
-          pool);
+          pool, a16_);
       zero_packed_a_padding(hbuf, p, hidden);
-      gemm_packed(hbuf, p, blk.fc2.packed_weight(), GatedResidual{xs, ds, blk.fc2.bias(), gate_mlp}, pool);
+      blk.fc2.gemm(hbuf, p, GatedResidual{xs, ds, blk.fc2.bias(), gate_mlp}, pool, a16_);
       if (trace) trace->push_back(Eigen::Map<const MatrixRowF>(xs, p, d));
     }
   }
@@ -127,7 +139,9 @@ class AdaLnBlocks {
   int heads_ = 0;
   int mlp_hidden_ = 0;
   std::vector<Block> blocks_;
+  Precision precision_ = Precision::fp32;
   FloatBuffer a_, h_, qkv_, mod_;  // workspace, sized on the first forward
+  Bf16Buffer a16_;
   std::vector<AttentionScratch> attn_scratch_;
 };
 

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -15,6 +16,7 @@
 #include <track2act/core/error.hpp>
 #include <track2act/core/thread_pool.hpp>
 #include <track2act/nn/gemm.hpp>
+#include <track2act/nn/gemm_bf16.hpp>
 #include <track2act/nn/layers.hpp>
 #include <track2act/nn/weights.hpp>
 
@@ -28,23 +30,37 @@ struct AttentionScratch {
   FloatBuffer inv_sum;  // (P)
   PackedB k;
   PackedB v;
+  // The bf16 path's operands.
+  Bf16Buffer q16;
+  Bf16Buffer s16;
+  PackedBBf16 k16;
+  PackedBBf16 v16;
 
-  // Sizes every buffer for p tokens of head size hd.
-  void reserve(int p, int hd) {
+  // Sizes every buffer of the path at `precision` for p tokens of head size hd.
+  void reserve(int p, int hd, Precision precision = Precision::fp32) {
     const std::size_t ps = static_cast<std::size_t>(p);
-    q.reserve(packed_a_size(p, hd));
     s.reserve(ps * ps);
-    s_packed.reserve(packed_a_size(p, p));
     inv_sum.reserve(ps);
+    if (precision == Precision::bf16) {
+      q16.reserve(rows_bf16_size(p, hd));
+      s16.reserve(rows_bf16_size(p, p));
+      k16.reserve(hd, p);
+      v16.reserve(p, hd);
+      return;
+    }
+    q.reserve(packed_a_size(p, hd));
+    s_packed.reserve(packed_a_size(p, p));
     k.reserve(hd, p);
     v.reserve(p, hd);
   }
 };
 
 // softmax(Q K^T / sqrt(hd)) V for every head of qkv (P, 3D) into out (P, D): row-major when `packed_out` is false,
-// packed-A layout (the input of the next Linear) when true. `scratch` has one entry per pool worker.
+// packed-A layout (the input of the next Linear) when true. `scratch` has one entry per pool worker. At bf16 the
+// two products round their operands (Q, K, the probabilities, V) to bf16; the softmax stays fp32.
 inline void attention_core(const float* qkv, int p, int d, int heads, float* out, bool packed_out,
-                           std::vector<AttentionScratch>& scratch, ThreadPool* pool) {
+                           std::vector<AttentionScratch>& scratch, ThreadPool* pool,
+                           Precision precision = Precision::fp32) {
   if (heads <= 0 || d % heads != 0) {
     throw InvalidArgument("attention: hidden size " + std::to_string(d) + " does not split into " +
                           std::to_string(heads) + " heads");
@@ -55,7 +71,8 @@ inline void attention_core(const float* qkv, int p, int d, int heads, float* out
   const float scale = 1.f / std::sqrt(static_cast<float>(hd));
   const std::size_t workers = pool ? static_cast<std::size_t>(pool->num_threads()) : 1;
   if (scratch.size() < workers) scratch.resize(workers);
-  for (auto& ws : scratch) ws.reserve(p, hd);  // every worker's, so that no later call allocates
+  const bool bf16 = resolve_precision(precision) == Precision::bf16;
+  for (auto& ws : scratch) ws.reserve(p, hd, bf16 ? Precision::bf16 : Precision::fp32);  // no later call allocates
   auto head = [&](std::size_t h, int worker) {
     AttentionScratch& ws = scratch[static_cast<std::size_t>(worker)];
     const float* q = qkv + h * static_cast<std::size_t>(hd);
@@ -65,25 +82,37 @@ inline void attention_core(const float* qkv, int p, int d, int heads, float* out
     float* s = ws.s.data();
     float* sp = ws.s_packed.data();
     float* inv = ws.inv_sum.data();
-    pack_a(q, p, hd, ld, qp);
-    ws.k.pack_transposed(k, p, hd, ld);
-    gemm_packed(qp, p, ws.k, [&](int i0, int rows, int j0, int cols, const float* tile) {
+    auto store_scores = [&](int i0, int rows, int j0, int cols, const float* tile) {
       for (int r = 0; r < rows; ++r) {
         float* dst = s + static_cast<std::size_t>(i0 + r) * ps + static_cast<std::size_t>(j0);
         const float* t = tile + r * kGemmNR;
         for (int c = 0; c < cols; ++c) dst[c] = t[c] * scale;
       }
-    });
+    };
+    const std::size_t hd_pad = bf16_kpad(hd), p_pad = bf16_kpad(p);
+    if (bf16) {
+      bf16_rows_from_float(q, p, hd, ld, ws.q16.data(), hd_pad);
+      ws.k16.pack_transposed(k, p, hd, ld);
+      gemm_rows_bf16(ws.q16.data(), hd_pad, p, ws.k16, store_scores);
+    } else {
+      pack_a(q, p, hd, ld, qp);
+      ws.k.pack_transposed(k, p, hd, ld);
+      gemm_packed(qp, p, ws.k, store_scores);
+    }
+    // Softmax numerators (the 1/sum is applied to P V's rows); at bf16 each row is rounded while in cache.
     for (std::size_t i = 0; i < ps; ++i) {
       Eigen::Map<Eigen::ArrayXf> row(s + i * ps, p);
       const float mx = row.maxCoeff();
       row = (row - mx).exp();
       inv[i] = 1.f / row.sum();
+      if (bf16) detail::bf16_row(s + i * ps, p, ws.s16.data() + i * p_pad);
     }
-    pack_a(s, p, p, ps, sp);
-    ws.v.pack(v, p, hd, ld);
+    if (bf16) {
+      std::uint16_t* pad_rows = ws.s16.data() + ps * p_pad;
+      std::fill(pad_rows, pad_rows + (gemm_strips(p) * kGemmMR - ps) * p_pad, std::uint16_t{0});
+    }
     const std::size_t col0 = h * static_cast<std::size_t>(hd);
-    gemm_packed(sp, p, ws.v, [&](int i0, int rows, int j0, int cols, const float* tile) {
+    auto store_out = [&](int i0, int rows, int j0, int cols, const float* tile) {
       for (int r = 0; r < rows; ++r) {
         const int i = i0 + r;
         const float f = inv[i];
@@ -96,7 +125,15 @@ inline void attention_core(const float* qkv, int p, int d, int heads, float* out
           for (int c = 0; c < cols; ++c) dst[c] = t[c] * f;
         }
       }
-    });
+    };
+    if (bf16) {
+      ws.v16.pack(v, p, hd, ld);
+      gemm_rows_bf16(ws.s16.data(), p_pad, p, ws.v16, store_out);
+    } else {
+      pack_a(s, p, p, ps, sp);
+      ws.v.pack(v, p, hd, ld);
+      gemm_packed(sp, p, ws.v, store_out);
+    }
   };
   if (pool != nullptr) {
     pool->parallel_for(static_cast<std::size_t>(heads), head);
@@ -123,6 +160,11 @@ class MultiHeadSelfAttention {
   int num_heads() const { return heads_; }
   const Linear& qkv() const { return qkv_; }
   const Linear& proj() const { return proj_; }
+  Precision precision() const { return qkv_.precision(); }
+  void set_precision(Precision p) {
+    qkv_.set_precision(p);
+    proj_.set_precision(p);
+  }
 
   // y (P, D) = attention(x (P, D)); reuses internal scratch (not for concurrent calls).
   void forward(const float* x, int p, float* y, ThreadPool* pool = nullptr) {
@@ -131,8 +173,8 @@ class MultiHeadSelfAttention {
     float* a = packed_.reserve(packed_a_size(p, dim_));
     float* qkv = qkv_buf_.reserve(ps * 3 * ds);
     qkv_.forward(x, p, qkv, a, pool);
-    attention_core(qkv, p, dim_, heads_, a, true, scratch_, pool);
-    gemm_packed(a, p, proj_.packed_weight(), StoreBias{y, ds, proj_.bias()}, pool);
+    attention_core(qkv, p, dim_, heads_, a, true, scratch_, pool, precision());
+    proj_.gemm(a, p, StoreBias{y, ds, proj_.bias()}, pool, a16_);
   }
 
  private:
@@ -142,6 +184,7 @@ class MultiHeadSelfAttention {
   Linear proj_;
   FloatBuffer packed_;
   FloatBuffer qkv_buf_;
+  Bf16Buffer a16_;
   std::vector<AttentionScratch> scratch_;
 };
 

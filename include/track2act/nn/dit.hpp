@@ -36,6 +36,10 @@ struct DiTOptions {
   std::string prefix;                // prefix of every DiT tensor name ("" for converted checkpoints)
   int num_threads = 0;               // size of the model's own thread pool (0 = all cores), when `pool` is null
   std::shared_ptr<ThreadPool> pool;  // a pool to share with other models
+  // Products of the transformer blocks (attention, MLP, adaLN): fp32 (the reference), bf16 (UnsupportedError
+  // without AVX512_BF16) or automatic. The embedders and the final layer stay fp32 (under 1% of the work, and
+  // they read and write the track coordinates).
+  Precision precision = Precision::fp32;
 };
 
 // The 256-d frequency embedding of timestep t, [cos(t f_i), sin(t f_i)], f_i = exp(-ln(10000) i / half), computed
@@ -119,7 +123,13 @@ class DiT {
     final_ada_.load(w, pre + "final_layer.adaLN_modulation.1", hidden_, 2 * hidden_);
     final_linear_.load(w, pre + "final_layer.linear", hidden_, out_channels_);
     pool_ = options.pool ? options.pool : std::make_shared<ThreadPool>(options.num_threads);
+    blocks_.set_precision(options.precision);
   }
+
+  // The precision of the transformer blocks (never automatic: resolved at load).
+  Precision precision() const { return blocks_.precision(); }
+  // Switches the blocks to `p` (fp32 -> bf16 only; see Linear::set_precision).
+  void set_precision(Precision p) { blocks_.set_precision(p); }
 
   int hidden_size() const { return hidden_; }
   int depth() const { return blocks_.depth(); }

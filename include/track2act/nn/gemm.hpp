@@ -36,34 +36,42 @@
 namespace t2a::nn {
 
 // ---------------------------------------------------------------------------------------------------------------
-// Aligned, uninitialised float storage that only reallocates when asked for more than it holds.
+// Aligned (64-byte), uninitialised storage that only reallocates when asked for more than it holds.
 
-class FloatBuffer {
+template <class T>
+class AlignedBuffer {
  public:
-  FloatBuffer() = default;
-  explicit FloatBuffer(std::size_t n) { reserve(n); }
-  FloatBuffer(FloatBuffer&&) noexcept = default;
-  FloatBuffer& operator=(FloatBuffer&&) noexcept = default;
+  AlignedBuffer() = default;
+  explicit AlignedBuffer(std::size_t n) { reserve(n); }
+  AlignedBuffer(AlignedBuffer&&) noexcept = default;
+  AlignedBuffer& operator=(AlignedBuffer&&) noexcept = default;
 
-  // Ensures room for n floats; the contents are lost when it grows.
-  float* reserve(std::size_t n) {
+  // Ensures room for n elements; the contents are lost when it grows.
+  T* reserve(std::size_t n) {
     if (n > capacity_) {
-      data_.reset(static_cast<float*>(::operator new[](n * sizeof(float), std::align_val_t{64})));
+      data_.reset(static_cast<T*>(::operator new[](n * sizeof(T), std::align_val_t{64})));
       capacity_ = n;
     }
     return data_.get();
   }
-  float* data() { return data_.get(); }
-  const float* data() const { return data_.get(); }
+  // Frees the storage.
+  void release() {
+    data_.reset();
+    capacity_ = 0;
+  }
+  T* data() { return data_.get(); }
+  const T* data() const { return data_.get(); }
   std::size_t capacity() const { return capacity_; }
 
  private:
   struct Free {
-    void operator()(float* p) const { ::operator delete[](p, std::align_val_t{64}); }
+    void operator()(T* p) const { ::operator delete[](p, std::align_val_t{64}); }
   };
-  std::unique_ptr<float[], Free> data_;
+  std::unique_ptr<T[], Free> data_;
   std::size_t capacity_ = 0;
 };
+
+using FloatBuffer = AlignedBuffer<float>;
 
 // ---------------------------------------------------------------------------------------------------------------
 // Vector abstraction for the micro-kernel.
@@ -182,8 +190,21 @@ class PackedB {
   const float* panel(std::size_t p) const { return data_.data() + p * kGemmNR * static_cast<std::size_t>(k_); }
   float* data() { return data_.data(); }
 
+  // Element (kk, j) of B.
+  float at(int kk, int j) const {
+    return panel(static_cast<std::size_t>(
+        j / kGemmNR))[static_cast<std::size_t>(kk) * kGemmNR + static_cast<std::size_t>(j % kGemmNR)];
+  }
+  bool empty() const { return k_ == 0; }
+
   // Makes room for a (k, n) operand without packing anything (so later packs do not allocate).
   void reserve(int k, int n) { data_.reserve(packed_b_size(k, n)); }
+  // Frees the storage (a layer that switched to bf16 keeps only its bf16 copy).
+  void release() {
+    data_.release();
+    k_ = 0;
+    n_ = 0;
+  }
 
   // B = W^T, W (n, k) with leading dimension ldw.
   void pack_transposed(const float* w, int n, int k, std::size_t ldw) {

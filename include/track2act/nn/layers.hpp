@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <limits>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -18,6 +19,7 @@
 #include <track2act/core/error.hpp>
 #include <track2act/core/thread_pool.hpp>
 #include <track2act/nn/gemm.hpp>
+#include <track2act/nn/gemm_bf16.hpp>
 #include <track2act/nn/weights.hpp>
 
 namespace t2a::nn {
@@ -58,6 +60,7 @@ class Linear {
   void load(WeightStore& w, const std::string& prefix, int in_features, int out_features, bool with_bias = true) {
     in_ = in_features;
     out_ = out_features;
+    reset_precision();
     const auto weight = w.take(prefix + ".weight", {out_features, in_features});
     packed_.pack_transposed(weight.data(), out_features, in_features, static_cast<std::size_t>(in_features));
     bias_.clear();
@@ -67,23 +70,66 @@ class Linear {
   void set(const float* weight, const float* bias, int in_features, int out_features) {
     in_ = in_features;
     out_ = out_features;
+    reset_precision();
     packed_.pack_transposed(weight, out_features, in_features, static_cast<std::size_t>(in_features));
     bias_.assign(bias, bias + (bias ? out_features : 0));
   }
 
   int in_features() const { return in_; }
   int out_features() const { return out_; }
+  // The weight packed for the fp32 kernel (empty once the layer runs at bf16).
   const PackedB& packed_weight() const { return packed_; }
+  // The weight packed for the bf16 kernel (empty at fp32).
+  const PackedBBf16& packed_weight_bf16() const { return packed16_; }
   const float* bias() const { return bias_.empty() ? nullptr : bias_.data(); }
+
+  Precision precision() const { return precision_; }
+  // Runs the products at `p` from now on (resolve_precision first: automatic and unsupported bf16 are resolved or
+  // refused there). Switching to bf16 rounds the weight and frees its fp32 copy, so it cannot switch back.
+  void set_precision(Precision p) {
+    p = resolve_precision(p);
+    if (p == precision_) return;
+    if (p == Precision::fp32) {
+      throw InvalidArgument("Linear: back to fp32 from bf16 needs the weights loaded again");
+    }
+    packed16_.from_packed(packed_);
+    packed_.release();
+    precision_ = p;
+  }
+
+  // C = A W^T for A (m, in) in fp32 packed-A layout (gemm.hpp), tiles to `epilogue` (bias not added). At bf16, A is
+  // rounded into `a16` first (grown on first use, then reused).
+  template <class Epilogue>
+  void gemm(const float* packed_a, int m, Epilogue&& epilogue, ThreadPool* pool, Bf16Buffer& a16) const {
+    if (precision_ == Precision::fp32) {
+      gemm_packed(packed_a, m, packed_, std::forward<Epilogue>(epilogue), pool);
+      return;
+    }
+    std::uint16_t* a = a16.reserve(packed_a_bf16_size(m, in_));
+    repack_a_bf16(packed_a, m, in_, a, pool);
+    gemm_packed_bf16(a, m, packed16_, std::forward<Epilogue>(epilogue), pool);
+  }
 
   // y (m, out) = x (m, in) W^T + b; `scratch` holds packed_a_size(m, in) floats.
   void forward(const float* x, int m, float* y, float* scratch, ThreadPool* pool = nullptr) const {
-    linear_forward(x, m, static_cast<std::size_t>(in_), packed_, bias(), y, static_cast<std::size_t>(out_), scratch,
-                   pool);
+    if (precision_ == Precision::fp32) {
+      linear_forward(x, m, static_cast<std::size_t>(in_), packed_, bias(), y, static_cast<std::size_t>(out_), scratch,
+                     pool);
+      return;
+    }
+    // A's bf16 rows (bf16_kpad(in) <= 2 in halves per row) fit in the fp32 scratch.
+    auto* a = reinterpret_cast<std::uint16_t*>(scratch);
+    const std::size_t lda = bf16_kpad(in_);
+    bf16_rows_from_float(x, m, in_, static_cast<std::size_t>(in_), a, lda, pool);
+    gemm_rows_bf16(a, lda, m, packed16_, StoreBias{y, static_cast<std::size_t>(out_), bias()}, pool);
   }
 
   // y (out) = W x + b for one row, straight from the packed weight (memory bound; panels over the pool).
   void forward_vector(const float* x, float* y, ThreadPool* pool = nullptr) const {
+    if (precision_ == Precision::bf16) {
+      gemv_bf16(packed16_, x, bias(), y, pool);
+      return;
+    }
     const std::size_t panels = gemm_panels(out_);
     const std::size_t ks = static_cast<std::size_t>(in_);
     auto run = [&](std::size_t p, int) {
@@ -118,7 +164,14 @@ class Linear {
  private:
   int in_ = 0;
   int out_ = 0;
+  void reset_precision() {
+    precision_ = Precision::fp32;
+    packed16_.release();
+  }
+
+  Precision precision_ = Precision::fp32;
   PackedB packed_;
+  PackedBBf16 packed16_;
   std::vector<float> bias_;
 };
 
@@ -312,6 +365,8 @@ class Conv2d {
       throw InvalidArgument("Conv2d '" + prefix + "': bad kernel/stride/padding");
     }
     shape_ = shape;
+    precision_ = Precision::fp32;
+    packed16_.release();
     const int k = shape.kernel;
     const int cin = shape.in_channels;
     const int cout = shape.out_channels;
@@ -385,14 +440,35 @@ class Conv2d {
       }
       cols = im2col;
     }
+    const StoreBias store{y, static_cast<std::size_t>(shape_.out_channels), bias()};
+    if (precision_ == Precision::bf16) {
+      auto* a = reinterpret_cast<std::uint16_t*>(packed);  // bf16 rows of bf16_kpad(kd) <= 2 kd halves fit
+      const std::size_t lda = bf16_kpad(static_cast<int>(kd));
+      bf16_rows_from_float(cols, pixels, static_cast<int>(kd), kd, a, lda, pool);
+      gemm_rows_bf16(a, lda, pixels, packed16_, store, pool);
+      return;
+    }
     pack_a(cols, pixels, static_cast<int>(kd), kd, packed, pool);
-    gemm_packed(packed, pixels, packed_, StoreBias{y, static_cast<std::size_t>(shape_.out_channels), bias()}, pool);
+    gemm_packed(packed, pixels, packed_, store, pool);
   }
   const float* bias() const { return bias_.empty() ? nullptr : bias_.data(); }
 
+  Precision precision() const { return precision_; }
+  // As Linear::set_precision: bf16 rounds the weight and frees its fp32 copy.
+  void set_precision(Precision p) {
+    p = resolve_precision(p);
+    if (p == precision_) return;
+    if (p == Precision::fp32) throw InvalidArgument("Conv2d: back to fp32 from bf16 needs the weights loaded again");
+    packed16_.from_packed(packed_);
+    packed_.release();
+    precision_ = p;
+  }
+
  private:
   Conv2dShape shape_;
+  Precision precision_ = Precision::fp32;
   PackedB packed_;
+  PackedBBf16 packed16_;
   std::vector<float> bias_;
 };
 

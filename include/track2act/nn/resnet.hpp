@@ -45,6 +45,12 @@ class BasicBlock {
   }
   int out_size(int in) const { return conv1_.out_size(in); }
 
+  void set_precision(Precision p) {
+    conv1_.set_precision(p);
+    conv2_.set_precision(p);
+    if (has_downsample_) down_conv_.set_precision(p);
+  }
+
   // Floats of scratch for an h x w input.
   std::size_t scratch_size(int h, int w) const {
     const int ho = out_size(h);
@@ -168,6 +174,15 @@ class ResNet18GN {
   void set_thread_pool(std::shared_ptr<ThreadPool> pool) { pool_ = std::move(pool); }
   const std::shared_ptr<ThreadPool>& thread_pool() const { return pool_; }
   int width() const { return width_; }
+
+  // Runs every convolution at `p` (see Linear::set_precision); the GroupNorms and pools stay fp32.
+  void set_precision(Precision p) {
+    p = resolve_precision(p);
+    conv1_.set_precision(p);
+    for (auto& blk : blocks_) blk.set_precision(p);
+    precision_ = p;
+  }
+  Precision precision() const { return precision_; }
   int pool_grid() const { return pool_grid_; }
   void set_pool_grid(int g) {
     if (g < 1 || g > 64) throw InvalidArgument("ResNet18GN: pool grid must be in 1..64, got " + std::to_string(g));
@@ -248,6 +263,7 @@ class ResNet18GN {
  private:
   int width_ = 64;
   int pool_grid_ = 1;
+  Precision precision_ = Precision::fp32;
   Conv2d conv1_;
   GroupNorm bn1_;
   BasicBlock blocks_[8];

@@ -47,6 +47,7 @@ class TrackNetwork {
         throw FormatError(file.source() + ": metadata encoder_pool_grid is " + std::to_string(g) + ", at most 64");
       }
       net.encoder_.set_pool_grid(g);
+      net.encoder_.set_precision(options.precision);
     }
     net.load_point_features(store, options.prefix);
     net.load_context_tokens(store, options.prefix);

@@ -50,6 +50,9 @@ struct ResidualPolicyOptions {
   bool allow_extra_tensors = false;  // ignore unknown tensors instead of refusing the file
   int num_threads = 0;               // size of the policy's own thread pool (0 = all cores), when `pool` is null
   std::shared_ptr<ThreadPool> pool;  // a pool to share with other models
+  // Products of the transformer blocks and the encoder: fp32 (the reference), bf16 or automatic (see
+  // nn::DiTOptions::precision); the embedders and the output MLP stay fp32.
+  nn::Precision precision = nn::Precision::fp32;
 };
 
 // The size of a policy (the paper's by default), for tensor_shapes().
@@ -142,6 +145,7 @@ class ResidualPolicy {
   ControlMode mode() const { return mode_; }
   const CoordinateNormalization& normalization() const { return norm_; }
   bool has_encoder() const { return has_encoder_; }
+  nn::Precision precision() const { return blocks_.precision(); }
   int embedding_size() const { return embedding_; }  // of one image: z_cur and z_goal hold this many values
   const std::shared_ptr<ThreadPool>& thread_pool() const { return pool_; }
 
@@ -284,7 +288,9 @@ class ResidualPolicy {
         throw ShapeError(src + ": y_embedder takes 2 x " + std::to_string(embedding_) + " values, the encoder gives " +
                          std::to_string(encoder_.embedding_size()) + " per image");
       }
+      encoder_.set_precision(options.precision);
     }
+    blocks_.set_precision(options.precision);
   }
 
   void embed_step(float step, float* t_emb) {
