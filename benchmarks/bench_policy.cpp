@@ -2,7 +2,8 @@
 //   BM_PolicyBlocks   embeddings + 12 blocks (hidden 512, 8 heads) over 400 track + 4 plan tokens + output MLP
 //   BM_PolicyStep     the same plus the ResNet18-GN encoder on the current 128x128 image (the goal is encoded
 //                     once per episode, outside the step) — the 5 Hz budget is 200 ms, the target 150 ms at 2 threads
-// The argument is the thread count. Counter: GFLOP/s (multiply-adds count 2; the encoder's FLOPs not counted).
+// Arguments: the thread count and bf16 (1: the bf16 path, skipped without AVX512_BF16). Counter: GFLOP/s
+// (multiply-adds count 2; the encoder's FLOPs not counted).
 // benchmarks/compare_policy.py runs this binary next to the same network in PyTorch.
 #include <benchmark/benchmark.h>
 
@@ -34,7 +35,7 @@ struct Fixture {
   t2a::nn::ResNet18GN encoder;
   std::vector<float> tracks, plan, z_cur, z_goal, image, out;
 
-  explicit Fixture(int threads) {
+  Fixture(int threads, t2a::nn::Precision precision) {
     std::mt19937 rng(5);
     const t2a::policy::ResidualPolicyConfig config;
     t2a::io::SafeTensorsWriter w;
@@ -48,6 +49,7 @@ struct Fixture {
     w.set_metadata("num_heads", std::to_string(config.heads));
     t2a::policy::ResidualPolicyOptions o;
     o.pool = std::make_shared<t2a::ThreadPool>(threads);
+    o.precision = precision;
     policy = t2a::policy::ResidualPolicy::load(t2a::io::SafeTensors::from_bytes(w.serialize(), "random policy"), o);
 
     t2a::io::SafeTensorsWriter e;
@@ -61,6 +63,7 @@ struct Fixture {
     }
     encoder = t2a::nn::ResNet18GN::load(t2a::io::SafeTensors::from_bytes(e.serialize(), "random encoder"));
     encoder.set_thread_pool(o.pool);
+    encoder.set_precision(precision);
 
     tracks = uniform(static_cast<std::size_t>(2 * config.horizon * kTracks), 1.f, rng);
     plan = uniform(static_cast<std::size_t>(10 * config.plan_horizon), 1.f, rng);
@@ -78,7 +81,12 @@ struct Fixture {
 };
 
 void run(benchmark::State& state, bool with_encoder) {
-  Fixture f(static_cast<int>(state.range(0)));
+  const auto precision = state.range(1) != 0 ? t2a::nn::Precision::bf16 : t2a::nn::Precision::fp32;
+  if (precision == t2a::nn::Precision::bf16 && !t2a::nn::cpu_supports_bf16()) {
+    state.SkipWithError(("bf16 needs " + t2a::nn::bf16_missing_features()).c_str());
+    return;
+  }
+  Fixture f(static_cast<int>(state.range(0)), precision);
   f.step(with_encoder);  // sizes the workspace
   for (auto _ : state) {
     f.step(with_encoder);
@@ -91,8 +99,16 @@ void run(benchmark::State& state, bool with_encoder) {
 void BM_PolicyBlocks(benchmark::State& state) { run(state, false); }
 void BM_PolicyStep(benchmark::State& state) { run(state, true); }
 
-BENCHMARK(BM_PolicyBlocks)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_PolicyStep)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_PolicyBlocks)
+    ->ArgNames({"threads", "bf16"})
+    ->ArgsProduct({{1, 2}, {0, 1}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_PolicyStep)
+    ->ArgNames({"threads", "bf16"})
+    ->ArgsProduct({{1, 2}, {0, 1}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 }  // namespace
 

@@ -3,9 +3,10 @@
 //   BM_Step      one sampling step (condition + DiT forward + update) after the encoder, per thread count
 //   BM_Predict   one prediction: two 256x192 images resized and encoded once, then N steps of the sampler
 //                (DDPM-250, DDIM-50, DDIM-20, DPM-Solver++-20, DPM-Solver++-10)
-//   BM_PredictShipped  one prediction of the shipped small track model (models/track_small.safetensors, or the file
+//   BM_PredictShipped  one prediction of the shipped small track model (models/track_small_mw.safetensors, or the file
 //                named by T2A_TRACK_WEIGHTS) on two 512x384 images, 400 grid points
-// Arguments: sampler (0 ddpm, 1 ddim, 2 dpmpp), steps, threads. Time per iteration = seconds per prediction.
+// Arguments: sampler (0 ddpm, 1 ddim, 2 dpmpp), steps, threads, bf16 (1: the bf16 path, skipped without
+// AVX512_BF16). Time per iteration = seconds per prediction.
 // The reference's cost (250 steps, the encoder on both images at every step) is measured in PyTorch by
 // benchmarks/compare_predict.py.
 #include <benchmark/benchmark.h>
@@ -113,9 +114,20 @@ t2a::io::Image picture(int cx) {
   return im;
 }
 
-std::unique_ptr<t2a::predict::TrackPredictor> make_predictor(int threads) {
+// The precision of argument `index`; false (and the benchmark skipped) when bf16 cannot run here.
+bool precision_arg(benchmark::State& state, int index, t2a::nn::Precision* precision) {
+  *precision = state.range(index) != 0 ? t2a::nn::Precision::bf16 : t2a::nn::Precision::fp32;
+  if (*precision == t2a::nn::Precision::bf16 && !t2a::nn::cpu_supports_bf16()) {
+    state.SkipWithError(("bf16 needs " + t2a::nn::bf16_missing_features()).c_str());
+    return false;
+  }
+  return true;
+}
+
+std::unique_ptr<t2a::predict::TrackPredictor> make_predictor(int threads, t2a::nn::Precision precision) {
   t2a::nn::DiTOptions o;
   o.num_threads = threads;
+  o.precision = precision;
   return std::make_unique<t2a::predict::TrackPredictor>(
       std::make_unique<t2a::nn::TrackNetwork>(t2a::nn::TrackNetwork::load(released_weights(), o)));
 }
@@ -123,7 +135,9 @@ std::unique_ptr<t2a::predict::TrackPredictor> make_predictor(int threads) {
 void BM_Predict(benchmark::State& state) {
   const auto kind = static_cast<t2a::diffusion::SamplerKind>(state.range(0));
   const int steps = static_cast<int>(state.range(1)), threads = static_cast<int>(state.range(2));
-  auto predictor = make_predictor(threads);
+  t2a::nn::Precision precision;
+  if (!precision_arg(state, 3, &precision)) return;
+  auto predictor = make_predictor(threads, precision);
   const auto a = picture(80), b = picture(170);
   const auto query = t2a::default_query_grid(a.size(), 20);
   t2a::predict::PredictOptions o;
@@ -138,10 +152,13 @@ void BM_Predict(benchmark::State& state) {
 
 void BM_PredictShipped(benchmark::State& state) {
   const char* env = std::getenv("T2A_TRACK_WEIGHTS");
-  const std::string path = env ? env : T2A_MODELS_DIR "/track_small.safetensors";
+  const std::string path = env ? env : T2A_MODELS_DIR "/track_small_mw.safetensors";
   const auto kind = static_cast<t2a::diffusion::SamplerKind>(state.range(0));
   const int steps = static_cast<int>(state.range(1)), threads = static_cast<int>(state.range(2));
-  auto predictor = t2a::predict::TrackPredictor::load(path, threads);
+  t2a::nn::DiTOptions mo;
+  mo.num_threads = threads;
+  if (!precision_arg(state, 3, &mo.precision)) return;
+  auto predictor = t2a::predict::TrackPredictor::load(path, mo);
   t2a::io::Image a(512, 384, 3), b(512, 384, 3);
   for (int y = 0; y < 384; ++y) {
     for (int x = 0; x < 512; ++x) {
@@ -167,7 +184,9 @@ void BM_PredictShipped(benchmark::State& state) {
 
 void BM_Step(benchmark::State& state) {
   const int threads = static_cast<int>(state.range(0));
-  auto predictor = make_predictor(threads);
+  t2a::nn::Precision precision;
+  if (!precision_arg(state, 1, &precision)) return;
+  auto predictor = make_predictor(threads, precision);
   auto& dit = predictor->network().dit();
   std::vector<float> y(1024, 0.1f), x(16 * 400), out(32 * 400);
   std::vector<float> fill_x(16 * 400);
@@ -182,22 +201,31 @@ void BM_Step(benchmark::State& state) {
 
 }  // namespace
 
-BENCHMARK(BM_Step)->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Step)
+    ->ArgNames({"threads", "bf16"})
+    ->ArgsProduct({{1, 2}, {0, 1}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 BENCHMARK(BM_Predict)
-    ->ArgNames({"sampler", "steps", "threads"})
-    ->Args({0, 250, 2})
-    ->Args({1, 50, 2})
-    ->Args({1, 20, 2})
-    ->Args({2, 20, 2})
-    ->Args({2, 10, 2})
+    ->ArgNames({"sampler", "steps", "threads", "bf16"})
+    ->Args({0, 250, 2, 0})
+    ->Args({1, 50, 2, 0})
+    ->Args({1, 20, 2, 0})
+    ->Args({2, 20, 2, 0})
+    ->Args({2, 10, 2, 0})
+    ->Args({2, 10, 2, 1})
+    ->Args({2, 10, 1, 0})
+    ->Args({2, 10, 1, 1})
     ->Iterations(1)
     ->Unit(benchmark::kSecond)
     ->UseRealTime();
 BENCHMARK(BM_PredictShipped)
-    ->ArgNames({"sampler", "steps", "threads"})
-    ->Args({2, 10, 1})
-    ->Args({1, 20, 1})
-    ->Args({0, 250, 1})
+    ->ArgNames({"sampler", "steps", "threads", "bf16"})
+    ->Args({2, 10, 1, 0})
+    ->Args({2, 10, 1, 1})
+    ->Args({1, 20, 1, 0})
+    ->Args({0, 250, 1, 0})
+    ->Args({0, 250, 1, 1})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK_MAIN();

@@ -1,7 +1,8 @@
 // t2a-predict: predicts point tracks from an initial and a goal image.
 //   t2a-predict --init A.png --goal B.png --weights M.safetensors [--points grid:20|FILE.json]
 //               [--sampler ddpm|ddim|dpmpp] [--steps N] [--seed S] [--noise FILE.safetensors] [--samples K]
-//               [--eta E] [--spacing S] [--threads T] --out tracks.json [--overlay tracks.png]
+//               [--eta E] [--spacing S] [--threads T] [--precision fp32|bf16|auto] --out tracks.json
+//               [--overlay tracks.png]
 // --steps N respaces the 1000 training steps to N ("N" in IDDPM's space_timesteps; defaults: ddpm 250, ddim 50,
 // dpmpp 20); --spacing overrides it with any IDDPM spacing string ("ddim50", "10,20,30"). --eta: DDIM's eta (0).
 // --points FILE.json: a JSON array of [x, y] pairs in pixels of the initial image (inside it).
@@ -39,7 +40,7 @@ struct UsageError : t2a::Error {
 const char* kUsage =
     "usage: t2a-predict --init A.png --goal B.png --weights M.safetensors [--points grid:20|FILE.json] "
     "[--sampler ddpm|ddim|dpmpp] [--steps N] [--spacing S] [--eta E] [--seed S] [--noise FILE.safetensors] "
-    "[--samples K] [--threads T] "
+    "[--samples K] [--threads T] [--precision fp32|bf16|auto] "
     "--out tracks.json [--overlay tracks.png]";
 
 long parse_long(const std::string& flag, const std::string& v, long lo, long hi) {
@@ -93,7 +94,7 @@ int run(int argc, char** argv) {
   std::map<std::string, std::string> a;
   const std::vector<std::string> known = {"--init",    "--goal",    "--weights", "--points",  "--sampler",
                                           "--steps",   "--seed",    "--noise",   "--samples", "--out",
-                                          "--overlay", "--threads", "--eta",     "--spacing"};
+                                          "--overlay", "--threads", "--eta",     "--spacing", "--precision"};
   for (int i = 1; i < argc; ++i) {
     const std::string k = argv[i];
     if (k == "--help" || k == "-h") {
@@ -130,7 +131,11 @@ int run(int argc, char** argv) {
   const t2a::io::Image init = t2a::io::load_image(a["--init"], 3);
   const t2a::io::Image goal = t2a::io::load_image(a["--goal"], 3);
   const t2a::Points2f query = load_points(a.count("--points") ? a["--points"] : "grid:20", init.size());
-  auto predictor = t2a::predict::TrackPredictor::load(a["--weights"], threads);
+  t2a::nn::DiTOptions model_options;
+  model_options.num_threads = threads;
+  model_options.precision =
+      a.count("--precision") ? t2a::nn::parse_precision(a["--precision"]) : t2a::nn::Precision::fp32;
+  auto predictor = t2a::predict::TrackPredictor::load(a["--weights"], model_options);
   const int steps = o.sampler.schedule().size();
   if (a.count("--noise")) {
     o.noise = load_noise(a["--noise"], o.samples, steps, 2 * predictor.horizon(), static_cast<int>(query.rows()));

@@ -1,12 +1,13 @@
 #!/usr/bin/python3
 """Converts a Track2Act PyTorch checkpoint (.pt / .pth) to safetensors for the C++ track predictor.
 
-  /usr/bin/python3 tools/convert_checkpoint.py IN.pt OUT.safetensors [--num-heads 16] [--horizon 8]
+  /usr/bin/python3 tools/convert_checkpoint.py IN.pt OUT.safetensors [--num-heads 16] [--horizon 8] [--dtype bf16]
 
 Accepts a plain state_dict, or a dict holding it under 'ema' (preferred when present) or 'model'; a 'module.'
 prefix (DataParallel) is removed. Every tensor name must belong to the layout of docs/design.md §3 (vision_encoder,
 x_embedder, t_embedder, y_embedder, pos_embed, blocks, final_layer); anything else is refused with its name.
-Tensors are written as float32 with metadata: format, architecture, hidden_size, depth, num_heads, horizon,
+Tensors are written as float32 (--dtype f16 / bf16: half the size; the C++ loader widens them, and its bf16 path
+rounds fp32 weights to the same values) with metadata: dtype, format, architecture, hidden_size, depth, num_heads, horizon,
 learn_sigma, num_points, coord_lo, coord_hi. Defaults are the released configuration (DiT-L/2-NoPosEmb: 16 heads,
 H = 8, 400 points, coordinates normalised over 0..96). The released reference weights are licensed CC-BY-NC 4.0.
 
@@ -110,6 +111,9 @@ def check_dit_shapes(state, hidden, in_channels, out_channels, depth, path):
             raise ConversionError(f"{path}: tensor '{name}' holds NaN or infinite values")
 
 
+DTYPES = {"f32": torch.float32, "f16": torch.float16, "bf16": torch.bfloat16}
+
+
 def convert(state, args):
     if all(k.startswith("module.") for k in state):
         state = {k[len("module."):]: v for k, v in state.items()}
@@ -141,9 +145,14 @@ def convert(state, args):
         if len(shape) != 3 or shape[0] != 1 or shape[2] != hidden:
             raise ConversionError(f"{args.input}: pos_embed has shape {shape}, expected (1, P, {hidden})")
         num_points = shape[1]
-    tensors = {k: v.detach().to(torch.float32).contiguous() for k, v in state.items()}
+    dtype = DTYPES[args.dtype]
+    tensors = {k: v.detach().to(torch.float32).to(dtype).contiguous() for k, v in state.items()}
+    for k, v in tensors.items():
+        if not torch.isfinite(v.float()).all():
+            raise ConversionError(f"{args.input}: tensor '{k}' overflows {args.dtype} (values beyond its range)")
     metadata = {
         "format": "track2act.dit",
+        "dtype": args.dtype,
         "architecture": "DiT-PosEmb" if "pos_embed" in state else "DiT-NoPosEmb",
         "hidden_size": hidden,
         "depth": depth,
@@ -168,6 +177,8 @@ def main(argv=None):
     parser.add_argument("--points", type=int, default=400, help="query points (default 400 = 20x20)")
     parser.add_argument("--coord-lo", type=float, default=0.0, help="lower bound of the coordinate normalisation")
     parser.add_argument("--coord-hi", type=float, default=96.0, help="upper bound of the coordinate normalisation")
+    parser.add_argument("--dtype", choices=sorted(DTYPES), default="f32",
+                        help="storage type of the tensors (default f32; bf16 and f16 halve the file)")
     parser.add_argument("--trust-pickle", action="store_true",
                         help="allow full unpickling (arbitrary code!) for checkpoints weights_only cannot read")
     args = parser.parse_args(argv)

@@ -34,10 +34,11 @@ const char* kUsage =
     "usage: t2a-eval [--tasks DIR] [--episodes K] [--track-weights M.safetensors | --oracle-tracks | --expert]\n"
     "                [--policy-weights R.safetensors] [--actions-weights A.safetensors] [--steps N] [--jitter M]\n"
     "                [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--track-samples K] [--queries grid|change]\n"
-    "                [--threads T] [--skip-open-loop] [--json OUT.json]\n"
+    "                [--threads T] [--precision fp32|bf16|auto] [--skip-open-loop] [--json OUT.json]\n"
     "       t2a-eval --track-weights M.safetensors --delta SAMPLER:STEPS[,SAMPLER:STEPS...] [--track-samples K]\n"
-    "                [--tasks DIR] [--episodes K] [--jitter M] [--threads T] [--json OUT.json]\n"
-    "--track-samples K: tracks are the per-coordinate median of K samples (default 1)\n";
+    "                [--tasks DIR] [--episodes K] [--jitter M] [--threads T] [--precision P] [--json OUT.json]\n"
+    "--track-samples K: tracks are the per-coordinate median of K samples (default 1)\n"
+    "--precision: the networks' products in fp32 (default, the reference) or bf16 (AVX512_BF16; auto: where present)\n";
 
 struct Cell {
   int episodes = 0, successes = 0;
@@ -164,7 +165,8 @@ int main(int argc, char** argv) {
   const std::vector<std::string> known = {
       "--tasks",           "--episodes", "--track-weights", "--oracle-tracks",  "--expert",         "--policy-weights",
       "--actions-weights", "--steps",    "--jitter",        "--sampler",        "--sampling-steps", "--queries",
-      "--threads",         "--json",     "--delta",         "--skip-open-loop", "--track-samples"};
+      "--threads",         "--json",     "--delta",         "--skip-open-loop", "--track-samples",
+      "--precision"};
   for (int i = 1; i < argc; ++i) {
     const std::string k = argv[i];
     if (std::find(known.begin(), known.end(), k) == known.end()) {
@@ -215,6 +217,7 @@ int main(int argc, char** argv) {
     if (!a.count("--skip-open-loop")) modes.emplace_back(t2a::policy::ControlMode::kOpenLoop, nullptr);
     t2a::policy::ResidualPolicyOptions po;
     po.num_threads = threads;
+    po.precision = t2a::sim::precision_flag(a);
     if (a.count("--policy-weights")) {
       t2a::sim::warn_if_untrained(a["--policy-weights"], "t2a-eval");
       modes.emplace_back(

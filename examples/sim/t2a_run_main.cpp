@@ -20,8 +20,9 @@ const char* kUsage =
     "usage: t2a-run --task TASK.json [--track-weights M.safetensors | --oracle-tracks | --expert]\n"
     "               [--policy-weights R.safetensors] [--mode open-loop|residual|actions] [--steps N] [--seed S]\n"
     "               [--jitter M] [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--track-samples K]\n"
-    "               [--queries grid|change] [--threads T] [--out DIR] [--frames]\n"
-    "--track-samples K: the plan's tracks are the per-coordinate median of K samples (default 1)\n";
+    "               [--queries grid|change] [--threads T] [--precision fp32|bf16|auto] [--out DIR] [--frames]\n"
+    "--track-samples K: the plan's tracks are the per-coordinate median of K samples (default 1)\n"
+    "--precision: the networks' products in fp32 (default, the reference) or bf16 (AVX512_BF16; auto: where present)\n";
 
 }  // namespace
 
@@ -41,7 +42,8 @@ int main(int argc, char** argv) {
   static const char* known[] = {"--task",           "--track-weights", "--oracle-tracks",  "--expert",
                                 "--policy-weights", "--mode",          "--steps",          "--seed",
                                 "--jitter",         "--sampler",       "--sampling-steps", "--queries",
-                                "--threads",        "--out",           "--frames",         "--track-samples"};
+                                "--threads",        "--out",           "--frames",         "--track-samples",
+                                "--precision"};
   for (const auto& [k, v] : a) {
     bool ok = false;
     for (const char* n : known) ok = ok || k == n;
@@ -64,6 +66,7 @@ int main(int argc, char** argv) {
     if (a.count("--policy-weights")) {
       t2a::policy::ResidualPolicyOptions po;
       po.num_threads = threads;
+      po.precision = t2a::sim::precision_flag(a);
       t2a::sim::warn_if_untrained(a["--policy-weights"], "t2a-run");
       policy =
           std::make_unique<t2a::policy::ResidualPolicy>(t2a::policy::ResidualPolicy::load(a["--policy-weights"], po));

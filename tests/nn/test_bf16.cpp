@@ -107,8 +107,8 @@ std::vector<double> exact_rounded_product(const std::vector<float>& a, const std
 TEST(GemmBf16, EqualsExactSumsOfTheRoundedOperandsOnOddShapes) {
   SKIP_WITHOUT_BF16();
   t2a::ThreadPool pool(2);
-  // m past a strip, k odd and past the k block (512), n past a panel.
-  const int shapes[][3] = {{1, 1, 1}, {13, 7, 33}, {25, 1101, 65}, {12, 512, 32}, {40, 64, 100}};
+  // m past a strip, k odd and past the k block (T2A_NN_GEMM_BF16_KC, 1024), n past a panel.
+  const int shapes[][3] = {{1, 1, 1}, {13, 7, 33}, {25, 2101, 65}, {12, 512, 32}, {40, 64, 100}};
   for (const auto& s : shapes) {
     const int m = s[0], k = s[1], n = s[2];
     const auto a = normal_vector(static_cast<std::size_t>(m) * k, 3);

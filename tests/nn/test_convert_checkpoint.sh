@@ -49,6 +49,16 @@ PY
 "$loader" "$work/ema.safetensors" "$work/ref.safetensors"
 "$py" "$root/tools/convert_checkpoint.py" "$work/plain.pt" "$work/plain.safetensors" --num-heads 4
 "$loader" "$work/plain.safetensors" "$work/ref.safetensors"
+# Half-size files: bf16 and f16 tensors, within their rounding of the fp32 reference, on the fp32 path and (where
+# the processor has it: auto) the bf16 path.
+for dtype in bf16 f16; do
+  "$py" "$root/tools/convert_checkpoint.py" "$work/plain.pt" "$work/$dtype.safetensors" --num-heads 4 --dtype $dtype
+  full=$(wc -c <"$work/plain.safetensors")
+  half=$(wc -c <"$work/$dtype.safetensors")
+  [ $((half * 100 / full)) -lt 55 ] || { echo "FAIL: the $dtype file is $half bytes, fp32 $full"; exit 1; }
+  "$loader" "$work/$dtype.safetensors" "$work/ref.safetensors" 3e-2 fp32
+  "$loader" "$work/$dtype.safetensors" "$work/ref.safetensors" 3e-2 auto
+done
 # Refusals: exit status 2 and a message naming the problem.
 for case in unknown_layout:"unknown checkpoint layout" unknown_tensor:"blocks.0.attn.q_norm.weight" \
     wrong_shape:"tensor 'blocks.1.mlp.fc2.weight' has shape (256, 64), expected (64, 256)" \

@@ -1,5 +1,6 @@
 // Command-line pieces shared by t2a-run and t2a-eval: integer flags and the plan source
-// (--track-weights FILE | --oracle-tracks | --expert, with --sampler / --sampling-steps / --track-samples).
+// (--track-weights FILE | --oracle-tracks | --expert, with --sampler / --sampling-steps / --track-samples) and
+// --precision.
 #pragma once
 
 #include "episode.hpp"
@@ -30,6 +31,11 @@ inline int track_samples_flag(std::map<std::string, std::string>& a) {
                                     : 1;
 }
 
+// --precision fp32|bf16|auto: the products of the track model and the policy (nn::Precision; default fp32).
+inline nn::Precision precision_flag(std::map<std::string, std::string>& a) {
+  return a.count("--precision") ? nn::parse_precision(a["--precision"]) : nn::Precision::fp32;
+}
+
 // Sets config.plan_source (and the predictor and its sampler for --track-weights) from the flags; the returned
 // predictor, if any, must outlive the episodes. Oracle tracks and untrained weights are announced on stderr.
 // --queries grid|change: where tracks are asked for (EpisodeConfig::change_queries).
@@ -42,7 +48,10 @@ inline std::unique_ptr<predict::TrackPredictor> choose_plan_source(std::map<std:
   if (a.count("--track-weights")) {
     config.plan_source = PlanSource::kTrackModel;
     warn_if_untrained(a["--track-weights"], program);
-    predictor = std::make_unique<predict::TrackPredictor>(predict::TrackPredictor::load(a["--track-weights"], threads));
+    nn::DiTOptions o;
+    o.num_threads = threads;
+    o.precision = precision_flag(a);
+    predictor = std::make_unique<predict::TrackPredictor>(predict::TrackPredictor::load(a["--track-weights"], o));
     auto& s = config.predict_options.sampler;
     s.kind = diffusion::parse_sampler(a.count("--sampler") ? a["--sampler"] : "ddim");
     s.steps = a.count("--sampling-steps")

@@ -403,7 +403,9 @@ T2A_NN_BF16_TARGET inline void gemv_panel_bf16(const std::uint16_t* b, const std
 }  // namespace detail
 
 #ifndef T2A_NN_GEMM_BF16_KC
-#define T2A_NN_GEMM_BF16_KC 512  // k block of the bf16 GEMM (B block of a panel: KC x NR bf16 = 32 KiB)
+// k block of the bf16 GEMM. 1024 (a panel's B block of 64 KiB, from L2) measured 2-3% faster than 256 or 512 on
+// the 400x1024x4096 product (Zen 4, one thread): fewer passes of the tiles through memory.
+#define T2A_NN_GEMM_BF16_KC 1024
 #endif
 
 namespace detail {
