@@ -9,7 +9,7 @@ cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DTRACK2ACT_BUILD_TESTS=OFF -D
 cmake --build "$build" -j"$(nproc)" >/dev/null
 
 model=models/track_small_mw.safetensors
-policy=models/residual_small.safetensors
+policy=models/residual_small_mw.safetensors
 cat <<'BANNER'
 ==========================================================================================
  track2act main job: the full pipeline with the small demo models trained on CPU
@@ -18,10 +18,11 @@ cat <<'BANNER'
  plan follow; the residual policy corrects the plan in closed loop, through the safety
  layer, on the MuJoCo-simulated robot. Measured (10 episodes per task, docs/results.md):
  38 of 90 episodes solved open loop -- all 30 drawer episodes, 7 of the 10 door episodes
- and one jug -- and 35 of 90 with the residual policy; the boxes and the unseen object
- kinds NOT YET (their predicted tracks fan out and give plans that move them wrong). The last table plans from the simulator's
- exact tracks (ORACLE) instead, open loop and with the residual policy (83 of 90 measured),
- to show the rest of the pipeline with perfect tracks.
+ and one jug -- and 41 of 90 with the residual policy (the doors 9 of 10, the jug twice);
+ the boxes and the unseen object kinds NOT YET (their predicted tracks fan out and give
+ plans that move them wrong). The last table plans from the simulator's exact tracks
+ (ORACLE) instead, open loop and with the residual policy (81 of 90 measured), to show
+ the rest of the pipeline with perfect tracks.
 ==========================================================================================
 BANNER
 # One thread: the README's tables were measured so, and the sampler's sums then come out bit for bit the same.
@@ -30,7 +31,7 @@ echo "--- every task's start, goal and ground-truth tracks (t2a-demo-out/sim/con
 "$build/examples/t2a-sim" --out t2a-demo-out/sim
 echo "--- one episode from predicted tracks with the residual policy, every frame saved (t2a-demo-out/run/):"
 echo "    drawer_open_wide, seed 0 (t2a-eval's episode 0 of the task: open loop ends 1.7 cm from the goal, the"
-echo "    residual policy 0.7 cm)"
+echo "    residual policy 0.6 cm)"
 "$build/examples/t2a-run" --task examples/sim/tasks/drawer_open_wide.json "${track[@]}" --jitter 0.02 --seed 0 \
   --mode residual --policy-weights "$policy" --out t2a-demo-out/run --frames \
   || echo "(the episode did not succeed: see t2a-demo-out/run/log.jsonl)"

@@ -19,7 +19,7 @@ Self-test on a tiny synthetic dataset (same format, written to /tmp):
 Several demo folders train together (--data A B: they must agree on T, P, H), and --init continues from a file
 this script wrote (same sizes and mode), e.g. the shipped policy on new demonstrations:
 
-  /usr/bin/python3 tools/train_residual.py --data data/demos7 data/demos_pred --init models/residual_small.safetensors \
+  /usr/bin/python3 tools/train_residual.py --data data/demos7 data/demos_pred --init models/residual_small_mw.safetensors \
       --out policy.safetensors --minutes 30 --threads 1
 
 On a GPU (--device cuda) and data-parallel under torchrun as tools/train_tracks.py (its docstring has the

@@ -99,7 +99,7 @@ TEST(Pipeline, TheShippedTrackModelOpensTheDrawer) {
   EXPECT_TRUE(out.success.success) << "joint error " << out.success.joint_error;
 }
 
-// The shipped residual policy (models/residual_small.safetensors) on the shipped track model's plan:
+// The shipped residual policy (models/residual_small_mw.safetensors) on the shipped track model's plan:
 // drawer_open_wide at seed 7, which the open-loop plan leaves 7 cm short (README success table), is finished in
 // closed loop.
 TEST(Pipeline, TheShippedResidualPolicyFinishesADrawerTheOpenLoopPlanLeavesShort) {
@@ -107,7 +107,7 @@ TEST(Pipeline, TheShippedResidualPolicyFinishesADrawerTheOpenLoopPlanLeavesShort
   auto predictor = t2a::predict::TrackPredictor::load(models + "/track_small.safetensors", 1);
   t2a::policy::ResidualPolicyOptions po;
   po.num_threads = 1;
-  auto policy = t2a::policy::ResidualPolicy::load(models + "/residual_small.safetensors", po);
+  auto policy = t2a::policy::ResidualPolicy::load(models + "/residual_small_mw.safetensors", po);
   ASSERT_EQ(policy.mode(), t2a::policy::ControlMode::kResidual);
   const auto task = t2a::sim::load_task(std::string(T2A_TASK_DIR) + "/drawer_open_wide.json");
   auto c = shipped_model_episode(predictor, 7);

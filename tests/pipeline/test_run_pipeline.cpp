@@ -238,7 +238,7 @@ TEST(RunPipeline, TheReadmeProgramRuns) {
   auto tracks = t2a::predict::TrackPredictor::load(models + "track_small_mw.safetensors", 2);
   t2a::policy::ResidualPolicyOptions po;
   po.pool = tracks.thread_pool();
-  auto policy = t2a::policy::ResidualPolicy::load(models + "residual_small.safetensors", po);
+  auto policy = t2a::policy::ResidualPolicy::load(models + "residual_small_mw.safetensors", po);
   t2a::pipeline::PipelineConfig config;
   config.executor.mode = t2a::policy::ControlMode::kResidual;
   config.executor.max_steps = 3;

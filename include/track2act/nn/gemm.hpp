@@ -286,6 +286,25 @@ inline void micro_kernel(const float* a, const float* b, int k, float* tile, boo
   }
 }
 
+// Calls run_panel(p, s0, s1) over every panel p and strip range: the panels (column blocks) spread over the pool's
+// workers, and the strips split too when there are few panels, so that every worker gets several items.
+template <class RunPanel>
+void for_each_panel_block(std::size_t panels, std::size_t strips, ThreadPool* pool, RunPanel&& run_panel) {
+  const int threads = pool == nullptr ? 1 : pool->num_threads();
+  if (threads == 1) {
+    for (std::size_t p = 0; p < panels; ++p) run_panel(p, std::size_t{0}, strips);
+    return;
+  }
+  std::size_t row_chunks = 1;
+  while (panels * row_chunks < static_cast<std::size_t>(4 * threads) && row_chunks * 2 <= strips) row_chunks *= 2;
+  const std::size_t strips_per_chunk = (strips + row_chunks - 1) / row_chunks;
+  pool->parallel_for(panels * row_chunks, [&](std::size_t item, int) {
+    const std::size_t p = item / row_chunks;
+    const std::size_t s0 = (item % row_chunks) * strips_per_chunk;
+    run_panel(p, s0, std::min(strips, s0 + strips_per_chunk));
+  });
+}
+
 }  // namespace detail
 
 // C = A B for packed A (m, k) and packed B (k, n); each tile goes to
@@ -322,20 +341,7 @@ void gemm_packed(const float* packed_a, int m, const PackedB& b, Epilogue&& epil
       }
     }
   };
-  const int threads = pool == nullptr ? 1 : pool->num_threads();
-  if (threads == 1) {
-    for (std::size_t p = 0; p < panels; ++p) run_panel(p, 0, strips);
-    return;
-  }
-  // Split rows too when there are few panels, so that every worker gets several items.
-  std::size_t row_chunks = 1;
-  while (panels * row_chunks < static_cast<std::size_t>(4 * threads) && row_chunks * 2 <= strips) row_chunks *= 2;
-  const std::size_t strips_per_chunk = (strips + row_chunks - 1) / row_chunks;
-  pool->parallel_for(panels * row_chunks, [&](std::size_t item, int) {
-    const std::size_t p = item / row_chunks;
-    const std::size_t s0 = (item % row_chunks) * strips_per_chunk;
-    run_panel(p, s0, std::min(strips, s0 + strips_per_chunk));
-  });
+  detail::for_each_panel_block(panels, strips, pool, run_panel);
 }
 
 // Common epilogues --------------------------------------------------------------------------------------------

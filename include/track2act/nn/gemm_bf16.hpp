@@ -444,19 +444,7 @@ void gemm_bf16_driver(const std::uint16_t* a, std::size_t lda, int m, const Pack
       }
     }
   };
-  const int threads = pool == nullptr ? 1 : pool->num_threads();
-  if (threads == 1) {
-    for (std::size_t p = 0; p < panels; ++p) run_panel(p, 0, strips);
-    return;
-  }
-  std::size_t row_chunks = 1;
-  while (panels * row_chunks < static_cast<std::size_t>(4 * threads) && row_chunks * 2 <= strips) row_chunks *= 2;
-  const std::size_t strips_per_chunk = (strips + row_chunks - 1) / row_chunks;
-  pool->parallel_for(panels * row_chunks, [&](std::size_t item, int) {
-    const std::size_t p = item / row_chunks;
-    const std::size_t s0 = (item % row_chunks) * strips_per_chunk;
-    run_panel(p, s0, std::min(strips, s0 + strips_per_chunk));
-  });
+  for_each_panel_block(panels, strips, pool, run_panel);
 }
 
 }  // namespace detail
