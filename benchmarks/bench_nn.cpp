@@ -6,11 +6,14 @@
 //   BM_Encoder         ResNet18-GN on two 128x128 images
 //   BM_PeakFp32        the machine's fp32 peak: independent vfmadd231ps chains in registers, per thread
 //   BM_PeakBf16        the machine's bf16 peak: independent vdpbf16ps chains in registers, per thread
+//   BM_DiTForwardBf16Error  not a speed: the released DiT forward (random weights) at bf16 against fp32, every
+//                      intermediate; counters max_rel_x_embed, max_rel_block (the worst of the 24), max_rel_out
 // Arguments: the thread count, and bf16 (0: the fp32 path, 1: the bf16 path; skipped without AVX512_BF16).
 // Counters: GFLOP/s (multiply-adds count 2).
 // benchmarks/compare_pytorch.py runs this binary and the same shapes in PyTorch.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -188,6 +191,48 @@ void run_dit(benchmark::State& state, int depth) {
   set_gflops(state, model.flops(p));
 }
 
+// max |a - b| / max |b| over n values.
+double max_relative(const float* a, const float* b, std::size_t n) {
+  double diff = 0, scale = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    diff = std::max(diff, static_cast<double>(std::abs(a[i] - b[i])));
+    scale = std::max(scale, static_cast<double>(std::abs(b[i])));
+  }
+  return scale > 0 ? diff / scale : diff;
+}
+
+void BM_DiTForwardBf16Error(benchmark::State& state) {
+  if (!t2a::nn::cpu_supports_bf16()) {
+    state.SkipWithError(("bf16 needs " + t2a::nn::bf16_missing_features()).c_str());
+    return;
+  }
+  const int d = 1024, c = 16, p = 400;
+  const auto file = random_weights(dit_specs(24, d, c), {{"num_heads", "16"}});
+  t2a::nn::DiTOptions opt;
+  opt.pool = std::make_shared<ThreadPool>(2);
+  auto fp32 = t2a::nn::DiT::load(file, opt);
+  opt.precision = Precision::bf16;
+  auto bf16 = t2a::nn::DiT::load(file, opt);
+  std::vector<float> x(static_cast<std::size_t>(c) * p), cond(d), out32(static_cast<std::size_t>(2 * c) * p),
+      out16(out32.size());
+  fill(x.data(), x.size(), 5, 1.f);
+  fill(cond.data(), cond.size(), 6, 1.f);
+  t2a::nn::DiTTrace t32, t16;
+  double worst_block = 0;
+  for (auto _ : state) {
+    fp32.forward(x.data(), p, cond.data(), out32.data(), &t32);
+    bf16.forward(x.data(), p, cond.data(), out16.data(), &t16);
+    for (std::size_t i = 0; i < t32.blocks.size(); ++i) {
+      worst_block = std::max(worst_block, max_relative(t16.blocks[i].data(), t32.blocks[i].data(),
+                                                       static_cast<std::size_t>(t32.blocks[i].size())));
+    }
+  }
+  state.counters["max_rel_x_embed"] =
+      max_relative(t16.x_embed.data(), t32.x_embed.data(), static_cast<std::size_t>(t32.x_embed.size()));
+  state.counters["max_rel_block"] = worst_block;
+  state.counters["max_rel_out"] = max_relative(out16.data(), out32.data(), out32.size());
+}
+
 void BM_DiTBlock(benchmark::State& state) { run_dit(state, 1); }
 void BM_DiTForward(benchmark::State& state) { run_dit(state, 24); }
 
@@ -331,6 +376,7 @@ BENCHMARK(BM_Encoder)
     ->ArgsProduct({{1, 2}, {0, 1}})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
+BENCHMARK(BM_DiTForwardBf16Error)->Iterations(1)->Unit(benchmark::kSecond);
 BENCHMARK(BM_PeakFp32)->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_PeakBf16)->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 

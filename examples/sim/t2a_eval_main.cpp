@@ -165,8 +165,7 @@ int main(int argc, char** argv) {
   const std::vector<std::string> known = {
       "--tasks",           "--episodes", "--track-weights", "--oracle-tracks",  "--expert",         "--policy-weights",
       "--actions-weights", "--steps",    "--jitter",        "--sampler",        "--sampling-steps", "--queries",
-      "--threads",         "--json",     "--delta",         "--skip-open-loop", "--track-samples",
-      "--precision"};
+      "--threads",         "--json",     "--delta",         "--skip-open-loop", "--track-samples",  "--precision"};
   for (int i = 1; i < argc; ++i) {
     const std::string k = argv[i];
     if (std::find(known.begin(), known.end(), k) == known.end()) {

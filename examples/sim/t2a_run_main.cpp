@@ -39,11 +39,10 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  static const char* known[] = {"--task",           "--track-weights", "--oracle-tracks",  "--expert",
-                                "--policy-weights", "--mode",          "--steps",          "--seed",
-                                "--jitter",         "--sampler",       "--sampling-steps", "--queries",
-                                "--threads",        "--out",           "--frames",         "--track-samples",
-                                "--precision"};
+  static const char* known[] = {
+      "--task",    "--track-weights", "--oracle-tracks", "--expert",        "--policy-weights", "--mode",
+      "--steps",   "--seed",          "--jitter",        "--sampler",       "--sampling-steps", "--queries",
+      "--threads", "--out",           "--frames",        "--track-samples", "--precision"};
   for (const auto& [k, v] : a) {
     bool ok = false;
     for (const char* n : known) ok = ok || k == n;
