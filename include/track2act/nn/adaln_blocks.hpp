@@ -6,7 +6,9 @@
 // After the first forward at a given P nothing is allocated.
 #pragma once
 
+#include <algorithm>
 #include <cstddef>
+#include <cstdint>
 #include <string>
 #include <utility>
 #include <vector>
@@ -75,10 +77,16 @@ class AdaLnBlocks {
     const std::size_t ds = static_cast<std::size_t>(d);
     const std::size_t ps = static_cast<std::size_t>(p);
     float* a = a_.reserve(packed_a_size(p, d));
-    float* hbuf = h_.reserve(packed_a_size(p, mlp_hidden_));
+    float* hbuf = precision_ == Precision::fp32 ? h_.reserve(packed_a_size(p, mlp_hidden_)) : nullptr;
     float* qkv = qkv_.reserve(ps * 3 * ds);
     float* mod = mod_.reserve(6 * ds);
     if (trace) trace->clear();
+    const bool bf16 = precision_ == Precision::bf16;
+    // At bf16 the norms and the MLP's GELU write bf16 rows that the next product reads without a packing pass.
+    const std::size_t ld16 = bf16_kpad(d), ldh16 = bf16_kpad(mlp_hidden_);
+    const std::size_t padded_rows = gemm_strips(p) * kGemmMR;
+    std::uint16_t* rows16 = bf16 ? rows16_.reserve(padded_rows * ld16) : nullptr;
+    std::uint16_t* h16 = bf16 ? h16_.reserve(padded_rows * ldh16) : nullptr;
     for (auto& blk : blocks_) {
       blk.ada.forward_vector(silu_c, mod, pool);
       const float* shift_msa = mod;
@@ -88,29 +96,58 @@ class AdaLnBlocks {
       const float* scale_mlp = mod + 4 * ds;
       const float* gate_mlp = mod + 5 * ds;
       // x += gate_msa * attn(modulate(norm1(x)))
-      layer_norm_modulate_packed(xs, p, d, 1e-6f, shift_msa, scale_msa, a, pool);
-      blk.qkv.gemm(a, p, StoreBias{qkv, 3 * ds, blk.qkv.bias()}, pool, a16_);
+      const StoreBias store_qkv{qkv, 3 * ds, blk.qkv.bias()};
+      if (bf16) {
+        layer_norm_modulate_bf16_rows(xs, p, d, 1e-6f, shift_msa, scale_msa, rows16, ld16, pool);
+        blk.qkv.gemm_rows(rows16, ld16, p, store_qkv, pool);
+      } else {
+        layer_norm_modulate_packed(xs, p, d, 1e-6f, shift_msa, scale_msa, a, pool);
+        blk.qkv.gemm(a, p, store_qkv, pool, a16_);
+      }
       attention_core(qkv, p, d, heads_, a, true, attn_scratch_, pool, precision_);
       blk.proj.gemm(a, p, GatedResidual{xs, ds, blk.proj.bias(), gate_msa}, pool, a16_);
       // x += gate_mlp * mlp(modulate(norm2(x)))
-      layer_norm_modulate_packed(xs, p, d, 1e-6f, shift_mlp, scale_mlp, a, pool);
       const int hidden = mlp_hidden_;
       const float* b1 = blk.fc1.bias();
-      blk.fc1.gemm(
-          a, p,
-          [&](int i0, int rows, int j0, int cols, const float* tile) {
-            alignas(64) float v[kGemmNR < 16 ? 16 : kGemmNR];  // >= one AVX-512 packet: GCC 12 warns otherwise
-            for (int r = 0; r < rows; ++r) {
-              const float* t = tile + r * kGemmNR;
-              for (int q = 0; q < cols; ++q) v[q] = t[q] + b1[j0 + q];
-              gelu_tanh_inplace(v, static_cast<std::size_t>(cols));
-              float* dst = hbuf + packed_a_index(i0 + r, j0, hidden);
-              for (int q = 0; q < cols; ++q) dst[static_cast<std::size_t>(q) * kGemmMR] = v[q];
-            }
-          },
-          pool, a16_);
-      zero_packed_a_padding(hbuf, p, hidden);
-      blk.fc2.gemm(hbuf, p, GatedResidual{xs, ds, blk.fc2.bias(), gate_mlp}, pool, a16_);
+      // fc1's tile + bias, then GELU, into v (cols values).
+      auto gelu_tile_row = [&](const float* tile, int r, int j0, int cols, float* v) {
+        const float* t = tile + r * kGemmNR;
+        for (int q = 0; q < cols; ++q) v[q] = t[q] + b1[j0 + q];
+        gelu_tanh_inplace(v, static_cast<std::size_t>(cols));
+      };
+      const GatedResidual residual_mlp{xs, ds, blk.fc2.bias(), gate_mlp};
+      if (bf16) {
+        layer_norm_modulate_bf16_rows(xs, p, d, 1e-6f, shift_mlp, scale_mlp, rows16, ld16, pool);
+        blk.fc1.gemm_rows(
+            rows16, ld16, p,
+            [&](int i0, int rows, int j0, int cols, const float* tile) {
+              alignas(64) float v[kGemmNR < 16 ? 16 : kGemmNR];
+              for (int r = 0; r < rows; ++r) {
+                gelu_tile_row(tile, r, j0, cols, v);
+                detail::bf16_row(v, cols,
+                                 h16 + static_cast<std::size_t>(i0 + r) * ldh16 + static_cast<std::size_t>(j0));
+              }
+            },
+            pool);
+        // The rows past p, read by the last strip, stay finite.
+        std::fill(h16 + ps * ldh16, h16 + padded_rows * ldh16, std::uint16_t{0});
+        blk.fc2.gemm_rows(h16, ldh16, p, residual_mlp, pool);
+      } else {
+        layer_norm_modulate_packed(xs, p, d, 1e-6f, shift_mlp, scale_mlp, a, pool);
+        blk.fc1.gemm(
+            a, p,
+            [&](int i0, int rows, int j0, int cols, const float* tile) {
+              alignas(64) float v[kGemmNR < 16 ? 16 : kGemmNR];  // >= one AVX-512 packet: GCC 12 warns otherwise
+              for (int r = 0; r < rows; ++r) {
+                gelu_tile_row(tile, r, j0, cols, v);
+                float* dst = hbuf + packed_a_index(i0 + r, j0, hidden);
+                for (int q = 0; q < cols; ++q) dst[static_cast<std::size_t>(q) * kGemmMR] = v[q];
+              }
+            },
+            pool, a16_);
+        zero_packed_a_padding(hbuf, p, hidden);
+        blk.fc2.gemm(hbuf, p, residual_mlp, pool, a16_);
+      }
       if (trace) trace->push_back(Eigen::Map<const MatrixRowF>(xs, p, d));
     }
   }
@@ -141,7 +178,7 @@ class AdaLnBlocks {
   std::vector<Block> blocks_;
   Precision precision_ = Precision::fp32;
   FloatBuffer a_, h_, qkv_, mod_;  // workspace, sized on the first forward
-  Bf16Buffer a16_;
+  Bf16Buffer a16_, rows16_, h16_;
   std::vector<AttentionScratch> attn_scratch_;
 };
 

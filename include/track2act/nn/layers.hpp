@@ -110,6 +110,13 @@ class Linear {
     gemm_packed_bf16(a, m, packed16_, std::forward<Epilogue>(epilogue), pool);
   }
 
+  // C = A W^T for A (m, in) as row-major bf16 rows (gemm_rows_bf16's contract); bf16 layers only.
+  template <class Epilogue>
+  void gemm_rows(const std::uint16_t* a, std::size_t lda, int m, Epilogue&& epilogue, ThreadPool* pool) const {
+    if (precision_ != Precision::bf16) throw InvalidArgument("Linear::gemm_rows: the layer runs at fp32");
+    gemm_rows_bf16(a, lda, m, packed16_, std::forward<Epilogue>(epilogue), pool);
+  }
+
   // y (m, out) = x (m, in) W^T + b; `scratch` holds packed_a_size(m, in) floats.
   void forward(const float* x, int m, float* y, float* scratch, ThreadPool* pool = nullptr) const {
     if (precision_ == Precision::fp32) {
@@ -255,6 +262,39 @@ inline void layer_norm_modulate_packed(const float* x, int rows, int d, float ep
     pool->parallel_for(strips, strip);
   } else {
     for (std::size_t s = 0; s < strips; ++s) strip(s, 0);
+  }
+}
+
+// The same normalisation and modulation for the bf16 path, written as row-major bf16 rows (leading dimension ldo,
+// bf16_kpad(d) <= ldo) for gemm_rows_bf16, with the rows up to a whole strip zeroed. The moments are fp32 (Eigen's
+// vectorised sums): their error is far below the bf16 rounding that follows.
+inline void layer_norm_modulate_bf16_rows(const float* x, int rows, int d, float eps, const float* shift,
+                                          const float* scale, std::uint16_t* out, std::size_t ldo, ThreadPool* pool) {
+  const std::size_t ds = static_cast<std::size_t>(d);
+  const std::size_t padded_rows = gemm_strips(rows) * kGemmMR;
+  constexpr std::size_t kChunk = 256;  // values normalised on the stack, then rounded together
+  auto row = [&](std::size_t i, int) {
+    std::uint16_t* dst = out + i * ldo;
+    if (i >= static_cast<std::size_t>(rows)) {
+      std::fill(dst, dst + bf16_kpad(d), std::uint16_t{0});
+      return;
+    }
+    const Eigen::Map<const Eigen::ArrayXf> xi(x + i * ds, d);
+    const float mean = xi.mean();
+    const float rstd = 1.f / std::sqrt((xi - mean).square().mean() + eps);
+    alignas(64) float v[kChunk];
+    for (std::size_t j0 = 0; j0 < ds; j0 += kChunk) {
+      const std::size_t n = std::min(kChunk, ds - j0);
+      for (std::size_t j = 0; j < n; ++j) {
+        v[j] = (xi[static_cast<Eigen::Index>(j0 + j)] - mean) * rstd * (1.f + scale[j0 + j]) + shift[j0 + j];
+      }
+      detail::bf16_row(v, static_cast<int>(n), dst + j0);  // pads a zero after an odd d (only the last chunk)
+    }
+  };
+  if (pool != nullptr && rows > 1) {
+    pool->parallel_for(padded_rows, row);
+  } else {
+    for (std::size_t i = 0; i < padded_rows; ++i) row(i, 0);
   }
 }
 
