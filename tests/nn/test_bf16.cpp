@@ -10,6 +10,7 @@
 #include <limits>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <track2act/nn/attention.hpp>
@@ -285,6 +286,53 @@ TEST(DiTBf16, ReleasedWidthBlockIsWithin1e2OfPyTorchFp32) {
   w.set_metadata("num_heads", ref.metadata_or("num_heads", ""));
   const auto file = t2a_test::to_file(w, "dit_wide(generated)");
   check_dit_bf16(file, ref, "", "released width");
+}
+
+// The F32 tensors of `file` written as BF16 (the shape of `bad_name`, when given, transposed).
+t2a::io::SafeTensors as_bf16_file(const t2a::io::SafeTensors& file, const std::string& bad_name = "") {
+  t2a::io::SafeTensorsWriter w;
+  for (const auto& t : file.tensors()) {
+    const auto v = file.to_float(t.name);
+    std::vector<std::uint16_t> h(v.size());
+    for (std::size_t i = 0; i < v.size(); ++i) h[i] = float_to_bf16(v[i]);
+    auto shape = t.shape;
+    if (t.name == bad_name) std::swap(shape.front(), shape.back());
+    w.add(t.name, t2a::io::Dtype::kBF16, shape, h.data(), h.size() * sizeof(std::uint16_t));
+  }
+  for (const auto& [k, v] : file.metadata()) w.set_metadata(k, v);
+  return t2a_test::to_file(w, "bf16 copy");
+}
+
+TEST(DiTBf16, Bf16FilesLoadOnBothPathsAndWrongShapesAreNamed) {
+  const auto f32 = t2a::io::SafeTensors::open(t2a_test::nn_data("dit_small.safetensors"));
+  const auto ref = t2a::io::SafeTensors::open(t2a_test::nn_data("dit_small_ref.safetensors"));
+  const auto b16 = as_bf16_file(f32);
+  const auto x = ref.to_float("x");
+  const auto z = ref.to_float("z");
+  const float t = ref.to_float("t")[0];
+  const int p = static_cast<int>(ref.info("x").shape.back());
+  std::vector<Precision> paths{Precision::fp32};
+  if (cpu_supports_bf16()) paths.push_back(Precision::bf16);
+  for (const auto precision : paths) {
+    DiTOptions opt;
+    opt.num_threads = 1;
+    opt.precision = precision;
+    DiT model = DiT::load(b16, opt);
+    std::vector<float> y(static_cast<std::size_t>(model.hidden_size()));
+    model.embed_label(z.data(), y.data());
+    std::vector<float> out(static_cast<std::size_t>(model.out_channels() * p));
+    model.forward(x.data(), p, t, y.data(), out.data());
+    // Weights rounded to bf16 (and, on the bf16 path, activations too) against PyTorch's fp32.
+    expect_close(std::string("bf16 file on the ") + to_string(precision) + " path", out.data(), ref.to_float("s0.out"),
+                 2e-2);
+  }
+  const std::string bad = "blocks.1.mlp.fc2.weight";
+  try {
+    DiT::load(as_bf16_file(f32, bad));
+    FAIL() << "a transposed BF16 tensor was accepted";
+  } catch (const t2a::ShapeError& e) {
+    EXPECT_NE(std::string(e.what()).find(bad), std::string::npos) << e.what();
+  }
 }
 
 TEST(EncoderBf16, EmbeddingsAreWithin1e2OfPyTorchFp32) {
