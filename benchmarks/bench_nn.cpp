@@ -13,6 +13,8 @@
 // benchmarks/compare_pytorch.py runs this binary and the same shapes in PyTorch.
 #include <benchmark/benchmark.h>
 
+#include "bench_precision.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -38,15 +40,7 @@ namespace {
 using t2a::ThreadPool;
 using t2a::nn::Precision;
 
-// The precision of argument `index` (0 fp32, 1 bf16); false (and the benchmark skipped) when bf16 cannot run.
-bool precision_arg(benchmark::State& state, int index, Precision* precision) {
-  *precision = state.range(index) != 0 ? Precision::bf16 : Precision::fp32;
-  if (*precision == Precision::bf16 && !t2a::nn::cpu_supports_bf16()) {
-    state.SkipWithError(("bf16 needs " + t2a::nn::bf16_missing_features()).c_str());
-    return false;
-  }
-  return true;
-}
+using t2a_bench::precision_arg;
 
 // Uniform values in [-scale, scale) from a xorshift generator.
 void fill(float* p, std::size_t n, std::uint64_t seed, float scale) {

@@ -7,6 +7,8 @@
 // benchmarks/compare_policy.py runs this binary next to the same network in PyTorch.
 #include <benchmark/benchmark.h>
 
+#include "bench_precision.hpp"
+
 #include <cstdint>
 #include <memory>
 #include <random>
@@ -81,11 +83,8 @@ struct Fixture {
 };
 
 void run(benchmark::State& state, bool with_encoder) {
-  const auto precision = state.range(1) != 0 ? t2a::nn::Precision::bf16 : t2a::nn::Precision::fp32;
-  if (precision == t2a::nn::Precision::bf16 && !t2a::nn::cpu_supports_bf16()) {
-    state.SkipWithError(("bf16 needs " + t2a::nn::bf16_missing_features()).c_str());
-    return;
-  }
+  t2a::nn::Precision precision;
+  if (!t2a_bench::precision_arg(state, 1, &precision)) return;
   Fixture f(static_cast<int>(state.range(0)), precision);
   f.step(with_encoder);  // sizes the workspace
   for (auto _ : state) {

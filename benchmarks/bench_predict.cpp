@@ -11,6 +11,8 @@
 // benchmarks/compare_predict.py.
 #include <benchmark/benchmark.h>
 
+#include "bench_precision.hpp"
+
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
@@ -114,15 +116,7 @@ t2a::io::Image picture(int cx) {
   return im;
 }
 
-// The precision of argument `index`; false (and the benchmark skipped) when bf16 cannot run here.
-bool precision_arg(benchmark::State& state, int index, t2a::nn::Precision* precision) {
-  *precision = state.range(index) != 0 ? t2a::nn::Precision::bf16 : t2a::nn::Precision::fp32;
-  if (*precision == t2a::nn::Precision::bf16 && !t2a::nn::cpu_supports_bf16()) {
-    state.SkipWithError(("bf16 needs " + t2a::nn::bf16_missing_features()).c_str());
-    return false;
-  }
-  return true;
-}
+using t2a_bench::precision_arg;
 
 std::unique_ptr<t2a::predict::TrackPredictor> make_predictor(int threads, t2a::nn::Precision precision) {
   t2a::nn::DiTOptions o;

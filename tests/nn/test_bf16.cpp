@@ -116,8 +116,10 @@ TEST(GemmBf16, EqualsExactSumsOfTheRoundedOperandsOnOddShapes) {
     const auto w = normal_vector(static_cast<std::size_t>(n) * k, 4);
     std::vector<double> mag;
     const auto expected = exact_rounded_product(a, w, m, k, n, &mag);
+    FloatBuffer fp(packed_a_size(m, k));
+    pack_a(a.data(), m, k, static_cast<std::size_t>(k), fp.data());
     Bf16Buffer pa(packed_a_bf16_size(m, k));
-    pack_a_bf16(a.data(), m, k, static_cast<std::size_t>(k), pa.data());
+    repack_a_bf16(fp.data(), m, k, pa.data());
     PackedBBf16 b;
     b.pack_transposed(w.data(), n, k, static_cast<std::size_t>(k));
     // The same A as row-major bf16 rows (what the layers and attention use).
@@ -142,13 +144,22 @@ TEST(GemmBf16, EveryPackingGivesTheSameOperand) {
   const int m = 30, k = 77, n = 45;
   const auto a = normal_vector(static_cast<std::size_t>(m) * k, 5);
   const auto w = normal_vector(static_cast<std::size_t>(n) * k, 6);
-  // A: from row-major, and from the fp32 packed-A layout the fused producers write.
-  Bf16Buffer direct(packed_a_bf16_size(m, k)), repacked(packed_a_bf16_size(m, k));
-  pack_a_bf16(a.data(), m, k, static_cast<std::size_t>(k), direct.data());
+  // A: the fp32 packed-A layout the fused producers write, rounded into the documented bf16 layout (row r's pair
+  // (kk, kk+1) of strip s at s*MR*kpad + (kk/2)*2*MR + 2r, zeros past m and after an odd k).
   FloatBuffer fp(packed_a_size(m, k));
   pack_a(a.data(), m, k, static_cast<std::size_t>(k), fp.data());
+  Bf16Buffer repacked(packed_a_bf16_size(m, k));
   repack_a_bf16(fp.data(), m, k, repacked.data());
-  for (std::size_t i = 0; i < packed_a_bf16_size(m, k); ++i) ASSERT_EQ(direct.data()[i], repacked.data()[i]) << i;
+  const std::size_t kp = bf16_kpad(k);
+  for (std::size_t i = 0; i < gemm_strips(m) * kGemmMR; ++i) {
+    for (std::size_t kk = 0; kk < kp; ++kk) {
+      const float want = i < static_cast<std::size_t>(m) && kk < static_cast<std::size_t>(k)
+                             ? round_to_bf16(a[i * static_cast<std::size_t>(k) + kk])
+                             : 0.f;
+      const std::size_t at = (i / kGemmMR) * kGemmMR * kp + (kk / 2) * 2 * kGemmMR + 2 * (i % kGemmMR) + (kk & 1);
+      ASSERT_EQ(bf16_to_float(repacked.data()[at]), want) << "row " << i << " column " << kk;
+    }
+  }
   // B: W^T from (n, k), B from (k, n) row-major, and from an fp32 PackedB.
   std::vector<float> wt(static_cast<std::size_t>(k) * n);
   for (int j = 0; j < n; ++j)

@@ -142,34 +142,6 @@ T2A_NN_BF16_TARGET inline void store_bf16_pairs(const float* src, int k, std::ui
 
 }  // namespace detail
 
-// Packs strips [s0, s1) of the row-major (m, k) fp32 matrix a (leading dimension lda) into bf16 packed-A layout.
-inline void pack_a_bf16_strips(const float* a, int m, int k, std::size_t lda, std::uint16_t* out, std::size_t s0,
-                               std::size_t s1) {
-  const std::size_t kp = bf16_kpad(k);
-  for (std::size_t s = s0; s < s1; ++s) {
-    std::uint16_t* strip = out + s * kGemmMR * kp;
-    for (int r = 0; r < kGemmMR; ++r) {
-      const int i = static_cast<int>(s) * kGemmMR + r;
-      std::uint16_t* dst = strip + 2 * static_cast<std::size_t>(r);
-      if (i < m) {
-        detail::store_bf16_pairs(a + static_cast<std::size_t>(i) * lda, k, dst, 2 * kGemmMR);
-      } else {
-        for (std::size_t q = 0; q < kp / 2; ++q) dst[q * 2 * kGemmMR] = dst[q * 2 * kGemmMR + 1] = 0;
-      }
-    }
-  }
-}
-
-// Packs all of a (row-major, fp32) into bf16 packed-A layout; with a pool, strips are spread over its workers.
-inline void pack_a_bf16(const float* a, int m, int k, std::size_t lda, std::uint16_t* out, ThreadPool* pool = nullptr) {
-  const std::size_t strips = gemm_strips(m);
-  if (pool == nullptr || pool->num_threads() == 1 || strips < 4) {
-    pack_a_bf16_strips(a, m, k, lda, out, 0, strips);
-    return;
-  }
-  pool->parallel_for(strips, [&](std::size_t s, int) { pack_a_bf16_strips(a, m, k, lda, out, s, s + 1); });
-}
-
 namespace detail {
 
 // One strip of an fp32 packed A (gemm.hpp layout) into bf16 packed-A layout.
