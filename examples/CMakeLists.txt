@@ -6,6 +6,7 @@ function(t2a_add_example name)
 endfunction()
 
 file(GLOB t2a_example_topics CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cmake")
+list(FILTER t2a_example_topics EXCLUDE REGEX "/spot\\.cmake$")  # after the simulated robot, which its emulator needs
 t2a_add_example(t2a-inspect t2a_inspect.cpp)
 foreach(topic ${t2a_example_topics})
   include(${topic})
@@ -24,3 +25,5 @@ if(TRACK2ACT_BUILD_SIM)
   target_link_libraries(t2a-eval PRIVATE track2act_sim)
   target_compile_definitions(t2a-eval PRIVATE T2A_DEFAULT_TASK_DIR="${CMAKE_CURRENT_SOURCE_DIR}/sim/tasks")
 endif()
+
+include(${CMAKE_CURRENT_SOURCE_DIR}/spot.cmake)

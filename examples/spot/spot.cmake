@@ -1,26 +1,50 @@
-# t2a-spot: the Spot adapter (spot_robot.hpp) over the Boston Dynamics Spot C++ SDK. OFF by default; when ON the SDK
-# must be installed: its CMake package is `bosdyn` (lib/cmake/bosdyn/bosdynConfig.cmake, targets
-# bosdyn::bosdyn_client or bosdyn::bosdyn_client_static), which itself needs Protobuf, gRPC, Eigen3 and CLI11 configs.
+# t2a-spot: the Spot adapter (spot_robot.hpp) over the Boston Dynamics Spot C++ SDK, and the Spot emulator that
+# tests it (emulator/: a gRPC server from the SDK's protos, backed by the simulated robot). OFF by default; when ON
+# the SDK must be installed as the CMake package `bosdyn` (tools/build-spot-sdk.sh builds and installs it from a
+# checkout with Debian's gRPC and Protobuf; the SDK's own install works too) with the targets bosdyn::bosdyn_client
+# (or bosdyn::bosdyn_client_static) and, for the emulator, bosdyn::bosdyn_api.
 include_guard(GLOBAL)
-option(TRACK2ACT_BUILD_SPOT "Build the Spot adapter example t2a-spot (needs the Spot C++ SDK)" OFF)
+option(TRACK2ACT_BUILD_SPOT "Build the Spot adapter example t2a-spot and the Spot emulator (needs the Spot C++ SDK)" OFF)
 if(TRACK2ACT_BUILD_SPOT)
   find_package(bosdyn CONFIG QUIET)
   if(NOT bosdyn_FOUND OR NOT (TARGET bosdyn::bosdyn_client OR TARGET bosdyn::bosdyn_client_static))
     message(FATAL_ERROR
       "TRACK2ACT_BUILD_SPOT is ON but the Spot C++ SDK (CMake package 'bosdyn') was not found.\n"
-      "Build and install https://github.com/boston-dynamics/spot-cpp-sdk (cpp/), then point CMake at it with\n"
-      "  -DCMAKE_PREFIX_PATH=<sdk install prefix>      (the SDK's Debian package installs to /opt/spot-cpp-sdk)\n"
-      "or\n"
-      "  -Dbosdyn_DIR=<sdk install prefix>/lib/cmake/bosdyn\n"
-      "The SDK's config also needs Protobuf, gRPC, Eigen3 and CLI11 CMake configs on CMAKE_PREFIX_PATH.\n"
+      "Build and install it from a checkout of https://github.com/boston-dynamics/spot-cpp-sdk with\n"
+      "  bash tools/build-spot-sdk.sh <checkout> <prefix>\n"
+      "then point CMake at it with -DCMAKE_PREFIX_PATH=<prefix> (or -Dbosdyn_DIR=<prefix>/lib/cmake/bosdyn).\n"
       "Or configure with -DTRACK2ACT_BUILD_SPOT=OFF (the default). See examples/spot/README.md.")
+  endif()
+  if(TARGET bosdyn::bosdyn_client)
+    set(t2a_bosdyn_client bosdyn::bosdyn_client)
+  else()
+    set(t2a_bosdyn_client bosdyn::bosdyn_client_static)
   endif()
   t2a_add_example(t2a-spot ${CMAKE_CURRENT_LIST_DIR}/t2a_spot_main.cpp)
   target_include_directories(t2a-spot PRIVATE "${CMAKE_CURRENT_LIST_DIR}")
-  if(TARGET bosdyn::bosdyn_client)
-    target_link_libraries(t2a-spot PRIVATE bosdyn::bosdyn_client)
-  else()
-    target_link_libraries(t2a-spot PRIVATE bosdyn::bosdyn_client_static)
-  endif()
+  target_link_libraries(t2a-spot PRIVATE ${t2a_bosdyn_client})
   message(STATUS "track2act: building t2a-spot against the Spot C++ SDK ${bosdyn_VERSION} (${bosdyn_DIR})")
+
+  # The emulator needs the simulated robot (examples/sim) and the SDK's generated services (bosdyn_api).
+  if(TARGET track2act_sim)
+    find_package(gRPC CONFIG REQUIRED)
+    add_library(t2a_spot_emulator STATIC ${CMAKE_CURRENT_LIST_DIR}/emulator/spot_emulator.cpp
+                                         ${CMAKE_CURRENT_LIST_DIR}/emulator/emulated_episode.cpp)
+    target_include_directories(t2a_spot_emulator PUBLIC "${CMAKE_CURRENT_LIST_DIR}")
+    target_link_libraries(t2a_spot_emulator PUBLIC track2act_sim ${t2a_bosdyn_client} gRPC::grpc++
+                                            PRIVATE track2act_dev_flags)
+    target_link_libraries(t2a-spot PRIVATE t2a_spot_emulator)
+    target_compile_definitions(t2a-spot PRIVATE T2A_SPOT_EMULATOR=1)
+    if(TRACK2ACT_BUILD_TESTS AND COMMAND t2a_add_test)
+      find_package(GTest REQUIRED)  # imported targets are scoped to the folder that finds them
+      include(GoogleTest)
+      t2a_add_test(t2a_tests_spot ${PROJECT_SOURCE_DIR}/tests/spot/test_spot_emulator.cpp)
+      target_link_libraries(t2a_tests_spot PRIVATE t2a_spot_emulator)
+      target_compile_definitions(t2a_tests_spot PRIVATE
+                                 T2A_MODELS_DIR="${PROJECT_SOURCE_DIR}/models"
+                                 T2A_TASKS_DIR="${PROJECT_SOURCE_DIR}/examples/sim/tasks")
+    endif()
+  else()
+    message(STATUS "track2act: the Spot emulator needs TRACK2ACT_BUILD_SIM=ON; building t2a-spot without it")
+  endif()
 endif()

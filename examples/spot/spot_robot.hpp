@@ -1,9 +1,10 @@
-// SpotRobot: track2act's RobotInterface over the Boston Dynamics Spot C++ SDK (spot-cpp-sdk 5.0, read from its
-// sources; NOT compiled or run in this project's CI, see README.md). Frames: the base is the gravity-aligned body
-// frame ("flat_body" in the SDK), poses are Eigen::Isometry3d in metres; the end effector is the SDK's "hand" frame
-// (the default ArmCartesianCommand tool frame); the camera is the hand colour camera's sensor frame (x right,
-// y down, z forward). Depth arrives as uint16 aligned to the colour image and is converted with the source's
-// depth_scale (raw / depth_scale = metres). The gripper opening fraction maps linearly to the claw angle.
+// SpotRobot: track2act's RobotInterface over the Boston Dynamics Spot C++ SDK (compiled against spot-cpp-sdk
+// 5.1.1 and tested through it against the Spot emulator, emulator/; not yet run on a robot, see README.md).
+// Frames: the base is the gravity-aligned body frame ("flat_body" in the SDK), poses are Eigen::Isometry3d in
+// metres; the end effector is the SDK's "hand" frame (the default ArmCartesianCommand tool frame); the camera is
+// the hand colour camera's sensor frame (x right, y down, z forward). Depth arrives as uint16 aligned to the colour
+// image and is converted with the source's depth_scale (raw / depth_scale = metres). The gripper opening fraction
+// maps linearly to the claw angle.
 #pragma once
 
 #include <track2act/core/error.hpp>
@@ -28,6 +29,7 @@
 #include "bosdyn/client/robot_command/robot_command_helpers.h"
 #include "bosdyn/client/robot_state/robot_state_client.h"
 #include "bosdyn/client/sdk/client_sdk.h"
+#include "bosdyn/client/time_sync/time_sync_helpers.h"
 #include "bosdyn/common/status.h"
 #include "bosdyn/common/time.h"
 #include "bosdyn/math/api_common_frames.h"
@@ -189,8 +191,10 @@ inline void check(const ::bosdyn::common::Status& status, const std::string& wha
 // ---- The adapter ----
 
 struct SpotRobotOptions {
-  std::string address;             // robot IP or hostname
-  std::string username, password;  // from_env(): BOSDYN_CLIENT_USERNAME / BOSDYN_CLIENT_PASSWORD
+  std::string address;               // robot IP or hostname
+  std::string username, password;    // from_env(): BOSDYN_CLIENT_USERNAME / BOSDYN_CLIENT_PASSWORD
+  int port = 0;                      // secure port; 0: the SDK's default (443)
+  std::string root_certificate_pem;  // the robot's root CA (PEM); empty: the SDK's built-in Boston Dynamics root
   std::string client_name = "t2a-spot";
   std::string rgb_source = "hand_color_image";
   std::string depth_source = "hand_depth_in_hand_color_frame";    // depth registered to the colour camera
@@ -229,9 +233,13 @@ class SpotRobot final : public robot::RobotInterface {
     }
     // bosdyn/client/sdk/client_sdk.h: CreateStandardSDK, ClientSdk::CreateRobot -> Result<unique_ptr<Robot>>.
     sdk_ = ::bosdyn::client::CreateStandardSDK(options_.client_name);
+    // client_sdk.h: LoadRobotCert(pem) replaces the root certificate robots made afterwards trust.
+    if (!options_.root_certificate_pem.empty()) sdk_->LoadRobotCert(options_.root_certificate_pem);
     ::bosdyn::client::Result<std::unique_ptr<::bosdyn::client::Robot>> created = sdk_->CreateRobot(options_.address);
     check(created.status, "cannot create a robot for " + options_.address);
     robot_ = std::move(created.response);
+    // robot.h: UpdateSecureChannelPort(port) applies to the channels made afterwards (all of them: none exist yet).
+    if (options_.port > 0) robot_->UpdateSecureChannelPort(options_.port);
     // bosdyn/client/robot/robot.h: Robot::Authenticate(username, password) -> Status.
     check(robot_->Authenticate(options_.username, options_.password), "authentication failed");
 
@@ -240,16 +248,16 @@ class SpotRobot final : public robot::RobotInterface {
     state_client_ = ensure_client<::bosdyn::client::RobotStateClient>("robot state");        // robot_state_client.h
     lease_client_ = ensure_client<::bosdyn::client::LeaseClient>("lease");                   // lease/lease_client.h
 
-    // robot.h: StartTimeSyncAndGetEndpoint -> Result<TimeSyncEndpoint*>; GetTimeSyncThread -> Result<shared_ptr<
-    // TimeSyncThread>>; time_sync_helpers.h: TimeSyncThread::WaitForSync(Duration) -> bool.
-    ::bosdyn::client::Result<::bosdyn::client::TimeSyncEndpoint*> endpoint = robot_->StartTimeSyncAndGetEndpoint();
-    check(endpoint.status, "cannot start time sync");
-    command_client_->AddTimeSyncEndpoint(endpoint.response);
-    auto thread = robot_->GetTimeSyncThread();
-    check(thread.status, "no time sync thread");
-    if (!thread.response->WaitForSync(to_sdk_duration(options_.time_sync_timeout_s))) {
+    // robot.h: GetTimeSyncThread -> Result<shared_ptr<TimeSyncThread>> starts a new thread on every call (and
+    // destroys the previous one with its endpoint), so it is called once and its endpoint given to the command
+    // client; time_sync_helpers.h: TimeSyncThread::WaitForSync(Duration) -> bool, GetEndpoint().
+    ::bosdyn::client::Result<std::shared_ptr<::bosdyn::client::TimeSyncThread>> thread = robot_->GetTimeSyncThread();
+    check(thread.status, "cannot start time sync");
+    time_sync_ = thread.response;
+    if (!time_sync_->WaitForSync(to_sdk_duration(options_.time_sync_timeout_s))) {
       throw IoError("Spot: time sync not established within " + std::to_string(options_.time_sync_timeout_s) + " s");
     }
+    command_client_->AddTimeSyncEndpoint(time_sync_->GetEndpoint());
   }
 
   ~SpotRobot() override {
@@ -277,12 +285,12 @@ class SpotRobot final : public robot::RobotInterface {
       check(robot_->PowerOnMotors(to_sdk_duration(options_.power_timeout_s), 1.0), "cannot power on the motors");
       if (options_.stand_and_ready) {
         // robot_command_builder.h: ArmReadyCommand(const RobotCommand& build_on_command) -> Result<RobotCommand>,
-        // StandCommand() -> RobotCommand; robot_command_helpers.h: BlockUntilArmArrives(client, int id, int s).
+        // StandCommand() -> RobotCommand; robot_command_helpers.h: BlockUntilArmArrives(client, int id, Duration).
         ::bosdyn::client::Result<::bosdyn::api::RobotCommand> ready =
             ::bosdyn::client::ArmReadyCommand(::bosdyn::client::StandCommand());
         check(ready.status, "cannot build the stand + arm ready command", SdkCall::kRequest);
         const std::uint32_t id = send(ready.response, "stand + arm ready");
-        check(::bosdyn::client::BlockUntilArmArrives(*command_client_, static_cast<int>(id), arm_timeout_int()).status,
+        check(::bosdyn::client::BlockUntilArmArrives(*command_client_, static_cast<int>(id), arm_timeout()).status,
               "arm did not reach ready", SdkCall::kRequest);
       }
       std::lock_guard<std::mutex> lock(mutex_);
@@ -316,9 +324,8 @@ class SpotRobot final : public robot::RobotInterface {
         attempt([&] {
           ::bosdyn::api::RobotCommand stow = ::bosdyn::client::ArmStowCommand();
           const std::uint32_t id = send(stow, "arm stow");
-          check(
-              ::bosdyn::client::BlockUntilArmArrives(*command_client_, static_cast<int>(id), arm_timeout_int()).status,
-              "arm did not stow", SdkCall::kRequest);
+          check(::bosdyn::client::BlockUntilArmArrives(*command_client_, static_cast<int>(id), arm_timeout()).status,
+                "arm did not stow", SdkCall::kRequest);
         });
       }
       if (options_.power_off_on_deactivate) {
@@ -494,7 +501,9 @@ class SpotRobot final : public robot::RobotInterface {
     return r.response.robot_command_id();
   }
 
-  int arm_timeout_int() const { return std::max(1, static_cast<int>(std::ceil(options_.arm_timeout_s))); }
+  // robot_command_helpers.h: BlockUntilArmArrives(client, id, Duration timeout, Duration poll) (the int overload is
+  // deprecated); a zero timeout would wait forever, so at least 1 ms.
+  ::bosdyn::common::Duration arm_timeout() const { return to_sdk_duration(std::max(options_.arm_timeout_s, 1e-3)); }
 
   bool was_stopped(robot::CommandId id) const {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -566,6 +575,7 @@ class SpotRobot final : public robot::RobotInterface {
   // Declaration order is destruction order reversed: keep-alives go first, the SDK object last.
   std::unique_ptr<::bosdyn::client::ClientSdk> sdk_;
   std::unique_ptr<::bosdyn::client::Robot> robot_;
+  std::shared_ptr<::bosdyn::client::TimeSyncThread> time_sync_;     // also held by robot_
   ::bosdyn::client::RobotCommandClient* command_client_ = nullptr;  // owned by robot_
   ::bosdyn::client::ImageClient* image_client_ = nullptr;
   ::bosdyn::client::RobotStateClient* state_client_ = nullptr;

@@ -26,6 +26,19 @@ class GlContext {
       throw Error("EGL: eglMakeCurrent failed (error 0x" + hex(eglGetError()) + ")");
     }
   }
+  // Releases the context from the calling thread, so that another thread may render (a context is current on at
+  // most one thread).
+  void release() { eglMakeCurrent(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT); }
+
+  // The context current on this thread for one scope (a render), released after it: any thread may render next,
+  // one at a time.
+  class Scope {
+   public:
+    Scope() { instance().make_current(); }
+    ~Scope() { instance().release(); }
+    Scope(const Scope&) = delete;
+    Scope& operator=(const Scope&) = delete;
+  };
   GlContext(const GlContext&) = delete;
   GlContext& operator=(const GlContext&) = delete;
 
@@ -62,6 +75,7 @@ class GlContext {
     context_ = eglCreateContext(display_, config, EGL_NO_CONTEXT, nullptr);
     if (context_ == EGL_NO_CONTEXT) throw Error("EGL: cannot create an OpenGL context (0x" + hex(eglGetError()) + ")");
     make_current();
+    release();
   }
   ~GlContext() {
     if (context_ != EGL_NO_CONTEXT) eglDestroyContext(display_, context_);

@@ -122,6 +122,10 @@ class SimRobot final : public robot::RobotInterface {
   }
   // The object held by the weld, if any.
   std::optional<std::string> grasped() const { return grasped_; }
+  // The pose command still moving the gripper, if any (robots that report progress, e.g. the Spot emulator).
+  std::optional<robot::CommandId> moving_command() const {
+    return motion_ ? std::optional<robot::CommandId>(motion_->id) : std::nullopt;
+  }
 
  private:
   struct Motion {

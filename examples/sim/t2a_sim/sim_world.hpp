@@ -59,6 +59,7 @@ class SimWorld {
   }
   ~SimWorld() {
     if (render_ready_) {
+      GlContext::Scope gl;
       mjr_freeContext(&context_);
       mjv_freeScene(&scene_gl_);
     }
@@ -160,8 +161,8 @@ class SimWorld {
   }
 
   RgbdFrame render() {
+    GlContext::Scope gl;
     ensure_renderer();
-    GlContext::instance().make_current();
     mjv_updateScene(model_, data_, &options_, nullptr, &camera_, mjCAT_ALL, &scene_gl_);
     const int n = image_size();
     const mjrRect viewport = {0, 0, n, n};
@@ -242,9 +243,8 @@ class SimWorld {
   }
 
  private:
-  void ensure_renderer() {
+  void ensure_renderer() {  // with the context current (render's scope)
     if (render_ready_) return;
-    GlContext::instance().make_current();
     mjv_defaultScene(&scene_gl_);
     mjv_defaultOption(&options_);
     mjv_defaultCamera(&camera_);

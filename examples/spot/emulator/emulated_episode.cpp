@@ -1,0 +1,152 @@
+// run_emulated_episode (emulated_episode.hpp): the pipeline through SpotRobot and the SDK against SpotEmulator.
+#include "emulated_episode.hpp"
+
+#include "spot_robot.hpp"
+
+#include <track2act/io/overlay.hpp>
+#include <track2act/io/tracks_io.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+#include <memory>
+#include <utility>
+
+namespace t2a::spot_emulator {
+
+namespace {
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+  return v[v.size() / 2];
+}
+
+}  // namespace
+
+robot::Observation TimedRobot::capture() {
+  const auto t0 = std::chrono::steady_clock::now();
+  robot::Observation o = inner_.capture();
+  capture_ms_.push_back(ms_since(t0));
+  return o;
+}
+
+robot::CommandId TimedRobot::send_ee_pose(const robot::Pose& target, double duration_s) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const robot::CommandId id = inner_.send_ee_pose(target, duration_s);
+  command_ms_.push_back(ms_since(t0));
+  return id;
+}
+
+StepLatency median_latency(const TimedRobot& robot) {
+  StepLatency l;
+  l.capture_ms = median(robot.capture_ms());
+  l.command_ms = median(robot.command_ms());
+  l.steps = static_cast<int>(robot.command_ms().size());
+  return l;
+}
+
+EmulatedEpisodeResult run_emulated_episode(const sim::TaskSpec& task, const EmulatedEpisodeConfig& config) {
+  if (config.plan_source == sim::PlanSource::kTrackModel && config.predictor == nullptr) {
+    throw InvalidArgument("run_emulated_episode: the track-model plan source needs a TrackPredictor");
+  }
+  if (config.plan_source == sim::PlanSource::kExpert) {
+    throw InvalidArgument("run_emulated_episode: the expert plan source is not a pipeline (use tracks)");
+  }
+  const TestCertificate cert = make_test_certificate();
+  SpotEmulatorOptions eo;
+  eo.certificate_pem = cert.server_pem;
+  eo.private_key_pem = cert.key_pem;
+  eo.time_scale = config.time_scale;
+  eo.seed = config.seed;
+  eo.position_jitter = config.position_jitter;
+  SpotEmulator emulator(task, eo);
+  if (config.before_connect) config.before_connect(emulator);
+
+  EmulatedEpisodeResult result;
+  spot::SpotRobotOptions so;
+  so.address = emulator.host();
+  so.port = emulator.port();
+  so.username = eo.username;
+  so.password = eo.password;
+  so.root_certificate_pem = cert.ca_pem;
+  so.client_name = "t2a-spot-emulated";
+  so.own_estop = true;  // the emulated robot has no other E-Stop client
+  std::unique_ptr<spot::SpotRobot> spot;
+  try {
+    spot = std::make_unique<spot::SpotRobot>(so);
+  } catch (const std::exception& e) {
+    result.connect_error = e.what();
+    result.emulator = emulator.stats();
+    return result;
+  }
+  TimedRobot timed(*spot);
+  robot::SafeRobot safe(timed, sim::default_sim_limits());
+
+  pipeline::PipelineConfig pc;
+  pc.planner.plan.grasp_backoff = emulator.grasp_backoff();
+  pc.executor.mode = config.mode;
+  pc.executor.max_steps = config.max_steps;
+  if (!config.out_dir.empty()) {
+    std::filesystem::create_directories(config.out_dir);
+    pc.executor.log_path = config.out_dir + "/log.jsonl";
+  }
+  if (config.on_step) {
+    pc.executor.on_frame = [&](int step, const robot::Observation&) { config.on_step(emulator, step); };
+  }
+  pipeline::TrackSource source;
+  if (config.plan_source == sim::PlanSource::kTrackModel) {
+    predict::PredictOptions o = config.predict_options;
+    o.seed = config.seed;
+    source = pipeline::predicted_tracks(*config.predictor, o);
+  } else {
+    source = [&emulator](const io::Image&, const io::Image&, const Points2f& queries) {
+      return emulator.ground_truth_tracks(queries);
+    };
+  }
+  const pipeline::CorrectorFactory corrector =
+      config.policy ? pipeline::policy_corrector(*config.policy) : pipeline::CorrectorFactory{};
+  result.pipeline = pipeline::run_pipeline(safe, emulator.goal_image(), source, corrector, pc);
+  result.latency = median_latency(timed);
+  try {
+    spot->deactivate();
+  } catch (const std::exception& e) {
+    result.pipeline.run.message +=
+        std::string(result.pipeline.run.message.empty() ? "" : "; ") + "deactivate: " + e.what();
+  }
+  if (config.after_episode) config.after_episode(emulator);
+  result.success = emulator.evaluate();
+  result.emulator = emulator.stats();
+  if (!config.out_dir.empty()) {
+    const std::string& out = config.out_dir;
+    if (!result.pipeline.start_rgb.empty()) io::save_png(result.pipeline.start_rgb, out + "/start.png");
+    io::save_png(emulator.goal_image(), out + "/goal.png");
+    if (result.pipeline.tracks) {
+      io::save_tracks_json(*result.pipeline.tracks, out + "/tracks.json");
+      io::save_png(io::draw_tracks(result.pipeline.start_rgb, *result.pipeline.tracks), out + "/tracks.png");
+    }
+  }
+  return result;
+}
+
+StepLatency direct_latency(const sim::TaskSpec& task, int steps) {
+  sim::SimWorld world(task.scene);
+  sim::prepare_episode(world, task, 2);
+  sim::SimRobot sim_robot(world);
+  TimedRobot timed(sim_robot);
+  timed.activate();
+  const robot::Pose home = sim_robot.ee_pose();
+  for (int k = 0; k < steps; ++k) {
+    timed.capture();
+    robot::Pose target = home;
+    target.translation().z() += (k % 2 == 0) ? 0.01 : 0.0;
+    timed.wait(timed.send_ee_pose(target, 0.2), 1.0);
+  }
+  return median_latency(timed);
+}
+
+}  // namespace t2a::spot_emulator

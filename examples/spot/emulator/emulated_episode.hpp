@@ -1,0 +1,83 @@
+// One episode of the whole pipeline through the Spot adapter and the SDK against the Spot emulator:
+//   SpotEmulator(task) <- gRPC/TLS <- SpotRobot (spot_robot.hpp) <- SafeRobot <- pipeline::run_pipeline
+// with the same goal image, track source, planner options and policy as sim::run_episode, so the two can be
+// compared (t2a-spot --emulated, tests/spot). Also the per-step latency of a robot interface (capture, and the
+// command round trip), to put the adapter path next to the simulated robot's own.
+#pragma once
+
+#include "spot_emulator.hpp"
+
+#include "t2a_sim/episode.hpp"
+
+#include <track2act/pipeline/run_pipeline.hpp>
+#include <track2act/robot/robot_interface.hpp>
+
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace t2a::spot_emulator {
+
+// Wall time of a robot's capture() and send_ee_pose() calls (the rest is forwarded untimed).
+class TimedRobot final : public robot::RobotInterface {
+ public:
+  explicit TimedRobot(robot::RobotInterface& inner) : inner_(inner) {}
+  void activate() override { inner_.activate(); }
+  void deactivate() override { inner_.deactivate(); }
+  bool is_active() const override { return inner_.is_active(); }
+  robot::Observation capture() override;
+  robot::CommandId send_ee_pose(const robot::Pose& target, double duration_s) override;
+  robot::WaitResult wait(robot::CommandId id, double timeout_s) override { return inner_.wait(id, timeout_s); }
+  void set_gripper(double opening) override { inner_.set_gripper(opening); }
+  void stop() override { inner_.stop(); }
+
+  const std::vector<double>& capture_ms() const { return capture_ms_; }
+  const std::vector<double>& command_ms() const { return command_ms_; }
+
+ private:
+  robot::RobotInterface& inner_;
+  std::vector<double> capture_ms_, command_ms_;
+};
+
+// Medians over an episode's steps, in milliseconds.
+struct StepLatency {
+  double capture_ms = 0.0;  // one capture: colour + depth + state (through the SDK: GetImage + GetRobotState)
+  double command_ms = 0.0;  // one arm pose command, sent and acknowledged
+  int steps = 0;
+};
+StepLatency median_latency(const TimedRobot& robot);
+
+struct EmulatedEpisodeConfig {
+  sim::PlanSource plan_source = sim::PlanSource::kOracleTracks;  // kTrackModel or kOracleTracks
+  predict::TrackPredictor* predictor = nullptr;                  // for kTrackModel
+  predict::PredictOptions predict_options;                       // its seed is set to `seed`, as in run_episode
+  policy::ResidualPolicy* policy = nullptr;                      // for the residual and actions modes
+  policy::ControlMode mode = policy::ControlMode::kOpenLoop;
+  int max_steps = 50;
+  unsigned seed = 0;
+  double position_jitter = 0.0;
+  double time_scale = 1.0;  // of the emulator's physics
+  // Called with the emulator before the adapter connects, and at every captured observation (step 0 is the first);
+  // tests inject failures here.
+  std::function<void(SpotEmulator&)> before_connect;
+  std::function<void(SpotEmulator&, int step)> on_step;
+  std::function<void(SpotEmulator&)> after_episode;  // after the adapter let go, before the task is judged
+  std::string out_dir;  // empty: write nothing; else the log, start/goal/final images and the tracks
+};
+
+struct EmulatedEpisodeResult {
+  pipeline::PipelineResult pipeline;  // status, tracks, plan, steps, timings
+  sim::SuccessReport success;         // judged in the emulator's world
+  StepLatency latency;                // of the adapter path
+  SpotEmulatorStats emulator;
+  std::string connect_error;  // set when the adapter could not connect (no episode ran)
+};
+
+// Runs the episode: starts an emulator for `task` on a loopback address with a fresh test certificate, connects a
+// SpotRobot to it through the SDK and runs pipeline::run_pipeline with the sim's safety limits.
+EmulatedEpisodeResult run_emulated_episode(const sim::TaskSpec& task, const EmulatedEpisodeConfig& config);
+
+// The simulated robot's own per-step latency on `task`: `steps` captures and short pose commands, each waited for.
+StepLatency direct_latency(const sim::TaskSpec& task, int steps);
+
+}  // namespace t2a::spot_emulator

@@ -1,0 +1,113 @@
+// SpotEmulator: an emulated Spot with an arm, so that the Spot adapter (../spot_robot.hpp) and the whole pipeline can
+// run through the unmodified Spot C++ SDK without a robot. It is a gRPC server with TLS on a loopback address. Its
+// services are generated from the SDK's own .proto files (the SDK's bosdyn_api library): auth, directory, robot id,
+// time sync, lease, E-Stop, power, robot state, image and robot command. The MuJoCo simulated robot of
+// examples/sim stands behind it:
+//   - "hand_color_image" is the scene camera's image, as JPEG;
+//   - "hand_depth_in_hand_color_frame" is its depth, as RAW DEPTH_U16 with depth_scale 1000 (millimetres);
+//   - the frame tree puts the camera's sensor frame and "hand" (the simulated gripper) in "flat_body", which is the
+//     simulation's base frame;
+//   - arm Cartesian commands in flat_body move the gripper along the commanded trajectory, and
+//     arm_cartesian_feedback reports their progress;
+//   - the claw gripper opens and closes the simulated fingers.
+// Physics runs on the emulator's own thread in (scaled) real time. Every access to the simulation goes through
+// that thread, which is also the only one that renders.
+//
+// What is not emulated: the legs. Stand and the ready / stow positions are accepted and reported complete at once,
+// and the arm stays where it is. Body cameras, mobility, grasping APIs and the rest of the SDK's services are
+// absent. A method injects each failure the adapter must survive: another client holding the lease, an E-Stop,
+// an arm that stalls, malformed images, and a dropped connection.
+#pragma once
+
+#include "t2a_sim/tasks.hpp"
+
+#include <track2act/core/image.hpp>
+#include <track2act/core/pose.hpp>
+#include <track2act/core/tracks.hpp>
+#include <track2act/core/types.hpp>
+
+#include <cstdint>
+#include <memory>
+#include <string>
+
+namespace t2a::spot_emulator {
+
+struct SpotEmulatorOptions {
+  // Not 127.0.0.1, "localhost" or "::1": for those exact names the SDK bypasses its proxy and looks for services at
+  // fixed insecure ports instead. Every 127.x.y.z address is loopback on Linux.
+  std::string host = "127.0.0.2";
+  int port = 0;                                  // 0: a free port (SpotEmulator::port() says which)
+  std::string certificate_pem, private_key_pem;  // the server's TLS certificate (chain) and key
+  std::string username = "t2a", password = "emulated";
+  double time_scale = 1.0;       // simulated seconds per wall-clock second
+  double comms_timeout_s = 3.0;  // no RetainLease from the lease holder for this long: the arm stops
+  int track_horizon = 8;         // states of the exact tracks (ground_truth_tracks)
+  double position_jitter = 0.0;  // m: the start jitter of sim::run_episode, seeded by `seed`
+  unsigned seed = 0;
+};
+
+// What the emulator has seen, for tests and the latency report.
+struct SpotEmulatorStats {
+  std::int64_t rpcs = 0;              // every RPC received
+  std::int64_t images = 0;            // GetImage calls
+  std::int64_t arm_commands = 0;      // arm Cartesian commands accepted
+  std::int64_t refused_commands = 0;  // RobotCommand calls answered with an error status
+  bool arm_stopped_by_comms_loss = false;
+  bool motors_cut_by_estop = false;
+};
+
+class SpotEmulator {
+ public:
+  // Builds the task's scene on the simulation thread (the start jittered as sim::run_episode does), renders the
+  // goal image and starts the server. Throws t2a::Error when the server cannot listen or the scene cannot be built.
+  SpotEmulator(const sim::TaskSpec& task, SpotEmulatorOptions options);
+  ~SpotEmulator();
+  SpotEmulator(const SpotEmulator&) = delete;
+  SpotEmulator& operator=(const SpotEmulator&) = delete;
+
+  const std::string& host() const;
+  int port() const;
+  const SpotEmulatorOptions& options() const;
+
+  // The camera's image of the task's goal state (the pipeline's goal image).
+  const io::Image& goal_image() const;
+  // Where the pinch point sits in the gripper frame, along z (the planner's grasp_backoff for this gripper).
+  double grasp_backoff() const;
+  // The simulator's exact tracks of `queries` from the start state to the goal state (an oracle track source).
+  Tracks ground_truth_tracks(const Points2f& queries);
+  // Lets the scene come to rest for 0.5 s of simulation, then judges the task as sim::run_episode does.
+  sim::SuccessReport evaluate();
+  // The simulated gripper's pose in flat_body, and whether an arm command still moves it.
+  Pose gripper_pose();
+  bool arm_moving();
+  SpotEmulatorStats stats() const;
+
+  // ---- Failures to inject ----
+  // Another client ("tablet") takes the body lease and keeps it: AcquireLease is refused, the adapter's commands
+  // with the old lease are refused as STATUS_OLDER.
+  void take_lease_elsewhere();
+  // An E-Stop at CUT from an endpoint of the robot's own (as the tablet's stop button): the arm stops, the motors
+  // lose power, commands are refused until released and powered on again.
+  void set_estop(bool engaged);
+  // Arm commands are accepted but the arm does not move; their feedback reports STALLED once their time is up.
+  void stall_arm(bool stalled);
+  // GetImage answers with a colour image that is not a JPEG (its bytes cut to 64).
+  void corrupt_images(bool corrupt);
+  // The server stops at once: every connection drops, new ones are refused. Without check-ins from the lease holder
+  // the robot stops the arm after comms_timeout_s, as a real robot stops on a lost connection.
+  void drop_connections();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// A certificate authority and a server certificate signed by it, for the names the SDK connects to
+// (api.spot.robot, auth.spot.robot, id.spot.robot, *.spot.robot), made with the `openssl` command. The client loads
+// `ca_pem` as its robot root certificate (SpotRobotOptions::root_certificate_pem).
+struct TestCertificate {
+  std::string ca_pem, server_pem, key_pem;
+};
+TestCertificate make_test_certificate();
+
+}  // namespace t2a::spot_emulator

@@ -1,0 +1,273 @@
+// The Spot adapter end to end through the unmodified Spot C++ SDK against the Spot emulator (examples/spot/emulator):
+// the pipeline solves the drawer and the door through the adapter as it does on the simulated robot directly (same
+// tracks, same plan within the image and depth encodings' tolerance), and every failure the adapter can see becomes a
+// status with the SDK's message, without a hang.
+#include "emulator/emulated_episode.hpp"
+#include "spot_robot.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace {
+
+namespace se = t2a::spot_emulator;
+using t2a::robot::EpisodeStatus;
+using t2a::sim::PlanSource;
+
+t2a::sim::TaskSpec task(const std::string& name) {
+  return t2a::sim::load_task(std::string(T2A_TASKS_DIR) + "/" + name + ".json");
+}
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// The q-quantile over points of each point's largest distance between the two track sets (pixels).
+double track_difference(const t2a::Tracks& a, const t2a::Tracks& b, double q) {
+  std::vector<double> per_point;
+  for (int p = 0; p < a.num_points(); ++p) {
+    double worst = 0.0;
+    for (int t = 0; t < a.horizon(); ++t) {
+      worst = std::max(worst, std::hypot(double(a.x(p, t)) - b.x(p, t), double(a.y(p, t)) - b.y(p, t)));
+    }
+    per_point.push_back(worst);
+  }
+  std::sort(per_point.begin(), per_point.end());
+  return per_point[static_cast<size_t>(q * static_cast<double>(per_point.size() - 1))];
+}
+
+double largest_plan_difference(const std::vector<t2a::policy::PlanStep>& a,
+                               const std::vector<t2a::policy::PlanStep>& b) {
+  double worst = 0.0;
+  for (size_t i = 0; i < std::min(a.size(), b.size()); ++i) {
+    worst = std::max(worst, (a[i].ee_in_base.translation() - b[i].ee_in_base.translation()).norm());
+  }
+  return worst;
+}
+
+struct Models {
+  t2a::predict::TrackPredictor predictor;
+  t2a::policy::ResidualPolicy policy;
+  static Models& shipped() {
+    static Models m = [] {
+      t2a::policy::ResidualPolicyOptions po;
+      po.num_threads = 1;
+      return Models{
+          t2a::predict::TrackPredictor::load(std::string(T2A_MODELS_DIR) + "/track_small_mw.safetensors", 1),
+          t2a::policy::ResidualPolicy::load(std::string(T2A_MODELS_DIR) + "/residual_small_mw.safetensors", po)};
+    }();
+    return m;
+  }
+};
+
+// The emulated episode and the direct one with the same plan source, policy and seed.
+struct Pair {
+  se::EmulatedEpisodeResult spot;
+  t2a::sim::EpisodeOutcome direct;
+};
+
+Pair run_both(const std::string& name, PlanSource source, bool residual, int max_steps = 50) {
+  t2a::sim::EpisodeConfig d;
+  d.plan_source = source;
+  d.max_steps = max_steps;
+  if (source == PlanSource::kTrackModel) {
+    d.predictor = &Models::shipped().predictor;
+    d.predict_options.sampler.kind = t2a::diffusion::SamplerKind::kDPMSolverPP2M;
+    d.predict_options.sampler.steps = 10;
+  }
+  if (residual) {
+    d.policy = &Models::shipped().policy;
+    d.mode = t2a::policy::ControlMode::kResidual;
+  }
+  se::EmulatedEpisodeConfig e;
+  e.plan_source = d.plan_source;
+  e.predictor = d.predictor;
+  e.predict_options = d.predict_options;
+  e.policy = d.policy;
+  e.mode = d.mode;
+  e.max_steps = d.max_steps;
+  const auto t = task(name);
+  Pair p{se::run_emulated_episode(t, e), {}};
+  p.direct = t2a::sim::run_episode(t, d);
+  return p;
+}
+
+// `track_tolerance_px`: for 95% of the points; the JPEG-coded image can send a diffusion sample of a few points
+// elsewhere.
+void expect_same_episode(const Pair& p, double track_tolerance_px, double plan_tolerance_m) {
+  ASSERT_TRUE(p.spot.connect_error.empty()) << p.spot.connect_error;
+  EXPECT_TRUE(p.spot.pipeline.ok()) << p.spot.pipeline.run.message << " / " << p.spot.pipeline.plan_message;
+  EXPECT_TRUE(p.direct.run.ok()) << p.direct.run.message;
+  EXPECT_TRUE(p.direct.success.success) << "the direct episode fails: the comparison needs a solved one";
+  EXPECT_TRUE(p.spot.success.success) << "joint error " << p.spot.success.joint_error;
+  ASSERT_TRUE(p.spot.pipeline.tracks && p.direct.tracks);
+  EXPECT_EQ(p.spot.pipeline.tracks->num_points(), p.direct.tracks->num_points());
+  EXPECT_LE(track_difference(*p.spot.pipeline.tracks, *p.direct.tracks, 0.95), track_tolerance_px);
+  EXPECT_LE(track_difference(*p.spot.pipeline.tracks, *p.direct.tracks, 0.5), 0.2 * track_tolerance_px + 1e-3);
+  EXPECT_EQ(p.spot.pipeline.run.plan.size(), p.direct.run.plan.size());
+  EXPECT_LE(largest_plan_difference(p.spot.pipeline.run.plan, p.direct.run.plan), plan_tolerance_m);
+  EXPECT_GT(p.spot.emulator.arm_commands, 0);
+  EXPECT_GT(p.spot.latency.steps, 0);
+}
+
+// Oracle tracks are the emulator's world's own, so they are the same exactly; the plan differs only by the depth's
+// millimetre steps (RAW DEPTH_U16) and the JPEG-coded image.
+TEST(SpotEmulator, OracleTracksOpenTheDrawerThroughTheAdapterAsDirectly) {
+  expect_same_episode(run_both("drawer_open", PlanSource::kOracleTracks, false), 1e-3, 0.01);
+}
+
+TEST(SpotEmulator, OracleTracksOpenTheDoorThroughTheAdapterAsDirectly) {
+  expect_same_episode(run_both("door_open", PlanSource::kOracleTracks, false), 1e-3, 0.01);
+}
+
+// The shipped models (DPM-Solver++-10, the residual policy): the track model sees the JPEG of the image the direct
+// episode sees exactly, so its tracks differ by a little.
+TEST(SpotEmulator, PredictedTracksOpenTheDrawerThroughTheAdapterAsDirectly) {
+  expect_same_episode(run_both("drawer_open", PlanSource::kTrackModel, true), 3.0, 0.02);
+}
+
+TEST(SpotEmulator, PredictedTracksOpenTheDoorThroughTheAdapterAsDirectly) {
+  expect_same_episode(run_both("door_open", PlanSource::kTrackModel, true), 3.0, 0.02);
+}
+
+// ---- Failure paths: short oracle-track episodes on the drawer ----
+
+se::EmulatedEpisodeConfig short_episode(int steps = 12) {
+  se::EmulatedEpisodeConfig e;
+  e.plan_source = PlanSource::kOracleTracks;
+  e.max_steps = steps;
+  return e;
+}
+
+TEST(SpotEmulator, ALeaseHeldByAnotherClientEndsTheEpisodeBeforeAnythingMoves) {
+  auto e = short_episode();
+  e.before_connect = [](se::SpotEmulator& emulator) { emulator.take_lease_elsewhere(); };
+  const auto r = se::run_emulated_episode(task("drawer_open"), e);
+  ASSERT_TRUE(r.connect_error.empty()) << r.connect_error;
+  EXPECT_EQ(r.pipeline.run.status, EpisodeStatus::kRobotError);
+  EXPECT_NE(r.pipeline.run.message.find("cannot acquire the body lease"), std::string::npos) << r.pipeline.run.message;
+  EXPECT_NE(r.pipeline.run.message.find("RESOURCE_ALREADY_CLAIMED"), std::string::npos) << r.pipeline.run.message;
+  EXPECT_EQ(r.emulator.arm_commands, 0);
+}
+
+TEST(SpotEmulator, TheLeaseTakenMidEpisodeEndsItWithTheSdksMessage) {
+  auto e = short_episode();
+  e.on_step = [](se::SpotEmulator& emulator, int step) {
+    if (step == 3) emulator.take_lease_elsewhere();
+  };
+  const auto r = se::run_emulated_episode(task("drawer_open"), e);
+  EXPECT_EQ(r.pipeline.run.status, EpisodeStatus::kRobotError);
+  EXPECT_NE(r.pipeline.run.message.find("step 3"), std::string::npos) << r.pipeline.run.message;
+  EXPECT_NE(r.pipeline.run.message.find("refused"), std::string::npos) << r.pipeline.run.message;
+  EXPECT_LE(r.emulator.arm_commands, 3);
+}
+
+TEST(SpotEmulator, AnEStopMidEpisodeStopsTheArmAndEndsTheEpisode) {
+  auto e = short_episode();
+  bool moving_after = true;
+  e.on_step = [&](se::SpotEmulator& emulator, int step) {
+    if (step == 3) emulator.set_estop(true);
+  };
+  e.after_episode = [&](se::SpotEmulator& emulator) { moving_after = emulator.arm_moving(); };
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto r = se::run_emulated_episode(task("drawer_open"), e);
+  EXPECT_LT(seconds_since(t0), 30.0);
+  EXPECT_FALSE(r.pipeline.ok());
+  EXPECT_TRUE(r.pipeline.run.status == EpisodeStatus::kSafetyStop ||
+              r.pipeline.run.status == EpisodeStatus::kRobotError)
+      << t2a::robot::to_string(r.pipeline.run.status);
+  EXPECT_LE(r.pipeline.run.steps.size(), 5u) << r.pipeline.run.message;
+  EXPECT_TRUE(r.emulator.motors_cut_by_estop);
+  EXPECT_FALSE(moving_after);
+  EXPECT_FALSE(r.success.success);
+}
+
+TEST(SpotEmulator, AStalledArmTimesOutEveryStepWithoutHanging) {
+  auto e = short_episode(8);
+  e.on_step = [](se::SpotEmulator& emulator, int step) {
+    if (step == 2) emulator.stall_arm(true);
+  };
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto r = se::run_emulated_episode(task("drawer_open"), e);
+  EXPECT_LT(seconds_since(t0), 30.0);
+  int timeouts = 0;
+  for (const auto& s : r.pipeline.run.steps) timeouts += s.wait && *s.wait == t2a::robot::WaitResult::kTimeout;
+  EXPECT_GE(timeouts, 5) << r.pipeline.run.message;
+  EXPECT_FALSE(r.success.success);
+}
+
+TEST(SpotEmulator, ADroppedConnectionEndsTheEpisodeAndTheRobotStopsTheArm) {
+  auto e = short_episode();
+  e.on_step = [](se::SpotEmulator& emulator, int step) {
+    if (step == 3) emulator.drop_connections();
+  };
+  bool moving_after = true;
+  // The lease keep-alive last checked in at most 2 s before the drop; the robot stops the arm 3 s after that.
+  e.after_episode = [&](se::SpotEmulator& emulator) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(3500));
+    moving_after = emulator.arm_moving();
+  };
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto r = se::run_emulated_episode(task("drawer_open"), e);
+  EXPECT_LT(seconds_since(t0), 60.0);
+  EXPECT_EQ(r.pipeline.run.status, EpisodeStatus::kRobotError);
+  EXPECT_NE(r.pipeline.run.message.find("step 3"), std::string::npos) << r.pipeline.run.message;
+  EXPECT_TRUE(r.emulator.arm_stopped_by_comms_loss);
+  EXPECT_FALSE(moving_after);
+}
+
+TEST(SpotEmulator, AMalformedImageIsAnErrorThatNamesIt) {
+  auto e = short_episode();
+  e.on_step = [](se::SpotEmulator& emulator, int step) {
+    if (step == 2) emulator.corrupt_images(true);
+  };
+  const auto r = se::run_emulated_episode(task("drawer_open"), e);
+  EXPECT_EQ(r.pipeline.run.status, EpisodeStatus::kRobotError);
+  EXPECT_NE(r.pipeline.run.message.find("step 3: capture"), std::string::npos) << r.pipeline.run.message;
+  EXPECT_NE(r.pipeline.run.message.find("hand_color_image"), std::string::npos) << r.pipeline.run.message;
+}
+
+TEST(SpotEmulator, AWrongPasswordIsRefusedWithTheSdksMessage) {
+  const se::TestCertificate cert = se::make_test_certificate();
+  se::SpotEmulatorOptions eo;
+  eo.certificate_pem = cert.server_pem;
+  eo.private_key_pem = cert.key_pem;
+  se::SpotEmulator emulator(task("drawer_open"), eo);
+  t2a::spot::SpotRobotOptions so;
+  so.address = emulator.host();
+  so.port = emulator.port();
+  so.username = eo.username;
+  so.password = "not-the-password";
+  so.root_certificate_pem = cert.ca_pem;
+  try {
+    t2a::spot::SpotRobot robot(so);
+    FAIL() << "connected with a wrong password";
+  } catch (const t2a::IoError& err) {
+    EXPECT_NE(std::string(err.what()).find("authentication failed"), std::string::npos) << err.what();
+  }
+}
+
+TEST(SpotEmulator, AServerWhoseCertificateTheClientDoesNotTrustIsRefused) {
+  const se::TestCertificate cert = se::make_test_certificate(), other = se::make_test_certificate();
+  se::SpotEmulatorOptions eo;
+  eo.certificate_pem = cert.server_pem;
+  eo.private_key_pem = cert.key_pem;
+  se::SpotEmulator emulator(task("drawer_open"), eo);
+  t2a::spot::SpotRobotOptions so;
+  so.address = emulator.host();
+  so.port = emulator.port();
+  so.username = eo.username;
+  so.password = eo.password;
+  so.root_certificate_pem = other.ca_pem;
+  const auto t0 = std::chrono::steady_clock::now();
+  EXPECT_THROW(t2a::spot::SpotRobot robot(so), t2a::IoError);
+  EXPECT_LT(seconds_since(t0), 60.0);
+}
+
+}  // namespace

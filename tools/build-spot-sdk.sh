@@ -1,0 +1,49 @@
+#!/usr/bin/env bash
+# Builds the Spot C++ SDK's bosdyn_api and bosdyn_client (shared) from an unmodified checkout and installs them, with
+# their headers, protos and a CMake package `bosdyn`, into a prefix. Debian 12 packages only (gRPC 1.51.1, Protobuf
+# 3.21.12: the versions the SDK's quickstart names); installs them with apt-get when run as root.
+#
+#   bash tools/build-spot-sdk.sh SDK_CHECKOUT PREFIX [--build-dir DIR] [--jobs N]
+#
+# then configure track2act with -DTRACK2ACT_BUILD_SPOT=ON -DCMAKE_PREFIX_PATH=PREFIX. The checkout is read, never
+# written (tools/spot-sdk/CMakeLists.txt says why the SDK's own CMakeLists is not used).
+set -euo pipefail
+usage() { echo "usage: $0 SDK_CHECKOUT PREFIX [--build-dir DIR] [--jobs N]" >&2; exit 2; }
+[ $# -ge 2 ] || usage
+sdk=$(cd "$1" && pwd) || { echo "$0: no such folder: $1" >&2; exit 2; }
+prefix=$2
+shift 2
+here=$(cd "$(dirname "$0")" && pwd)
+build_dir=build-spot-sdk
+jobs=$(nproc)
+while [ $# -gt 0 ]; do
+  case $1 in
+    --build-dir) build_dir=${2:?--build-dir needs a folder}; shift 2 ;;
+    --jobs) jobs=${2:?--jobs needs a number}; shift 2 ;;
+    *) usage ;;
+  esac
+done
+if [ ! -f "$sdk/cpp/CMakeLists.txt" ] || [ ! -d "$sdk/protos/bosdyn/api" ]; then
+  echo "$0: $sdk is not a spot-cpp-sdk checkout (it needs cpp/CMakeLists.txt and protos/bosdyn/api)" >&2
+  exit 2
+fi
+
+packages="cmake g++ libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler libeigen3-dev libcli11-dev"
+missing=
+for p in $packages; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"
+done
+if [ -n "$missing" ]; then
+  if [ "$(id -u)" = 0 ]; then
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $missing >/dev/null
+  else
+    echo "$0: missing Debian packages:$missing (run as root, or apt-get install them)" >&2
+    exit 1
+  fi
+fi
+
+cmake -S "$here/spot-sdk" -B "$build_dir" -DSPOT_SDK_DIR="$sdk" -DCMAKE_BUILD_TYPE=Release \
+  -DCMAKE_INSTALL_PREFIX="$prefix" >/dev/null
+cmake --build "$build_dir" -j"$jobs"
+cmake --install "$build_dir" >/dev/null
+echo "installed the Spot C++ SDK $(sed -n 's/^project *(bosdyn VERSION \([0-9.]*\)).*/\1/p' "$sdk/cpp/CMakeLists.txt") into $prefix"
