@@ -14,28 +14,31 @@ cat <<'BANNER'
 ==========================================================================================
  track2act main job: the full pipeline with the small demo models trained on CPU
  (models/README.md). The track model predicts tracks from the first image and the goal;
- Algorithm 1 (robust PnP), SE(3) smoothing (Ceres), the grasp heuristic and the open-loop
- plan follow; the residual policy corrects the plan in closed loop, through the safety
- layer, on the MuJoCo-simulated robot. Measured (10 episodes per task, docs/results.md):
- 38 of 90 episodes solved open loop -- all 30 drawer episodes, 7 of the 10 door episodes
- and one jug -- and 41 of 90 with the residual policy (the doors 9 of 10, the jug twice);
- the boxes and the unseen object kinds NOT YET (their predicted tracks fan out and give
- plans that move them wrong). The last table plans from the simulator's exact tracks
- (ORACLE) instead, open loop and with the residual policy (81 of 90 measured), to show
- the rest of the pipeline with perfect tracks.
+ their ends are refined against the goal image where the model moves a point; Algorithm 1
+ (robust PnP), SE(3) smoothing (Ceres), a planar refit (the objects stay on the table),
+ the grasp heuristic and the open-loop plan follow; the residual policy corrects the plan
+ in closed loop, through the safety layer, on the MuJoCo-simulated robot. Measured (10
+ episodes per task, docs/results.md): 49 of 90 episodes solved open loop -- all 30
+ drawer episodes, 7 of the 10 door episodes, 6 box_push, 4 box_beside_door, 2 jug_slide --
+ and 48 of 90 with the residual policy (the doors 9 of 10); box_move_turn (a held-out box
+ instance that turns) and the cylinder (an unseen kind) NOT YET. The last table plans from
+ the simulator's exact tracks (ORACLE) instead, open loop and with the residual policy,
+ to show the rest of the pipeline with perfect tracks.
 ==========================================================================================
 BANNER
 # One thread: the README's tables were measured so, and the sampler's sums then come out bit for bit the same.
 track=(--track-weights "$model" --sampler ddpm --sampling-steps 250 --threads 1)
+planner=(--planar-motion --refine-endpoints)
 echo "--- every task's start, goal and ground-truth tracks (t2a-demo-out/sim/contact_sheet.png)"
 "$build/examples/t2a-sim" --out t2a-demo-out/sim
 echo "--- one episode from predicted tracks with the residual policy, every frame saved (t2a-demo-out/run/):"
 echo "    drawer_open_wide, seed 0 (t2a-eval's episode 0 of the task: open loop ends 1.7 cm from the goal, the"
 echo "    residual policy 0.6 cm)"
-"$build/examples/t2a-run" --task examples/sim/tasks/drawer_open_wide.json "${track[@]}" --jitter 0.02 --seed 0 \
+"$build/examples/t2a-run" --task examples/sim/tasks/drawer_open_wide.json "${track[@]}" "${planner[@]}" --jitter 0.02 --seed 0 \
   --mode residual --policy-weights "$policy" --out t2a-demo-out/run --frames \
   || echo "(the episode did not succeed: see t2a-demo-out/run/log.jsonl)"
 echo "--- every task, 3 episodes each (start positions jittered by 2 cm), open loop and residual, from predicted tracks"
-"$build/examples/t2a-eval" "${track[@]}" --policy-weights "$policy" --episodes 3 --json t2a-demo-out/eval.json
+"$build/examples/t2a-eval" "${track[@]}" "${planner[@]}" --policy-weights "$policy" --episodes 3 --json t2a-demo-out/eval.json
 echo "--- the same episodes from ORACLE tracks (the simulator's exact tracks at the same grid points), open loop and residual"
-"$build/examples/t2a-eval" --oracle-tracks --policy-weights "$policy" --episodes 3 --json t2a-demo-out/eval_oracle.json
+"$build/examples/t2a-eval" --oracle-tracks "${planner[@]}" --policy-weights "$policy" --episodes 3 \
+  --json t2a-demo-out/eval_oracle.json

@@ -34,11 +34,16 @@ const char* kUsage =
     "usage: t2a-eval [--tasks DIR] [--episodes K] [--track-weights M.safetensors | --oracle-tracks | --expert]\n"
     "                [--policy-weights R.safetensors] [--actions-weights A.safetensors] [--steps N] [--jitter M]\n"
     "                [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--track-samples K] [--queries grid|change]\n"
-    "                [--threads T] [--precision fp32|bf16|auto] [--skip-open-loop] [--json OUT.json]\n"
+    "                [--threads T] [--precision fp32|bf16|auto] [--planar-motion] [--refine-endpoints]\n"
+    "                [--skip-open-loop] [--json OUT.json]\n"
     "       t2a-eval --track-weights M.safetensors --delta SAMPLER:STEPS[,SAMPLER:STEPS...] [--track-samples K]\n"
     "                [--tasks DIR] [--episodes K] [--jitter M] [--threads T] [--precision P] [--json OUT.json]\n"
     "--track-samples K: tracks are the per-coordinate median of K samples (default 1)\n"
-    "--precision: the networks' products in fp32 (default, the reference) or bf16 (AVX512_BF16; auto: where present)\n";
+    "--precision: the networks' products in fp32 (default, the reference) or bf16 (AVX512_BF16; auto: where present)\n"
+    "--planar-motion: plans keep the objects on the table (only the horizontal part of each motion, turns about\n"
+    "                 the vertical)\n"
+    "--refine-endpoints: where the track model moves a point, its track's end goes to the best match of its patch\n"
+    "                    in the goal image (predict/endpoint_refinement.hpp)\n";
 
 struct Cell {
   int episodes = 0, successes = 0;
@@ -163,16 +168,18 @@ int run_delta_eval(const std::vector<std::string>& files, int episodes, double j
 int main(int argc, char** argv) {
   std::map<std::string, std::string> a;
   const std::vector<std::string> known = {
-      "--tasks",           "--episodes", "--track-weights", "--oracle-tracks",  "--expert",         "--policy-weights",
-      "--actions-weights", "--steps",    "--jitter",        "--sampler",        "--sampling-steps", "--queries",
-      "--threads",         "--json",     "--delta",         "--skip-open-loop", "--track-samples",  "--precision"};
+      "--tasks",          "--episodes",        "--track-weights", "--oracle-tracks", "--expert",
+      "--policy-weights", "--actions-weights", "--steps",         "--jitter",        "--sampler",
+      "--sampling-steps", "--queries",         "--threads",       "--json",          "--delta",
+      "--skip-open-loop", "--track-samples",   "--precision",     "--planar-motion", "--refine-endpoints"};
   for (int i = 1; i < argc; ++i) {
     const std::string k = argv[i];
     if (std::find(known.begin(), known.end(), k) == known.end()) {
       std::fprintf(stderr, "t2a-eval: unknown option '%s'\n%s", k.c_str(), kUsage);
       return 2;
     }
-    if (k == "--oracle-tracks" || k == "--expert" || k == "--skip-open-loop") {
+    if (k == "--oracle-tracks" || k == "--expert" || k == "--skip-open-loop" || k == "--planar-motion" ||
+        k == "--refine-endpoints") {
       a[k] = "1";
     } else if (i + 1 < argc) {
       a[k] = argv[++i];

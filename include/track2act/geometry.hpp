@@ -6,6 +6,7 @@
 #include <track2act/geometry/depth.hpp>
 #include <track2act/geometry/options.hpp>
 #include <track2act/geometry/p3p.hpp>
+#include <track2act/geometry/planar_motion.hpp>
 #include <track2act/geometry/pnp.hpp>
 #include <track2act/geometry/pnp_linear.hpp>
 #include <track2act/geometry/pnp_refine.hpp>

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <track2act/predict/dit_denoiser.hpp>
+#include <track2act/predict/endpoint_refinement.hpp>
 #include <track2act/predict/query_points.hpp>
 #include <track2act/predict/resize.hpp>
 #include <track2act/predict/track_metric.hpp>

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
 #include <stdexcept>
@@ -145,6 +146,41 @@ TEST(RunPipeline, OpenLoopPlansFromTheTracksAndCarriesThePlanOut) {
   EXPECT_GE(r.track_seconds, 0.0);
   EXPECT_GT(r.plan_seconds, 0.0);
   EXPECT_EQ(r.policy_seconds, 0.0);
+}
+
+// The slab's tracks also spread by 6% about its centre, which PnP reads as the slab coming 5 cm nearer the camera
+// (here along the base frame's z). With planar_motion the plan keeps the grasp's height throughout.
+TEST(RunPipeline, PlanarMotionKeepsTheObjectOnItsSupport) {
+  auto spreading = [](const Points2f& queries) {
+    Tracks t = slab_tracks(queries);
+    const double cx = 0.5 * (kSlabX0 + kSlabX1), cy = 0.5 * (kSlabY0 + kSlabY1);
+    for (int i = 0; i < t.num_points(); ++i) {
+      if (!on_slab(queries(i, 0), queries(i, 1))) continue;
+      for (int s = 1; s < 8; ++s) {
+        const double k = 1.0 + 0.06 * s / 7.0;
+        t.x(i, s) = static_cast<float>(t.x(i, s) + (k - 1.0) * (queries(i, 0) - cx));
+        t.y(i, s) = static_cast<float>(cy + k * (queries(i, 1) - cy));
+      }
+    }
+    return t;
+  };
+  auto height_change = [&](bool planar) {
+    Fixture f;
+    f.source = [&](const Image&, const Image&, const Points2f& queries) { return spreading(queries); };
+    f.config.planner.planar_motion = planar;
+    const PipelineResult r = t2a::pipeline::run_pipeline(f.robot, f.goal, f.source, {}, f.config);
+    EXPECT_TRUE(r.ok()) << r.run.message << " / " << r.plan_message;
+    double grasp_z = NAN, worst = 0.0;
+    for (const auto& step : r.run.plan) {
+      if (step.phase == t2a::policy::PlanPhase::kGrasp) grasp_z = step.ee_in_base.translation().z();
+      if (step.phase == t2a::policy::PlanPhase::kMove) {
+        worst = std::max(worst, std::abs(step.ee_in_base.translation().z() - grasp_z));
+      }
+    }
+    return worst;
+  };
+  EXPECT_GT(height_change(false), 0.02);
+  EXPECT_LT(height_change(true), 1e-3);
 }
 
 TEST(RunPipeline, TheCorrectorIsMadeFromTheEpisodesTracksAndRunsEveryStep) {

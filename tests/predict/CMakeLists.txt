@@ -2,7 +2,7 @@
 # (tests/data/nn/dit_small.safetensors) with a generated full-width encoder; change-focused query points; the
 # point-feature extension against tools/make_point_feature_reference.py.
 t2a_add_test(t2a_tests_predict test_resize.cpp test_predictor.cpp test_metric.cpp test_query_points.cpp
-             test_point_features.cpp)
+             test_point_features.cpp test_endpoint_refinement.cpp)
 if(TRACK2ACT_BUILD_EXAMPLES)
   target_compile_definitions(t2a_tests_predict PRIVATE T2A_PREDICT_EXE="$<TARGET_FILE:t2a-predict>"
                                                       T2A_EVAL_TRACKS_EXE="$<TARGET_FILE:t2a-eval-tracks>")

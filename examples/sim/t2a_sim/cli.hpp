@@ -38,7 +38,8 @@ inline nn::Precision precision_flag(std::map<std::string, std::string>& a) {
 
 // Sets config.plan_source (and the predictor and its sampler for --track-weights) from the flags; the returned
 // predictor, if any, must outlive the episodes. Oracle tracks and untrained weights are announced on stderr.
-// --queries grid|change: where tracks are asked for (EpisodeConfig::change_queries).
+// --queries grid|change: where tracks are asked for (EpisodeConfig::change_queries); --planar-motion,
+// --refine-endpoints.
 inline std::unique_ptr<predict::TrackPredictor> choose_plan_source(std::map<std::string, std::string>& a,
                                                                    EpisodeConfig& config, int threads,
                                                                    const char* program) {
@@ -69,6 +70,10 @@ inline std::unique_ptr<predict::TrackPredictor> choose_plan_source(std::map<std:
                  program);
   }
   if (a.count("--track-samples") && !predictor) throw InvalidArgument("--track-samples needs --track-weights");
+  // --planar-motion: plans keep the objects on the table (TrackPlannerOptions::planar_motion).
+  config.planner.planar_motion = a.count("--planar-motion") > 0;
+  // --refine-endpoints: the tracks' ends are refined against the goal image (EpisodeConfig::refine_endpoints).
+  if (a.count("--refine-endpoints")) config.refine_endpoints = predict::EndpointRefinementOptions{};
   if (a.count("--queries")) {
     if (a["--queries"] == "change") {
       config.change_queries = predict::ChangeQueryOptions{};

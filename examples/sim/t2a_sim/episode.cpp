@@ -57,13 +57,11 @@ EpisodeOutcome run_episode(const TaskSpec& task_in, const EpisodeConfig& config)
                           policy::to_string(config.policy->mode()) + " mode, not " + policy::to_string(config.mode));
   }
   SimWorld world(task.scene);
-  world.step(50);  // free objects settle on the table
-  const Pose start_pose = world.body_pose(task.goal.object);
-  const auto states = interpolated_states(world, task, config.track_horizon);
-  world.restore(states.back());
+  EpisodeStart start = prepare_episode(world, task, config.track_horizon);
+  const Pose start_pose = start.object_start;
+  const std::vector<SimState>& states = start.states;
   EpisodeOutcome outcome;
-  outcome.goal_rgb = world.render().rgb;
-  world.restore(states.front());
+  outcome.goal_rgb = std::move(start.goal_rgb);
 
   SimRobot sim_robot(world);
   robot::SafeRobot robot(sim_robot, config.limits, [&world] { return world.time(); });
@@ -81,6 +79,7 @@ EpisodeOutcome run_episode(const TaskSpec& task_in, const EpisodeConfig& config)
   } else {
     pipeline::PipelineConfig pc;
     pc.change_queries = config.change_queries;
+    pc.refine_endpoints = config.refine_endpoints;
     if (pc.change_queries) pc.change_queries->seed = config.seed;
     pc.planner = config.planner;
     pc.planner.plan.grasp_backoff = pinch_in_gripper(world).z();  // the pinch point, not the wrist, at the object

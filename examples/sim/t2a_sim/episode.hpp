@@ -14,6 +14,7 @@
 #include <track2act/io/safetensors.hpp>
 #include <track2act/policy/residual_policy.hpp>
 #include <track2act/policy/track_planner_options.hpp>
+#include <track2act/predict/endpoint_refinement.hpp>
 #include <track2act/predict/query_points.hpp>
 #include <track2act/predict/track_predictor.hpp>
 #include <track2act/robot/executor.hpp>
@@ -56,6 +57,7 @@ struct EpisodeConfig {
   // Where tracks are asked for (predicted and oracle alike): empty, the reference's 20x20 grid; set, a quarter of
   // the points where the goal image differs from the first observation (predict::change_focused_queries).
   std::optional<predict::ChangeQueryOptions> change_queries;
+  std::optional<predict::EndpointRefinementOptions> refine_endpoints;  // pipeline::PipelineConfig's
   policy::TrackPlannerOptions planner;
   robot::SafetyLimits limits = default_limits();
   std::string out_dir;       // empty: write nothing
@@ -88,6 +90,25 @@ inline TaskSpec jittered(const TaskSpec& task, unsigned seed, double position_ji
     o.yaw += yaw_jitter * u(rng);
   }
   return t;
+}
+
+// What an episode's scene starts from: the goal object's pose after settling, the states the oracle tracks follow
+// (start to goal, `horizon` of them) and the goal image. `world` is left in the start state.
+struct EpisodeStart {
+  Pose object_start = Pose::Identity();
+  std::vector<SimState> states;
+  io::Image goal_rgb;
+};
+
+inline EpisodeStart prepare_episode(SimWorld& world, const TaskSpec& task, int horizon) {
+  world.step(50);  // free objects settle on the table
+  EpisodeStart start;
+  start.object_start = world.body_pose(task.goal.object);
+  start.states = interpolated_states(world, task, horizon);
+  world.restore(start.states.back());
+  start.goal_rgb = world.render().rgb;
+  world.restore(start.states.front());
+  return start;
 }
 
 // Prints a loud warning when a weights file says it holds no trained model (metadata trained = "false").

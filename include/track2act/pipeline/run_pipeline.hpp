@@ -1,6 +1,7 @@
 // The whole Track2Act pipeline as one call (docs/design.md §1), over any robot behind SafeRobot:
 //   capture o_0 -> query points (the 20 x 20 grid, or a share where the goal differs: change_focused_queries)
-//   -> tracks from o_0's image to the goal image (a TrackSource: the track model, or any other source)
+//   -> tracks from o_0's image to the goal image (a TrackSource: the track model, or any other source), their
+//      ends optionally refined against the goal image (predict/endpoint_refinement.hpp)
 //   -> rigid motions, SE(3) smoothing, open-loop plan from o_0's depth (policy::plan_from_tracks)
 //   -> Executor: open loop, or closed loop with the corrector a CorrectorFactory makes from the goal and the tracks.
 // Images and tracks are in pixels of the robot's camera image; poses in the robot base frame. Failures of the
@@ -15,6 +16,7 @@
 #include <track2act/policy/plan_from_tracks.hpp>
 #include <track2act/policy/residual_policy.hpp>
 #include <track2act/policy/track_planner_options.hpp>
+#include <track2act/predict/endpoint_refinement.hpp>
 #include <track2act/predict/query_points.hpp>
 #include <track2act/predict/track_predictor.hpp>
 #include <track2act/robot/executor.hpp>
@@ -53,19 +55,22 @@ inline CorrectorFactory policy_corrector(policy::ResidualPolicy& policy) {
 struct PipelineConfig {
   // Empty: the reference's 20 x 20 grid; set: a share of the points where the goal differs from o_0.
   std::optional<predict::ChangeQueryOptions> change_queries;
+  // Set: the tracks' ends are refined against the goal image where the source moves them (refine_endpoints).
+  std::optional<predict::EndpointRefinementOptions> refine_endpoints;
   policy::TrackPlannerOptions planner;  // set planner.plan.grasp_backoff to the robot's gripper
   robot::ExecutorOptions executor;      // the mode (open loop, residual, actions), rate, steps, log, on_frame
 };
 
 struct PipelineResult {
-  robot::EpisodeResult run;      // status, message, the plan and every step
-  io::Image start_rgb;           // o_0's image
-  Points2f queries;              // where tracks were asked for (empty when the episode ended before)
-  std::optional<Tracks> tracks;  // the tracks the plan was made from
-  std::string plan_message;      // plan_from_tracks' note or failure
-  double track_seconds = 0.0;    // wall time of the track source
-  double plan_seconds = 0.0;     // of plan_from_tracks
-  double policy_seconds = 0.0;   // of all corrector calls
+  robot::EpisodeResult run;                      // status, message, the plan and every step
+  io::Image start_rgb;                           // o_0's image
+  Points2f queries;                              // where tracks were asked for (empty when the episode ended before)
+  std::optional<Tracks> tracks;                  // the tracks the plan was made from
+  std::string plan_message;                      // plan_from_tracks' note or failure
+  predict::EndpointRefinementReport refinement;  // with PipelineConfig::refine_endpoints
+  double track_seconds = 0.0;                    // wall time of the track source (and the refinement)
+  double plan_seconds = 0.0;                     // of plan_from_tracks
+  double policy_seconds = 0.0;                   // of all corrector calls
 
   bool ok() const { return run.ok(); }
 };
@@ -121,6 +126,9 @@ inline PipelineResult run_pipeline(robot::SafeRobot& robot, const io::Image& goa
                          : default_query_grid(first.rgb.size());
     auto t0 = std::chrono::steady_clock::now();
     result.tracks = tracks(first.rgb, goal, result.queries);
+    if (config.refine_endpoints) {
+      result.refinement = predict::refine_endpoints(first.rgb, goal, *result.tracks, *config.refine_endpoints);
+    }
     result.track_seconds = detail::seconds_since(t0);
     t0 = std::chrono::steady_clock::now();
     const auto plan = policy::plan_from_tracks(*result.tracks, first.depth, first.intrinsics, first.camera_to_base,

@@ -1,6 +1,7 @@
 // From predicted tracks to an executable open-loop plan (docs/design.md §1, the middle of the pipeline):
 //   tracks + depth + K  -> rigid object motions T_t (Algorithm 1, robust PnP)
 //                       -> smoothed on SE(3) (Ceres)
+//                       -> optionally refit as planar motions on the table (geometry/planar_motion.hpp)
 //   object points       -> outliers removed (CGAL), centroid = the grasp point
 //   e0, T_t, centre     -> waypoints (pre-grasp, grasp, close, a_t = T_t . e1)
 //                       -> one pose per control step (densify_plan), ready for the executor.
@@ -32,6 +33,25 @@ struct TrackPlan {
   std::vector<PlanStep> steps;      // one per control step, from e0 (densify_plan)
 };
 
+// Replaces every motion after the first by the planar motion (about the object's centre) that best moves the
+// object's points onto their tracks, started from the motion's own planar part.
+inline void refit_planar(const Tracks& tracks, const geometry::PinholeCamera& camera, const Pose& camera_to_base,
+                         const geometry::PlanarFitOptions& options, TrackPlan& plan) {
+  const std::vector<int>& ids = plan.rigid.object_points;
+  if (ids.size() < 2) return;
+  std::vector<Eigen::Vector2d> pixels(ids.size());
+  for (size_t t = 1; t < plan.motions.size(); ++t) {
+    for (size_t k = 0; k < ids.size(); ++k) {
+      pixels[k] = Eigen::Vector2d(tracks.x(ids[k], static_cast<int>(t)), tracks.y(ids[k], static_cast<int>(t)));
+    }
+    const geometry::PlanarMotion initial =
+        geometry::planar_part(plan.motions[t], camera_to_base, plan.object_centre_in_camera);
+    const geometry::PlanarFit fit = geometry::fit_planar_motion(
+        plan.rigid.object_points_3d, pixels, camera, camera_to_base, plan.object_centre_in_camera, initial, options);
+    plan.motions[t] = fit.motion.in_camera(camera_to_base, plan.object_centre_in_camera);
+  }
+}
+
 // `tracks` in pixels of `depth` (metres, same image), `e0_in_base` and `e0_opening` the end effector now.
 template <class DepthT>
 TrackPlan plan_from_tracks(const Tracks& tracks, const io::BasicImage<DepthT>& depth,
@@ -57,6 +77,7 @@ TrackPlan plan_from_tracks(const Tracks& tracks, const io::BasicImage<DepthT>& d
     return out;
   }
   out.object_centre_in_camera = geometry::centroid(cleaned.inliers);
+  if (options.planar_motion) refit_planar(tracks, camera, camera_to_base, options.planar, out);
   out.waypoints = open_loop_plan(out.motions, camera_to_base, e0_in_base, out.object_centre_in_camera, options.plan);
   out.steps = densify_plan(out.waypoints, e0_in_base, e0_opening, options.densify);
   out.ok = true;

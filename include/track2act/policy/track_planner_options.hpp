@@ -3,6 +3,7 @@
 #pragma once
 
 #include <track2act/geometry/options.hpp>
+#include <track2act/geometry/planar_motion.hpp>
 #include <track2act/policy/open_loop_plan.hpp>
 
 namespace t2a::policy {
@@ -12,6 +13,11 @@ struct TrackPlannerOptions {
   bool smooth = true;  // smooth the motions jointly (Ceres) before planning
   geometry::SmoothingOptions smoothing;
   geometry::OutlierRemovalOptions outliers;
+  // Objects that stay on a horizontal support (tabletop pushes and slides, drawers, doors): refit every motion as
+  // a planar one (geometry/planar_motion.hpp: a turn about the vertical through the object's centre and a
+  // horizontal shift) to the object's tracks. Off by default: Algorithm 1's full SE(3) motions.
+  bool planar_motion = false;
+  geometry::PlanarFitOptions planar;
   PlanOptions plan;
   DensifyOptions densify;
 };
