@@ -32,8 +32,8 @@ planner=(--planar-motion --refine-endpoints)
 echo "--- every task's start, goal and ground-truth tracks (t2a-demo-out/sim/contact_sheet.png)"
 "$build/examples/t2a-sim" --out t2a-demo-out/sim
 echo "--- one episode from predicted tracks with the residual policy, every frame saved (t2a-demo-out/run/):"
-echo "    drawer_open_wide, seed 0 (t2a-eval's episode 0 of the task: open loop ends 1.7 cm from the goal, the"
-echo "    residual policy 0.6 cm)"
+echo "    drawer_open_wide, seed 0 (t2a-eval's episode 0 of the task: open loop ends 1.4 cm from the goal, the"
+echo "    residual policy 0.7 cm)"
 "$build/examples/t2a-run" --task examples/sim/tasks/drawer_open_wide.json "${track[@]}" "${planner[@]}" --jitter 0.02 --seed 0 \
   --mode residual --policy-weights "$policy" --out t2a-demo-out/run --frames \
   || echo "(the episode did not succeed: see t2a-demo-out/run/log.jsonl)"
