@@ -358,6 +358,16 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
+  static const char* known[] = {
+      "--out",   "--move-test",     "--own-estop",      "--take-lease",    "--port",    "--root-cert",
+      "--goal",  "--track-weights", "--policy-weights", "--grasp-backoff", "--sampler", "--sampling-steps",
+      "--steps", "--threads",       "--emulated",       "--oracle-tracks", "--seed",    "--time-scale"};
+  for (const auto& [k, v] : a) {
+    if (std::none_of(std::begin(known), std::end(known), [&](const char* n) { return k == n; })) {
+      std::fprintf(stderr, "t2a-spot: unknown option '%s'\n%s", k.c_str(), kUsage);
+      return 2;
+    }
+  }
   try {
     if (a.count("--emulated")) {
 #ifdef T2A_SPOT_EMULATOR
