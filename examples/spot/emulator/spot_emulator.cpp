@@ -3,6 +3,8 @@
 // bookkeeping and reach the simulation only through SimThread::call, never while holding that mutex.
 #include "spot_emulator.hpp"
 
+#include "spot_robot.hpp"
+
 #include "t2a_sim/episode.hpp"
 
 #include <track2act/core/error.hpp>
@@ -95,18 +97,7 @@ void error_header(Response* response, const Request& request, const std::string&
   response->mutable_header()->mutable_error()->set_message(message);
 }
 
-api::SE3Pose to_proto(const Pose& pose) {
-  const Eigen::Quaterniond q = Eigen::Quaterniond(pose.linear()).normalized();
-  api::SE3Pose p;
-  p.mutable_position()->set_x(pose.translation().x());
-  p.mutable_position()->set_y(pose.translation().y());
-  p.mutable_position()->set_z(pose.translation().z());
-  p.mutable_rotation()->set_w(q.w());
-  p.mutable_rotation()->set_x(q.x());
-  p.mutable_rotation()->set_y(q.y());
-  p.mutable_rotation()->set_z(q.z());
-  return p;
-}
+using spot::pose_to_proto;  // the adapter's conversion (spot_robot.hpp)
 
 // SE3Pose -> Pose; std::nullopt for a non-finite pose or a rotation that is not (near) a unit quaternion.
 std::optional<Pose> from_proto(const api::SE3Pose& p) {
@@ -130,9 +121,9 @@ void fill_frame_tree(api::FrameTreeSnapshot* tree, const Pose& hand, const Pose&
     edges[f].mutable_parent_tform_child()->mutable_rotation()->set_w(1.0);
   }
   edges["hand"].set_parent_frame_name("flat_body");
-  *edges["hand"].mutable_parent_tform_child() = to_proto(hand);
+  *edges["hand"].mutable_parent_tform_child() = pose_to_proto(hand);
   edges[kSensorFrame].set_parent_frame_name("flat_body");
-  *edges[kSensorFrame].mutable_parent_tform_child() = to_proto(camera);
+  *edges[kSensorFrame].mutable_parent_tform_child() = pose_to_proto(camera);
 }
 
 std::string encode_jpeg(const io::Image& rgb, int quality) {
