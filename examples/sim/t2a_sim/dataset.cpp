@@ -52,6 +52,7 @@ DemoEpisode make_demo_episode(std::uint32_t seed, const DemoOptions& options, in
     const Tracks grid_tracks = world.ground_truth_tracks(default_query_grid(obs.rgb.size()), states);
     policy::TrackPlannerOptions po;
     po.plan.grasp_backoff = pinch_in_gripper(world).z();
+    po.planar_motion = options.planar_motion;
     const auto plan_of = [&](const Tracks& tracks) {
       return policy::plan_from_tracks(tracks, obs.depth, obs.intrinsics, obs.camera_to_base, obs.ee_in_base,
                                       obs.gripper_opening, po);
@@ -69,8 +70,9 @@ DemoEpisode make_demo_episode(std::uint32_t seed, const DemoOptions& options, in
     if (options.demonstrator == Demonstrator::kOraclePlan && options.predicted_fraction > 0.0) {
       std::mt19937 pick(derived_seed(scene_seed, 302, 0));
       if (std::uniform_real_distribution<double>(0.0, 1.0)(pick) < options.predicted_fraction) {
-        const Tracks predicted =
-            options.predict_tracks(obs.rgb, goal_rgb, default_query_grid(obs.rgb.size()), scene_seed);
+        Tracks predicted = options.predict_tracks(obs.rgb, goal_rgb, default_query_grid(obs.rgb.size()), scene_seed);
+        if (options.refine_endpoints)
+          predict::refine_endpoints(obs.rgb, goal_rgb, predicted, *options.refine_endpoints);
         auto p = plan_of(predicted);
         if (p.ok && !p.steps.empty()) {
           plan_tracks = predicted;

@@ -19,6 +19,7 @@
 #include <track2act/io/safetensors.hpp>
 #include <track2act/policy/open_loop_plan.hpp>
 #include <track2act/policy/residual.hpp>
+#include <track2act/predict/endpoint_refinement.hpp>
 #include <track2act/predict/resize.hpp>
 #include <track2act/robot/safety.hpp>
 
@@ -394,6 +395,10 @@ struct DemoOptions {
   // episode falls back to a degradation. Drawn from a stream of its own: fraction 0 changes nothing.
   PredictTracksFn predict_tracks;
   double predicted_fraction = 0.0;
+  // The main job's planner options (t2a-eval --planar-motion --refine-endpoints): every plan, the label's and the
+  // policy's, refit as planar motions; the predicted tracks' ends refined against the goal image. Off: as before.
+  bool planar_motion = false;
+  std::optional<predict::EndpointRefinementOptions> refine_endpoints;
   double noise_fraction = 0.3;      // steps whose executed command gets small Gaussian noise
   double noise_translation = 0.01;  // m, per axis
   double noise_rotation = 0.05;     // rad, per axis
@@ -588,7 +593,9 @@ struct DatasetOptions {
   double demo_exact_fraction = DemoOptions().exact_fraction;
   PredictTracksFn demo_predict_tracks;  // DemoOptions::predict_tracks / predicted_fraction
   double demo_predicted_fraction = 0.0;
-  std::string demo_track_model;  // recorded in the manifest: the weights behind demo_predict_tracks
+  std::string demo_track_model;        // recorded in the manifest: the weights behind demo_predict_tracks
+  bool demo_planar_motion = false;     // DemoOptions::planar_motion
+  bool demo_refine_endpoints = false;  // DemoOptions::refine_endpoints (default options)
   std::uint64_t seed = 0;
   std::string command;                               // recorded in the manifest
   std::function<void(const std::string&)> progress;  // one line per call; null: silent
@@ -654,6 +661,8 @@ inline DatasetSummary write_dataset(const DatasetOptions& o) {
   demo_options.exact_fraction = o.demo_exact_fraction;
   demo_options.predict_tracks = o.demo_predict_tracks;
   demo_options.predicted_fraction = o.demo_predicted_fraction;
+  demo_options.planar_motion = o.demo_planar_motion;
+  if (o.demo_refine_endpoints) demo_options.refine_endpoints = predict::EndpointRefinementOptions{};
   int predicted = 0;
   for (int first = 0, shard = 0; first < o.demo_episodes; first += o.episodes_per_shard, ++shard) {
     const int n = std::min(o.episodes_per_shard, o.demo_episodes - first);
@@ -691,6 +700,8 @@ inline DatasetSummary write_dataset(const DatasetOptions& o) {
   if (o.demonstrator == Demonstrator::kOraclePlan) {
     m["demo_track_scale"] = {o.demo_track_scale_min, o.demo_track_scale_max};
     m["demo_exact_fraction"] = o.demo_exact_fraction;
+    m["demo_planar_motion"] = o.demo_planar_motion;
+    m["demo_refine_endpoints"] = o.demo_refine_endpoints;
     if (o.demo_predicted_fraction > 0) {
       m["demo_predicted_fraction"] = o.demo_predicted_fraction;
       m["demo_track_model"] = o.demo_track_model;
