@@ -7,7 +7,8 @@
 //   t2a-eval --track-weights M.safetensors --delta ddpm:250,ddim:20,dpmpp:10 [--track-samples K] [--tasks DIR] ...
 // --skip-open-loop: only the policy modes (open loop runs by default).
 // Episode k of a task uses seed k (start-state jitter and sampler noise), so runs are repeatable.
-// --delta scores the track model alone on the same episodes: Δ per sampler against two baselines (track_eval.hpp).
+// --delta scores the track model alone on the same episodes: Δ per sampler against two baselines (track_eval.hpp);
+// with --refine-endpoints or --refine-groups each sampler's tracks are scored again after that refinement.
 #include <t2a_sim/cli.hpp>
 #include <t2a_sim/episode.hpp>
 #include <t2a_sim/track_eval.hpp>
@@ -23,6 +24,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -34,17 +36,20 @@ const char* kUsage =
     "usage: t2a-eval [--tasks DIR] [--episodes K] [--track-weights M.safetensors | --oracle-tracks | --expert]\n"
     "                [--policy-weights R.safetensors] [--actions-weights A.safetensors] [--steps N] [--jitter M]\n"
     "                [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--track-samples K] [--queries grid|change]\n"
-    "                [--threads T] [--precision fp32|bf16|auto] [--planar-motion] [--refine-endpoints]\n"
+    "                [--threads T] [--precision fp32|bf16|auto] [--planar-motion] [--refine-endpoints | "
+    "--refine-groups]\n"
     "                [--skip-open-loop] [--json OUT.json]\n"
     "       t2a-eval --track-weights M.safetensors --delta SAMPLER:STEPS[,SAMPLER:STEPS...] [--track-samples K]\n"
     "                [--tasks DIR] [--episodes K] [--jitter M] [--threads T] [--precision P] [--json OUT.json]\n"
+    "                [--refine-endpoints | --refine-groups]  (each sampler's tracks scored refined too, \"+ref\")\n"
     "--track-samples K: tracks are the per-coordinate median of K samples (default 1)\n"
     "--precision: the networks' products in fp32 (default, the reference) or bf16 (AVX512_BF16; auto: where present)\n"
     "--planar-motion: plans keep the objects on the table (only the horizontal part of each motion, turns about\n"
     "                 the vertical)\n"
     "--refine-endpoints: where the track model moves a point, its track's end goes to the best match of its patch\n"
-    "                    in the goal image (predict/endpoint_refinement.hpp)\n";
-
+    "                    in the goal image (predict/endpoint_refinement.hpp)\n"
+    "--refine-groups: --refine-endpoints with patches turned by up to 45 degrees, and each object's matched points\n"
+    "                 lending their image motion (an affine map) to its other moving points\n";
 struct Cell {
   int episodes = 0, successes = 0;
   double error_sum = 0.0;  // object error: m for free objects and drawers, rad for doors
@@ -88,12 +93,18 @@ struct DeltaCell {
 // The track model alone: Δ of every sampler and of the two baselines on each task's K episodes, by level.
 int run_delta_eval(const std::vector<std::string>& files, int episodes, double jitter,
                    t2a::predict::TrackPredictor& predictor, const std::string& samplers, int track_samples,
-                   const std::string& json_path) {
+                   const std::optional<t2a::predict::EndpointRefinementOptions>& refine, const std::string& json_path) {
   namespace sim = t2a::sim;
   const auto options = parse_sampler_list(samplers);
   std::vector<std::string> methods = {"no motion", "linear to GT"};
+  std::vector<std::string> sampler_methods, refined_methods;  // with --refine-*: each sampler's tracks refined too
   for (const auto& o : options) {
-    methods.push_back(std::string(t2a::diffusion::sampler_name(o.kind)) + "-" + std::to_string(o.steps));
+    sampler_methods.push_back(std::string(t2a::diffusion::sampler_name(o.kind)) + "-" + std::to_string(o.steps));
+    methods.push_back(sampler_methods.back());
+    if (refine) {
+      refined_methods.push_back(sampler_methods.back() + "+ref");
+      methods.push_back(refined_methods.back());
+    }
   }
   std::map<std::string, std::map<std::string, DeltaCell>> table;  // method -> level -> cell
   std::map<std::string, double> seconds;
@@ -123,11 +134,18 @@ int run_delta_eval(const std::vector<std::string>& files, int episodes, double j
         po.samples = track_samples;
         const auto t0 = std::chrono::steady_clock::now();
         const auto tracks = predictor.predict(sample.start_rgb, sample.goal_rgb, sample.query, po);
-        seconds[methods[2 + i]] += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        const auto s = score(methods[2 + i], tracks);
+        seconds[sampler_methods[i]] += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        const auto s = score(sampler_methods[i], tracks);
         char buf[96];
-        std::snprintf(buf, sizeof buf, "  %s %.3f (moving %.3f)", methods[2 + i].c_str(), s.all, s.moving);
+        std::snprintf(buf, sizeof buf, "  %s %.3f (moving %.3f)", sampler_methods[i].c_str(), s.all, s.moving);
         line += buf;
+        if (refine) {
+          auto refined = tracks;
+          t2a::predict::refine_endpoints(sample.start_rgb, sample.goal_rgb, refined, *refine);
+          const auto r = score(refined_methods[i], refined);
+          std::snprintf(buf, sizeof buf, "  refined %.3f (moving %.3f)", r.all, r.moving);
+          line += buf;
+        }
       }
       std::fprintf(stderr, "%-18s %-4s #%-3d%s\n", task.name.c_str(), task.level.c_str(), k, line.c_str());
       records.push_back(rec);
@@ -171,7 +189,8 @@ int main(int argc, char** argv) {
       "--tasks",          "--episodes",        "--track-weights", "--oracle-tracks", "--expert",
       "--policy-weights", "--actions-weights", "--steps",         "--jitter",        "--sampler",
       "--sampling-steps", "--queries",         "--threads",       "--json",          "--delta",
-      "--skip-open-loop", "--track-samples",   "--precision",     "--planar-motion", "--refine-endpoints"};
+      "--skip-open-loop", "--track-samples",   "--precision",     "--planar-motion", "--refine-endpoints",
+      "--refine-groups"};
   for (int i = 1; i < argc; ++i) {
     const std::string k = argv[i];
     if (std::find(known.begin(), known.end(), k) == known.end()) {
@@ -179,7 +198,7 @@ int main(int argc, char** argv) {
       return 2;
     }
     if (k == "--oracle-tracks" || k == "--expert" || k == "--skip-open-loop" || k == "--planar-motion" ||
-        k == "--refine-endpoints") {
+        k == "--refine-endpoints" || k == "--refine-groups") {
       a[k] = "1";
     } else if (i + 1 < argc) {
       a[k] = argv[++i];
@@ -217,7 +236,7 @@ int main(int argc, char** argv) {
     if (a.count("--delta")) {
       if (!predictor) throw t2a::InvalidArgument("--delta scores a track model: it needs --track-weights");
       return run_delta_eval(files, episodes, base.position_jitter, *predictor, a["--delta"],
-                            base.predict_options.samples, a.count("--json") ? a["--json"] : "");
+                            base.predict_options.samples, base.refine_endpoints, a.count("--json") ? a["--json"] : "");
     }
     std::vector<std::pair<t2a::policy::ControlMode, std::unique_ptr<t2a::policy::ResidualPolicy>>> modes;
     if (!a.count("--skip-open-loop")) modes.emplace_back(t2a::policy::ControlMode::kOpenLoop, nullptr);

@@ -2,7 +2,7 @@
 //   t2a-run --task TASK.json [--track-weights M.safetensors | --oracle-tracks | --expert]
 //           [--policy-weights R.safetensors] [--mode open-loop|residual|actions] [--steps N] [--seed S]
 //           [--jitter M] [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--track-samples K]
-//           [--queries grid|change] [--threads T] [--planar-motion] [--refine-endpoints] [--out DIR]
+//           [--queries grid|change] [--threads T] [--planar-motion] [--refine-endpoints | --refine-groups] [--out DIR]
 //           [--frames]
 // Prints success, the final object error against the goal, and where the log and images are.
 #include <t2a_sim/cli.hpp>
@@ -22,14 +22,15 @@ const char* kUsage =
     "               [--policy-weights R.safetensors] [--mode open-loop|residual|actions] [--steps N] [--seed S]\n"
     "               [--jitter M] [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--track-samples K]\n"
     "               [--queries grid|change] [--threads T] [--precision fp32|bf16|auto] [--planar-motion]\n"
-    "               [--refine-endpoints] [--out DIR] [--frames]\n"
+    "               [--refine-endpoints | --refine-groups] [--out DIR] [--frames]\n"
     "--track-samples K: the plan's tracks are the per-coordinate median of K samples (default 1)\n"
     "--precision: the networks' products in fp32 (default, the reference) or bf16 (AVX512_BF16; auto: where present)\n"
     "--planar-motion: the plan keeps the object on the table (only the horizontal part of each motion, turns about\n"
     "                 the vertical)\n"
     "--refine-endpoints: where the track model moves a point, its track's end goes to the best match of its patch\n"
-    "                    in the goal image (predict/endpoint_refinement.hpp)\n";
-
+    "                    in the goal image (predict/endpoint_refinement.hpp)\n"
+    "--refine-groups: --refine-endpoints with patches turned by up to 45 degrees, and each object's matched points\n"
+    "                 lending their image motion (an affine map) to its other moving points\n";
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -37,7 +38,7 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string k = argv[i];
     if (k == "--oracle-tracks" || k == "--expert" || k == "--frames" || k == "--planar-motion" ||
-        k == "--refine-endpoints") {
+        k == "--refine-endpoints" || k == "--refine-groups") {
       a[k] = "1";
     } else if (k.rfind("--", 0) == 0 && i + 1 < argc) {
       a[k] = argv[++i];
@@ -46,10 +47,26 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  static const char* known[] = {
-      "--task",   "--track-weights", "--oracle-tracks", "--expert",         "--policy-weights",  "--mode",    "--steps",
-      "--seed",   "--jitter",        "--sampler",       "--sampling-steps", "--queries",         "--threads", "--out",
-      "--frames", "--track-samples", "--precision",     "--planar-motion",  "--refine-endpoints"};
+  static const char* known[] = {"--task",
+                                "--track-weights",
+                                "--oracle-tracks",
+                                "--expert",
+                                "--policy-weights",
+                                "--mode",
+                                "--steps",
+                                "--seed",
+                                "--jitter",
+                                "--sampler",
+                                "--sampling-steps",
+                                "--queries",
+                                "--threads",
+                                "--out",
+                                "--frames",
+                                "--track-samples",
+                                "--precision",
+                                "--planar-motion",
+                                "--refine-endpoints",
+                                "--refine-groups"};
   for (const auto& [k, v] : a) {
     bool ok = false;
     for (const char* n : known) ok = ok || k == n;

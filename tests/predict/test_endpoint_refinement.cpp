@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <random>
+#include <vector>
 
 namespace {
 
@@ -101,6 +102,153 @@ TEST(EndpointRefinement, RefusesImagesOfAnotherSize) {
   EXPECT_THROW(refine_endpoints(start, Image(kSize / 2, kSize, 3), t), t2a::InvalidArgument);
   Tracks other(2, 8, {kSize * 2, kSize * 2});
   EXPECT_THROW(refine_endpoints(start, start, other), t2a::InvalidArgument);
+}
+
+// ---- Turned templates and group propagation: a square of smooth random texture (value noise on a 4-px lattice,
+// bilinear) turns by 30 degrees about its centre and moves; its right third is flat, so no patch there matches.
+constexpr double kTurn = 30.0 * 3.14159265358979323846 / 180.0;
+constexpr double kHalf = 14.0, kCx = 40.0, kCy = 50.0, kMoveX = 18.0, kMoveY = -10.0;
+
+Image turned_scene(double cx, double cy, double angle) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(0.0, 255.0);
+  const int lattice = 9;  // 4-px cells over the 28-px square, plus one
+  std::vector<double> v(lattice * lattice * 3);
+  for (double& x : v) x = u(rng);
+  auto texture = [&](double lx, double ly, int c) {  // lx, ly in [0, 2 kHalf]
+    const double gx = lx / 4.0, gy = ly / 4.0;
+    const int ix = std::min(static_cast<int>(gx), lattice - 2), iy = std::min(static_cast<int>(gy), lattice - 2);
+    const double fx = gx - ix, fy = gy - iy;
+    auto at = [&](int x, int y) { return v[(static_cast<size_t>(y) * lattice + x) * 3 + c]; };
+    return (1 - fx) * (1 - fy) * at(ix, iy) + fx * (1 - fy) * at(ix + 1, iy) + (1 - fx) * fy * at(ix, iy + 1) +
+           fx * fy * at(ix + 1, iy + 1);
+  };
+  Image im(kSize, kSize, 3);
+  const double c = std::cos(angle), s = std::sin(angle);
+  for (int y = 0; y < kSize; ++y) {
+    for (int x = 0; x < kSize; ++x) {
+      const double lx = c * (x - cx) + s * (y - cy), ly = -s * (x - cx) + c * (y - cy);  // R(-angle)
+      for (int ch = 0; ch < 3; ++ch) {
+        double value = 60 + x / 2 + ch * 10;
+        if (std::abs(lx) <= kHalf && std::abs(ly) <= kHalf)
+          value = lx > 4.0 ? 120.0 : texture(lx + kHalf, ly + kHalf, ch);
+        im.at(x, y, ch) = static_cast<std::uint8_t>(std::lround(value));
+      }
+    }
+  }
+  return im;
+}
+
+// Points on the square (six textured, then two on the flat third), moved by the model 6 px right and 4 px down:
+// the wrong way, and not turned.
+constexpr int kTextured = 6, kOnSquare = 8;
+const double kLocal[kOnSquare][2] = {{-9, -9}, {-9, 0}, {-9, 9}, {-2, -9}, {-2, 0}, {-2, 9}, {9, -6}, {9, 6}};
+
+Tracks square_tracks() {
+  Tracks t(kOnSquare, 8, {kSize, kSize});
+  for (int p = 0; p < kOnSquare; ++p) {
+    for (int s = 0; s < 8; ++s) {
+      t.x(p, s) = static_cast<float>(kCx + kLocal[p][0] + 6.0 * s / 7.0);
+      t.y(p, s) = static_cast<float>(kCy + kLocal[p][1] + 4.0 * s / 7.0);
+    }
+  }
+  return t;
+}
+
+// Where point p of the square is in the goal.
+void true_end(int p, double& x, double& y) {
+  const double c = std::cos(kTurn), s = std::sin(kTurn);
+  x = kCx + kMoveX + c * kLocal[p][0] - s * kLocal[p][1];
+  y = kCy + kMoveY + s * kLocal[p][0] + c * kLocal[p][1];
+}
+
+TEST(EndpointRefinement, TurnedTemplatesFindPatchesOfAnObjectThatTurned) {
+  const Image start = turned_scene(kCx, kCy, 0.0), goal = turned_scene(kCx + kMoveX, kCy + kMoveY, kTurn);
+  EndpointRefinementOptions o;
+  o.search_radius_fraction = 0.5;
+  Tracks plain = square_tracks();
+  const auto upright = refine_endpoints(start, goal, plain, o);
+  o.turn_steps = 3;  // 0, +-15, +-30, +-45 degrees
+  Tracks turned = square_tracks();
+  const auto report = refine_endpoints(start, goal, turned, o);
+  EXPECT_EQ(report.considered, kOnSquare);
+  EXPECT_EQ(report.refined, kTextured) << "upright templates refined " << upright.refined;
+  EXPECT_LT(upright.refined, kTextured);
+  for (int p = 0; p < kTextured; ++p) {
+    double x, y;
+    true_end(p, x, y);
+    EXPECT_NEAR(turned.x(p, 7), x, 1.0) << "point " << p;
+    EXPECT_NEAR(turned.y(p, 7), y, 1.0) << "point " << p;
+  }
+  EXPECT_EQ(report.groups, 0);  // propagation is off
+}
+
+TEST(EndpointRefinement, GroupPropagationMovesPointsWhosePatchesCannotMatch) {
+  const Image start = turned_scene(kCx, kCy, 0.0), goal = turned_scene(kCx + kMoveX, kCy + kMoveY, kTurn);
+  EndpointRefinementOptions o;
+  o.search_radius_fraction = 0.5;
+  o.turn_steps = 3;
+  o.propagate_groups = true;
+  Tracks t = square_tracks();
+  // And a background point that the model keeps still, far from the square: untouched.
+  Tracks with_background(kOnSquare + 1, 8, {kSize, kSize});
+  for (int p = 0; p < kOnSquare; ++p)
+    for (int s = 0; s < 8; ++s) with_background.set_point(p, s, t.point(p, s));
+  for (int s = 0; s < 8; ++s) with_background.set_point(kOnSquare, s, {85.0f, 10.0f});
+  const auto report = refine_endpoints(start, goal, with_background, o);
+  EXPECT_EQ(report.refined, kTextured);
+  EXPECT_EQ(report.groups, 1);
+  EXPECT_EQ(report.propagated, kOnSquare - kTextured);  // the matched ends agree with the map and stay
+  for (int p = 0; p < kOnSquare; ++p) {                 // the flat third too: the square's map
+    double x, y;
+    true_end(p, x, y);
+    EXPECT_NEAR(with_background.x(p, 7), x, 1.5) << "point " << p;
+    EXPECT_NEAR(with_background.y(p, 7), y, 1.5) << "point " << p;
+  }
+  EXPECT_EQ(with_background.x(kOnSquare, 7), 85.0f);
+  EXPECT_EQ(with_background.y(kOnSquare, 7), 10.0f);
+  // Fewer matches than a group needs: nothing is propagated.
+  o.min_group_matches = kTextured + 1;
+  Tracks few = square_tracks();
+  const auto none = refine_endpoints(start, goal, few, o);
+  EXPECT_EQ(none.groups, 0);
+  EXPECT_EQ(none.propagated, 0);
+}
+
+// A square that does not move, which the model moves: every textured point matches where it started, and such
+// matches lend no motion to the flat third (which keeps the model's move).
+TEST(EndpointRefinement, MatchesThatStayPutFormNoGroup) {
+  const Image still = turned_scene(kCx, kCy, 0.0);
+  EndpointRefinementOptions o;
+  o.search_radius_fraction = 0.5;
+  o.turn_steps = 3;
+  o.propagate_groups = true;
+  Tracks t = square_tracks();
+  const Tracks before = t;
+  const auto report = refine_endpoints(still, still, t, o);
+  EXPECT_EQ(report.refined, kTextured);
+  EXPECT_EQ(report.groups, 0);
+  for (int p = 0; p < kTextured; ++p) {
+    EXPECT_NEAR(t.x(p, 7), t.x(p, 0), 0.5) << "point " << p;
+    EXPECT_NEAR(t.y(p, 7), t.y(p, 0), 0.5) << "point " << p;
+  }
+  for (int p = kTextured; p < kOnSquare; ++p) EXPECT_EQ(t.x(p, 7), before.x(p, 7)) << "point " << p;
+}
+
+TEST(EndpointRefinement, RefusesBadTurnAndGroupSettingsByName) {
+  const Image start = scene(kX0, kY0);
+  Tracks t = tracks(8.0, 6.0);
+  EndpointRefinementOptions o;
+  o.turn_steps = -1;
+  EXPECT_THROW(refine_endpoints(start, start, t, o), t2a::InvalidArgument);
+  o = EndpointRefinementOptions{};
+  o.min_group_matches = 2;
+  try {
+    refine_endpoints(start, start, t, o);
+    ADD_FAILURE() << "min_group_matches 2 was accepted";
+  } catch (const t2a::InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("min_group_matches"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

@@ -8,7 +8,6 @@
 #include <track2act/diffusion/samplers.hpp>
 
 #include <cstdio>
-#include <cstdlib>
 #include <map>
 #include <memory>
 #include <string>
@@ -39,7 +38,7 @@ inline nn::Precision precision_flag(std::map<std::string, std::string>& a) {
 // Sets config.plan_source (and the predictor and its sampler for --track-weights) from the flags; the returned
 // predictor, if any, must outlive the episodes. Oracle tracks and untrained weights are announced on stderr.
 // --queries grid|change: where tracks are asked for (EpisodeConfig::change_queries); --planar-motion,
-// --refine-endpoints.
+// --refine-endpoints, --refine-groups.
 inline std::unique_ptr<predict::TrackPredictor> choose_plan_source(std::map<std::string, std::string>& a,
                                                                    EpisodeConfig& config, int threads,
                                                                    const char* program) {
@@ -74,6 +73,15 @@ inline std::unique_ptr<predict::TrackPredictor> choose_plan_source(std::map<std:
   config.planner.planar_motion = a.count("--planar-motion") > 0;
   // --refine-endpoints: the tracks' ends are refined against the goal image (EpisodeConfig::refine_endpoints).
   if (a.count("--refine-endpoints")) config.refine_endpoints = predict::EndpointRefinementOptions{};
+  // --refine-groups: that, with the patches also turned by up to 45 degrees, a search radius of 0.4 of the image, and
+  // each object's matched points lending their image motion to its other moving points (propagate_groups).
+  if (a.count("--refine-groups")) {
+    predict::EndpointRefinementOptions r;
+    r.turn_steps = 3;
+    r.propagate_groups = true;
+    r.search_radius_fraction = 0.4;  // the held-out box moves 80 px and more in a 256-px image
+    config.refine_endpoints = r;
+  }
   if (a.count("--queries")) {
     if (a["--queries"] == "change") {
       config.change_queries = predict::ChangeQueryOptions{};

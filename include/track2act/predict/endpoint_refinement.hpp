@@ -3,6 +3,13 @@
 // steps in proportion). The model decides which points move and roughly how; the start and goal images say
 // precisely where to, as a point tracker's correlation does. A small object covers a handful of grid points whose
 // predicted endpoints can be tens of pixels off, which no rigid fit of them can repair.
+//
+// Two opt-in extensions for objects that turn and for textures that match only in places:
+// - turned templates (turn_steps): where the patch as it is finds no match, it is also tried turned by
+//   +-k * turn_step_deg, so that a box that turns by 30 degrees still matches; a window scores its best turn;
+// - group propagation (propagate_groups): the matched points' moves are explained by image affine maps (RANSAC over
+//   triples, one map per object, largest group first); every point the model moves within a group's extent then
+//   gets its end from the group's map, including those whose own patch is flat, ambiguous or matched elsewhere.
 #pragma once
 
 #include <track2act/core/error.hpp>
@@ -23,24 +30,51 @@ struct EndpointRefinementOptions {
   double min_ncc = 0.9;                 // zero-mean normalised cross-correlation of the best match
   double min_margin = 0.02;             // the best match must beat the best one farther than 2r away by this
   double min_patch_std = 4.0;           // grey levels: flat patches (no texture) are left alone
+  // Turned templates: 0 tries the patch as it is; k also tries it turned by +-1..k steps of turn_step_deg.
+  int turn_steps = 0;
+  double turn_step_deg = 15.0;
+  // Group propagation: affine maps fitted to at least min_group_matches matched points within group_inlier_px;
+  // a group reaches the moving points within group_margin_px of one of its matched points (the default grid's
+  // spacing is 13 px in a 256-px image). Matches that did not move lend no motion.
+  bool propagate_groups = false;
+  int min_group_matches = 4;
+  double group_inlier_px = 3.0;
+  double group_margin_px = 16.0;
+  double group_outlier_px = 6.0;  // a point's end takes its group's map only when farther from it than this
+  int max_groups = 3;
 };
 
 struct EndpointRefinementReport {
   int considered = 0;  // points the model moves
   int refined = 0;     // of those, moved to their match
+  int groups = 0;      // propagate_groups: affine groups found
+  int propagated = 0;  // points whose end was farther than group_outlier_px from its group's map and went there
 };
 
 namespace detail {
 
-// Zero-mean patch of `image` around (x, y) (every channel) and its norm; false when it does not fit.
-inline bool zero_mean_patch(const io::Image& image, int x, int y, int r, std::vector<float>& out, float& norm) {
-  if (x - r < 0 || y - r < 0 || x + r >= image.width || y + r >= image.height) return false;
+// The patch of `image` around (x, y), turned by `angle` (radians; bilinear where it is not 0), every channel, made
+// zero-mean, and its norm: window offset d of the goal is compared with the start at (x, y) + R(-angle) d, which
+// is where that goal pixel was if the object turned by `angle` in the image. False when it does not fit.
+inline bool zero_mean_patch(const io::Image& image, int x, int y, int r, double angle, std::vector<float>& out,
+                            float& norm) {
+  const double c = std::cos(angle), s = std::sin(angle);
+  const double reach = angle == 0.0 ? r : r * (std::abs(c) + std::abs(s)) + 1.0;
+  if (x - reach < 0 || y - reach < 0 || x + reach >= image.width || y + reach >= image.height) return false;
   out.clear();
   double sum = 0.0;
   for (int dy = -r; dy <= r; ++dy) {
     for (int dx = -r; dx <= r; ++dx) {
-      for (int c = 0; c < image.channels; ++c) {
-        out.push_back(static_cast<float>(image.at(x + dx, y + dy, c)));
+      const double sx = x + c * dx + s * dy, sy = y - s * dx + c * dy;  // (x, y) + R(-angle) (dx, dy)
+      const int ix = angle == 0.0 ? x + dx : static_cast<int>(std::floor(sx));
+      const int iy = angle == 0.0 ? y + dy : static_cast<int>(std::floor(sy));
+      const double fx = angle == 0.0 ? 0.0 : sx - ix, fy = angle == 0.0 ? 0.0 : sy - iy;
+      for (int ch = 0; ch < image.channels; ++ch) {
+        const double v = fx == 0.0 && fy == 0.0
+                             ? image.at(ix, iy, ch)
+                             : (1 - fx) * (1 - fy) * image.at(ix, iy, ch) + fx * (1 - fy) * image.at(ix + 1, iy, ch) +
+                                   (1 - fx) * fy * image.at(ix, iy + 1, ch) + fx * fy * image.at(ix + 1, iy + 1, ch);
+        out.push_back(static_cast<float>(v));
         sum += out.back();
       }
     }
@@ -53,6 +87,155 @@ inline bool zero_mean_patch(const io::Image& image, int x, int y, int r, std::ve
   }
   norm = static_cast<float>(std::sqrt(sq));
   return true;
+}
+
+// An image affine map x -> A x + b (row-major A), fitted exactly to three correspondences or in least squares.
+struct Affine2 {
+  double a[4] = {1, 0, 0, 1}, b[2] = {0, 0};
+  void apply(double x, double y, double& u, double& v) const {
+    u = a[0] * x + a[1] * y + b[0];
+    v = a[2] * x + a[3] * y + b[1];
+  }
+  // Objects neither flip nor change their image size more than twice between the two views.
+  bool plausible() const {
+    const double det = a[0] * a[3] - a[1] * a[2];
+    return det > 0.25 && det < 4.0 && std::abs(a[0]) + std::abs(a[1]) < 3.0 && std::abs(a[2]) + std::abs(a[3]) < 3.0;
+  }
+};
+
+struct Match {
+  int point;
+  double sx, sy, ex, ey;  // start, matched end (pixels)
+};
+
+// Least squares over `ids` (>= 3, not collinear); false when degenerate. Solves the 3x3 normal equations for
+// each output coordinate.
+inline bool fit_affine(const std::vector<Match>& m, const std::vector<int>& ids, Affine2& out) {
+  double S[3][3] = {}, U[3] = {}, V[3] = {};
+  for (int i : ids) {
+    const double row[3] = {m[i].sx, m[i].sy, 1.0};
+    for (int j = 0; j < 3; ++j) {
+      for (int k = 0; k < 3; ++k) S[j][k] += row[j] * row[k];
+      U[j] += row[j] * m[i].ex;
+      V[j] += row[j] * m[i].ey;
+    }
+  }
+  const double det = S[0][0] * (S[1][1] * S[2][2] - S[1][2] * S[2][1]) -
+                     S[0][1] * (S[1][0] * S[2][2] - S[1][2] * S[2][0]) +
+                     S[0][2] * (S[1][0] * S[2][1] - S[1][1] * S[2][0]);
+  if (!(std::abs(det) > 1e-9)) return false;
+  auto solve = [&](const double* rhs, double* x) {  // Cramer's rule
+    for (int col = 0; col < 3; ++col) {
+      double M[3][3];
+      for (int j = 0; j < 3; ++j)
+        for (int k = 0; k < 3; ++k) M[j][k] = k == col ? rhs[j] : S[j][k];
+      x[col] = (M[0][0] * (M[1][1] * M[2][2] - M[1][2] * M[2][1]) - M[0][1] * (M[1][0] * M[2][2] - M[1][2] * M[2][0]) +
+                M[0][2] * (M[1][0] * M[2][1] - M[1][1] * M[2][0])) /
+               det;
+    }
+  };
+  double u[3], v[3];
+  solve(U, u);
+  solve(V, v);
+  out.a[0] = u[0], out.a[1] = u[1], out.b[0] = u[2];
+  out.a[2] = v[0], out.a[3] = v[1], out.b[1] = v[2];
+  return true;
+}
+
+inline std::vector<int> affine_inliers(const std::vector<Match>& m, const std::vector<int>& pool, const Affine2& f,
+                                       double tolerance) {
+  std::vector<int> in;
+  for (int i : pool) {
+    double u, v;
+    f.apply(m[i].sx, m[i].sy, u, v);
+    if (std::hypot(u - m[i].ex, v - m[i].ey) <= tolerance) in.push_back(i);
+  }
+  return in;
+}
+
+// The largest set of matches in `pool` that one plausible affine map explains: every triple whose starts span a
+// triangle (up to 3000 of them, in a fixed order, so that the result is deterministic), refitted on its inliers.
+inline std::vector<int> largest_affine_group(const std::vector<Match>& m, const std::vector<int>& pool,
+                                             double tolerance, Affine2& best_map) {
+  std::vector<int> best;
+  const int n = static_cast<int>(pool.size());
+  int tried = 0;
+  for (int i = 0; i < n && tried < 3000; ++i) {
+    for (int j = i + 1; j < n && tried < 3000; ++j) {
+      for (int k = j + 1; k < n && tried < 3000; ++k) {
+        const Match &p = m[pool[i]], &q = m[pool[j]], &o = m[pool[k]];
+        const double area2 = (q.sx - p.sx) * (o.sy - p.sy) - (q.sy - p.sy) * (o.sx - p.sx);
+        if (std::abs(area2) < 20.0) continue;  // nearly collinear starts pin no affine map
+        ++tried;
+        Affine2 f;
+        if (!fit_affine(m, {pool[i], pool[j], pool[k]}, f) || !f.plausible()) continue;
+        auto in = affine_inliers(m, pool, f, tolerance);
+        if (in.size() <= best.size()) continue;
+        Affine2 refit;
+        if (!fit_affine(m, in, refit) || !refit.plausible()) continue;
+        auto again = affine_inliers(m, pool, refit, tolerance);
+        if (again.size() < in.size()) again = in, refit = f;
+        best = again, best_map = refit;
+      }
+    }
+  }
+  return best;
+}
+
+// Moves track p's end to (ux, uy) and its earlier steps in proportion.
+inline void move_end(Tracks& tracks, int p, double ux, double uy) {
+  const int last = tracks.horizon() - 1;
+  const double dx = ux - tracks.x(p, last), dy = uy - tracks.y(p, last);
+  for (int t = 1; t <= last; ++t) {
+    const double s = static_cast<double>(t) / last;
+    tracks.x(p, t) = static_cast<float>(tracks.x(p, t) + s * dx);
+    tracks.y(p, t) = static_cast<float>(tracks.y(p, t) + s * dy);
+  }
+}
+
+// Group propagation (EndpointRefinementOptions::propagate_groups): the largest affine group of the matches, then
+// the next among the rest, up to max_groups; every moving point within a group's extent takes the group's map.
+inline void propagate_groups(Tracks& tracks, const std::vector<Match>& matches, const std::vector<int>& moving,
+                             const EndpointRefinementOptions& options, EndpointRefinementReport& report) {
+  // Matches that stay where they started are points the model moved by mistake: they confirm that nothing moves
+  // there and lend no motion.
+  std::vector<int> pool;
+  for (size_t i = 0; i < matches.size(); ++i) {
+    const Match& m = matches[i];
+    if (std::hypot(m.ex - m.sx, m.ey - m.sy) >= options.min_motion) pool.push_back(static_cast<int>(i));
+  }
+  std::vector<bool> done(static_cast<size_t>(tracks.num_points()), false);
+  for (int group = 0; group < options.max_groups; ++group) {
+    if (static_cast<int>(pool.size()) < options.min_group_matches) break;
+    Affine2 map;
+    const std::vector<int> in = largest_affine_group(matches, pool, options.group_inlier_px, map);
+    if (static_cast<int>(in.size()) < options.min_group_matches) break;
+    ++report.groups;
+    for (int p : moving) {  // the group's extent: within group_margin_px of one of its matched points
+      if (done[p]) continue;
+      bool near = false;
+      for (int i : in)
+        near = near ||
+               std::hypot(tracks.x(p, 0) - matches[i].sx, tracks.y(p, 0) - matches[i].sy) <= options.group_margin_px;
+      if (!near) continue;
+      double u, v;
+      map.apply(tracks.x(p, 0), tracks.y(p, 0), u, v);
+      done[p] = true;
+      // Ends that already agree with the map keep their own (exact tracks stay exact; the map is an affine
+      // approximation of a rigid motion seen in perspective).
+      if (std::hypot(u - tracks.x(p, tracks.horizon() - 1), v - tracks.y(p, tracks.horizon() - 1)) <=
+          options.group_outlier_px) {
+        continue;
+      }
+      move_end(tracks, p, u, v);
+      ++report.propagated;
+    }
+    std::vector<int> rest;
+    for (int i : pool) {
+      if (!done[matches[i].point]) rest.push_back(i);
+    }
+    pool.swap(rest);
+  }
 }
 
 }  // namespace detail
@@ -71,12 +254,20 @@ inline EndpointRefinementReport refine_endpoints(const io::Image& start, const i
   if (options.patch_radius < 1 || !(options.search_radius_fraction > 0.0)) {
     throw InvalidArgument("refine_endpoints: patch_radius must be >= 1 and search_radius_fraction positive");
   }
+  if (options.turn_steps < 0 || options.turn_steps > 12 || !(options.turn_step_deg > 0.0) ||
+      options.min_group_matches < 3 || !(options.group_inlier_px > 0.0) || !(options.group_margin_px >= 0.0) ||
+      !(options.group_outlier_px >= 0.0) || options.max_groups < 1) {
+    throw InvalidArgument(
+        "refine_endpoints: need 0 <= turn_steps <= 12, turn_step_deg > 0, min_group_matches >= 3, "
+        "group_inlier_px > 0, group_margin_px >= 0, group_outlier_px >= 0 and max_groups >= 1");
+  }
   const int r = options.patch_radius, H = tracks.horizon(), last = H - 1;
   const int search =
       static_cast<int>(std::lround(options.search_radius_fraction * std::max(start.width, start.height)));
   const int side = 2 * r + 1;
   const int C = goal.channels, W = goal.width, row = side * C;
   const size_t n = static_cast<size_t>(side) * static_cast<size_t>(row);
+  const double kPi = 3.14159265358979323846;
   // The goal as floats and the integral images of its channel sums and squares: every window's mean and norm in
   // O(1), so that a window costs one dot product with the start patch.
   std::vector<float> g(goal.pixels.begin(), goal.pixels.end());
@@ -100,50 +291,69 @@ inline EndpointRefinementReport refine_endpoints(const io::Image& start, const i
   };
   EndpointRefinementReport report;
   std::vector<float> a, scores;  // buffers reused by every point
+  std::vector<detail::Match> matches;
+  std::vector<int> moving;  // points the model moves
   a.reserve(n);
   for (int p = 0; p < tracks.num_points() && last > 0; ++p) {
     const double x0 = tracks.x(p, 0), y0 = tracks.y(p, 0);
     const double ex = tracks.x(p, last), ey = tracks.y(p, last);
     if (!(std::hypot(ex - x0, ey - y0) >= options.min_motion)) continue;
     ++report.considered;
+    moving.push_back(p);
     const int qx = static_cast<int>(std::lround(x0)), qy = static_cast<int>(std::lround(y0));
     float an = 0.0f;
-    if (!detail::zero_mean_patch(start, qx, qy, r, a, an)) continue;
+    if (!detail::zero_mean_patch(start, qx, qy, r, 0.0, a, an)) continue;
     if (an / std::sqrt(static_cast<float>(n)) < options.min_patch_std) continue;
-    // Every window's score, then the best and the best farther than 2r from it (a repeated texture: ambiguous).
     const int x_lo = std::max(r, qx - search), x_hi = std::min(W - 1 - r, qx + search);
     const int y_lo = std::max(r, qy - search), y_hi = std::min(goal.height - 1 - r, qy + search);
     if (x_lo > x_hi || y_lo > y_hi) continue;
     const int w = x_hi - x_lo + 1;
     scores.assign(static_cast<size_t>(w) * static_cast<size_t>(y_hi - y_lo + 1), -2.0f);
+    // Every window's score (its best over the turns tried), then the best and the best farther than 2r from it (a
+    // repeated texture: ambiguous). The patch as it is first; the turned ones only where it finds no match, since
+    // more templates also match more of the surroundings and so narrow the margin.
     double best = -2.0;
     int bx = 0, by = 0;
-    for (int y = y_lo; y <= y_hi; ++y) {
-      for (int x = x_lo; x <= x_hi; ++x) {
-        const double s1 = box(sum, x, y), var = box(sq, x, y) - s1 * s1 / static_cast<double>(n);
-        if (!(var > 1e-6)) continue;
-        // a is zero-mean, so a . (g - mean) = a . g.
-        double dot = 0.0;
-        const float* ap = a.data();
-        for (int dy = -r; dy <= r; ++dy, ap += row) {
-          const float* gp = g.data() + (static_cast<size_t>(y + dy) * W + static_cast<size_t>(x - r)) * C;
-          float acc = 0.0f;
-          for (int i = 0; i < row; ++i) acc += ap[i] * gp[i];
-          dot += acc;
+    auto scan = [&](double angle) {
+      if (!detail::zero_mean_patch(start, qx, qy, r, angle, a, an) || !(an > 0.0f)) return;
+      for (int y = y_lo; y <= y_hi; ++y) {
+        for (int x = x_lo; x <= x_hi; ++x) {
+          const double s1 = box(sum, x, y), var = box(sq, x, y) - s1 * s1 / static_cast<double>(n);
+          if (!(var > 1e-6)) continue;
+          // a is zero-mean, so a . (g - mean) = a . g.
+          double dot = 0.0;
+          const float* ap = a.data();
+          for (int dy = -r; dy <= r; ++dy, ap += row) {
+            const float* gp = g.data() + (static_cast<size_t>(y + dy) * W + static_cast<size_t>(x - r)) * C;
+            float acc = 0.0f;
+            for (int i = 0; i < row; ++i) acc += ap[i] * gp[i];
+            dot += acc;
+          }
+          const double ncc = dot / (static_cast<double>(an) * std::sqrt(var));
+          float& cell = scores[static_cast<size_t>(y - y_lo) * w + (x - x_lo)];
+          cell = std::max(cell, static_cast<float>(ncc));
+          if (ncc > best) best = ncc, bx = x, by = y;
         }
-        const double ncc = dot / (static_cast<double>(an) * std::sqrt(var));
-        scores[static_cast<size_t>(y - y_lo) * w + (x - x_lo)] = static_cast<float>(ncc);
-        if (ncc > best) best = ncc, bx = x, by = y;
       }
-    }
-    double second = -2.0;
-    for (int y = y_lo; y <= y_hi; ++y) {
-      for (int x = x_lo; x <= x_hi; ++x) {
-        if (std::abs(x - bx) <= 2 * r && std::abs(y - by) <= 2 * r) continue;
-        second = std::max(second, static_cast<double>(scores[static_cast<size_t>(y - y_lo) * w + (x - x_lo)]));
+    };
+    auto unambiguous = [&] {
+      double second = -2.0;
+      for (int y = y_lo; y <= y_hi; ++y) {
+        for (int x = x_lo; x <= x_hi; ++x) {
+          if (std::abs(x - bx) <= 2 * r && std::abs(y - by) <= 2 * r) continue;
+          second = std::max(second, static_cast<double>(scores[static_cast<size_t>(y - y_lo) * w + (x - x_lo)]));
+        }
       }
+      return best >= options.min_ncc && best - second >= options.min_margin;
+    };
+    scan(0.0);
+    bool found = unambiguous();
+    for (int k = 1; !found && k <= options.turn_steps; ++k) {
+      scan(k * options.turn_step_deg * kPi / 180.0);
+      scan(-k * options.turn_step_deg * kPi / 180.0);
+      if (k == options.turn_steps) found = unambiguous();
     }
-    if (best < options.min_ncc || best - second < options.min_margin) continue;
+    if (!found) continue;
     // Sub-pixel: a parabola through the best score and its neighbours, along x and along y.
     auto at = [&](int x, int y) { return static_cast<double>(scores[static_cast<size_t>(y - y_lo) * w + (x - x_lo)]); };
     auto vertex = [](double m, double c, double p) {
@@ -152,14 +362,11 @@ inline EndpointRefinementReport refine_endpoints(const io::Image& start, const i
     };
     const double sx = bx > x_lo && bx < x_hi ? vertex(at(bx - 1, by), best, at(bx + 1, by)) : 0.0;
     const double sy = by > y_lo && by < y_hi ? vertex(at(bx, by - 1), best, at(bx, by + 1)) : 0.0;
-    const double dx = bx + sx - ex, dy = by + sy - ey;
-    for (int t = 1; t <= last; ++t) {
-      const double s = static_cast<double>(t) / last;
-      tracks.x(p, t) = static_cast<float>(tracks.x(p, t) + s * dx);
-      tracks.y(p, t) = static_cast<float>(tracks.y(p, t) + s * dy);
-    }
+    detail::move_end(tracks, p, bx + sx, by + sy);
+    matches.push_back({p, x0, y0, bx + sx, by + sy});
     ++report.refined;
   }
+  if (options.propagate_groups) detail::propagate_groups(tracks, matches, moving, options, report);
   return report;
 }
 
