@@ -14,21 +14,23 @@ cat <<'BANNER'
 ==========================================================================================
  track2act main job: the full pipeline with the small demo models trained on CPU
  (models/README.md). The track model predicts tracks from the first image and the goal;
- their ends are refined against the goal image where the model moves a point; Algorithm 1
- (robust PnP), SE(3) smoothing (Ceres), a planar refit (the objects stay on the table),
- the grasp heuristic and the open-loop plan follow; the residual policy corrects the plan
- in closed loop, through the safety layer, on the MuJoCo-simulated robot. Measured (10
- episodes per task, docs/results.md): 49 of 90 episodes solved open loop -- all 30
- drawer episodes, 7 of the 10 door episodes, 6 box_push, 4 box_beside_door, 2 jug_slide --
- and 48 of 90 with the residual policy (the doors 9 of 10); box_move_turn (a held-out box
- instance that turns) and the cylinder (an unseen kind) NOT YET. The last table plans from
- the simulator's exact tracks (ORACLE) instead, open loop and with the residual policy,
- to show the rest of the pipeline with perfect tracks.
+ their ends are refined against the goal image where the model moves a point (patches
+ turned where needed, and each object's matched points lending their motion to its other
+ points); Algorithm 1 (robust PnP), SE(3) smoothing (Ceres), a planar refit (the objects
+ stay on the table), the grasp heuristic and the open-loop plan follow; the residual
+ policy corrects the plan in closed loop, through the safety layer, on the
+ MuJoCo-simulated robot. Measured (10 episodes per task, docs/results.md): 67 of 90
+ episodes solved open loop and 63 of 90 with the residual policy -- all 30 drawer
+ episodes, box_push 10/10 open loop, box_move_turn 6, cylinder_forward 7 (an unseen
+ kind), box_beside_door 5, door 7 (9 with the policy); jug_slide only 2 of 10 (NOT YET).
+ The last table plans from the simulator's exact tracks (ORACLE) instead, open loop and
+ with the residual policy, to show the rest of the pipeline with perfect tracks.
 ==========================================================================================
-BANNER
 # One thread: the README's tables were measured so, and the sampler's sums then come out bit for bit the same.
 track=(--track-weights "$model" --sampler ddpm --sampling-steps 250 --threads 1)
-planner=(--planar-motion --refine-endpoints)
+planner=(--planar-motion --refine-groups)
+# Exact tracks need no refinement: the oracle rows use the same planner without it.
+oracle_planner=(--planar-motion)
 echo "--- every task's start, goal and ground-truth tracks (t2a-demo-out/sim/contact_sheet.png)"
 "$build/examples/t2a-sim" --out t2a-demo-out/sim
 echo "--- one episode from predicted tracks with the residual policy, every frame saved (t2a-demo-out/run/):"
@@ -40,5 +42,5 @@ echo "    residual policy 0.7 cm)"
 echo "--- every task, 3 episodes each (start positions jittered by 2 cm), open loop and residual, from predicted tracks"
 "$build/examples/t2a-eval" "${track[@]}" "${planner[@]}" --policy-weights "$policy" --episodes 3 --json t2a-demo-out/eval.json
 echo "--- the same episodes from ORACLE tracks (the simulator's exact tracks at the same grid points), open loop and residual"
-"$build/examples/t2a-eval" --oracle-tracks "${planner[@]}" --policy-weights "$policy" --episodes 3 \
+"$build/examples/t2a-eval" --oracle-tracks "${oracle_planner[@]}" --policy-weights "$policy" --episodes 3 \
   --json t2a-demo-out/eval_oracle.json
