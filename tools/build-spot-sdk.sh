@@ -3,12 +3,17 @@
 # their headers, protos and a CMake package `bosdyn`, into a prefix. Debian 12 packages only (gRPC 1.51.1, Protobuf
 # 3.21.12: the versions the SDK's quickstart names); installs them with apt-get when run as root.
 #
-#   bash tools/build-spot-sdk.sh SDK_CHECKOUT PREFIX [--build-dir DIR] [--jobs N]
+#   bash tools/build-spot-sdk.sh SDK_CHECKOUT PREFIX [--build-dir DIR] [--jobs N] [--all]
 #
 # then configure track2act with -DTRACK2ACT_BUILD_SPOT=ON -DCMAKE_PREFIX_PATH=PREFIX. The checkout is read, never
 # written (tools/spot-sdk/CMakeLists.txt says why the SDK's own CMakeLists is not used).
+#
+# By default only what t2a-spot and the Spot emulator link is compiled: 43 of the SDK's 152 protos (the import closure
+# of the services they use) and 57 of its 136 client sources, about a fifth of the full build's compile time (the
+# lists and why are in tools/spot-sdk/CMakeLists.txt). --all compiles every proto and client source
+# (-DBOSDYN_BUILD_ALL=ON), for other programs that use the SDK. All headers and protos are installed either way.
 set -euo pipefail
-usage() { echo "usage: $0 SDK_CHECKOUT PREFIX [--build-dir DIR] [--jobs N]" >&2; exit 2; }
+usage() { echo "usage: $0 SDK_CHECKOUT PREFIX [--build-dir DIR] [--jobs N] [--all]" >&2; exit 2; }
 [ $# -ge 2 ] || usage
 sdk=$(cd "$1" && pwd) || { echo "$0: no such folder: $1" >&2; exit 2; }
 prefix=$2
@@ -16,10 +21,12 @@ shift 2
 here=$(cd "$(dirname "$0")" && pwd)
 build_dir=build-spot-sdk
 jobs=$(nproc)
+build_all=OFF
 while [ $# -gt 0 ]; do
   case $1 in
     --build-dir) build_dir=${2:?--build-dir needs a folder}; shift 2 ;;
     --jobs) jobs=${2:?--jobs needs a number}; shift 2 ;;
+    --all) build_all=ON; shift ;;
     *) usage ;;
   esac
 done
@@ -43,7 +50,9 @@ if [ -n "$missing" ]; then
 fi
 
 cmake -S "$here/spot-sdk" -B "$build_dir" -DSPOT_SDK_DIR="$sdk" -DCMAKE_BUILD_TYPE=Release \
-  -DCMAKE_INSTALL_PREFIX="$prefix" >/dev/null
+  -DCMAKE_INSTALL_PREFIX="$prefix" -DBOSDYN_BUILD_ALL="$build_all" >/dev/null
 cmake --build "$build_dir" -j"$jobs"
 cmake --install "$build_dir" >/dev/null
-echo "installed the Spot C++ SDK $(sed -n 's/^project *(bosdyn VERSION \([0-9.]*\)).*/\1/p' "$sdk/cpp/CMakeLists.txt") into $prefix"
+version=$(sed -n 's/^project *(bosdyn VERSION \([0-9.]*\)).*/\1/p' "$sdk/cpp/CMakeLists.txt")
+[ "$build_all" = ON ] && what="all of it" || what="what track2act uses"
+echo "installed the Spot C++ SDK $version ($what) into $prefix"

@@ -212,6 +212,14 @@ void print_episode(const char* what, const t2a::pipeline::PipelineResult& r) {
               r.plan_seconds, r.policy_seconds);
 }
 
+// --policy-weights R: the residual (or actions) policy; null without the flag.
+std::unique_ptr<t2a::policy::ResidualPolicy> load_policy(const Args& a, int threads) {
+  if (!a.count("--policy-weights")) return nullptr;
+  t2a::policy::ResidualPolicyOptions po;
+  po.num_threads = threads;
+  return std::make_unique<t2a::policy::ResidualPolicy>(t2a::policy::ResidualPolicy::load(a.at("--policy-weights"), po));
+}
+
 // One pipeline episode on a real robot towards the goal image.
 int pipeline_on_robot(const std::string& address, const Args& a) {
   if (!a.count("--track-weights") || !a.count("--grasp-backoff")) {
@@ -224,13 +232,7 @@ int pipeline_on_robot(const std::string& address, const Args& a) {
   t2a::nn::DiTOptions dit;
   dit.num_threads = threads;
   t2a::predict::TrackPredictor predictor = t2a::predict::TrackPredictor::load(a.at("--track-weights"), dit);
-  std::unique_ptr<t2a::policy::ResidualPolicy> policy;
-  if (a.count("--policy-weights")) {
-    t2a::policy::ResidualPolicyOptions po;
-    po.num_threads = threads;
-    policy =
-        std::make_unique<t2a::policy::ResidualPolicy>(t2a::policy::ResidualPolicy::load(a.at("--policy-weights"), po));
-  }
+  const auto policy = load_policy(a, threads);
   t2a::spot::SpotRobot spot(connection(address, a));
   spot.activate();
   const t2a::robot::Observation first = spot.capture();
@@ -288,14 +290,8 @@ int emulated(const Args& a) {
   const int threads = static_cast<int>(int_flag(a, "--threads", 0, 0, 256));
   if (!flags.count("--sampler")) flags["--sampler"] = "dpmpp";
   const auto predictor = t2a::sim::choose_plan_source(flags, direct, threads, "t2a-spot");
-  std::unique_ptr<t2a::policy::ResidualPolicy> policy;
-  if (a.count("--policy-weights")) {
-    t2a::policy::ResidualPolicyOptions po;
-    po.num_threads = threads;
-    policy =
-        std::make_unique<t2a::policy::ResidualPolicy>(t2a::policy::ResidualPolicy::load(a.at("--policy-weights"), po));
-    direct.policy = policy.get();
-  }
+  const auto policy = load_policy(a, threads);
+  direct.policy = policy.get();
   direct.mode = policy ? policy->mode() : t2a::policy::ControlMode::kOpenLoop;
   direct.max_steps = static_cast<int>(int_flag(a, "--steps", 50, 1, 10000));
   direct.seed = static_cast<unsigned>(int_flag(a, "--seed", 0, 0, 1L << 31));
