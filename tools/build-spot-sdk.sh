@@ -9,8 +9,8 @@
 # written (tools/spot-sdk/CMakeLists.txt says why the SDK's own CMakeLists is not used).
 #
 # By default only what t2a-spot and the Spot emulator link is compiled: 43 of the SDK's 152 protos (the import closure
-# of the services they use) and 57 of its 136 client sources, about a fifth of the full build's compile time (the
-# lists and why are in tools/spot-sdk/CMakeLists.txt). --all compiles every proto and client source
+# of the services they use) and 57 of its 136 client sources: 195 s on 2 quiet cores (the lists and why are in
+# tools/spot-sdk/CMakeLists.txt). --all compiles every proto and client source
 # (-DBOSDYN_BUILD_ALL=ON), for other programs that use the SDK. All headers and protos are installed either way.
 set -euo pipefail
 usage() { echo "usage: $0 SDK_CHECKOUT PREFIX [--build-dir DIR] [--jobs N] [--all]" >&2; exit 2; }

@@ -4,8 +4,8 @@
 # install folders.
 #
 # By default only what the project's Spot code links is compiled: 43 of the 152 protos (55 generated sources: the
-# .grpc.pb.cc only of the 12 with a service, as in the full build), 57 of the 136 client sources; about a fifth of the
-# full build's compile time. -DBOSDYN_BUILD_ALL=ON (build-spot-sdk.sh --all) compiles every proto and every client
+# .grpc.pb.cc only of the 12 with a service, as in the full build) and 57 of the 136 client sources: 195 s on 2 quiet
+# cores. -DBOSDYN_BUILD_ALL=ON (build-spot-sdk.sh --all) compiles every proto and every client
 # source, as the SDK's own build does. All of the SDK's headers and protos are installed either way, so by default
 # the headers of the clients that are not compiled are installed too; they include .pb.h files that only the full
 # build generates.
