@@ -26,6 +26,7 @@ cat <<'BANNER'
  The last table plans from the simulator's exact tracks (ORACLE) instead, open loop and
  with the residual policy, to show the rest of the pipeline with perfect tracks.
 ==========================================================================================
+BANNER
 # One thread: the README's tables were measured so, and the sampler's sums then come out bit for bit the same.
 track=(--track-weights "$model" --sampler ddpm --sampling-steps 250 --threads 1)
 planner=(--planar-motion --refine-groups)
