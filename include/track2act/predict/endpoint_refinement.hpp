@@ -65,10 +65,10 @@ inline bool zero_mean_patch(const io::Image& image, int x, int y, int r, double 
   double sum = 0.0;
   for (int dy = -r; dy <= r; ++dy) {
     for (int dx = -r; dx <= r; ++dx) {
-      const double sx = x + c * dx + s * dy, sy = y - s * dx + c * dy;  // (x, y) + R(-angle) (dx, dy)
-      const int ix = angle == 0.0 ? x + dx : static_cast<int>(std::floor(sx));
-      const int iy = angle == 0.0 ? y + dy : static_cast<int>(std::floor(sy));
-      const double fx = angle == 0.0 ? 0.0 : sx - ix, fy = angle == 0.0 ? 0.0 : sy - iy;
+      // (x, y) + R(-angle) (dx, dy); at angle 0 whole pixels, read without weights
+      const double sx = x + c * dx + s * dy, sy = y - s * dx + c * dy;
+      const int ix = static_cast<int>(std::floor(sx)), iy = static_cast<int>(std::floor(sy));
+      const double fx = sx - ix, fy = sy - iy;
       for (int ch = 0; ch < image.channels; ++ch) {
         const double v = fx == 0.0 && fy == 0.0
                              ? image.at(ix, iy, ch)
@@ -142,22 +142,21 @@ inline bool fit_affine(const std::vector<Match>& m, const std::vector<int>& ids,
   return true;
 }
 
-inline std::vector<int> affine_inliers(const std::vector<Match>& m, const std::vector<int>& pool, const Affine2& f,
-                                       double tolerance) {
-  std::vector<int> in;
+inline void affine_inliers(const std::vector<Match>& m, const std::vector<int>& pool, const Affine2& f,
+                           double tolerance, std::vector<int>& in) {
+  in.clear();
   for (int i : pool) {
     double u, v;
     f.apply(m[i].sx, m[i].sy, u, v);
     if (std::hypot(u - m[i].ex, v - m[i].ey) <= tolerance) in.push_back(i);
   }
-  return in;
 }
 
 // The largest set of matches in `pool` that one plausible affine map explains: every triple whose starts span a
 // triangle (up to 3000 of them, in a fixed order, so that the result is deterministic), refitted on its inliers.
 inline std::vector<int> largest_affine_group(const std::vector<Match>& m, const std::vector<int>& pool,
                                              double tolerance, Affine2& best_map) {
-  std::vector<int> best;
+  std::vector<int> best, triple(3), in, again;  // buffers reused by every triple
   const int n = static_cast<int>(pool.size());
   int tried = 0;
   for (int i = 0; i < n && tried < 3000; ++i) {
@@ -168,14 +167,18 @@ inline std::vector<int> largest_affine_group(const std::vector<Match>& m, const 
         if (std::abs(area2) < 20.0) continue;  // nearly collinear starts pin no affine map
         ++tried;
         Affine2 f;
-        if (!fit_affine(m, {pool[i], pool[j], pool[k]}, f) || !f.plausible()) continue;
-        auto in = affine_inliers(m, pool, f, tolerance);
+        triple = {pool[i], pool[j], pool[k]};
+        if (!fit_affine(m, triple, f) || !f.plausible()) continue;
+        affine_inliers(m, pool, f, tolerance, in);
         if (in.size() <= best.size()) continue;
         Affine2 refit;
         if (!fit_affine(m, in, refit) || !refit.plausible()) continue;
-        auto again = affine_inliers(m, pool, refit, tolerance);
-        if (again.size() < in.size()) again = in, refit = f;
-        best = again, best_map = refit;
+        affine_inliers(m, pool, refit, tolerance, again);
+        if (again.size() < in.size()) {
+          best.swap(in), best_map = f;
+        } else {
+          best.swap(again), best_map = refit;
+        }
       }
     }
   }
@@ -314,8 +317,8 @@ inline EndpointRefinementReport refine_endpoints(const io::Image& start, const i
     // more templates also match more of the surroundings and so narrow the margin.
     double best = -2.0;
     int bx = 0, by = 0;
-    auto scan = [&](double angle) {
-      if (!detail::zero_mean_patch(start, qx, qy, r, angle, a, an) || !(an > 0.0f)) return;
+    auto scan = [&] {  // the template in a, an
+      if (!(an > 0.0f)) return;
       for (int y = y_lo; y <= y_hi; ++y) {
         for (int x = x_lo; x <= x_hi; ++x) {
           const double s1 = box(sum, x, y), var = box(sq, x, y) - s1 * s1 / static_cast<double>(n);
@@ -346,11 +349,12 @@ inline EndpointRefinementReport refine_endpoints(const io::Image& start, const i
       }
       return best >= options.min_ncc && best - second >= options.min_margin;
     };
-    scan(0.0);
+    scan();  // the upright patch, made for the texture check above
     bool found = unambiguous();
     for (int k = 1; !found && k <= options.turn_steps; ++k) {
-      scan(k * options.turn_step_deg * kPi / 180.0);
-      scan(-k * options.turn_step_deg * kPi / 180.0);
+      for (const double sign : {1.0, -1.0}) {
+        if (detail::zero_mean_patch(start, qx, qy, r, sign * k * options.turn_step_deg * kPi / 180.0, a, an)) scan();
+      }
       if (k == options.turn_steps) found = unambiguous();
     }
     if (!found) continue;
