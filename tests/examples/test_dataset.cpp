@@ -436,43 +436,48 @@ TEST(Dataset, PlanarMotionKeepsTheLabelAtTheGraspHeightWhileMoving) {
 // refine_endpoints (--refine-endpoints): the predicted tracks' ends are refined against the goal render before
 // the plan is made, as in the main job. The "track model" is the exact motion scaled by 0.6 (a box, whose faces
 // match well); the stored tracks are its refinement by predict::refine_endpoints, nearer the true ends.
+// Both refinements the CLI offers: --refine-endpoints (the defaults) and --refine-groups (with_groups()).
 TEST(Dataset, PredictedTracksAreRefinedAgainstTheGoalRender) {
-  ds::DemoOptions o;
-  o.steps = 4;
-  o.predicted_fraction = 1.0;
-  o.refine_endpoints = t2a::predict::EndpointRefinementOptions{};
-  t2a::Tracks exact, given, expected;
-  t2a::predict::EndpointRefinementReport report;
-  o.predict_tracks = [&](const t2a::io::Image& start, const t2a::io::Image& goal, const t2a::Points2f& queries,
-                         std::uint32_t seed) {
-    const auto task = ds::random_task(seed);
-    t2a::sim::SimWorld world(task.scene);
-    world.step(50);
-    exact = world.ground_truth_tracks(queries, t2a::sim::interpolated_states(world, task, ds::kHorizon));
-    given = exact;
-    for (int p = 0; p < given.num_points(); ++p)
-      for (int h = 1; h < given.horizon(); ++h) {
-        given.x(p, h) = exact.x(p, 0) + 0.6f * (exact.x(p, h) - exact.x(p, 0));
-        given.y(p, h) = exact.y(p, 0) + 0.6f * (exact.y(p, h) - exact.y(p, 0));
-      }
-    expected = given;
-    report = t2a::predict::refine_endpoints(start, goal, expected, *o.refine_endpoints);
-    return given;
-  };
-  const auto ep = ds::make_demo_episode(12, o);
-  ASSERT_EQ(ep.plan_source, "predicted");
-  EXPECT_GE(report.refined, 5) << report.considered << " considered";
-  const t2a::Tracks stored = ds::detail::to_model_pixels(expected);
-  ASSERT_EQ(ep.tracks.data().size(), stored.data().size());
-  for (std::size_t i = 0; i < stored.data().size(); ++i) ASSERT_FLOAT_EQ(ep.tracks.data()[i], stored.data()[i]) << i;
-  // The refined ends are nearer the true ones than the prediction's.
-  const int last = exact.horizon() - 1;
-  double before = 0.0, after = 0.0;
-  for (int p = 0; p < exact.num_points(); ++p) {
-    before += (given.point(p, last) - exact.point(p, last)).norm();
-    after += (expected.point(p, last) - exact.point(p, last)).norm();
+  for (const auto& refinement :
+       {t2a::predict::EndpointRefinementOptions{}, t2a::predict::EndpointRefinementOptions::with_groups()}) {
+    SCOPED_TRACE(refinement.propagate_groups ? "with groups" : "defaults");
+    ds::DemoOptions o;
+    o.steps = 4;
+    o.predicted_fraction = 1.0;
+    o.refine_endpoints = refinement;
+    t2a::Tracks exact, given, expected;
+    t2a::predict::EndpointRefinementReport report;
+    o.predict_tracks = [&](const t2a::io::Image& start, const t2a::io::Image& goal, const t2a::Points2f& queries,
+                           std::uint32_t seed) {
+      const auto task = ds::random_task(seed);
+      t2a::sim::SimWorld world(task.scene);
+      world.step(50);
+      exact = world.ground_truth_tracks(queries, t2a::sim::interpolated_states(world, task, ds::kHorizon));
+      given = exact;
+      for (int p = 0; p < given.num_points(); ++p)
+        for (int h = 1; h < given.horizon(); ++h) {
+          given.x(p, h) = exact.x(p, 0) + 0.6f * (exact.x(p, h) - exact.x(p, 0));
+          given.y(p, h) = exact.y(p, 0) + 0.6f * (exact.y(p, h) - exact.y(p, 0));
+        }
+      expected = given;
+      report = t2a::predict::refine_endpoints(start, goal, expected, *o.refine_endpoints);
+      return given;
+    };
+    const auto ep = ds::make_demo_episode(12, o);
+    ASSERT_EQ(ep.plan_source, "predicted");
+    EXPECT_GE(report.refined, 5) << report.considered << " considered";
+    const t2a::Tracks stored = ds::detail::to_model_pixels(expected);
+    ASSERT_EQ(ep.tracks.data().size(), stored.data().size());
+    for (std::size_t i = 0; i < stored.data().size(); ++i) ASSERT_FLOAT_EQ(ep.tracks.data()[i], stored.data()[i]) << i;
+    // The refined ends are nearer the true ones than the prediction's.
+    const int last = exact.horizon() - 1;
+    double before = 0.0, after = 0.0;
+    for (int p = 0; p < exact.num_points(); ++p) {
+      before += (given.point(p, last) - exact.point(p, last)).norm();
+      after += (expected.point(p, last) - exact.point(p, last)).norm();
+    }
+    EXPECT_LT(after, 0.5 * before);
   }
-  EXPECT_LT(after, 0.5 * before);
 }
 
 TEST(Dataset, TheExpertDemonstratorLabelsFromTheExactPlan) {

@@ -75,13 +75,7 @@ inline std::unique_ptr<predict::TrackPredictor> choose_plan_source(std::map<std:
   if (a.count("--refine-endpoints")) config.refine_endpoints = predict::EndpointRefinementOptions{};
   // --refine-groups: that, with the patches also turned by up to 45 degrees, a search radius of 0.4 of the image, and
   // each object's matched points lending their image motion to its other moving points (propagate_groups).
-  if (a.count("--refine-groups")) {
-    predict::EndpointRefinementOptions r;
-    r.turn_steps = 3;
-    r.propagate_groups = true;
-    r.search_radius_fraction = 0.4;  // the held-out box moves 80 px and more in a 256-px image
-    config.refine_endpoints = r;
-  }
+  if (a.count("--refine-groups")) config.refine_endpoints = predict::EndpointRefinementOptions::with_groups();
   if (a.count("--queries")) {
     if (a["--queries"] == "change") {
       config.change_queries = predict::ChangeQueryOptions{};

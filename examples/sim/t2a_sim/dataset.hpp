@@ -596,6 +596,7 @@ struct DatasetOptions {
   std::string demo_track_model;        // recorded in the manifest: the weights behind demo_predict_tracks
   bool demo_planar_motion = false;     // DemoOptions::planar_motion
   bool demo_refine_endpoints = false;  // DemoOptions::refine_endpoints (default options)
+  bool demo_refine_groups = false;     // DemoOptions::refine_endpoints = EndpointRefinementOptions::with_groups()
   std::uint64_t seed = 0;
   std::string command;                               // recorded in the manifest
   std::function<void(const std::string&)> progress;  // one line per call; null: silent
@@ -663,6 +664,7 @@ inline DatasetSummary write_dataset(const DatasetOptions& o) {
   demo_options.predicted_fraction = o.demo_predicted_fraction;
   demo_options.planar_motion = o.demo_planar_motion;
   if (o.demo_refine_endpoints) demo_options.refine_endpoints = predict::EndpointRefinementOptions{};
+  if (o.demo_refine_groups) demo_options.refine_endpoints = predict::EndpointRefinementOptions::with_groups();
   int predicted = 0;
   for (int first = 0, shard = 0; first < o.demo_episodes; first += o.episodes_per_shard, ++shard) {
     const int n = std::min(o.episodes_per_shard, o.demo_episodes - first);
@@ -702,6 +704,7 @@ inline DatasetSummary write_dataset(const DatasetOptions& o) {
     m["demo_exact_fraction"] = o.demo_exact_fraction;
     m["demo_planar_motion"] = o.demo_planar_motion;
     m["demo_refine_endpoints"] = o.demo_refine_endpoints;
+    m["demo_refine_groups"] = o.demo_refine_groups;
     if (o.demo_predicted_fraction > 0) {
       m["demo_predicted_fraction"] = o.demo_predicted_fraction;
       m["demo_track_model"] = o.demo_track_model;

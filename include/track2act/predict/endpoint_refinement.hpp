@@ -42,6 +42,16 @@ struct EndpointRefinementOptions {
   double group_margin_px = 16.0;
   double group_outlier_px = 6.0;  // a point's end takes its group's map only when farther from it than this
   int max_groups = 3;
+
+  // The main job's setting (t2a-eval / t2a-run --refine-groups): patches also turned by up to 45 degrees, a search
+  // radius of 0.4 of the image (a box that moves 80 px and more in a 256-px image) and group propagation.
+  static EndpointRefinementOptions with_groups() {
+    EndpointRefinementOptions r;
+    r.turn_steps = 3;
+    r.search_radius_fraction = 0.4;
+    r.propagate_groups = true;
+    return r;
+  }
 };
 
 struct EndpointRefinementReport {
