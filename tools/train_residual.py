@@ -47,6 +47,10 @@ rad x 10 and gripper x 1 (--weights changes these three scales). AdamW, gradient
 t2a_reference_policy.export_safetensors (metadata trained = "true", mode, training info). The metrics JSON holds the
 final loss, steps, seconds, dataset size and, on held-out episodes, the per-part RMS error (translation cm, rotation
 rad, gripper) of the EMA policy next to the all-zero prediction (the open-loop plan, for --mode residual).
+--max-end-residual-cm X leaves out the episodes whose plan ends more than X cm from the demonstrator's (plans a
+residual cannot carry, e.g. a predicted box motion in the wrong direction: learnt from, they teach the policy to
+push every plan of that kind further); --eval-episodes caps the held-out evaluation (all 19,400 labels of 100
+episodes take about 15 minutes at 2 threads).
 The rotation error is of the rotation vectors (--rotation-loss vector; the default for residuals, which are small)
 or chordal, ||exp(w_pred) - exp(w_target)||_F^2 / 2 (the default in actions mode, whose absolute orientations of
 a gripper pointing down sit near |w| = pi, where the rotation vector flips). Held-out errors report the geodesic
@@ -198,6 +202,11 @@ def main():
                    help="rotation error: of the rotation vectors, or chordal between the rotations (auto: chordal in "
                         "actions mode, whose targets are absolute orientations near |w| = pi)")
     p.add_argument("--holdout", type=float, default=0.1, help="fraction of episodes held out for the evaluation")
+    p.add_argument("--eval-episodes", type=int, default=0,
+                   help="evaluate on at most this many held-out (and training) episodes (0: all held out)")
+    p.add_argument("--max-end-residual-cm", type=float, default=0.0,
+                   help="leave out episodes whose plan ends farther than this from the demonstrator's (the median "
+                        "translation of the residual label over the last 5 steps; 0: keep every episode)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--log-every", type=int, default=20)
     tp.add_arguments(p)
@@ -228,6 +237,16 @@ def load_demo_sets(folders):
         raise ds.DatasetError("demo datasets disagree on (T, P, H): " +
                               ", ".join(f"{f} {v}" for f, v in shapes.items()))
     return {k: np.concatenate([d[k] for d in parts], axis=0) for k in parts[0]}
+
+
+def end_residual_cm(data):
+    """Per episode: how far the plan ends from the demonstrator's path, the median translation (cm) of the residual
+    label over its last 5 valid steps (the median ignores a perturbed step)."""
+    out = np.empty(len(data["length"]))
+    for e, n in enumerate(data["length"]):
+        tail = data["residual"][e, max(0, int(n) - 5):int(n), :3]
+        out[e] = 100.0 * np.median(np.linalg.norm(tail, axis=1))
+    return out
 
 
 def load_init(model, path, mode):
@@ -261,6 +280,16 @@ def run(args, par, w):
     E, T = data["images"].shape[:2]
     P, H = data["tracks"].shape[1:3]
     train_idx, held_idx = split_indices(E, args.holdout, args.seed)
+    left_out = 0
+    if args.max_end_residual_cm > 0:
+        keep = end_residual_cm(data) <= args.max_end_residual_cm
+        left_out = int((~keep).sum())
+        train_idx, held_idx = train_idx[keep[train_idx]], held_idx[keep[held_idx]]
+        par.log(f"--max-end-residual-cm {args.max_end_residual_cm:g}: {left_out} of {E} episodes left out")
+        if len(train_idx) == 0:
+            if par.main:
+                print("train_residual: --max-end-residual-cm leaves no training episode", file=sys.stderr)
+            return 2
     labels = int(data["length"][train_idx].sum())
     par.log(f"dataset {' + '.join(args.data)}: {E} episodes ({len(train_idx)} train, {len(held_idx)} held out), T = {T}, "
             f"{labels} training steps, P = {P}, H = {H}; target '{target_key}'")
@@ -320,11 +349,13 @@ def run(args, par, w):
                "steps": step, "samples_seen": seen, "seconds": seconds,
                "samples_per_second": seen / max(seconds, 1e-9), "final_loss": float(np.mean(tail)) if tail else None,
                "dataset": [os.path.abspath(d) for d in args.data], "dataset_episodes": int(E), "train_episodes": int(len(train_idx)),
-               "held_out_episodes": int(len(held_idx)), "train_labels": labels, "objective": info["objective"],
+               "held_out_episodes": int(len(held_idx)), "left_out_episodes": left_out, "train_labels": labels,
+               "objective": info["objective"],
                "ranks": par.world, "config": vars(args)}
     t1 = time.time()
-    metrics["eval_held_out"] = evaluate(model, data, held_idx, h, lo, hi, target_key, par.device)
-    metrics["eval_train_sample"] = evaluate(model, data, train_idx[:max(1, len(held_idx))], h, lo, hi, target_key,
+    n_eval = len(held_idx) if args.eval_episodes <= 0 else min(len(held_idx), args.eval_episodes)
+    metrics["eval_held_out"] = evaluate(model, data, held_idx[:n_eval], h, lo, hi, target_key, par.device)
+    metrics["eval_train_sample"] = evaluate(model, data, train_idx[:max(1, n_eval)], h, lo, hi, target_key,
                                             par.device)
     metrics["eval_seconds"] = time.time() - t1
     for k in ("eval_held_out", "eval_train_sample"):

@@ -204,6 +204,43 @@ def residual_sets_check(base, work):
         if r.returncode != 2 or len(lines) != 1 or any(n not in lines[0] for n in needles):
             return f"train_residual.py {args[-1]}: exit {r.returncode}, stderr {r.stderr!r} (expected 2, {needles})"
         print(f"ok  train_residual.py exits 2: {lines[0]}")
+    return end_residual_check(base, work)
+
+
+def end_residual_check(base, work):
+    """--max-end-residual-cm leaves out the episodes whose plan ends farther than that from the demonstrator's (the
+    median residual translation over the last 5 valid steps, computed here on its own), and refuses a threshold that
+    leaves nothing to train on."""
+    data = ds.load_demos(base)
+    ends = []
+    for e, n in enumerate(data["length"]):
+        tail = data["residual"][e, max(0, int(n) - 5):int(n), :3]
+        ends.append(100.0 * float(np.median(np.sqrt((tail.astype(np.float64) ** 2).sum(1)))))
+    ends = np.array(ends)
+    threshold = float(np.median(ends))
+    expected = int((ends > threshold).sum())
+    if expected == 0:
+        return f"end_residual_check: the synthetic episodes' plan ends do not differ ({ends})"
+    script = os.path.join(ROOT, "tools", "train_residual.py")
+    out = os.path.join(work, "filtered.safetensors")
+    r = subprocess.run([sys.executable, script, "--data", base, "--threads", "1", "--max-steps", "1", "--holdout", "0",
+                        "--max-end-residual-cm", repr(threshold), "--out", out], capture_output=True, text=True,
+                       timeout=300)
+    if r.returncode != 0:
+        return f"train_residual.py --max-end-residual-cm {threshold}: exit {r.returncode}, stderr {r.stderr!r}"
+    with open(os.path.splitext(out)[0] + ".json") as f:
+        metrics = json.load(f)
+    kept = metrics["train_episodes"]
+    if metrics["left_out_episodes"] != expected or kept != len(ends) - expected:
+        return (f"train_residual.py --max-end-residual-cm {threshold}: left out {metrics['left_out_episodes']}, "
+                f"trained on {kept} of {len(ends)} (expected {expected} left out)")
+    print(f"ok  --max-end-residual-cm {threshold:.3f} leaves out {expected} of {len(ends)} episodes")
+    r = subprocess.run([sys.executable, script, "--data", base, "--threads", "1", "--max-steps", "1",
+                        "--max-end-residual-cm", "1e-9", "--out", out], capture_output=True, text=True, timeout=300)
+    lines = r.stderr.strip().splitlines()
+    if r.returncode != 2 or len(lines) != 1 or "leaves no training episode" not in lines[0]:
+        return f"train_residual.py --max-end-residual-cm 1e-9: exit {r.returncode}, stderr {r.stderr!r} (expected 2)"
+    print(f"ok  train_residual.py exits 2: {lines[0]}")
     return None
 
 
