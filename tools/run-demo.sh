@@ -20,9 +20,9 @@ cat <<'BANNER'
  stay on the table), the grasp heuristic and the open-loop plan follow; the residual
  policy corrects the plan in closed loop, through the safety layer, on the
  MuJoCo-simulated robot. Measured (10 episodes per task, docs/results.md): 67 of 90
- episodes solved open loop and 63 of 90 with the residual policy -- all 30 drawer
- episodes, box_push 10/10 open loop, box_move_turn 6, cylinder_forward 7 (an unseen
- kind), box_beside_door 5, door 7 (9 with the policy); jug_slide only 2 of 10 (NOT YET).
+ episodes solved open loop and 64 of 90 with the residual policy -- all 30 drawer
+ episodes, box_push 10/10 open loop (8 with the policy), box_move_turn 6, cylinder_forward
+ 7 (an unseen kind), box_beside_door 5, door 7; jug_slide only 2 of 10 (NOT YET).
  The last table plans from the simulator's exact tracks (ORACLE) instead, open loop and
  with the residual policy, to show the rest of the pipeline with perfect tracks.
 ==========================================================================================
