@@ -18,6 +18,15 @@ Files:
                                   step (1,)        control step index, float
                                   z_cur (512), z_goal (512)   image embeddings
                                   cond (D), tokens (P + h, D), block_0, block_1 (P + h, D), out (h, 7)
+  policy_point_features_ref.safetensors
+                                the point-feature extension (metadata point_features = layer2,layer3): the same sizes
+                                with a ResNet18-GN of width 16, every weight from the deterministic generator
+                                (t2a_reference_model.generated_tensor; names and shapes in the metadata 'weights', the
+                                model's metadata in 'model_metadata'), so the file holds only inputs and results:
+                                  current_image, goal_image (128, 128, 3) uint8 (those of
+                                  make_point_feature_reference.py), tracks (2H, P) with two ends outside the image
+                                  (the sampling clamps), plan, step, z_cur, z_goal (128), point_inputs (P, 2F),
+                                  cond, tokens, block_0, block_1, out
 """
 
 import argparse
@@ -25,9 +34,12 @@ import math
 import os
 import sys
 
+import json
+
 import torch
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import make_point_feature_reference as pfr  # noqa: E402
 import t2a_reference_model as ref  # noqa: E402
 import t2a_reference_policy as pol  # noqa: E402
 
@@ -74,6 +86,41 @@ def make_plan(plan_horizon):
     return torch.stack(tokens).float()
 
 
+POINT_STAGES = ("layer2", "layer3")
+
+
+def write_point_feature_reference(path):
+    """The point-feature policy's reference (see the module docstring)."""
+    model = pol.ResidualPolicyRef(with_encoder=True, encoder_width=16, point_features=POINT_STAGES, **SMALL)
+    ref.fill_generated(model)
+    model.eval()
+    g = torch.Generator().manual_seed(20261217)
+    tracks = make_tracks(g, SMALL["horizon"], NUM_POINTS)
+    last = 2 * (SMALL["horizon"] - 1)
+    tracks[last:, 0] = torch.tensor([-1.2, -1.1])  # ends left of and above the image: the sampling clamps
+    tracks[last:, 1] = torch.tensor([1.9, 1.7])  # right of and below it (normalised over 0..96 px)
+    plan = make_plan(SMALL["plan_horizon"])
+    step = torch.tensor([STEP])
+    current, goal = pfr.images()
+    planar = [torch.from_numpy(im).permute(2, 0, 1).float().unsqueeze(0) for im in (current, goal)]
+    with torch.no_grad():
+        z_cur, m_cur = model.encode_with_maps(planar[0])
+        z_goal, m_goal = model.encode_with_maps(planar[1])
+        out, inter = model.forward_with_intermediates(tracks[None], plan[None], step, z_cur, z_goal, (m_cur, m_goal))
+        assert torch.equal(out, model.predict(tracks[None], plan[None], step, planar[0], planar[1]))
+    tensors = {"current_image": torch.from_numpy(current), "goal_image": torch.from_numpy(goal), "tracks": tracks,
+               "plan": plan, "step": step, "z_cur": z_cur[0], "z_goal": z_goal[0],
+               "point_inputs": inter["point_inputs"][0], "cond": inter["cond"][0], "tokens": inter["tokens"][0]}
+    for i in range(len(model.blocks)):
+        tensors[f"block_{i}"] = inter[f"block_{i}"][0]
+    tensors["out"] = out[0]
+    meta = {"weights": json.dumps([[n, list(p.shape)] for n, p in model.state_dict().items()], separators=(",", ":")),
+            "model_metadata": json.dumps({k: str(v) for k, v in model.metadata().items()}, separators=(",", ":"))}
+    ref.write_safetensors(path, tensors, meta)
+    print(f"{path}: {os.path.getsize(path)} bytes; max |out| {out.abs().max():.3f}, "
+          f"max |point input| {inter['point_inputs'].abs().max():.3f}")
+
+
 def main():
     here = os.path.dirname(os.path.abspath(__file__))
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -114,6 +161,7 @@ def main():
     meta = {"num_heads": SMALL["num_heads"], "num_points": NUM_POINTS, "horizon": SMALL["horizon"],
             "plan_horizon": SMALL["plan_horizon"]}
     ref.write_safetensors(os.path.join(args.out, "policy_small_ref.safetensors"), tensors, meta)
+    write_point_feature_reference(os.path.join(args.out, "policy_point_features_ref.safetensors"))
     for name in sorted(os.listdir(args.out)):
         print(f"{name}: {os.path.getsize(os.path.join(args.out, name))} bytes")
     print("out =", out[0].tolist())

@@ -35,11 +35,18 @@ Tensor names (state_dict = safetensors names, all float32; Linear weights are (o
   final_layer.adaLN_modulation.1.weight (2D, D), .bias (2D)
                                 on SiLU(c), chunked shift then scale
   final_layer.fc1.weight (D, D), .bias (D); final_layer.fc2.weight (7, D), .bias (7)
+  point_embedder.weight (D, 2F), .bias (D)
+                                only with point features (metadata point_features, this library's extension, as the
+                                track model's, docs/design.md §10): the current and goal images' encoder maps at the
+                                named stages (F channels together) sampled at each track's planned end (its last
+                                step, in 128-px pixels u = lo + (x + 1) / 2 * (hi - lo)), concatenated [current
+                                stages..., goal stages...], projected and added to that track's token, so the token
+                                sees whether the object has arrived where the track ends. Zero-initialised.
 
 Forward:
   c      = t_embedder(t) + y_embedder(concat(z_cur, z_goal))                                 (D)
   x      = concat(track_embedder(tracks^T) (P, D), plan_embedder(plan) + plan_pos_embed (h, D))  (P + h, D)
-           (no other position embedding)
+           (no other position embedding); with point features the track rows add point_embedder(features)
   x      = blocks[i](x, c) for every block
   y      = the LAST h rows of x
   shift, scale = final_layer.adaLN_modulation.1(SiLU(c)).chunk(2)
@@ -97,8 +104,16 @@ class ResidualPolicyRef(nn.Module):
     """The residual policy. Default (paper) size: depth 12, hidden 512, 8 heads, H = 8, h = 4 (P = 400 tracks)."""
 
     def __init__(self, depth=12, hidden=512, num_heads=8, horizon=8, plan_horizon=4, mlp_ratio=4.0,
-                 with_encoder=True, mode="residual", coord_lo=0.0, coord_hi=96.0, encoder_width=64):
+                 with_encoder=True, mode="residual", coord_lo=0.0, coord_hi=96.0, encoder_width=64, point_features=()):
         super().__init__()
+        self.point_features = tuple(point_features)
+        for s in self.point_features:
+            if s not in ref.ENCODER_STAGES:
+                raise ValueError(f"point_features names '{s}', expected some of {', '.join(ref.ENCODER_STAGES)}")
+        if len(set(self.point_features)) != len(self.point_features):
+            raise ValueError(f"point_features names a stage twice: {self.point_features}")
+        if self.point_features and not with_encoder:
+            raise ValueError("point_features need the vision encoder (with_encoder=True)")
         if hidden % num_heads != 0:
             raise ValueError(f"hidden {hidden} is not divisible by num_heads {num_heads}")
         if mode not in MODES:
@@ -122,6 +137,9 @@ class ResidualPolicyRef(nn.Module):
         self.y_embedder = nn.Linear(2 * self.embedding_size, hidden)
         self.blocks = nn.ModuleList([ref.DiTBlock(hidden, num_heads, mlp_ratio) for _ in range(depth)])
         self.final_layer = PolicyFinalLayer(hidden)
+        if self.point_features:
+            f = sum(ref.stage_channels(s, encoder_width) for s in self.point_features)
+            self.point_embedder = nn.Linear(2 * f, hidden)
         self.initialize_weights()
 
     # -- initialisation ---------------------------------------------------------------------------------------
@@ -154,6 +172,9 @@ class ResidualPolicyRef(nn.Module):
             self.final_layer.adaLN_modulation[1].bias.zero_()
             self.final_layer.fc2.weight.zero_()
             self.final_layer.fc2.bias.zero_()
+            if self.point_features:  # a policy extended from one without them starts as that policy
+                self.point_embedder.weight.zero_()
+                self.point_embedder.bias.zero_()
 
     # -- forward ----------------------------------------------------------------------------------------------
 
@@ -163,13 +184,40 @@ class ResidualPolicyRef(nn.Module):
             raise RuntimeError("this policy was built without a vision encoder (with_encoder=False)")
         return self.vision_encoder(images)
 
+    def encode_with_maps(self, images):
+        """-> (z as encode, {stage: (N, C, h, w)} of the point-feature stages)."""
+        if self.vision_encoder is None:
+            raise RuntimeError("this policy was built without a vision encoder (with_encoder=False)")
+        out = self.vision_encoder.forward_intermediates(images)
+        return out["embedding"], {s: out[s] for s in self.point_features}
+
+    def track_ends_px(self, tracks):
+        """tracks (B, 2H, P) normalised -> (B, P, 2) the last step of every track in 128-px pixels."""
+        last = tracks[:, 2 * (self.horizon - 1):, :].transpose(1, 2)
+        return (last + 1.0) * 0.5 * (self.coord_hi - self.coord_lo) + self.coord_lo
+
+    def point_inputs(self, maps, tracks):
+        """(B, P, 2F): the current then the goal image's stage maps sampled at every track's planned end."""
+        q = self.track_ends_px(tracks)
+        return torch.cat([ref.sample_point_features(m[s], q) for m in maps for s in self.point_features], dim=2)
+
+    def predict(self, tracks, plan, step, cur_images, goal_images):
+        """The whole policy from images (B, 3, 128, 128) 0..255: encoder, point features where the model has them."""
+        if not self.point_features:
+            return self(tracks, plan, step, self.encode(cur_images), self.encode(goal_images))
+        z_cur, m_cur = self.encode_with_maps(cur_images)
+        z_goal, m_goal = self.encode_with_maps(goal_images)
+        return self(tracks, plan, step, z_cur, z_goal, maps=(m_cur, m_goal))
+
     def condition(self, step, z_cur, z_goal):
         return self.t_embedder(step) + self.y_embedder(torch.cat([z_cur, z_goal], dim=1))
 
-    def forward_with_intermediates(self, tracks, plan, step, z_cur, z_goal):
+    def forward_with_intermediates(self, tracks, plan, step, z_cur, z_goal, maps=None):
         """tracks (B, 2H, P), plan (B, h, 10), step (B,) float, z_cur / z_goal (B, 512) -> (out (B, h, 7), dict).
+        maps: (current, goal) {stage: map} of encode_with_maps, needed with point features.
 
-        The dict holds cond (B, D), tokens (B, P + h, D) after embedding, block_{i} (B, P + h, D), out (B, h, 7).
+        The dict holds cond (B, D), tokens (B, P + h, D) after embedding, block_{i} (B, P + h, D), out (B, h, 7), and
+        with point features point_inputs (B, P, 2F).
         """
         h = self.plan_horizon
         if tracks.dim() != 3 or tracks.shape[1] != 2 * self.horizon:
@@ -180,6 +228,12 @@ class ResidualPolicyRef(nn.Module):
         c = self.condition(step, z_cur, z_goal)
         inter["cond"] = c
         track_tokens = self.track_embedder(tracks.transpose(1, 2))
+        if self.point_features:
+            if maps is None:
+                raise ValueError("this policy has point features: pass maps=(current, goal) from encode_with_maps")
+            feats = self.point_inputs(maps, tracks)
+            inter["point_inputs"] = feats
+            track_tokens = track_tokens + self.point_embedder(feats)
         plan_tokens = self.plan_embedder(plan) + self.plan_pos_embed
         x = torch.cat([track_tokens, plan_tokens], dim=1)
         inter["tokens"] = x
@@ -190,11 +244,12 @@ class ResidualPolicyRef(nn.Module):
         inter["out"] = out
         return out, inter
 
-    def forward(self, tracks, plan, step, z_cur, z_goal):
-        return self.forward_with_intermediates(tracks, plan, step, z_cur, z_goal)[0]
+    def forward(self, tracks, plan, step, z_cur, z_goal, maps=None):
+        return self.forward_with_intermediates(tracks, plan, step, z_cur, z_goal, maps)[0]
 
     def metadata(self):
-        return {
+        extension = {"point_features": ",".join(self.point_features)} if self.point_features else {}
+        return {**extension,
             "format": "track2act.policy",
             "architecture": ARCHITECTURE,
             "hidden_size": self.hidden,

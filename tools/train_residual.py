@@ -31,7 +31,9 @@ details: --batch per rank, rank 0 writes the outputs and evaluates, metadata tra
 
 Model: ResidualPolicyRef, default hidden 128, depth 4, 4 heads, H = 8 track steps, h = 4 plan tokens, ResNet18GN
 encoder of width 16 (embedding 128), shared for I_t and G; fresh DiT-style initialisation (zero outputs: the untrained
-policy returns 0).
+policy returns 0). --point-features layer2,layer3 adds the point-feature extension (docs/design.md §10): the current
+and goal images' encoder maps at those stages, sampled at each track's planned end, projected onto its token; with
+--init from a policy without them the projection starts at zero, so training starts from that policy exactly.
 
 One training example = a demo episode e and a control step t, uniform over 0..length_e - 1:
   tracks  the episode's tracks (128-px pixels) normalised 2 (u - lo) / (hi - lo) - 1, (lo, hi) = (0, 96), model layout
@@ -82,6 +84,7 @@ import torch.nn as nn  # noqa: E402
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import t2a_dataset as ds  # noqa: E402
 import t2a_parallel as tp  # noqa: E402
+import t2a_reference_model as ref  # noqa: E402
 import t2a_reference_policy as pol  # noqa: E402
 from train_tracks import EMA, Encoding, images_to_model, split_indices  # noqa: E402
 
@@ -156,7 +159,7 @@ def evaluate(model, data, eps_idx, h, lo, hi, target_key, device, batch=16):
         chunk = np.array(pairs[s:s + batch])
         tracks, plan, step, cur, goal, target, mask = make_batch(data, chunk[:, 0], chunk[:, 1], h, lo, hi, 10 ** 9,
                                                                  rng, target_key, device)
-        pred = model(tracks, plan, step, model.encode(cur), model.encode(goal))
+        pred = model.predict(tracks, plan, step, cur, goal)
         m = mask.cpu().numpy()
         errs.append(pred.cpu().numpy()[m])
         zeros.append(target.cpu().numpy()[m])
@@ -194,6 +197,9 @@ def main():
     p.add_argument("--heads", type=int, default=4)
     p.add_argument("--plan-horizon", type=int, default=4)
     p.add_argument("--encoder-width", type=int, default=16)
+    p.add_argument("--point-features", default="", metavar="STAGES",
+                   help="encoder stages (e.g. layer2,layer3) sampled at each track's planned end in the current and "
+                        "goal images and added to its token (metadata point_features); --init may lack them")
     p.add_argument("--coord-lo", type=float, default=0.0)
     p.add_argument("--coord-hi", type=float, default=96.0)
     p.add_argument("--weights", default="100,10,1",
@@ -250,18 +256,20 @@ def end_residual_cm(data):
 
 
 def load_init(model, path, mode):
-    """--init: the weights of a file this script wrote, with the same tensor names and shapes and mode."""
+    """--init: the weights of a file this script wrote, with the same tensor names and shapes and mode. A policy with
+    point features may start from one without them: its point_embedder keeps its zero initialisation, so it starts
+    as that policy."""
     tensors, meta = ds.read_safetensors(path)
     if meta.get("mode", "residual") != mode:
         raise ds.DatasetError(f"{path}: trained for mode '{meta.get('mode')}', not '{mode}'")
     own = model.state_dict()
-    missing = sorted(set(own) - set(tensors))
+    missing = sorted(k for k in set(own) - set(tensors) if not k.startswith("point_embedder."))
     extra = sorted(set(tensors) - set(own))
     wrong = sorted(k for k in own if k in tensors and tuple(tensors[k].shape) != tuple(own[k].shape))
     if missing or extra or wrong:
         raise ds.DatasetError(f"{path}: does not fit this policy (missing {missing[:3]}, unknown {extra[:3]}, "
                               f"other shapes {wrong[:3]})")
-    model.load_state_dict({k: torch.from_numpy(np.array(v)) for k, v in tensors.items()})
+    model.load_state_dict({k: torch.from_numpy(np.array(v)) for k, v in tensors.items()}, strict=False)
 
 
 def run(args, par, w):
@@ -298,7 +306,8 @@ def run(args, par, w):
     chordal = args.rotation_loss == "chordal" or (args.rotation_loss == "auto" and args.mode == "actions")
 
     model = pol.ResidualPolicyRef(depth=args.depth, hidden=args.hidden, num_heads=args.heads, horizon=H, plan_horizon=h,
-                                  mode=args.mode, coord_lo=lo, coord_hi=hi, encoder_width=args.encoder_width)
+                                  mode=args.mode, coord_lo=lo, coord_hi=hi, encoder_width=args.encoder_width,
+                                  point_features=ref.parse_point_features(args.point_features))
     if args.init:
         try:
             load_init(model, args.init, args.mode)
@@ -381,7 +390,7 @@ class PolicyLoss(nn.Module):
         self.chordal = chordal
 
     def forward(self, tracks, plan, step, cur, goal, target, mask):
-        pred = self.model(tracks, plan, step, self.model.encode(cur), self.model.encode(goal))
+        pred = self.model.predict(tracks, plan, step, cur, goal)
         return weighted_se(pred, target, mask, self.scale, self.chordal)
 
 

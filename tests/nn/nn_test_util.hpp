@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -70,6 +71,21 @@ inline void add_generated_weights(const t2a::io::SafeTensors& ref, t2a::io::Safe
     const auto values = ref.contains("weight." + name) ? ref.to_float("weight." + name) : generated_tensor(name, shape);
     writer.add_f32(prefix + name, shape, values.data());
   }
+}
+
+// Sets the metadata 'model_metadata' (a JSON object of strings) of `ref` on `writer`, with `changes` applied: a
+// value replaces an entry, "" removes it.
+inline void add_model_metadata(const t2a::io::SafeTensors& ref, t2a::io::SafeTensorsWriter& writer,
+                               const std::map<std::string, std::string>& changes = {}) {
+  auto meta = nlohmann::json::parse(ref.metadata_or("model_metadata", "{}")).get<std::map<std::string, std::string>>();
+  for (const auto& [k, v] : changes) {
+    if (v.empty()) {
+      meta.erase(k);
+    } else {
+      meta[k] = v;
+    }
+  }
+  for (const auto& [k, v] : meta) writer.set_metadata(k, v);
 }
 
 inline t2a::io::SafeTensors to_file(const t2a::io::SafeTensorsWriter& writer, const std::string& source) {

@@ -31,7 +31,7 @@ inline t2a::io::SafeTensors tiny_policy_file(const TinyPolicyConfig& c, std::uin
   std::mt19937 rng(seed);
   t2a::io::SafeTensorsWriter w;
   auto all = t2a::policy::ResidualPolicy::tensor_shapes(
-      {c.hidden, c.depth, c.heads, c.horizon, c.plan_horizon, c.encoder_width, c.with_encoder});
+      {c.hidden, c.depth, c.heads, c.horizon, c.plan_horizon, c.encoder_width, c.with_encoder, {}});
   all.insert(all.end(), c.extra.begin(), c.extra.end());
   for (const auto& [name, shape] : all) {
     if (c.skip.count(name)) continue;

@@ -13,8 +13,6 @@
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
 #include <track2act/core/error.hpp>
 #include <track2act/io/safetensors.hpp>
 #include <track2act/nn/point_features.hpp>
@@ -43,16 +41,7 @@ SafeTensorsWriter model_writer(const std::map<std::string, std::string>& changes
                                const std::string& name = kPointFeatures) {
   SafeTensorsWriter w;
   t2a_test::add_generated_weights(reference(name), w);
-  std::map<std::string, std::string> meta = nlohmann::json::parse(reference(name).metadata_or("model_metadata", "{}"))
-                                                .get<std::map<std::string, std::string>>();
-  for (const auto& [k, v] : changes) {
-    if (v.empty()) {
-      meta.erase(k);
-    } else {
-      meta[k] = v;
-    }
-  }
-  for (const auto& [k, v] : meta) w.set_metadata(k, v);
+  t2a_test::add_model_metadata(reference(name), w, changes);
   return w;
 }
 

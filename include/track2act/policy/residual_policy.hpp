@@ -15,9 +15,15 @@
 //   blocks.{i}.*                                     adaLN-Zero blocks exactly as the track DiT (adaln_blocks.hpp)
 //   final_layer.adaLN_modulation.1    (2D, D)        shift, scale of the final LayerNorm (on SiLU(c))
 //   final_layer.fc1 (D, D), final_layer.fc2 (7, D)   the output MLP (GELU tanh between), on the last h tokens
+//   point_embedder.{weight,bias} (D, 2F), (D)       only with metadata point_features (this library's extension, as
+//                                                    the track model's): the current and the goal image's encoder
+//                                                    maps at those stages (F channels together), sampled at each
+//                                                    track's planned end (its last step), [current..., goal...],
+//                                                    added to the track's token: it sees whether the object arrived
 // Condition c = t_embedder(t) + y_embedder(concat(z_t, z_g)). Metadata: architecture =
 // "track2act-residual-policy", num_heads, horizon (H), plan_horizon (h), mode ("residual" | "actions"),
-// coord_lo, coord_hi. Zero-initialised fc2 and adaLN layers (an untrained policy) return exactly zero.
+// coord_lo, coord_hi, optional point_features ("layer2,layer3"). Zero-initialised fc2 and adaLN layers (an untrained
+// policy) return exactly zero.
 #pragma once
 
 #include <algorithm>
@@ -39,6 +45,7 @@
 #include <track2act/nn/dit.hpp>
 #include <track2act/nn/gemm.hpp>
 #include <track2act/nn/layers.hpp>
+#include <track2act/nn/point_features.hpp>
 #include <track2act/nn/resnet.hpp>
 #include <track2act/nn/weights.hpp>
 #include <track2act/policy/residual.hpp>
@@ -60,15 +67,23 @@ struct ResidualPolicyConfig {
   int hidden = 512;
   int depth = 12;
   int heads = 8;
-  int horizon = 8;            // H, steps per track
-  int plan_horizon = 4;       // h
-  int encoder_width = 64;     // ResNet18-GN base width: image embeddings of 8 x this (512 at the torchvision width)
-  bool with_encoder = false;  // list the vision_encoder.* tensors too
+  int horizon = 8;                // H, steps per track
+  int plan_horizon = 4;           // h
+  int encoder_width = 64;         // ResNet18-GN base width: image embeddings of 8 x this (512 at the torchvision width)
+  bool with_encoder = false;      // list the vision_encoder.* tensors too
+  std::vector<int> point_stages;  // 0-based encoder stages of the point features (empty: none), with the encoder
+};
+
+// The encoder maps of the current and the goal image that a policy with point features reads (from encode()).
+struct PolicyImageMaps {
+  const nn::StageMaps* current = nullptr;
+  const nn::StageMaps* goal = nullptr;
 };
 
 // Intermediates of one forward, for tests (copies; the normal forward does not make them).
 struct ResidualPolicyTrace {
   std::vector<float> condition;    // c (D)
+  MatrixRowF point_inputs;         // (P, 2F) the sampled maps, with point features
   MatrixRowF tokens;               // (P + h, D) after the embedders
   std::vector<MatrixRowF> blocks;  // (P + h, D) after every block
 };
@@ -116,6 +131,12 @@ class ResidualPolicy {
       for (auto& [name, shape] : nn::ResNet18GN::tensor_shapes(c.encoder_width))
         t.push_back({"vision_encoder." + name, shape});
     }
+    if (!c.point_stages.empty()) {
+      std::int64_t f = 0;
+      for (const int s : c.point_stages) f += static_cast<std::int64_t>(c.encoder_width) << s;
+      t.push_back({"point_embedder.weight", {D, 2 * f}});
+      t.push_back({"point_embedder.bias", {D}});
+    }
     for (int i = 0; i < c.depth; ++i) {
       const std::string b = "blocks." + std::to_string(i) + ".";
       for (const auto& [name, rows, cols] :
@@ -145,22 +166,36 @@ class ResidualPolicy {
   ControlMode mode() const { return mode_; }
   const CoordinateNormalization& normalization() const { return norm_; }
   bool has_encoder() const { return has_encoder_; }
+  bool has_point_features() const { return !point_stages_.empty(); }
+  const std::vector<int>& point_feature_stages() const { return point_stages_; }  // 0-based: layer2 is 1
   nn::Precision precision() const { return blocks_.precision(); }
   int embedding_size() const { return embedding_; }  // of one image: z_cur and z_goal hold this many values
   const std::shared_ptr<ThreadPool>& thread_pool() const { return pool_; }
 
-  // z (embedding_size()) = encoder(image), image (3, 128, 128) planar, values 0..255.
-  void encode(const float* image_chw, float* z) {
+  // z (embedding_size()) = encoder(image), image (3, 128, 128) planar, values 0..255. With point features, `maps`
+  // (kept by the caller, one per image) receives the encoder maps that forward() samples; it allocates only when
+  // it grows.
+  void encode(const float* image_chw, float* z, nn::StageMaps* maps = nullptr) {
     if (!has_encoder_) throw NotFoundError("ResidualPolicy::encode: the weights hold no 'vision_encoder' tensors");
-    encoder_.forward(image_chw, kImageSize, kImageSize, z);
+    if (maps) {
+      maps->wanted = {};
+      for (const int s : point_stages_) maps->wanted[static_cast<std::size_t>(s)] = true;
+    }
+    encoder_.forward(image_chw, kImageSize, kImageSize, z, nullptr, maps);
   }
 
   // out (h, 7) row-major = policy(tracks (2H, P) normalised model layout, plan (h, 10) row-major, step, z_cur,
-  // z_goal (embedding_size() each)). Nothing is allocated after the first call at a given P.
+  // z_goal (embedding_size() each)); a policy with point features also needs both images' maps from encode().
+  // Nothing is allocated after the first call at a given P.
   void forward(const float* tracks, int p, const float* plan, float step, const float* z_cur, const float* z_goal,
-               float* out, ResidualPolicyTrace* trace = nullptr) {
+               float* out, ResidualPolicyTrace* trace = nullptr, const PolicyImageMaps& maps = {}) {
     if (p <= 0) throw InvalidArgument("ResidualPolicy::forward: " + std::to_string(p) + " tracks");
     if (!std::isfinite(step)) throw InvalidArgument("ResidualPolicy::forward: the control step is not finite");
+    if (has_point_features() && (maps.current == nullptr || maps.goal == nullptr)) {
+      throw InvalidArgument(
+          "ResidualPolicy::forward: the policy has point features and needs the encoder maps of "
+          "the current and the goal image (encode(image, z, &maps))");
+    }
     ThreadPool* pool = pool_.get();
     const int d = hidden_;
     const int h = plan_h_;
@@ -195,6 +230,7 @@ class ResidualPolicy {
     }
     nn::pack_a(tokens, p, C, cs, a);
     nn::gemm_packed(a, p, track_embedder_.packed_weight(), nn::StoreBias{xs, ds, track_embedder_.bias()}, pool);
+    if (has_point_features()) add_point_features(tracks, p, maps, xs, trace);
     // Plan tokens (h, D) after them, plus their position embedding.
     float* xp = xs + ps * ds;
     nn::pack_a(plan, h, kPlanTokenSize, kPlanTokenSize, a);
@@ -221,10 +257,67 @@ class ResidualPolicy {
   double flops(int p) const {
     const double D = hidden_;
     return blocks_.flops(p + plan_h_) + 2.0 * p * track_channels_ * D + 2.0 * plan_h_ * kPlanTokenSize * D +
-           2.0 * D * (1024 + 256 + D + 2 * D) + 2.0 * plan_h_ * D * (D + kActionSize);
+           2.0 * D * (1024 + 256 + D + 2 * D) + 2.0 * plan_h_ * D * (D + kActionSize) +
+           (has_point_features() ? 2.0 * p * point_embedder_.in_features() * D : 0.0);
   }
 
  private:
+  // Track tokens += point_embedder([current maps, goal maps] sampled at each track's last step, in 128-px pixels).
+  void add_point_features(const float* tracks, int p, const PolicyImageMaps& maps, float* xs,
+                          ResidualPolicyTrace* trace) {
+    for (const nn::StageMaps* image : {maps.current, maps.goal}) {
+      for (const int s : point_stages_) {
+        const nn::StageMap& m = image->maps[static_cast<std::size_t>(s)];
+        if (!image->wanted[static_cast<std::size_t>(s)] || m.channels != (encoder_.width() << s) || m.height < 1) {
+          throw InvalidArgument("ResidualPolicy::forward: the maps lack stage layer" + std::to_string(s + 1) +
+                                " (fill them with this policy's encode())");
+        }
+      }
+    }
+    const std::size_t ps = static_cast<std::size_t>(p);
+    const std::size_t f = static_cast<std::size_t>(point_embedder_.in_features());
+    const std::size_t ds = static_cast<std::size_t>(hidden_);
+    const float* end_x = tracks + static_cast<std::size_t>(track_channels_ - 2) * ps;
+    const float* end_y = tracks + static_cast<std::size_t>(track_channels_ - 1) * ps;
+    const float span = 0.5f * (norm_.hi - norm_.lo);
+    float* in = point_inputs_.reserve(ps * f);
+    for (std::size_t i = 0; i < ps; ++i) {
+      const float x = (end_x[i] + 1.f) * span + norm_.lo;
+      const float y = (end_y[i] + 1.f) * span + norm_.lo;
+      float* row = in + i * f;
+      for (const nn::StageMaps* image : {maps.current, maps.goal}) {
+        for (const int s : point_stages_) {
+          const nn::StageMap& m = image->maps[static_cast<std::size_t>(s)];
+          nn::sample_stage_map(m, x, y, kImageSize, row);
+          row += m.channels;
+        }
+      }
+    }
+    if (trace) trace->point_inputs = Eigen::Map<const MatrixRowF>(in, p, static_cast<Eigen::Index>(f));
+    float* offset = point_out_.reserve(ps * ds);
+    float* scratch = point_scratch_.reserve(nn::packed_a_size(p, static_cast<int>(f)));
+    point_embedder_.forward(in, p, offset, scratch, pool_.get());
+    for (std::size_t i = 0; i < ps * ds; ++i) xs[i] += offset[i];
+  }
+
+  // Metadata point_features -> the stages to sample and `point_embedder` (D, 2F), F = their channels.
+  void load_point_features(nn::WeightStore& w) {
+    const std::string& src = w.file().source();
+    point_stages_ = nn::parse_point_feature_stages(w.file().metadata_or("point_features", ""), src);
+    if (point_stages_.empty()) {
+      if (w.contains("point_embedder.weight")) {
+        throw FormatError(src +
+                          ": tensor 'point_embedder.weight' but no metadata point_features naming the encoder "
+                          "stages it projects");
+      }
+      return;
+    }
+    if (!has_encoder_) throw FormatError(src + ": metadata point_features needs the 'vision_encoder' tensors");
+    int f = 0;
+    for (const int s : point_stages_) f += encoder_.width() << s;  // layer k has width * 2^(k-1) channels
+    point_embedder_.load(w, "point_embedder", 2 * f, hidden_);
+  }
+
   void load_from(nn::WeightStore& w, const ResidualPolicyOptions& options) {
     const std::string& src = w.file().source();
     const std::string arch = w.file().metadata_or("architecture", "track2act-residual-policy");
@@ -290,6 +383,7 @@ class ResidualPolicy {
       }
       encoder_.set_precision(options.precision);
     }
+    load_point_features(w);
     blocks_.set_precision(options.precision);
   }
 
@@ -311,12 +405,15 @@ class ResidualPolicy {
   CoordinateNormalization norm_;
   bool has_encoder_ = false;
   nn::ResNet18GN encoder_;
+  std::vector<int> point_stages_;
+  nn::Linear point_embedder_;
   nn::Linear track_embedder_, plan_embedder_, t_mlp0_, t_mlp2_, y_embedder_, final_ada_, final_fc1_, final_fc2_;
   std::vector<float> plan_pos_embed_;
   nn::AdaLnBlocks blocks_;
   std::shared_ptr<ThreadPool> pool_;
   // Workspace, sized on the first forward.
   nn::FloatBuffer x_, a_, tokens_, cond_, silu_c_, mod_, z_, y1_, temb_, freq_, temb_hidden_;
+  nn::FloatBuffer point_inputs_, point_out_, point_scratch_;
 };
 
 }  // namespace t2a::policy
