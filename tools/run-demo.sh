@@ -20,9 +20,10 @@ cat <<'BANNER'
  stay on the table), the grasp heuristic and the open-loop plan follow; the residual
  policy corrects the plan in closed loop, through the safety layer, on the
  MuJoCo-simulated robot. Measured (10 episodes per task, docs/results.md): 67 of 90
- episodes solved open loop and 64 of 90 with the residual policy -- all 30 drawer
- episodes, box_push 10/10 open loop (8 with the policy), box_move_turn 6, cylinder_forward
- 7 (an unseen kind), box_beside_door 5, door 7; jug_slide only 2 of 10 (NOT YET).
+ episodes solved open loop and 70 of 90 with the residual policy -- all 30 drawer
+ episodes, box_push 10/10, door 9 with the policy (7 open loop), box_move_turn 6,
+ cylinder_forward 6 (an unseen kind; 7 open loop), box_beside_door 5; jug_slide only 4
+ of 10 with the policy, 2 open loop (NOT YET).
  The last table plans from the simulator's exact tracks (ORACLE) instead, open loop and
  with the residual policy, to show the rest of the pipeline with perfect tracks.
 ==========================================================================================
@@ -36,7 +37,7 @@ echo "--- every task's start, goal and ground-truth tracks (t2a-demo-out/sim/con
 "$build/examples/t2a-sim" --out t2a-demo-out/sim
 echo "--- one episode from predicted tracks with the residual policy, every frame saved (t2a-demo-out/run/):"
 echo "    drawer_open_wide, seed 0 (t2a-eval's episode 0 of the task: open loop ends 1.4 cm from the goal, the"
-echo "    residual policy 0.7 cm)"
+echo "    residual policy 0.9 cm)"
 "$build/examples/t2a-run" --task examples/sim/tasks/drawer_open_wide.json "${track[@]}" "${planner[@]}" --jitter 0.02 --seed 0 \
   --mode residual --policy-weights "$policy" --out t2a-demo-out/run --frames \
   || echo "(the episode did not succeed: see t2a-demo-out/run/log.jsonl)"
