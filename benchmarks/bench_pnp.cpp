@@ -33,7 +33,6 @@ namespace {
 using namespace t2a::geometry;
 constexpr double kPi = 3.14159265358979323846;
 constexpr int kProblemsPerCase = 200;
-constexpr double kThresholdPx = 4.0;  // t2a default (PnpRansacOptions); the matched OpenCV row uses it
 
 struct Problem {
   std::vector<Eigen::Vector3d> points;
@@ -123,6 +122,8 @@ Se3d solve_oracle(const Problem& p) {
 }
 
 #ifdef T2A_HAVE_OPENCV
+constexpr double kThresholdPx = 4.0;  // t2a default (PnpRansacOptions); the matched OpenCV row uses it
+
 struct OpenCvRansac {
   int iterations = 100;
   float threshold_px = 8.0f;
