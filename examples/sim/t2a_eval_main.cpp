@@ -3,10 +3,12 @@
 //   t2a-eval [--tasks DIR] [--episodes K] [--track-weights M.safetensors | --oracle-tracks | --expert]
 //            [--policy-weights R.safetensors] [--actions-weights A.safetensors] [--steps N] [--jitter M]
 //            [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--track-samples K] [--queries grid|change]
-//            [--threads T] [--skip-open-loop] [--json OUT.json]
+//            [--threads T] [--max-residual-cm X] [--skip-open-loop] [--first-seed S] [--json OUT.json]
 //   t2a-eval --track-weights M.safetensors --delta ddpm:250,ddim:20,dpmpp:10 [--track-samples K] [--tasks DIR] ...
 // --skip-open-loop: only the policy modes (open loop runs by default).
-// Episode k of a task uses seed k (start-state jitter and sampler noise), so runs are repeatable.
+// Episode k of a task uses seed S + k (start-state jitter and sampler noise; S = --first-seed, default 0), so runs
+// are repeatable, and a second set of seeds (say --first-seed 100) can choose between models that the reported
+// seeds 0..K-1 then measure.
 // --delta scores the track model alone on the same episodes: Δ per sampler against two baselines (track_eval.hpp);
 // with --refine-endpoints or --refine-groups each sampler's tracks are scored again after that refinement.
 #include <t2a_sim/cli.hpp>
@@ -38,10 +40,13 @@ const char* kUsage =
     "                [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--track-samples K] [--queries grid|change]\n"
     "                [--threads T] [--precision fp32|bf16|auto] [--planar-motion] [--refine-endpoints | "
     "--refine-groups]\n"
-    "                [--skip-open-loop] [--json OUT.json]\n"
+    "                [--max-residual-cm X] [--skip-open-loop] [--first-seed S] [--json OUT.json]\n"
     "       t2a-eval --track-weights M.safetensors --delta SAMPLER:STEPS[,SAMPLER:STEPS...] [--track-samples K]\n"
     "                [--tasks DIR] [--episodes K] [--jitter M] [--threads T] [--precision P] [--json OUT.json]\n"
     "                [--refine-endpoints | --refine-groups]  (each sampler's tracks scored refined too, \"+ref\")\n"
+    "--first-seed S: episode k of every task uses seed S + k (default 0)\n"
+    "--max-residual-cm X|X,Y,Z: residual translations longer than X cm are shortened to X, in every phase or\n"
+    "                   by phase (pre-grasp, grasp, move; \"none\": no limit); default none\n"
     "--track-samples K: tracks are the per-coordinate median of K samples (default 1)\n"
     "--precision: the networks' products in fp32 (default, the reference) or bf16 (AVX512_BF16; auto: where present)\n"
     "--planar-motion: plans keep the objects on the table (only the horizontal part of each motion, turns about\n"
@@ -91,7 +96,7 @@ struct DeltaCell {
 };
 
 // The track model alone: Δ of every sampler and of the two baselines on each task's K episodes, by level.
-int run_delta_eval(const std::vector<std::string>& files, int episodes, double jitter,
+int run_delta_eval(const std::vector<std::string>& files, int episodes, unsigned first_seed, double jitter,
                    t2a::predict::TrackPredictor& predictor, const std::string& samplers, int track_samples,
                    const std::optional<t2a::predict::EndpointRefinementOptions>& refine, const std::string& json_path) {
   namespace sim = t2a::sim;
@@ -112,10 +117,11 @@ int run_delta_eval(const std::vector<std::string>& files, int episodes, double j
   for (const auto& file : files) {
     const auto task = sim::load_task(file);
     for (int k = 0; k < episodes; ++k) {
-      const auto sample = sim::track_eval_sample(task, static_cast<unsigned>(k), jitter);
+      const unsigned seed = first_seed + static_cast<unsigned>(k);
+      const auto sample = sim::track_eval_sample(task, seed, jitter);
       nlohmann::json rec = {{"task", task.name},
                             {"level", task.level},
-                            {"seed", k},
+                            {"seed", seed},
                             {"moving_points", sim::moving_points(sample.ground_truth).size()}};
       auto score = [&](const std::string& method, const t2a::Tracks& tracks) {
         const auto s = sim::delta_score(tracks, sample.ground_truth);
@@ -130,7 +136,7 @@ int run_delta_eval(const std::vector<std::string>& files, int episodes, double j
       for (size_t i = 0; i < options.size(); ++i) {
         t2a::predict::PredictOptions po;
         po.sampler = options[i];
-        po.seed = static_cast<std::uint64_t>(k);
+        po.seed = seed;
         po.samples = track_samples;
         const auto t0 = std::chrono::steady_clock::now();
         const auto tracks = predictor.predict(sample.start_rgb, sample.goal_rgb, sample.query, po);
@@ -147,7 +153,7 @@ int run_delta_eval(const std::vector<std::string>& files, int episodes, double j
           line += buf;
         }
       }
-      std::fprintf(stderr, "%-18s %-4s #%-3d%s\n", task.name.c_str(), task.level.c_str(), k, line.c_str());
+      std::fprintf(stderr, "%-18s %-4s #%-3u%s\n", task.name.c_str(), task.level.c_str(), seed, line.c_str());
       records.push_back(rec);
     }
   }
@@ -186,11 +192,11 @@ int run_delta_eval(const std::vector<std::string>& files, int episodes, double j
 int main(int argc, char** argv) {
   std::map<std::string, std::string> a;
   const std::vector<std::string> known = {
-      "--tasks",          "--episodes",        "--track-weights", "--oracle-tracks", "--expert",
-      "--policy-weights", "--actions-weights", "--steps",         "--jitter",        "--sampler",
-      "--sampling-steps", "--queries",         "--threads",       "--json",          "--delta",
-      "--skip-open-loop", "--track-samples",   "--precision",     "--planar-motion", "--refine-endpoints",
-      "--refine-groups"};
+      "--tasks",          "--episodes",        "--track-weights",  "--oracle-tracks", "--expert",
+      "--policy-weights", "--actions-weights", "--steps",          "--jitter",        "--sampler",
+      "--sampling-steps", "--queries",         "--threads",        "--json",          "--delta",
+      "--skip-open-loop", "--track-samples",   "--precision",      "--planar-motion", "--refine-endpoints",
+      "--refine-groups",  "--first-seed",      "--max-residual-cm"};
   for (int i = 1; i < argc; ++i) {
     const std::string k = argv[i];
     if (std::find(known.begin(), known.end(), k) == known.end()) {
@@ -218,6 +224,11 @@ int main(int argc, char** argv) {
     const int episodes = a.count("--episodes")
                              ? static_cast<int>(t2a::sim::parse_int_flag("--episodes", a["--episodes"], 1, 100000))
                              : 5;
+    // Seeds up to 2^31 - 1 - episodes, so that the last one fits the simulator's unsigned seed.
+    const unsigned first_seed = a.count("--first-seed")
+                                    ? static_cast<unsigned>(t2a::sim::parse_int_flag("--first-seed", a["--first-seed"],
+                                                                                     0, (1L << 31) - 1 - episodes))
+                                    : 0U;
     const int threads =
         a.count("--threads") ? static_cast<int>(t2a::sim::parse_int_flag("--threads", a["--threads"], 0, 256)) : 0;
 
@@ -233,9 +244,10 @@ int main(int argc, char** argv) {
       }
     }
     const auto predictor = t2a::sim::choose_plan_source(a, base, threads, "t2a-eval");
+    t2a::sim::residual_limit_flag(a, base);
     if (a.count("--delta")) {
       if (!predictor) throw t2a::InvalidArgument("--delta scores a track model: it needs --track-weights");
-      return run_delta_eval(files, episodes, base.position_jitter, *predictor, a["--delta"],
+      return run_delta_eval(files, episodes, first_seed, base.position_jitter, *predictor, a["--delta"],
                             base.predict_options.samples, base.refine_endpoints, a.count("--json") ? a["--json"] : "");
     }
     std::vector<std::pair<t2a::policy::ControlMode, std::unique_ptr<t2a::policy::ResidualPolicy>>> modes;
@@ -269,7 +281,7 @@ int main(int argc, char** argv) {
           t2a::sim::EpisodeConfig c = base;
           c.mode = mode;
           c.policy = policy.get();
-          c.seed = static_cast<unsigned>(k);
+          c.seed = first_seed + static_cast<unsigned>(k);
           const auto out = t2a::sim::run_episode(task, c);
           const auto kind = task.scene.object(task.goal.object).kind;
           const double error = t2a::sim::is_articulated(kind) ? out.success.joint_error : out.success.position_error;
@@ -277,13 +289,13 @@ int main(int argc, char** argv) {
           ++cell.episodes;
           cell.successes += out.success.success ? 1 : 0;
           cell.error_sum += error;
-          std::fprintf(stderr, "%-18s %-4s %-9s #%-3d %-8s %-15s error %.3f\n", task.name.c_str(), task.level.c_str(),
-                       t2a::policy::to_string(mode), k, out.success.success ? "success" : "fail",
+          std::fprintf(stderr, "%-18s %-4s %-9s #%-3u %-8s %-15s error %.3f\n", task.name.c_str(), task.level.c_str(),
+                       t2a::policy::to_string(mode), c.seed, out.success.success ? "success" : "fail",
                        t2a::robot::to_string(out.run.status), error);
           records.push_back({{"task", task.name},
                              {"level", task.level},
                              {"mode", t2a::policy::to_string(mode)},
-                             {"seed", k},
+                             {"seed", c.seed},
                              {"success", out.success.success},
                              {"status", t2a::robot::to_string(out.run.status)},
                              {"message", out.run.message},

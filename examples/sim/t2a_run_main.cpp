@@ -2,8 +2,8 @@
 //   t2a-run --task TASK.json [--track-weights M.safetensors | --oracle-tracks | --expert]
 //           [--policy-weights R.safetensors] [--mode open-loop|residual|actions] [--steps N] [--seed S]
 //           [--jitter M] [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--track-samples K]
-//           [--queries grid|change] [--threads T] [--planar-motion] [--refine-endpoints | --refine-groups] [--out DIR]
-//           [--frames]
+//           [--queries grid|change] [--threads T] [--planar-motion] [--refine-endpoints | --refine-groups]
+//           [--max-residual-cm X] [--out DIR] [--frames]
 // Prints success, the final object error against the goal, and where the log and images are.
 #include <t2a_sim/cli.hpp>
 #include <t2a_sim/episode.hpp>
@@ -22,8 +22,10 @@ const char* kUsage =
     "               [--policy-weights R.safetensors] [--mode open-loop|residual|actions] [--steps N] [--seed S]\n"
     "               [--jitter M] [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--track-samples K]\n"
     "               [--queries grid|change] [--threads T] [--precision fp32|bf16|auto] [--planar-motion]\n"
-    "               [--refine-endpoints | --refine-groups] [--out DIR] [--frames]\n"
+    "               [--refine-endpoints | --refine-groups] [--max-residual-cm X] [--out DIR] [--frames]\n"
     "--track-samples K: the plan's tracks are the per-coordinate median of K samples (default 1)\n"
+    "--max-residual-cm X|X,Y,Z: residual translations longer than X cm are shortened to X, in every phase or\n"
+    "                   by phase (pre-grasp, grasp, move; \"none\": no limit); default none\n"
     "--precision: the networks' products in fp32 (default, the reference) or bf16 (AVX512_BF16; auto: where present)\n"
     "--planar-motion: the plan keeps the object on the table (only the horizontal part of each motion, turns about\n"
     "                 the vertical)\n"
@@ -66,7 +68,8 @@ int main(int argc, char** argv) {
                                 "--precision",
                                 "--planar-motion",
                                 "--refine-endpoints",
-                                "--refine-groups"};
+                                "--refine-groups",
+                                "--max-residual-cm"};
   for (const auto& [k, v] : a) {
     bool ok = false;
     for (const char* n : known) ok = ok || k == n;
@@ -85,6 +88,7 @@ int main(int argc, char** argv) {
     const int threads =
         a.count("--threads") ? static_cast<int>(t2a::sim::parse_int_flag("--threads", a["--threads"], 0, 256)) : 0;
     const auto predictor = t2a::sim::choose_plan_source(a, config, threads, "t2a-run");
+    t2a::sim::residual_limit_flag(a, config);
     std::unique_ptr<t2a::policy::ResidualPolicy> policy;
     if (a.count("--policy-weights")) {
       t2a::policy::ResidualPolicyOptions po;

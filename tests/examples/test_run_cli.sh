@@ -54,6 +54,29 @@ grep -q '"delta_moving"' "$work/delta.json" || fail "no per-episode scores in de
 grep -q "^residual" "$work/skip.txt" || fail "--skip-open-loop: no residual row"
 ! grep -q "^open-loop" "$work/skip.txt" || fail "--skip-open-loop: an open-loop row"
 
+# --first-seed S: episode k uses seed S + k, so seeds 1..2 repeat the second episode of seeds 0..1.
+"$eval_" --tasks "$work/one_task" --episodes 2 --oracle-tracks --steps 8 --json "$work/seeds0.json" \
+  >"$work/seeds0.txt" 2>&1 || fail "t2a-eval --episodes 2 failed: $(cat "$work/seeds0.txt")"
+"$eval_" --tasks "$work/one_task" --episodes 2 --first-seed 1 --oracle-tracks --steps 8 --json "$work/seeds1.json" \
+  >"$work/seeds1.txt" 2>&1 || fail "t2a-eval --first-seed 1 failed: $(cat "$work/seeds1.txt")"
+grep -q "#2 " "$work/seeds1.txt" || fail "--first-seed 1 --episodes 2: no episode of seed 2 in the log"
+! grep -q "#0 " "$work/seeds1.txt" || fail "--first-seed 1: an episode of seed 0"
+line0="$(grep "open-loop #1 " "$work/seeds0.txt")"; line1="$(grep "open-loop #1 " "$work/seeds1.txt")"
+[ -n "$line0" ] && [ "$line0" = "$line1" ] || fail "--first-seed: seed 1's episode differs ('$line0', '$line1')"
+grep -q '"seed": 2' "$work/seeds1.json" || fail "--first-seed 1: no seed 2 in the JSON records"
+# --max-residual-cm: the residual's trust region, by phase; every step's log line says whether it applied.
+"$run" --task "$task" --oracle-tracks --policy-weights "$models/policy_untrained.safetensors" --mode residual \
+  --steps 4 --max-residual-cm 0.5,0.2,none --out "$work/limited" >"$work/limited.txt" 2>&1
+rc=$?
+[ $rc -eq 0 ] || [ $rc -eq 3 ] || fail "t2a-run --max-residual-cm exited $rc: $(cat "$work/limited.txt")"
+[ "$(grep -c '"residual_limited"' "$work/limited/log.jsonl")" -eq 4 ] || fail "log.jsonl lacks residual_limited"
+for v in 0 -1 1,2 abc 0.2,,1 101; do
+  "$run" --task "$task" --oracle-tracks --max-residual-cm "$v" >"$work/bad13.txt" 2>&1; rc=$?
+  [ $rc -eq 1 ] && grep -q "max-residual-cm" "$work/bad13.txt" || fail "--max-residual-cm '$v': exit $rc, $(cat "$work/bad13.txt")"
+done
+"$eval_" --tasks "$work/one_task" --oracle-tracks --first-seed -1 >"$work/bad12.txt" 2>&1; rc=$?
+[ $rc -eq 1 ] && grep -q "first-seed" "$work/bad12.txt" || fail "--first-seed -1: exit $rc, $(cat "$work/bad12.txt")"
+
 # Bad input: clear errors, exit 1 or 2, never a crash.
 "$eval_" --tasks "$work/one_task" --oracle-tracks --skip-open-loop >"$work/bad11.txt" 2>&1; rc=$?
 [ $rc -eq 1 ] && grep -q "leaves no mode" "$work/bad11.txt" || fail "--skip-open-loop alone: exit $rc"

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <limits>
+#include <string>
 
 namespace {
 
@@ -72,6 +73,51 @@ TEST(Compose, ResidualBetweenInvertsCompose) {
   const PlanStep back = t2a::policy::compose(a, d);
   EXPECT_TRUE(back.ee_in_base.matrix().isApprox(target.ee_in_base.matrix(), 1e-12));
   EXPECT_NEAR(back.gripper_opening, 0.9, 1e-15);
+}
+
+TEST(ResidualLimits, LimitTranslationShortensKeepingTheDirection) {
+  ActionDelta d;
+  d.translation = Eigen::Vector3d(0.0, 0.03, 0.04);  // 5 cm
+  d.rotation = Eigen::Vector3d(0.1, 0.0, 0.0);
+  d.gripper = 0.5;
+  ActionDelta limited = d;
+  EXPECT_TRUE(t2a::policy::limit_translation(limited, 0.01));
+  EXPECT_NEAR(limited.translation.norm(), 0.01, 1e-15);
+  EXPECT_NEAR(limited.translation.normalized().dot(d.translation.normalized()), 1.0, 1e-15);
+  EXPECT_TRUE(limited.rotation == d.rotation);
+  EXPECT_EQ(limited.gripper, d.gripper);
+
+  ActionDelta same = d;
+  EXPECT_FALSE(t2a::policy::limit_translation(same, 0.05));  // at the limit: unchanged
+  EXPECT_TRUE(same.translation == d.translation);
+  EXPECT_FALSE(t2a::policy::limit_translation(same, t2a::policy::ResidualLimits::kNone));
+  EXPECT_TRUE(same.translation == d.translation);
+  ActionDelta zero;
+  EXPECT_FALSE(t2a::policy::limit_translation(zero, 1e-9));
+  EXPECT_TRUE(zero.is_zero());
+  for (const double bad : {0.0, -1.0, std::nan("")}) {
+    EXPECT_THROW(t2a::policy::limit_translation(same, bad), t2a::InvalidArgument) << bad;
+  }
+}
+
+TEST(ResidualLimits, EachPhaseHasItsOwnLimit) {
+  const t2a::policy::ResidualLimits none;
+  EXPECT_FALSE(none.any());
+  EXPECT_NO_THROW(none.validate());
+  const t2a::policy::ResidualLimits grasp_only{t2a::policy::ResidualLimits::kNone, 0.002,
+                                               t2a::policy::ResidualLimits::kNone};
+  EXPECT_TRUE(grasp_only.any());
+  EXPECT_EQ(grasp_only.translation(PlanPhase::kGrasp), 0.002);
+  EXPECT_TRUE(std::isinf(grasp_only.translation(PlanPhase::kPreGrasp)));
+  EXPECT_TRUE(std::isinf(grasp_only.translation(PlanPhase::kMove)));
+  t2a::policy::ResidualLimits bad = grasp_only;
+  bad.move = std::nan("");
+  try {
+    bad.validate();
+    ADD_FAILURE() << "a NaN limit was accepted";
+  } catch (const t2a::InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("move"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Actions, AbsoluteActionRoundTrip) {

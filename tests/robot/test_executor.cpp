@@ -262,6 +262,62 @@ TEST_F(Executor, CorrectorIsCalledOncePerStepWithItsWindowAndOnlyItsFirstActionR
   }
 }
 
+TEST_F(Executor, ResidualLimitsShortenTheTranslationOnlyInTheirPhases) {
+  // line_plan(6): step 0 pre-grasp, 1-2 grasp, 3-5 move. A 3 cm residual, limited to 1 cm at the grasp only
+  // (every command stays within SafeRobot's 5 cm per command).
+  const auto plan = line_plan(6);
+  ActionDelta d;
+  d.translation = Eigen::Vector3d(0.018, 0.0, -0.024);  // 3 cm
+  d.rotation = Eigen::Vector3d(0.0, 0.0, 0.02);
+  d.gripper = 0.1;
+  auto corrector = constant(2, d);
+  auto o = options(ControlMode::kResidual, 6);
+  o.residual_limits.grasp = 0.01;
+  const auto result = run(o, returning(plan), &corrector);
+  ASSERT_TRUE(result.ok()) << result.message;
+  ASSERT_EQ(fake.sent.size(), 6u);
+  for (size_t t = 0; t < 6; ++t) {
+    const bool limited = plan[t].phase == PlanPhase::kGrasp;
+    ActionDelta applied = d;
+    if (limited) applied.translation = d.translation * (0.01 / 0.03);  // same direction, 1 cm
+    const PlanStep want = t2a::policy::compose(plan[t], applied);
+    EXPECT_TRUE(fake.sent[t].isApprox(want.ee_in_base, 1e-12)) << "step " << t;
+    EXPECT_DOUBLE_EQ(fake.grippers[t], want.gripper_opening) << "step " << t;  // the gripper is not limited
+    EXPECT_EQ(result.steps[t].residual_limited, limited) << "step " << t;
+    EXPECT_TRUE(result.steps[t].residual.translation == d.translation) << "the record keeps the policy's output";
+    EXPECT_EQ(t2a::robot::to_json(result.steps[t])["residual_limited"], limited);
+  }
+  EXPECT_NEAR((fake.sent[1].translation() - plan[1].ee_in_base.translation()).norm(), 0.01, 1e-12);
+  EXPECT_NEAR((fake.sent[4].translation() - plan[4].ee_in_base.translation()).norm(), 0.03, 1e-12);
+  for (const auto& r : result.steps) EXPECT_TRUE(r.events.empty()) << r.message;
+}
+
+TEST_F(Executor, ResidualLimitsLeaveShorterResidualsAndOtherModesAlone) {
+  const auto plan = line_plan(4);
+  ActionDelta d;
+  d.translation = Eigen::Vector3d(0.0, 0.004, 0.0);
+  auto corrector = constant(2, d);
+  auto o = options(ControlMode::kResidual, 4);
+  o.residual_limits = {0.005, 0.005, 0.005};
+  const auto result = run(o, returning(plan), &corrector);
+  ASSERT_TRUE(result.ok()) << result.message;
+  for (size_t t = 0; t < 4; ++t) {
+    EXPECT_FALSE(result.steps[t].residual_limited);
+    EXPECT_TRUE(fake.sent[t].isApprox(t2a::policy::compose(plan[t], d).ee_in_base, 1e-12)) << "step " << t;
+  }
+  // The actions mode reads the output as an absolute pose: a limit on residuals does not apply.
+  FakeRobot other;
+  other.ee = kStart;
+  SafeRobot other_robot(other, limits, clock);
+  ActionDelta absolute = t2a::policy::action_of(plan[1]);
+  auto actions = constant(2, absolute);
+  o.mode = ControlMode::kActions;
+  const auto r2 = t2a::robot::Executor(other_robot, o).run(returning(plan), &actions);
+  ASSERT_TRUE(r2.ok()) << r2.message;
+  EXPECT_TRUE(other.sent[0].isApprox(plan[1].ee_in_base, 1e-12));
+  EXPECT_FALSE(r2.steps[0].residual_limited);
+}
+
 TEST_F(Executor, ActionsModeSendsThePredictedPoseItself) {
   const auto plan = line_plan(4);
   auto target = [&](int t) {
@@ -588,6 +644,19 @@ TEST(ExecutorOptions, BadOptionsAreInvalidArgumentsNamingTheField) {
   o = ExecutorOptions{};
   o.max_steps = 0;
   expect_invalid(o, "max_steps");
+  for (const double limit : {0.0, -0.01, std::nan("")}) {
+    o = ExecutorOptions{};
+    o.residual_limits.grasp = limit;
+    expect_invalid(o, "grasp");
+    o = ExecutorOptions{};
+    o.residual_limits.move = limit;
+    expect_invalid(o, "move");
+  }
+  o = ExecutorOptions{};
+  o.residual_limits = {0.01, HUGE_VAL, 0.02};  // infinity: no limit in that phase
+  EXPECT_NO_THROW(o.validate());
+  o.residual_limits.pre_grasp = -1.0;
+  expect_invalid(o, "pre_grasp");
 
   FakeRobot fake;
   SafeRobot robot(fake, SafetyLimits{}, [] { return 0.0; });

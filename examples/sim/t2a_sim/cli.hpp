@@ -7,10 +7,13 @@
 
 #include <track2act/diffusion/samplers.hpp>
 
+#include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <map>
 #include <memory>
 #include <string>
+#include <vector>
 
 namespace t2a::sim {
 
@@ -84,6 +87,37 @@ inline std::unique_ptr<predict::TrackPredictor> choose_plan_source(std::map<std:
     }
   }
   return predictor;
+}
+
+// --max-residual-cm X or X,Y,Z: the residual mode's trust region (policy::ResidualLimits), cm in (0, 100] or
+// "none": one value for every phase, or three for pre-grasp, grasp and move. Without the flag: no limit.
+inline void residual_limit_flag(std::map<std::string, std::string>& a, EpisodeConfig& config) {
+  if (!a.count("--max-residual-cm")) return;
+  const std::string& v = a["--max-residual-cm"];
+  const auto bad = [&v] {
+    return InvalidArgument(
+        "--max-residual-cm must be X or X,Y,Z (pre-grasp, grasp, move), each centimetres in "
+        "(0, 100] or none, got '" +
+        v + "'");
+  };
+  std::vector<double> metres;
+  size_t from = 0;
+  while (from <= v.size()) {
+    const size_t comma = std::min(v.find(',', from), v.size());
+    const std::string item = v.substr(from, comma - from);
+    if (item == "none") {
+      metres.push_back(policy::ResidualLimits::kNone);
+    } else {
+      char* end = nullptr;
+      const double cm = std::strtod(item.c_str(), &end);
+      if (item.empty() || *end != '\0' || !(cm > 0.0 && cm <= 100.0)) throw bad();
+      metres.push_back(cm / 100.0);
+    }
+    from = comma + 1;
+  }
+  if (metres.size() == 1) metres.assign(3, metres[0]);
+  if (metres.size() != 3) throw bad();
+  config.residual_limits = {metres[0], metres[1], metres[2]};
 }
 
 }  // namespace t2a::sim

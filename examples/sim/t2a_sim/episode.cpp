@@ -22,6 +22,7 @@ robot::ExecutorOptions executor_options(const EpisodeConfig& config) {
   robot::ExecutorOptions eo;
   eo.mode = config.mode;
   eo.max_steps = config.max_steps;
+  eo.residual_limits = config.residual_limits;
   if (!config.out_dir.empty()) {
     fs::create_directories(config.out_dir);
     eo.log_path = config.out_dir + "/log.jsonl";

@@ -49,6 +49,7 @@ struct EpisodeConfig {
   predict::PredictOptions predict_options;
   policy::ResidualPolicy* policy = nullptr;  // for the residual and actions modes
   policy::ControlMode mode = policy::ControlMode::kOpenLoop;
+  policy::ResidualLimits residual_limits;  // robot::ExecutorOptions'
   int max_steps = 50;
   unsigned seed = 0;             // start-state jitter (and the sampler's seed)
   double position_jitter = 0.0;  // m, uniform on each axis of every object's table position

@@ -16,7 +16,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace t2a::policy {
@@ -53,6 +55,46 @@ inline ControlMode control_mode_from_string(const std::string& s) {
   if (s == "residual") return ControlMode::kResidual;
   if (s == "actions") return ControlMode::kActions;
   throw InvalidArgument("unknown control mode '" + s + "' (expected open-loop, residual or actions)");
+}
+
+// A trust region around the plan for the residual mode: in each phase of the plan a residual translation longer
+// than its limit (m) is shortened to it, direction kept; rotation and gripper are not limited. Infinity: no limit.
+// A policy a few millimetres off can spoil a tight grasp that the plan had right (docs/design.md §4), so a limit
+// at the grasp alone keeps its corrections where they help (the move) and the plan's grasp where it is exact.
+struct ResidualLimits {
+  static constexpr double kNone = std::numeric_limits<double>::infinity();
+  double pre_grasp = kNone;
+  double grasp = kNone;
+  double move = kNone;
+
+  double translation(PlanPhase phase) const {
+    switch (phase) {
+      case PlanPhase::kPreGrasp: return pre_grasp;
+      case PlanPhase::kGrasp: return grasp;
+      case PlanPhase::kMove: return move;
+    }
+    return kNone;
+  }
+  bool any() const { return pre_grasp < kNone || grasp < kNone || move < kNone; }
+  void validate() const {
+    for (const auto& [name, v] :
+         {std::pair<const char*, double>{"pre_grasp", pre_grasp}, {"grasp", grasp}, {"move", move}}) {
+      if (!(v > 0.0)) {  // infinity is allowed (no limit), NaN and non-positive values are not
+        throw InvalidArgument(std::string("ResidualLimits: ") + name + " must be positive metres or infinity (got " +
+                              std::to_string(v) + ")");
+      }
+    }
+  }
+};
+
+// Shortens `delta`'s translation to `max_norm` (m) where it is longer, keeping its direction; rotation and gripper
+// stay. Returns whether it shortened it. An infinite max_norm changes nothing.
+inline bool limit_translation(ActionDelta& delta, double max_norm) {
+  if (!(max_norm > 0.0)) throw InvalidArgument("limit_translation: max_norm must be positive (or infinity)");
+  const double norm = delta.translation.norm();
+  if (!(norm > max_norm)) return false;
+  delta.translation *= max_norm / norm;
+  return true;
 }
 
 // â = ā ⊕ Δa. The phase of the planned step is kept.

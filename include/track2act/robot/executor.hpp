@@ -4,6 +4,8 @@
 //               o_t and the plan window ā_{t..t+h-1}, execute only its first output (receding horizon):
 //                 residual: â_t = ā_t ⊕ Δa_t;  actions: â_t = Δa_t read as an absolute pose;
 //                 open loop: â_t = ā_t (no corrector call),
+//               (in residual mode a translation longer than residual_limits' for the step's phase is first
+//               shortened to it),
 //               then command_ee_pose(â_t, 1 / rate), command_gripper, and wait for the pose command to finish.
 // The plan is held at its last step past its end and cut at N = max_steps. Poses are in the robot base frame.
 // The corrector is either given to run() or made by the planner together with the plan (EpisodePlanner), for a
@@ -61,7 +63,8 @@ struct ExecutorOptions {
   policy::ControlMode mode = policy::ControlMode::kResidual;
   std::string log_path;  // JSON lines, one per step; empty: no file (records are always returned)
   std::function<void(int step, const Observation&)> on_frame;  // optional: called with every captured observation
-  bool stop_on_rejected_command = true;  // false: a rejected step is logged, nothing is sent, the episode goes on
+  bool stop_on_rejected_command = true;    // false: a rejected step is logged, nothing is sent, the episode goes on
+  policy::ResidualLimits residual_limits;  // residual mode: the trust region around the plan (default: none)
 
   void validate() const {
     if (!(control_rate_hz > 0.0) || !std::isfinite(control_rate_hz)) {
@@ -71,6 +74,7 @@ struct ExecutorOptions {
     if (max_steps <= 0) {
       throw InvalidArgument("ExecutorOptions: max_steps must be positive (got " + std::to_string(max_steps) + ")");
     }
+    residual_limits.validate();
     if (mode != policy::ControlMode::kOpenLoop && mode != policy::ControlMode::kResidual &&
         mode != policy::ControlMode::kActions) {
       throw InvalidArgument("ExecutorOptions: mode is not a ControlMode value");
@@ -86,7 +90,8 @@ struct StepRecord {
   policy::PlanPhase phase = policy::PlanPhase::kMove;  // of the planned step
   Pose planned_pose = Pose::Identity();                // ā_t
   double planned_gripper = 1.0;
-  policy::ActionDelta residual;  // the corrector's first output (an absolute action in kActions; zero in open loop)
+  policy::ActionDelta residual;   // the corrector's first output (an absolute action in kActions; zero in open loop)
+  bool residual_limited = false;  // its translation was shortened to residual_limits' before composing
   Pose commanded_pose = Pose::Identity();  // â_t, before the safety layer
   double commanded_gripper = 1.0;
   bool pose_sent = false;             // sent_* hold values only when sent
@@ -170,6 +175,7 @@ inline nlohmann::json to_json(const StepRecord& r) {
   j["residual"] = {{"translation", detail::vector_json(r.residual.translation)},
                    {"rotation", detail::vector_json(r.residual.rotation)},
                    {"gripper", r.residual.gripper}};
+  j["residual_limited"] = r.residual_limited;
   j["commanded"] = detail::pose_gripper_json(r.commanded_pose, r.commanded_gripper);
   j["sent"] = {{"pose", r.pose_sent ? detail::pose_json(r.sent_pose) : nlohmann::json(nullptr)},
                {"gripper", r.gripper_sent ? nlohmann::json(r.sent_gripper) : nlohmann::json(nullptr)}};
@@ -318,9 +324,14 @@ class Executor {
           }
         }
         rec.residual = out.front();  // receding horizon: only the first of the h actions is carried out
-        commanded = options_.mode == policy::ControlMode::kResidual
-                        ? policy::compose(planned, out.front())
-                        : policy::absolute_action(out.front(), planned.phase);
+        if (options_.mode == policy::ControlMode::kResidual) {
+          policy::ActionDelta applied = out.front();
+          rec.residual_limited =
+              policy::limit_translation(applied, options_.residual_limits.translation(planned.phase));
+          commanded = policy::compose(planned, applied);
+        } else {
+          commanded = policy::absolute_action(out.front(), planned.phase);
+        }
       }
       rec.commanded_pose = commanded.ee_in_base;
       rec.commanded_gripper = commanded.gripper_opening;
