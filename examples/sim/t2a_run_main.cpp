@@ -125,7 +125,11 @@ int main(int argc, char** argv) {
     std::printf("task        %s (%s): %s\n", task.name.c_str(), task.level.c_str(), task.description.c_str());
     std::printf("plan        %s, %zu control steps%s%s\n", t2a::sim::to_string(config.plan_source), out.run.plan.size(),
                 out.plan_message.empty() ? "" : "; ", out.plan_message.c_str());
-    std::printf("mode        %s\n", t2a::policy::to_string(config.mode));
+    std::printf("mode        %s", t2a::policy::to_string(config.mode));
+    if (config.mode == t2a::policy::ControlMode::kResidual && config.residual_limits.any()) {
+      std::printf(" (residual translation at most %s)", t2a::sim::describe(config.residual_limits).c_str());
+    }
+    std::printf("\n");
     std::printf("episode     %s: %s\n", t2a::robot::to_string(out.run.status), out.run.message.c_str());
     std::printf("timing      planning %.2f s, policy %.2f s over %zu steps\n", out.plan_seconds, out.policy_seconds,
                 out.run.steps.size());

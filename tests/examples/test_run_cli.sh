@@ -70,6 +70,7 @@ grep -q '"seed": 2' "$work/seeds1.json" || fail "--first-seed 1: no seed 2 in th
 rc=$?
 [ $rc -eq 0 ] || [ $rc -eq 3 ] || fail "t2a-run --max-residual-cm exited $rc: $(cat "$work/limited.txt")"
 [ "$(grep -c '"residual_limited"' "$work/limited/log.jsonl")" -eq 4 ] || fail "log.jsonl lacks residual_limited"
+grep -q "at most pre-grasp 0.5 cm, grasp 0.2 cm, move none" "$work/limited.txt" || fail "t2a-run does not name the limits"
 for v in 0 -1 1,2 abc 0.2,,1 101; do
   "$run" --task "$task" --oracle-tracks --max-residual-cm "$v" >"$work/bad13.txt" 2>&1; rc=$?
   [ $rc -eq 1 ] && grep -q "max-residual-cm" "$work/bad13.txt" || fail "--max-residual-cm '$v': exit $rc, $(cat "$work/bad13.txt")"

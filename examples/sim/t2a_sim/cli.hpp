@@ -120,4 +120,15 @@ inline void residual_limit_flag(std::map<std::string, std::string>& a, EpisodeCo
   config.residual_limits = {metres[0], metres[1], metres[2]};
 }
 
+// "pre-grasp 0.2 cm, grasp 0.2 cm, move none".
+inline std::string describe(const policy::ResidualLimits& limits) {
+  const auto cm = [](double m) {
+    if (!(m < policy::ResidualLimits::kNone)) return std::string("none");
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%g cm", m * 100.0);
+    return std::string(buf);
+  };
+  return "pre-grasp " + cm(limits.pre_grasp) + ", grasp " + cm(limits.grasp) + ", move " + cm(limits.move);
+}
+
 }  // namespace t2a::sim

@@ -59,8 +59,8 @@ inline ControlMode control_mode_from_string(const std::string& s) {
 
 // A trust region around the plan for the residual mode: in each phase of the plan a residual translation longer
 // than its limit (m) is shortened to it, direction kept; rotation and gripper are not limited. Infinity: no limit.
-// A policy a few millimetres off can spoil a tight grasp that the plan had right (docs/design.md §4), so a limit
-// at the grasp alone keeps its corrections where they help (the move) and the plan's grasp where it is exact.
+// A policy a few millimetres off can spoil a tight grasp that the plan had right (docs/design.md §4); limits on the
+// approach and the grasp alone keep the plan's grasp where it is exact and leave the policy the move.
 struct ResidualLimits {
   static constexpr double kNone = std::numeric_limits<double>::infinity();
   double pre_grasp = kNone;
