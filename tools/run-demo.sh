@@ -19,12 +19,12 @@ cat <<'BANNER'
  points); Algorithm 1 (robust PnP), SE(3) smoothing (Ceres), a planar refit (the objects
  stay on the table), the grasp heuristic and the open-loop plan follow; the residual
  policy corrects the plan in closed loop (its translation held to 2 mm through the
- approach and the grasp, free in the move), through the safety layer, on the
+ approach and the grasp, 5 mm in the move), through the safety layer, on the
  MuJoCo-simulated robot. Measured (10 episodes per task, docs/results.md): 67 of 90
- episodes solved open loop and 69 of 90 with the residual policy -- all 30 drawer
- episodes, box_push 10/10, door 8 with the policy (7 open loop), box_move_turn 6,
- cylinder_forward 6 (an unseen kind; 7 open loop), box_beside_door 5; jug_slide only 4
- of 10 with the policy, 2 open loop (NOT YET).
+ episodes solved open loop and 71 of 90 with the residual policy -- all 30 drawer
+ episodes, box_push 10/10; with the policy (open loop) door 8 (7), box_move_turn 7 (6),
+ cylinder_forward 7 (7; an unseen kind), box_beside_door 5 (5); jug_slide only 4 of 10
+ with the policy, 2 open loop (NOT YET).
  The last table plans from the simulator's exact tracks (ORACLE) instead, open loop and
  with the residual policy, to show the rest of the pipeline with perfect tracks
  (measured: 89 of 90 episodes open loop and 89 of 90 with the policy).
@@ -33,15 +33,15 @@ BANNER
 # One thread: the README's tables were measured so, and the sampler's sums then come out bit for bit the same.
 track=(--track-weights "$model" --sampler ddpm --sampling-steps 250 --threads 1)
 planner=(--planar-motion --refine-groups)
-# The residual's trust region: 2 mm through the approach and the grasp, none in the move (docs/design.md §4).
-limits=(--max-residual-cm 0.2,0.2,none)
+# The residual's trust region: 2 mm through the approach and the grasp, 5 mm in the move (docs/design.md §4).
+limits=(--max-residual-cm 0.2,0.2,0.5)
 # Exact tracks need no refinement: the oracle rows use the same planner without it.
 oracle_planner=(--planar-motion)
 echo "--- every task's start, goal and ground-truth tracks (t2a-demo-out/sim/contact_sheet.png)"
 "$build/examples/t2a-sim" --out t2a-demo-out/sim
 echo "--- one episode from predicted tracks with the residual policy, every frame saved (t2a-demo-out/run/):"
 echo "    drawer_open_wide, seed 0 (t2a-eval's episode 0 of the task: open loop ends 1.4 cm from the goal, the"
-echo "    residual policy 0.9 cm)"
+echo "    residual policy 1.1 cm)"
 "$build/examples/t2a-run" --task examples/sim/tasks/drawer_open_wide.json "${track[@]}" "${planner[@]}" --jitter 0.02 --seed 0 \
   --mode residual --policy-weights "$policy" "${limits[@]}" --out t2a-demo-out/run --frames \
   || echo "(the episode did not succeed: see t2a-demo-out/run/log.jsonl)"
