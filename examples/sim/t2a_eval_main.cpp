@@ -10,7 +10,8 @@
 // are repeatable, and a second set of seeds (say --first-seed 100) can choose between models that the reported
 // seeds 0..K-1 then measure.
 // --delta scores the track model alone on the same episodes: Δ per sampler against two baselines (track_eval.hpp);
-// with --refine-endpoints or --refine-groups each sampler's tracks are scored again after that refinement.
+// with --refine-endpoints, --refine-groups or --refine-changes each sampler's tracks are scored again after that
+// refinement.
 #include <t2a_sim/cli.hpp>
 #include <t2a_sim/episode.hpp>
 #include <t2a_sim/track_eval.hpp>
@@ -38,12 +39,13 @@ const char* kUsage =
     "usage: t2a-eval [--tasks DIR] [--episodes K] [--track-weights M.safetensors | --oracle-tracks | --expert]\n"
     "                [--policy-weights R.safetensors] [--actions-weights A.safetensors] [--steps N] [--jitter M]\n"
     "                [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--track-samples K] [--queries grid|change]\n"
-    "                [--threads T] [--precision fp32|bf16|auto] [--planar-motion] [--refine-endpoints | "
-    "--refine-groups]\n"
+    "                [--threads T] [--precision fp32|bf16|auto] [--planar-motion]\n"
+    "                [--refine-endpoints | --refine-groups | --refine-changes]\n"
     "                [--max-residual-cm X] [--skip-open-loop] [--first-seed S] [--json OUT.json]\n"
     "       t2a-eval --track-weights M.safetensors --delta SAMPLER:STEPS[,SAMPLER:STEPS...] [--track-samples K]\n"
     "                [--tasks DIR] [--episodes K] [--jitter M] [--threads T] [--precision P] [--json OUT.json]\n"
-    "                [--refine-endpoints | --refine-groups]  (each sampler's tracks scored refined too, \"+ref\")\n"
+    "                [--refine-endpoints | --refine-groups | --refine-changes]  (each sampler's tracks scored refined\n"
+    "                too, \"+ref\")\n"
     "--first-seed S: episode k of every task uses seed S + k (default 0)\n"
     "--max-residual-cm X|X,Y,Z: residual translations longer than X cm are shortened to X, in every phase or\n"
     "                   by phase (pre-grasp, grasp, move; \"none\": no limit); default none\n"
@@ -54,7 +56,9 @@ const char* kUsage =
     "--refine-endpoints: where the track model moves a point, its track's end goes to the best match of its patch\n"
     "                    in the goal image (predict/endpoint_refinement.hpp)\n"
     "--refine-groups: --refine-endpoints with patches turned by up to 45 degrees, and each object's matched points\n"
-    "                 lending their image motion (an affine map) to its other moving points\n";
+    "                 lending their image motion (an affine map) to its other moving points\n"
+    "--refine-changes: --refine-groups, and where the goal image shows a point's place unchanged the point stays;\n"
+    "                  where it shows it changed the point is looked for even if the model keeps it still\n";
 struct Cell {
   int episodes = 0, successes = 0;
   double error_sum = 0.0;  // object error: m for free objects and drawers, rad for doors
@@ -192,11 +196,11 @@ int run_delta_eval(const std::vector<std::string>& files, int episodes, unsigned
 int main(int argc, char** argv) {
   std::map<std::string, std::string> a;
   const std::vector<std::string> known = {
-      "--tasks",          "--episodes",        "--track-weights",  "--oracle-tracks", "--expert",
-      "--policy-weights", "--actions-weights", "--steps",          "--jitter",        "--sampler",
-      "--sampling-steps", "--queries",         "--threads",        "--json",          "--delta",
-      "--skip-open-loop", "--track-samples",   "--precision",      "--planar-motion", "--refine-endpoints",
-      "--refine-groups",  "--first-seed",      "--max-residual-cm"};
+      "--tasks",          "--episodes",        "--track-weights",   "--oracle-tracks", "--expert",
+      "--policy-weights", "--actions-weights", "--steps",           "--jitter",        "--sampler",
+      "--sampling-steps", "--queries",         "--threads",         "--json",          "--delta",
+      "--skip-open-loop", "--track-samples",   "--precision",       "--planar-motion", "--refine-endpoints",
+      "--refine-groups",  "--first-seed",      "--max-residual-cm", "--refine-changes"};
   for (int i = 1; i < argc; ++i) {
     const std::string k = argv[i];
     if (std::find(known.begin(), known.end(), k) == known.end()) {
@@ -204,7 +208,7 @@ int main(int argc, char** argv) {
       return 2;
     }
     if (k == "--oracle-tracks" || k == "--expert" || k == "--skip-open-loop" || k == "--planar-motion" ||
-        k == "--refine-endpoints" || k == "--refine-groups") {
+        k == "--refine-endpoints" || k == "--refine-groups" || k == "--refine-changes") {
       a[k] = "1";
     } else if (i + 1 < argc) {
       a[k] = argv[++i];

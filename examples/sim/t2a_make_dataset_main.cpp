@@ -3,9 +3,9 @@
 //                    [--episodes-per-shard K] [--demo-steps T] [--grid-fraction F] [--seed S]
 //                    [--demonstrator oracle-plan|expert] [--track-scale MIN,MAX] [--exact-fraction F]
 //                    [--demo-track-weights M [--predicted-fraction F] [--demo-sampler KIND:STEPS]]
-//                    [--planar-motion] [--refine-endpoints | --refine-groups]
-// --planar-motion, --refine-endpoints, --refine-groups: the demos' plans are made as the main job's (t2a-eval's flags
-// of the names).
+//                    [--planar-motion] [--refine-endpoints | --refine-groups | --refine-changes]
+// --planar-motion, --refine-endpoints, --refine-groups, --refine-changes: the demos' plans are made as the main job's
+// (t2a-eval's flags of the names).
 // --demonstrator: who labels the demos (dataset.hpp Demonstrator; default oracle-plan).
 // --demo-track-weights: in a fraction F (default 0.5) of the oracle-plan demos the policy's plan comes from this track
 // model's predictions (sampler default dpmpp:10, seeded per episode), the plans the policy will correct.
@@ -31,14 +31,14 @@ const char* kUsage =
     "                        [--episodes-per-shard K] [--demo-steps T] [--grid-fraction F] [--seed S]\n"
     "                        [--demonstrator oracle-plan|expert] [--track-scale MIN,MAX] [--exact-fraction F]\n"
     "                        [--demo-track-weights M [--predicted-fraction F] [--demo-sampler KIND:STEPS]]\n"
-    "                        [--planar-motion] [--refine-endpoints | --refine-groups]\n"
+    "                        [--planar-motion] [--refine-endpoints | --refine-groups | --refine-changes]\n"
     "  defaults: 1000 track samples, 50 demo episodes of 50 steps, 256 samples and 16 episodes per shard,\n"
     "  grid fraction 0 (every track sample puts a quarter of its points on the object), seed 0, demonstrator\n"
     "  oracle-plan (labels: the exact-track plan; the policy's plan: from degraded tracks, their motion scaled by\n"
     "  1 in a fraction 0.25 of the episodes (--exact-fraction), else by a factor in [0.3, 1.4] (--track-scale));\n"
     "  with --demo-track-weights a fraction 0.5 (--predicted-fraction) of the plans come from that track model's\n"
-    "  predictions (--demo-sampler, default dpmpp:10); --planar-motion, --refine-endpoints and --refine-groups\n"
-    "  make the demos' plans as t2a-eval's flags of the same names do (off by default)\n";
+    "  predictions (--demo-sampler, default dpmpp:10); --planar-motion, --refine-endpoints, --refine-groups and\n"
+    "  --refine-changes make the demos' plans as t2a-eval's flags of the same names do (off by default)\n";
 
 struct UsageError : std::exception {
   std::string what_;
@@ -81,7 +81,8 @@ int main(int argc, char** argv) {
         std::fputs(kUsage, stdout);
         return 0;
       }
-      if (k == "--planar-motion" || k == "--refine-endpoints" || k == "--refine-groups") {  // switches, without a value
+      if (k == "--planar-motion" || k == "--refine-endpoints" || k == "--refine-groups" ||
+          k == "--refine-changes") {  // switches, without a value
         if (a.count(k)) throw UsageError(k + " given twice");
         a[k] = "";
         continue;
@@ -143,8 +144,9 @@ int main(int argc, char** argv) {
     o.demo_planar_motion = a.count("--planar-motion") > 0;
     o.demo_refine_endpoints = a.count("--refine-endpoints") > 0;
     o.demo_refine_groups = a.count("--refine-groups") > 0;
-    if (o.demo_refine_endpoints && o.demo_refine_groups) {
-      throw UsageError("--refine-endpoints and --refine-groups exclude each other");
+    o.demo_refine_changes = a.count("--refine-changes") > 0;
+    if (o.demo_refine_endpoints + o.demo_refine_groups + o.demo_refine_changes > 1) {
+      throw UsageError("--refine-endpoints, --refine-groups and --refine-changes exclude each other");
     }
     if (a.count("--seed")) o.seed = static_cast<std::uint64_t>(parse_int("--seed", a["--seed"], 0, 4294967295LL));
     if ((a.count("--predicted-fraction") || a.count("--demo-sampler")) && !a.count("--demo-track-weights")) {

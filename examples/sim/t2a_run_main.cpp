@@ -2,7 +2,8 @@
 //   t2a-run --task TASK.json [--track-weights M.safetensors | --oracle-tracks | --expert]
 //           [--policy-weights R.safetensors] [--mode open-loop|residual|actions] [--steps N] [--seed S]
 //           [--jitter M] [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--track-samples K]
-//           [--queries grid|change] [--threads T] [--planar-motion] [--refine-endpoints | --refine-groups]
+//           [--queries grid|change] [--threads T] [--planar-motion]
+//           [--refine-endpoints | --refine-groups | --refine-changes]
 //           [--max-residual-cm X] [--out DIR] [--frames]
 // Prints success, the final object error against the goal, and where the log and images are.
 #include <t2a_sim/cli.hpp>
@@ -22,7 +23,8 @@ const char* kUsage =
     "               [--policy-weights R.safetensors] [--mode open-loop|residual|actions] [--steps N] [--seed S]\n"
     "               [--jitter M] [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--track-samples K]\n"
     "               [--queries grid|change] [--threads T] [--precision fp32|bf16|auto] [--planar-motion]\n"
-    "               [--refine-endpoints | --refine-groups] [--max-residual-cm X] [--out DIR] [--frames]\n"
+    "               [--refine-endpoints | --refine-groups | --refine-changes] [--max-residual-cm X] [--out DIR]\n"
+    "               [--frames]\n"
     "--track-samples K: the plan's tracks are the per-coordinate median of K samples (default 1)\n"
     "--max-residual-cm X|X,Y,Z: residual translations longer than X cm are shortened to X, in every phase or\n"
     "                   by phase (pre-grasp, grasp, move; \"none\": no limit); default none\n"
@@ -32,7 +34,9 @@ const char* kUsage =
     "--refine-endpoints: where the track model moves a point, its track's end goes to the best match of its patch\n"
     "                    in the goal image (predict/endpoint_refinement.hpp)\n"
     "--refine-groups: --refine-endpoints with patches turned by up to 45 degrees, and each object's matched points\n"
-    "                 lending their image motion (an affine map) to its other moving points\n";
+    "                 lending their image motion (an affine map) to its other moving points\n"
+    "--refine-changes: --refine-groups, and where the goal image shows a point's place unchanged the point stays;\n"
+    "                  where it shows it changed the point is looked for even if the model keeps it still\n";
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -40,7 +44,7 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string k = argv[i];
     if (k == "--oracle-tracks" || k == "--expert" || k == "--frames" || k == "--planar-motion" ||
-        k == "--refine-endpoints" || k == "--refine-groups") {
+        k == "--refine-endpoints" || k == "--refine-groups" || k == "--refine-changes") {
       a[k] = "1";
     } else if (k.rfind("--", 0) == 0 && i + 1 < argc) {
       a[k] = argv[++i];
@@ -69,6 +73,7 @@ int main(int argc, char** argv) {
                                 "--planar-motion",
                                 "--refine-endpoints",
                                 "--refine-groups",
+                                "--refine-changes",
                                 "--max-residual-cm"};
   for (const auto& [k, v] : a) {
     bool ok = false;
@@ -125,6 +130,15 @@ int main(int argc, char** argv) {
     std::printf("task        %s (%s): %s\n", task.name.c_str(), task.level.c_str(), task.description.c_str());
     std::printf("plan        %s, %zu control steps%s%s\n", t2a::sim::to_string(config.plan_source), out.run.plan.size(),
                 out.plan_message.empty() ? "" : "; ", out.plan_message.c_str());
+    if (out.refinement) {  // what the goal-image refinement did to the tracks
+      const t2a::predict::EndpointRefinementReport& f = *out.refinement;
+      std::printf("refinement  %d points", f.considered);
+      if (f.changed > 0) std::printf(" (%d that the tracks keep still where the goal shows a change)", f.changed);
+      std::printf(": %d matched in the goal", f.refined);
+      if (f.held_still > 0) std::printf(", %d held still (their place unchanged)", f.held_still);
+      std::printf("; %d group%s, %d end%s moved to a group's map\n", f.groups, f.groups == 1 ? "" : "s", f.propagated,
+                  f.propagated == 1 ? "" : "s");
+    }
     std::printf("mode        %s", t2a::policy::to_string(config.mode));
     if (config.mode == t2a::policy::ControlMode::kResidual && config.residual_limits.any()) {
       std::printf(" (residual translation at most %s)", t2a::sim::describe(config.residual_limits).c_str());

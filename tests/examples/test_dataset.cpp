@@ -436,11 +436,15 @@ TEST(Dataset, PlanarMotionKeepsTheLabelAtTheGraspHeightWhileMoving) {
 // refine_endpoints (--refine-endpoints): the predicted tracks' ends are refined against the goal render before
 // the plan is made, as in the main job. The "track model" is the exact motion scaled by 0.6 (a box, whose faces
 // match well); the stored tracks are its refinement by predict::refine_endpoints, nearer the true ends.
-// Both refinements the CLI offers: --refine-endpoints (the defaults) and --refine-groups (with_groups()).
+// The refinements the CLI offers: --refine-endpoints (the defaults), --refine-groups (with_groups()) and
+// --refine-changes (with_changes()).
 TEST(Dataset, PredictedTracksAreRefinedAgainstTheGoalRender) {
   for (const auto& refinement :
-       {t2a::predict::EndpointRefinementOptions{}, t2a::predict::EndpointRefinementOptions::with_groups()}) {
-    SCOPED_TRACE(refinement.propagate_groups ? "with groups" : "defaults");
+       {t2a::predict::EndpointRefinementOptions{}, t2a::predict::EndpointRefinementOptions::with_groups(),
+        t2a::predict::EndpointRefinementOptions::with_changes()}) {
+    SCOPED_TRACE(refinement.still_max_difference > 0.0 ? "with changes"
+                 : refinement.propagate_groups         ? "with groups"
+                                                       : "defaults");
     ds::DemoOptions o;
     o.steps = 4;
     o.predicted_fraction = 1.0;

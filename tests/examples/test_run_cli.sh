@@ -75,6 +75,18 @@ for v in 0 -1 1,2 abc 0.2,,1 101; do
   "$run" --task "$task" --oracle-tracks --max-residual-cm "$v" >"$work/bad13.txt" 2>&1; rc=$?
   [ $rc -eq 1 ] && grep -q "max-residual-cm" "$work/bad13.txt" || fail "--max-residual-cm '$v': exit $rc, $(cat "$work/bad13.txt")"
 done
+# --refine-changes: the goal-image refinement with the goal's changes; t2a-run says what it did to the tracks, and
+# t2a-eval --delta scores the refined tracks too. At most one --refine-* flag.
+"$run" --task "$task" --oracle-tracks --steps 2 --refine-changes --out "$work/changes" >"$work/changes.txt" 2>&1
+rc=$?
+[ $rc -eq 0 ] || [ $rc -eq 3 ] || fail "t2a-run --refine-changes exited $rc: $(cat "$work/changes.txt")"
+grep -q "^refinement .* matched in the goal" "$work/changes.txt" || fail "--refine-changes: no refinement line: $(cat "$work/changes.txt")"
+"$eval_" --tasks "$work/one_task" --episodes 1 --track-weights "$models/track_untrained.safetensors" \
+  --delta ddim:2 --refine-changes >"$work/delta_changes.txt" 2>&1 || fail "t2a-eval --delta --refine-changes failed: $(cat "$work/delta_changes.txt")"
+grep -q "^ddim-2+ref " "$work/delta_changes.txt" || fail "--delta --refine-changes: no refined row"
+"$run" --task "$task" --oracle-tracks --refine-groups --refine-changes >"$work/bad14.txt" 2>&1; rc=$?
+[ $rc -eq 1 ] && grep -q "at most one of --refine-endpoints, --refine-groups, --refine-changes" "$work/bad14.txt" \
+  || fail "two --refine-* flags: exit $rc, $(cat "$work/bad14.txt")"
 "$eval_" --tasks "$work/one_task" --oracle-tracks --first-seed -1 >"$work/bad12.txt" 2>&1; rc=$?
 [ $rc -eq 1 ] && grep -q "first-seed" "$work/bad12.txt" || fail "--first-seed -1: exit $rc, $(cat "$work/bad12.txt")"
 

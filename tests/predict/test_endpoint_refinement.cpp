@@ -96,6 +96,68 @@ TEST(EndpointRefinement, LeavesAmbiguousAndFlatPatchesAlone) {
   EXPECT_EQ(bg.data(), bg_before.data());
 }
 
+// The model is wrong about which points move: it keeps the square's points still and moves a background point.
+// The goal image shows the square's places changed (it left them) and the background point's place unchanged.
+TEST(EndpointRefinement, TheGoalImagesChangesSayWhichPointsMove) {
+  const Image start = scene(kX0, kY0), goal = scene(kX0 + kDx, kY0 + kDy);
+  Tracks t = tracks(0.0, 0.0);
+  for (int s = 1; s < 8; ++s) t.x(3, s) = 70.0f + 2.0f * s;  // (70, 20), 14 px right by the end
+  const Tracks before = t;
+  EndpointRefinementOptions o;
+  o.search_radius_fraction = 0.5;
+  Tracks by_default = t;  // both rules off: the model's decision stands
+  refine_endpoints(start, goal, by_default, o);
+  EXPECT_EQ(by_default.data(), before.data());
+
+  o.still_max_difference = 2.0;
+  o.changed_min_difference = 20.0;
+  const auto report = refine_endpoints(start, goal, t, o);
+  EXPECT_EQ(report.changed, 3);
+  EXPECT_EQ(report.held_still, 1);
+  EXPECT_EQ(report.refined, 3);
+  for (int p = 0; p < 3; ++p) {  // looked for, and found where the square went
+    EXPECT_NEAR(t.x(p, 7), t.x(p, 0) + kDx, 0.51) << "point " << p;
+    EXPECT_NEAR(t.y(p, 7), t.y(p, 0) + kDy, 0.51) << "point " << p;
+  }
+  for (int s = 0; s < 8; ++s) {  // made still
+    EXPECT_EQ(t.x(3, s), 70.0f);
+    EXPECT_EQ(t.y(3, s), 20.0f);
+  }
+  for (int p = 4; p < 6; ++p) EXPECT_EQ(t.x(p, 7), before.x(p, 7)) << "point " << p;  // still, unchanged: kept
+
+  // Exact tracks stay exact: the square's places changed, so none is held still, and each matches its true end.
+  Tracks exact = tracks(kDx, kDy);
+  const Tracks exact_before = exact;
+  const auto exact_report = refine_endpoints(start, goal, exact, o);
+  EXPECT_EQ(exact_report.held_still, 0);
+  EXPECT_EQ(exact_report.changed, 0);
+  for (int p = 0; p < 6; ++p) {
+    EXPECT_NEAR(exact.x(p, 7), exact_before.x(p, 7), 0.51) << "point " << p;
+    EXPECT_NEAR(exact.y(p, 7), exact_before.y(p, 7), 0.51) << "point " << p;
+  }
+}
+
+// A point the model keeps still whose place changed is not sent where nothing changed: the square leaves the
+// image, and the only other copy of its texture is a second square that stays where it is in both images.
+TEST(EndpointRefinement, AChangedPointIsNotSentWhereNothingChanged) {
+  constexpr int kBx = 60, kBy = 60;
+  const Image goal = scene(kBx, kBy);
+  Image start = scene(kBx, kBy);
+  const Image first = scene(kX0, kY0);  // the same texture (the same seed) at (kX0, kY0)
+  for (int y = kY0; y < kY0 + kSquare; ++y)
+    for (int x = kX0; x < kX0 + kSquare; ++x)
+      for (int c = 0; c < 3; ++c) start.at(x, y, c) = first.at(x, y, c);
+  Tracks t = tracks(0.0, 0.0);
+  const Tracks before = t;
+  EndpointRefinementOptions o;
+  o.search_radius_fraction = 0.5;
+  o.changed_min_difference = 20.0;
+  const auto report = refine_endpoints(start, goal, t, o);
+  EXPECT_EQ(report.changed, 3);
+  EXPECT_EQ(report.refined, 0);
+  EXPECT_EQ(t.data(), before.data());
+}
+
 TEST(EndpointRefinement, RefusesImagesOfAnotherSize) {
   const Image start = scene(kX0, kY0);
   Tracks t = tracks(8.0, 6.0);
@@ -248,6 +310,25 @@ TEST(EndpointRefinement, RefusesBadTurnAndGroupSettingsByName) {
     ADD_FAILURE() << "min_group_matches 2 was accepted";
   } catch (const t2a::InvalidArgument& e) {
     EXPECT_NE(std::string(e.what()).find("min_group_matches"), std::string::npos) << e.what();
+  }
+}
+
+TEST(EndpointRefinement, RefusesBadChangeThresholdsByName) {
+  const Image start = scene(kX0, kY0);
+  for (const double bad : {-1.0, 256.0, static_cast<double>(NAN)}) {
+    for (const bool still : {true, false}) {
+      Tracks t = tracks(8.0, 6.0);
+      EndpointRefinementOptions o;
+      (still ? o.still_max_difference : o.changed_min_difference) = bad;
+      try {
+        refine_endpoints(start, start, t, o);
+        ADD_FAILURE() << bad << " was accepted";
+      } catch (const t2a::InvalidArgument& e) {
+        EXPECT_NE(std::string(e.what()).find(still ? "still_max_difference" : "changed_min_difference"),
+                  std::string::npos)
+            << e.what();
+      }
+    }
   }
 }
 

@@ -41,7 +41,7 @@ inline nn::Precision precision_flag(std::map<std::string, std::string>& a) {
 // Sets config.plan_source (and the predictor and its sampler for --track-weights) from the flags; the returned
 // predictor, if any, must outlive the episodes. Oracle tracks and untrained weights are announced on stderr.
 // --queries grid|change: where tracks are asked for (EpisodeConfig::change_queries); --planar-motion,
-// --refine-endpoints, --refine-groups.
+// --refine-endpoints, --refine-groups, --refine-changes.
 inline std::unique_ptr<predict::TrackPredictor> choose_plan_source(std::map<std::string, std::string>& a,
                                                                    EpisodeConfig& config, int threads,
                                                                    const char* program) {
@@ -79,6 +79,12 @@ inline std::unique_ptr<predict::TrackPredictor> choose_plan_source(std::map<std:
   // --refine-groups: that, with the patches also turned by up to 45 degrees, a search radius of 0.4 of the image, and
   // each object's matched points lending their image motion to its other moving points (propagate_groups).
   if (a.count("--refine-groups")) config.refine_endpoints = predict::EndpointRefinementOptions::with_groups();
+  // --refine-changes: --refine-groups, and the goal image's changes say which points move where the model is wrong
+  // about it (EndpointRefinementOptions::with_changes).
+  if (a.count("--refine-changes")) config.refine_endpoints = predict::EndpointRefinementOptions::with_changes();
+  if (a.count("--refine-endpoints") + a.count("--refine-groups") + a.count("--refine-changes") > 1) {
+    throw InvalidArgument("give at most one of --refine-endpoints, --refine-groups, --refine-changes");
+  }
   if (a.count("--queries")) {
     if (a["--queries"] == "change") {
       config.change_queries = predict::ChangeQueryOptions{};

@@ -597,6 +597,7 @@ struct DatasetOptions {
   bool demo_planar_motion = false;     // DemoOptions::planar_motion
   bool demo_refine_endpoints = false;  // DemoOptions::refine_endpoints (default options)
   bool demo_refine_groups = false;     // DemoOptions::refine_endpoints = EndpointRefinementOptions::with_groups()
+  bool demo_refine_changes = false;    // DemoOptions::refine_endpoints = EndpointRefinementOptions::with_changes()
   std::uint64_t seed = 0;
   std::string command;                               // recorded in the manifest
   std::function<void(const std::string&)> progress;  // one line per call; null: silent
@@ -665,6 +666,7 @@ inline DatasetSummary write_dataset(const DatasetOptions& o) {
   demo_options.planar_motion = o.demo_planar_motion;
   if (o.demo_refine_endpoints) demo_options.refine_endpoints = predict::EndpointRefinementOptions{};
   if (o.demo_refine_groups) demo_options.refine_endpoints = predict::EndpointRefinementOptions::with_groups();
+  if (o.demo_refine_changes) demo_options.refine_endpoints = predict::EndpointRefinementOptions::with_changes();
   int predicted = 0;
   for (int first = 0, shard = 0; first < o.demo_episodes; first += o.episodes_per_shard, ++shard) {
     const int n = std::min(o.episodes_per_shard, o.demo_episodes - first);
@@ -705,6 +707,7 @@ inline DatasetSummary write_dataset(const DatasetOptions& o) {
     m["demo_planar_motion"] = o.demo_planar_motion;
     m["demo_refine_endpoints"] = o.demo_refine_endpoints;
     m["demo_refine_groups"] = o.demo_refine_groups;
+    m["demo_refine_changes"] = o.demo_refine_changes;
     if (o.demo_predicted_fraction > 0) {
       m["demo_predicted_fraction"] = o.demo_predicted_fraction;
       m["demo_track_model"] = o.demo_track_model;

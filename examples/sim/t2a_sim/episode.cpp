@@ -101,6 +101,7 @@ EpisodeOutcome run_episode(const TaskSpec& task_in, const EpisodeConfig& config)
     outcome.run = std::move(r.run);
     outcome.start_rgb = std::move(r.start_rgb);
     outcome.tracks = std::move(r.tracks);
+    if (pc.refine_endpoints && outcome.tracks) outcome.refinement = r.refinement;
     outcome.plan_message = std::move(r.plan_message);
     outcome.plan_seconds = r.track_seconds + r.plan_seconds;
     outcome.policy_seconds = r.policy_seconds;

@@ -70,10 +70,11 @@ struct EpisodeConfig {
 struct EpisodeOutcome {
   robot::EpisodeResult run;
   SuccessReport success;
-  std::optional<Tracks> tracks;  // the tracks the plan was made from
-  std::string plan_message;      // the planner's note or failure
-  double plan_seconds = 0.0;     // wall time of the first-step planning (tracks + geometry)
-  double policy_seconds = 0.0;   // wall time of all corrector calls
+  std::optional<Tracks> tracks;                                 // the tracks the plan was made from
+  std::optional<predict::EndpointRefinementReport> refinement;  // what the refinement did, where it ran
+  std::string plan_message;                                     // the planner's note or failure
+  double plan_seconds = 0.0;    // wall time of the first-step planning (tracks + geometry)
+  double policy_seconds = 0.0;  // wall time of all corrector calls
   io::Image start_rgb, goal_rgb, final_rgb;
 };
 

@@ -10,6 +10,9 @@
 // - group propagation (propagate_groups): the matched points' moves are explained by image affine maps (RANSAC over
 //   triples, one map per object, largest group first); every point the model moves within a group's extent then
 //   gets its end from the group's map, including those whose own patch is flat, ambiguous or matched elsewhere.
+// And one for the model's mistakes about which points move, which a still camera shows directly: a point whose
+// place looks the same in the goal image stayed, and one whose place changed is looked for even where the model
+// keeps it still (still_max_difference, changed_min_difference).
 #pragma once
 
 #include <track2act/core/error.hpp>
@@ -42,6 +45,15 @@ struct EndpointRefinementOptions {
   double group_margin_px = 16.0;
   double group_outlier_px = 6.0;  // a point's end takes its group's map only when farther from it than this
   int max_groups = 3;
+  // The goal image's changes, measured as the mean absolute difference of the start and goal images over the
+  // point's patch at its start (grey levels, every channel); 0 turns each rule off.
+  // - still_max_difference: a point the model moves whose place the goal shows unchanged did not move (nothing
+  //   left that place): its track is made still and takes no group's map;
+  // - changed_min_difference: a point the model keeps still whose place the goal shows changed by at least this
+  //   much is looked for in the goal as a moving point is (a small object's points that the model left behind); it
+  //   takes its own match only, not a group's map, and only where the goal has changed as much there too.
+  double still_max_difference = 0.0;
+  double changed_min_difference = 0.0;
 
   // The main job's setting (t2a-eval / t2a-run --refine-groups): patches also turned by up to 45 degrees, a search
   // radius of 0.4 of the image (a box that moves 80 px and more in a 256-px image) and group propagation.
@@ -52,13 +64,25 @@ struct EndpointRefinementOptions {
     r.propagate_groups = true;
     return r;
   }
+
+  // with_groups(), and the goal image's changes decide which points move where the model is wrong about it (t2a-eval
+  // / t2a-run --refine-changes): the points whose place it shows unchanged stay, and those whose place it shows
+  // changed are looked for too.
+  static EndpointRefinementOptions with_changes() {
+    EndpointRefinementOptions r = with_groups();
+    r.still_max_difference = 2.0;
+    r.changed_min_difference = 20.0;
+    return r;
+  }
 };
 
 struct EndpointRefinementReport {
-  int considered = 0;  // points the model moves
+  int considered = 0;  // points the model moves, and those whose place changed (changed_min_difference)
   int refined = 0;     // of those, moved to their match
   int groups = 0;      // propagate_groups: affine groups found
   int propagated = 0;  // points whose end was farther than group_outlier_px from its group's map and went there
+  int held_still = 0;  // still_max_difference: points the model moves whose place the goal shows unchanged, made still
+  int changed = 0;     // changed_min_difference: points the model keeps still whose place changed, looked for
 };
 
 namespace detail {
@@ -97,6 +121,22 @@ inline bool zero_mean_patch(const io::Image& image, int x, int y, int r, double 
   }
   norm = static_cast<float>(std::sqrt(sq));
   return true;
+}
+
+// The mean absolute difference of the two images over the (2r + 1)^2 window at (x, y), every channel (the window
+// clipped to the images); infinity where none of it lies inside.
+inline double mean_abs_difference(const io::Image& a, const io::Image& b, int x, int y, int r) {
+  double total = 0.0;
+  long count = 0;
+  for (int yy = std::max(0, y - r); yy <= std::min(a.height - 1, y + r); ++yy) {
+    for (int xx = std::max(0, x - r); xx <= std::min(a.width - 1, x + r); ++xx) {
+      for (int c = 0; c < a.channels; ++c) {
+        total += std::abs(static_cast<double>(a.at(xx, yy, c)) - static_cast<double>(b.at(xx, yy, c)));
+        ++count;
+      }
+    }
+  }
+  return count > 0 ? total / static_cast<double>(count) : INFINITY;
 }
 
 // An image affine map x -> A x + b (row-major A), fitted exactly to three correspondences or in least squares.
@@ -274,6 +314,11 @@ inline EndpointRefinementReport refine_endpoints(const io::Image& start, const i
         "refine_endpoints: need 0 <= turn_steps <= 12, turn_step_deg > 0, min_group_matches >= 3, "
         "group_inlier_px > 0, group_margin_px >= 0, group_outlier_px >= 0 and max_groups >= 1");
   }
+  if (!(options.still_max_difference >= 0.0 && options.still_max_difference < 256.0) ||
+      !(options.changed_min_difference >= 0.0 && options.changed_min_difference < 256.0)) {
+    throw InvalidArgument(
+        "refine_endpoints: still_max_difference and changed_min_difference must be grey levels in [0, 256)");
+  }
   const int r = options.patch_radius, H = tracks.horizon(), last = H - 1;
   const int search =
       static_cast<int>(std::lround(options.search_radius_fraction * std::max(start.width, start.height)));
@@ -305,15 +350,29 @@ inline EndpointRefinementReport refine_endpoints(const io::Image& start, const i
   EndpointRefinementReport report;
   std::vector<float> a, scores;  // buffers reused by every point
   std::vector<detail::Match> matches;
-  std::vector<int> moving;  // points the model moves
+  std::vector<int> moving;  // points the model moves, and those whose place changed that matched
+  const bool checks_changes = options.still_max_difference > 0.0 || options.changed_min_difference > 0.0;
   a.reserve(n);
   for (int p = 0; p < tracks.num_points() && last > 0; ++p) {
     const double x0 = tracks.x(p, 0), y0 = tracks.y(p, 0);
     const double ex = tracks.x(p, last), ey = tracks.y(p, last);
-    if (!(std::hypot(ex - x0, ey - y0) >= options.min_motion)) continue;
-    ++report.considered;
-    moving.push_back(p);
     const int qx = static_cast<int>(std::lround(x0)), qy = static_cast<int>(std::lround(y0));
+    const bool model_moves = std::hypot(ex - x0, ey - y0) >= options.min_motion;
+    const double change = checks_changes ? detail::mean_abs_difference(start, goal, qx, qy, r) : 0.0;
+    if (!model_moves) {
+      if (!(options.changed_min_difference > 0.0 && change >= options.changed_min_difference)) continue;
+      ++report.changed;
+    }
+    ++report.considered;
+    if (options.still_max_difference > 0.0 && change <= options.still_max_difference) {
+      for (int t = 1; t <= last; ++t) tracks.x(p, t) = tracks.x(p, 0), tracks.y(p, t) = tracks.y(p, 0);
+      ++report.held_still;
+      continue;
+    }
+    // A point the model keeps still joins the moving ones (and so can take a group's map) only once its own patch
+    // has matched: a place can change because something arrived there (a background point that the object now
+    // covers), and a group's map would carry such a point along with the object.
+    if (model_moves) moving.push_back(p);
     float an = 0.0f;
     if (!detail::zero_mean_patch(start, qx, qy, r, 0.0, a, an)) continue;
     if (an / std::sqrt(static_cast<float>(n)) < options.min_patch_std) continue;
@@ -374,10 +433,16 @@ inline EndpointRefinementReport refine_endpoints(const io::Image& start, const i
       const double d = m - 2.0 * c + p;
       return d < 0.0 ? std::clamp(0.5 * (m - p) / d, -0.5, 0.5) : 0.0;
     };
+    // Where a point the model keeps still went, the goal must have changed as well (the object arrived there): a
+    // match in an unchanged place is the background matching itself.
+    if (!model_moves && !(detail::mean_abs_difference(start, goal, bx, by, r) >= options.changed_min_difference)) {
+      continue;
+    }
     const double sx = bx > x_lo && bx < x_hi ? vertex(at(bx - 1, by), best, at(bx + 1, by)) : 0.0;
     const double sy = by > y_lo && by < y_hi ? vertex(at(bx, by - 1), best, at(bx, by + 1)) : 0.0;
     detail::move_end(tracks, p, bx + sx, by + sy);
     matches.push_back({p, x0, y0, bx + sx, by + sy});
+    if (!model_moves) moving.push_back(p);
     ++report.refined;
   }
   if (options.propagate_groups) detail::propagate_groups(tracks, matches, moving, options, report);
