@@ -14,17 +14,19 @@ cat <<'BANNER'
 ==========================================================================================
  track2act main job: the full pipeline with the small demo models trained on CPU
  (models/README.md). The track model predicts tracks from the first image and the goal;
- their ends are refined against the goal image where the model moves a point (patches
- turned where needed, and each object's matched points lending their motion to its other
- points); Algorithm 1 (robust PnP), SE(3) smoothing (Ceres), a planar refit (the objects
- stay on the table), the grasp heuristic and the open-loop plan follow; the residual
- policy corrects the plan in closed loop (its translation held to 2 mm through the
- approach and the grasp, 5 mm in the move), through the safety layer, on the
- MuJoCo-simulated robot. Measured (10 episodes per task, docs/results.md): 67 of 90
- episodes solved open loop and 71 of 90 with the residual policy -- all 30 drawer
- episodes, box_push 10/10; with the policy (open loop) door 8 (7), box_move_turn 7 (6),
- cylinder_forward 7 (7; an unseen kind), box_beside_door 5 (5); jug_slide only 4 of 10
- with the policy, 2 open loop (NOT YET).
+ they are refined against the goal image (ends moved to their patch's match, patches
+ turned where needed, each object's matched points lending their motion to its other
+ points; points whose place the goal shows unchanged stay, points whose place changed
+ are looked for); Algorithm 1 (robust PnP), SE(3) smoothing (Ceres), a planar refit (the
+ objects stay on the table), the grasp heuristic and the open-loop plan follow; the
+ residual policy corrects the plan in closed loop (its translation held to 2 mm through
+ the approach and the grasp, 5 mm in the move), through the safety layer, on the
+ MuJoCo-simulated robot. Measured (10 episodes per task, docs/results.md): 80 of 90
+ episodes solved open loop and 82 of 90 with the residual policy -- all 30 drawer
+ episodes, box_push and cylinder_forward (an unseen kind) 10/10; with the policy (open
+ loop) box_beside_door 9 (9), door 8 (7), jug_slide 8 (7; an unseen kind), box_move_turn
+ 7 (7). The track model alone is NOT YET as accurate as issue #20 asks (moving-point
+ delta 0.432 against 0.60); the goal-image refinement corrects much of it.
  The last table plans from the simulator's exact tracks (ORACLE) instead, open loop and
  with the residual policy, to show the rest of the pipeline with perfect tracks
  (measured: 89 of 90 episodes open loop and 89 of 90 with the policy).
@@ -32,7 +34,7 @@ cat <<'BANNER'
 BANNER
 # One thread: the README's tables were measured so, and the sampler's sums then come out bit for bit the same.
 track=(--track-weights "$model" --sampler ddpm --sampling-steps 250 --threads 1)
-planner=(--planar-motion --refine-groups)
+planner=(--planar-motion --refine-changes)
 # The residual's trust region: 2 mm through the approach and the grasp, 5 mm in the move (docs/design.md §4).
 limits=(--max-residual-cm 0.2,0.2,0.5)
 # Exact tracks need no refinement: the oracle rows use the same planner without it.
