@@ -120,6 +120,29 @@ TEST(ResidualLimits, EachPhaseHasItsOwnLimit) {
   }
 }
 
+TEST(ResidualLimits, ParsedFromCentimetresByPhase) {
+  using t2a::policy::parse_residual_limits_cm;
+  const auto main_job = parse_residual_limits_cm("0.2,0.2,0.5");
+  EXPECT_DOUBLE_EQ(main_job.pre_grasp, 0.002);
+  EXPECT_DOUBLE_EQ(main_job.grasp, 0.002);
+  EXPECT_DOUBLE_EQ(main_job.move, 0.005);
+  const auto every = parse_residual_limits_cm("1.5");
+  EXPECT_DOUBLE_EQ(every.pre_grasp, 0.015);
+  EXPECT_DOUBLE_EQ(every.move, 0.015);
+  const auto open_move = parse_residual_limits_cm("0.5,none,100");
+  EXPECT_TRUE(std::isinf(open_move.grasp));
+  EXPECT_DOUBLE_EQ(open_move.move, 1.0);
+  EXPECT_FALSE(parse_residual_limits_cm("none").any());
+  for (const char* bad : {"", "0", "-1", "100.5", "nan", "1,2", "1,2,3,4", "1,,2", "1cm", "1,2,"}) {
+    try {
+      parse_residual_limits_cm(bad);
+      ADD_FAILURE() << "'" << bad << "' was accepted";
+    } catch (const t2a::InvalidArgument& e) {
+      EXPECT_NE(std::string(e.what()).find(std::string("'") + bad + "'"), std::string::npos) << e.what();
+    }
+  }
+}
+
 TEST(Actions, AbsoluteActionRoundTrip) {
   const PlanStep a = some_step(0.25);
   const PlanStep back = t2a::policy::absolute_action(t2a::policy::action_of(a), PlanPhase::kGrasp);

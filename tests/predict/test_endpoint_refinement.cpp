@@ -313,6 +313,26 @@ TEST(EndpointRefinement, RefusesBadTurnAndGroupSettingsByName) {
   }
 }
 
+TEST(EndpointRefinement, PresetsByTheCommandLinesNames) {
+  const EndpointRefinementOptions endpoints = EndpointRefinementOptions::preset("endpoints");
+  EXPECT_FALSE(endpoints.propagate_groups);
+  EXPECT_EQ(endpoints.still_max_difference, 0.0);
+  const EndpointRefinementOptions groups = EndpointRefinementOptions::preset("groups");
+  EXPECT_TRUE(groups.propagate_groups);
+  EXPECT_EQ(groups.turn_steps, EndpointRefinementOptions::with_groups().turn_steps);
+  EXPECT_EQ(groups.changed_min_difference, 0.0);
+  const EndpointRefinementOptions changes = EndpointRefinementOptions::preset("changes");
+  EXPECT_TRUE(changes.propagate_groups);
+  EXPECT_EQ(changes.still_max_difference, EndpointRefinementOptions::with_changes().still_max_difference);
+  EXPECT_EQ(changes.changed_min_difference, EndpointRefinementOptions::with_changes().changed_min_difference);
+  try {
+    EndpointRefinementOptions::preset("change");
+    ADD_FAILURE() << "'change' was accepted";
+  } catch (const t2a::InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("'change'"), std::string::npos) << e.what();
+  }
+}
+
 TEST(EndpointRefinement, RefusesBadChangeThresholdsByName) {
   const Image start = scene(kX0, kY0);
   for (const double bad : {-1.0, 256.0, static_cast<double>(NAN)}) {

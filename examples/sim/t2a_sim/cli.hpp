@@ -12,6 +12,7 @@
 #include <cstdlib>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -36,6 +37,22 @@ inline int track_samples_flag(std::map<std::string, std::string>& a) {
 // --precision fp32|bf16|auto: the products of the track model and the policy (nn::Precision; default fp32).
 inline nn::Precision precision_flag(std::map<std::string, std::string>& a) {
   return a.count("--precision") ? nn::parse_precision(a["--precision"]) : nn::Precision::fp32;
+}
+
+// --refine-endpoints, --refine-groups or --refine-changes (at most one): the tracks' ends are refined against the
+// goal image (predict::EndpointRefinementOptions::preset, pipeline::PipelineConfig::refine_endpoints); none: empty.
+//   endpoints: each moving point's patch is matched near where the model put its end;
+//   groups:    that, with the patches also turned by up to 45 degrees, a search radius of 0.4 of the image, and each
+//              object's matched points lending their image motion to its other moving points;
+//   changes:   groups, and the goal image's changes say which points move where the model is wrong about it.
+inline std::optional<predict::EndpointRefinementOptions> refinement_flag(const std::map<std::string, std::string>& a) {
+  std::optional<predict::EndpointRefinementOptions> chosen;
+  for (const char* name : {"endpoints", "groups", "changes"}) {
+    if (!a.count(std::string("--refine-") + name)) continue;
+    if (chosen) throw InvalidArgument("give at most one of --refine-endpoints, --refine-groups, --refine-changes");
+    chosen = predict::EndpointRefinementOptions::preset(name);
+  }
+  return chosen;
 }
 
 // Sets config.plan_source (and the predictor and its sampler for --track-weights) from the flags; the returned
@@ -74,17 +91,7 @@ inline std::unique_ptr<predict::TrackPredictor> choose_plan_source(std::map<std:
   if (a.count("--track-samples") && !predictor) throw InvalidArgument("--track-samples needs --track-weights");
   // --planar-motion: plans keep the objects on the table (TrackPlannerOptions::planar_motion).
   config.planner.planar_motion = a.count("--planar-motion") > 0;
-  // --refine-endpoints: the tracks' ends are refined against the goal image (EpisodeConfig::refine_endpoints).
-  if (a.count("--refine-endpoints")) config.refine_endpoints = predict::EndpointRefinementOptions{};
-  // --refine-groups: that, with the patches also turned by up to 45 degrees, a search radius of 0.4 of the image, and
-  // each object's matched points lending their image motion to its other moving points (propagate_groups).
-  if (a.count("--refine-groups")) config.refine_endpoints = predict::EndpointRefinementOptions::with_groups();
-  // --refine-changes: --refine-groups, and the goal image's changes say which points move where the model is wrong
-  // about it (EndpointRefinementOptions::with_changes).
-  if (a.count("--refine-changes")) config.refine_endpoints = predict::EndpointRefinementOptions::with_changes();
-  if (a.count("--refine-endpoints") + a.count("--refine-groups") + a.count("--refine-changes") > 1) {
-    throw InvalidArgument("give at most one of --refine-endpoints, --refine-groups, --refine-changes");
-  }
+  config.refine_endpoints = refinement_flag(a);
   if (a.count("--queries")) {
     if (a["--queries"] == "change") {
       config.change_queries = predict::ChangeQueryOptions{};
@@ -95,35 +102,15 @@ inline std::unique_ptr<predict::TrackPredictor> choose_plan_source(std::map<std:
   return predictor;
 }
 
-// --max-residual-cm X or X,Y,Z: the residual mode's trust region (policy::ResidualLimits), cm in (0, 100] or
-// "none": one value for every phase, or three for pre-grasp, grasp and move. Without the flag: no limit.
+// --max-residual-cm X or X,Y,Z: the residual mode's trust region (policy::parse_residual_limits_cm), cm in (0, 100]
+// or "none": one value for every phase, or three for pre-grasp, grasp and move. Without the flag: no limit.
 inline void residual_limit_flag(std::map<std::string, std::string>& a, EpisodeConfig& config) {
   if (!a.count("--max-residual-cm")) return;
-  const std::string& v = a["--max-residual-cm"];
-  const auto bad = [&v] {
-    return InvalidArgument(
-        "--max-residual-cm must be X or X,Y,Z (pre-grasp, grasp, move), each centimetres in "
-        "(0, 100] or none, got '" +
-        v + "'");
-  };
-  std::vector<double> metres;
-  size_t from = 0;
-  while (from <= v.size()) {
-    const size_t comma = std::min(v.find(',', from), v.size());
-    const std::string item = v.substr(from, comma - from);
-    if (item == "none") {
-      metres.push_back(policy::ResidualLimits::kNone);
-    } else {
-      char* end = nullptr;
-      const double cm = std::strtod(item.c_str(), &end);
-      if (item.empty() || *end != '\0' || !(cm > 0.0 && cm <= 100.0)) throw bad();
-      metres.push_back(cm / 100.0);
-    }
-    from = comma + 1;
+  try {
+    config.residual_limits = policy::parse_residual_limits_cm(a["--max-residual-cm"]);
+  } catch (const InvalidArgument& e) {
+    throw InvalidArgument(std::string("--max-residual-cm: ") + e.what());
   }
-  if (metres.size() == 1) metres.assign(3, metres[0]);
-  if (metres.size() != 3) throw bad();
-  config.residual_limits = {metres[0], metres[1], metres[2]};
 }
 
 // "pre-grasp 0.2 cm, grasp 0.2 cm, move none".

@@ -16,6 +16,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <limits>
 #include <string>
 #include <utility>
@@ -86,6 +87,34 @@ struct ResidualLimits {
     }
   }
 };
+
+// ResidualLimits from centimetres as a command line gives them: "X" for every phase or "X,Y,Z" for pre-grasp, grasp
+// and move, each in (0, 100] or "none" (no limit). "0.2,0.2,0.5" is the main job's setting.
+inline ResidualLimits parse_residual_limits_cm(const std::string& text) {
+  const auto bad = [&text] {
+    return InvalidArgument(
+        "residual limits must be X or X,Y,Z (pre-grasp, grasp, move), each centimetres in (0, 100] or none, got '" +
+        text + "'");
+  };
+  std::vector<double> metres;
+  size_t from = 0;
+  while (from <= text.size()) {
+    const size_t comma = std::min(text.find(',', from), text.size());
+    const std::string item = text.substr(from, comma - from);
+    if (item == "none") {
+      metres.push_back(ResidualLimits::kNone);
+    } else {
+      char* end = nullptr;
+      const double cm = std::strtod(item.c_str(), &end);
+      if (item.empty() || *end != '\0' || !(cm > 0.0 && cm <= 100.0)) throw bad();
+      metres.push_back(cm / 100.0);
+    }
+    from = comma + 1;
+  }
+  if (metres.size() == 1) metres.assign(3, metres[0]);
+  if (metres.size() != 3) throw bad();
+  return {metres[0], metres[1], metres[2]};
+}
 
 // Shortens `delta`'s translation to `max_norm` (m) where it is longer, keeping its direction; rotation and gripper
 // stay. Returns whether it shortened it. An infinite max_norm changes nothing.

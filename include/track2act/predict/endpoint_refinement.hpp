@@ -74,6 +74,15 @@ struct EndpointRefinementOptions {
     r.changed_min_difference = 20.0;
     return r;
   }
+
+  // The setting a command line names: "endpoints" (these defaults), "groups" (with_groups()) or "changes"
+  // (with_changes()); the flags --refine-endpoints, --refine-groups and --refine-changes.
+  static EndpointRefinementOptions preset(const std::string& name) {
+    if (name == "endpoints") return EndpointRefinementOptions{};
+    if (name == "groups") return with_groups();
+    if (name == "changes") return with_changes();
+    throw InvalidArgument("unknown endpoint refinement '" + name + "' (expected endpoints, groups or changes)");
+  }
 };
 
 struct EndpointRefinementReport {
