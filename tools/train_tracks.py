@@ -61,7 +61,10 @@ default VarianceType::LearnedRange applies (DDIM / DPM-Solver++ use only eps). M
 variance.
 
 Training: AdamW (lr --lr, weight decay 0), gradient clipping 1.0, EMA of the weights (decay --ema, warmed up as
-min(decay, (1 + k) / (10 + k))); the EMA weights are exported (float32). Augmentation: none besides the point subsets.
+min(decay, (1 + k) / (10 + k))); the EMA weights are exported (float32). Augmentation: the point subsets and, with
+--color-augment S, one colour change per sample applied alike to its start and goal images (a random order of the
+RGB channels, then a gain in [1 - S, 1 + S]): the object's colour then says nothing, the change between the two
+images does (the evaluation's G and TG objects have colours and kinds the data lacks).
 `--eval N` samples N held-in (training) and N held-out examples with DDIM-20 (t2a_reference_diffusion.ddim_sample,
 400 points, seeded) and reports the track metric Delta (mean over x = 1..10 px and t = 1..H-1 of the fraction of
 points within x px, in 128-px pixels) of the model and of the no-motion baseline.
@@ -204,6 +207,23 @@ def moving_point_weights(tracks_px, weight, moving_px=2.0):
         return None
     d = np.linalg.norm(tracks_px[:, :, -1] - tracks_px[:, :, 0], axis=-1)
     return torch.from_numpy((1.0 + weight * (d >= moving_px)).astype(np.float32))
+
+
+def color_augment(initial_u8, goal_u8, rng, strength):
+    """--color-augment: (B, 128, 128, 3) uint8 start and goal images -> new arrays, each sample's pair with one
+    random channel order and one gain in [1 - strength, 1 + strength] (rounded, clipped to 0..255); strength 0
+    returns the inputs unchanged. The same change on both images keeps what moved between them."""
+    if strength <= 0:
+        return initial_u8, goal_u8
+    B = initial_u8.shape[0]
+    order = np.argsort(rng.random((B, 3)), axis=1)
+    gain = (1.0 + strength * (2.0 * rng.random(B) - 1.0)).astype(np.float32)[:, None, None, None]
+
+    def apply(u8):
+        permuted = np.take_along_axis(u8, order[:, None, None, :], axis=3).astype(np.float32)
+        return np.clip(np.rint(permuted * gain), 0, 255).astype(np.uint8)
+
+    return apply(initial_u8), apply(goal_u8)
 
 
 def diffusion_loss(model, sch, x0, z, t, noise, extras=None, point_weight=None):
@@ -414,6 +434,9 @@ def main():
     p.add_argument("--displacement-scale", type=float, default=16.0, help="128-px pixels per unit (displacement)")
     p.add_argument("--moving-weight", type=float, default=0.0, metavar="W",
                    help="loss weight 1 + W for points that move at least 2 px (default 0: every point alike)")
+    p.add_argument("--color-augment", type=float, default=0.0, metavar="S",
+                   help="per sample, shuffle the RGB channels of its start and goal images alike and scale them by "
+                        "a gain in [1 - S, 1 + S] (default 0: no change)")
     p.add_argument("--holdout", type=float, default=0.05, help="fraction of samples held out (for --eval)")
     p.add_argument("--eval", type=int, default=0, metavar="N", help="DDIM-20 track metric on N held-in + N held-out")
     p.add_argument("--seed", type=int, default=0)
@@ -426,6 +449,8 @@ def main():
     np.random.seed(args.seed)
     if not (args.data or args.synthetic):
         p.error("--data or --synthetic is required")
+    if not (0.0 <= args.color_augment < 1.0):
+        p.error("--color-augment must be in [0, 1)")
     if args.targets == "displacement" and not (args.displacement_scale > 0 and math.isfinite(args.displacement_scale)):
         p.error("--displacement-scale must be > 0")
     try:
@@ -509,7 +534,7 @@ def run(args, par, point_features, context_tokens):
             "objective": "iddpm-hybrid: eps MSE + VLB (learned-range variance), linear betas, 1000 steps",
             "variance": "learned_range", "ema_decay": args.ema, "train_steps": step, "train_samples": seen,
             "train_seconds": f"{seconds:.0f}", "train_batch": args.batch, "train_points": n_pts, "train_lr": args.lr,
-            "train_seed": args.seed, "train_init": os.path.basename(args.init) if args.init else "",
+            "train_seed": args.seed, "train_color_augment": args.color_augment, "train_init": os.path.basename(args.init) if args.init else "",
             **({"train_ranks": par.world} if par.distributed else {}),
             "dataset": " ".join(os.path.abspath(d) for d in args.data), "dataset_samples": N}
     ref.write_safetensors(args.out, tensors, meta)
@@ -575,7 +600,8 @@ def train(args, par, model, data, train_idx, enc, n_pts):
             tr = np.take_along_axis(tr, sel[:, :, None, None], axis=1)
         x0 = enc.encode(tr).to(par.device)
         t, noise = draw_noise(sch, x0.shape, gen)
-        inputs = condition_inputs(data["initial"][b], data["goal"][b], tr, par.device)
+        initial_u8, goal_u8 = color_augment(data["initial"][b], data["goal"][b], rng, args.color_augment)
+        inputs = condition_inputs(initial_u8, goal_u8, tr, par.device)
         weight = moving_point_weights(tr, args.moving_weight)
         loss, mse, vb = loss_fn(*inputs, x0, t.to(par.device), noise.to(par.device),
                                 None if weight is None else weight.to(par.device))
