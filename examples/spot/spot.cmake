@@ -43,6 +43,11 @@ if(TRACK2ACT_BUILD_SPOT)
       target_compile_definitions(t2a_tests_spot PRIVATE
                                  T2A_MODELS_DIR="${PROJECT_SOURCE_DIR}/models"
                                  T2A_TASKS_DIR="${PROJECT_SOURCE_DIR}/examples/sim/tasks")
+      # Named like the gtests so that CI's `ctest -R '^SpotEmulator\.'` runs it.
+      add_test(NAME SpotEmulator.CliPipelineFlags
+               COMMAND /bin/sh ${PROJECT_SOURCE_DIR}/tests/spot/test_spot_cli.sh ${PROJECT_SOURCE_DIR}
+                       $<TARGET_FILE:t2a-spot> ${CMAKE_CURRENT_BINARY_DIR}/spot_cli_work)
+      set_tests_properties(SpotEmulator.CliPipelineFlags PROPERTIES TIMEOUT 300)
     endif()
   else()
     message(STATUS "track2act: the Spot emulator needs TRACK2ACT_BUILD_SIM=ON; building t2a-spot without it")

@@ -11,7 +11,8 @@
 //       simulated robot), then directly on the simulated robot, and compares tracks, plans, success and latency.
 // CONNECTION: [--port P] [--root-cert CA.pem] [--own-estop] [--take-lease]; credentials from BOSDYN_CLIENT_USERNAME
 // and BOSDYN_CLIENT_PASSWORD. PIPELINE: [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--steps N] [--threads T]
-// [--out DIR].
+// [--planar-motion] [--refine-endpoints | --refine-groups | --refine-changes] [--max-residual-cm X|X,Y,Z] [--out DIR]:
+// the main job's planner is --planar-motion --refine-changes, its trust region --max-residual-cm 0.2,0.2,0.5.
 #include "spot_robot.hpp"
 
 #include <track2act/io/image.hpp>
@@ -46,7 +47,10 @@ const char* kUsage =
     "                [--seed S] [--time-scale X]\n"
     "CONNECTION: [--port P] [--root-cert CA.pem] [--own-estop] [--take-lease] (credentials from\n"
     "            BOSDYN_CLIENT_USERNAME / BOSDYN_CLIENT_PASSWORD)\n"
-    "PIPELINE:   [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--steps N] [--threads T] [--out DIR]\n";
+    "PIPELINE:   [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--steps N] [--threads T] [--out DIR]\n"
+    "            [--planar-motion] [--refine-endpoints | --refine-groups | --refine-changes]\n"
+    "            [--max-residual-cm X|X,Y,Z] (the main job: --planar-motion --refine-changes\n"
+    "            --max-residual-cm 0.2,0.2,0.5)\n";
 
 using Args = std::map<std::string, std::string>;
 
@@ -220,6 +224,26 @@ std::unique_ptr<t2a::policy::ResidualPolicy> load_policy(const Args& a, int thre
   return std::make_unique<t2a::policy::ResidualPolicy>(t2a::policy::ResidualPolicy::load(a.at("--policy-weights"), po));
 }
 
+// --planar-motion, --refine-endpoints | --refine-groups | --refine-changes and --max-residual-cm X|X,Y,Z: the
+// planner's, the refinement's and the trust region's settings, as t2a-run's (examples/sim/t2a_sim/cli.hpp).
+void pipeline_flags(const Args& a, t2a::pipeline::PipelineConfig& pc) {
+  pc.planner.planar_motion = a.count("--planar-motion") > 0;
+  for (const char* name : {"endpoints", "groups", "changes"}) {
+    if (!a.count(std::string("--refine-") + name)) continue;
+    if (pc.refine_endpoints) {
+      throw t2a::InvalidArgument("give at most one of --refine-endpoints, --refine-groups, --refine-changes");
+    }
+    pc.refine_endpoints = t2a::predict::EndpointRefinementOptions::preset(name);
+  }
+  if (a.count("--max-residual-cm")) {
+    try {
+      pc.executor.residual_limits = t2a::policy::parse_residual_limits_cm(a.at("--max-residual-cm"));
+    } catch (const t2a::InvalidArgument& e) {
+      throw t2a::InvalidArgument(std::string("--max-residual-cm: ") + e.what());
+    }
+  }
+}
+
 // One pipeline episode on a real robot towards the goal image.
 int pipeline_on_robot(const std::string& address, const Args& a) {
   if (!a.count("--track-weights") || !a.count("--grasp-backoff")) {
@@ -227,6 +251,10 @@ int pipeline_on_robot(const std::string& address, const Args& a) {
         "--goal needs --track-weights and --grasp-backoff (m from the hand frame's origin "
         "to the gripper's pinch point along its z axis)");
   }
+  t2a::pipeline::PipelineConfig pc;  // every flag is checked before the robot is touched
+  pipeline_flags(a, pc);
+  pc.planner.plan.grasp_backoff = double_flag(a, "--grasp-backoff", 0.0, 0.0, 0.5);
+  pc.executor.max_steps = static_cast<int>(int_flag(a, "--steps", 50, 1, 10000));
   const t2a::io::Image goal = t2a::io::load_image(a.at("--goal"), 3);
   const int threads = static_cast<int>(int_flag(a, "--threads", 0, 0, 256));
   t2a::nn::DiTOptions dit;
@@ -245,10 +273,7 @@ int pipeline_on_robot(const std::string& address, const Args& a) {
   limits.watchdog_timeout = 1.0;
   limits.watchdog_thread = true;
   t2a::robot::SafeRobot safe(spot, limits);
-  t2a::pipeline::PipelineConfig pc;
-  pc.planner.plan.grasp_backoff = double_flag(a, "--grasp-backoff", 0.0, 0.0, 0.5);
   pc.executor.mode = policy ? policy->mode() : t2a::policy::ControlMode::kOpenLoop;
-  pc.executor.max_steps = static_cast<int>(int_flag(a, "--steps", 50, 1, 10000));
   const std::string out = a.count("--out") ? a.at("--out") : "t2a-spot-out";
   fs::create_directories(out);
   pc.executor.log_path = out + "/log.jsonl";
@@ -291,6 +316,7 @@ int emulated(const Args& a) {
   if (!flags.count("--sampler")) flags["--sampler"] = "dpmpp";
   const auto predictor = t2a::sim::choose_plan_source(flags, direct, threads, "t2a-spot");
   const auto policy = load_policy(a, threads);
+  t2a::sim::residual_limit_flag(flags, direct);
   direct.policy = policy.get();
   direct.mode = policy ? policy->mode() : t2a::policy::ControlMode::kOpenLoop;
   direct.max_steps = static_cast<int>(int_flag(a, "--steps", 50, 1, 10000));
@@ -302,6 +328,9 @@ int emulated(const Args& a) {
   ec.predict_options = direct.predict_options;
   ec.policy = direct.policy;
   ec.mode = direct.mode;
+  ec.residual_limits = direct.residual_limits;
+  ec.refine_endpoints = direct.refine_endpoints;
+  ec.planner = direct.planner;
   ec.max_steps = direct.max_steps;
   ec.seed = direct.seed;
   ec.time_scale = double_flag(a, "--time-scale", 1.0, 0.1, 10.0);
@@ -343,7 +372,8 @@ int main(int argc, char** argv) {
   std::string address;
   for (int i = 1; i < argc; ++i) {
     const std::string k = argv[i];
-    if (k == "--move-test" || k == "--own-estop" || k == "--take-lease" || k == "--oracle-tracks") {
+    if (k == "--move-test" || k == "--own-estop" || k == "--take-lease" || k == "--oracle-tracks" ||
+        k == "--planar-motion" || k.rfind("--refine-", 0) == 0) {
       a[k] = "1";
     } else if (k.rfind("--", 0) == 0 && i + 1 < argc) {
       a[k] = argv[++i];
@@ -355,9 +385,11 @@ int main(int argc, char** argv) {
     }
   }
   static const char* known[] = {
-      "--out",   "--move-test",     "--own-estop",      "--take-lease",    "--port",    "--root-cert",
-      "--goal",  "--track-weights", "--policy-weights", "--grasp-backoff", "--sampler", "--sampling-steps",
-      "--steps", "--threads",       "--emulated",       "--oracle-tracks", "--seed",    "--time-scale"};
+      "--out",           "--move-test",      "--own-estop",      "--take-lease",     "--port",
+      "--root-cert",     "--goal",           "--track-weights",  "--policy-weights", "--grasp-backoff",
+      "--sampler",       "--sampling-steps", "--steps",          "--threads",        "--emulated",
+      "--oracle-tracks", "--seed",           "--time-scale",     "--planar-motion",  "--refine-endpoints",
+      "--refine-groups", "--refine-changes", "--max-residual-cm"};
   for (const auto& [k, v] : a) {
     if (std::none_of(std::begin(known), std::end(known), [&](const char* n) { return k == n; })) {
       std::fprintf(stderr, "t2a-spot: unknown option '%s'\n%s", k.c_str(), kUsage);

@@ -72,10 +72,17 @@ struct Pair {
   t2a::sim::EpisodeOutcome direct;
 };
 
-Pair run_both(const std::string& name, PlanSource source, bool residual, int max_steps = 50) {
+// main_job: the main job's planner and trust region (--planar-motion --refine-changes --max-residual-cm
+// 0.2,0.2,0.5).
+Pair run_both(const std::string& name, PlanSource source, bool residual, int max_steps = 50, bool main_job = false) {
   t2a::sim::EpisodeConfig d;
   d.plan_source = source;
   d.max_steps = max_steps;
+  if (main_job) {
+    d.planner.planar_motion = true;
+    d.refine_endpoints = t2a::predict::EndpointRefinementOptions::with_changes();
+    d.residual_limits = t2a::policy::parse_residual_limits_cm("0.2,0.2,0.5");
+  }
   if (source == PlanSource::kTrackModel) {
     d.predictor = &Models::shipped().predictor;
     d.predict_options.sampler.kind = t2a::diffusion::SamplerKind::kDPMSolverPP2M;
@@ -92,15 +99,18 @@ Pair run_both(const std::string& name, PlanSource source, bool residual, int max
   e.policy = d.policy;
   e.mode = d.mode;
   e.max_steps = d.max_steps;
+  e.planner = d.planner;
+  e.refine_endpoints = d.refine_endpoints;
+  e.residual_limits = d.residual_limits;
   const auto t = task(name);
   Pair p{se::run_emulated_episode(t, e), {}};
   p.direct = t2a::sim::run_episode(t, d);
   return p;
 }
 
-// `track_tolerance_px`: for 95% of the points; the JPEG-coded image can send a diffusion sample of a few points
-// elsewhere.
-void expect_same_episode(const Pair& p, double track_tolerance_px, double plan_tolerance_m) {
+// `track_tolerance_px`: for a share `within` of the points (95% unless said); the JPEG-coded image can send a
+// diffusion sample of a few points elsewhere.
+void expect_same_episode(const Pair& p, double track_tolerance_px, double plan_tolerance_m, double within = 0.95) {
   ASSERT_TRUE(p.spot.connect_error.empty()) << p.spot.connect_error;
   EXPECT_TRUE(p.spot.pipeline.ok()) << p.spot.pipeline.run.message << " / " << p.spot.pipeline.plan_message;
   EXPECT_TRUE(p.direct.run.ok()) << p.direct.run.message;
@@ -108,7 +118,7 @@ void expect_same_episode(const Pair& p, double track_tolerance_px, double plan_t
   EXPECT_TRUE(p.spot.success.success) << "joint error " << p.spot.success.joint_error;
   ASSERT_TRUE(p.spot.pipeline.tracks && p.direct.tracks);
   EXPECT_EQ(p.spot.pipeline.tracks->num_points(), p.direct.tracks->num_points());
-  EXPECT_LE(track_difference(*p.spot.pipeline.tracks, *p.direct.tracks, 0.95), track_tolerance_px);
+  EXPECT_LE(track_difference(*p.spot.pipeline.tracks, *p.direct.tracks, within), track_tolerance_px);
   EXPECT_LE(track_difference(*p.spot.pipeline.tracks, *p.direct.tracks, 0.5), 0.2 * track_tolerance_px + 1e-3);
   EXPECT_EQ(p.spot.pipeline.run.plan.size(), p.direct.run.plan.size());
   EXPECT_LE(largest_plan_difference(p.spot.pipeline.run.plan, p.direct.run.plan), plan_tolerance_m);
@@ -134,6 +144,25 @@ TEST(SpotEmulator, PredictedTracksOpenTheDrawerThroughTheAdapterAsDirectly) {
 
 TEST(SpotEmulator, PredictedTracksOpenTheDoorThroughTheAdapterAsDirectly) {
   expect_same_episode(run_both("door_open", PlanSource::kTrackModel, true), 3.0, 0.02);
+}
+
+int limited_steps(const std::vector<t2a::robot::StepRecord>& steps) {
+  return static_cast<int>(std::count_if(steps.begin(), steps.end(), [](const auto& s) { return s.residual_limited; }));
+}
+
+// t2a-spot --planar-motion --refine-changes --max-residual-cm 0.2,0.2,0.5: the refinement and the trust region act
+// on the adapter's path as on the simulated robot's. 90% of the tracks agree, not 95%: the adapter's start image is
+// a JPEG and the goal is not, so the still rule (at most 2 grey levels of change) holds fewer points still (2
+// against 7 when this was written) and a few matches land elsewhere; the plan and the outcome are the same.
+TEST(SpotEmulator, TheMainJobsRefinementAndTrustRegionActThroughTheAdapterAsDirectly) {
+  const Pair p = run_both("drawer_open", PlanSource::kTrackModel, true, 50, true);
+  expect_same_episode(p, 3.0, 0.02, 0.9);
+  ASSERT_TRUE(p.direct.refinement.has_value()) << "the direct episode was not refined";
+  EXPECT_GT(p.spot.pipeline.refinement.considered, 0);
+  EXPECT_NEAR(p.spot.pipeline.refinement.considered, p.direct.refinement->considered,
+              0.1 * p.direct.refinement->considered + 2);
+  EXPECT_GT(limited_steps(p.spot.pipeline.run.steps), 0) << "no residual was held to the trust region";
+  EXPECT_GT(limited_steps(p.direct.run.steps), 0);
 }
 
 // ---- Failure paths: short oracle-track episodes on the drawer ----

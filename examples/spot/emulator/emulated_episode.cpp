@@ -88,9 +88,12 @@ EmulatedEpisodeResult run_emulated_episode(const sim::TaskSpec& task, const Emul
   robot::SafeRobot safe(timed, sim::default_sim_limits());
 
   pipeline::PipelineConfig pc;
+  pc.refine_endpoints = config.refine_endpoints;
+  pc.planner = config.planner;
   pc.planner.plan.grasp_backoff = emulator.grasp_backoff();
   pc.executor.mode = config.mode;
   pc.executor.max_steps = config.max_steps;
+  pc.executor.residual_limits = config.residual_limits;
   if (!config.out_dir.empty()) {
     std::filesystem::create_directories(config.out_dir);
     pc.executor.log_path = config.out_dir + "/log.jsonl";

@@ -13,6 +13,7 @@
 #include <track2act/robot/robot_interface.hpp>
 
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -53,6 +54,11 @@ struct EmulatedEpisodeConfig {
   predict::PredictOptions predict_options;                       // its seed is set to `seed`, as in run_episode
   policy::ResidualPolicy* policy = nullptr;                      // for the residual and actions modes
   policy::ControlMode mode = policy::ControlMode::kOpenLoop;
+  policy::ResidualLimits residual_limits;  // the residual mode's trust region (default: none)
+  // As sim::EpisodeConfig's: the goal-image refinement of the tracks' ends, and the planner's options (its
+  // grasp_backoff is replaced by the emulated gripper's).
+  std::optional<predict::EndpointRefinementOptions> refine_endpoints;
+  policy::TrackPlannerOptions planner;
   int max_steps = 50;
   unsigned seed = 0;
   double position_jitter = 0.0;
