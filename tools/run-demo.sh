@@ -8,7 +8,7 @@ bash tools/setup-debian.sh
 cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DTRACK2ACT_BUILD_TESTS=OFF -DTRACK2ACT_BUILD_BENCHMARKS=OFF >/dev/null
 cmake --build "$build" -j"$(nproc)" >/dev/null
 
-model=models/track_small_mw.safetensors
+model=models/track_small_mw2.safetensors
 policy=models/residual_small_mw.safetensors
 cat <<'BANNER'
 ==========================================================================================
@@ -24,9 +24,10 @@ cat <<'BANNER'
  MuJoCo-simulated robot. Measured (10 episodes per task, docs/results.md): 80 of 90
  episodes solved open loop and 82 of 90 with the residual policy -- all 30 drawer
  episodes, box_push and cylinder_forward (an unseen kind) 10/10; with the policy (open
- loop) box_beside_door 9 (9), door 8 (7), jug_slide 8 (7; an unseen kind), box_move_turn
- 7 (7). The track model alone is NOT YET as accurate as issue #20 asks (moving-point
- delta 0.432 against 0.60); the goal-image refinement corrects much of it.
+ loop) box_beside_door 9 (9), door 9 (7), jug_slide 7 (7; an unseen kind), box_move_turn
+ 7 (7); on a second set of seeds (100..109) 78 of 90 open loop and 81 with the policy.
+ The track model alone is NOT YET as accurate as issue #20 asks (moving-point delta
+ 0.466 against 0.60); the goal-image refinement corrects much of it.
  The last table plans from the simulator's exact tracks (ORACLE) instead, open loop and
  with the residual policy, to show the rest of the pipeline with perfect tracks
  (measured: 89 of 90 episodes open loop and 89 of 90 with the policy).
@@ -42,8 +43,8 @@ oracle_planner=(--planar-motion)
 echo "--- every task's start, goal and ground-truth tracks (t2a-demo-out/sim/contact_sheet.png)"
 "$build/examples/t2a-sim" --out t2a-demo-out/sim
 echo "--- one episode from predicted tracks with the residual policy, every frame saved (t2a-demo-out/run/):"
-echo "    drawer_open_wide, seed 0 (t2a-eval's episode 0 of the task: open loop ends 1.4 cm from the goal, the"
-echo "    residual policy 1.1 cm)"
+echo "    drawer_open_wide, seed 0 (t2a-eval's episode 0 of the task: open loop and the residual policy both end"
+echo "    0.5 cm from the goal)"
 "$build/examples/t2a-run" --task examples/sim/tasks/drawer_open_wide.json "${track[@]}" "${planner[@]}" --jitter 0.02 --seed 0 \
   --mode residual --policy-weights "$policy" "${limits[@]}" --out t2a-demo-out/run --frames \
   || echo "(the episode did not succeed: see t2a-demo-out/run/log.jsonl)"
