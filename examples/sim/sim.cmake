@@ -16,6 +16,6 @@ foreach(dir ${t2a_mujoco_includes})
 endforeach()
 set_target_properties(mujoco::mujoco PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${t2a_mujoco_existing}")
 add_library(track2act_sim STATIC ${CMAKE_CURRENT_LIST_DIR}/t2a_sim/episode.cpp ${CMAKE_CURRENT_LIST_DIR}/t2a_sim/dataset.cpp)
-target_include_directories(track2act_sim PUBLIC "${CMAKE_CURRENT_LIST_DIR}")
+target_include_directories(track2act_sim PUBLIC "${CMAKE_CURRENT_LIST_DIR}" "${CMAKE_CURRENT_LIST_DIR}/../common")
 target_link_libraries(track2act_sim PUBLIC track2act::track2act mujoco::mujoco OpenGL::EGL OpenGL::OpenGL
                                     PRIVATE track2act_dev_flags)

@@ -21,7 +21,7 @@ if(TRACK2ACT_BUILD_SPOT)
     set(t2a_bosdyn_client bosdyn::bosdyn_client_static)
   endif()
   t2a_add_example(t2a-spot ${CMAKE_CURRENT_LIST_DIR}/t2a_spot_main.cpp)
-  target_include_directories(t2a-spot PRIVATE "${CMAKE_CURRENT_LIST_DIR}")
+  target_include_directories(t2a-spot PRIVATE "${CMAKE_CURRENT_LIST_DIR}" "${CMAKE_CURRENT_LIST_DIR}/../common")
   target_link_libraries(t2a-spot PRIVATE ${t2a_bosdyn_client})
   message(STATUS "track2act: building t2a-spot against the Spot C++ SDK ${bosdyn_VERSION} (${bosdyn_DIR})")
 

@@ -15,6 +15,8 @@
 // the main job's planner is --planar-motion --refine-changes, its trust region --max-residual-cm 0.2,0.2,0.5.
 #include "spot_robot.hpp"
 
+#include <t2a_flags.hpp>
+
 #include <track2act/io/image.hpp>
 #include <track2act/pipeline/run_pipeline.hpp>
 #include <track2act/robot/safety.hpp>
@@ -225,23 +227,11 @@ std::unique_ptr<t2a::policy::ResidualPolicy> load_policy(const Args& a, int thre
 }
 
 // --planar-motion, --refine-endpoints | --refine-groups | --refine-changes and --max-residual-cm X|X,Y,Z: the
-// planner's, the refinement's and the trust region's settings, as t2a-run's (examples/sim/t2a_sim/cli.hpp).
+// planner's, the refinement's and the trust region's settings, as t2a-run's (examples/common/t2a_flags.hpp).
 void pipeline_flags(const Args& a, t2a::pipeline::PipelineConfig& pc) {
   pc.planner.planar_motion = a.count("--planar-motion") > 0;
-  for (const char* name : {"endpoints", "groups", "changes"}) {
-    if (!a.count(std::string("--refine-") + name)) continue;
-    if (pc.refine_endpoints) {
-      throw t2a::InvalidArgument("give at most one of --refine-endpoints, --refine-groups, --refine-changes");
-    }
-    pc.refine_endpoints = t2a::predict::EndpointRefinementOptions::preset(name);
-  }
-  if (a.count("--max-residual-cm")) {
-    try {
-      pc.executor.residual_limits = t2a::policy::parse_residual_limits_cm(a.at("--max-residual-cm"));
-    } catch (const t2a::InvalidArgument& e) {
-      throw t2a::InvalidArgument(std::string("--max-residual-cm: ") + e.what());
-    }
-  }
+  pc.refine_endpoints = t2a::flags::refinement(a);
+  if (const auto limits = t2a::flags::residual_limits(a)) pc.executor.residual_limits = *limits;
 }
 
 // One pipeline episode on a real robot towards the goal image.

@@ -5,6 +5,8 @@
 
 #include "episode.hpp"
 
+#include <t2a_flags.hpp>
+
 #include <track2act/diffusion/samplers.hpp>
 
 #include <algorithm>
@@ -37,22 +39,6 @@ inline int track_samples_flag(std::map<std::string, std::string>& a) {
 // --precision fp32|bf16|auto: the products of the track model and the policy (nn::Precision; default fp32).
 inline nn::Precision precision_flag(std::map<std::string, std::string>& a) {
   return a.count("--precision") ? nn::parse_precision(a["--precision"]) : nn::Precision::fp32;
-}
-
-// --refine-endpoints, --refine-groups or --refine-changes (at most one): the tracks' ends are refined against the
-// goal image (predict::EndpointRefinementOptions::preset, pipeline::PipelineConfig::refine_endpoints); none: empty.
-//   endpoints: each moving point's patch is matched near where the model put its end;
-//   groups:    that, with the patches also turned by up to 45 degrees, a search radius of 0.4 of the image, and each
-//              object's matched points lending their image motion to its other moving points;
-//   changes:   groups, and the goal image's changes say which points move where the model is wrong about it.
-inline std::optional<predict::EndpointRefinementOptions> refinement_flag(const std::map<std::string, std::string>& a) {
-  std::optional<predict::EndpointRefinementOptions> chosen;
-  for (const char* name : {"endpoints", "groups", "changes"}) {
-    if (!a.count(std::string("--refine-") + name)) continue;
-    if (chosen) throw InvalidArgument("give at most one of --refine-endpoints, --refine-groups, --refine-changes");
-    chosen = predict::EndpointRefinementOptions::preset(name);
-  }
-  return chosen;
 }
 
 // Sets config.plan_source (and the predictor and its sampler for --track-weights) from the flags; the returned
@@ -91,7 +77,7 @@ inline std::unique_ptr<predict::TrackPredictor> choose_plan_source(std::map<std:
   if (a.count("--track-samples") && !predictor) throw InvalidArgument("--track-samples needs --track-weights");
   // --planar-motion: plans keep the objects on the table (TrackPlannerOptions::planar_motion).
   config.planner.planar_motion = a.count("--planar-motion") > 0;
-  config.refine_endpoints = refinement_flag(a);
+  config.refine_endpoints = flags::refinement(a);  // --refine-endpoints | --refine-groups | --refine-changes
   if (a.count("--queries")) {
     if (a["--queries"] == "change") {
       config.change_queries = predict::ChangeQueryOptions{};
@@ -102,15 +88,9 @@ inline std::unique_ptr<predict::TrackPredictor> choose_plan_source(std::map<std:
   return predictor;
 }
 
-// --max-residual-cm X or X,Y,Z: the residual mode's trust region (policy::parse_residual_limits_cm), cm in (0, 100]
-// or "none": one value for every phase, or three for pre-grasp, grasp and move. Without the flag: no limit.
-inline void residual_limit_flag(std::map<std::string, std::string>& a, EpisodeConfig& config) {
-  if (!a.count("--max-residual-cm")) return;
-  try {
-    config.residual_limits = policy::parse_residual_limits_cm(a["--max-residual-cm"]);
-  } catch (const InvalidArgument& e) {
-    throw InvalidArgument(std::string("--max-residual-cm: ") + e.what());
-  }
+// --max-residual-cm X or X,Y,Z: the residual mode's trust region (flags::residual_limits). Without it: no limit.
+inline void residual_limit_flag(const std::map<std::string, std::string>& a, EpisodeConfig& config) {
+  if (const auto limits = flags::residual_limits(a)) config.residual_limits = *limits;
 }
 
 // "pre-grasp 0.2 cm, grasp 0.2 cm, move none".
