@@ -9,7 +9,9 @@ Files:
                             "ddim50", "10,20,30" with their respaced betas.
   sampler_ref.safetensors   whole point-conditioned runs of the small DiT (tests/data/nn/dit_small.safetensors)
                             with every noise tensor: for each run R in ddpm10, ddpm50, ddim10 (eta 0.5),
-                            dpmpp10, and ddpm50clip / dpmpp10clip (x0 clipped): R.initial (C, P), R.noise (N, C, P) in sampling order, R.final (C, P)
+                            dpmpp10, ddpm50clip / dpmpp10clip (x0 clipped) and dpmpp10second (second order
+                            to the end, lower_order_final off): R.initial (C, P), R.noise (N, C, P) in sampling
+                            order, R.final (C, P)
                             normalised (float32 run) and R.final64 (the same run in float64). Shared: z (1024),
                             points (P, 2) in 128x128 model-image pixels.
   resize_ref.safetensors    random RGB images (H, W, 3) uint8 of 200x150, 50x40 and 300x96 and their
@@ -105,7 +107,7 @@ def make_samplers(out_dir, nn_dir):
     # pixel difference of a realistic scale.
     for name, kind, steps in [("ddpm10", "ddpm", 10), ("ddpm50", "ddpm", 50), ("ddim10", "ddim", 10),
                               ("dpmpp10", "dpmpp", 10), ("ddpm50clip", "ddpmclip", 50),
-                              ("dpmpp10clip", "dpmppclip", 10)]:
+                              ("dpmpp10clip", "dpmppclip", 10), ("dpmpp10second", "dpmpp2", 10)]:
         d = diff.Diffusion.respaced(diff.linear_betas(1000), str(steps))
         initial = torch.randn((1, C, points), generator=g)
         noise = torch.randn((steps, 1, C, points), generator=g)
@@ -118,7 +120,8 @@ def make_samplers(out_dir, nn_dir):
                 elif kind == "ddim":
                     x = diff.ddim_sample(fn, d, pts.to(dt), initial.to(dt), noise.to(dt), eta=0.5)
                 else:
-                    x = diff.dpmpp2m_sample(fn, d, pts.to(dt), initial.to(dt), clip=kind == "dpmppclip")
+                    x = diff.dpmpp2m_sample(fn, d, pts.to(dt), initial.to(dt), clip=kind == "dpmppclip",
+                                            lower_order_final=kind != "dpmpp2")
             finals.append(x[0])
         tensors[name + ".initial"] = initial[0]
         tensors[name + ".noise"] = noise[:, 0]

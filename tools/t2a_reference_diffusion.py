@@ -158,9 +158,10 @@ def ddim_sample(model_fn, diff, points, initial, step_noise, eta=0.0, clip=False
     return x
 
 
-def dpmpp2m_sample(model_fn, diff, points, initial, clip=False):
-    """DPM-Solver++(2M) on the respaced grid: data prediction, first order at the first and the last step (the
-    last goes to alpha-bar = 1 and returns the x0 prediction). Deterministic: no step noise."""
+def dpmpp2m_sample(model_fn, diff, points, initial, clip=False, lower_order_final=True):
+    """DPM-Solver++(2M) on the respaced grid: data prediction, first order at the first update and, with
+    lower_order_final below 15 steps, at the last one (to alpha-bar_0); the last model call is at alpha-bar = 1
+    and returns the x0 prediction. Deterministic: no step noise."""
     dtype = initial.dtype
     C = initial.shape[1]
     x = _condition(initial, points)
@@ -179,7 +180,7 @@ def dpmpp2m_sample(model_fn, diff, points, initial, clip=False):
             lam_s = 0.5 * math.log(ab_s / (1 - ab_s))
             lam_t = 0.5 * math.log(ab_t / (1 - ab_t))
             h = lam_t - lam_s
-            if prev_x0 is None:
+            if prev_x0 is None or (i == 1 and lower_order_final and n < 15):
                 d = x0
             else:
                 r = prev_h / h

@@ -73,13 +73,15 @@ double max_px(const MatrixRowF& got, const std::vector<float>& expected) {
   return m * 48.0;
 }
 
-void replay(const std::string& run, SamplerKind kind, int steps, double eta = 0.0, bool clip = false) {
+void replay(const std::string& run, SamplerKind kind, int steps, double eta = 0.0, bool clip = false,
+            bool lower_order_final = true) {
   Fixture f;
   SamplerOptions o;
   o.kind = kind;
   o.steps = steps;
   o.eta = eta;
   o.clip_x0 = clip;
+  o.lower_order_final = lower_order_final;
   int calls = 0;
   const auto out = sample(t2a::predict::dit_denoiser(f.dit, f.y.data()), f.problem(), o, f.recorded(run, steps),
                           [&](int done, int total) {
@@ -107,6 +109,30 @@ TEST(Samplers, DpmSolverPP2MReplay10Steps) { replay("dpmpp10", SamplerKind::kDPM
 // With x0 clipped the random model's tracks stay within the image, so the pixel figure has a realistic scale.
 TEST(Samplers, AncestralReplay50StepsClipped) { replay("ddpm50clip", SamplerKind::kDDPM, 50, 0.0, true); }
 TEST(Samplers, DpmSolverPP2MReplay10StepsClipped) { replay("dpmpp10clip", SamplerKind::kDPMSolverPP2M, 10, 0.0, true); }
+
+// Second order up to the last update (SamplerOptions::lower_order_final off), as before 2026-12-18.
+TEST(Samplers, DpmSolverPP2MReplay10StepsSecondOrderToTheEnd) {
+  replay("dpmpp10second", SamplerKind::kDPMSolverPP2M, 10, 0.0, false, false);
+}
+
+// The lower-order final update changes the result: both paths are live (the replays above pin each to PyTorch).
+TEST(Samplers, DpmSolverPP2MLowerOrderFinalActsBelow15StepsOnly) {
+  Fixture f;
+  SamplerOptions o;
+  o.kind = SamplerKind::kDPMSolverPP2M;
+  o.steps = 10;
+  const auto first = sample(t2a::predict::dit_denoiser(f.dit, f.y.data()), f.problem(), o, f.recorded("dpmpp10", 10));
+  o.lower_order_final = false;
+  const auto second = sample(t2a::predict::dit_denoiser(f.dit, f.y.data()), f.problem(), o, f.recorded("dpmpp10", 10));
+  EXPECT_GT(max_px(first[0], std::vector<float>(second[0].data(), second[0].data() + second[0].size())), 0.01);
+  o.steps = 20;  // at 15 steps and more the option does nothing
+  const auto a = sample(t2a::predict::dit_denoiser(f.dit, f.y.data()), f.problem(), o,
+                        seeded_noise(3, f.dit.in_channels(), static_cast<int>(f.points.cols())));
+  o.lower_order_final = true;
+  const auto b = sample(t2a::predict::dit_denoiser(f.dit, f.y.data()), f.problem(), o,
+                        seeded_noise(3, f.dit.in_channels(), static_cast<int>(f.points.cols())));
+  EXPECT_EQ(max_px(a[0], std::vector<float>(b[0].data(), b[0].data() + b[0].size())), 0.0);
+}
 
 TEST(Samplers, SameSeedSameTracksOnAnyThreadCountAndBatched) {
   SamplerOptions o;

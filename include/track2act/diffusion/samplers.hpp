@@ -5,8 +5,9 @@
 //   optional clipping of x0 to [-1, 1] (off by default); posterior mean; no noise at the last step.
 // - DDIM (eta): x_{t-1} = √ᾱ_prev x0 + √(1 - ᾱ_prev - σ²) eps + σ z, σ = eta √((1-ᾱ_prev)/(1-ᾱ)) √(1 - ᾱ/ᾱ_prev).
 // - DPM-Solver++(2M) on the respaced grid: data prediction, λ = log(√ᾱ / √(1-ᾱ)), second-order multistep
-//   update, first order at the first step; the last step goes to ᾱ = 1 and returns the x0 prediction. It draws
-//   no noise (per-step noise is accepted and ignored).
+//   update, first order at the first step and, below 15 steps, at the last update (lower_order_final); the last
+//   model call is at ᾱ = 1 and returns the x0 prediction. It draws no noise (per-step noise is accepted and
+//   ignored).
 // Point conditioning: channels 0 and 1 (the query points' x and y) are set to the normalised query points before
 // the loop and after every step, and the noise of those channels is zero.
 // Arithmetic mirrors the reference: schedule values are double, cast to float where they meet the sample, and the
@@ -58,6 +59,10 @@ struct SamplerOptions {
   VarianceType variance = VarianceType::kLearnedRange;  // DDPM only
   bool clip_x0 = false;
   double eta = 0.0;  // DDIM only
+  // DPM-Solver++ only: with fewer than 15 steps the last update (to ᾱ_0) is first order. It is by far the
+  // longest step in log-SNR, where extrapolating from the previous x0 is least accurate; DPM-Solver's and
+  // diffusers' multistep samplers do the same. false: second order to the end (the behaviour before 2026-12-18).
+  bool lower_order_final = true;
   int train_steps = 1000;
   BetaSchedule beta_schedule = BetaSchedule::kLinear;
 
@@ -197,6 +202,7 @@ inline std::vector<MatrixRowF> sample(const ModelFn& model, const SampleProblem&
       cd = -std::sqrt(abp) * std::expm1(-h);
       r = have_prev ? prev_h / h : 0.0;
     }
+    const bool second_order = have_prev && !(i == 1 && options.lower_order_final && N < 15);
     for (int s = 0; s < S; ++s) {
       float* xs = x.data() + static_cast<std::size_t>(s) * cp;
       const float* eps = out.data() + static_cast<std::size_t>(s) * ocp;
@@ -246,8 +252,8 @@ inline std::vector<MatrixRowF> sample(const ModelFn& model, const SampleProblem&
         case SamplerKind::kDPMSolverPP2M: {
           float* px0 = prev_x0.data() + static_cast<std::size_t>(s) * cp;
           const float fx = static_cast<float>(cx), fd = static_cast<float>(cd);
-          const float a1 = have_prev ? static_cast<float>(1 + 0.5 / r) : 1.0f;
-          const float a2 = have_prev ? static_cast<float>(0.5 / r) : 0.0f;
+          const float a1 = second_order ? static_cast<float>(1 + 0.5 / r) : 1.0f;
+          const float a2 = second_order ? static_cast<float>(0.5 / r) : 0.0f;
           for (std::size_t j = 0; j < cp; ++j) {
             float x0 = sra * xs[j] - srm1 * eps[j];
             if (options.clip_x0) x0 = std::min(1.0f, std::max(-1.0f, x0));
@@ -255,7 +261,7 @@ inline std::vector<MatrixRowF> sample(const ModelFn& model, const SampleProblem&
               xs[j] = x0;
               continue;
             }
-            const float d = have_prev ? a1 * x0 - a2 * px0[j] : x0;
+            const float d = second_order ? a1 * x0 - a2 * px0[j] : x0;
             xs[j] = fx * xs[j] + fd * d;
             px0[j] = x0;
           }
