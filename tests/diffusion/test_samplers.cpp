@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -118,20 +119,19 @@ TEST(Samplers, DpmSolverPP2MReplay10StepsSecondOrderToTheEnd) {
 // The lower-order final update changes the result: both paths are live (the replays above pin each to PyTorch).
 TEST(Samplers, DpmSolverPP2MLowerOrderFinalActsBelow15StepsOnly) {
   Fixture f;
-  SamplerOptions o;
-  o.kind = SamplerKind::kDPMSolverPP2M;
-  o.steps = 10;
-  const auto first = sample(t2a::predict::dit_denoiser(f.dit, f.y.data()), f.problem(), o, f.recorded("dpmpp10", 10));
-  o.lower_order_final = false;
-  const auto second = sample(t2a::predict::dit_denoiser(f.dit, f.y.data()), f.problem(), o, f.recorded("dpmpp10", 10));
-  EXPECT_GT(max_px(first[0], std::vector<float>(second[0].data(), second[0].data() + second[0].size())), 0.01);
-  o.steps = 20;  // at 15 steps and more the option does nothing
-  const auto a = sample(t2a::predict::dit_denoiser(f.dit, f.y.data()), f.problem(), o,
-                        seeded_noise(3, f.dit.in_channels(), static_cast<int>(f.points.cols())));
-  o.lower_order_final = true;
-  const auto b = sample(t2a::predict::dit_denoiser(f.dit, f.y.data()), f.problem(), o,
-                        seeded_noise(3, f.dit.in_channels(), static_cast<int>(f.points.cols())));
-  EXPECT_EQ(max_px(a[0], std::vector<float>(b[0].data(), b[0].data() + b[0].size())), 0.0);
+  const auto px_apart = [&](int steps, const std::function<NoiseFn()>& noise) {
+    SamplerOptions o;
+    o.kind = SamplerKind::kDPMSolverPP2M;
+    o.steps = steps;
+    const auto denoiser = t2a::predict::dit_denoiser(f.dit, f.y.data());
+    const MatrixRowF first = sample(denoiser, f.problem(), o, noise())[0];
+    o.lower_order_final = false;
+    const MatrixRowF second = sample(denoiser, f.problem(), o, noise())[0];
+    return max_px(first, std::vector<float>(second.data(), second.data() + second.size()));
+  };
+  EXPECT_GT(px_apart(10, [&] { return f.recorded("dpmpp10", 10); }), 0.01);
+  // At 15 steps and more the option does nothing.
+  EXPECT_EQ(px_apart(20, [&] { return seeded_noise(3, f.dit.in_channels(), static_cast<int>(f.points.cols())); }), 0.0);
 }
 
 TEST(Samplers, SameSeedSameTracksOnAnyThreadCountAndBatched) {
