@@ -1,7 +1,7 @@
 // t2a-make-dataset: training data for the track model and the residual policy from the simulated robot.
 //   t2a-make-dataset --out DIR [--track-samples N] [--demo-episodes E] [--samples-per-shard K]
-//                    [--episodes-per-shard K] [--demo-steps T] [--grid-fraction F] [--seed S]
-//                    [--demonstrator oracle-plan|expert] [--track-scale MIN,MAX] [--exact-fraction F]
+//                    [--episodes-per-shard K] [--demo-steps T] [--grid-fraction F] [--block-fraction F]
+//                    [--seed S] [--demonstrator oracle-plan|expert] [--track-scale MIN,MAX] [--exact-fraction F]
 //                    [--demo-track-weights M [--predicted-fraction F] [--demo-sampler KIND:STEPS]]
 //                    [--planar-motion] [--refine-endpoints | --refine-groups | --refine-changes]
 // --planar-motion, --refine-endpoints, --refine-groups, --refine-changes: the demos' plans are made as the main job's
@@ -12,6 +12,8 @@
 // --track-scale, --exact-fraction: how the oracle-plan demos degrade the tracks of the policy's plan (DemoOptions).
 // --grid-fraction F: that fraction of the track samples query the default 20x20 grid (as the episodes do), the rest
 // put a quarter of their points on the object (dataset.hpp QueryLayout).
+// --block-fraction F: that fraction of the track samples move a stepped block (a kind no evaluation task holds)
+// instead of a box, drawer or door: more shapes and heights moving, away from the held-out TG kinds.
 // Writes DIR/tracks_NNNN.safetensors, DIR/demos_NNNN.safetensors and DIR/manifest.json (t2a_sim/dataset.hpp).
 #include <t2a_sim/dataset.hpp>
 
@@ -28,14 +30,16 @@ namespace {
 
 const char* kUsage =
     "usage: t2a-make-dataset --out DIR [--track-samples N] [--demo-episodes E] [--samples-per-shard K]\n"
-    "                        [--episodes-per-shard K] [--demo-steps T] [--grid-fraction F] [--seed S]\n"
-    "                        [--demonstrator oracle-plan|expert] [--track-scale MIN,MAX] [--exact-fraction F]\n"
+    "                        [--episodes-per-shard K] [--demo-steps T] [--grid-fraction F] [--block-fraction F]\n"
+    "                        [--seed S] [--demonstrator oracle-plan|expert] [--track-scale MIN,MAX]\n"
+    "                        [--exact-fraction F]\n"
     "                        [--demo-track-weights M [--predicted-fraction F] [--demo-sampler KIND:STEPS]]\n"
     "                        [--planar-motion] [--refine-endpoints | --refine-groups | --refine-changes]\n"
     "  defaults: 1000 track samples, 50 demo episodes of 50 steps, 256 samples and 16 episodes per shard,\n"
-    "  grid fraction 0 (every track sample puts a quarter of its points on the object), seed 0, demonstrator\n"
-    "  oracle-plan (labels: the exact-track plan; the policy's plan: from degraded tracks, their motion scaled by\n"
-    "  1 in a fraction 0.25 of the episodes (--exact-fraction), else by a factor in [0.3, 1.4] (--track-scale));\n"
+    "  grid fraction 0 (every track sample puts a quarter of its points on the object), block fraction 0 (no\n"
+    "  stepped blocks), seed 0, demonstrator oracle-plan (labels: the exact-track plan; the policy's plan: from\n"
+    "  degraded tracks, their motion scaled by 1 in a fraction 0.25 of the episodes (--exact-fraction), else by a\n"
+    "  factor in [0.3, 1.4] (--track-scale));\n"
     "  with --demo-track-weights a fraction 0.5 (--predicted-fraction) of the plans come from that track model's\n"
     "  predictions (--demo-sampler, default dpmpp:10); --planar-motion, --refine-endpoints, --refine-groups and\n"
     "  --refine-changes make the demos' plans as t2a-eval's flags of the same names do (off by default)\n";
@@ -94,6 +98,7 @@ int main(int argc, char** argv) {
                                     "--episodes-per-shard",
                                     "--demo-steps",
                                     "--grid-fraction",
+                                    "--block-fraction",
                                     "--seed",
                                     "--demonstrator",
                                     "--track-scale",
@@ -121,6 +126,8 @@ int main(int argc, char** argv) {
     if (a.count("--demo-steps"))
       o.demo_steps = static_cast<int>(parse_int("--demo-steps", a["--demo-steps"], 1, 10000));
     if (a.count("--grid-fraction")) o.grid_fraction = parse_number("--grid-fraction", a["--grid-fraction"], 0.0, 1.0);
+    if (a.count("--block-fraction"))
+      o.block_fraction = parse_number("--block-fraction", a["--block-fraction"], 0.0, 1.0);
     if (a.count("--exact-fraction")) {
       o.demo_exact_fraction = parse_number("--exact-fraction", a["--exact-fraction"], 0.0, 1.0);
     }

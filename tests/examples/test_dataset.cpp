@@ -229,6 +229,59 @@ TEST(Dataset, HeldOutKindsInstancesAndCombinationsNeverAppear) {
   EXPECT_EQ(manifest["held_out"]["held_out_instances"].size(), ds::held_out_instances().size());
 }
 
+// --block-fraction: its own stream picks the block, so the other tasks are those of fraction 0 (the shipped models'
+// datasets stay reproducible); blocks are allowed training scenes that move as boxes do, and the manifest says so.
+TEST(Dataset, StepBlocksAppearOnlyWhereAskedAndLeaveTheOtherTasksAsTheyWere) {
+  int blocks = 0;
+  for (std::uint32_t i = 0; i < 200; ++i) {
+    const std::uint32_t seed = ds::derived_seed(5, 2, i);
+    const auto plain = ds::random_task(seed), some = ds::random_task(seed, 0.5), all = ds::random_task(seed, 1.0);
+    EXPECT_NE(plain.scene.objects[0].kind, t2a::sim::ObjectKind::kBlock);
+    ASSERT_EQ(all.scene.objects[0].kind, t2a::sim::ObjectKind::kBlock) << i;
+    EXPECT_TRUE(ds::allowed_in_training(all.scene)) << i;
+    const auto& o = all.scene.objects[0];
+    EXPECT_GE(o.size.minCoeff(), 0.012 - 1e-12);
+    EXPECT_LE(o.size.maxCoeff(), 0.045 + 1e-12);
+    EXPECT_GE(all.goal.translation.norm(), 0.05 - 1e-9);
+    EXPECT_LE(all.goal.translation.norm(), 0.20 + 1e-9);
+    EXPECT_EQ(all.name.rfind("block_", 0), 0u) << all.name;
+    if (some.scene.objects[0].kind == t2a::sim::ObjectKind::kBlock) {
+      ++blocks;
+      EXPECT_EQ(some.name, all.name);
+    } else {
+      EXPECT_EQ(some.name, plain.name);
+      EXPECT_EQ(some.scene.objects[0].size, plain.scene.objects[0].size);
+      EXPECT_EQ(some.scene.objects[0].color, plain.scene.objects[0].color);
+    }
+  }
+  EXPECT_GT(blocks, 70);
+  EXPECT_LT(blocks, 130);
+
+  ds::DatasetOptions o = small(temp_dir("blocks"), 7, 0);
+  o.track_samples = 2;
+  o.block_fraction = 1.0;
+  const auto summary = ds::write_dataset(o);
+  EXPECT_EQ(summary.manifest["block_fraction"], 1.0);
+  EXPECT_EQ(summary.manifest["held_out"]["trained_kinds"], nlohmann::json({"box", "drawer", "door", "block"}));
+  EXPECT_EQ(summary.manifest["held_out"]["held_out_kinds"], nlohmann::json({"cylinder", "jug"}));
+  EXPECT_FALSE(t2a::io::read_json_file(dataset_dir() + "/manifest.json").contains("block_fraction"));
+  fs::remove_all(o.out_dir);
+  o.block_fraction = 1.5;
+  EXPECT_THROW(ds::write_dataset(o), t2a::InvalidArgument);
+}
+
+// A block's track sample: its points move with it, the step's points as well (they lie above the base's top).
+TEST(Dataset, ABlocksPointsMoveWithIt) {
+  const auto s = ds::make_track_sample(ds::derived_seed(12, 0, 0), ds::QueryLayout::kObjectQuarter, 1.0);
+  ASSERT_EQ(s.task.scene.objects[0].kind, t2a::sim::ObjectKind::kBlock);
+  EXPECT_EQ(s.meta["kind"], "block");
+  const auto moved = t2a::max_displacement(s.tracks);
+  int moving = 0;
+  for (int p = 0; p < 400; ++p) moving += moved[p] > 1.0f;
+  EXPECT_GE(moving, 100);
+  EXPECT_LE(moving, s.object_points + 20);
+}
+
 // The training scenes are scenes a user could write, but for a few boxes at the edge of the view: with the camera
 // jittered by up to 2 cm, 52 of these 2000 tasks put a box's centre (or its goal's) just outside the image, which a
 // task file may not. The generator is left as it is, so that the shipped models' datasets stay reproducible.

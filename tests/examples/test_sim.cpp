@@ -75,6 +75,27 @@ TEST(SimRenderer, KnownBoxRendersItsDepthAndSilhouette) {
   EXPECT_NEAR(K.project(top).y(), 128.0, 0.5);
 }
 
+// The stepped block (training data's extra kind): a base box, and a box of 0.55 of its footprint and of its height on
+// its +x end. It settles standing; the camera sees the step's top twice as high as the base's.
+TEST(SimRenderer, AStepBlockStandsAndShowsItsStep) {
+  SceneSpec s = top_down_box_scene();
+  s.objects = {object("block", ObjectKind::kBlock, {0.5, 0.0}, {0.04, 0.03, 0.02})};
+  SimWorld world(s);
+  world.step(200);
+  EXPECT_NEAR(world.body_pose("block").translation().z(), 0.02, 0.002);
+  EXPECT_LT(Eigen::AngleAxisd(world.body_pose("block").linear()).angle(), 0.01);
+  const auto frame = world.render();
+  const auto K = world.intrinsics();
+  const auto depth_above = [&](double x, double y) {
+    const Eigen::Vector2d px = K.project(world.camera_to_base().inverse() * Eigen::Vector3d(x, y, 0.0));
+    return frame.depth.at(static_cast<int>(px.x()), static_cast<int>(px.y()));
+  };
+  EXPECT_NEAR(depth_above(0.518, 0.0), 0.8 - 0.08, 0.004);  // the step's top
+  EXPECT_NEAR(depth_above(0.475, 0.0), 0.8 - 0.04, 0.004);  // the base's top beside it
+  EXPECT_NEAR(depth_above(0.5, 0.05), 0.8, 0.005);          // the table
+  EXPECT_NEAR(t2a::sim::object_centre(s.objects[0]).z(), 0.04, 1e-12);
+}
+
 TEST(SimRenderer, GroundTruthTracksFollowTheRenderedTexture) {
   SimWorld world(top_down_box_scene());
   const auto start = world.save();

@@ -6,8 +6,9 @@
 //     plan F32 (E, T, 10) (policy::plan_token of ā_t), action / residual F32 (E, T, 7) (translation, rotation
 //     vector, gripper; base frame), action_token F32 (E, T, 10) (plan_token of the action), length I32 (E,),
 //     success U8 (E,).
-// Scenes hold one object of a trained kind (box, drawer, door); the G-level instances and the TG kinds are held
-// out (held_out_json). Everything follows from the seed: sample i of a stream has its own derived seed.
+// Scenes hold one object of a trained kind (box, drawer, door, and where asked the stepped block); the G-level
+// instances and the TG kinds are held out (held_out_json). Everything follows from the seed: sample i of a stream has
+// its own derived seed.
 #pragma once
 
 #include "expert.hpp"
@@ -72,8 +73,10 @@ inline const std::vector<HeldOutInstance>& held_out_instances() {
   return list;
 }
 
+// The kinds training data may hold. The block is not in any evaluation task: it only widens the shapes (and
+// heights) the track model sees moving, away from the held-out TG kinds.
 inline bool trained_kind(ObjectKind k) {
-  return k == ObjectKind::kBox || k == ObjectKind::kDrawer || k == ObjectKind::kDoor;
+  return k == ObjectKind::kBox || k == ObjectKind::kDrawer || k == ObjectKind::kDoor || k == ObjectKind::kBlock;
 }
 
 // True when `o` is within +-10% (every size entry) of a held-out instance of its kind; a box also with its
@@ -95,7 +98,8 @@ inline bool allowed_in_training(const SceneSpec& s) {
   return s.objects.size() == 1 && trained_kind(s.objects[0].kind) && !near_held_out_instance(s.objects[0]);
 }
 
-inline nlohmann::json held_out_json() {
+// `with_blocks`: the data holds stepped blocks (random_task's block_fraction > 0).
+inline nlohmann::json held_out_json(bool with_blocks = false) {
   nlohmann::json inst = nlohmann::json::array();
   for (const auto& h : held_out_instances()) {
     inst.push_back({{"task", h.task},
@@ -103,7 +107,9 @@ inline nlohmann::json held_out_json() {
                     {"kind", to_string(h.kind)},
                     {"size", {h.size.x(), h.size.y(), h.size.z()}}});
   }
-  return {{"trained_kinds", {"box", "drawer", "door"}},
+  nlohmann::json trained = {"box", "drawer", "door"};
+  if (with_blocks) trained.push_back("block");
+  return {{"trained_kinds", trained},
           {"held_out_kinds", {"cylinder", "jug"}},
           {"held_out_kinds_level", "TG"},
           {"objects_per_scene", 1},
@@ -132,8 +138,10 @@ inline constexpr double deg(double d) { return d * M_PI / 180.0; }
 }  // namespace detail
 
 // A random single-object task of a trained kind (box, drawer or door), with random size, colours, pose, goal,
-// light and camera jitter. Rejection-samples until the held-out rules hold.
-inline TaskSpec random_task(std::uint32_t seed) {
+// light and camera jitter. Rejection-samples until the held-out rules hold. A fraction `block_fraction` of the
+// seeds (drawn from a stream of their own, so 0 gives the tasks of old) holds a stepped block instead, moved as
+// a box is: 2 to 4.5 cm half extents, 2.4 to 6 cm half height in all.
+inline TaskSpec random_task(std::uint32_t seed, double block_fraction = 0.0) {
   using detail::uniform;
   std::mt19937 rng(seed);
   TaskSpec t;
@@ -142,8 +150,11 @@ inline TaskSpec random_task(std::uint32_t seed) {
   o.name = "object";
   const int kind = std::uniform_int_distribution<int>(0, 2)(rng);
   o.kind = kind == 0 ? ObjectKind::kBox : kind == 1 ? ObjectKind::kDrawer : ObjectKind::kDoor;
+  if (static_cast<double>(derived_seed(seed, 300, 0)) < block_fraction * 4294967296.0) o.kind = ObjectKind::kBlock;
   for (int attempt = 0;; ++attempt) {
-    if (o.kind == ObjectKind::kBox) {
+    if (o.kind == ObjectKind::kBlock) {
+      o.size = {uniform(rng, 0.02, 0.045), uniform(rng, 0.02, 0.045), uniform(rng, 0.012, 0.03)};
+    } else if (o.kind == ObjectKind::kBox) {
       const double narrow = uniform(rng, 0.02, 0.035), wide = uniform(rng, narrow, 0.045);  // half extents
       const bool swap = uniform(rng, 0, 1) < 0.5;
       o.size = {swap ? wide : narrow, swap ? narrow : wide, uniform(rng, 0.02, 0.04)};
@@ -160,9 +171,10 @@ inline TaskSpec random_task(std::uint32_t seed) {
     o.color2 = detail::random_colour(rng);
   } while ((o.color2 - o.color).norm() < 0.35);
   t.goal.object = o.name;
-  if (o.kind == ObjectKind::kBox) {
+  if (o.kind == ObjectKind::kBox || o.kind == ObjectKind::kBlock) {
     o.position = {uniform(rng, 0.42, 0.60), uniform(rng, -0.18, 0.18)};
     o.yaw = uniform(rng, -detail::deg(45), detail::deg(45));
+    if (o.kind == ObjectKind::kBlock) o.yaw *= 4.0;  // the step may face any way
     for (int attempt = 0;; ++attempt) {
       const double d = uniform(rng, 0.05, 0.20), a = uniform(rng, -M_PI, M_PI);
       const Eigen::Vector2d to = o.position + d * Eigen::Vector2d(std::cos(a), std::sin(a));
@@ -325,11 +337,13 @@ inline std::optional<SampleQueries> object_quarter_queries(const SimWorld& world
 
 // One track sample from its seed. A scene whose object is barely visible (kGrid: hit by fewer than 6 grid points)
 // is re-drawn (derived seeds).
-inline TrackSample make_track_sample(std::uint32_t seed, QueryLayout layout = QueryLayout::kObjectQuarter) {
+// `block_fraction`: random_task's.
+inline TrackSample make_track_sample(std::uint32_t seed, QueryLayout layout = QueryLayout::kObjectQuarter,
+                                     double block_fraction = 0.0) {
   for (std::uint32_t attempt = 0;; ++attempt) {
     if (attempt > 50) throw Error("make_track_sample: no scene with an object the queries can hit after 50 draws");
     const std::uint32_t scene_seed = attempt == 0 ? seed : derived_seed(seed, 100, attempt);
-    TaskSpec task = random_task(scene_seed);
+    TaskSpec task = random_task(scene_seed, block_fraction);
     SimWorld world(task.scene);
     world.step(50);  // free objects settle on the table
     const auto states = interpolated_states(world, task, kHorizon);
@@ -587,6 +601,7 @@ struct DatasetOptions {
   int episodes_per_shard = 16;  // demo episodes per shard (an episode holds T images)
   int demo_steps = kDemoSteps;  // T
   double grid_fraction = 0.0;   // fraction of track samples with QueryLayout::kGrid (drawn per sample)
+  double block_fraction = 0.0;  // fraction of track samples whose object is a stepped block (random_task)
   Demonstrator demonstrator = Demonstrator::kOraclePlan;
   double demo_track_scale_min = DemoOptions().track_scale_min;  // the demonstrations' degradation (DemoOptions)
   double demo_track_scale_max = DemoOptions().track_scale_max;
@@ -625,6 +640,9 @@ inline DatasetSummary write_dataset(const DatasetOptions& o) {
   if (!(o.grid_fraction >= 0.0 && o.grid_fraction <= 1.0)) {
     throw InvalidArgument("write_dataset: grid_fraction must be in [0, 1], got " + std::to_string(o.grid_fraction));
   }
+  if (!(o.block_fraction >= 0.0 && o.block_fraction <= 1.0)) {
+    throw InvalidArgument("write_dataset: block_fraction must be in [0, 1], got " + std::to_string(o.block_fraction));
+  }
   fs::create_directories(o.out_dir);
   using clock = std::chrono::steady_clock;
   auto say = [&](const std::string& s) {
@@ -640,8 +658,8 @@ inline DatasetSummary write_dataset(const DatasetOptions& o) {
     for (int i = first; i < first + n; ++i) {
       const auto u = static_cast<std::uint64_t>(i);
       const bool grid = static_cast<double>(derived_seed(o.seed, 2, u)) < o.grid_fraction * 4294967296.0;
-      samples.push_back(
-          make_track_sample(derived_seed(o.seed, 0, u), grid ? QueryLayout::kGrid : QueryLayout::kObjectQuarter));
+      samples.push_back(make_track_sample(derived_seed(o.seed, 0, u),
+                                          grid ? QueryLayout::kGrid : QueryLayout::kObjectQuarter, o.block_fraction));
       if ((i + 1) % 25 == 0 || i + 1 == o.track_samples) {
         char line[128];
         std::snprintf(line, sizeof line, "tracks %d/%d (%.1f s)", i + 1, o.track_samples, seconds_since(t0));
@@ -693,9 +711,10 @@ inline DatasetSummary write_dataset(const DatasetOptions& o) {
   m["version"] = 1;
   m["tracks"] = tracks_list;
   m["demos"] = demos_list;
-  m["held_out"] = held_out_json();
+  m["held_out"] = held_out_json(o.block_fraction > 0.0);
   m["seed"] = o.seed;
   m["grid_fraction"] = o.grid_fraction;
+  if (o.block_fraction > 0.0) m["block_fraction"] = o.block_fraction;
   m["command"] = o.command;
   m["points"] = kPoints;
   m["horizon"] = kHorizon;

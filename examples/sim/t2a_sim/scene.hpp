@@ -20,7 +20,7 @@
 
 namespace t2a::sim {
 
-enum class ObjectKind { kBox, kCylinder, kJug, kDrawer, kDoor };
+enum class ObjectKind { kBox, kCylinder, kJug, kDrawer, kDoor, kBlock };
 
 inline const char* to_string(ObjectKind k) {
   switch (k) {
@@ -29,6 +29,7 @@ inline const char* to_string(ObjectKind k) {
     case ObjectKind::kJug: return "jug";
     case ObjectKind::kDrawer: return "drawer";
     case ObjectKind::kDoor: return "door";
+    case ObjectKind::kBlock: return "block";
   }
   return "?";
 }
@@ -41,7 +42,8 @@ struct ObjectSpec {
   Eigen::Vector2d position{0.55, 0.0};  // on the table, base frame (m)
   double yaw = 0.0;                     // rad about z; articulated objects face -x (the robot) at yaw 0
   // Box: half extents. Cylinder and jug: (radius, unused, half height). Drawer: cabinet half extents.
-  // Door: (half width, half thickness, half height).
+  // Door: (half width, half thickness, half height). Block (a stepped block, training data's extra kind): the base
+  // box's half extents; a box of 0.55 of its width and depth and of its height stands on its +x end.
   Eigen::Vector3d size{0.03, 0.03, 0.03};
   Eigen::Vector3d color{0.8, 0.2, 0.2};  // checker colours: texture makes point tracks well defined
   Eigen::Vector3d color2{0.95, 0.9, 0.3};
@@ -109,7 +111,9 @@ inline bool camera_sees(const CameraSpec& c, const Eigen::Vector3d& point) {
 }
 
 // The centre of an object at the start (free objects rest on the table; cabinets and doors stand on it).
-inline Eigen::Vector3d object_centre(const ObjectSpec& o) { return {o.position.x(), o.position.y(), o.size.z()}; }
+inline Eigen::Vector3d object_centre(const ObjectSpec& o) {
+  return {o.position.x(), o.position.y(), o.kind == ObjectKind::kBlock ? 2.0 * o.size.z() : o.size.z()};
+}
 
 namespace detail {
 
@@ -197,8 +201,10 @@ inline ObjectSpec object_from_json(const io::JsonField& j) {
     o.kind = ObjectKind::kDrawer;
   else if (kind == "door")
     o.kind = ObjectKind::kDoor;
+  else if (kind == "block")
+    o.kind = ObjectKind::kBlock;
   else
-    j["kind"].fail("unknown object kind '" + kind + "' (box, cylinder, jug, drawer, door)");
+    j["kind"].fail("unknown object kind '" + kind + "' (box, cylinder, jug, drawer, door, block)");
   o.position = detail::json_vector(j["position"], 2);
   o.yaw = j.number_or("yaw_deg", 0.0) * M_PI / 180.0;
   o.size = detail::json_vector(j["size"], 3);
@@ -268,13 +274,17 @@ constexpr const char* kGripper = "contype=\"7\" conaffinity=\"7\"";
 inline std::string free_object(const ObjectSpec& o) {
   std::ostringstream s;
   s.precision(9);
-  const double half_height = o.kind == ObjectKind::kBox ? o.size.z() : o.size.z();
   s << "    <body name=\"" << o.name << "\" pos=\"" << o.position.x() << " " << o.position.y() << " "
-    << half_height + 0.001 << "\" euler=\"0 0 " << o.yaw << "\">\n"
+    << o.size.z() + 0.001 << "\" euler=\"0 0 " << o.yaw << "\">\n"
     << "      <freejoint name=\"" << o.name << "_free\"/>\n";
   const std::string common = std::string(kFree) + " material=\"" + o.name + "_mat\" friction=\"1.2 0.01 0.001\"";
-  if (o.kind == ObjectKind::kBox) {
+  if (o.kind == ObjectKind::kBox || o.kind == ObjectKind::kBlock) {
     s << "      <geom type=\"box\" size=\"" << vec(o.size) << "\" mass=\"0.15\" " << common << "/>\n";
+    if (o.kind == ObjectKind::kBlock) {  // the step: flush with the base's +x face, on top of it
+      const Eigen::Vector3d top(0.55 * o.size.x(), 0.55 * o.size.y(), o.size.z());
+      s << "      <geom type=\"box\" pos=\"" << o.size.x() - top.x() << " 0 " << 2.0 * o.size.z() << "\" size=\""
+        << vec(top) << "\" mass=\"0.05\" " << common << "/>\n";
+    }
   } else {
     s << "      <geom type=\"cylinder\" size=\"" << o.size.x() << " " << o.size.z() << "\" mass=\"0.15\" " << common
       << "/>\n";
