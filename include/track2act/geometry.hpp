@@ -14,4 +14,5 @@
 #include <track2act/geometry/rigid_transforms.hpp>
 #include <track2act/geometry/robust_loss.hpp>
 #include <track2act/geometry/se3.hpp>
+#include <track2act/geometry/support_plane.hpp>
 #include <track2act/geometry/trajectory.hpp>

@@ -1,4 +1,5 @@
-// The options of the geometry stages (robust PnP, Algorithm 1, SE(3) smoothing, point-cloud outlier removal) in
+// The options of the geometry stages (robust PnP, Algorithm 1, SE(3) smoothing, point-cloud outlier removal, the
+// support plane) in
 // one light header: configuration code (a planner's settings, a robot stack's config struct) includes this and
 // not the solvers, whose headers instantiate Eigen's eigensolvers, Ceres and CGAL in every translation unit.
 // Each solver's header includes this one, so its options stay where they always were.
@@ -9,6 +10,7 @@
 #include <track2act/geometry/ransac.hpp>
 
 #include <cstddef>
+#include <cstdint>
 
 namespace t2a::geometry {
 
@@ -43,6 +45,15 @@ struct SmoothingOptions {
   double smoothness_weight = 20.0;
   double rotation_weight = 0.25;  // rotation (rad) counts this much relative to translation (m) in the prior
   int max_iterations = 50;
+};
+
+// fit_support_plane (support_plane.hpp).
+struct SupportPlaneOptions {
+  double inlier_distance = 0.005;  // m from the plane that still counts as on it
+  int iterations = 300;            // RANSAC triples
+  double max_tilt = 0.5;           // rad: the plane's normal within this of +z (about 29 degrees)
+  int min_inliers = 20;            // fewer: no plane
+  std::uint32_t seed = 1;
 };
 
 // remove_statistical_outliers (point_cloud.hpp, CGAL).

@@ -2,7 +2,8 @@
 //   tracks + depth + K  -> rigid object motions T_t (Algorithm 1, robust PnP)
 //                       -> smoothed on SE(3) (Ceres)
 //                       -> optionally refit as planar motions on the table (geometry/planar_motion.hpp)
-//   object points       -> outliers removed (CGAL), centroid = the grasp point
+//   object points       -> outliers removed (CGAL), [planar: those on the support plane too], centroid = the grasp
+//                          point
 //   e0, T_t, centre     -> waypoints (pre-grasp, grasp, close, a_t = T_t . e1)
 //                       -> one pose per control step (densify_plan), ready for the executor.
 // This header pulls in Ceres and CGAL (through trajectory_smoothing.hpp and point_cloud.hpp); the stages
@@ -14,6 +15,7 @@
 #include <track2act/geometry/camera.hpp>
 #include <track2act/geometry/point_cloud.hpp>
 #include <track2act/geometry/rigid_transforms.hpp>
+#include <track2act/geometry/support_plane.hpp>
 #include <track2act/geometry/trajectory_smoothing.hpp>
 #include <track2act/policy/open_loop_plan.hpp>
 #include <track2act/policy/track_planner_options.hpp>
@@ -52,6 +54,36 @@ inline void refit_planar(const Tracks& tracks, const geometry::PinholeCamera& ca
   }
 }
 
+// The support plane in the base frame, fitted to the step-0 points of the tracks that do not move (`moving` lists
+// those that do).
+template <class DepthT>
+geometry::SupportPlane support_plane_of_still_points(const Tracks& tracks, const std::vector<int>& moving,
+                                                     const io::BasicImage<DepthT>& depth,
+                                                     const geometry::PinholeCamera& camera, const Pose& camera_to_base,
+                                                     const TrackPlannerOptions& options) {
+  std::vector<char> is_moving(static_cast<size_t>(tracks.num_points()), 0);
+  for (int p : moving) is_moving[static_cast<size_t>(p)] = 1;
+  std::vector<Eigen::Vector3d> still;
+  for (int p = 0; p < tracks.num_points(); ++p) {
+    if (is_moving[static_cast<size_t>(p)]) continue;
+    const auto b = geometry::back_project(depth, camera, tracks.point(p, 0).cast<double>(), options.rigid.depth);
+    if (geometry::usable(b.status)) still.push_back(camera_to_base * b.point);
+  }
+  return geometry::fit_support_plane(still, options.support);
+}
+
+// The points (camera frame) that stand more than `margin` above `plane` (base frame); all of them when the plane was
+// not found or fewer than 3 would remain (an object too flat to tell from its support keeps every point).
+inline std::vector<Eigen::Vector3d> points_above_support(const std::vector<Eigen::Vector3d>& points_in_camera,
+                                                         const geometry::SupportPlane& plane,
+                                                         const Pose& camera_to_base, double margin) {
+  if (!plane.found) return points_in_camera;
+  std::vector<Eigen::Vector3d> kept;
+  for (const auto& X : points_in_camera)
+    if (plane.height(camera_to_base * X) > margin) kept.push_back(X);
+  return kept.size() >= 3 ? kept : points_in_camera;
+}
+
 // `tracks` in pixels of `depth` (metres, same image), `e0_in_base` and `e0_opening` the end effector now.
 template <class DepthT>
 TrackPlan plan_from_tracks(const Tracks& tracks, const io::BasicImage<DepthT>& depth,
@@ -76,7 +108,13 @@ TrackPlan plan_from_tracks(const Tracks& tracks, const io::BasicImage<DepthT>& d
     out.message = "the object has no 3D points left after outlier removal";
     return out;
   }
-  out.object_centre_in_camera = geometry::centroid(cleaned.inliers);
+  if (options.planar_motion && options.support_margin > 0.0) {
+    const auto plane = support_plane_of_still_points(tracks, out.rigid.moving, depth, camera, camera_to_base, options);
+    out.object_centre_in_camera =
+        geometry::centroid(points_above_support(cleaned.inliers, plane, camera_to_base, options.support_margin));
+  } else {
+    out.object_centre_in_camera = geometry::centroid(cleaned.inliers);
+  }
   if (options.planar_motion) refit_planar(tracks, camera, camera_to_base, options.planar, out);
   out.waypoints = open_loop_plan(out.motions, camera_to_base, e0_in_base, out.object_centre_in_camera, options.plan);
   out.steps = densify_plan(out.waypoints, e0_in_base, e0_opening, options.densify);

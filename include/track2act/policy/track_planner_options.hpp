@@ -18,6 +18,11 @@ struct TrackPlannerOptions {
   // horizontal shift) to the object's tracks. Off by default: Algorithm 1's full SE(3) motions.
   bool planar_motion = false;
   geometry::PlanarFitOptions planar;
+  // With planar_motion the grasp centre leaves out the object's points within support_margin (m) of the support
+  // plane, fitted to the depth of the points that do not move (geometry/support_plane.hpp): table points that a
+  // track model moved along with the object. 0: the centroid of the whole group, as without planar_motion.
+  double support_margin = 0.01;
+  geometry::SupportPlaneOptions support;
   PlanOptions plan;
   DensifyOptions densify;
 };
