@@ -8,7 +8,7 @@ bash tools/setup-debian.sh
 cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DTRACK2ACT_BUILD_TESTS=OFF -DTRACK2ACT_BUILD_BENCHMARKS=OFF >/dev/null
 cmake --build "$build" -j"$(nproc)" >/dev/null
 
-model=models/track_small_mw3.safetensors
+model=models/track_small_mw4.safetensors
 policy=models/residual_small_mw.safetensors
 cat <<'BANNER'
 ==========================================================================================
@@ -18,17 +18,16 @@ cat <<'BANNER'
  turned where needed, each object's matched points lending their motion to its other
  points; points whose place the goal shows unchanged stay, points whose place changed
  are looked for); Algorithm 1 (robust PnP), SE(3) smoothing (Ceres), a planar refit (the
- objects stay on the table), the grasp heuristic and the open-loop plan follow; the
- residual policy corrects the plan in closed loop (its translation held to 2 mm through
- the approach and the grasp, 5 mm in the move), through the safety layer, on the
- MuJoCo-simulated robot. Measured (10 episodes per task, docs/results.md): 78 of 90
- episodes solved open loop and 79 of 90 with the residual policy -- all 30 drawer
- episodes and box_push 10/10; with the policy (open loop) box_beside_door 9 (9), door 9
- (8), cylinder_forward 8 (8; an unseen kind), box_move_turn 7 (7), jug_slide 6 (6; an
- unseen kind); on a second set of seeds (100..109) 81 of 90 open loop and 82 with the
- policy. The track model alone is NOT YET as accurate as issue #20 asks (moving-point
- delta 0.516 against 0.60, 0.312 against 0.45 on the unseen kinds); the goal-image
- refinement corrects much of it.
+ objects stay on the table), the grasp at the object's points off the table and the
+ open-loop plan follow; the residual policy corrects the plan in closed loop (its
+ translation held to 2 mm through the approach and the grasp, 5 mm in the move),
+ through the safety layer, on the MuJoCo-simulated robot. Measured (10 episodes per task, docs/results.md): 84 of 90
+ episodes solved open loop and 84 of 90 with the residual policy -- all 30 drawer
+ episodes, box_push, cylinder_forward (an unseen kind) 10/10; with the policy (open
+ loop) door 10 (9), jug_slide 9 (10; an unseen kind), box_beside_door 9 (9),
+ box_move_turn 6 (6). The policy is NOT YET at least open loop at every level: it loses
+ one jug episode (3.4 cm from the goal for a 3 cm tolerance) that open loop solves.
+ The track model alone: moving-point delta 0.657 (0.526 on the unseen kinds).
  The last table plans from the simulator's exact tracks (ORACLE) instead, open loop and
  with the residual policy, to show the rest of the pipeline with perfect tracks
  (measured: 89 of 90 episodes open loop and 89 of 90 with the policy).
@@ -44,8 +43,8 @@ oracle_planner=(--planar-motion)
 echo "--- every task's start, goal and ground-truth tracks (t2a-demo-out/sim/contact_sheet.png)"
 "$build/examples/t2a-sim" --out t2a-demo-out/sim
 echo "--- one episode from predicted tracks with the residual policy, every frame saved (t2a-demo-out/run/):"
-echo "    drawer_open_wide, seed 0 (t2a-eval's episode 0 of the task: it ends 0.6 cm from the goal with the policy,"
-echo "    0.8 cm open loop)"
+echo "    drawer_open_wide, seed 0 (t2a-eval's episode 0 of the task: it ends 0.5 cm from the goal with the policy,"
+echo "    0.6 cm open loop)"
 "$build/examples/t2a-run" --task examples/sim/tasks/drawer_open_wide.json "${track[@]}" "${planner[@]}" --jitter 0.02 --seed 0 \
   --mode residual --policy-weights "$policy" "${limits[@]}" --out t2a-demo-out/run --frames \
   || echo "(the episode did not succeed: see t2a-demo-out/run/log.jsonl)"
