@@ -73,11 +73,10 @@ inline SupportPlane fit_support_plane(const std::vector<Eigen::Vector3d>& points
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
   Eigen::Vector3d n = eig.eigenvectors().col(0);
   if (n.z() < 0) n = -n;
-  if (eig.info() == Eigen::Success && n.allFinite() && n.z() >= min_normal_z &&
-      count(n, -n.dot(mean)) >= best.inliers) {
-    best.normal = n;
-    best.offset = -n.dot(mean);
-    best.inliers = count(n, best.offset);
+  if (eig.info() == Eigen::Success && n.allFinite() && n.z() >= min_normal_z) {
+    const double d = -n.dot(mean);
+    const int k = count(n, d);  // the refit is kept where it keeps at least the triple's support
+    if (k >= best.inliers) best.normal = n, best.offset = d, best.inliers = k;
   }
   best.found = true;
   return best;
