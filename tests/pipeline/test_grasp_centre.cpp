@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
+#include <string>
 
 namespace grasp_centre_test {  // named: the tests build as one unity translation unit
 
@@ -94,4 +96,16 @@ TEST(GraspCentre, ExactTracksKeepTheirCentre) {
   const Eigen::Vector3d a = scene.grasp_centre(false, 0.0), b = scene.grasp_centre(false, 0.01);
   EXPECT_LT((a - b).norm(), 1e-9);  // the box's top stands 6 cm off the table: nothing is left out
   EXPECT_NEAR(a.x(), 0.5, 0.004);
+}
+
+TEST(GraspCentre, ANegativeOrNanSupportMarginIsRefusedByName) {
+  const Scene scene;
+  for (double bad : {-0.01, std::nan(""), std::numeric_limits<double>::infinity()}) {
+    try {
+      scene.grasp_centre(true, bad);
+      ADD_FAILURE() << "support_margin " << bad << " was accepted";
+    } catch (const t2a::InvalidArgument& e) {
+      EXPECT_NE(std::string(e.what()).find("support_margin"), std::string::npos) << e.what();
+    }
+  }
 }

@@ -10,6 +10,7 @@
 // themselves stay usable alone from their own, lighter headers.
 #pragma once
 
+#include <track2act/core/error.hpp>
 #include <track2act/core/image.hpp>
 #include <track2act/core/tracks.hpp>
 #include <track2act/geometry/camera.hpp>
@@ -20,6 +21,7 @@
 #include <track2act/policy/open_loop_plan.hpp>
 #include <track2act/policy/track_planner_options.hpp>
 
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -89,6 +91,10 @@ template <class DepthT>
 TrackPlan plan_from_tracks(const Tracks& tracks, const io::BasicImage<DepthT>& depth,
                            const geometry::PinholeCamera& camera, const Pose& camera_to_base, const Pose& e0_in_base,
                            double e0_opening, const TrackPlannerOptions& options = {}) {
+  if (!(options.support_margin >= 0.0) || !std::isfinite(options.support_margin)) {
+    throw InvalidArgument("plan_from_tracks: support_margin must be finite and at least 0 (0 turns it off), got " +
+                          std::to_string(options.support_margin));
+  }
   TrackPlan out;
   out.rigid = geometry::rigid_transforms_from_tracks(tracks, depth, camera, options.rigid);
   const auto status = out.rigid.status;

@@ -20,7 +20,8 @@ struct TrackPlannerOptions {
   geometry::PlanarFitOptions planar;
   // With planar_motion the grasp centre leaves out the object's points within support_margin (m) of the support
   // plane, fitted to the depth of the points that do not move (geometry/support_plane.hpp): table points that a
-  // track model moved along with the object. 0: the centroid of the whole group, as without planar_motion.
+  // track model moved along with the object. 0: the centroid of the whole group, as without planar_motion; negative
+  // or not finite: refused (plan_from_tracks throws InvalidArgument).
   double support_margin = 0.01;
   geometry::SupportPlaneOptions support;
   PlanOptions plan;
