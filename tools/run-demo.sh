@@ -22,11 +22,10 @@ cat <<'BANNER'
  open-loop plan follow; the residual policy corrects the plan in closed loop (its
  translation held to 2 mm through the approach and the grasp, 5 mm in the move),
  through the safety layer, on the MuJoCo-simulated robot. Measured (10 episodes per task, docs/results.md): 84 of 90
- episodes solved open loop and 84 of 90 with the residual policy -- all 30 drawer
- episodes, box_push, cylinder_forward (an unseen kind) 10/10; with the policy (open
- loop) door 10 (9), jug_slide 9 (10; an unseen kind), box_beside_door 9 (9),
- box_move_turn 6 (6). The policy is NOT YET at least open loop at every level: it loses
- one jug episode (3.4 cm from the goal for a 3 cm tolerance) that open loop solves.
+ episodes solved open loop and 85 of 90 with the residual policy -- all 30 drawer
+ episodes, box_push, cylinder_forward and jug_slide (the unseen kinds) 10/10; with the
+ policy (open loop) door 10 (9), box_beside_door 9 (9), box_move_turn 6 (6). The policy
+ is at least open loop at every level, here and on seeds 100..109 (84 and 84 of 90).
  The track model alone: moving-point delta 0.657 (0.526 on the unseen kinds).
  The last table plans from the simulator's exact tracks (ORACLE) instead, open loop and
  with the residual policy, to show the rest of the pipeline with perfect tracks
@@ -43,7 +42,7 @@ oracle_planner=(--planar-motion)
 echo "--- every task's start, goal and ground-truth tracks (t2a-demo-out/sim/contact_sheet.png)"
 "$build/examples/t2a-sim" --out t2a-demo-out/sim
 echo "--- one episode from predicted tracks with the residual policy, every frame saved (t2a-demo-out/run/):"
-echo "    drawer_open_wide, seed 0 (t2a-eval's episode 0 of the task: it ends 0.5 cm from the goal with the policy,"
+echo "    drawer_open_wide, seed 0 (t2a-eval's episode 0 of the task: it ends 0.4 cm from the goal with the policy,"
 echo "    0.6 cm open loop)"
 "$build/examples/t2a-run" --task examples/sim/tasks/drawer_open_wide.json "${track[@]}" "${planner[@]}" --jitter 0.02 --seed 0 \
   --mode residual --policy-weights "$policy" "${limits[@]}" --out t2a-demo-out/run --frames \
