@@ -1,7 +1,7 @@
 // The options of the geometry stages (robust PnP, Algorithm 1, SE(3) smoothing, point-cloud outlier removal, the
-// support plane) in
-// one light header: configuration code (a planner's settings, a robot stack's config struct) includes this and
-// not the solvers, whose headers instantiate Eigen's eigensolvers, Ceres and CGAL in every translation unit.
+// support plane) in one light header: configuration code (a planner's settings, a robot stack's config struct)
+// includes this and not the solvers, whose headers instantiate Eigen's eigensolvers, Ceres and CGAL in every
+// translation unit.
 // Each solver's header includes this one, so its options stay where they always were.
 #pragma once
 

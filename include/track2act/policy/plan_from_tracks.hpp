@@ -2,8 +2,8 @@
 //   tracks + depth + K  -> rigid object motions T_t (Algorithm 1, robust PnP)
 //                       -> smoothed on SE(3) (Ceres)
 //                       -> optionally refit as planar motions on the table (geometry/planar_motion.hpp)
-//   object points       -> outliers removed (CGAL), [planar: those on the support plane too], centroid = the grasp
-//                          point
+//   object points       -> outliers removed (CGAL; with planar motion also those on the support plane),
+//                          centroid = the grasp point
 //   e0, T_t, centre     -> waypoints (pre-grasp, grasp, close, a_t = T_t . e1)
 //                       -> one pose per control step (densify_plan), ready for the executor.
 // This header pulls in Ceres and CGAL (through trajectory_smoothing.hpp and point_cloud.hpp); the stages
@@ -91,7 +91,7 @@ template <class DepthT>
 TrackPlan plan_from_tracks(const Tracks& tracks, const io::BasicImage<DepthT>& depth,
                            const geometry::PinholeCamera& camera, const Pose& camera_to_base, const Pose& e0_in_base,
                            double e0_opening, const TrackPlannerOptions& options = {}) {
-  if (!(options.support_margin >= 0.0) || !std::isfinite(options.support_margin)) {
+  if (!(std::isfinite(options.support_margin) && options.support_margin >= 0.0)) {
     throw InvalidArgument("plan_from_tracks: support_margin must be finite and at least 0 (0 turns it off), got " +
                           std::to_string(options.support_margin));
   }
