@@ -41,12 +41,13 @@ const char* kUsage =
     "                [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--track-samples K] [--queries grid|change]\n"
     "                [--threads T] [--precision fp32|bf16|auto] [--planar-motion]\n"
     "                [--refine-endpoints | --refine-groups | --refine-changes]\n"
-    "                [--max-residual-cm X] [--skip-open-loop] [--first-seed S] [--json OUT.json]\n"
+    "                [--max-residual-cm X] [--skip-open-loop] [--first-seed S] [--vary SPEC] [--json OUT.json]\n"
     "       t2a-eval --track-weights M.safetensors --delta SAMPLER:STEPS[,SAMPLER:STEPS...] [--track-samples K]\n"
     "                [--tasks DIR] [--episodes K] [--jitter M] [--threads T] [--precision P] [--json OUT.json]\n"
     "                [--refine-endpoints | --refine-groups | --refine-changes]  (each sampler's tracks scored refined\n"
     "                too, \"+ref\")\n"
     "--first-seed S: episode k of every task uses seed S + k (default 0)\n"
+    "--help: this text and the --vary factors\n"
     "--max-residual-cm X|X,Y,Z: residual translations longer than X cm are shortened to X, in every phase or\n"
     "                   by phase (pre-grasp, grasp, move; \"none\": no limit); default none\n"
     "--track-samples K: tracks are the per-coordinate median of K samples (default 1)\n"
@@ -101,7 +102,8 @@ struct DeltaCell {
 
 // The track model alone: Δ of every sampler and of the two baselines on each task's K episodes, by level.
 int run_delta_eval(const std::vector<std::string>& files, int episodes, unsigned first_seed, double jitter,
-                   t2a::predict::TrackPredictor& predictor, const std::string& samplers, int track_samples,
+                   const t2a::sim::Variation& variation, t2a::predict::TrackPredictor& predictor,
+                   const std::string& samplers, int track_samples,
                    const std::optional<t2a::predict::EndpointRefinementOptions>& refine, const std::string& json_path) {
   namespace sim = t2a::sim;
   const auto options = parse_sampler_list(samplers);
@@ -122,7 +124,7 @@ int run_delta_eval(const std::vector<std::string>& files, int episodes, unsigned
     const auto task = sim::load_task(file);
     for (int k = 0; k < episodes; ++k) {
       const unsigned seed = first_seed + static_cast<unsigned>(k);
-      const auto sample = sim::track_eval_sample(task, seed, jitter);
+      const auto sample = sim::track_eval_sample(task, seed, jitter, 8, variation);
       nlohmann::json rec = {{"task", task.name},
                             {"level", task.level},
                             {"seed", seed},
@@ -195,17 +197,41 @@ int run_delta_eval(const std::vector<std::string>& files, int episodes, unsigned
 
 int main(int argc, char** argv) {
   std::map<std::string, std::string> a;
-  const std::vector<std::string> known = {
-      "--tasks",          "--episodes",        "--track-weights",   "--oracle-tracks", "--expert",
-      "--policy-weights", "--actions-weights", "--steps",           "--jitter",        "--sampler",
-      "--sampling-steps", "--queries",         "--threads",         "--json",          "--delta",
-      "--skip-open-loop", "--track-samples",   "--precision",       "--planar-motion", "--refine-endpoints",
-      "--refine-groups",  "--first-seed",      "--max-residual-cm", "--refine-changes"};
+  const std::vector<std::string> known = {"--tasks",
+                                          "--episodes",
+                                          "--track-weights",
+                                          "--oracle-tracks",
+                                          "--expert",
+                                          "--policy-weights",
+                                          "--actions-weights",
+                                          "--steps",
+                                          "--jitter",
+                                          "--sampler",
+                                          "--sampling-steps",
+                                          "--queries",
+                                          "--threads",
+                                          "--json",
+                                          "--delta",
+                                          "--skip-open-loop",
+                                          "--track-samples",
+                                          "--precision",
+                                          "--planar-motion",
+                                          "--refine-endpoints",
+                                          "--refine-groups",
+                                          "--first-seed",
+                                          "--max-residual-cm",
+                                          "--refine-changes",
+                                          "--vary",
+                                          "--help"};
   for (int i = 1; i < argc; ++i) {
     const std::string k = argv[i];
     if (std::find(known.begin(), known.end(), k) == known.end()) {
       std::fprintf(stderr, "t2a-eval: unknown option '%s'\n%s", k.c_str(), kUsage);
       return 2;
+    }
+    if (k == "--help") {
+      std::printf("%s%s", kUsage, t2a::sim::variation_usage().c_str());
+      return 0;
     }
     if (k == "--oracle-tracks" || k == "--expert" || k == "--skip-open-loop" || k == "--planar-motion" ||
         k == "--refine-endpoints" || k == "--refine-groups" || k == "--refine-changes") {
@@ -249,9 +275,11 @@ int main(int argc, char** argv) {
     }
     const auto predictor = t2a::sim::choose_plan_source(a, base, threads, "t2a-eval");
     t2a::sim::residual_limit_flag(a, base);
+    t2a::sim::variation_flag(a, base);
+    if (base.variation.any()) std::fprintf(stderr, "t2a-eval: variation %s\n", to_string(base.variation).c_str());
     if (a.count("--delta")) {
       if (!predictor) throw t2a::InvalidArgument("--delta scores a track model: it needs --track-weights");
-      return run_delta_eval(files, episodes, first_seed, base.position_jitter, *predictor, a["--delta"],
+      return run_delta_eval(files, episodes, first_seed, base.position_jitter, base.variation, *predictor, a["--delta"],
                             base.predict_options.samples, base.refine_endpoints, a.count("--json") ? a["--json"] : "");
     }
     std::vector<std::pair<t2a::policy::ControlMode, std::unique_ptr<t2a::policy::ResidualPolicy>>> modes;
@@ -309,8 +337,8 @@ int main(int argc, char** argv) {
         }
       }
     }
-    std::printf("\nsuccess rate by level (%d episodes per task and mode, plans from %s)\n", episodes,
-                t2a::sim::to_string(base.plan_source));
+    std::printf("\nsuccess rate by level (%d episodes per task and mode, plans from %s, variation %s)\n", episodes,
+                t2a::sim::to_string(base.plan_source), to_string(base.variation).c_str());
     std::printf("%-10s", "mode");
     for (const auto& l : levels) std::printf(" %12s", l.c_str());
     std::printf(" %12s %14s\n", "all", "mean error");

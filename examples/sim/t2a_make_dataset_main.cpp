@@ -1,6 +1,6 @@
 // t2a-make-dataset: training data for the track model and the residual policy from the simulated robot.
 //   t2a-make-dataset --out DIR [--track-samples N] [--demo-episodes E] [--samples-per-shard K]
-//                    [--episodes-per-shard K] [--demo-steps T] [--grid-fraction F] [--block-fraction F]
+//                    [--episodes-per-shard K] [--demo-steps T] [--grid-fraction F] [--block-fraction F] [--vary SPEC]
 //                    [--seed S] [--demonstrator oracle-plan|expert] [--track-scale MIN,MAX] [--exact-fraction F]
 //                    [--demo-track-weights M [--predicted-fraction F] [--demo-sampler KIND:STEPS]]
 //                    [--planar-motion] [--refine-endpoints | --refine-groups | --refine-changes]
@@ -12,6 +12,7 @@
 // --track-scale, --exact-fraction: how the oracle-plan demos degrade the tracks of the policy's plan (DemoOptions).
 // --grid-fraction F: that fraction of the track samples query the default 20x20 grid (as the episodes do), the rest
 // put a quarter of their points on the object (dataset.hpp QueryLayout).
+// --vary SPEC: the track samples' scenes and images varied as t2a-eval --vary does (t2a_sim/variation.hpp).
 // --block-fraction F: that fraction of the track samples move a stepped block (a kind no evaluation task holds)
 // instead of a box, drawer or door: more shapes and heights moving, away from the held-out TG kinds.
 // Writes DIR/tracks_NNNN.safetensors, DIR/demos_NNNN.safetensors and DIR/manifest.json (t2a_sim/dataset.hpp).
@@ -31,6 +32,7 @@ namespace {
 const char* kUsage =
     "usage: t2a-make-dataset --out DIR [--track-samples N] [--demo-episodes E] [--samples-per-shard K]\n"
     "                        [--episodes-per-shard K] [--demo-steps T] [--grid-fraction F] [--block-fraction F]\n"
+    "                        [--vary SPEC (the track samples' scene and sensor variation; t2a-eval --help)]\n"
     "                        [--seed S] [--demonstrator oracle-plan|expert] [--track-scale MIN,MAX]\n"
     "                        [--exact-fraction F]\n"
     "                        [--demo-track-weights M [--predicted-fraction F] [--demo-sampler KIND:STEPS]]\n"
@@ -99,6 +101,7 @@ int main(int argc, char** argv) {
                                     "--demo-steps",
                                     "--grid-fraction",
                                     "--block-fraction",
+                                    "--vary",
                                     "--seed",
                                     "--demonstrator",
                                     "--track-scale",
@@ -126,6 +129,13 @@ int main(int argc, char** argv) {
     if (a.count("--demo-steps"))
       o.demo_steps = static_cast<int>(parse_int("--demo-steps", a["--demo-steps"], 1, 10000));
     if (a.count("--grid-fraction")) o.grid_fraction = parse_number("--grid-fraction", a["--grid-fraction"], 0.0, 1.0);
+    if (a.count("--vary")) {
+      try {
+        o.variation = t2a::sim::parse_variation(a["--vary"], "--vary");
+      } catch (const t2a::InvalidArgument& e) {
+        throw UsageError(e.what());
+      }
+    }
     if (a.count("--block-fraction"))
       o.block_fraction = parse_number("--block-fraction", a["--block-fraction"], 0.0, 1.0);
     if (a.count("--exact-fraction")) {

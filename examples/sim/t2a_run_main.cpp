@@ -24,7 +24,7 @@ const char* kUsage =
     "               [--jitter M] [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--track-samples K]\n"
     "               [--queries grid|change] [--threads T] [--precision fp32|bf16|auto] [--planar-motion]\n"
     "               [--refine-endpoints | --refine-groups | --refine-changes] [--max-residual-cm X] [--out DIR]\n"
-    "               [--frames]\n"
+    "               [--frames] [--vary SPEC (t2a-eval --help lists the factors)]\n"
     "--track-samples K: the plan's tracks are the per-coordinate median of K samples (default 1)\n"
     "--max-residual-cm X|X,Y,Z: residual translations longer than X cm are shortened to X, in every phase or\n"
     "                   by phase (pre-grasp, grasp, move; \"none\": no limit); default none\n"
@@ -74,7 +74,8 @@ int main(int argc, char** argv) {
                                 "--refine-endpoints",
                                 "--refine-groups",
                                 "--refine-changes",
-                                "--max-residual-cm"};
+                                "--max-residual-cm",
+                                "--vary"};
   for (const auto& [k, v] : a) {
     bool ok = false;
     for (const char* n : known) ok = ok || k == n;
@@ -94,6 +95,7 @@ int main(int argc, char** argv) {
         a.count("--threads") ? static_cast<int>(t2a::sim::parse_int_flag("--threads", a["--threads"], 0, 256)) : 0;
     const auto predictor = t2a::sim::choose_plan_source(a, config, threads, "t2a-run");
     t2a::sim::residual_limit_flag(a, config);
+    t2a::sim::variation_flag(a, config);
     std::unique_ptr<t2a::policy::ResidualPolicy> policy;
     if (a.count("--policy-weights")) {
       t2a::policy::ResidualPolicyOptions po;

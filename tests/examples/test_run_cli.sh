@@ -113,6 +113,19 @@ grep -q "^ddim-2+ref " "$work/delta_changes.txt" || fail "--delta --refine-chang
 [ $rc -eq 1 ] && grep -q "grid or change" "$work/bad10.txt" || fail "bad --queries: exit $rc, $(cat "$work/bad10.txt")"
 "$run" --task "$task" --oracle-tracks --frobnicate 1 >"$work/bad6.txt" 2>&1; rc=$?
 [ $rc -eq 2 ] || fail "unknown option: exit $rc"
+# --vary: a run under every factor at its realistic level names it; bad factors and levels are refused by name.
+"$run" --task "$task" --oracle-tracks --steps 3 --vary realistic,noise=3 >"$work/vary.txt" 2>&1 \
+  || [ $? -eq 3 ] || fail "t2a-run --vary realistic failed: $(cat "$work/vary.txt")"
+"$eval_" --tasks "$work/one_task" --episodes 1 --oracle-tracks --steps 3 --vary camera-motion=2,depth \
+  >"$work/vary_eval.txt" 2>&1 || fail "t2a-eval --vary failed: $(cat "$work/vary_eval.txt")"
+grep -q "variation camera-motion=2,depth=1" "$work/vary_eval.txt" || fail "t2a-eval does not name its variation"
+"$run" --task "$task" --oracle-tracks --vary glare >"$work/bad11.txt" 2>&1; rc=$?
+[ $rc -eq 1 ] && grep -q "unknown factor 'glare'" "$work/bad11.txt" || fail "--vary glare: exit $rc, $(cat "$work/bad11.txt")"
+"$eval_" --oracle-tracks --vary noise=50 >"$work/bad12.txt" 2>&1; rc=$?
+[ $rc -eq 1 ] && grep -q "noise = 50 outside 0..20" "$work/bad12.txt" || fail "--vary noise=50: exit $rc"
+"$eval_" --oracle-tracks --vary camera-motion=9 >"$work/bad13.txt" 2>&1; rc=$?
+[ $rc -eq 1 ] && grep -q "camera-motion = 9 outside 0..5" "$work/bad13.txt" || fail "--vary camera-motion=9: exit $rc"
+"$eval_" --help >"$work/help.txt" 2>&1 && grep -q "camera-motion" "$work/help.txt" || fail "t2a-eval --help lists no factors"
 # The task files that once crashed t2a-run or were accepted (fuzz/corpus/task): exit 1 and the field named.
 corpus="$src/fuzz/corpus/task"
 check_bad_task() {

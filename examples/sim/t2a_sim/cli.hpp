@@ -87,6 +87,25 @@ inline std::unique_ptr<predict::TrackPredictor> choose_plan_source(std::map<std:
   return predictor;
 }
 
+// --vary SPEC: scene and sensor variation (variation_spec.hpp parse_variation), over the task files' own.
+inline void variation_flag(const std::map<std::string, std::string>& a, EpisodeConfig& config) {
+  if (const auto it = a.find("--vary"); it != a.end()) config.variation = parse_variation(it->second, "--vary");
+}
+
+// The --vary lines of the programs' usage.
+inline std::string variation_usage() {
+  std::string s =
+      "--vary F[=L][,F[=L]...] | realistic: scene and sensor variation, seeded by the episode's seed, one stream per\n"
+      "        factor (a factor alone: its realistic level; 'realistic': all of them). Factors (unit, realistic, "
+      "max):\n";
+  for (const auto& f : factor_table()) {
+    char line[160];
+    std::snprintf(line, sizeof line, "          %-14s %-26s %6g %6g\n", f.name, f.unit, f.realistic, f.max);
+    s += line;
+  }
+  return s;
+}
+
 // --max-residual-cm X or X,Y,Z: the residual mode's trust region (flags::residual_limits). Without it: no limit.
 inline void residual_limit_flag(const std::map<std::string, std::string>& a, EpisodeConfig& config) {
   if (const auto limits = flags::residual_limits(a)) config.residual_limits = *limits;

@@ -15,6 +15,7 @@
 #include "sim_robot.hpp"
 #include "sim_world.hpp"
 #include "tasks.hpp"
+#include "variation.hpp"
 
 #include <track2act/geometry/se3.hpp>
 #include <track2act/io/safetensors.hpp>
@@ -198,7 +199,8 @@ inline TaskSpec random_task(std::uint32_t seed, double block_fraction = 0.0) {
     t.success.joint_tolerance = 0.17;
   }
   t.scene.objects = {o};
-  t.scene.light += Eigen::Vector3d(uniform(rng, -0.25, 0.25), uniform(rng, -0.25, 0.25), uniform(rng, -0.3, 0.3));
+  t.scene.lights.main_pos +=
+      Eigen::Vector3d(uniform(rng, -0.25, 0.25), uniform(rng, -0.25, 0.25), uniform(rng, -0.3, 0.3));
   t.scene.table_color +=
       Eigen::Vector3d(uniform(rng, -0.08, 0.08), uniform(rng, -0.08, 0.08), uniform(rng, -0.08, 0.08));
   for (int i = 0; i < 3; ++i) t.scene.camera.position[i] += uniform(rng, -0.02, 0.02);
@@ -233,7 +235,7 @@ inline nlohmann::json task_json(const TaskSpec& t, std::uint32_t seed) {
             {"yaw_deg", o.yaw * 180.0 / M_PI}}},
           {"goal", goal},
           {"camera", {{"position", vec_json(t.scene.camera.position)}, {"target", vec_json(t.scene.camera.target)}}},
-          {"light", vec_json(t.scene.light)}};
+          {"light", vec_json(t.scene.lights.main_pos)}};
 }
 
 // ---- Track samples ---------------------------------------------------------------------------------
@@ -338,12 +340,17 @@ inline std::optional<SampleQueries> object_quarter_queries(const SimWorld& world
 // One track sample from its seed. A scene whose object is barely visible (kGrid: hit by fewer than 6 grid points)
 // is re-drawn (derived seeds).
 // `block_fraction`: random_task's.
+// `variation`: scene and sensor variation (variation.hpp), drawn from a stream of the scene's own (none: the samples
+// of old, bit for bit). The tracks stay the object's motion in the start camera, also where the goal camera moved:
+// the model learns the scene-relative motion that the planner needs.
 inline TrackSample make_track_sample(std::uint32_t seed, QueryLayout layout = QueryLayout::kObjectQuarter,
-                                     double block_fraction = 0.0) {
+                                     double block_fraction = 0.0, const Variation& variation = {}) {
   for (std::uint32_t attempt = 0;; ++attempt) {
     if (attempt > 50) throw Error("make_track_sample: no scene with an object the queries can hit after 50 draws");
     const std::uint32_t scene_seed = attempt == 0 ? seed : derived_seed(seed, 100, attempt);
+    const unsigned variation_seed = derived_seed(scene_seed, 400, 0);
     TaskSpec task = random_task(scene_seed, block_fraction);
+    if (variation.any_scene()) task = varied_task(task, variation, variation_seed);
     SimWorld world(task.scene);
     world.step(50);  // free objects settle on the table
     const auto states = interpolated_states(world, task, kHorizon);
@@ -361,10 +368,17 @@ inline TrackSample make_track_sample(std::uint32_t seed, QueryLayout layout = Qu
     TrackSample s;
     s.task = task;
     s.seed = scene_seed;
+    CameraSensor sensor(variation, variation_seed);
+    const CameraMotion motion = goal_camera_motion(variation, variation_seed);
     world.restore(states.back());
-    s.goal = detail::to_model_image(world.render().rgb);
+    io::Image goal = motion.moved() ? world.render_moved(motion.shift, motion.turn).rgb : world.render().rgb;
+    apply_exposure(goal, variation, variation_seed);
+    sensor.colour(goal);
+    s.goal = detail::to_model_image(goal);
     world.restore(states.front());
-    s.initial = detail::to_model_image(world.render().rgb);
+    io::Image initial = world.render().rgb;
+    sensor.colour(initial);
+    s.initial = detail::to_model_image(initial);
     s.tracks = detail::to_model_pixels(tracks);
     s.object_points = object_points;
     s.meta = task_json(task, scene_seed);
@@ -602,6 +616,7 @@ struct DatasetOptions {
   int demo_steps = kDemoSteps;  // T
   double grid_fraction = 0.0;   // fraction of track samples with QueryLayout::kGrid (drawn per sample)
   double block_fraction = 0.0;  // fraction of track samples whose object is a stepped block (random_task)
+  Variation variation;          // scene and sensor variation of the track samples (make_track_sample)
   Demonstrator demonstrator = Demonstrator::kOraclePlan;
   double demo_track_scale_min = DemoOptions().track_scale_min;  // the demonstrations' degradation (DemoOptions)
   double demo_track_scale_max = DemoOptions().track_scale_max;
@@ -659,7 +674,8 @@ inline DatasetSummary write_dataset(const DatasetOptions& o) {
       const auto u = static_cast<std::uint64_t>(i);
       const bool grid = static_cast<double>(derived_seed(o.seed, 2, u)) < o.grid_fraction * 4294967296.0;
       samples.push_back(make_track_sample(derived_seed(o.seed, 0, u),
-                                          grid ? QueryLayout::kGrid : QueryLayout::kObjectQuarter, o.block_fraction));
+                                          grid ? QueryLayout::kGrid : QueryLayout::kObjectQuarter, o.block_fraction,
+                                          o.variation));
       if ((i + 1) % 25 == 0 || i + 1 == o.track_samples) {
         char line[128];
         std::snprintf(line, sizeof line, "tracks %d/%d (%.1f s)", i + 1, o.track_samples, seconds_since(t0));
@@ -715,6 +731,7 @@ inline DatasetSummary write_dataset(const DatasetOptions& o) {
   m["seed"] = o.seed;
   m["grid_fraction"] = o.grid_fraction;
   if (o.block_fraction > 0.0) m["block_fraction"] = o.block_fraction;
+  if (o.variation.any()) m["variation"] = to_string(o.variation);
   m["command"] = o.command;
   m["points"] = kPoints;
   m["horizon"] = kHorizon;

@@ -41,7 +41,9 @@ robot::ExecutorOptions executor_options(const EpisodeConfig& config) {
 }  // namespace
 
 EpisodeOutcome run_episode(const TaskSpec& task_in, const EpisodeConfig& config) {
-  const TaskSpec task = jittered(task_in, config.seed, config.position_jitter, config.yaw_jitter);
+  const Variation variation = task_in.variation.overridden_by(config.variation);
+  const TaskSpec task =
+      varied_task(jittered(task_in, config.seed, config.position_jitter, config.yaw_jitter), variation, config.seed);
   if (config.plan_source == PlanSource::kTrackModel && config.predictor == nullptr) {
     throw InvalidArgument("run_episode: the track-model plan source needs a TrackPredictor");
   }
@@ -58,13 +60,20 @@ EpisodeOutcome run_episode(const TaskSpec& task_in, const EpisodeConfig& config)
                           policy::to_string(config.policy->mode()) + " mode, not " + policy::to_string(config.mode));
   }
   SimWorld world(task.scene);
-  EpisodeStart start = prepare_episode(world, task, config.track_horizon);
+  CameraSensor sensor(variation, config.seed);
+  EpisodeStart start = prepare_episode(world, task, config.track_horizon, variation, config.seed, &sensor);
   const Pose start_pose = start.object_start;
   const std::vector<SimState>& states = start.states;
   EpisodeOutcome outcome;
   outcome.goal_rgb = std::move(start.goal_rgb);
 
   SimRobot sim_robot(world);
+  if (variation.any_sensor()) {
+    sim_robot.set_sensor([&sensor](RgbdFrame& frame) {
+      sensor.depth(frame.depth, frame.rgb);  // before the colour noise: dark surfaces as the scene has them
+      sensor.colour(frame.rgb);
+    });
+  }
   robot::SafeRobot robot(sim_robot, config.limits, [&world] { return world.time(); });
   if (config.plan_source == PlanSource::kExpert) {
     const robot::Planner expert = [&](const robot::Observation& first) {

@@ -9,6 +9,7 @@
 #include "sim_robot.hpp"
 #include "sim_world.hpp"
 #include "tasks.hpp"
+#include "variation.hpp"
 
 #include <track2act/io/image.hpp>
 #include <track2act/io/safetensors.hpp>
@@ -55,6 +56,9 @@ struct EpisodeConfig {
   double position_jitter = 0.0;  // m, uniform on each axis of every object's table position
   double yaw_jitter = 0.0;       // rad
   int track_horizon = 8;         // H of oracle tracks
+  // Scene and sensor variation (variation.hpp), drawn from the seed; the task file's own variation is overridden
+  // by the factors this sets.
+  Variation variation;
   // Where tracks are asked for (predicted and oracle alike): empty, the reference's 20x20 grid; set, a quarter of
   // the points where the goal image differs from the first observation (predict::change_focused_queries).
   std::optional<predict::ChangeQueryOptions> change_queries;
@@ -102,13 +106,20 @@ struct EpisodeStart {
   io::Image goal_rgb;
 };
 
-inline EpisodeStart prepare_episode(SimWorld& world, const TaskSpec& task, int horizon) {
+// The goal image under `variation` (seeded by `seed`): taken from the moved camera (camera-motion), with the goal's
+// exposure and white balance, then through the sensor (noise, JPEG), which `sensor` carries on to the episode's
+// captures.
+inline EpisodeStart prepare_episode(SimWorld& world, const TaskSpec& task, int horizon, const Variation& variation = {},
+                                    unsigned seed = 0, CameraSensor* sensor = nullptr) {
   world.step(50);  // free objects settle on the table
   EpisodeStart start;
   start.object_start = world.body_pose(task.goal.object);
   start.states = interpolated_states(world, task, horizon);
   world.restore(start.states.back());
-  start.goal_rgb = world.render().rgb;
+  const CameraMotion motion = goal_camera_motion(variation, seed);
+  start.goal_rgb = motion.moved() ? world.render_moved(motion.shift, motion.turn).rgb : world.render().rgb;
+  apply_exposure(start.goal_rgb, variation, seed);
+  if (sensor) sensor->colour(start.goal_rgb);
   world.restore(start.states.front());
   return start;
 }

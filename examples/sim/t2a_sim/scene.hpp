@@ -34,6 +34,24 @@ inline const char* to_string(ObjectKind k) {
   return "?";
 }
 
+// Surface patterns (MuJoCo's builtin textures). kChecker is the default of every object and the table: texture
+// makes point tracks well defined. The others are what scene variation draws (variation.hpp): plain (a flat
+// colour with faint marks, as a painted surface), speckle (dots of the second colour, as a print), gradient, grid
+// (lines of the second colour).
+enum class Pattern { kChecker, kPlain, kSpeckle, kGradient, kGrid };
+constexpr int kPatternCount = 5;
+
+inline const char* to_string(Pattern p) {
+  switch (p) {
+    case Pattern::kChecker: return "checker";
+    case Pattern::kPlain: return "plain";
+    case Pattern::kSpeckle: return "speckle";
+    case Pattern::kGradient: return "gradient";
+    case Pattern::kGrid: return "grid";
+  }
+  return "?";
+}
+
 inline bool is_articulated(ObjectKind k) { return k == ObjectKind::kDrawer || k == ObjectKind::kDoor; }
 
 struct ObjectSpec {
@@ -47,6 +65,7 @@ struct ObjectSpec {
   Eigen::Vector3d size{0.03, 0.03, 0.03};
   Eigen::Vector3d color{0.8, 0.2, 0.2};  // checker colours: texture makes point tracks well defined
   Eigen::Vector3d color2{0.95, 0.9, 0.3};
+  Pattern texture = Pattern::kChecker;
 };
 
 // The default view: close enough that a 6 cm box covers a dozen points of the 20x20 query grid (Algorithm 1
@@ -58,12 +77,22 @@ struct CameraSpec {
   int image_size = 256;  // square RGB-D images
 };
 
+// A main light that casts shadows and a fill light that does not.
+struct SceneLights {
+  Eigen::Vector3d main_pos{0.3, -0.2, 1.5};
+  Eigen::Vector3d main_dir{0.2, 0.1, -1.0};
+  Eigen::Vector3d main_diffuse{0.8, 0.8, 0.8};
+  Eigen::Vector3d fill_diffuse{0.3, 0.3, 0.3};
+};
+
 struct SceneSpec {
   std::vector<ObjectSpec> objects;
   CameraSpec camera;
   Eigen::Vector3d gripper_start{0.35, 0.0, 0.3};
-  Eigen::Vector3d light{0.3, -0.2, 1.5};
+  SceneLights lights;
   Eigen::Vector3d table_color{0.55, 0.45, 0.35};
+  Pattern table_pattern = Pattern::kChecker;
+  Eigen::Vector3d wall_color{0.75, 0.78, 0.8}, wall_color2{0.55, 0.6, 0.65};  // a vertical gradient
 
   // The object named `name`, or null.
   const ObjectSpec* find(const std::string& name) const {
@@ -215,6 +244,14 @@ inline ObjectSpec object_from_json(const io::JsonField& j) {
     if ((colour.array() < 0.0).any() || (colour.array() > 1.0).any()) j[key].fail("entries must lie in 0..1");
     (std::string(key) == "color" ? o.color : o.color2) = colour;
   }
+  if (j.has("texture")) {
+    const std::string name = j["texture"].string();
+    bool known = false;
+    for (int p = 0; p < kPatternCount; ++p) {
+      if (name == to_string(static_cast<Pattern>(p))) o.texture = static_cast<Pattern>(p), known = true;
+    }
+    if (!known) j["texture"].fail("unknown texture '" + name + "' (checker, plain, speckle, gradient, grid)");
+  }
   return o;
 }
 
@@ -254,12 +291,42 @@ inline std::string vec(const Eigen::Ref<const Eigen::VectorXd>& v) {
   return s.str();
 }
 
+// The <texture> attributes of a pattern in two colours (after name and type); the checker's are the scenes' of old.
+inline std::string pattern_texture(Pattern p, const Eigen::Vector3d& c1, const Eigen::Vector3d& c2, int size,
+                                   double random, const char* mark_rgb) {
+  std::ostringstream s;
+  s.precision(9);
+  const std::string wh = "width=\"" + std::to_string(size) + "\" height=\"" + std::to_string(size) + "\"";
+  switch (p) {
+    case Pattern::kChecker:
+      s << "builtin=\"checker\" " << wh << " rgb1=\"" << vec(c1) << "\" rgb2=\"" << vec(c2)
+        << "\" mark=\"random\" random=\"" << random << "\" markrgb=\"" << mark_rgb << "\"";
+      break;
+    case Pattern::kPlain:
+      s << "builtin=\"flat\" " << wh << " rgb1=\"" << vec(c1) << "\" rgb2=\"" << vec(c1)
+        << "\" mark=\"random\" random=\"0.01\" markrgb=\"" << vec(0.85 * c1) << "\"";
+      break;
+    case Pattern::kSpeckle:
+      s << "builtin=\"flat\" " << wh << " rgb1=\"" << vec(c1) << "\" rgb2=\"" << vec(c1)
+        << "\" mark=\"random\" random=\"0.3\" markrgb=\"" << vec(c2) << "\"";
+      break;
+    case Pattern::kGradient:
+      s << "builtin=\"gradient\" " << wh << " rgb1=\"" << vec(c1) << "\" rgb2=\"" << vec(c2) << "\"";
+      break;
+    case Pattern::kGrid:
+      s << "builtin=\"flat\" " << wh << " rgb1=\"" << vec(c1) << "\" rgb2=\"" << vec(c1)
+        << "\" mark=\"edge\" markrgb=\"" << vec(c2) << "\"";
+      break;
+  }
+  return s.str();
+}
+
 inline std::string material(const ObjectSpec& o) {
   std::ostringstream s;
-  s << "    <texture name=\"" << o.name << "_tex\" type=\"2d\" builtin=\"checker\" width=\"64\" height=\"64\" rgb1=\""
-    << vec(o.color) << "\" rgb2=\"" << vec(o.color2) << "\" mark=\"random\" random=\"0.05\" markrgb=\"1 1 1\"/>\n"
-    << "    <material name=\"" << o.name << "_mat\" texture=\"" << o.name
-    << "_tex\" texrepeat=\"30 30\" texuniform=\"true\"/>\n";
+  s << "    <texture name=\"" << o.name << "_tex\" type=\"2d\" "
+    << pattern_texture(o.texture, o.color, o.color2, 64, 0.05, "1 1 1") << "/>\n"
+    << "    <material name=\"" << o.name << "_mat\" texture=\"" << o.name << "_tex\" texrepeat=\""
+    << (o.texture == Pattern::kGradient ? "3 3" : "30 30") << "\" texuniform=\"true\"/>\n";
   return s.str();
 }
 
@@ -393,19 +460,21 @@ inline std::string to_mjcf(const SceneSpec& scene) {
     << "<map znear=\"0.01\" zfar=\"50\"/></visual>\n"
     << "  <statistic extent=\"1\" center=\"0.5 0 0\"/>\n"
     << "  <asset>\n"
-    << "    <texture name=\"table_tex\" type=\"2d\" builtin=\"checker\" width=\"128\" height=\"128\" rgb1=\""
-    << detail::vec(scene.table_color) << "\" rgb2=\"" << detail::vec(scene.table_color * 0.8)
-    << "\" mark=\"random\" random=\"0.03\" markrgb=\"0.9 0.9 0.9\"/>\n"
+    << "    <texture name=\"table_tex\" type=\"2d\" "
+    << detail::pattern_texture(scene.table_pattern, scene.table_color, scene.table_color * 0.8, 128, 0.03,
+                               "0.9 0.9 0.9")
+    << "/>\n"
     << "    <material name=\"table_mat\" texture=\"table_tex\" texrepeat=\"6 6\" texuniform=\"true\"/>\n"
-    << "    <texture name=\"wall_tex\" type=\"2d\" builtin=\"gradient\" width=\"64\" height=\"64\" rgb1=\"0.75 0.78 "
-       "0.8\" rgb2=\"0.55 0.6 0.65\"/>\n"
+    << "    <texture name=\"wall_tex\" type=\"2d\" builtin=\"gradient\" width=\"64\" height=\"64\" rgb1=\""
+    << detail::vec(scene.wall_color) << "\" rgb2=\"" << detail::vec(scene.wall_color2) << "\"/>\n"
     << "    <material name=\"wall_mat\" texture=\"wall_tex\"/>\n";
   for (const auto& o : scene.objects) s << detail::material(o);
   s << "  </asset>\n"
     << "  <worldbody>\n"
-    << "    <light pos=\"" << detail::vec(scene.light)
-    << "\" dir=\"0.2 0.1 -1\" diffuse=\"0.8 0.8 0.8\" castshadow=\"true\"/>\n"
-    << "    <light pos=\"0.6 0.4 1.2\" dir=\"0 -0.3 -1\" diffuse=\"0.3 0.3 0.3\" castshadow=\"false\"/>\n"
+    << "    <light pos=\"" << detail::vec(scene.lights.main_pos) << "\" dir=\"" << detail::vec(scene.lights.main_dir)
+    << "\" diffuse=\"" << detail::vec(scene.lights.main_diffuse) << "\" castshadow=\"true\"/>\n"
+    << "    <light pos=\"0.6 0.4 1.2\" dir=\"0 -0.3 -1\" diffuse=\"" << detail::vec(scene.lights.fill_diffuse)
+    << "\" castshadow=\"false\"/>\n"
     << "    <geom name=\"floor\" type=\"plane\" pos=\"0 0 -0.75\" size=\"3 3 0.1\" rgba=\"0.4 0.4 0.42 1\" "
     << detail::kStatic << "/>\n"
     << "    <geom name=\"table\" type=\"box\" pos=\"0.6 0 -0.025\" size=\"0.4 0.6 0.025\" material=\"table_mat\" "

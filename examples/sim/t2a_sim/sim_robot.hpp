@@ -13,6 +13,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <optional>
 #include <string>
@@ -42,9 +43,14 @@ class SimRobot final : public robot::RobotInterface {
   }
   bool is_active() const override { return active_; }
 
+  // What the camera's sensor does to every capture (variation.hpp CameraSensor: noise, JPEG, a depth sensor); none:
+  // the renderer's exact images.
+  void set_sensor(std::function<void(RgbdFrame&)> sensor) { sensor_ = std::move(sensor); }
+
   robot::Observation capture() override {
     robot::Observation obs;
     RgbdFrame frame = world_.render();
+    if (sensor_) sensor_(frame);
     obs.rgb = std::move(frame.rgb);
     obs.depth = std::move(frame.depth);
     obs.intrinsics = world_.intrinsics();
@@ -209,6 +215,7 @@ class SimRobot final : public robot::RobotInterface {
   std::optional<robot::CommandId> stopped_;
   robot::CommandId last_id_ = 0;
   std::optional<std::string> grasped_;
+  std::function<void(RgbdFrame&)> sensor_;
 };
 
 // The safety limits every simulated episode and demonstration runs under.

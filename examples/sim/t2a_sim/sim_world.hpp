@@ -16,6 +16,7 @@
 
 #include <Eigen/Geometry>
 
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <memory>
@@ -181,6 +182,25 @@ class SimWorld {
         frame.depth.at(x, y) = d >= 1.0 ? 0.0f : static_cast<float>(znear / (1.0 - d * (1.0 - znear / zfar)));
       }
     }
+    return frame;
+  }
+
+  // An image from the camera turned by `turn` about its own centre and then shifted by `shift` (base frame), as a
+  // camera that moved between two captures sees the scene; the camera is put back after.
+  RgbdFrame render_moved(const Eigen::Vector3d& shift, const Eigen::Matrix3d& turn) {
+    double* pos = model_->cam_pos + 3 * camera_id_;
+    double* quat = model_->cam_quat + 4 * camera_id_;
+    const std::array<double, 3> pos0 = {pos[0], pos[1], pos[2]};
+    const std::array<double, 4> quat0 = {quat[0], quat[1], quat[2], quat[3]};
+    // The camera hangs from the world body, so its model pose is its pose in the base frame.
+    const Eigen::Quaterniond q = Eigen::Quaterniond(turn) * Eigen::Quaterniond(quat[0], quat[1], quat[2], quat[3]);
+    for (int i = 0; i < 3; ++i) pos[i] += shift[i];
+    quat[0] = q.w(), quat[1] = q.x(), quat[2] = q.y(), quat[3] = q.z();
+    mj_forward(model_, data_);
+    RgbdFrame frame = render();
+    std::copy(pos0.begin(), pos0.end(), pos);
+    std::copy(quat0.begin(), quat0.end(), quat);
+    mj_forward(model_, data_);
     return frame;
   }
 

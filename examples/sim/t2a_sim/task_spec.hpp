@@ -6,6 +6,7 @@
 #pragma once
 
 #include "scene.hpp"
+#include "variation_spec.hpp"
 
 #include <track2act/io/json_fields.hpp>
 #include <track2act/io/json_file.hpp>
@@ -39,6 +40,7 @@ struct TaskSpec {
   SceneSpec scene;
   GoalSpec goal;
   SuccessSpec success;
+  Variation variation;  // the task file's "variation" (none by default); t2a-eval's --vary overrides it by factor
 };
 
 // The joint limit of an articulated object (m for a drawer's slide, rad for a door's hinge).
@@ -128,6 +130,7 @@ inline TaskSpec task_from_json(const nlohmann::json& json, const std::string& so
     t.success.position_tolerance = s.number_or("position_tolerance", t.success.position_tolerance);
     t.success.yaw_tolerance = s.number_or("yaw_tolerance_deg", t.success.yaw_tolerance * 180 / M_PI) * M_PI / 180;
   }
+  if (j.has("variation")) t.variation = variation_from_json(j["variation"]);
   validate_task(t, source);
   return t;
 }

@@ -26,17 +26,19 @@ struct TrackEvalSample {
 };
 
 // The start and goal images and exact tracks of one evaluation episode (as run_episode sets it up).
+// `variation` overrides the task's own, factor by factor (EpisodeConfig::variation).
 inline TrackEvalSample track_eval_sample(const TaskSpec& task_in, unsigned seed, double position_jitter,
-                                         int horizon = 8) {
-  const TaskSpec task = jittered(task_in, seed, position_jitter, 0.0);
+                                         int horizon = 8, const Variation& extra = {}) {
+  const Variation variation = task_in.variation.overridden_by(extra);
+  const TaskSpec task = varied_task(jittered(task_in, seed, position_jitter, 0.0), variation, seed);
   SimWorld world(task.scene);
-  world.step(50);  // free objects settle on the table
-  const auto states = interpolated_states(world, task, horizon);
+  CameraSensor sensor(variation, seed);
+  const EpisodeStart start = prepare_episode(world, task, horizon, variation, seed, &sensor);
+  const auto& states = start.states;
   TrackEvalSample s;
-  world.restore(states.back());
-  s.goal_rgb = world.render().rgb;
-  world.restore(states.front());
+  s.goal_rgb = start.goal_rgb;
   s.start_rgb = world.render().rgb;
+  sensor.colour(s.start_rgb);
   s.query = default_query_grid(s.start_rgb.size());
   s.ground_truth = rescaled(world.ground_truth_tracks(s.query, states), {128, 128});
   return s;

@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# The robustness protocol (docs/results.md, "Scene and sensor variation"): the main job's configuration on every
+# shipped task, once clean, once per variation factor (t2a-eval --vary FACTOR at its realistic level) and once with
+# every factor together (--vary realistic). Each row runs twice: with every stage of the main job (open loop and
+# residual) and with the track model alone (no refinement against the goal image, open loop).
+# Writes OUT/ROW.main.json, OUT/ROW.alone.json and OUT/ROW.*.log, then prints the table (tools/robustness_table.py).
+# Usage: bash tools/eval-robustness.sh [--build DIR] [--out DIR] [--episodes K] [--first-seed S] [--jobs J]
+#                                      [--rows clean,light,...,realistic]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+build=build out=t2a-robustness episodes=10 first_seed=0 jobs=$(nproc)
+rows=clean,light,background,textures,distractors,lookalikes,camera,exposure,noise,jpeg,camera-motion,depth,realistic
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --build) build=$2; shift 2 ;;
+    --out) out=$2; shift 2 ;;
+    --episodes) episodes=$2; shift 2 ;;
+    --first-seed) first_seed=$2; shift 2 ;;
+    --jobs) jobs=$2; shift 2 ;;
+    --rows) rows=$2; shift 2 ;;
+    *) echo "eval-robustness: unknown option '$1'" >&2; exit 2 ;;
+  esac
+done
+eval_bin="$build/examples/t2a-eval"
+[[ -x "$eval_bin" ]] || { echo "eval-robustness: no $eval_bin (build the examples first: tools/run-demo.sh)" >&2; exit 1; }
+mkdir -p "$out"
+
+run_row() {  # ROW KIND: one t2a-eval run (xargs starts them, --jobs at a time)
+  local row=$1 kind=$2
+  # The main job's flags (tools/run-demo.sh), one thread per run: the runs share the cores.
+  local track=(--track-weights models/track_small_mw4.safetensors --sampler ddpm --sampling-steps 250 --threads 1)
+  local stages=(--planar-motion --refine-changes --policy-weights models/residual_small_mw.safetensors
+                --max-residual-cm 0.2,0.2,0.5)
+  [[ "$kind" == alone ]] && stages=(--planar-motion)
+  local vary=()
+  [[ "$row" != clean ]] && vary=(--vary "$row")
+  "$eval_bin" "${track[@]}" "${stages[@]}" "${vary[@]}" --episodes "$episodes" --first-seed "$first_seed" \
+    --json "$out/$row.$kind.json" >"$out/$row.$kind.log" 2>&1 ||
+    { echo "FAILED: $row $kind (see $out/$row.$kind.log)"; return 1; }
+  echo "done: $row $kind"
+}
+export -f run_row
+export eval_bin out episodes first_seed
+tr ',' '\n' <<<"$rows" | while read -r row; do printf '%s main\n%s alone\n' "$row" "$row"; done |
+  xargs -P "$jobs" -L 1 bash -c 'run_row "$0" "$1"'
+python3 tools/robustness_table.py "$out" --rows "$rows"
