@@ -140,6 +140,12 @@ int main(int argc, char** argv) {
       if (f.held_still > 0) std::printf(", %d held still (their place unchanged)", f.held_still);
       std::printf("; %d group%s, %d end%s moved to a group's map\n", f.groups, f.groups == 1 ? "" : "s", f.propagated,
                   f.propagated == 1 ? "" : "s");
+      if (f.still_threshold > 0.0 || f.changed_threshold > 0.0) {
+        std::printf(
+            "            the goal's gain %.3f %.3f %.3f, difference noise %.2f grey levels: still at most %.1f,\n"
+            "            changed at least %.1f\n",
+            f.gain[0], f.gain[1], f.gain[2], f.noise, f.still_threshold, f.changed_threshold);
+      }
     }
     std::printf("mode        %s", t2a::policy::to_string(config.mode));
     if (config.mode == t2a::policy::ControlMode::kResidual && config.residual_limits.any()) {

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <vector>
@@ -135,6 +136,60 @@ TEST(EndpointRefinement, TheGoalImagesChangesSayWhichPointsMove) {
     EXPECT_NEAR(exact.x(p, 7), exact_before.x(p, 7), 0.51) << "point " << p;
     EXPECT_NEAR(exact.y(p, 7), exact_before.y(p, 7), 0.51) << "point " << p;
   }
+}
+
+// The same rules on a goal image that a camera took: 12 % brighter in red, 8 % in green, 5 % darker in blue, with
+// read noise of 2 grey levels on both images. Fixed thresholds then see every place changed (no point is held still);
+// measured against the images, the gain and the noise are divided out and the rules decide as on clean images.
+TEST(EndpointRefinement, TheChangeRulesMeasureTheImagesGainAndNoise) {
+  Image start = scene(kX0, kY0), goal = scene(kX0 + kDx, kY0 + kDy);
+  const double gain[3] = {1.12, 1.08, 0.95};
+  std::mt19937 rng(3);
+  std::normal_distribution<double> noise(0.0, 2.0);
+  for (int y = 0; y < kSize; ++y) {
+    for (int x = 0; x < kSize; ++x) {
+      for (int c = 0; c < 3; ++c) {
+        const auto put = [&](Image& im, double g) {
+          im.at(x, y, c) =
+              static_cast<std::uint8_t>(std::clamp(std::lround(g * im.at(x, y, c) + noise(rng)), 0L, 255L));
+        };
+        put(start, 1.0);
+        put(goal, gain[c]);
+      }
+    }
+  }
+  Tracks t = tracks(0.0, 0.0);
+  for (int s = 1; s < 8; ++s) t.x(3, s) = 70.0f + 2.0f * s;  // a background point the model moves
+  EndpointRefinementOptions o;
+  o.search_radius_fraction = 0.5;
+  o.still_max_difference = 2.0;
+  o.changed_min_difference = 20.0;
+  Tracks fixed = t;
+  const auto fixed_report = refine_endpoints(start, goal, fixed, o);
+  EXPECT_EQ(fixed_report.held_still, 0);  // the background's difference is the gain's and the noise's
+  EXPECT_NE(fixed.x(3, 7), 70.0f);
+
+  o.adapt_to_images = true;
+  const auto report = refine_endpoints(start, goal, t, o);
+  for (int c = 0; c < 3; ++c) EXPECT_NEAR(report.gain[c], gain[c], 0.02) << "channel " << c;
+  EXPECT_NEAR(report.noise, 2.0 * std::sqrt(2.0), 0.6);  // two images' noise
+  EXPECT_NEAR(report.still_threshold, 2.0 + report.noise, 1e-12);
+  EXPECT_NEAR(report.changed_threshold, 20.0 + 3.0 * report.noise, 1e-12);
+  EXPECT_EQ(report.held_still, 1);
+  EXPECT_EQ(report.changed, 3);
+  for (int s = 0; s < 8; ++s) EXPECT_EQ(t.x(3, s), 70.0f);
+  for (int p = 0; p < 3; ++p) EXPECT_NEAR(t.x(p, 7), t.x(p, 0) + kDx, 1.0) << "point " << p;
+
+  // Clean, equally exposed images: a gain of 1 and no noise, so the thresholds as written.
+  const Image clean_start = scene(kX0, kY0), clean_goal = scene(kX0 + kDx, kY0 + kDy);
+  Tracks c = tracks(0.0, 0.0);
+  const auto clean = refine_endpoints(clean_start, clean_goal, c, o);
+  EXPECT_EQ(clean.noise, 0.0);
+  for (double g : clean.gain) EXPECT_EQ(g, 1.0);
+  EXPECT_EQ(clean.still_threshold, 2.0);
+  EXPECT_EQ(clean.changed_threshold, 20.0);
+  o.changed_noise_factor = -1.0;
+  EXPECT_THROW(refine_endpoints(clean_start, clean_goal, c, o), t2a::InvalidArgument);
 }
 
 // A point the model keeps still whose place changed is not sent where nothing changed: the square leaves the

@@ -21,6 +21,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <string>
 #include <vector>
 
@@ -54,6 +55,15 @@ struct EndpointRefinementOptions {
   //   takes its own match only, not a group's map, and only where the goal has changed as much there too.
   double still_max_difference = 0.0;
   double changed_min_difference = 0.0;
+  // The change rules measured against the images, not the renderer: the goal's gain per channel against the start
+  // (exposure and white balance: the median ratio over the image, whose most pixels are the still scene) is divided
+  // out before the differences are taken, and both thresholds grow by still_noise_factor and changed_noise_factor
+  // times the images' difference noise (1.4826 x the median absolute difference after the gain: the still scene's
+  // read noise and compression, two images' worth). A noise-free pair with equal exposure (the clean simulator) has a
+  // gain of 1 and a noise of 0, and so the thresholds as written.
+  bool adapt_to_images = false;
+  double still_noise_factor = 1.0;    // a still patch's mean absolute difference is 0.8 sigma (Gaussian noise)
+  double changed_noise_factor = 3.0;  // a change must stand 3 sigma above the noise to count
 
   // The main job's setting (t2a-eval / t2a-run --refine-groups): patches also turned by up to 45 degrees, a search
   // radius of 0.4 of the image (a box that moves 80 px and more in a 256-px image) and group propagation.
@@ -72,6 +82,7 @@ struct EndpointRefinementOptions {
     EndpointRefinementOptions r = with_groups();
     r.still_max_difference = 2.0;
     r.changed_min_difference = 20.0;
+    r.adapt_to_images = true;
     return r;
   }
 
@@ -92,6 +103,10 @@ struct EndpointRefinementReport {
   int propagated = 0;  // points whose end was farther than group_outlier_px from its group's map and went there
   int held_still = 0;  // still_max_difference: points the model moves whose place the goal shows unchanged, made still
   int changed = 0;     // changed_min_difference: points the model keeps still whose place changed, looked for
+  // adapt_to_images: what the images showed, and the thresholds used (grey levels).
+  double gain[3] = {1.0, 1.0, 1.0};  // goal / start, per channel
+  double noise = 0.0;                // sigma of the difference of the two images where the scene is still
+  double still_threshold = 0.0, changed_threshold = 0.0;
 };
 
 namespace detail {
@@ -133,19 +148,55 @@ inline bool zero_mean_patch(const io::Image& image, int x, int y, int r, double 
 }
 
 // The mean absolute difference of the two images over the (2r + 1)^2 window at (x, y), every channel (the window
-// clipped to the images); infinity where none of it lies inside.
-inline double mean_abs_difference(const io::Image& a, const io::Image& b, int x, int y, int r) {
+// clipped to the images), `a`'s channel c scaled by gain[c] (null: 1); infinity where none of it lies inside.
+inline double mean_abs_difference(const io::Image& a, const io::Image& b, int x, int y, int r,
+                                  const double* gain = nullptr) {
   double total = 0.0;
   long count = 0;
   for (int yy = std::max(0, y - r); yy <= std::min(a.height - 1, y + r); ++yy) {
     for (int xx = std::max(0, x - r); xx <= std::min(a.width - 1, x + r); ++xx) {
       for (int c = 0; c < a.channels; ++c) {
-        total += std::abs(static_cast<double>(a.at(xx, yy, c)) - static_cast<double>(b.at(xx, yy, c)));
+        const double g = gain != nullptr && c < 3 ? gain[c] : 1.0;
+        total += std::abs(g * static_cast<double>(a.at(xx, yy, c)) - static_cast<double>(b.at(xx, yy, c)));
         ++count;
       }
     }
   }
   return count > 0 ? total / static_cast<double>(count) : INFINITY;
+}
+
+// The median of `v` (reordered); 0 when empty.
+inline double median_of(std::vector<double>& v) {
+  if (v.empty()) return 0.0;
+  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
+}
+
+// adapt_to_images: the goal's gain per channel against the start (the median of goal / start over the pixels bright
+// enough in both, 16 grey levels and more) and the difference noise after it (1.4826 x the median absolute
+// difference, a Gaussian's sigma where most of the scene is still).
+inline void measure_images(const io::Image& start, const io::Image& goal, EndpointRefinementReport& report) {
+  const int C = std::min(start.channels, 3);
+  std::vector<double> values;
+  values.reserve(static_cast<size_t>(start.width) * start.height);
+  for (int c = 0; c < C; ++c) {
+    values.clear();
+    for (int y = 0; y < start.height; ++y) {
+      for (int x = 0; x < start.width; ++x) {
+        const double a = start.at(x, y, c), b = goal.at(x, y, c);
+        if (a >= 16.0 && b >= 16.0) values.push_back(b / a);
+      }
+    }
+    report.gain[c] = values.size() * 4 >= static_cast<size_t>(start.width) * start.height ? median_of(values) : 1.0;
+  }
+  values.clear();
+  for (int y = 0; y < start.height; ++y) {
+    for (int x = 0; x < start.width; ++x) {
+      for (int c = 0; c < C; ++c) values.push_back(std::abs(report.gain[c] * start.at(x, y, c) - goal.at(x, y, c)));
+    }
+  }
+  report.noise = 1.4826 * median_of(values);
 }
 
 // An image affine map x -> A x + b (row-major A), fitted exactly to three correspondences or in least squares.
@@ -361,19 +412,33 @@ inline EndpointRefinementReport refine_endpoints(const io::Image& start, const i
   std::vector<detail::Match> matches;
   std::vector<int> moving;  // points the model moves, and those whose place changed that matched
   const bool checks_changes = options.still_max_difference > 0.0 || options.changed_min_difference > 0.0;
+  if (!(options.still_noise_factor >= 0.0 && options.still_noise_factor <= 100.0) ||
+      !(options.changed_noise_factor >= 0.0 && options.changed_noise_factor <= 100.0)) {
+    throw InvalidArgument("refine_endpoints: still_noise_factor and changed_noise_factor must lie in [0, 100]");
+  }
+  if (checks_changes && options.adapt_to_images) detail::measure_images(start, goal, report);
+  const double* gain = checks_changes && options.adapt_to_images ? report.gain : nullptr;
+  // A rule that is off (0) stays off.
+  const double still_max = options.still_max_difference > 0.0
+                               ? options.still_max_difference + options.still_noise_factor * report.noise
+                               : 0.0;
+  const double changed_min = options.changed_min_difference > 0.0
+                                 ? options.changed_min_difference + options.changed_noise_factor * report.noise
+                                 : 0.0;
+  report.still_threshold = still_max, report.changed_threshold = changed_min;
   a.reserve(n);
   for (int p = 0; p < tracks.num_points() && last > 0; ++p) {
     const double x0 = tracks.x(p, 0), y0 = tracks.y(p, 0);
     const double ex = tracks.x(p, last), ey = tracks.y(p, last);
     const int qx = static_cast<int>(std::lround(x0)), qy = static_cast<int>(std::lround(y0));
     const bool model_moves = std::hypot(ex - x0, ey - y0) >= options.min_motion;
-    const double change = checks_changes ? detail::mean_abs_difference(start, goal, qx, qy, r) : 0.0;
+    const double change = checks_changes ? detail::mean_abs_difference(start, goal, qx, qy, r, gain) : 0.0;
     if (!model_moves) {
-      if (!(options.changed_min_difference > 0.0 && change >= options.changed_min_difference)) continue;
+      if (!(changed_min > 0.0 && change >= changed_min)) continue;
       ++report.changed;
     }
     ++report.considered;
-    if (options.still_max_difference > 0.0 && change <= options.still_max_difference) {
+    if (still_max > 0.0 && change <= still_max) {
       for (int t = 1; t <= last; ++t) tracks.x(p, t) = tracks.x(p, 0), tracks.y(p, t) = tracks.y(p, 0);
       ++report.held_still;
       continue;
@@ -444,7 +509,7 @@ inline EndpointRefinementReport refine_endpoints(const io::Image& start, const i
     };
     // Where a point the model keeps still went, the goal must have changed as well (the object arrived there): a
     // match in an unchanged place is the background matching itself.
-    if (!model_moves && !(detail::mean_abs_difference(start, goal, bx, by, r) >= options.changed_min_difference)) {
+    if (!model_moves && !(detail::mean_abs_difference(start, goal, bx, by, r, gain) >= changed_min)) {
       continue;
     }
     const double sx = bx > x_lo && bx < x_hi ? vertex(at(bx - 1, by), best, at(bx + 1, by)) : 0.0;
