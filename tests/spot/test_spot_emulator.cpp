@@ -151,9 +151,9 @@ int limited_steps(const std::vector<t2a::robot::StepRecord>& steps) {
 }
 
 // t2a-spot --planar-motion --refine-changes --max-residual-cm 0.2,0.2,0.5: the refinement and the trust region act
-// on the adapter's path as on the simulated robot's. 90% of the tracks agree, not 95%: the adapter's start image is
-// a JPEG and the goal is not, so the still rule (at most 2 grey levels of change) holds fewer points still (2
-// against 7 when this was written) and a few matches land elsewhere; the plan and the outcome are the same.
+// on the adapter's path as on the simulated robot's. 90% of the tracks agree, not 95%: the adapter's images (start
+// and goal) are JPEGs and the direct path's are not, so the change rules see the coding's differences and a few
+// matches land elsewhere; the plan and the outcome are the same.
 TEST(SpotEmulator, TheMainJobsRefinementAndTrustRegionActThroughTheAdapterAsDirectly) {
   const Pair p = run_both("drawer_open", PlanSource::kTrackModel, true, 50, true);
   expect_same_episode(p, 3.0, 0.02, 0.9);

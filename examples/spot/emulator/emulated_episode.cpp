@@ -3,11 +3,14 @@
 
 #include "spot_robot.hpp"
 
+#include <t2a_sim/variation.hpp>
+
 #include <track2act/io/overlay.hpp>
 #include <track2act/io/tracks_io.hpp>
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <memory>
 #include <utility>
@@ -113,7 +116,11 @@ EmulatedEpisodeResult run_emulated_episode(const sim::TaskSpec& task, const Emul
   }
   const pipeline::CorrectorFactory corrector =
       config.policy ? pipeline::policy_corrector(*config.policy) : pipeline::CorrectorFactory{};
-  result.pipeline = pipeline::run_pipeline(safe, emulator.goal_image(), source, corrector, pc);
+  // The goal image as the robot's camera would send it: JPEG at the quality the adapter asks for its colour images
+  // (a user takes the goal with the same camera), so that the change rules compare two images of one sensor.
+  io::Image goal = emulator.goal_image();
+  sim::apply_jpeg(goal, static_cast<int>(std::lround(so.jpeg_quality)));
+  result.pipeline = pipeline::run_pipeline(safe, goal, source, corrector, pc);
   result.latency = median_latency(timed);
   try {
     spot->deactivate();
