@@ -69,7 +69,6 @@ class VariationRng {
   }
   // Uniform in the ball of radius r.
   Eigen::Vector3d in_ball(double r) { return r * std::cbrt(uniform()) * unit_vector(); }
-  std::mt19937& engine() { return rng_; }
 
  private:
   std::mt19937 rng_;
