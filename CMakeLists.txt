@@ -37,7 +37,7 @@ include(track2act_stb)   # defines track2act::stb (Debian's libstb has no CMake 
 #   io        safetensors, PNG / JPEG, tracks / points files, typed JSON       core, nlohmann_json, stb, libjpeg
 #   motion    SE(3) smoothing (Ceres), point clouds (CGAL)                     geometry, Ceres, CGAL
 #   nn        layers, ResNet18-GN, DiT, samplers                               io
-#   predict   TrackPredictor, query points, the track metric                   nn
+#   predict   TrackPredictor, query points, the track metric, goal alignment   nn, geometry
 #   policy    open-loop plan, plan_from_tracks, residual policy                motion, nn
 #   robot     robot interface, safety, executor                                policy
 #   pipeline  run_pipeline (the whole episode in one call), policy corrector     robot, predict
@@ -57,7 +57,7 @@ t2a_component(geometry track2act::core)
 t2a_component(io track2act::core nlohmann_json::nlohmann_json track2act::stb JPEG::JPEG)
 t2a_component(motion track2act::geometry Ceres::ceres CGAL::CGAL)
 t2a_component(nn track2act::io)
-t2a_component(predict track2act::nn)
+t2a_component(predict track2act::nn track2act::geometry)
 t2a_component(policy track2act::motion track2act::nn)
 t2a_component(robot track2act::policy)
 t2a_component(pipeline track2act::robot track2act::predict)

@@ -1,9 +1,12 @@
 // pipeline::run_pipeline over a robot whose camera sees a flat slab on a table (depth only: the tracks come from a
 // scripted source), so that every stage after the track model runs for real: the slab's points slide 12 px along
-// x, plan_from_tracks finds the rigid motion, and the Executor carries the plan out with or without a corrector.
+// x, plan_from_tracks finds the rigid motion, and the Executor carries the plan out with or without a corrector;
+// with a textured table, a goal from a moved camera is aligned onto the start's view.
 #include <track2act/pipeline/run_pipeline.hpp>
 
 #include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
 
 #include <algorithm>
 #include <cmath>
@@ -37,6 +40,31 @@ constexpr int kSlabX0 = 36, kSlabX1 = 68, kSlabY0 = 48, kSlabY1 = 80;  // pixels
 
 bool on_slab(double x, double y) { return x >= kSlabX0 && x < kSlabX1 && y >= kSlabY0 && y < kSlabY1; }
 
+// The table's colour at (x, y) on it (camera frame, metres): sines of a few directions, 7..12 cm long (8..15 px).
+Eigen::Vector3d table_colour(double x, double y) {
+  const double k[4][3] = {{80.0, 20.0, 0.3}, {-30.0, 70.0, 1.1}, {50.0, -60.0, 2.0}, {10.0, 90.0, 0.7}};
+  Eigen::Vector3d c(120.0, 110.0, 100.0);
+  for (int i = 0; i < 4; ++i) c[i % 3] += 40.0 * std::sin(k[i][0] * x + k[i][1] * y + k[i][2]);
+  return c;
+}
+
+// The table (textured: table_colour; its plane at kTable) seen by a camera at `pose` from the start camera.
+Image table_image(const t2a::geometry::Se3d& pose) {
+  Image im(kSize, kSize, 3);
+  const Eigen::Matrix3d Rt = pose.rotation().transpose();
+  const Eigen::Vector3d o = -Rt * pose.translation();
+  for (int y = 0; y < kSize; ++y) {
+    for (int x = 0; x < kSize; ++x) {
+      const Eigen::Vector3d d =
+          Rt * Eigen::Vector3d((x + 0.5 - kSize / 2.0) / kFocal, (y + 0.5 - kSize / 2.0) / kFocal, 1);
+      const Eigen::Vector3d X = o + (kTable - o.z()) / d.z() * d;
+      const Eigen::Vector3d c = table_colour(X.x(), X.y());
+      for (int ch = 0; ch < 3; ++ch) im.at(x, y, ch) = static_cast<std::uint8_t>(std::clamp(c[ch], 0.0, 255.0));
+    }
+  }
+  return im;
+}
+
 // A camera looking down at a table with a slab on it; the end effector jumps to each target.
 class SlabRobot final : public t2a::robot::RobotInterface {
  public:
@@ -46,11 +74,11 @@ class SlabRobot final : public t2a::robot::RobotInterface {
   bool is_active() const override { return active; }
   Observation capture() override {
     Observation o;
-    o.rgb = Image(kSize, kSize, 3);
+    o.rgb = textured ? table_image(t2a::geometry::Se3d()) : Image(kSize, kSize, 3);
     o.depth = t2a::robot::DepthImage(kSize, kSize, 1);
     for (int y = 0; y < kSize; ++y) {
-      for (int x = 0; x < kSize; ++x) {
-        o.depth.pixels[static_cast<std::size_t>(y * kSize + x)] = on_slab(x, y) ? kSlabTop : kTable;
+      for (int x = 0; x < kSize; ++x) {  // textured: the slab is painted on the table (the image and depth agree)
+        o.depth.pixels[static_cast<std::size_t>(y * kSize + x)] = on_slab(x, y) && !textured ? kSlabTop : kTable;
       }
     }
     o.intrinsics = t2a::geometry::PinholeCamera(kFocal, kFocal, kSize / 2.0, kSize / 2.0);
@@ -68,6 +96,7 @@ class SlabRobot final : public t2a::robot::RobotInterface {
   void stop() override {}
 
   bool active = true;
+  bool textured = false;  // the camera sees table_colour (else black)
   int captures = 0;
   int sent = 0;
   Pose ee = Pose::Identity();
@@ -204,6 +233,52 @@ TEST(RunPipeline, TheCorrectorIsMadeFromTheEpisodesTracksAndRunsEveryStep) {
   // Zero residuals: the commands are the plan.
   for (const auto& step : r.run.steps) {
     EXPECT_TRUE(step.commanded_pose.isApprox(step.planned_pose, 1e-12)) << "step " << step.step;
+  }
+}
+
+// With align_goal, a goal taken by a camera turned by 1.5 degrees and moved by 1 cm reaches the track source and the
+// corrector registered onto the start's view; without it, as it came.
+TEST(RunPipeline, TheGoalIsAlignedOntoTheStartsViewWhereTheCameraMoved) {
+  const t2a::geometry::Se3d moved(
+      Eigen::AngleAxisd(1.5 * M_PI / 180.0, Eigen::Vector3d(0.2, 1.0, 0.1).normalized()).toRotationMatrix(),
+      Eigen::Vector3d(0.01, 0.004, 0.0));
+  auto mean_difference = [](const Image& a, const Image& b) {  // 10 px in from the border
+    double total = 0.0;
+    long n = 0;
+    for (int y = 10; y < kSize - 10; ++y)
+      for (int x = 10; x < kSize - 10; ++x)
+        for (int c = 0; c < 3; ++c) total += std::abs(a.at(x, y, c) - b.at(x, y, c)), ++n;
+    return total / static_cast<double>(n);
+  };
+  for (const bool align : {true, false}) {
+    Fixture f;
+    f.sim.textured = true;
+    f.goal = table_image(moved);
+    f.config.executor.mode = ControlMode::kResidual;
+    if (align) f.config.align_goal = t2a::predict::GoalAlignmentOptions{};
+    Image to_source, to_corrector;
+    f.source = [&](const Image&, const Image& g, const Points2f& queries) {
+      to_source = g;
+      return slab_tracks(queries);
+    };
+    int calls = 0;
+    const CorrectorFactory factory = [&](const Image& g, const Tracks&) -> std::unique_ptr<t2a::robot::Corrector> {
+      to_corrector = g;
+      return std::make_unique<ZeroCorrector>(calls);
+    };
+    const PipelineResult r = t2a::pipeline::run_pipeline(f.robot, f.goal, f.source, factory, f.config);
+    ASSERT_TRUE(r.ok()) << r.run.message << " / " << r.plan_message;
+    EXPECT_EQ(to_corrector.pixels, to_source.pixels);
+    EXPECT_GT(mean_difference(f.goal, r.start_rgb), 15.0);
+    if (align) {
+      EXPECT_TRUE(r.alignment.applied) << r.alignment.message;
+      EXPECT_EQ(to_source.pixels, r.aligned_goal.pixels);
+      EXPECT_LT(mean_difference(to_source, r.start_rgb), 3.0) << r.alignment.message;
+    } else {
+      EXPECT_FALSE(r.alignment.applied);
+      EXPECT_TRUE(r.aligned_goal.empty());
+      EXPECT_EQ(to_source.pixels, f.goal.pixels);
+    }
   }
 }
 

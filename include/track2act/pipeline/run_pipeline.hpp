@@ -1,5 +1,7 @@
 // The whole Track2Act pipeline as one call (docs/design.md §1), over any robot behind SafeRobot:
-//   capture o_0 -> query points (the 20 x 20 grid, or a share where the goal differs: change_focused_queries)
+//   capture o_0 -> the goal image registered onto o_0's view where the camera moved (optional:
+//      predict/goal_alignment.hpp; every later stage then sees the aligned goal)
+//   -> query points (the 20 x 20 grid, or a share where the goal differs: change_focused_queries)
 //   -> tracks from o_0's image to the goal image (a TrackSource: the track model, or any other source), their
 //      ends optionally refined against the goal image (predict/endpoint_refinement.hpp)
 //   -> rigid motions, SE(3) smoothing, open-loop plan from o_0's depth (policy::plan_from_tracks)
@@ -17,6 +19,7 @@
 #include <track2act/policy/residual_policy.hpp>
 #include <track2act/policy/track_planner_options.hpp>
 #include <track2act/predict/endpoint_refinement.hpp>
+#include <track2act/predict/goal_alignment.hpp>
 #include <track2act/predict/query_points.hpp>
 #include <track2act/predict/track_predictor.hpp>
 #include <track2act/robot/executor.hpp>
@@ -53,6 +56,10 @@ inline CorrectorFactory policy_corrector(policy::ResidualPolicy& policy) {
 }
 
 struct PipelineConfig {
+  // Set: the goal image is first registered onto o_0's view of the still scene (the camera's motion measured from
+  // the two images and o_0's depth, predict::align_goal_to_start); the queries, the track source, the refinement
+  // and the corrector all take the aligned goal. Where the camera did not move, the goal stays as it is.
+  std::optional<predict::GoalAlignmentOptions> align_goal;
   // Empty: the reference's 20 x 20 grid; set: a share of the points where the goal differs from o_0.
   std::optional<predict::ChangeQueryOptions> change_queries;
   // Set: the tracks' ends are refined against the goal image where the source moves them (refine_endpoints).
@@ -68,7 +75,10 @@ struct PipelineResult {
   std::optional<Tracks> tracks;                  // the tracks the plan was made from
   std::string plan_message;                      // plan_from_tracks' note or failure
   predict::EndpointRefinementReport refinement;  // with PipelineConfig::refine_endpoints
-  double track_seconds = 0.0;                    // wall time of the track source (and the refinement)
+  predict::GoalAlignmentReport alignment;        // with PipelineConfig::align_goal
+  io::Image aligned_goal;                        // the goal every stage took, where alignment changed it
+  double track_seconds = 0.0;                    // wall time of the alignment, the track source and the refinement
+  double align_seconds = 0.0;                    // of which the goal alignment
   double plan_seconds = 0.0;                     // of plan_from_tracks
   double policy_seconds = 0.0;                   // of all corrector calls
 
@@ -121,13 +131,21 @@ inline PipelineResult run_pipeline(robot::SafeRobot& robot, const io::Image& goa
                             ", the camera's " + std::to_string(first.rgb.width) + "x" +
                             std::to_string(first.rgb.height));
     }
-    result.queries = config.change_queries
-                         ? predict::change_focused_queries(first.rgb, goal, *config.change_queries).points
-                         : default_query_grid(first.rgb.size());
     auto t0 = std::chrono::steady_clock::now();
-    result.tracks = tracks(first.rgb, goal, result.queries);
+    if (config.align_goal) {
+      predict::GoalAlignment a =
+          predict::align_goal_to_start(first.rgb, first.depth, first.intrinsics, goal, *config.align_goal);
+      result.alignment = std::move(a.report);
+      if (result.alignment.applied) result.aligned_goal = std::move(a.goal);
+      result.align_seconds = detail::seconds_since(t0);
+    }
+    const io::Image& target = result.alignment.applied ? result.aligned_goal : goal;
+    result.queries = config.change_queries
+                         ? predict::change_focused_queries(first.rgb, target, *config.change_queries).points
+                         : default_query_grid(first.rgb.size());
+    result.tracks = tracks(first.rgb, target, result.queries);
     if (config.refine_endpoints) {
-      result.refinement = predict::refine_endpoints(first.rgb, goal, *result.tracks, *config.refine_endpoints);
+      result.refinement = predict::refine_endpoints(first.rgb, target, *result.tracks, *config.refine_endpoints);
     }
     result.track_seconds = detail::seconds_since(t0);
     t0 = std::chrono::steady_clock::now();
@@ -139,7 +157,8 @@ inline PipelineResult run_pipeline(robot::SafeRobot& robot, const io::Image& goa
     robot::EpisodePlan out;
     out.steps = plan.steps;
     if (mode != policy::ControlMode::kOpenLoop) {
-      std::unique_ptr<robot::Corrector> made = corrector(goal, *result.tracks);
+      std::unique_ptr<robot::Corrector> made =
+          corrector(result.alignment.applied ? result.aligned_goal : goal, *result.tracks);
       if (!made) throw Error("the corrector factory made no corrector");
       out.corrector = std::make_unique<detail::TimedCorrector>(std::move(made), result.policy_seconds);
     }
