@@ -5,10 +5,12 @@
 # residual) and with the track model alone (no refinement against the goal image, open loop).
 # Writes OUT/ROW.main.json, OUT/ROW.alone.json and OUT/ROW.*.log, then prints the table (tools/robustness_table.py).
 # Usage: bash tools/eval-robustness.sh [--build DIR] [--out DIR] [--episodes K] [--first-seed S] [--jobs J]
-#                                      [--rows clean,light,...,realistic]
+#                                      [--rows clean,light,...,realistic] [--kinds main,alone]
+#                                      [--main-flags "FLAGS"]   (added to the main rows' flags, e.g. an option tried)
+# A row is a factor list as --vary takes it (camera-motion=5, noise,jpeg) or clean.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-build=build out=t2a-robustness episodes=10 first_seed=0 jobs=$(nproc)
+build=build out=t2a-robustness episodes=10 first_seed=0 jobs=$(nproc) kinds=main,alone main_flags=""
 rows=clean,light,background,textures,distractors,lookalikes,camera,exposure,noise,jpeg,camera-motion,depth,realistic
 while [[ $# -gt 0 ]]; do
   case "$1" in
@@ -18,6 +20,8 @@ while [[ $# -gt 0 ]]; do
     --first-seed) first_seed=$2; shift 2 ;;
     --jobs) jobs=$2; shift 2 ;;
     --rows) rows=$2; shift 2 ;;
+    --kinds) kinds=$2; shift 2 ;;
+    --main-flags) main_flags=$2; shift 2 ;;
     *) echo "eval-robustness: unknown option '$1'" >&2; exit 2 ;;
   esac
 done
@@ -29,8 +33,10 @@ run_row() {  # ROW KIND: one t2a-eval run (xargs starts them, --jobs at a time)
   local row=$1 kind=$2
   # The main job's flags (tools/run-demo.sh), one thread per run: the runs share the cores.
   local track=(--track-weights models/track_small_mw4.safetensors --sampler ddpm --sampling-steps 250 --threads 1)
-  local stages=(--planar-motion --refine-changes --policy-weights models/residual_small_mw.safetensors
+  local stages=(--planar-motion --refine-changes --align-goal --policy-weights models/residual_small_mw.safetensors
                 --max-residual-cm 0.2,0.2,0.5)
+  # shellcheck disable=SC2206  # the extra flags are words
+  stages+=($main_flags)
   [[ "$kind" == alone ]] && stages=(--planar-motion)
   local vary=()
   [[ "$row" != clean ]] && vary=(--vary "$row")
@@ -40,7 +46,11 @@ run_row() {  # ROW KIND: one t2a-eval run (xargs starts them, --jobs at a time)
   echo "done: $row $kind"
 }
 export -f run_row
-export eval_bin out episodes first_seed
-tr ',' '\n' <<<"$rows" | while read -r row; do printf '%s main\n%s alone\n' "$row" "$row"; done |
+export eval_bin out episodes first_seed main_flags
+# Rows are separated by ';' where a row lists several factors, else by ','.
+if [[ "$rows" == *";"* ]]; then sep=';'; else sep=','; fi
+tr "$sep" '\n' <<<"$rows" | while read -r row; do
+  for kind in ${kinds//,/ }; do printf '%s %s\n' "$row" "$kind"; done
+done |
   xargs -P "$jobs" -L 1 bash -c 'run_row "$0" "$1"'
 python3 tools/robustness_table.py "$out" --rows "$rows"

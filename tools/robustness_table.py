@@ -36,10 +36,10 @@ def percent(s_n):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("dir")
-    ap.add_argument("--rows", default=None, help="comma-separated rows in order (default: every ROW.main.json)")
+    ap.add_argument("--rows", default=None, help="rows in order, separated by commas (or by semicolons where a row lists factors) (default: every ROW.main.json)")
     args = ap.parse_args()
     if args.rows:
-        rows = args.rows.split(",")
+        rows = args.rows.split(";" if ";" in args.rows else ",")
     else:
         rows = sorted(f[:-len(".main.json")] for f in os.listdir(args.dir) if f.endswith(".main.json"))
     clean_main = load(os.path.join(args.dir, "clean.main.json"))

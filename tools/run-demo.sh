@@ -13,7 +13,10 @@ policy=models/residual_small_mw.safetensors
 cat <<'BANNER'
 ==========================================================================================
  track2act main job: the full pipeline with the small demo models trained on CPU
- (models/README.md). The track model predicts tracks from the first image and the goal;
+ (models/README.md). The goal image is first registered onto the first image's view
+ where the camera moved between them (its motion measured from the two images and the
+ depth; a still camera leaves the goal as it is). The track model predicts tracks from
+ the first image and the goal;
  they are refined against the goal image (ends moved to their patch's match, patches
  turned where needed, each object's matched points lending their motion to its other
  points; points whose place the goal shows unchanged stay, points whose place changed
@@ -34,7 +37,7 @@ cat <<'BANNER'
 BANNER
 # One thread: the README's tables were measured so, and the sampler's sums then come out bit for bit the same.
 track=(--track-weights "$model" --sampler ddpm --sampling-steps 250 --threads 1)
-planner=(--planar-motion --refine-changes)
+planner=(--planar-motion --refine-changes --align-goal)
 # The residual's trust region: 2 mm through the approach and the grasp, 5 mm in the move (docs/design.md §4).
 limits=(--max-residual-cm 0.2,0.2,0.5)
 # Exact tracks need no refinement: the oracle rows use the same planner without it.

@@ -41,7 +41,8 @@ const char* kUsage =
     "                [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--track-samples K] [--queries grid|change]\n"
     "                [--threads T] [--precision fp32|bf16|auto] [--planar-motion]\n"
     "                [--refine-endpoints | --refine-groups | --refine-changes]\n"
-    "                [--max-residual-cm X] [--skip-open-loop] [--first-seed S] [--vary SPEC] [--json OUT.json]\n"
+    "                [--align-goal] [--max-residual-cm X] [--skip-open-loop] [--first-seed S] [--vary SPEC]\n"
+    "                [--json OUT.json]\n"
     "       t2a-eval --track-weights M.safetensors --delta SAMPLER:STEPS[,SAMPLER:STEPS...] [--track-samples K]\n"
     "                [--tasks DIR] [--episodes K] [--jitter M] [--threads T] [--precision P] [--json OUT.json]\n"
     "                [--refine-endpoints | --refine-groups | --refine-changes]  (each sampler's tracks scored refined\n"
@@ -59,7 +60,10 @@ const char* kUsage =
     "--refine-groups: --refine-endpoints with patches turned by up to 45 degrees, and each object's matched points\n"
     "                 lending their image motion (an affine map) to its other moving points\n"
     "--refine-changes: --refine-groups, and where the goal image shows a point's place unchanged the point stays;\n"
-    "                  where it shows it changed the point is looked for even if the model keeps it still\n";
+    "                  where it shows it changed the point is looked for even if the model keeps it still\n"
+    "--align-goal: the goal image is first registered onto the start's view of the still scene, in case the camera\n"
+    "             moved between them (its motion measured from the two images and the start's depth;\n"
+    "             predict/goal_alignment.hpp); where it did not move, the goal is used as it is\n";
 struct Cell {
   int episodes = 0, successes = 0;
   double error_sum = 0.0;  // object error: m for free objects and drawers, rad for doors
@@ -222,6 +226,7 @@ int main(int argc, char** argv) {
                                           "--max-residual-cm",
                                           "--refine-changes",
                                           "--vary",
+                                          "--align-goal",
                                           "--help"};
   for (int i = 1; i < argc; ++i) {
     const std::string k = argv[i];
@@ -234,7 +239,7 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (k == "--oracle-tracks" || k == "--expert" || k == "--skip-open-loop" || k == "--planar-motion" ||
-        k == "--refine-endpoints" || k == "--refine-groups" || k == "--refine-changes") {
+        k == "--refine-endpoints" || k == "--refine-groups" || k == "--refine-changes" || k == "--align-goal") {
       a[k] = "1";
     } else if (i + 1 < argc) {
       a[k] = argv[++i];
@@ -334,6 +339,13 @@ int main(int argc, char** argv) {
                              {"error", error},
                              {"plan_seconds", out.plan_seconds},
                              {"policy_seconds", out.policy_seconds}});
+          if (out.alignment) {
+            const t2a::predict::GoalAlignmentReport& g = *out.alignment;
+            records.back()["alignment"] = {{"applied", g.applied}, {"shift_px", g.shift_px},
+                                           {"inliers", g.inliers}, {"matches", g.matches},
+                                           {"cells", g.cells},     {"rms_px", g.rms_px},
+                                           {"message", g.message}, {"seconds", out.align_seconds}};
+          }
         }
       }
     }

@@ -4,7 +4,7 @@
 //           [--jitter M] [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--track-samples K]
 //           [--queries grid|change] [--threads T] [--planar-motion]
 //           [--refine-endpoints | --refine-groups | --refine-changes]
-//           [--max-residual-cm X] [--out DIR] [--frames]
+//           [--align-goal] [--max-residual-cm X] [--out DIR] [--frames]
 // Prints success, the final object error against the goal, and where the log and images are.
 #include <t2a_sim/cli.hpp>
 #include <t2a_sim/episode.hpp>
@@ -24,7 +24,7 @@ const char* kUsage =
     "               [--jitter M] [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--track-samples K]\n"
     "               [--queries grid|change] [--threads T] [--precision fp32|bf16|auto] [--planar-motion]\n"
     "               [--refine-endpoints | --refine-groups | --refine-changes] [--max-residual-cm X] [--out DIR]\n"
-    "               [--frames] [--vary SPEC (t2a-eval --help lists the factors)]\n"
+    "               [--frames] [--align-goal] [--vary SPEC (t2a-eval --help lists the factors)]\n"
     "--track-samples K: the plan's tracks are the per-coordinate median of K samples (default 1)\n"
     "--max-residual-cm X|X,Y,Z: residual translations longer than X cm are shortened to X, in every phase or\n"
     "                   by phase (pre-grasp, grasp, move; \"none\": no limit); default none\n"
@@ -36,7 +36,10 @@ const char* kUsage =
     "--refine-groups: --refine-endpoints with patches turned by up to 45 degrees, and each object's matched points\n"
     "                 lending their image motion (an affine map) to its other moving points\n"
     "--refine-changes: --refine-groups, and where the goal image shows a point's place unchanged the point stays;\n"
-    "                  where it shows it changed the point is looked for even if the model keeps it still\n";
+    "                  where it shows it changed the point is looked for even if the model keeps it still\n"
+    "--align-goal: the goal image is first registered onto the start's view of the still scene, in case the camera\n"
+    "             moved between them (its motion measured from the two images and the start's depth;\n"
+    "             predict/goal_alignment.hpp); where it did not move, the goal is used as it is\n";
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -44,7 +47,7 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string k = argv[i];
     if (k == "--oracle-tracks" || k == "--expert" || k == "--frames" || k == "--planar-motion" ||
-        k == "--refine-endpoints" || k == "--refine-groups" || k == "--refine-changes") {
+        k == "--refine-endpoints" || k == "--refine-groups" || k == "--refine-changes" || k == "--align-goal") {
       a[k] = "1";
     } else if (k.rfind("--", 0) == 0 && i + 1 < argc) {
       a[k] = argv[++i];
@@ -75,7 +78,8 @@ int main(int argc, char** argv) {
                                 "--refine-groups",
                                 "--refine-changes",
                                 "--max-residual-cm",
-                                "--vary"};
+                                "--vary",
+                                "--align-goal"};
   for (const auto& [k, v] : a) {
     bool ok = false;
     for (const char* n : known) ok = ok || k == n;
@@ -132,6 +136,8 @@ int main(int argc, char** argv) {
     std::printf("task        %s (%s): %s\n", task.name.c_str(), task.level.c_str(), task.description.c_str());
     std::printf("plan        %s, %zu control steps%s%s\n", t2a::sim::to_string(config.plan_source), out.run.plan.size(),
                 out.plan_message.empty() ? "" : "; ", out.plan_message.c_str());
+    if (out.alignment)
+      std::printf("alignment   %s (%.0f ms)\n", out.alignment->message.c_str(), 1e3 * out.align_seconds);
     if (out.refinement) {  // what the goal-image refinement did to the tracks
       const t2a::predict::EndpointRefinementReport& f = *out.refinement;
       std::printf("refinement  %d points", f.considered);

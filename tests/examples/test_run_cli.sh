@@ -119,6 +119,16 @@ grep -q "^ddim-2+ref " "$work/delta_changes.txt" || fail "--delta --refine-chang
 "$eval_" --tasks "$work/one_task" --episodes 1 --oracle-tracks --steps 3 --vary camera-motion=2,depth \
   >"$work/vary_eval.txt" 2>&1 || fail "t2a-eval --vary failed: $(cat "$work/vary_eval.txt")"
 grep -q "variation camera-motion=2,depth=1" "$work/vary_eval.txt" || fail "t2a-eval does not name its variation"
+# --align-goal: a goal from a moved camera is registered onto the start's view and t2a-run says so; from a still
+# camera the goal is used as it is.
+"$run" --task "$task" --oracle-tracks --steps 2 --vary camera-motion --align-goal --seed 1 --out "$work/align" \
+  >"$work/align.txt" 2>&1 || [ $? -eq 3 ] || fail "t2a-run --align-goal failed: $(cat "$work/align.txt")"
+grep -q "^alignment   camera moved: .* px median shift" "$work/align.txt" && [ -f "$work/align/goal_aligned.png" ] \
+  || fail "--align-goal under camera motion: $(cat "$work/align.txt")"
+"$run" --task "$task" --oracle-tracks --steps 2 --align-goal --out "$work/align_still" >"$work/align_still.txt" 2>&1 \
+  || [ $? -eq 3 ] || fail "t2a-run --align-goal (still camera) failed: $(cat "$work/align_still.txt")"
+grep -q "^alignment .*the goal is used as it is" "$work/align_still.txt" && [ ! -f "$work/align_still/goal_aligned.png" ] \
+  || fail "--align-goal with a still camera: $(cat "$work/align_still.txt")"
 "$run" --task "$task" --oracle-tracks --vary glare >"$work/bad11.txt" 2>&1; rc=$?
 [ $rc -eq 1 ] && grep -q "unknown factor 'glare'" "$work/bad11.txt" || fail "--vary glare: exit $rc, $(cat "$work/bad11.txt")"
 "$eval_" --oracle-tracks --vary noise=50 >"$work/bad12.txt" 2>&1; rc=$?

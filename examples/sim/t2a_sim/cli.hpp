@@ -43,7 +43,7 @@ inline nn::Precision precision_flag(std::map<std::string, std::string>& a) {
 // Sets config.plan_source (and the predictor and its sampler for --track-weights) from the flags; the returned
 // predictor, if any, must outlive the episodes. Oracle tracks and untrained weights are announced on stderr.
 // --queries grid|change: where tracks are asked for (EpisodeConfig::change_queries); --planar-motion,
-// --refine-endpoints, --refine-groups, --refine-changes.
+// --refine-endpoints, --refine-groups, --refine-changes; --align-goal (EpisodeConfig::align_goal).
 inline std::unique_ptr<predict::TrackPredictor> choose_plan_source(std::map<std::string, std::string>& a,
                                                                    EpisodeConfig& config, int threads,
                                                                    const char* program) {
@@ -77,6 +77,7 @@ inline std::unique_ptr<predict::TrackPredictor> choose_plan_source(std::map<std:
   // --planar-motion: plans keep the objects on the table (TrackPlannerOptions::planar_motion).
   config.planner.planar_motion = a.count("--planar-motion") > 0;
   config.refine_endpoints = flags::refinement(a);  // --refine-endpoints | --refine-groups | --refine-changes
+  if (a.count("--align-goal")) config.align_goal = predict::GoalAlignmentOptions{};
   if (a.count("--queries")) {
     if (a["--queries"] == "change") {
       config.change_queries = predict::ChangeQueryOptions{};

@@ -90,6 +90,7 @@ EpisodeOutcome run_episode(const TaskSpec& task_in, const EpisodeConfig& config)
     pipeline::PipelineConfig pc;
     pc.change_queries = config.change_queries;
     pc.refine_endpoints = config.refine_endpoints;
+    pc.align_goal = config.align_goal;
     if (pc.change_queries) pc.change_queries->seed = config.seed;
     pc.planner = config.planner;
     pc.planner.plan.grasp_backoff = pinch_in_gripper(world).z();  // the pinch point, not the wrist, at the object
@@ -111,6 +112,9 @@ EpisodeOutcome run_episode(const TaskSpec& task_in, const EpisodeConfig& config)
     outcome.start_rgb = std::move(r.start_rgb);
     outcome.tracks = std::move(r.tracks);
     if (pc.refine_endpoints && outcome.tracks) outcome.refinement = r.refinement;
+    if (pc.align_goal && outcome.tracks) outcome.alignment = r.alignment;
+    outcome.aligned_goal_rgb = std::move(r.aligned_goal);
+    outcome.align_seconds = r.align_seconds;
     outcome.plan_message = std::move(r.plan_message);
     outcome.plan_seconds = r.track_seconds + r.plan_seconds;
     outcome.policy_seconds = r.policy_seconds;
@@ -121,6 +125,7 @@ EpisodeOutcome run_episode(const TaskSpec& task_in, const EpisodeConfig& config)
   if (!config.out_dir.empty()) {
     if (!outcome.start_rgb.empty()) io::save_png(outcome.start_rgb, config.out_dir + "/start.png");
     io::save_png(outcome.goal_rgb, config.out_dir + "/goal.png");
+    if (!outcome.aligned_goal_rgb.empty()) io::save_png(outcome.aligned_goal_rgb, config.out_dir + "/goal_aligned.png");
     io::save_png(outcome.final_rgb, config.out_dir + "/final.png");
     if (outcome.tracks) {
       io::save_tracks_json(*outcome.tracks, config.out_dir + "/tracks.json");

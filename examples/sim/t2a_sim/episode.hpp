@@ -16,6 +16,7 @@
 #include <track2act/policy/residual_policy.hpp>
 #include <track2act/policy/track_planner_options.hpp>
 #include <track2act/predict/endpoint_refinement.hpp>
+#include <track2act/predict/goal_alignment.hpp>
 #include <track2act/predict/query_points.hpp>
 #include <track2act/predict/track_predictor.hpp>
 #include <track2act/robot/executor.hpp>
@@ -63,6 +64,7 @@ struct EpisodeConfig {
   // the points where the goal image differs from the first observation (predict::change_focused_queries).
   std::optional<predict::ChangeQueryOptions> change_queries;
   std::optional<predict::EndpointRefinementOptions> refine_endpoints;  // pipeline::PipelineConfig's
+  std::optional<predict::GoalAlignmentOptions> align_goal;             // pipeline::PipelineConfig's
   policy::TrackPlannerOptions planner;
   robot::SafetyLimits limits = default_limits();
   std::string out_dir;       // empty: write nothing
@@ -76,6 +78,9 @@ struct EpisodeOutcome {
   SuccessReport success;
   std::optional<Tracks> tracks;                                 // the tracks the plan was made from
   std::optional<predict::EndpointRefinementReport> refinement;  // what the refinement did, where it ran
+  std::optional<predict::GoalAlignmentReport> alignment;        // what the goal alignment found, where it ran
+  io::Image aligned_goal_rgb;                                   // the goal the stages took, where alignment changed it
+  double align_seconds = 0.0;                                   // wall time of the goal alignment
   std::string plan_message;                                     // the planner's note or failure
   double plan_seconds = 0.0;    // wall time of the first-step planning (tracks + geometry)
   double policy_seconds = 0.0;  // wall time of all corrector calls
