@@ -121,6 +121,30 @@ def read_manifest(folder):
     return m
 
 
+def generator_command(folder):
+    """How `folder` was made, as a shipped model's metadata names its data: the t2a-make-dataset command of its
+    manifest without the program's path and without --out (a folder of the machine that made it), e.g.
+    "t2a-make-dataset --track-samples 4000 --demo-episodes 0 --seed 1". A folder without a recorded command is
+    named by its last path component."""
+    try:
+        command = read_manifest(folder).get("command", "")
+    except DatasetError:
+        command = ""
+    words = command.split() if isinstance(command, str) else []
+    if not words:
+        return os.path.basename(os.path.normpath(folder))
+    out = [os.path.basename(words[0])]
+    skip = False
+    for w in words[1:]:
+        if skip:
+            skip = False
+        elif w == "--out":
+            skip = True
+        else:
+            out.append(w)
+    return " ".join(out)
+
+
 def _count(value):
     return isinstance(value, int) and not isinstance(value, bool) and value >= 0
 

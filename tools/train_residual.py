@@ -348,7 +348,7 @@ def run(args, par, w):
             "train_batch": args.batch, "train_points": n_pts, "train_lr": args.lr, "train_seed": args.seed,
             **({"train_ranks": par.world} if par.distributed else {}),
             "train_init": os.path.basename(args.init) if args.init else "",
-            "dataset": " ".join(os.path.abspath(d) for d in args.data), "dataset_episodes": E}
+            "dataset": "; ".join(ds.generator_command(d) for d in args.data), "dataset_episodes": E}
     pol.export_safetensors(model, args.out, info)  # float32 on the CPU (write_safetensors moves them)
     print(f"wrote {args.out} (EMA weights, mode {args.mode}, {step} steps, {seen} samples, {seconds / 60:.1f} min)",
           flush=True)
@@ -357,7 +357,7 @@ def run(args, par, w):
     metrics = {"script": "tools/train_residual.py", "out": os.path.abspath(args.out), "mode": args.mode,
                "steps": step, "samples_seen": seen, "seconds": seconds,
                "samples_per_second": seen / max(seconds, 1e-9), "final_loss": float(np.mean(tail)) if tail else None,
-               "dataset": [os.path.abspath(d) for d in args.data], "dataset_episodes": int(E), "train_episodes": int(len(train_idx)),
+               "dataset": [ds.generator_command(d) for d in args.data], "dataset_episodes": int(E), "train_episodes": int(len(train_idx)),
                "held_out_episodes": int(len(held_idx)), "left_out_episodes": left_out, "train_labels": labels,
                "objective": info["objective"],
                "ranks": par.world, "config": vars(args)}

@@ -536,14 +536,14 @@ def run(args, par, point_features, context_tokens):
             "train_seconds": f"{seconds:.0f}", "train_batch": args.batch, "train_points": n_pts, "train_lr": args.lr,
             "train_seed": args.seed, "train_color_augment": args.color_augment, "train_init": os.path.basename(args.init) if args.init else "",
             **({"train_ranks": par.world} if par.distributed else {}),
-            "dataset": " ".join(os.path.abspath(d) for d in args.data), "dataset_samples": N}
+            "dataset": "; ".join(ds.generator_command(d) for d in args.data), "dataset_samples": N}
     ref.write_safetensors(args.out, tensors, meta)
     print(f"wrote {args.out} (EMA weights, {step} steps, {seen} samples, {seconds / 60:.1f} min)", flush=True)
 
     tail = losses[-max(1, min(len(losses), 50)):]
     metrics = {"script": "tools/train_tracks.py", "out": os.path.abspath(args.out), "steps": step,
                "samples_seen": seen, "seconds": seconds, "samples_per_second": seen / max(seconds, 1e-9),
-               "final_loss": float(np.mean(tail)) if tail else None, "dataset": [os.path.abspath(d) for d in args.data],
+               "final_loss": float(np.mean(tail)) if tail else None, "dataset": [ds.generator_command(d) for d in args.data],
                "dataset_samples": int(N), "train_samples": int(len(train_idx)), "held_out_samples": int(len(held_idx)),
                "objective": meta["objective"], "learn_sigma": True, "ranks": par.world, "config": vars(args)}
     if args.eval > 0:
