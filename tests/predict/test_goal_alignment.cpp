@@ -88,10 +88,9 @@ void render(const t2a::geometry::Se3d& pose, const SceneSpec& spec, Image& rgb, 
       if (const auto t = hit_box(moving, origin, d); t && *t < best) best = *t, surface = 2;
       const Eigen::Vector3d X = origin + best * d;
       // the moving box's texture rides with it
-      const Eigen::Vector3d c =
-          surface == 0 && !spec.textured_ground ? Eigen::Vector3d(120, 110, 100)
-                                                : texture(surface == 2 ? Eigen::Vector3d(X - spec.moved_box_shift) : X,
-                                                          surface);
+      const Eigen::Vector3d c = surface == 0 && !spec.textured_ground
+                                    ? Eigen::Vector3d(120, 110, 100)
+                                    : texture(surface == 2 ? Eigen::Vector3d(X - spec.moved_box_shift) : X, surface);
       for (int ch = 0; ch < 3; ++ch)
         rgb.at(x, y, ch) = static_cast<std::uint8_t>(std::clamp(std::lround(spec.gain * c[ch]), 0L, 255L));
       depth.at(x, y) = static_cast<float>((pose * X).z());
@@ -135,7 +134,8 @@ std::vector<char> still_mask(const Eigen::Vector3d& shift) {
   std::vector<char> mask(static_cast<size_t>(kSize) * kSize, 0);
   for (int y = 12; y < kSize - 12; ++y)
     for (int x = 12; x < kSize - 12; ++x) {
-      const bool box_a = std::abs(da.at(x, y) - empty.at(x, y)) > 1e-6, box_b = std::abs(db.at(x, y) - empty.at(x, y)) > 1e-6;
+      const bool box_a = std::abs(da.at(x, y) - empty.at(x, y)) > 1e-6,
+                 box_b = std::abs(db.at(x, y) - empty.at(x, y)) > 1e-6;
       mask[static_cast<size_t>(y) * kSize + x] = !box_a && !box_b;
     }
   return mask;

@@ -48,28 +48,28 @@ struct GoalAlignmentOptions {
   int fine_step = 6;
   int fine_patch_radius = 4;
   int refine_radius = 3;
-  double min_ncc = 0.9;         // of a match (grey, zero-mean, normalised: exposure changes cancel)
-  double min_margin = 0.02;     // coarse level: the best must beat the best window farther than 2r away by this
-  double min_patch_std = 4.0;   // grey levels: flat patches are not looked for
-  double inlier_px = 1.0;       // PnP's threshold at full resolution (the coarse level: 2 coarse px)
-  int min_inliers = 30;         // fewer: the motion is not measured
+  double min_ncc = 0.9;              // of a match (grey, zero-mean, normalised: exposure changes cancel)
+  double min_margin = 0.02;          // coarse level: the best must beat the best window farther than 2r away by this
+  double min_patch_std = 4.0;        // grey levels: flat patches are not looked for
+  double inlier_px = 1.0;            // PnP's threshold at full resolution (the coarse level: 2 coarse px)
+  int min_inliers = 30;              // fewer: the motion is not measured
   double min_inlier_fraction = 0.5;  // of the fine matches: the still scene must be most of what matched
-  int min_cells = 6;            // of a 4 x 4 division of the image, cells holding 2 inliers or more (one object
-                                // that moved covers one or two: its motion is not the camera's)
-  double min_shift_px = 0.5;    // the median inlier moves less: the camera stood still, the goal is left as it is
-  int depth_search_radius = 8;  // px: a start pixel without depth takes the nearest within this, else the median
+  int min_cells = 6;                 // of a 4 x 4 division of the image, cells holding 2 inliers or more (one object
+                                     // that moved covers one or two: its motion is not the camera's)
+  double min_shift_px = 0.5;         // the median inlier moves less: the camera stood still, the goal is left as it is
+  int depth_search_radius = 8;       // px: a start pixel without depth takes the nearest within this, else the median
 };
 
 struct GoalAlignmentReport {
-  bool measured = false;       // a motion of the camera was found (it may be too small to apply)
-  bool applied = false;        // the goal was resampled onto the start's view
+  bool measured = false;         // a motion of the camera was found (it may be too small to apply)
+  bool applied = false;          // the goal was resampled onto the start's view
   geometry::Se3d start_to_goal;  // camera motion: a point X in the start camera's frame is at R X + t in the goal's
   int coarse_matches = 0, matches = 0, inliers = 0;
-  int cells = 0;               // of the 4 x 4 division holding 2 inliers or more
-  double rms_px = 0.0;         // PnP's, over the inliers
-  double shift_px = 0.0;       // median image motion of the inliers
+  int cells = 0;                  // of the 4 x 4 division holding 2 inliers or more
+  double rms_px = 0.0;            // PnP's, over the inliers
+  double shift_px = 0.0;          // median image motion of the inliers
   double outside_fraction = 0.0;  // of the aligned goal's pixels that the goal did not see (they take the start's)
-  std::string message;         // what was found, or why nothing was applied
+  std::string message;            // what was found, or why nothing was applied
 };
 
 struct GoalAlignment {
@@ -305,8 +305,8 @@ GoalAlignment align_goal_to_start(const io::Image& start, const io::BasicImage<T
   // Coarse: every grid patch, searched widely, gives a rough motion.
   detail::ViewMatches coarse;
   const int rc = options.coarse_patch_radius;
-  const int search = std::max(
-      2, static_cast<int>(std::lround(options.search_radius_fraction * std::max(start_coarse.width, start_coarse.height))));
+  const int search = std::max(2, static_cast<int>(std::lround(options.search_radius_fraction *
+                                                              std::max(start_coarse.width, start_coarse.height))));
   for (int y = rc; y < start_coarse.height - rc; y += options.coarse_step) {
     for (int x = rc; x < start_coarse.width - rc; x += options.coarse_step) {
       if (!detail::grey_patch(start_coarse, x, y, rc, patch, norm) || !textured(norm, rc)) continue;
@@ -371,16 +371,16 @@ GoalAlignment align_goal_to_start(const io::Image& start, const io::BasicImage<T
   }
   std::vector<double> shifts;
   for (size_t i = 0; i < fine.points.size(); ++i) {
-    if (motion.inliers[i]) shifts.push_back((camera.project(Eigen::Vector3d(motion.pose * fine.points[i])) -
-                                             fine.start[i]).norm());
+    if (motion.inliers[i])
+      shifts.push_back((camera.project(Eigen::Vector3d(motion.pose * fine.points[i])) - fine.start[i]).norm());
   }
   std::nth_element(shifts.begin(), shifts.begin() + static_cast<std::ptrdiff_t>(shifts.size() / 2), shifts.end());
   report.shift_px = shifts[shifts.size() / 2];
   report.measured = true;
   report.start_to_goal = motion.pose;
   char what[160];
-  std::snprintf(what, sizeof what, "camera moved: %.1f px median shift, %d of %d matches, %.2f px rms",
-                report.shift_px, report.inliers, report.matches, report.rms_px);
+  std::snprintf(what, sizeof what, "camera moved: %.1f px median shift, %d of %d matches, %.2f px rms", report.shift_px,
+                report.inliers, report.matches, report.rms_px);
   if (report.shift_px < options.min_shift_px) {
     char below[96];
     std::snprintf(below, sizeof below, "; below the %.2f px that is applied, the goal is used as it is",
