@@ -6,8 +6,8 @@
 // - DDIM (eta): x_{t-1} = √ᾱ_prev x0 + √(1 - ᾱ_prev - σ²) eps + σ z, σ = eta √((1-ᾱ_prev)/(1-ᾱ)) √(1 - ᾱ/ᾱ_prev).
 // - DPM-Solver++(2M) on the respaced grid: data prediction, λ = log(√ᾱ / √(1-ᾱ)), second-order multistep
 //   update, first order at the first step and, below 15 steps, at the last update (lower_order_final); the last
-//   model call is at ᾱ = 1 and returns the x0 prediction. It draws no noise (per-step noise is accepted and
-//   ignored).
+//   model call is at original timestep 0 (ᾱ = 1 - β_0) and its update goes to ᾱ = 1, which is the x0 prediction.
+//   It draws no noise (per-step noise is accepted and ignored).
 // Point conditioning: channels 0 and 1 (the query points' x and y) are set to the normalised query points before
 // the loop and after every step, and the noise of those channels is zero.
 // Arithmetic mirrors the reference: schedule values are double, cast to float where they meet the sample, and the
