@@ -11,8 +11,11 @@
 //       simulated robot), then directly on the simulated robot, and compares tracks, plans, success and latency.
 // CONNECTION: [--port P] [--root-cert CA.pem] [--own-estop] [--take-lease]; credentials from BOSDYN_CLIENT_USERNAME
 // and BOSDYN_CLIENT_PASSWORD. PIPELINE: [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--steps N] [--threads T]
-// [--planar-motion] [--refine-endpoints | --refine-groups | --refine-changes] [--max-residual-cm X|X,Y,Z] [--out DIR]:
-// the main job's planner is --planar-motion --refine-changes, its trust region --max-residual-cm 0.2,0.2,0.5.
+// [--planar-motion] [--refine-endpoints | --refine-groups | --refine-changes] [--align-goal] [--max-residual-cm
+// X|X,Y,Z]
+// [--out DIR]: the main job's planner is --planar-motion --refine-changes --align-goal, its trust region
+// --max-residual-cm 0.2,0.2,0.5. --align-goal registers the goal image onto the start's view where the hand camera
+// stood elsewhere when the goal was taken (predict/goal_alignment.hpp).
 #include "spot_robot.hpp"
 
 #include <t2a_flags.hpp>
@@ -50,8 +53,8 @@ const char* kUsage =
     "CONNECTION: [--port P] [--root-cert CA.pem] [--own-estop] [--take-lease] (credentials from\n"
     "            BOSDYN_CLIENT_USERNAME / BOSDYN_CLIENT_PASSWORD)\n"
     "PIPELINE:   [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--steps N] [--threads T] [--out DIR]\n"
-    "            [--planar-motion] [--refine-endpoints | --refine-groups | --refine-changes]\n"
-    "            [--max-residual-cm X|X,Y,Z] (the main job: --planar-motion --refine-changes\n"
+    "            [--planar-motion] [--refine-endpoints | --refine-groups | --refine-changes] [--align-goal]\n"
+    "            [--max-residual-cm X|X,Y,Z] (the main job: --planar-motion --refine-changes --align-goal\n"
     "            --max-residual-cm 0.2,0.2,0.5)\n";
 
 using Args = std::map<std::string, std::string>;
@@ -216,6 +219,7 @@ void print_episode(const char* what, const t2a::pipeline::PipelineResult& r) {
   std::printf("%-10s %s: %s (%zu plan steps, tracks %.2f s, plan %.2f s, policy %.2f s)\n", what,
               t2a::robot::to_string(r.run.status), r.run.message.c_str(), r.run.plan.size(), r.track_seconds,
               r.plan_seconds, r.policy_seconds);
+  if (!r.alignment.message.empty()) std::printf("%-10s %s\n", "alignment", r.alignment.message.c_str());
 }
 
 // --policy-weights R: the residual (or actions) policy; null without the flag.
@@ -226,11 +230,13 @@ std::unique_ptr<t2a::policy::ResidualPolicy> load_policy(const Args& a, int thre
   return std::make_unique<t2a::policy::ResidualPolicy>(t2a::policy::ResidualPolicy::load(a.at("--policy-weights"), po));
 }
 
-// --planar-motion, --refine-endpoints | --refine-groups | --refine-changes and --max-residual-cm X|X,Y,Z: the
-// planner's, the refinement's and the trust region's settings, as t2a-run's (examples/common/t2a_flags.hpp).
+// --planar-motion, --refine-endpoints | --refine-groups | --refine-changes, --align-goal and --max-residual-cm
+// X|X,Y,Z: the planner's, the refinement's, the goal alignment's and the trust region's settings, as t2a-run's
+// (examples/common/t2a_flags.hpp).
 void pipeline_flags(const Args& a, t2a::pipeline::PipelineConfig& pc) {
   pc.planner.planar_motion = a.count("--planar-motion") > 0;
   pc.refine_endpoints = t2a::flags::refinement(a);
+  if (a.count("--align-goal")) pc.align_goal = t2a::predict::GoalAlignmentOptions{};
   if (const auto limits = t2a::flags::residual_limits(a)) pc.executor.residual_limits = *limits;
 }
 
@@ -320,6 +326,7 @@ int emulated(const Args& a) {
   ec.mode = direct.mode;
   ec.residual_limits = direct.residual_limits;
   ec.refine_endpoints = direct.refine_endpoints;
+  ec.align_goal = direct.align_goal;
   ec.planner = direct.planner;
   ec.max_steps = direct.max_steps;
   ec.seed = direct.seed;
@@ -363,7 +370,7 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string k = argv[i];
     if (k == "--move-test" || k == "--own-estop" || k == "--take-lease" || k == "--oracle-tracks" ||
-        k == "--planar-motion" || k.rfind("--refine-", 0) == 0) {
+        k == "--planar-motion" || k.rfind("--refine-", 0) == 0 || k == "--align-goal") {
       a[k] = "1";
     } else if (k.rfind("--", 0) == 0 && i + 1 < argc) {
       a[k] = argv[++i];
@@ -375,11 +382,11 @@ int main(int argc, char** argv) {
     }
   }
   static const char* known[] = {
-      "--out",           "--move-test",      "--own-estop",      "--take-lease",     "--port",
-      "--root-cert",     "--goal",           "--track-weights",  "--policy-weights", "--grasp-backoff",
-      "--sampler",       "--sampling-steps", "--steps",          "--threads",        "--emulated",
-      "--oracle-tracks", "--seed",           "--time-scale",     "--planar-motion",  "--refine-endpoints",
-      "--refine-groups", "--refine-changes", "--max-residual-cm"};
+      "--out",           "--move-test",      "--own-estop",       "--take-lease",     "--port",
+      "--root-cert",     "--goal",           "--track-weights",   "--policy-weights", "--grasp-backoff",
+      "--sampler",       "--sampling-steps", "--steps",           "--threads",        "--emulated",
+      "--oracle-tracks", "--seed",           "--time-scale",      "--planar-motion",  "--refine-endpoints",
+      "--refine-groups", "--refine-changes", "--max-residual-cm", "--align-goal"};
   for (const auto& [k, v] : a) {
     if (std::none_of(std::begin(known), std::end(known), [&](const char* n) { return k == n; })) {
       std::fprintf(stderr, "t2a-spot: unknown option '%s'\n%s", k.c_str(), kUsage);

@@ -1,6 +1,7 @@
 #!/bin/sh
-# t2a-spot's pipeline flags (--planar-motion, --refine-*, --max-residual-cm): accepted on the emulated path, and bad
-# ones refused by name before anything connects, on the robot path too (no robot answers at 127.0.0.1:9).
+# t2a-spot's pipeline flags (--planar-motion, --refine-*, --align-goal, --max-residual-cm): accepted on the emulated
+# path, and bad ones refused by name before anything connects, on the robot path too (no robot answers at
+# 127.0.0.1:9).
 # usage: test_spot_cli.sh SOURCE_DIR T2A_SPOT WORK_DIR
 set -u
 src="$1"; spot="$2"; work="$3"
@@ -10,11 +11,14 @@ task="$src/examples/sim/tasks/drawer_open.json"
 model="$src/tests/data/models/track_untrained.safetensors"
 
 # The main job's settings run through the adapter against the emulator (3 steps; success is not expected).
-"$spot" --emulated "$task" --oracle-tracks --planar-motion --refine-changes --max-residual-cm 0.2,0.2,0.5 \
-  --steps 3 --out "$work/emulated" >"$work/emulated.txt" 2>&1
+"$spot" --emulated "$task" --oracle-tracks --planar-motion --refine-changes --align-goal \
+  --max-residual-cm 0.2,0.2,0.5 --steps 3 --out "$work/emulated" >"$work/emulated.txt" 2>&1
 rc=$?
 [ $rc -eq 0 ] || [ $rc -eq 3 ] || fail "the main job's flags: exit $rc, $(cat "$work/emulated.txt")"
 grep -q "^emulated " "$work/emulated.txt" || fail "no emulated episode line: $(cat "$work/emulated.txt")"
+# The emulator's camera stands still between the goal and the start: the alignment measures no motion.
+grep -q "^alignment .*the goal is used as it is" "$work/emulated.txt" \
+  || fail "--align-goal: no alignment line: $(cat "$work/emulated.txt")"
 
 # Refused by name, exit 1, before connecting: two refinements, a bad trust region; on both paths.
 expect_refused() {  # NAME PATTERN ARGS...

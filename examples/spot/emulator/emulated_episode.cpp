@@ -92,6 +92,7 @@ EmulatedEpisodeResult run_emulated_episode(const sim::TaskSpec& task, const Emul
 
   pipeline::PipelineConfig pc;
   pc.refine_endpoints = config.refine_endpoints;
+  pc.align_goal = config.align_goal;
   pc.planner = config.planner;
   pc.planner.plan.grasp_backoff = emulator.grasp_backoff();
   pc.executor.mode = config.mode;

@@ -58,6 +58,7 @@ struct EmulatedEpisodeConfig {
   // As sim::EpisodeConfig's: the goal-image refinement of the tracks' ends, and the planner's options (its
   // grasp_backoff is replaced by the emulated gripper's).
   std::optional<predict::EndpointRefinementOptions> refine_endpoints;
+  std::optional<predict::GoalAlignmentOptions> align_goal;  // pipeline::PipelineConfig's
   policy::TrackPlannerOptions planner;
   int max_steps = 50;
   unsigned seed = 0;
