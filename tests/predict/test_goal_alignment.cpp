@@ -229,6 +229,27 @@ TEST(GoalAlignment, DepthHolesAreFilledOrTakeTheSceneDepth) {
   EXPECT_LT(mean_difference(start, a.goal, still_mask(kBoxShift)), 4.0);
 }
 
+TEST(GoalAlignment, DepthInMillimetresGivesTheSameMotion) {
+  const t2a::geometry::Se3d motion = camera_motion(2.0, Eigen::Vector3d(0.015, -0.008, 0.01));
+  Image start, goal;
+  Depth depth, goal_depth;
+  render(t2a::geometry::Se3d(), {}, start, depth);
+  SceneSpec at_goal;
+  at_goal.moved_box_shift = kBoxShift;
+  render(motion, at_goal, goal, goal_depth);
+  t2a::io::Image16 millimetres(kSize, kSize, 1);
+  for (size_t i = 0; i < depth.pixels.size(); ++i)
+    millimetres.pixels[i] = static_cast<std::uint16_t>(std::lround(1000.0 * depth.pixels[i]));
+  GoalAlignmentOptions mm;
+  mm.metres_per_unit = 0.001;
+  const auto a = align_goal_to_start(start, depth, kCamera, goal);
+  const auto b = align_goal_to_start(start, millimetres, kCamera, goal, mm);
+  ASSERT_TRUE(a.report.applied && b.report.applied) << a.report.message << " / " << b.report.message;
+  EXPECT_LT((a.report.start_to_goal.translation() - b.report.start_to_goal.translation()).norm(), 5e-4);
+  // Read as metres, millimetres are out of range: no depth, no motion.
+  EXPECT_FALSE(align_goal_to_start(start, millimetres, kCamera, goal).report.measured);
+}
+
 TEST(GoalAlignment, AMovedObjectOnAFlatSceneIsNotTakenForTheCamera) {
   // Only the boxes are textured: what matches is mostly the moved box, whose motion is not the camera's.
   SceneSpec flat;

@@ -58,6 +58,7 @@ struct GoalAlignmentOptions {
                                      // that moved covers one or two: its motion is not the camera's)
   double min_shift_px = 0.5;         // the median inlier moves less: the camera stood still, the goal is left as it is
   int depth_search_radius = 8;       // px: a start pixel without depth takes the nearest within this, else the median
+  double metres_per_unit = 1.0;      // of the depth image: 1 for float metres, 0.001 for uint16 millimetres
 };
 
 struct GoalAlignmentReport {
@@ -220,9 +221,9 @@ struct ViewMatches {
 };
 
 template <class T>
-bool lift(const io::BasicImage<T>& depth, const geometry::PinholeCamera& camera, const Eigen::Vector2d& pixel,
-          Eigen::Vector3d& X) {
-  const geometry::BackProjection b = geometry::back_project(depth, camera, pixel);
+bool lift(const io::BasicImage<T>& depth, const geometry::PinholeCamera& camera, const geometry::DepthOptions& units,
+          const Eigen::Vector2d& pixel, Eigen::Vector3d& X) {
+  const geometry::BackProjection b = geometry::back_project(depth, camera, pixel, units);
   if (b.status != geometry::DepthStatus::kValid) return false;  // only the pixel's own, consistent depth
   X = b.point;
   return true;
@@ -255,9 +256,10 @@ inline bool sample_bilinear(const io::Image& image, double u, double v, int c, d
 
 }  // namespace detail
 
-// The camera's motion from `start` (with its `depth`, metres, same size, and `camera`) to `goal`, and the goal as
-// the start's camera would have seen it. Throws InvalidArgument on images of different sizes or an invalid camera;
-// a motion it cannot measure is no error (the goal comes back as it is, the report says why).
+// The camera's motion from `start` (with its `depth`, same size, in metres or in units of options.metres_per_unit, and
+// `camera`) to `goal`, and the goal as the start's camera would have seen it. Throws InvalidArgument on images of
+// different sizes or an invalid camera; a motion it cannot measure is no error (the goal comes back as it is, the
+// report says why).
 template <class T>
 GoalAlignment align_goal_to_start(const io::Image& start, const io::BasicImage<T>& depth,
                                   const geometry::PinholeCamera& camera, const io::Image& goal,
@@ -284,8 +286,11 @@ GoalAlignment align_goal_to_start(const io::Image& start, const io::BasicImage<T
   require(o.min_cells >= 0 && o.min_cells <= 16, "min_cells in 0..16");
   require(o.min_shift_px >= 0.0, "min_shift_px >= 0");
   require(o.depth_search_radius >= 0, "depth_search_radius >= 0");
+  require(o.metres_per_unit > 0.0 && o.metres_per_unit < 1e3, "metres_per_unit in (0, 1000)");
   require(o.min_ncc >= -1.0 && o.min_ncc <= 1.0 && o.min_margin >= 0.0 && o.min_patch_std >= 0.0,
           "min_ncc in [-1, 1], min_margin >= 0 and min_patch_std >= 0");
+  geometry::DepthOptions units;  // the depth's own checks (range, flying pixels), in its units
+  units.metres_per_unit = options.metres_per_unit;
   GoalAlignment out;
   out.goal = goal;
   GoalAlignmentReport& report = out.report;
@@ -314,7 +319,7 @@ GoalAlignment align_goal_to_start(const io::Image& start, const io::BasicImage<T
                                                       options.min_margin, true, scores);
       Eigen::Vector3d X;
       const Eigen::Vector2d at_start(s * (x + 0.5), s * (y + 0.5));
-      if (m.found && detail::lift(depth, camera, at_start, X)) {
+      if (m.found && detail::lift(depth, camera, units, at_start, X)) {
         coarse.add(X, at_start, Eigen::Vector2d(s * (m.x + 0.5), s * (m.y + 0.5)));
       }
     }
@@ -342,7 +347,7 @@ GoalAlignment align_goal_to_start(const io::Image& start, const io::BasicImage<T
       if (!detail::grey_patch(start_fine, x, y, rf, patch, norm) || !textured(norm, rf)) continue;
       Eigen::Vector3d X;
       const Eigen::Vector2d at_start(x + 0.5, y + 0.5);
-      if (!detail::lift(depth, camera, at_start, X)) continue;
+      if (!detail::lift(depth, camera, units, at_start, X)) continue;
       const Eigen::Vector3d Xg = rough.pose * X;
       if (!(Xg.z() > 0.0)) continue;
       const Eigen::Vector2d guess = camera.project(Xg);
@@ -396,7 +401,7 @@ GoalAlignment align_goal_to_start(const io::Image& start, const io::BasicImage<T
     if (motion.inliers[i]) depths.push_back(fine.points[i].z());
   std::nth_element(depths.begin(), depths.begin() + static_cast<std::ptrdiff_t>(depths.size() / 2), depths.end());
   const double typical_depth = depths[depths.size() / 2];
-  geometry::DepthOptions lookup;
+  geometry::DepthOptions lookup = units;
   lookup.search_radius = options.depth_search_radius;
   lookup.neighbourhood = 0;  // an edge pixel's depth is the near or the far side's: either serves
   const geometry::Se3d& to_goal = motion.pose;
