@@ -146,14 +146,26 @@ const Eigen::Vector3d kBoxShift(0.05, 0.0, 0.0);
 // exposure case 0.08 with clang under the sanitizers).
 constexpr double kMaxRotationErrorDeg = 0.15;
 
-TEST(GoalAlignment, RecoversTheCameraMotionAndRegistersTheStillScene) {
-  const t2a::geometry::Se3d motion = camera_motion(2.0, Eigen::Vector3d(0.015, -0.008, 0.01));
+// The scene from the start camera (colour and depth) and, with the moving box moved by kBoxShift, from a camera at
+// `motion` with the exposure `gain`.
+struct ImagePair {
   Image start, goal;
-  Depth depth, goal_depth;
-  render(t2a::geometry::Se3d(), {}, start, depth);
+  Depth depth;
+};
+ImagePair moved_camera_pair(const t2a::geometry::Se3d& motion, double gain = 1.0) {
+  ImagePair pair;
+  Depth goal_depth;
+  render(t2a::geometry::Se3d(), {}, pair.start, pair.depth);
   SceneSpec at_goal;
   at_goal.moved_box_shift = kBoxShift;
-  render(motion, at_goal, goal, goal_depth);
+  at_goal.gain = gain;
+  render(motion, at_goal, pair.goal, goal_depth);
+  return pair;
+}
+
+TEST(GoalAlignment, RecoversTheCameraMotionAndRegistersTheStillScene) {
+  const t2a::geometry::Se3d motion = camera_motion(2.0, Eigen::Vector3d(0.015, -0.008, 0.01));
+  const auto [start, goal, depth] = moved_camera_pair(motion);
 
   const auto a = align_goal_to_start(start, depth, kCamera, goal);
   ASSERT_TRUE(a.report.applied) << a.report.message;
@@ -172,6 +184,8 @@ TEST(GoalAlignment, RecoversTheCameraMotionAndRegistersTheStillScene) {
   // The moved box is where the goal shows it: the aligned goal equals a goal rendered from the start camera there.
   Image goal_from_start;
   Depth unused;
+  SceneSpec at_goal;
+  at_goal.moved_box_shift = kBoxShift;
   render(t2a::geometry::Se3d(), at_goal, goal_from_start, unused);
   std::vector<char> interior(static_cast<size_t>(kSize) * kSize, 0);
   for (int y = 12; y < kSize - 12; ++y)
@@ -180,12 +194,7 @@ TEST(GoalAlignment, RecoversTheCameraMotionAndRegistersTheStillScene) {
 }
 
 TEST(GoalAlignment, AStillCameraLeavesTheGoalAsItIs) {
-  Image start, goal;
-  Depth depth, goal_depth;
-  render(t2a::geometry::Se3d(), {}, start, depth);
-  SceneSpec at_goal;
-  at_goal.moved_box_shift = kBoxShift;
-  render(t2a::geometry::Se3d(), at_goal, goal, goal_depth);
+  const auto [start, goal, depth] = moved_camera_pair(t2a::geometry::Se3d());
   const auto a = align_goal_to_start(start, depth, kCamera, goal);
   EXPECT_TRUE(a.report.measured) << a.report.message;
   EXPECT_FALSE(a.report.applied);
@@ -195,13 +204,7 @@ TEST(GoalAlignment, AStillCameraLeavesTheGoalAsItIs) {
 
 TEST(GoalAlignment, AnExposureChangeDoesNotHideTheMotion) {
   const t2a::geometry::Se3d motion = camera_motion(-1.5, Eigen::Vector3d(-0.01, 0.01, 0.0));
-  Image start, goal;
-  Depth depth, goal_depth;
-  render(t2a::geometry::Se3d(), {}, start, depth);
-  SceneSpec at_goal;
-  at_goal.moved_box_shift = kBoxShift;
-  at_goal.gain = 1.15;
-  render(motion, at_goal, goal, goal_depth);
+  const auto [start, goal, depth] = moved_camera_pair(motion, 1.15);
   const auto a = align_goal_to_start(start, depth, kCamera, goal);
   ASSERT_TRUE(a.report.applied) << a.report.message;
   const Eigen::Matrix3d dR = a.report.start_to_goal.rotation() * motion.rotation().transpose();
@@ -211,12 +214,7 @@ TEST(GoalAlignment, AnExposureChangeDoesNotHideTheMotion) {
 
 TEST(GoalAlignment, DepthHolesAreFilledOrTakeTheSceneDepth) {
   const t2a::geometry::Se3d motion = camera_motion(1.5, Eigen::Vector3d(0.012, 0.0, -0.01));
-  Image start, goal;
-  Depth depth, goal_depth;
-  render(t2a::geometry::Se3d(), {}, start, depth);
-  SceneSpec at_goal;
-  at_goal.moved_box_shift = kBoxShift;
-  render(motion, at_goal, goal, goal_depth);
+  auto [start, goal, depth] = moved_camera_pair(motion);
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> u(0.0, 1.0);
   for (float& d : depth.pixels)
@@ -231,12 +229,7 @@ TEST(GoalAlignment, DepthHolesAreFilledOrTakeTheSceneDepth) {
 
 TEST(GoalAlignment, DepthInMillimetresGivesTheSameMotion) {
   const t2a::geometry::Se3d motion = camera_motion(2.0, Eigen::Vector3d(0.015, -0.008, 0.01));
-  Image start, goal;
-  Depth depth, goal_depth;
-  render(t2a::geometry::Se3d(), {}, start, depth);
-  SceneSpec at_goal;
-  at_goal.moved_box_shift = kBoxShift;
-  render(motion, at_goal, goal, goal_depth);
+  const auto [start, goal, depth] = moved_camera_pair(motion);
   t2a::io::Image16 millimetres(kSize, kSize, 1);
   for (size_t i = 0; i < depth.pixels.size(); ++i)
     millimetres.pixels[i] = static_cast<std::uint16_t>(std::lround(1000.0 * depth.pixels[i]));

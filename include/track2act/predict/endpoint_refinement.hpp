@@ -173,6 +173,13 @@ inline double median_of(std::vector<double>& v) {
   return *mid;
 }
 
+// The sub-pixel offset of a peak: the vertex of the parabola through the scores left of it (m), at it (c) and right
+// of it (p), within half a pixel; 0 where the three make no peak.
+inline double parabola_vertex(double m, double c, double p) {
+  const double d = m - 2.0 * c + p;
+  return d < 0.0 ? std::clamp(0.5 * (m - p) / d, -0.5, 0.5) : 0.0;
+}
+
 // adapt_to_images: the goal's gain per channel against the start (the median of goal / start over the pixels bright
 // enough in both, 16 grey levels and more) and the difference noise after it (1.4826 x the median absolute
 // difference, a Gaussian's sigma where most of the scene is still).
@@ -503,17 +510,13 @@ inline EndpointRefinementReport refine_endpoints(const io::Image& start, const i
     if (!found) continue;
     // Sub-pixel: a parabola through the best score and its neighbours, along x and along y.
     auto at = [&](int x, int y) { return static_cast<double>(scores[static_cast<size_t>(y - y_lo) * w + (x - x_lo)]); };
-    auto vertex = [](double m, double c, double p) {
-      const double d = m - 2.0 * c + p;
-      return d < 0.0 ? std::clamp(0.5 * (m - p) / d, -0.5, 0.5) : 0.0;
-    };
     // Where a point the model keeps still went, the goal must have changed as well (the object arrived there): a
     // match in an unchanged place is the background matching itself.
     if (!model_moves && !(detail::mean_abs_difference(start, goal, bx, by, r, gain) >= changed_min)) {
       continue;
     }
-    const double sx = bx > x_lo && bx < x_hi ? vertex(at(bx - 1, by), best, at(bx + 1, by)) : 0.0;
-    const double sy = by > y_lo && by < y_hi ? vertex(at(bx, by - 1), best, at(bx, by + 1)) : 0.0;
+    const double sx = bx > x_lo && bx < x_hi ? detail::parabola_vertex(at(bx - 1, by), best, at(bx + 1, by)) : 0.0;
+    const double sy = by > y_lo && by < y_hi ? detail::parabola_vertex(at(bx, by - 1), best, at(bx, by + 1)) : 0.0;
     detail::move_end(tracks, p, bx + sx, by + sy);
     matches.push_back({p, x0, y0, bx + sx, by + sy});
     if (!model_moves) moving.push_back(p);

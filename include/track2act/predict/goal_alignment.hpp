@@ -23,6 +23,7 @@
 #include <track2act/geometry/depth.hpp>
 #include <track2act/geometry/pnp.hpp>
 #include <track2act/geometry/se3.hpp>
+#include <track2act/predict/endpoint_refinement.hpp>  // detail::median_of, detail::parabola_vertex
 
 #include <Eigen/Core>
 
@@ -200,13 +201,9 @@ inline GreyMatch best_window(const GreyLevel& g, const std::vector<float>& a, do
   }
   // A window on the search's edge may be the slope of a better one outside it: no match.
   if (bx == x_lo || bx == x_hi || by == y_lo || by == y_hi) return out;
-  auto vertex = [](double m, double c, double p) {  // a parabola through three scores
-    const double d = m - 2.0 * c + p;
-    return d < 0.0 ? std::clamp(0.5 * (m - p) / d, -0.5, 0.5) : 0.0;
-  };
   out.found = true;
-  out.x = bx + vertex(at(bx - 1, by), best, at(bx + 1, by));
-  out.y = by + vertex(at(bx, by - 1), best, at(bx, by + 1));
+  out.x = bx + parabola_vertex(at(bx - 1, by), best, at(bx + 1, by));
+  out.y = by + parabola_vertex(at(bx, by - 1), best, at(bx, by + 1));
   return out;
 }
 
@@ -296,9 +293,9 @@ GoalAlignment align_goal_to_start(const io::Image& start, const io::BasicImage<T
   GoalAlignmentReport& report = out.report;
   const detail::GreyLevel start_fine = detail::grey_of(start);
   detail::GreyLevel goal_fine = detail::grey_of(goal);
-  goal_fine.integrate();
   detail::GreyLevel start_coarse = detail::coarse_of(start_fine, options.coarse_max_side);
   detail::GreyLevel goal_coarse = detail::coarse_of(goal_fine, options.coarse_max_side);
+  goal_fine.integrate();  // after the halving, which would copy the integral images for nothing
   goal_coarse.integrate();
   const int s = start_coarse.scale;
   std::vector<float> patch, scores;
@@ -379,8 +376,7 @@ GoalAlignment align_goal_to_start(const io::Image& start, const io::BasicImage<T
     if (motion.inliers[i])
       shifts.push_back((camera.project(Eigen::Vector3d(motion.pose * fine.points[i])) - fine.start[i]).norm());
   }
-  std::nth_element(shifts.begin(), shifts.begin() + static_cast<std::ptrdiff_t>(shifts.size() / 2), shifts.end());
-  report.shift_px = shifts[shifts.size() / 2];
+  report.shift_px = detail::median_of(shifts);
   report.measured = true;
   report.start_to_goal = motion.pose;
   char what[160];
@@ -399,8 +395,7 @@ GoalAlignment align_goal_to_start(const io::Image& start, const io::BasicImage<T
   std::vector<double> depths;
   for (size_t i = 0; i < fine.points.size(); ++i)
     if (motion.inliers[i]) depths.push_back(fine.points[i].z());
-  std::nth_element(depths.begin(), depths.begin() + static_cast<std::ptrdiff_t>(depths.size() / 2), depths.end());
-  const double typical_depth = depths[depths.size() / 2];
+  const double typical_depth = detail::median_of(depths);
   geometry::DepthOptions lookup = units;
   lookup.search_radius = options.depth_search_radius;
   lookup.neighbourhood = 0;  // an edge pixel's depth is the near or the far side's: either serves
