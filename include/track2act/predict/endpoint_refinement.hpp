@@ -22,6 +22,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -65,8 +66,8 @@ struct EndpointRefinementOptions {
   double still_noise_factor = 1.0;    // a still patch's mean absolute difference is 0.8 sigma (Gaussian noise)
   double changed_noise_factor = 3.0;  // a change must stand 3 sigma above the noise to count
 
-  // The main job's setting (t2a-eval / t2a-run --refine-groups): patches also turned by up to 45 degrees, a search
-  // radius of 0.4 of the image (a box that moves 80 px and more in a 256-px image) and group propagation.
+  // Patches also turned by up to 45 degrees, a search radius of 0.4 of the image (a box that moves 80 px and more in
+  // a 256-px image) and group propagation (the programs' --refine groups).
   static EndpointRefinementOptions with_groups() {
     EndpointRefinementOptions r;
     r.turn_steps = 3;
@@ -75,9 +76,9 @@ struct EndpointRefinementOptions {
     return r;
   }
 
-  // with_groups(), and the goal image's changes decide which points move where the model is wrong about it (t2a-eval
-  // / t2a-run --refine-changes): the points whose place it shows unchanged stay, and those whose place it shows
-  // changed are looked for too.
+  // with_groups(), and the goal image's changes decide which points move where the model is wrong about it: the
+  // points whose place it shows unchanged stay, and those whose place it shows changed are looked for too. The main
+  // job's setting (pipeline::PipelineConfig::recommended(), the programs' default --refine changes).
   static EndpointRefinementOptions with_changes() {
     EndpointRefinementOptions r = with_groups();
     r.still_max_difference = 2.0;
@@ -87,7 +88,7 @@ struct EndpointRefinementOptions {
   }
 
   // The setting a command line names: "endpoints" (these defaults), "groups" (with_groups()) or "changes"
-  // (with_changes()); the flags --refine-endpoints, --refine-groups and --refine-changes.
+  // (with_changes()); the flags --refine endpoints, --refine groups and --refine changes.
   static EndpointRefinementOptions preset(const std::string& name) {
     if (name == "endpoints") return EndpointRefinementOptions{};
     if (name == "groups") return with_groups();
@@ -358,11 +359,9 @@ inline void propagate_groups(Tracks& tracks, const std::vector<Match>& matches, 
   }
 }
 
-}  // namespace detail
-
-// Refines `tracks` (pixels of `start`) in place against `goal` (same size). Returns how many points it moved.
-inline EndpointRefinementReport refine_endpoints(const io::Image& start, const io::Image& goal, Tracks& tracks,
-                                                 const EndpointRefinementOptions& options = {}) {
+// Refuses images, tracks and options that refine_endpoints cannot use, by name.
+inline void validate_refinement(const io::Image& start, const io::Image& goal, const Tracks& tracks,
+                                const EndpointRefinementOptions& options) {
   if (start.empty() || start.size() != goal.size() || start.channels != goal.channels) {
     throw InvalidArgument("refine_endpoints: the start and goal images must be non-empty and of the same size");
   }
@@ -386,66 +385,194 @@ inline EndpointRefinementReport refine_endpoints(const io::Image& start, const i
     throw InvalidArgument(
         "refine_endpoints: still_max_difference and changed_min_difference must be grey levels in [0, 256)");
   }
-  const int r = options.patch_radius, H = tracks.horizon(), last = H - 1;
-  const int search =
-      static_cast<int>(std::lround(options.search_radius_fraction * std::max(start.width, start.height)));
-  const int side = 2 * r + 1;
-  const int C = goal.channels, W = goal.width, row = side * C;
-  const size_t n = static_cast<size_t>(side) * static_cast<size_t>(row);
-  const double kPi = 3.14159265358979323846;
-  // The goal as floats and the integral images of its channel sums and squares: every window's mean and norm in
-  // O(1), so that a window costs one dot product with the start patch.
-  std::vector<float> g(goal.pixels.begin(), goal.pixels.end());
-  std::vector<double> sum(static_cast<size_t>(W + 1) * (goal.height + 1), 0.0), sq(sum.size(), 0.0);
-  for (int y = 0; y < goal.height; ++y) {
-    for (int x = 0; x < W; ++x) {
-      double v = 0.0, v2 = 0.0;
-      for (int c = 0; c < C; ++c) {
-        const double q = goal.at(x, y, c);
-        v += q, v2 += q * q;
-      }
-      const size_t i = static_cast<size_t>(y + 1) * (W + 1) + (x + 1);
-      sum[i] = v + sum[i - 1] + sum[i - (W + 1)] - sum[i - (W + 1) - 1];
-      sq[i] = v2 + sq[i - 1] + sq[i - (W + 1)] - sq[i - (W + 1) - 1];
-    }
-  }
-  auto box = [&](const std::vector<double>& I, int x, int y) {  // over the window centred at (x, y)
-    const size_t x0 = static_cast<size_t>(x - r), x1 = static_cast<size_t>(x + r + 1);
-    const size_t y0 = static_cast<size_t>(y - r) * (W + 1), y1 = static_cast<size_t>(y + r + 1) * (W + 1);
-    return I[y1 + x1] - I[y0 + x1] - I[y1 + x0] + I[y0 + x0];
-  };
-  EndpointRefinementReport report;
-  std::vector<float> a, scores;  // buffers reused by every point
-  std::vector<detail::Match> matches;
-  std::vector<int> moving;  // points the model moves, and those whose place changed that matched
-  const bool checks_changes = options.still_max_difference > 0.0 || options.changed_min_difference > 0.0;
   if (!(options.still_noise_factor >= 0.0 && options.still_noise_factor <= 100.0) ||
       !(options.changed_noise_factor >= 0.0 && options.changed_noise_factor <= 100.0)) {
     throw InvalidArgument("refine_endpoints: still_noise_factor and changed_noise_factor must lie in [0, 100]");
   }
-  if (checks_changes && options.adapt_to_images) detail::measure_images(start, goal, report);
-  const double* gain = checks_changes && options.adapt_to_images ? report.gain : nullptr;
-  // A rule that is off (0) stays off.
-  const double still_max = options.still_max_difference > 0.0
-                               ? options.still_max_difference + options.still_noise_factor * report.noise
-                               : 0.0;
-  const double changed_min = options.changed_min_difference > 0.0
-                                 ? options.changed_min_difference + options.changed_noise_factor * report.noise
-                                 : 0.0;
-  report.still_threshold = still_max, report.changed_threshold = changed_min;
-  a.reserve(n);
+}
+
+// The change rules as they apply to one pair of images: the thresholds (grey levels; 0: the rule is off) grown by
+// the images' difference noise, and the goal's gain, where adapt_to_images measures them (into the report).
+struct ChangeRules {
+  bool on = false;               // either rule
+  const double* gain = nullptr;  // per channel, start -> goal; null: 1
+  double still_max = 0.0, changed_min = 0.0;
+
+  ChangeRules(const io::Image& start, const io::Image& goal, const EndpointRefinementOptions& options,
+              EndpointRefinementReport& report) {
+    on = options.still_max_difference > 0.0 || options.changed_min_difference > 0.0;
+    if (on && options.adapt_to_images) {
+      measure_images(start, goal, report);
+      gain = report.gain;
+    }
+    // A rule that is off (0) stays off.
+    if (options.still_max_difference > 0.0) {
+      still_max = options.still_max_difference + options.still_noise_factor * report.noise;
+    }
+    if (options.changed_min_difference > 0.0) {
+      changed_min = options.changed_min_difference + options.changed_noise_factor * report.noise;
+    }
+    report.still_threshold = still_max, report.changed_threshold = changed_min;
+  }
+  // The goal's change over the patch of radius r at (x, y).
+  double change(const io::Image& start, const io::Image& goal, int x, int y, int r) const {
+    return mean_abs_difference(start, goal, x, y, r, gain);
+  }
+};
+
+// The search of one start patch in the goal by normalised cross-correlation: the goal as floats and the integral
+// images of its channel sums and squares, so that every window's mean and norm cost O(1) and a window one dot
+// product. The buffers are the searcher's, reused by every point.
+class PatchSearch {
+ public:
+  // Where a patch's best unambiguous window lies, to sub-pixel precision, and its whole-pixel centre.
+  struct Found {
+    double x = 0.0, y = 0.0;
+    int bx = 0, by = 0;
+  };
+
+  PatchSearch(const io::Image& goal, const EndpointRefinementOptions& options)
+      : options_(options),
+        r_(options.patch_radius),
+        W_(goal.width),
+        H_(goal.height),
+        C_(goal.channels),
+        row_((2 * options.patch_radius + 1) * goal.channels),
+        n_(static_cast<size_t>(2 * options.patch_radius + 1) * static_cast<size_t>(row_)),
+        search_(static_cast<int>(std::lround(options.search_radius_fraction * std::max(goal.width, goal.height)))),
+        g_(goal.pixels.begin(), goal.pixels.end()),
+        sum_(static_cast<size_t>(W_ + 1) * (H_ + 1), 0.0),
+        sq_(sum_.size(), 0.0) {
+    for (int y = 0; y < H_; ++y) {
+      for (int x = 0; x < W_; ++x) {
+        double v = 0.0, v2 = 0.0;
+        for (int c = 0; c < C_; ++c) {
+          const double q = goal.at(x, y, c);
+          v += q, v2 += q * q;
+        }
+        const size_t i = static_cast<size_t>(y + 1) * (W_ + 1) + (x + 1);
+        sum_[i] = v + sum_[i - 1] + sum_[i - (W_ + 1)] - sum_[i - (W_ + 1) - 1];
+        sq_[i] = v2 + sq_[i - 1] + sq_[i - (W_ + 1)] - sq_[i - (W_ + 1) - 1];
+      }
+    }
+    a_.reserve(n_);
+  }
+
+  // The patch of `start` at (qx, qy) found in the goal within the search radius: upright first, turned by up to
+  // turn_steps x turn_step_deg only where the upright one finds no match. Empty where the patch does not fit the
+  // image, is too flat (min_patch_std), or its best match is weak (min_ncc) or ambiguous (min_margin over the best
+  // window farther than 2r from it).
+  std::optional<Found> find(const io::Image& start, int qx, int qy) {
+    const int r = r_;
+    float an = 0.0f;
+    if (!zero_mean_patch(start, qx, qy, r, 0.0, a_, an)) return std::nullopt;
+    if (an / std::sqrt(static_cast<float>(n_)) < options_.min_patch_std) return std::nullopt;
+    x_lo_ = std::max(r, qx - search_), x_hi_ = std::min(W_ - 1 - r, qx + search_);
+    y_lo_ = std::max(r, qy - search_), y_hi_ = std::min(H_ - 1 - r, qy + search_);
+    if (x_lo_ > x_hi_ || y_lo_ > y_hi_) return std::nullopt;
+    w_ = x_hi_ - x_lo_ + 1;
+    scores_.assign(static_cast<size_t>(w_) * static_cast<size_t>(y_hi_ - y_lo_ + 1), -2.0f);
+    best_ = -2.0;
+    scan(an);  // the upright patch, made for the texture check above
+    bool found = unambiguous();
+    // More templates also match more of the surroundings and so narrow the margin: the turned ones only here.
+    const double kPi = 3.14159265358979323846;
+    for (int k = 1; !found && k <= options_.turn_steps; ++k) {
+      for (const double sign : {1.0, -1.0}) {
+        if (zero_mean_patch(start, qx, qy, r, sign * k * options_.turn_step_deg * kPi / 180.0, a_, an)) scan(an);
+      }
+      if (k == options_.turn_steps) found = unambiguous();
+    }
+    if (!found) return std::nullopt;
+    // Sub-pixel: a parabola through the best score and its neighbours, along x and along y.
+    const int bx = bx_, by = by_;
+    const double sx = bx > x_lo_ && bx < x_hi_ ? parabola_vertex(at(bx - 1, by), best_, at(bx + 1, by)) : 0.0;
+    const double sy = by > y_lo_ && by < y_hi_ ? parabola_vertex(at(bx, by - 1), best_, at(bx, by + 1)) : 0.0;
+    return Found{bx + sx, by + sy, bx, by};
+  }
+
+ private:
+  // Every window's score (its best over the templates tried) for the template in a_ (norm an), and the best.
+  void scan(float an) {
+    if (!(an > 0.0f)) return;
+    const int r = r_;
+    for (int y = y_lo_; y <= y_hi_; ++y) {
+      for (int x = x_lo_; x <= x_hi_; ++x) {
+        const double s1 = box(sum_, x, y), var = box(sq_, x, y) - s1 * s1 / static_cast<double>(n_);
+        if (!(var > 1e-6)) continue;
+        // a is zero-mean, so a . (g - mean) = a . g.
+        double dot = 0.0;
+        const float* ap = a_.data();
+        for (int dy = -r; dy <= r; ++dy, ap += row_) {
+          const float* gp = g_.data() + (static_cast<size_t>(y + dy) * W_ + static_cast<size_t>(x - r)) * C_;
+          float acc = 0.0f;
+          for (int i = 0; i < row_; ++i) acc += ap[i] * gp[i];
+          dot += acc;
+        }
+        const double ncc = dot / (static_cast<double>(an) * std::sqrt(var));
+        float& cell = scores_[static_cast<size_t>(y - y_lo_) * w_ + (x - x_lo_)];
+        cell = std::max(cell, static_cast<float>(ncc));
+        if (ncc > best_) best_ = ncc, bx_ = x, by_ = y;
+      }
+    }
+  }
+  // The best beats min_ncc, and the best window farther than 2r from it by min_margin (else a repeated texture).
+  bool unambiguous() const {
+    double second = -2.0;
+    for (int y = y_lo_; y <= y_hi_; ++y) {
+      for (int x = x_lo_; x <= x_hi_; ++x) {
+        if (std::abs(x - bx_) <= 2 * r_ && std::abs(y - by_) <= 2 * r_) continue;
+        second = std::max(second, static_cast<double>(scores_[static_cast<size_t>(y - y_lo_) * w_ + (x - x_lo_)]));
+      }
+    }
+    return best_ >= options_.min_ncc && best_ - second >= options_.min_margin;
+  }
+  double at(int x, int y) const {
+    return static_cast<double>(scores_[static_cast<size_t>(y - y_lo_) * w_ + (x - x_lo_)]);
+  }
+  // The sum of an integral image over the window centred at (x, y).
+  double box(const std::vector<double>& I, int x, int y) const {
+    const size_t x0 = static_cast<size_t>(x - r_), x1 = static_cast<size_t>(x + r_ + 1);
+    const size_t y0 = static_cast<size_t>(y - r_) * (W_ + 1), y1 = static_cast<size_t>(y + r_ + 1) * (W_ + 1);
+    return I[y1 + x1] - I[y0 + x1] - I[y1 + x0] + I[y0 + x0];
+  }
+
+  const EndpointRefinementOptions& options_;
+  int r_, W_, H_, C_, row_;
+  size_t n_;
+  int search_;
+  std::vector<float> g_;
+  std::vector<double> sum_, sq_;
+  std::vector<float> a_, scores_;
+  int x_lo_ = 0, x_hi_ = 0, y_lo_ = 0, y_hi_ = 0, w_ = 0;
+  double best_ = -2.0;
+  int bx_ = 0, by_ = 0;
+};
+
+}  // namespace detail
+
+// Refines `tracks` (pixels of `start`) in place against `goal` (same size). Returns how many points it moved.
+inline EndpointRefinementReport refine_endpoints(const io::Image& start, const io::Image& goal, Tracks& tracks,
+                                                 const EndpointRefinementOptions& options = {}) {
+  detail::validate_refinement(start, goal, tracks, options);
+  const int r = options.patch_radius, last = tracks.horizon() - 1;
+  EndpointRefinementReport report;
+  const detail::ChangeRules rules(start, goal, options, report);
+  detail::PatchSearch search(goal, options);
+  std::vector<detail::Match> matches;
+  std::vector<int> moving;  // points the model moves, and those whose place changed that matched
   for (int p = 0; p < tracks.num_points() && last > 0; ++p) {
     const double x0 = tracks.x(p, 0), y0 = tracks.y(p, 0);
     const double ex = tracks.x(p, last), ey = tracks.y(p, last);
     const int qx = static_cast<int>(std::lround(x0)), qy = static_cast<int>(std::lround(y0));
     const bool model_moves = std::hypot(ex - x0, ey - y0) >= options.min_motion;
-    const double change = checks_changes ? detail::mean_abs_difference(start, goal, qx, qy, r, gain) : 0.0;
+    const double change = rules.on ? rules.change(start, goal, qx, qy, r) : 0.0;
     if (!model_moves) {
-      if (!(changed_min > 0.0 && change >= changed_min)) continue;
+      if (!(rules.changed_min > 0.0 && change >= rules.changed_min)) continue;
       ++report.changed;
     }
     ++report.considered;
-    if (still_max > 0.0 && change <= still_max) {
+    if (rules.still_max > 0.0 && change <= rules.still_max) {
       for (int t = 1; t <= last; ++t) tracks.x(p, t) = tracks.x(p, 0), tracks.y(p, t) = tracks.y(p, 0);
       ++report.held_still;
       continue;
@@ -454,71 +581,15 @@ inline EndpointRefinementReport refine_endpoints(const io::Image& start, const i
     // has matched: a place can change because something arrived there (a background point that the object now
     // covers), and a group's map would carry such a point along with the object.
     if (model_moves) moving.push_back(p);
-    float an = 0.0f;
-    if (!detail::zero_mean_patch(start, qx, qy, r, 0.0, a, an)) continue;
-    if (an / std::sqrt(static_cast<float>(n)) < options.min_patch_std) continue;
-    const int x_lo = std::max(r, qx - search), x_hi = std::min(W - 1 - r, qx + search);
-    const int y_lo = std::max(r, qy - search), y_hi = std::min(goal.height - 1 - r, qy + search);
-    if (x_lo > x_hi || y_lo > y_hi) continue;
-    const int w = x_hi - x_lo + 1;
-    scores.assign(static_cast<size_t>(w) * static_cast<size_t>(y_hi - y_lo + 1), -2.0f);
-    // Every window's score (its best over the turns tried), then the best and the best farther than 2r from it (a
-    // repeated texture: ambiguous). The patch as it is first; the turned ones only where it finds no match, since
-    // more templates also match more of the surroundings and so narrow the margin.
-    double best = -2.0;
-    int bx = 0, by = 0;
-    auto scan = [&] {  // the template in a, an
-      if (!(an > 0.0f)) return;
-      for (int y = y_lo; y <= y_hi; ++y) {
-        for (int x = x_lo; x <= x_hi; ++x) {
-          const double s1 = box(sum, x, y), var = box(sq, x, y) - s1 * s1 / static_cast<double>(n);
-          if (!(var > 1e-6)) continue;
-          // a is zero-mean, so a . (g - mean) = a . g.
-          double dot = 0.0;
-          const float* ap = a.data();
-          for (int dy = -r; dy <= r; ++dy, ap += row) {
-            const float* gp = g.data() + (static_cast<size_t>(y + dy) * W + static_cast<size_t>(x - r)) * C;
-            float acc = 0.0f;
-            for (int i = 0; i < row; ++i) acc += ap[i] * gp[i];
-            dot += acc;
-          }
-          const double ncc = dot / (static_cast<double>(an) * std::sqrt(var));
-          float& cell = scores[static_cast<size_t>(y - y_lo) * w + (x - x_lo)];
-          cell = std::max(cell, static_cast<float>(ncc));
-          if (ncc > best) best = ncc, bx = x, by = y;
-        }
-      }
-    };
-    auto unambiguous = [&] {
-      double second = -2.0;
-      for (int y = y_lo; y <= y_hi; ++y) {
-        for (int x = x_lo; x <= x_hi; ++x) {
-          if (std::abs(x - bx) <= 2 * r && std::abs(y - by) <= 2 * r) continue;
-          second = std::max(second, static_cast<double>(scores[static_cast<size_t>(y - y_lo) * w + (x - x_lo)]));
-        }
-      }
-      return best >= options.min_ncc && best - second >= options.min_margin;
-    };
-    scan();  // the upright patch, made for the texture check above
-    bool found = unambiguous();
-    for (int k = 1; !found && k <= options.turn_steps; ++k) {
-      for (const double sign : {1.0, -1.0}) {
-        if (detail::zero_mean_patch(start, qx, qy, r, sign * k * options.turn_step_deg * kPi / 180.0, a, an)) scan();
-      }
-      if (k == options.turn_steps) found = unambiguous();
-    }
+    const std::optional<detail::PatchSearch::Found> found = search.find(start, qx, qy);
     if (!found) continue;
-    // Sub-pixel: a parabola through the best score and its neighbours, along x and along y.
-    auto at = [&](int x, int y) { return static_cast<double>(scores[static_cast<size_t>(y - y_lo) * w + (x - x_lo)]); };
     // Where a point the model keeps still went, the goal must have changed as well (the object arrived there): a
     // match in an unchanged place is the background matching itself.
-    if (!model_moves && !(detail::mean_abs_difference(start, goal, bx, by, r, gain) >= changed_min)) {
-      continue;
-    }
-    const double sx = bx > x_lo && bx < x_hi ? detail::parabola_vertex(at(bx - 1, by), best, at(bx + 1, by)) : 0.0;
-    const double sy = by > y_lo && by < y_hi ? detail::parabola_vertex(at(bx, by - 1), best, at(bx, by + 1)) : 0.0;
-    detail::move_end(tracks, p, bx + sx, by + sy);
-    matches.push_back({p, x0, y0, bx + sx, by + sy});
+    if (!model_moves && !(rules.change(start, goal, found->bx, found->by, r) >= rules.changed_min)) continue;
+    // The patch is centred on the query's nearest pixel (qx, qy): the query's own fraction goes along with it.
+    const double ux = found->x + (x0 - qx), uy = found->y + (y0 - qy);
+    detail::move_end(tracks, p, ux, uy);
+    matches.push_back({p, x0, y0, ux, uy});
     if (!model_moves) moving.push_back(p);
     ++report.refined;
   }
