@@ -6,38 +6,19 @@ it, tools/t2a_dataset.py generator_command). Standard library only.
 Usage: python3 tools/set_model_metadata.py FILE KEY=VALUE [KEY=VALUE ...]
        python3 tools/set_model_metadata.py FILE --print
 """
-import json
 import os
-import struct
 import sys
 
-MAX_HEADER = 100 << 20  # the C++ reader's bound (io/safetensors.hpp)
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import t2a_safetensors  # noqa: E402
 
 
 def read_header(path):
+    """-> (header dict, the data section's bytes)."""
     with open(path, "rb") as f:
-        raw = f.read(8)
-        if len(raw) != 8:
-            raise ValueError(f"{path}: shorter than a safetensors header")
-        (n,) = struct.unpack("<Q", raw)
-        if n > MAX_HEADER:
-            raise ValueError(f"{path}: header of {n} bytes is larger than {MAX_HEADER}")
-        header = json.loads(f.read(n).decode("utf-8"))
-        data = f.read()
-    if not isinstance(header, dict):
-        raise ValueError(f"{path}: the header is not a JSON object")
-    return header, data
-
-
-def write(path, header, data):
-    text = json.dumps(header, separators=(",", ":")).encode("utf-8")
-    text += b" " * ((8 - len(text) % 8) % 8)  # the tensors start 8-byte aligned
-    tmp = path + ".tmp"
-    with open(tmp, "wb") as f:
-        f.write(struct.pack("<Q", len(text)))
-        f.write(text)
-        f.write(data)
-    os.replace(tmp, path)
+        raw = f.read()
+    header, base = t2a_safetensors.parse_header(raw, path)
+    return header, raw[base:]
 
 
 def main(argv):
@@ -57,7 +38,7 @@ def main(argv):
             print(f"set_model_metadata: '{entry}' is not KEY=VALUE", file=sys.stderr)
             return 2
         meta[key] = value
-    write(path, header, data)
+    t2a_safetensors.write_raw(path, header, data, atomic=True)
     return 0
 
 

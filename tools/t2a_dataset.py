@@ -22,10 +22,11 @@ manifest entry's samples / episodes; P, H, T across shards and with the manifest
 import argparse
 import json
 import os
-import struct
 import sys
 
 import numpy as np
+
+import t2a_safetensors  # tools/, beside this file
 
 _NP = {"U8": np.uint8, "I8": np.int8, "I32": np.int32, "I64": np.int64, "F32": np.float32, "F64": np.float64,
        "F16": np.float16, "U16": np.uint16, "I16": np.int16, "BOOL": np.bool_}
@@ -43,19 +44,9 @@ def read_safetensors(path):
             raw = f.read()
     except OSError as e:
         raise DatasetError(f"{path}: cannot read: {e.strerror}") from None
-    if len(raw) < 8:
-        raise DatasetError(f"{path}: {len(raw)} bytes, too short for a safetensors file (truncated?)")
-    (n,) = struct.unpack("<Q", raw[:8])
-    if 8 + n > len(raw):
-        raise DatasetError(f"{path}: header length {n} exceeds the file size {len(raw)} (truncated?)")
-    try:
-        header = json.loads(raw[8:8 + n].decode("utf-8"))
-    except ValueError as e:  # UnicodeDecodeError and JSONDecodeError are ValueErrors
-        raise DatasetError(f"{path}: the header is not valid JSON ({e})") from None
-    if not isinstance(header, dict):
-        raise DatasetError(f"{path}: the header is not a JSON object")
+    header, base = t2a_safetensors.parse_header(raw, path, DatasetError)
     meta = header.pop("__metadata__", {}) or {}
-    return {name: _tensor(path, name, info, raw, 8 + n) for name, info in header.items()}, meta
+    return {name: _tensor(path, name, info, raw, base) for name, info in header.items()}, meta
 
 
 def _tensor(path, name, info, raw, base):
@@ -81,24 +72,13 @@ def _tensor(path, name, info, raw, base):
 
 
 def write_safetensors_np(path, tensors, metadata=None):
+    """name -> NumPy array, in order; metadata: str -> str (t2a_safetensors.write)."""
     rev = {np.dtype(v): k for k, v in _NP.items()}
-    header = {}
-    if metadata:
-        header["__metadata__"] = {str(k): str(v) for k, v in metadata.items()}
-    blobs, off = [], 0
+    entries = []
     for name, arr in tensors.items():
         arr = np.ascontiguousarray(arr)
-        data = arr.tobytes()
-        header[name] = {"dtype": rev[arr.dtype], "shape": list(arr.shape), "data_offsets": [off, off + len(data)]}
-        blobs.append(data)
-        off += len(data)
-    text = json.dumps(header, separators=(",", ":")).encode("utf-8")
-    text += b" " * ((8 - len(text) % 8) % 8)
-    with open(path, "wb") as f:
-        f.write(struct.pack("<Q", len(text)))
-        f.write(text)
-        for b in blobs:
-            f.write(b)
+        entries.append((name, rev[arr.dtype], arr.shape, arr.tobytes()))
+    t2a_safetensors.write(path, entries, metadata)
 
 
 def read_manifest(folder):

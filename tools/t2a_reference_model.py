@@ -27,14 +27,14 @@ large reference weights need not be committed: see `generated_tensor`.
 Import this module from other tools (the sampler parity tool reuses `TrackDiT`).
 """
 
-import json
 import math
-import struct
 
 import numpy as np
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
+
+import t2a_safetensors  # tools/, beside this file
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -479,33 +479,20 @@ def fill_random(module, generator, skip=()):
 
 
 # ---------------------------------------------------------------------------------------------------------------
-# Minimal safetensors writer (the `safetensors` package is not a dependency).
+# The safetensors writer for torch tensors over tools/t2a_safetensors.py (the `safetensors` package is not a
+# dependency).
 
 _DTYPES = {torch.float32: "F32", torch.float64: "F64", torch.float16: "F16", torch.uint8: "U8", torch.int64: "I64",
            torch.int32: "I32", torch.bfloat16: "BF16"}
 
 
 def write_safetensors(path, tensors, metadata=None):
-    header = {}
-    if metadata:
-        header["__metadata__"] = {str(k): str(v) for k, v in metadata.items()}
-    blobs = []
-    offset = 0
+    """name -> torch tensor, in order; metadata: str -> str (t2a_safetensors.write)."""
+    entries = []
     for name, t in tensors.items():
         t = t.detach().contiguous().cpu()
         if t.dtype not in _DTYPES:
             raise ValueError(f"tensor '{name}': dtype {t.dtype} cannot be written")
-        if t.dtype == torch.bfloat16:
-            data = t.view(torch.int16).numpy().tobytes()
-        else:
-            data = t.numpy().tobytes()
-        header[name] = {"dtype": _DTYPES[t.dtype], "shape": list(t.shape), "data_offsets": [offset, offset + len(data)]}
-        blobs.append(data)
-        offset += len(data)
-    text = json.dumps(header, separators=(",", ":")).encode("utf-8")
-    text += b" " * ((8 - len(text) % 8) % 8)
-    with open(path, "wb") as f:
-        f.write(struct.pack("<Q", len(text)))
-        f.write(text)
-        for b in blobs:
-            f.write(b)
+        data = (t.view(torch.int16) if t.dtype == torch.bfloat16 else t).numpy().tobytes()
+        entries.append((name, _DTYPES[t.dtype], t.shape, data))
+    t2a_safetensors.write(path, entries, metadata)

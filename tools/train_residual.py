@@ -44,21 +44,20 @@ One training example = a demo episode e and a control step t, uniform over 0..le
   target  `residual` (default, --mode residual) or `action` (--mode actions) for steps t..t+h-1; steps past length
           are masked out of the loss.
 Loss: weighted MSE over the 7 numbers of each valid step, after scaling translation to cm (x100), rotation to
-rad x 10 and gripper x 1 (--weights changes these three scales). AdamW, gradient clipping 1.0, EMA of the weights
-(--ema, warmed up as min(decay, (1 + k) / (10 + k))); the EMA weights are exported with
-t2a_reference_policy.export_safetensors (metadata trained = "true", mode, training info). The metrics JSON holds the
+rad x 10 and gripper x 1 (--weights changes these three scales). The loop shared with train_tracks.py
+(t2a_training.train_loop: AdamW, gradient clipping 1.0, an EMA of the weights at --ema); the EMA weights are exported
+with t2a_reference_policy.export_safetensors (metadata trained = "true", mode, training info). The metrics JSON holds the
 final loss, steps, seconds, dataset size and, on held-out episodes, the per-part RMS error (translation cm, rotation
 rad, gripper) of the EMA policy next to the all-zero prediction (the open-loop plan, for --mode residual).
 --max-end-residual-cm X leaves out the episodes whose plan ends more than X cm from the demonstrator's (plans a
 residual cannot carry, e.g. a predicted box motion in the wrong direction: learnt from, they teach the policy to
-push every plan of that kind further); --eval-episodes caps the held-out evaluation (all 19,400 labels of 100
-episodes take about 15 minutes at 2 threads).
+push every plan of that kind further); --eval-episodes caps the held-out evaluation.
 The rotation error is of the rotation vectors (--rotation-loss vector; the default for residuals, which are small)
 or chordal, ||exp(w_pred) - exp(w_target)||_F^2 / 2 (the default in actions mode, whose absolute orientations of
 a gripper pointing down sit near |w| = pi, where the rotation vector flips). Held-out errors report the geodesic
 angle.
 
-The shipped policies' commands are in models/README.md, their measured runs in docs/results.md.
+The shipped policies' commands are in models/README.md, their measured figures in docs/results.md.
 """
 
 import argparse
@@ -86,7 +85,8 @@ import t2a_dataset as ds  # noqa: E402
 import t2a_parallel as tp  # noqa: E402
 import t2a_reference_model as ref  # noqa: E402
 import t2a_reference_policy as pol  # noqa: E402
-from train_tracks import EMA, Encoding, images_to_model, split_indices  # noqa: E402
+import t2a_training  # noqa: E402
+from train_tracks import Encoding, images_to_model, split_indices  # noqa: E402
 
 
 def make_batch(data, eps, steps, h, lo, hi, n_pts, rng, target_key, device):
@@ -395,40 +395,9 @@ class PolicyLoss(nn.Module):
 
 
 def train(args, par, loss_module, draw):
-    """The optimiser loop until --minutes or --max-steps -> (ema, steps, samples over all ranks, losses, seconds)."""
-    model = loss_module.model
-    opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=0.0)
-    ema = EMA(model, args.ema)
+    """The shared loop (t2a_training.train_loop) over the demos -> (ema, steps, samples, losses, seconds)."""
     loss_fn = par.wrap(loss_module)
-    per_step = args.batch * par.world
-
-    budget = args.minutes * 60.0
-    t0 = time.time()
-    step, seen, avg = 0, 0, None
-    last_t, last_seen = t0, 0
-    losses = []
-    while not par.stop(time.time() - t0 >= budget or (args.max_steps and step >= args.max_steps)):
-        loss = loss_fn(*draw())
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
-        opt.step()
-        ema.update(model)
-        step += 1
-        seen += per_step
-        lv = loss.item()
-        losses.append(lv)
-        avg = lv if avg is None else 0.98 * avg + 0.02 * lv
-        if par.main and (step % args.log_every == 0 or step == 1):
-            now = time.time()
-            rate = (seen - last_seen) / max(now - last_t, 1e-9)
-            last_t, last_seen = now, seen
-            left = budget - (now - t0)
-            if args.max_steps:
-                left = min(left, (args.max_steps - step) * per_step / max(rate, 1e-9))
-            print(f"step {step:6d}  loss {lv:.4f} (avg {avg:.4f})  {rate:6.1f} samples/s  elapsed "
-                  f"{(now - t0) / 60:5.1f} min  ETA {max(left, 0) / 60:5.1f} min", flush=True)
-    return ema, step, seen, losses, time.time() - t0
+    return t2a_training.train_loop(args, par, loss_module.model, lambda: (loss_fn(*draw()), ""))
 
 
 if __name__ == "__main__":

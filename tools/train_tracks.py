@@ -60,8 +60,8 @@ NLL of IDDPM); both averaged over channels 2..2H-1 and points. So learn_sigma = 
 default VarianceType::LearnedRange applies (DDIM / DPM-Solver++ use only eps). Metadata records objective and
 variance.
 
-Training: AdamW (lr --lr, weight decay 0), gradient clipping 1.0, EMA of the weights (decay --ema, warmed up as
-min(decay, (1 + k) / (10 + k))); the EMA weights are exported (float32). Augmentation: the point subsets and, with
+Training: the loop shared with train_residual.py (t2a_training.train_loop: AdamW at --lr with --warmup steps of
+linear warm-up, gradient clipping 1.0, an EMA of the weights at --ema); the EMA weights are exported (float32). Augmentation: the point subsets and, with
 --color-augment S, one colour change per sample applied alike to its start and goal images (a random order of the
 RGB channels, then a gain in [1 - S, 1 + S]): the object's colour then says nothing, the change between the two
 images does (the evaluation's G and TG objects have colours and kinds the data lacks).
@@ -69,9 +69,8 @@ images does (the evaluation's G and TG objects have colours and kinds the data l
 400 points, seeded) and reports the track metric Delta (mean over x = 1..10 px and t = 1..H-1 of the fraction of
 points within x px, in 128-px pixels) of the model and of the no-motion baseline.
 
-The C++ TrackPredictor loads the exported file and its DDIM-5 run matches t2a_reference_diffusion on the same
-weights and noise to 5e-4 px. The shipped models' commands are in models/README.md; the measured runs (held-out
-Delta of every recipe tried, and the evaluation tasks) in docs/results.md.
+The C++ TrackPredictor loads the exported file (tests/predict checks its runs against t2a_reference_diffusion). The
+shipped models' commands are in models/README.md, their measured figures in docs/results.md.
 """
 
 import argparse
@@ -101,6 +100,7 @@ import t2a_dataset as ds  # noqa: E402
 import t2a_parallel as tp  # noqa: E402
 import t2a_reference_diffusion as rdiff  # noqa: E402
 import t2a_reference_model as ref  # noqa: E402
+import t2a_training  # noqa: E402
 
 
 # ---- model ---------------------------------------------------------------------------------------------------
@@ -124,23 +124,6 @@ def dit_initialize(model):
     nn.init.zeros_(model.final_layer.adaLN_modulation[1].bias)
     nn.init.zeros_(model.final_layer.linear.weight)
     nn.init.zeros_(model.final_layer.linear.bias)
-
-
-class EMA:
-    def __init__(self, model, decay):
-        self.decay = decay
-        self.shadow = {k: v.detach().clone().float() for k, v in model.state_dict().items()}
-        self.updates = 0
-
-    @torch.no_grad()
-    def update(self, model):
-        self.updates += 1
-        d = min(self.decay, (1 + self.updates) / (10 + self.updates))
-        for k, v in model.state_dict().items():
-            if v.dtype.is_floating_point:
-                self.shadow[k].mul_(d).add_(v.detach(), alpha=1 - d)
-            else:
-                self.shadow[k].copy_(v)
 
 
 # ---- diffusion loss (IDDPM hybrid) ---------------------------------------------------------------------------
@@ -576,23 +559,15 @@ def load_init(model, path):
 
 
 def train(args, par, model, data, train_idx, enc, n_pts):
-    """The optimiser loop until --minutes or --max-steps -> (ema, steps, samples over all ranks, losses, seconds)."""
-    opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=0.0)
-    ema = EMA(model, args.ema)
+    """The shared loop (t2a_training.train_loop) over the track samples -> (ema, steps, samples, losses, seconds)."""
     sch = Schedule(1000).to(par.device)
     seed = par.stream_seed(args.seed)  # each rank its own batches; rank 0 those of a single-process run
     gen = torch.Generator().manual_seed(seed + 1)
     rng = np.random.default_rng(seed + 2)
     loss_fn = par.wrap(TrackLoss(model, sch))
     P = data["tracks"].shape[1]
-    per_step = args.batch * par.world
 
-    budget = args.minutes * 60.0
-    t0 = time.time()
-    step, seen, ema_loss = 0, 0, None
-    last_log_t, last_log_seen = t0, 0
-    losses = []
-    while not par.stop(time.time() - t0 >= budget or (args.max_steps and step >= args.max_steps)):
+    def loss_step():
         b = rng.choice(train_idx, size=args.batch, replace=len(train_idx) < args.batch)
         tr = data["tracks"][b]
         if n_pts < P:
@@ -605,30 +580,9 @@ def train(args, par, model, data, train_idx, enc, n_pts):
         weight = moving_point_weights(tr, args.moving_weight)
         loss, mse, vb = loss_fn(*inputs, x0, t.to(par.device), noise.to(par.device),
                                 None if weight is None else weight.to(par.device))
-        if args.warmup > 0:
-            for group in opt.param_groups:
-                group["lr"] = args.lr * min(1.0, (step + 1) / args.warmup)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
-        opt.step()
-        ema.update(model)
-        step += 1
-        seen += per_step
-        lv = loss.item()
-        losses.append(lv)
-        ema_loss = lv if ema_loss is None else 0.98 * ema_loss + 0.02 * lv
-        if par.main and (step % args.log_every == 0 or step == 1):
-            now = time.time()
-            rate = (seen - last_log_seen) / max(now - last_log_t, 1e-9)
-            last_log_t, last_log_seen = now, seen
-            left = budget - (now - t0)
-            if args.max_steps:
-                left = min(left, (args.max_steps - step) * per_step / max(rate, 1e-9))
-            print(f"step {step:6d}  loss {lv:.4f} (avg {ema_loss:.4f}, mse {mse.item():.4f}, vb {vb.item():.4f})  "
-                  f"{rate:6.1f} samples/s  elapsed {(now - t0) / 60:5.1f} min  ETA {max(left, 0) / 60:5.1f} min",
-                  flush=True)
-    return ema, step, seen, losses, time.time() - t0
+        return loss, f"mse {mse.item():.4f}, vb {vb.item():.4f}"
+
+    return t2a_training.train_loop(args, par, model, loss_step)
 
 
 def run_eval(args, model, data, train_idx, held_idx, enc, device):
