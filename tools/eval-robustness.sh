@@ -31,13 +31,13 @@ mkdir -p "$out"
 
 run_row() {  # ROW KIND: one t2a-eval run (xargs starts them, --jobs at a time)
   local row=$1 kind=$2
-  # The main job's flags (tools/run-demo.sh), one thread per run: the runs share the cores.
-  local track=(--track-weights models/track_small_mw4.safetensors --sampler ddpm --sampling-steps 250 --threads 1)
-  local stages=(--planar-motion --refine-changes --align-goal --policy-weights models/residual_small_mw.safetensors
-                --max-residual-cm 0.2,0.2,0.5)
+  # The main job (tools/run-demo.sh: the programs' defaults are its configuration), one thread per run: the runs
+  # share the cores. The track model alone: the same without the goal alignment and the refinement, open loop.
+  local track=(--track-weights models/track_small_mw4.safetensors --threads 1)
+  local stages=(--policy-weights models/residual_small_mw.safetensors)
   # shellcheck disable=SC2206  # the extra flags are words
   stages+=($main_flags)
-  [[ "$kind" == alone ]] && stages=(--planar-motion)
+  [[ "$kind" == alone ]] && stages=(--refine none --no-align-goal)
   local vary=()
   [[ "$row" != clean ]] && vary=(--vary "$row")
   "$eval_bin" "${track[@]}" "${stages[@]}" "${vary[@]}" --episodes "$episodes" --first-seed "$first_seed" \

@@ -24,35 +24,34 @@ cat <<'BANNER'
  objects stay on the table), the grasp at the object's points off the table and the
  open-loop plan follow; the residual policy corrects the plan in closed loop (its
  translation held to 2 mm through the approach and the grasp, 5 mm in the move),
- through the safety layer, on the MuJoCo-simulated robot. Measured (10 episodes per task, docs/results.md): 84 of 90
- episodes solved open loop and 85 of 90 with the residual policy -- all 30 drawer
- episodes, box_push, cylinder_forward and jug_slide (the unseen kinds) 10/10; with the
- policy (open loop) door 10 (9), box_beside_door 9 (9), box_move_turn 6 (6). The policy
- is at least open loop at every level, here and on seeds 100..109 (84 and 84 of 90).
+ through the safety layer, on the MuJoCo-simulated robot. Measured (10 episodes per
+ task, docs/results.md): 85 of 90 episodes solved open loop and 89 of 90 with the
+ residual policy (MG 30, G 19, CG 20, TG 20), and 85 and 85 on seeds 100..109; the
+ policy is at least open loop at every level on both.
  The track model alone: moving-point delta 0.657 (0.526 on the unseen kinds).
  The last table plans from the simulator's exact tracks (ORACLE) instead, open loop and
  with the residual policy, to show the rest of the pipeline with perfect tracks
  (measured: 89 of 90 episodes open loop and 89 of 90 with the policy).
 ==========================================================================================
 BANNER
-# One thread: the README's tables were measured so, and the sampler's sums then come out bit for bit the same.
-track=(--track-weights "$model" --sampler ddpm --sampling-steps 250 --threads 1)
-planner=(--planar-motion --refine-changes --align-goal)
-# The residual's trust region: 2 mm through the approach and the grasp, 5 mm in the move (docs/design.md §4).
-limits=(--max-residual-cm 0.2,0.2,0.5)
-# Exact tracks need no refinement: the oracle rows use the same planner without it.
-oracle_planner=(--planar-motion)
+# Every program's defaults are the main job's configuration (pipeline::PipelineConfig::recommended(): the goal
+# aligned, the tracks refined against it, planar motion, the residual's trust region of 2 mm through the approach
+# and the grasp and 5 mm in the move; DDPM-250), so only the models and where to write are passed. One thread: the
+# tables were measured so, and the sampler's sums then come out bit for bit the same.
+track=(--track-weights "$model" --threads 1)
+# Exact tracks need no refinement: the oracle rows plan from them as they are.
+oracle=(--oracle-tracks --refine none)
 echo "--- every task's start, goal and ground-truth tracks (t2a-demo-out/sim/contact_sheet.png)"
 "$build/examples/t2a-sim" --out t2a-demo-out/sim
 echo "--- one episode from predicted tracks with the residual policy, every frame saved (t2a-demo-out/run/):"
 echo "    drawer_open_wide, seed 0 (t2a-eval's episode 0 of the task: it ends 0.4 cm from the goal with the policy,"
 echo "    0.6 cm open loop)"
-"$build/examples/t2a-run" --task examples/sim/tasks/drawer_open_wide.json "${track[@]}" "${planner[@]}" --jitter 0.02 --seed 0 \
-  --mode residual --policy-weights "$policy" "${limits[@]}" --out t2a-demo-out/run --frames \
+"$build/examples/t2a-run" --task examples/sim/tasks/drawer_open_wide.json "${track[@]}" --seed 0 \
+  --policy-weights "$policy" --out t2a-demo-out/run --frames \
   || echo "(the episode did not succeed: see t2a-demo-out/run/log.jsonl)"
 echo "--- every task, 3 episodes each (start positions jittered by 2 cm), open loop and residual, from predicted tracks"
-"$build/examples/t2a-eval" "${track[@]}" "${planner[@]}" --policy-weights "$policy" "${limits[@]}" --episodes 3 \
+"$build/examples/t2a-eval" "${track[@]}" --policy-weights "$policy" --episodes 3 \
   --json t2a-demo-out/eval.json
 echo "--- the same episodes from ORACLE tracks (the simulator's exact tracks at the same grid points), open loop and residual"
-"$build/examples/t2a-eval" --oracle-tracks "${oracle_planner[@]}" --policy-weights "$policy" "${limits[@]}" --episodes 3 \
+"$build/examples/t2a-eval" "${oracle[@]}" --policy-weights "$policy" --episodes 3 \
   --json t2a-demo-out/eval_oracle.json

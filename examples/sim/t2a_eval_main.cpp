@@ -1,17 +1,10 @@
 // t2a-eval: every task K times per mode, a success table by generalisation level (like the paper's Table 2)
-// and the mean object error.
-//   t2a-eval [--tasks DIR] [--episodes K] [--track-weights M.safetensors | --oracle-tracks | --expert]
-//            [--policy-weights R.safetensors] [--actions-weights A.safetensors] [--steps N] [--jitter M]
-//            [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--track-samples K] [--queries grid|change]
-//            [--threads T] [--max-residual-cm X] [--skip-open-loop] [--first-seed S] [--json OUT.json]
-//   t2a-eval --track-weights M.safetensors --delta ddpm:250,ddim:20,dpmpp:10 [--track-samples K] [--tasks DIR] ...
-// --skip-open-loop: only the policy modes (open loop runs by default).
-// Episode k of a task uses seed S + k (start-state jitter and sampler noise; S = --first-seed, default 0), so runs
-// are repeatable, and a second set of seeds (say --first-seed 100) can choose between models that the reported
-// seeds 0..K-1 then measure.
-// --delta scores the track model alone on the same episodes: Δ per sampler against two baselines (track_eval.hpp);
-// with --refine-endpoints, --refine-groups or --refine-changes each sampler's tracks are scored again after that
-// refinement.
+// and the mean object error (t2a-eval --help lists the flags; every pipeline default is the main job's,
+// pipeline::PipelineConfig::recommended()). Episode k of a task uses seed S + k (start-state jitter, sampler noise
+// and variation; S = --first-seed), so runs are repeatable, and a second set of seeds (say --first-seed 100) can
+// choose between models that the reported seeds 0..K-1 then measure. --delta scores the track model alone on the
+// same episodes: Δ per sampler against two baselines (track_eval.hpp); with a refinement (--refine) each sampler's
+// tracks are scored again after it.
 #include <t2a_sim/cli.hpp>
 #include <t2a_sim/episode.hpp>
 #include <t2a_sim/track_eval.hpp>
@@ -35,35 +28,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-const char* kUsage =
-    "usage: t2a-eval [--tasks DIR] [--episodes K] [--track-weights M.safetensors | --oracle-tracks | --expert]\n"
-    "                [--policy-weights R.safetensors] [--actions-weights A.safetensors] [--steps N] [--jitter M]\n"
-    "                [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--track-samples K] [--queries grid|change]\n"
-    "                [--threads T] [--precision fp32|bf16|auto] [--planar-motion]\n"
-    "                [--refine-endpoints | --refine-groups | --refine-changes]\n"
-    "                [--align-goal] [--max-residual-cm X] [--skip-open-loop] [--first-seed S] [--vary SPEC]\n"
-    "                [--json OUT.json]\n"
-    "       t2a-eval --track-weights M.safetensors --delta SAMPLER:STEPS[,SAMPLER:STEPS...] [--track-samples K]\n"
-    "                [--tasks DIR] [--episodes K] [--jitter M] [--threads T] [--precision P] [--json OUT.json]\n"
-    "                [--refine-endpoints | --refine-groups | --refine-changes]  (each sampler's tracks scored refined\n"
-    "                too, \"+ref\")\n"
-    "--first-seed S: episode k of every task uses seed S + k (default 0)\n"
-    "--help: this text and the --vary factors\n"
-    "--max-residual-cm X|X,Y,Z: residual translations longer than X cm are shortened to X, in every phase or\n"
-    "                   by phase (pre-grasp, grasp, move; \"none\": no limit); default none\n"
-    "--track-samples K: tracks are the per-coordinate median of K samples (default 1)\n"
-    "--precision: the networks' products in fp32 (default, the reference) or bf16 (AVX512_BF16; auto: where present)\n"
-    "--planar-motion: plans keep the objects on the table (only the horizontal part of each motion, turns about\n"
-    "                 the vertical)\n"
-    "--refine-endpoints: where the track model moves a point, its track's end goes to the best match of its patch\n"
-    "                    in the goal image (predict/endpoint_refinement.hpp)\n"
-    "--refine-groups: --refine-endpoints with patches turned by up to 45 degrees, and each object's matched points\n"
-    "                 lending their image motion (an affine map) to its other moving points\n"
-    "--refine-changes: --refine-groups, and where the goal image shows a point's place unchanged the point stays;\n"
-    "                  where it shows it changed the point is looked for even if the model keeps it still\n"
-    "--align-goal: the goal image is first registered onto the start's view of the still scene, in case the camera\n"
-    "             moved between them (its motion measured from the two images and the start's depth;\n"
-    "             predict/goal_alignment.hpp); where it did not move, the goal is used as it is\n";
 struct Cell {
   int episodes = 0, successes = 0;
   double error_sum = 0.0;  // object error: m for free objects and drawers, rad for doors
@@ -84,7 +48,7 @@ std::vector<t2a::diffusion::SamplerOptions> parse_sampler_list(const std::string
     }
     t2a::diffusion::SamplerOptions o;
     o.kind = t2a::diffusion::parse_sampler(item.substr(0, colon));
-    o.steps = static_cast<int>(t2a::sim::parse_int_flag("--delta steps", item.substr(colon + 1), 1, 1000));
+    o.steps = static_cast<int>(t2a::cli::parse_int("--delta steps", item.substr(colon + 1), 1, 1000));
     out.push_back(o);
     begin = end + 1;
   }
@@ -200,109 +164,59 @@ int run_delta_eval(const std::vector<std::string>& files, int episodes, unsigned
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::map<std::string, std::string> a;
-  const std::vector<std::string> known = {"--tasks",
-                                          "--episodes",
-                                          "--track-weights",
-                                          "--oracle-tracks",
-                                          "--expert",
-                                          "--policy-weights",
-                                          "--actions-weights",
-                                          "--steps",
-                                          "--jitter",
-                                          "--sampler",
-                                          "--sampling-steps",
-                                          "--queries",
-                                          "--threads",
-                                          "--json",
-                                          "--delta",
-                                          "--skip-open-loop",
-                                          "--track-samples",
-                                          "--precision",
-                                          "--planar-motion",
-                                          "--refine-endpoints",
-                                          "--refine-groups",
-                                          "--first-seed",
-                                          "--max-residual-cm",
-                                          "--refine-changes",
-                                          "--vary",
-                                          "--align-goal",
-                                          "--help"};
-  for (int i = 1; i < argc; ++i) {
-    const std::string k = argv[i];
-    if (std::find(known.begin(), known.end(), k) == known.end()) {
-      std::fprintf(stderr, "t2a-eval: unknown option '%s'\n%s", k.c_str(), kUsage);
-      return 2;
-    }
-    if (k == "--help") {
-      std::printf("%s%s", kUsage, t2a::sim::variation_usage().c_str());
-      return 0;
-    }
-    if (k == "--oracle-tracks" || k == "--expert" || k == "--skip-open-loop" || k == "--planar-motion" ||
-        k == "--refine-endpoints" || k == "--refine-groups" || k == "--refine-changes" || k == "--align-goal") {
-      a[k] = "1";
-    } else if (i + 1 < argc) {
-      a[k] = argv[++i];
-    } else {
-      std::fprintf(stderr, "t2a-eval: %s needs a value\n%s", k.c_str(), kUsage);
-      return 2;
-    }
-  }
+  CLI::App app{"Every task K times per mode: a success table by generalisation level and the mean object error.",
+               "t2a-eval"};
+  std::string dir = T2A_DEFAULT_TASK_DIR, policy_weights, actions_weights, json_path, delta;
+  int episodes = 5;
+  long first_seed = 0;
+  bool skip_open_loop = false;
+  t2a::sim::EpisodeFlags flags;
+  app.add_option("--tasks", dir, "a folder of task files (*.json)")->check(CLI::ExistingDirectory);
+  app.add_option("--episodes", episodes, "episodes per task and mode")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  app.add_option("--first-seed", first_seed, "episode k of every task uses seed S + k")
+      ->check(CLI::Range(0L, (1L << 31) - 1 - 100000))
+      ->capture_default_str();
+  flags.add_to(app);
+  app.add_option("--policy-weights", policy_weights, "the residual policy: its mode is run too")
+      ->check(CLI::ExistingFile);
+  app.add_option("--actions-weights", actions_weights, "the actions policy (the ablation): its mode is run too")
+      ->check(CLI::ExistingFile);
+  app.add_flag("--skip-open-loop", skip_open_loop, "only the policies' modes");
+  app.add_option("--delta", delta,
+                 "SAMPLER:STEPS[,...]: score the track model alone (Δ per sampler) instead of running episodes");
+  app.add_option("--json", json_path, "every episode's record (or the Δ table) as JSON");
+  if (const int rc = t2a::cli::parse(app, argc, argv, t2a::cli::pipeline_renames()); rc >= 0) return rc;
   try {
-    const std::string dir = a.count("--tasks") ? a["--tasks"] : T2A_DEFAULT_TASK_DIR;
-    if (!fs::is_directory(dir)) throw t2a::IoError(dir + ": not a folder of task files");
     std::vector<std::string> files;
     for (const auto& e : fs::directory_iterator(dir))
       if (e.path().extension() == ".json") files.push_back(e.path().string());
     std::sort(files.begin(), files.end());
     if (files.empty()) throw t2a::IoError(dir + ": no task files (*.json)");
-    const int episodes = a.count("--episodes")
-                             ? static_cast<int>(t2a::sim::parse_int_flag("--episodes", a["--episodes"], 1, 100000))
-                             : 5;
-    // Seeds up to 2^31 - 1 - episodes, so that the last one fits the simulator's unsigned seed.
-    const unsigned first_seed = a.count("--first-seed")
-                                    ? static_cast<unsigned>(t2a::sim::parse_int_flag("--first-seed", a["--first-seed"],
-                                                                                     0, (1L << 31) - 1 - episodes))
-                                    : 0U;
-    const int threads =
-        a.count("--threads") ? static_cast<int>(t2a::sim::parse_int_flag("--threads", a["--threads"], 0, 256)) : 0;
 
     t2a::sim::EpisodeConfig base;
-    base.max_steps =
-        a.count("--steps") ? static_cast<int>(t2a::sim::parse_int_flag("--steps", a["--steps"], 1, 10000)) : 50;
-    base.position_jitter = 0.02;
-    if (a.count("--jitter")) {
-      char* end = nullptr;
-      base.position_jitter = std::strtod(a["--jitter"].c_str(), &end);
-      if (*end != '\0' || !(base.position_jitter >= 0.0 && base.position_jitter <= 0.1)) {
-        throw t2a::InvalidArgument("--jitter must be metres in 0..0.1, got '" + a["--jitter"] + "'");
-      }
-    }
-    const auto predictor = t2a::sim::choose_plan_source(a, base, threads, "t2a-eval");
-    t2a::sim::residual_limit_flag(a, base);
-    t2a::sim::variation_flag(a, base);
+    const auto predictor = flags.apply(base, "t2a-eval");
     if (base.variation.any()) std::fprintf(stderr, "t2a-eval: variation %s\n", to_string(base.variation).c_str());
-    if (a.count("--delta")) {
+    if (!delta.empty()) {
       if (!predictor) throw t2a::InvalidArgument("--delta scores a track model: it needs --track-weights");
-      return run_delta_eval(files, episodes, first_seed, base.position_jitter, base.variation, *predictor, a["--delta"],
-                            base.predict_options.samples, base.refine_endpoints, a.count("--json") ? a["--json"] : "");
+      return run_delta_eval(files, episodes, static_cast<unsigned>(first_seed), base.position_jitter, base.variation,
+                            *predictor, delta, base.predict_options.samples, base.pipeline.refine_endpoints, json_path);
     }
     std::vector<std::pair<t2a::policy::ControlMode, std::unique_ptr<t2a::policy::ResidualPolicy>>> modes;
-    if (!a.count("--skip-open-loop")) modes.emplace_back(t2a::policy::ControlMode::kOpenLoop, nullptr);
-    t2a::policy::ResidualPolicyOptions po;
-    po.num_threads = threads;
-    po.precision = t2a::sim::precision_flag(a);
-    if (a.count("--policy-weights")) {
-      t2a::sim::warn_if_untrained(a["--policy-weights"], "t2a-eval");
+    if (!skip_open_loop) modes.emplace_back(t2a::policy::ControlMode::kOpenLoop, nullptr);
+    const t2a::policy::ResidualPolicyOptions po = flags.compute.policy_options();
+    if (!policy_weights.empty()) {
+      t2a::sim::warn_if_untrained(policy_weights, "t2a-eval");
       modes.emplace_back(
           t2a::policy::ControlMode::kResidual,
-          std::make_unique<t2a::policy::ResidualPolicy>(t2a::policy::ResidualPolicy::load(a["--policy-weights"], po)));
+          std::make_unique<t2a::policy::ResidualPolicy>(t2a::policy::ResidualPolicy::load(policy_weights, po)));
     }
-    if (a.count("--actions-weights")) {
-      t2a::sim::warn_if_untrained(a["--actions-weights"], "t2a-eval");
+    if (!actions_weights.empty()) {
+      t2a::sim::warn_if_untrained(actions_weights, "t2a-eval");
       modes.emplace_back(
           t2a::policy::ControlMode::kActions,
-          std::make_unique<t2a::policy::ResidualPolicy>(t2a::policy::ResidualPolicy::load(a["--actions-weights"], po)));
+          std::make_unique<t2a::policy::ResidualPolicy>(t2a::policy::ResidualPolicy::load(actions_weights, po)));
     }
     if (modes.empty()) {
       throw t2a::InvalidArgument("--skip-open-loop leaves no mode: give --policy-weights or --actions-weights");
@@ -316,9 +230,9 @@ int main(int argc, char** argv) {
       for (const auto& [mode, policy] : modes) {
         for (int k = 0; k < episodes; ++k) {
           t2a::sim::EpisodeConfig c = base;
-          c.mode = mode;
+          c.pipeline.executor.mode = mode;
           c.policy = policy.get();
-          c.seed = first_seed + static_cast<unsigned>(k);
+          c.seed = static_cast<unsigned>(first_seed) + static_cast<unsigned>(k);
           const auto out = t2a::sim::run_episode(task, c);
           const auto kind = task.scene.object(task.goal.object).kind;
           const double error = t2a::sim::is_articulated(kind) ? out.success.joint_error : out.success.position_error;
@@ -371,9 +285,9 @@ int main(int argc, char** argv) {
                   all.episodes, all.episodes ? all.error_sum / all.episodes : 0.0);
     }
     std::printf("(error: metres for free objects and drawers, radians for doors)\n");
-    if (a.count("--json")) {
-      std::ofstream f(a["--json"]);
-      if (!f) throw t2a::IoError(a["--json"] + ": cannot open for writing");
+    if (!json_path.empty()) {
+      std::ofstream f(json_path);
+      if (!f) throw t2a::IoError(json_path + ": cannot open for writing");
       f << records.dump(1) << "\n";
     }
     return 0;

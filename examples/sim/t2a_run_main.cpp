@@ -1,135 +1,53 @@
-// t2a-run: one episode of the full pipeline on the simulated robot.
-//   t2a-run --task TASK.json [--track-weights M.safetensors | --oracle-tracks | --expert]
-//           [--policy-weights R.safetensors] [--mode open-loop|residual|actions] [--steps N] [--seed S]
-//           [--jitter M] [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--track-samples K]
-//           [--queries grid|change] [--threads T] [--planar-motion]
-//           [--refine-endpoints | --refine-groups | --refine-changes]
-//           [--align-goal] [--max-residual-cm X] [--out DIR] [--frames]
-// Prints success, the final object error against the goal, and where the log and images are.
+// t2a-run: one episode of the full pipeline on the simulated robot (t2a-run --help lists the flags; every pipeline
+// default is the main job's, pipeline::PipelineConfig::recommended()). Prints success, the final object error
+// against the goal, and where the log and images are.
 #include <t2a_sim/cli.hpp>
 #include <t2a_sim/episode.hpp>
 
-#include <track2act/diffusion/samplers.hpp>
-
 #include <cstdio>
-#include <cstdlib>
-#include <map>
+#include <memory>
 #include <string>
 
-namespace {
-
-const char* kUsage =
-    "usage: t2a-run --task TASK.json [--track-weights M.safetensors | --oracle-tracks | --expert]\n"
-    "               [--policy-weights R.safetensors] [--mode open-loop|residual|actions] [--steps N] [--seed S]\n"
-    "               [--jitter M] [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--track-samples K]\n"
-    "               [--queries grid|change] [--threads T] [--precision fp32|bf16|auto] [--planar-motion]\n"
-    "               [--refine-endpoints | --refine-groups | --refine-changes] [--max-residual-cm X] [--out DIR]\n"
-    "               [--frames] [--align-goal] [--vary SPEC (t2a-eval --help lists the factors)]\n"
-    "--track-samples K: the plan's tracks are the per-coordinate median of K samples (default 1)\n"
-    "--max-residual-cm X|X,Y,Z: residual translations longer than X cm are shortened to X, in every phase or\n"
-    "                   by phase (pre-grasp, grasp, move; \"none\": no limit); default none\n"
-    "--precision: the networks' products in fp32 (default, the reference) or bf16 (AVX512_BF16; auto: where present)\n"
-    "--planar-motion: the plan keeps the object on the table (only the horizontal part of each motion, turns about\n"
-    "                 the vertical)\n"
-    "--refine-endpoints: where the track model moves a point, its track's end goes to the best match of its patch\n"
-    "                    in the goal image (predict/endpoint_refinement.hpp)\n"
-    "--refine-groups: --refine-endpoints with patches turned by up to 45 degrees, and each object's matched points\n"
-    "                 lending their image motion (an affine map) to its other moving points\n"
-    "--refine-changes: --refine-groups, and where the goal image shows a point's place unchanged the point stays;\n"
-    "                  where it shows it changed the point is looked for even if the model keeps it still\n"
-    "--align-goal: the goal image is first registered onto the start's view of the still scene, in case the camera\n"
-    "             moved between them (its motion measured from the two images and the start's depth;\n"
-    "             predict/goal_alignment.hpp); where it did not move, the goal is used as it is\n";
-}  // namespace
-
 int main(int argc, char** argv) {
-  std::map<std::string, std::string> a;
-  for (int i = 1; i < argc; ++i) {
-    const std::string k = argv[i];
-    if (k == "--oracle-tracks" || k == "--expert" || k == "--frames" || k == "--planar-motion" ||
-        k == "--refine-endpoints" || k == "--refine-groups" || k == "--refine-changes" || k == "--align-goal") {
-      a[k] = "1";
-    } else if (k.rfind("--", 0) == 0 && i + 1 < argc) {
-      a[k] = argv[++i];
-    } else {
-      std::fprintf(stderr, "t2a-run: unexpected argument '%s'\n%s", k.c_str(), kUsage);
-      return 2;
-    }
-  }
-  static const char* known[] = {"--task",
-                                "--track-weights",
-                                "--oracle-tracks",
-                                "--expert",
-                                "--policy-weights",
-                                "--mode",
-                                "--steps",
-                                "--seed",
-                                "--jitter",
-                                "--sampler",
-                                "--sampling-steps",
-                                "--queries",
-                                "--threads",
-                                "--out",
-                                "--frames",
-                                "--track-samples",
-                                "--precision",
-                                "--planar-motion",
-                                "--refine-endpoints",
-                                "--refine-groups",
-                                "--refine-changes",
-                                "--max-residual-cm",
-                                "--vary",
-                                "--align-goal"};
-  for (const auto& [k, v] : a) {
-    bool ok = false;
-    for (const char* n : known) ok = ok || k == n;
-    if (!ok) {
-      std::fprintf(stderr, "t2a-run: unknown option '%s'\n%s", k.c_str(), kUsage);
-      return 2;
-    }
-  }
-  if (!a.count("--task")) {
-    std::fprintf(stderr, "t2a-run: --task is required\n%s", kUsage);
-    return 2;
-  }
+  CLI::App app{"One episode of the full pipeline on the simulated robot; prints success and the object's error.",
+               "t2a-run"};
+  std::string task_file, policy_weights, mode, out_dir;
+  bool frames = false;
+  unsigned seed = 0;
+  t2a::sim::EpisodeFlags flags;
+  app.add_option("--task", task_file, "the task (examples/sim/tasks/*.json)")->required()->check(CLI::ExistingFile);
+  flags.add_to(app);
+  app.add_option("--policy-weights", policy_weights, "the residual (or actions) policy (safetensors)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--mode", mode, "open-loop, residual or actions (default: the policy's mode, else open-loop)")
+      ->check(CLI::IsMember({"open-loop", "residual", "actions"}));
+  app.add_option("--seed", seed, "the episode's seed (start jitter, sampler, variation)")
+      ->check(CLI::Range(0L, (1L << 31) - 1));
+  app.add_option("--out", out_dir, "where to write the log and images (default: t2a-run-out/TASK)");
+  app.add_flag("--frames", frames, "also every step's image under OUT/frames");
+  if (const int rc = t2a::cli::parse(app, argc, argv, t2a::cli::pipeline_renames()); rc >= 0) return rc;
   try {
-    const auto task = t2a::sim::load_task(a["--task"]);
+    const auto task = t2a::sim::load_task(task_file);
     t2a::sim::EpisodeConfig config;
-    const int threads =
-        a.count("--threads") ? static_cast<int>(t2a::sim::parse_int_flag("--threads", a["--threads"], 0, 256)) : 0;
-    const auto predictor = t2a::sim::choose_plan_source(a, config, threads, "t2a-run");
-    t2a::sim::residual_limit_flag(a, config);
-    t2a::sim::variation_flag(a, config);
+    const auto predictor = flags.apply(config, "t2a-run");
     std::unique_ptr<t2a::policy::ResidualPolicy> policy;
-    if (a.count("--policy-weights")) {
-      t2a::policy::ResidualPolicyOptions po;
-      po.num_threads = threads;
-      po.precision = t2a::sim::precision_flag(a);
-      t2a::sim::warn_if_untrained(a["--policy-weights"], "t2a-run");
-      policy =
-          std::make_unique<t2a::policy::ResidualPolicy>(t2a::policy::ResidualPolicy::load(a["--policy-weights"], po));
+    if (!policy_weights.empty()) {
+      t2a::sim::warn_if_untrained(policy_weights, "t2a-run");
+      policy = std::make_unique<t2a::policy::ResidualPolicy>(
+          t2a::policy::ResidualPolicy::load(policy_weights, flags.compute.policy_options()));
       config.policy = policy.get();
     }
-    config.mode = a.count("--mode") ? t2a::policy::control_mode_from_string(a["--mode"])
-                  : policy          ? policy->mode()
-                                    : t2a::policy::ControlMode::kOpenLoop;
-    if (config.mode != t2a::policy::ControlMode::kOpenLoop && !policy) {
-      throw t2a::InvalidArgument(std::string("--mode ") + t2a::policy::to_string(config.mode) +
+    auto& executor = config.pipeline.executor;
+    executor.mode = !mode.empty() ? t2a::policy::control_mode_from_string(mode)
+                    : policy      ? policy->mode()
+                                  : t2a::policy::ControlMode::kOpenLoop;
+    if (executor.mode != t2a::policy::ControlMode::kOpenLoop && !policy) {
+      throw t2a::InvalidArgument(std::string("--mode ") + t2a::policy::to_string(executor.mode) +
                                  " needs --policy-weights");
     }
-    config.max_steps =
-        a.count("--steps") ? static_cast<int>(t2a::sim::parse_int_flag("--steps", a["--steps"], 1, 10000)) : 50;
-    config.seed =
-        a.count("--seed") ? static_cast<unsigned>(t2a::sim::parse_int_flag("--seed", a["--seed"], 0, 1L << 31)) : 0;
-    if (a.count("--jitter")) {
-      char* end = nullptr;
-      config.position_jitter = std::strtod(a["--jitter"].c_str(), &end);
-      if (*end != '\0' || !(config.position_jitter >= 0.0 && config.position_jitter <= 0.1)) {
-        throw t2a::InvalidArgument("--jitter must be metres in 0..0.1, got '" + a["--jitter"] + "'");
-      }
-    }
-    config.out_dir = a.count("--out") ? a["--out"] : "t2a-run-out/" + task.name;
-    config.save_frames = a.count("--frames") > 0;
+    config.seed = seed;
+    config.out_dir = !out_dir.empty() ? out_dir : "t2a-run-out/" + task.name;
+    config.save_frames = frames;
 
     const auto out = t2a::sim::run_episode(task, config);
     const auto& s = out.success;
@@ -153,9 +71,9 @@ int main(int argc, char** argv) {
             f.gain[0], f.gain[1], f.gain[2], f.noise, f.still_threshold, f.changed_threshold);
       }
     }
-    std::printf("mode        %s", t2a::policy::to_string(config.mode));
-    if (config.mode == t2a::policy::ControlMode::kResidual && config.residual_limits.any()) {
-      std::printf(" (residual translation at most %s)", t2a::sim::describe(config.residual_limits).c_str());
+    std::printf("mode        %s", t2a::policy::to_string(executor.mode));
+    if (executor.mode == t2a::policy::ControlMode::kResidual && executor.residual_limits.any()) {
+      std::printf(" (residual translation at most %s)", t2a::cli::describe(executor.residual_limits).c_str());
     }
     std::printf("\n");
     std::printf("episode     %s: %s\n", t2a::robot::to_string(out.run.status), out.run.message.c_str());

@@ -1,7 +1,8 @@
 // t2a-sim: renders the simulated robot's tasks. For every task: the start and goal RGB-D images,
 // the exact ground-truth tracks of the default 20x20 query grid from start to goal (H = 8 steps),
 // an overlay of those tracks, and one contact sheet (start | goal | tracks, a row per task).
-//   t2a-sim [--tasks DIR | --task FILE.json] [--out DIR] [--horizon H]
+//   t2a-sim [--tasks DIR | --task FILE.json] [--out DIR] [--horizon H]   (t2a-sim --help)
+#include <t2a_cli.hpp>
 #include <t2a_sim/sim_world.hpp>
 #include <t2a_sim/tasks.hpp>
 
@@ -17,30 +18,16 @@
 namespace fs = std::filesystem;
 
 int main(int argc, char** argv) {
+  CLI::App app{"Renders the simulated robot's tasks: start and goal images, exact tracks and a contact sheet.",
+               "t2a-sim"};
   std::string tasks_dir = T2A_DEFAULT_TASK_DIR, task_file, out = "t2a-sim-out";
   int horizon = 8;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) {
-        std::fprintf(stderr, "t2a-sim: %s needs a value\n", a.c_str());
-        std::exit(2);
-      }
-      return argv[++i];
-    };
-    if (a == "--tasks")
-      tasks_dir = value();
-    else if (a == "--task")
-      task_file = value();
-    else if (a == "--out")
-      out = value();
-    else if (a == "--horizon")
-      horizon = std::atoi(value().c_str());
-    else {
-      std::fprintf(stderr, "usage: t2a-sim [--tasks DIR | --task FILE.json] [--out DIR] [--horizon H]\n");
-      return 2;
-    }
-  }
+  auto* tasks_option =
+      app.add_option("--tasks", tasks_dir, "a folder of task files (*.json)")->check(CLI::ExistingDirectory);
+  app.add_option("--task", task_file, "one task file instead")->check(CLI::ExistingFile)->excludes(tasks_option);
+  app.add_option("--out", out, "where to write the images and tracks")->capture_default_str();
+  app.add_option("--horizon", horizon, "steps H of the tracks")->check(CLI::Range(2, 64))->capture_default_str();
+  if (const int rc = t2a::cli::parse(app, argc, argv); rc >= 0) return rc;
   try {
     std::vector<std::string> files;
     if (!task_file.empty()) {
@@ -51,7 +38,6 @@ int main(int argc, char** argv) {
         if (e.path().extension() == ".json") files.push_back(e.path().string());
       std::sort(files.begin(), files.end());
     }
-    if (horizon < 2 || horizon > 64) throw t2a::InvalidArgument("--horizon must be 2..64");
     fs::create_directories(out);
     std::vector<t2a::io::Image> sheet;
     std::printf("%-18s %-4s %8s %10s %12s  %s\n", "task", "lvl", "moving", "moved_px", "goal_check", "description");

@@ -1,4 +1,5 @@
-// t2a-spot: the Spot adapter (spot_robot.hpp) over the Spot C++ SDK.
+// t2a-spot: the Spot adapter (spot_robot.hpp) over the Spot C++ SDK (t2a-spot --help lists the flags; every
+// pipeline default is the main job's, pipeline::PipelineConfig::recommended()).
 //   t2a-spot ROBOT [--out DIR] [--move-test] [CONNECTION]
 //       connects, activates (lease, power, stand, arm ready), captures once from the hand camera and writes rgb.png,
 //       depth.png (8-bit, 0 = no reading) and depth_mm.pgm (16-bit millimetres), prints the intrinsics and poses;
@@ -10,15 +11,11 @@
 //       the same episode through the adapter and the SDK against the Spot emulator (a gRPC server backed by the
 //       simulated robot), then directly on the simulated robot, and compares tracks, plans, success and latency.
 // CONNECTION: [--port P] [--root-cert CA.pem] [--own-estop] [--take-lease]; credentials from BOSDYN_CLIENT_USERNAME
-// and BOSDYN_CLIENT_PASSWORD. PIPELINE: [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--steps N] [--threads T]
-// [--planar-motion] [--refine-endpoints | --refine-groups | --refine-changes] [--align-goal] [--max-residual-cm
-// X|X,Y,Z]
-// [--out DIR]: the main job's planner is --planar-motion --refine-changes --align-goal, its trust region
-// --max-residual-cm 0.2,0.2,0.5. --align-goal registers the goal image onto the start's view where the hand camera
-// stood elsewhere when the goal was taken (predict/goal_alignment.hpp).
+// and BOSDYN_CLIENT_PASSWORD. PIPELINE: the flags of t2a-run (t2a_cli.hpp): the sampler, the goal alignment, the
+// refinement, planar motion, the trust region, the control steps.
 #include "spot_robot.hpp"
 
-#include <t2a_flags.hpp>
+#include <t2a_pipeline_flags.hpp>
 
 #include <track2act/io/image.hpp>
 #include <track2act/pipeline/run_pipeline.hpp>
@@ -32,10 +29,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <filesystem>
 #include <fstream>
-#include <map>
 #include <memory>
 #include <sstream>
 #include <string>
@@ -44,20 +39,47 @@ namespace fs = std::filesystem;
 
 namespace {
 
-const char* kUsage =
-    "usage: t2a-spot ROBOT [--out DIR] [--move-test] [CONNECTION]\n"
-    "       t2a-spot ROBOT --goal GOAL.png --track-weights M [--policy-weights R] --grasp-backoff M [PIPELINE]\n"
-    "                [CONNECTION]\n"
-    "       t2a-spot --emulated TASK.json (--track-weights M | --oracle-tracks) [--policy-weights R] [PIPELINE]\n"
-    "                [--seed S] [--time-scale X]\n"
-    "CONNECTION: [--port P] [--root-cert CA.pem] [--own-estop] [--take-lease] (credentials from\n"
-    "            BOSDYN_CLIENT_USERNAME / BOSDYN_CLIENT_PASSWORD)\n"
-    "PIPELINE:   [--sampler ddpm|ddim|dpmpp] [--sampling-steps N] [--steps N] [--threads T] [--out DIR]\n"
-    "            [--planar-motion] [--refine-endpoints | --refine-groups | --refine-changes] [--align-goal]\n"
-    "            [--max-residual-cm X|X,Y,Z] (the main job: --planar-motion --refine-changes --align-goal\n"
-    "            --max-residual-cm 0.2,0.2,0.5)\n";
+// Every flag of the three uses; the connection's only matter with ROBOT.
+struct Flags {
+  std::string address, out, goal, emulated, root_cert, policy_weights;
+  bool move_test = false, own_estop = false, take_lease = false, oracle_tracks = false;
+  int port = 0;
+  double grasp_backoff = 0.0;
+  unsigned seed = 0;
+  double time_scale = 1.0;
+  t2a::cli::TrackModelFlags track;
+  t2a::cli::ComputeFlags compute;
+  t2a::cli::PipelineFlags pipeline;
+  CLI::Option* grasp_backoff_option = nullptr;
 
-using Args = std::map<std::string, std::string>;
+  void add_to(CLI::App& app) {
+    app.add_option("ROBOT", address, "the robot's address (hostname or IP)");
+    app.add_option("--out", out, "where to write images and the log (default: t2a-spot-out)");
+    app.add_flag("--move-test", move_test, "after the capture, move the hand 3 cm forward and back");
+    app.add_option("--port", port, "the robot's gRPC port (0: the SDK's default)")->check(CLI::Range(0, 65535));
+    app.add_option("--root-cert", root_cert, "the robot's root certificate (PEM)")->check(CLI::ExistingFile);
+    app.add_flag("--own-estop", own_estop, "register this client's own software E-Stop");
+    app.add_flag("--take-lease", take_lease, "take the body lease from another client");
+    app.add_option("--goal", goal, "the goal image (taken by the hand camera): run the pipeline on the robot")
+        ->check(CLI::ExistingFile);
+    grasp_backoff_option =
+        app.add_option("--grasp-backoff", grasp_backoff,
+                       "m from the hand frame's origin to the gripper's pinch point along its z axis")
+            ->check(CLI::Range(0.0, 0.5));
+    app.add_option("--emulated", emulated, "a task file: the episode against the Spot emulator, then directly")
+        ->check(CLI::ExistingFile);
+    app.add_flag("--oracle-tracks", oracle_tracks, "with --emulated: plan from the simulator's exact tracks");
+    app.add_option("--seed", seed, "with --emulated: the episode's seed")->check(CLI::Range(0L, (1L << 31) - 1));
+    app.add_option("--time-scale", time_scale, "with --emulated: of the emulator's physics")
+        ->check(CLI::Range(0.1, 10.0))
+        ->capture_default_str();
+    track.add_to(app);
+    app.add_option("--policy-weights", policy_weights, "the residual (or actions) policy (safetensors)")
+        ->check(CLI::ExistingFile);
+    compute.add_to(app);
+    pipeline.add_to(app);
+  }
+};
 
 void print_pose(const char* name, const t2a::robot::Pose& pose) {
   const Eigen::Quaterniond q(pose.linear());
@@ -95,30 +117,6 @@ void save_depth_png(const t2a::robot::DepthImage& depth, const std::string& path
   t2a::io::save_png(grey, path);
 }
 
-long int_flag(const Args& a, const std::string& flag, long fallback, long lo, long hi) {
-  const auto it = a.find(flag);
-  if (it == a.end()) return fallback;
-  char* end = nullptr;
-  const long x = std::strtol(it->second.c_str(), &end, 10);
-  if (it->second.empty() || *end != '\0' || x < lo || x > hi) {
-    throw t2a::InvalidArgument(flag + " must be an integer in " + std::to_string(lo) + ".." + std::to_string(hi) +
-                               ", got '" + it->second + "'");
-  }
-  return x;
-}
-
-double double_flag(const Args& a, const std::string& flag, double fallback, double lo, double hi) {
-  const auto it = a.find(flag);
-  if (it == a.end()) return fallback;
-  char* end = nullptr;
-  const double x = std::strtod(it->second.c_str(), &end);
-  if (it->second.empty() || *end != '\0' || !(x >= lo && x <= hi)) {
-    throw t2a::InvalidArgument(flag + " must be a number in " + std::to_string(lo) + ".." + std::to_string(hi) +
-                               ", got '" + it->second + "'");
-  }
-  return x;
-}
-
 std::string read_file(const std::string& path) {
   std::ifstream f(path, std::ios::binary);
   if (!f) throw t2a::IoError(path + ": cannot open");
@@ -127,12 +125,12 @@ std::string read_file(const std::string& path) {
   return s.str();
 }
 
-t2a::spot::SpotRobotOptions connection(const std::string& address, const Args& a) {
-  t2a::spot::SpotRobotOptions options = t2a::spot::SpotRobotOptions::from_env(address);
-  options.own_estop = a.count("--own-estop") > 0;
-  options.take_lease = a.count("--take-lease") > 0;
-  options.port = static_cast<int>(int_flag(a, "--port", 0, 0, 65535));
-  if (a.count("--root-cert")) options.root_certificate_pem = read_file(a.at("--root-cert"));
+t2a::spot::SpotRobotOptions connection(const Flags& f) {
+  t2a::spot::SpotRobotOptions options = t2a::spot::SpotRobotOptions::from_env(f.address);
+  options.own_estop = f.own_estop;
+  options.take_lease = f.take_lease;
+  options.port = f.port;
+  if (!f.root_cert.empty()) options.root_certificate_pem = read_file(f.root_cert);
   return options;
 }
 
@@ -174,9 +172,9 @@ int move_test(t2a::spot::SpotRobot& spot, const t2a::robot::Observation& first) 
   return 0;
 }
 
-int capture_once(const std::string& address, const Args& a) {
-  const std::string out = a.count("--out") ? a.at("--out") : "t2a-spot-out";
-  t2a::spot::SpotRobotOptions options = connection(address, a);
+int capture_once(const Flags& f) {
+  const std::string out = !f.out.empty() ? f.out : "t2a-spot-out";
+  t2a::spot::SpotRobotOptions options = connection(f);
   t2a::spot::SpotRobot spot(options);
   spot.activate();
   int rc = 0;
@@ -194,7 +192,7 @@ int capture_once(const std::string& address, const Args& a) {
     print_pose("ee_in_base", obs.ee_in_base);
     std::printf("gripper        %.2f open (base frame %s)\n", obs.gripper_opening, options.base_frame.c_str());
     std::printf("wrote %s/{rgb.png, depth.png, depth_mm.pgm}\n", out.c_str());
-    if (a.count("--move-test")) rc = move_test(spot, obs);
+    if (f.move_test) rc = move_test(spot, obs);
   } catch (...) {
     try {
       spot.deactivate();
@@ -207,14 +205,6 @@ int capture_once(const std::string& address, const Args& a) {
   return rc;
 }
 
-t2a::predict::PredictOptions predict_options(const Args& a) {
-  t2a::predict::PredictOptions p;
-  p.sampler.kind = t2a::diffusion::parse_sampler(a.count("--sampler") ? a.at("--sampler") : "dpmpp");
-  p.sampler.steps = static_cast<int>(
-      int_flag(a, "--sampling-steps", p.sampler.kind == t2a::diffusion::SamplerKind::kDDPM ? 250 : 10, 1, 1000));
-  return p;
-}
-
 void print_episode(const char* what, const t2a::pipeline::PipelineResult& r) {
   std::printf("%-10s %s: %s (%zu plan steps, tracks %.2f s, plan %.2f s, policy %.2f s)\n", what,
               t2a::robot::to_string(r.run.status), r.run.message.c_str(), r.run.plan.size(), r.track_seconds,
@@ -223,41 +213,26 @@ void print_episode(const char* what, const t2a::pipeline::PipelineResult& r) {
 }
 
 // --policy-weights R: the residual (or actions) policy; null without the flag.
-std::unique_ptr<t2a::policy::ResidualPolicy> load_policy(const Args& a, int threads) {
-  if (!a.count("--policy-weights")) return nullptr;
-  t2a::policy::ResidualPolicyOptions po;
-  po.num_threads = threads;
-  return std::make_unique<t2a::policy::ResidualPolicy>(t2a::policy::ResidualPolicy::load(a.at("--policy-weights"), po));
-}
-
-// --planar-motion, --refine-endpoints | --refine-groups | --refine-changes, --align-goal and --max-residual-cm
-// X|X,Y,Z: the planner's, the refinement's, the goal alignment's and the trust region's settings, as t2a-run's
-// (examples/common/t2a_flags.hpp).
-void pipeline_flags(const Args& a, t2a::pipeline::PipelineConfig& pc) {
-  pc.planner.planar_motion = a.count("--planar-motion") > 0;
-  pc.refine_endpoints = t2a::flags::refinement(a);
-  if (a.count("--align-goal")) pc.align_goal = t2a::predict::GoalAlignmentOptions{};
-  if (const auto limits = t2a::flags::residual_limits(a)) pc.executor.residual_limits = *limits;
+std::unique_ptr<t2a::policy::ResidualPolicy> load_policy(const Flags& f) {
+  if (f.policy_weights.empty()) return nullptr;
+  return std::make_unique<t2a::policy::ResidualPolicy>(
+      t2a::policy::ResidualPolicy::load(f.policy_weights, f.compute.policy_options()));
 }
 
 // One pipeline episode on a real robot towards the goal image.
-int pipeline_on_robot(const std::string& address, const Args& a) {
-  if (!a.count("--track-weights") || !a.count("--grasp-backoff")) {
+int pipeline_on_robot(Flags& f) {
+  if (!f.track.given() || f.grasp_backoff_option->count() == 0) {
     throw t2a::InvalidArgument(
         "--goal needs --track-weights and --grasp-backoff (m from the hand frame's origin "
         "to the gripper's pinch point along its z axis)");
   }
-  t2a::pipeline::PipelineConfig pc;  // every flag is checked before the robot is touched
-  pipeline_flags(a, pc);
-  pc.planner.plan.grasp_backoff = double_flag(a, "--grasp-backoff", 0.0, 0.0, 0.5);
-  pc.executor.max_steps = static_cast<int>(int_flag(a, "--steps", 50, 1, 10000));
-  const t2a::io::Image goal = t2a::io::load_image(a.at("--goal"), 3);
-  const int threads = static_cast<int>(int_flag(a, "--threads", 0, 0, 256));
-  t2a::nn::DiTOptions dit;
-  dit.num_threads = threads;
-  t2a::predict::TrackPredictor predictor = t2a::predict::TrackPredictor::load(a.at("--track-weights"), dit);
-  const auto policy = load_policy(a, threads);
-  t2a::spot::SpotRobot spot(connection(address, a));
+  f.pipeline.finish();  // every flag is checked before the robot is touched
+  t2a::pipeline::PipelineConfig pc = f.pipeline.config;
+  pc.planner.plan.grasp_backoff = f.grasp_backoff;
+  const t2a::io::Image goal = t2a::io::load_image(f.goal, 3);
+  t2a::predict::TrackPredictor predictor = t2a::predict::TrackPredictor::load(f.track.weights, f.compute.dit_options());
+  const auto policy = load_policy(f);
+  t2a::spot::SpotRobot spot(connection(f));
   spot.activate();
   const t2a::robot::Observation first = spot.capture();
   // A 50 cm box around the hand's start, 5 cm and 0.3 rad per command, a watchdog on its own thread.
@@ -270,10 +245,10 @@ int pipeline_on_robot(const std::string& address, const Args& a) {
   limits.watchdog_thread = true;
   t2a::robot::SafeRobot safe(spot, limits);
   pc.executor.mode = policy ? policy->mode() : t2a::policy::ControlMode::kOpenLoop;
-  const std::string out = a.count("--out") ? a.at("--out") : "t2a-spot-out";
+  const std::string out = !f.out.empty() ? f.out : "t2a-spot-out";
   fs::create_directories(out);
   pc.executor.log_path = out + "/log.jsonl";
-  const auto r = t2a::pipeline::run_pipeline(safe, goal, predictor, policy.get(), pc, predict_options(a));
+  const auto r = t2a::pipeline::run_pipeline(safe, goal, predictor, policy.get(), pc, f.track.predict_options());
   spot.deactivate();
   print_episode("episode", r);
   std::printf("wrote %s/log.jsonl\n", out.c_str());
@@ -303,35 +278,20 @@ double plan_difference(const std::vector<t2a::policy::PlanStep>& a, const std::v
   return worst;
 }
 
-int emulated(const Args& a) {
+int emulated(Flags& f) {
   namespace se = t2a::spot_emulator;
-  Args flags = a;
-  const auto task = t2a::sim::load_task(a.at("--emulated"));
-  t2a::sim::EpisodeConfig direct;
-  const int threads = static_cast<int>(int_flag(a, "--threads", 0, 0, 256));
-  if (!flags.count("--sampler")) flags["--sampler"] = "dpmpp";
-  const auto predictor = t2a::sim::choose_plan_source(flags, direct, threads, "t2a-spot");
-  const auto policy = load_policy(a, threads);
-  t2a::sim::residual_limit_flag(flags, direct);
+  const auto task = t2a::sim::load_task(f.emulated);
+  se::EmulatedEpisodeConfig ec;  // the same episode on both paths
+  t2a::sim::EpisodeConfig& direct = ec.episode;
+  f.pipeline.finish();
+  direct.pipeline = f.pipeline.config;
+  const auto predictor = t2a::sim::plan_source(f.track, f.compute, f.oracle_tracks, false, direct, "t2a-spot");
+  const auto policy = load_policy(f);
   direct.policy = policy.get();
-  direct.mode = policy ? policy->mode() : t2a::policy::ControlMode::kOpenLoop;
-  direct.max_steps = static_cast<int>(int_flag(a, "--steps", 50, 1, 10000));
-  direct.seed = static_cast<unsigned>(int_flag(a, "--seed", 0, 0, 1L << 31));
-
-  se::EmulatedEpisodeConfig ec;
-  ec.plan_source = direct.plan_source;
-  ec.predictor = direct.predictor;
-  ec.predict_options = direct.predict_options;
-  ec.policy = direct.policy;
-  ec.mode = direct.mode;
-  ec.residual_limits = direct.residual_limits;
-  ec.refine_endpoints = direct.refine_endpoints;
-  ec.align_goal = direct.align_goal;
-  ec.planner = direct.planner;
-  ec.max_steps = direct.max_steps;
-  ec.seed = direct.seed;
-  ec.time_scale = double_flag(a, "--time-scale", 1.0, 0.1, 10.0);
-  ec.out_dir = a.count("--out") ? a.at("--out") : "t2a-spot-out/" + task.name;
+  direct.pipeline.executor.mode = policy ? policy->mode() : t2a::policy::ControlMode::kOpenLoop;
+  direct.seed = f.seed;
+  direct.out_dir = !f.out.empty() ? f.out : "t2a-spot-out/" + task.name;
+  ec.time_scale = f.time_scale;
   std::printf("task       %s (%s): %s\n", task.name.c_str(), task.level.c_str(), task.description.c_str());
   const se::EmulatedEpisodeResult spot = se::run_emulated_episode(task, ec);
   if (!spot.connect_error.empty()) {
@@ -339,7 +299,9 @@ int emulated(const Args& a) {
     return 1;
   }
   print_episode("emulated", spot.pipeline);
-  const auto sim = t2a::sim::run_episode(task, direct);
+  t2a::sim::EpisodeConfig direct_only = direct;
+  direct_only.out_dir.clear();  // the emulated episode's files stay
+  const auto sim = t2a::sim::run_episode(task, direct_only);
   std::printf("%-10s %s: %s (%zu plan steps)\n", "direct", t2a::robot::to_string(sim.run.status),
               sim.run.message.c_str(), sim.run.plan.size());
   std::printf("success    emulated %s, direct %s\n", spot.success.success ? "yes" : "no",
@@ -357,7 +319,7 @@ int emulated(const Args& a) {
               static_cast<long long>(spot.emulator.rpcs), static_cast<long long>(spot.emulator.images),
               static_cast<long long>(spot.emulator.arm_commands),
               static_cast<long long>(spot.emulator.refused_commands));
-  std::printf("wrote      %s/ (log.jsonl, start.png, goal.png, tracks.json, tracks.png)\n", ec.out_dir.c_str());
+  std::printf("wrote      %s/ (log.jsonl, start.png, goal.png, tracks.json, tracks.png)\n", direct.out_dir.c_str());
   return spot.success.success ? 0 : 3;
 }
 #endif
@@ -365,48 +327,27 @@ int emulated(const Args& a) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  Args a;
-  std::string address;
-  for (int i = 1; i < argc; ++i) {
-    const std::string k = argv[i];
-    if (k == "--move-test" || k == "--own-estop" || k == "--take-lease" || k == "--oracle-tracks" ||
-        k == "--planar-motion" || k.rfind("--refine-", 0) == 0 || k == "--align-goal") {
-      a[k] = "1";
-    } else if (k.rfind("--", 0) == 0 && i + 1 < argc) {
-      a[k] = argv[++i];
-    } else if (k.rfind("--", 0) != 0 && address.empty()) {
-      address = k;
-    } else {
-      std::fprintf(stderr, "t2a-spot: unexpected argument '%s'\n%s", k.c_str(), kUsage);
-      return 2;
-    }
-  }
-  static const char* known[] = {
-      "--out",           "--move-test",      "--own-estop",       "--take-lease",     "--port",
-      "--root-cert",     "--goal",           "--track-weights",   "--policy-weights", "--grasp-backoff",
-      "--sampler",       "--sampling-steps", "--steps",           "--threads",        "--emulated",
-      "--oracle-tracks", "--seed",           "--time-scale",      "--planar-motion",  "--refine-endpoints",
-      "--refine-groups", "--refine-changes", "--max-residual-cm", "--align-goal"};
-  for (const auto& [k, v] : a) {
-    if (std::none_of(std::begin(known), std::end(known), [&](const char* n) { return k == n; })) {
-      std::fprintf(stderr, "t2a-spot: unknown option '%s'\n%s", k.c_str(), kUsage);
-      return 2;
-    }
-  }
+  CLI::App app{
+      "The Spot adapter: capture from the hand camera, run the pipeline on the robot, or against the Spot "
+      "emulator (the robot's address, or --emulated TASK.json).",
+      "t2a-spot"};
+  Flags f;
+  f.add_to(app);
+  if (const int rc = t2a::cli::parse(app, argc, argv, t2a::cli::pipeline_renames()); rc >= 0) return rc;
   try {
-    if (a.count("--emulated")) {
+    if (!f.emulated.empty()) {
 #ifdef T2A_SPOT_EMULATOR
-      return emulated(a);
+      return emulated(f);
 #else
       std::fprintf(stderr, "t2a-spot: this build has no emulator (configure with TRACK2ACT_BUILD_SIM=ON)\n");
       return 2;
 #endif
     }
-    if (address.empty()) {
-      std::fprintf(stderr, "%s", kUsage);
+    if (f.address.empty()) {
+      std::fprintf(stderr, "t2a-spot: give the robot's address, or --emulated TASK.json (see --help)\n");
       return 2;
     }
-    return a.count("--goal") ? pipeline_on_robot(address, a) : capture_once(address, a);
+    return !f.goal.empty() ? pipeline_on_robot(f) : capture_once(f);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "t2a-spot: %s\n", e.what());
     return 1;

@@ -486,11 +486,11 @@ TEST(Dataset, PlanarMotionKeepsTheLabelAtTheGraspHeightWhileMoving) {
   EXPECT_GT(moving, 5);
 }
 
-// refine_endpoints (--refine-endpoints): the predicted tracks' ends are refined against the goal render before
+// refine_endpoints (--refine endpoints): the predicted tracks' ends are refined against the goal render before
 // the plan is made, as in the main job. The "track model" is the exact motion scaled by 0.6 (a box, whose faces
 // match well); the stored tracks are its refinement by predict::refine_endpoints, nearer the true ends.
-// The refinements the CLI offers: --refine-endpoints (the defaults), --refine-groups (with_groups()) and
-// --refine-changes (with_changes()).
+// The refinements the CLI offers: --refine endpoints (the defaults), --refine groups (with_groups()) and
+// --refine changes (with_changes()).
 TEST(Dataset, PredictedTracksAreRefinedAgainstTheGoalRender) {
   for (const auto& refinement :
        {t2a::predict::EndpointRefinementOptions{}, t2a::predict::EndpointRefinementOptions::with_groups(),

@@ -41,7 +41,7 @@ TEST(Pipeline, TheScriptedExpertSolvesEveryShippedTask) {
     EXPECT_TRUE(out.success.success) << task.name << ": joint error " << out.success.joint_error << ", position error "
                                      << out.success.position_error << ", yaw error " << out.success.yaw_error;
     // The plan fits the episode: the last steps hold still at the goal.
-    EXPECT_LT(out.run.plan.size(), static_cast<size_t>(c.max_steps)) << task.name;
+    EXPECT_LT(out.run.plan.size(), static_cast<size_t>(c.pipeline.executor.max_steps)) << task.name;
   }
 }
 
@@ -63,10 +63,10 @@ TEST(Pipeline, ChangeFocusedQueriesPutMoreTracksOnTheObject) {
   const auto task = t2a::sim::load_task(std::string(T2A_TASK_DIR) + "/box_push.json");
   t2a::sim::EpisodeConfig c;
   c.plan_source = t2a::sim::PlanSource::kOracleTracks;
-  c.max_steps = 1;  // only the plan's tracks are compared here
+  c.pipeline.executor.max_steps = 1;  // only the plan's tracks are compared here
   const auto grid = t2a::sim::run_episode(task, c);
-  c.change_queries = t2a::predict::ChangeQueryOptions{};
-  c.max_steps = 50;
+  c.pipeline.change_queries = t2a::predict::ChangeQueryOptions{};
+  c.pipeline.executor.max_steps = 50;
   const auto focused = t2a::sim::run_episode(task, c);
   ASSERT_TRUE(grid.tracks && focused.tracks);
   EXPECT_EQ(focused.tracks->num_points(), 400);
@@ -112,7 +112,7 @@ TEST(Pipeline, TheShippedResidualPolicyFinishesADrawerTheOpenLoopPlanLeavesShort
   const auto task = t2a::sim::load_task(std::string(T2A_TASK_DIR) + "/drawer_open_wide.json");
   auto c = shipped_model_episode(predictor, 7);
   const auto open = t2a::sim::run_episode(task, c);
-  c.mode = t2a::policy::ControlMode::kResidual;
+  c.pipeline.executor.mode = t2a::policy::ControlMode::kResidual;
   c.policy = &policy;
   const auto closed = t2a::sim::run_episode(task, c);
   ASSERT_TRUE(open.run.ok()) << open.run.message << " / " << open.plan_message;
@@ -131,9 +131,9 @@ TEST(Pipeline, AnUntrainedResidualPolicyReproducesTheOpenLoopEpisode) {
   const auto task = t2a::sim::load_task(std::string(T2A_TASK_DIR) + "/box_push.json");
   t2a::sim::EpisodeConfig c;
   c.plan_source = t2a::sim::PlanSource::kOracleTracks;
-  c.max_steps = 12;
+  c.pipeline.executor.max_steps = 12;
   const auto open = t2a::sim::run_episode(task, c);
-  c.mode = t2a::policy::ControlMode::kResidual;
+  c.pipeline.executor.mode = t2a::policy::ControlMode::kResidual;
   c.policy = &policy;
   const auto residual = t2a::sim::run_episode(task, c);
   ASSERT_TRUE(open.run.ok()) << open.run.message;
@@ -187,7 +187,7 @@ TEST(Pipeline, BadConfigurationsAreErrors) {
   c.plan_source = t2a::sim::PlanSource::kTrackModel;  // without a predictor
   EXPECT_THROW(t2a::sim::run_episode(task, c), t2a::InvalidArgument);
   c = {};
-  c.mode = t2a::policy::ControlMode::kResidual;  // without a policy
+  c.pipeline.executor.mode = t2a::policy::ControlMode::kResidual;  // without a policy
   EXPECT_THROW(t2a::sim::run_episode(task, c), t2a::InvalidArgument);
 }
 

@@ -11,7 +11,7 @@ task="$src/examples/sim/tasks/box_push.json"
 # The whole pipeline with the track model and the residual policy: runs to the end (success is not expected
 # from untrained weights; exit 0 = success, 3 = the task was not solved).
 "$run" --task "$task" --track-weights "$models/track_untrained.safetensors" \
-  --policy-weights "$models/policy_untrained.safetensors" --mode residual --steps 6 --sampling-steps 3 \
+  --policy-weights "$models/policy_untrained.safetensors" --mode residual --control-steps 6 --sampling-steps 3 \
   --out "$work/run" >"$work/run.txt" 2>&1
 rc=$?
 cat "$work/run.txt"
@@ -22,7 +22,7 @@ grep -q "^success " "$work/run.txt" || fail "no success line"
 [ -s "$work/run/goal.png" ] || fail "no goal.png"
 
 # The oracle-tracks pipeline solves the task and writes its log, one JSON line per step.
-"$run" --task "$task" --oracle-tracks --steps 40 --out "$work/oracle" >"$work/oracle.txt" 2>&1 || fail "oracle run failed: $(cat "$work/oracle.txt")"
+"$run" --task "$task" --oracle-tracks --control-steps 40 --out "$work/oracle" >"$work/oracle.txt" 2>&1 || fail "oracle run failed: $(cat "$work/oracle.txt")"
 grep -q "ORACLE" "$work/oracle.txt" || fail "the oracle run does not say so"
 [ "$(wc -l < "$work/oracle/log.jsonl")" -eq 40 ] || fail "log.jsonl does not hold 40 lines"
 # ... and so it does from change-focused queries.
@@ -31,7 +31,7 @@ grep -q "ORACLE" "$work/oracle.txt" || fail "the oracle run does not say so"
 
 # The table: every task once, open loop and residual.
 "$eval_" --tasks "$src/examples/sim/tasks" --episodes 1 --oracle-tracks \
-  --policy-weights "$models/policy_untrained.safetensors" --steps 45 --json "$work/eval.json" >"$work/eval.txt" 2>&1 \
+  --policy-weights "$models/policy_untrained.safetensors" --control-steps 45 --json "$work/eval.json" >"$work/eval.txt" 2>&1 \
   || fail "t2a-eval failed: $(cat "$work/eval.txt")"
 cat "$work/eval.txt" | tail -6
 grep -q "^open-loop" "$work/eval.txt" || fail "no open-loop row"
@@ -49,15 +49,15 @@ grep -q '"delta_moving"' "$work/delta.json" || fail "no per-episode scores in de
 
 # --skip-open-loop: only the policy rows.
 "$eval_" --tasks "$work/one_task" --episodes 1 --oracle-tracks --skip-open-loop \
-  --policy-weights "$models/policy_untrained.safetensors" --steps 5 >"$work/skip.txt" 2>&1 \
+  --policy-weights "$models/policy_untrained.safetensors" --control-steps 5 >"$work/skip.txt" 2>&1 \
   || fail "t2a-eval --skip-open-loop failed: $(cat "$work/skip.txt")"
 grep -q "^residual" "$work/skip.txt" || fail "--skip-open-loop: no residual row"
 ! grep -q "^open-loop" "$work/skip.txt" || fail "--skip-open-loop: an open-loop row"
 
 # --first-seed S: episode k uses seed S + k, so seeds 1..2 repeat the second episode of seeds 0..1.
-"$eval_" --tasks "$work/one_task" --episodes 2 --oracle-tracks --steps 8 --json "$work/seeds0.json" \
+"$eval_" --tasks "$work/one_task" --episodes 2 --oracle-tracks --control-steps 8 --json "$work/seeds0.json" \
   >"$work/seeds0.txt" 2>&1 || fail "t2a-eval --episodes 2 failed: $(cat "$work/seeds0.txt")"
-"$eval_" --tasks "$work/one_task" --episodes 2 --first-seed 1 --oracle-tracks --steps 8 --json "$work/seeds1.json" \
+"$eval_" --tasks "$work/one_task" --episodes 2 --first-seed 1 --oracle-tracks --control-steps 8 --json "$work/seeds1.json" \
   >"$work/seeds1.txt" 2>&1 || fail "t2a-eval --first-seed 1 failed: $(cat "$work/seeds1.txt")"
 grep -q "#2 " "$work/seeds1.txt" || fail "--first-seed 1 --episodes 2: no episode of seed 2 in the log"
 ! grep -q "#0 " "$work/seeds1.txt" || fail "--first-seed 1: an episode of seed 0"
@@ -66,7 +66,7 @@ line0="$(grep "open-loop #1 " "$work/seeds0.txt")"; line1="$(grep "open-loop #1 
 grep -q '"seed": 2' "$work/seeds1.json" || fail "--first-seed 1: no seed 2 in the JSON records"
 # --max-residual-cm: the residual's trust region, by phase; every step's log line says whether it applied.
 "$run" --task "$task" --oracle-tracks --policy-weights "$models/policy_untrained.safetensors" --mode residual \
-  --steps 4 --max-residual-cm 0.5,0.2,none --out "$work/limited" >"$work/limited.txt" 2>&1
+  --control-steps 4 --max-residual-cm 0.5,0.2,none --out "$work/limited" >"$work/limited.txt" 2>&1
 rc=$?
 [ $rc -eq 0 ] || [ $rc -eq 3 ] || fail "t2a-run --max-residual-cm exited $rc: $(cat "$work/limited.txt")"
 [ "$(grep -c '"residual_limited"' "$work/limited/log.jsonl")" -eq 4 ] || fail "log.jsonl lacks residual_limited"
@@ -75,20 +75,26 @@ for v in 0 -1 1,2 abc 0.2,,1 101; do
   "$run" --task "$task" --oracle-tracks --max-residual-cm "$v" >"$work/bad13.txt" 2>&1; rc=$?
   [ $rc -eq 1 ] && grep -q "max-residual-cm" "$work/bad13.txt" || fail "--max-residual-cm '$v': exit $rc, $(cat "$work/bad13.txt")"
 done
-# --refine-changes: the goal-image refinement with the goal's changes; t2a-run says what it did to the tracks, and
-# t2a-eval --delta scores the refined tracks too. At most one --refine-* flag.
-"$run" --task "$task" --oracle-tracks --steps 2 --refine-changes --out "$work/changes" >"$work/changes.txt" 2>&1
+# --refine changes (the default): the goal-image refinement with the goal's changes; t2a-run says what it did to the
+# tracks, and t2a-eval --delta scores the refined tracks too. --refine none: no refinement, and no line about it.
+"$run" --task "$task" --oracle-tracks --control-steps 2 --refine changes --out "$work/changes" >"$work/changes.txt" 2>&1
 rc=$?
-[ $rc -eq 0 ] || [ $rc -eq 3 ] || fail "t2a-run --refine-changes exited $rc: $(cat "$work/changes.txt")"
-grep -q "^refinement .* matched in the goal" "$work/changes.txt" || fail "--refine-changes: no refinement line: $(cat "$work/changes.txt")"
+[ $rc -eq 0 ] || [ $rc -eq 3 ] || fail "t2a-run --refine changes exited $rc: $(cat "$work/changes.txt")"
+grep -q "^refinement .* matched in the goal" "$work/changes.txt" || fail "--refine changes: no refinement line: $(cat "$work/changes.txt")"
 "$eval_" --tasks "$work/one_task" --episodes 1 --track-weights "$models/track_untrained.safetensors" \
-  --delta ddim:2 --refine-changes >"$work/delta_changes.txt" 2>&1 || fail "t2a-eval --delta --refine-changes failed: $(cat "$work/delta_changes.txt")"
-grep -q "^ddim-2+ref " "$work/delta_changes.txt" || fail "--delta --refine-changes: no refined row"
-"$run" --task "$task" --oracle-tracks --refine-groups --refine-changes >"$work/bad14.txt" 2>&1; rc=$?
-[ $rc -eq 1 ] && grep -q "at most one of --refine-endpoints, --refine-groups, --refine-changes" "$work/bad14.txt" \
-  || fail "two --refine-* flags: exit $rc, $(cat "$work/bad14.txt")"
+  --delta ddim:2 --refine changes >"$work/delta_changes.txt" 2>&1 || fail "t2a-eval --delta --refine changes failed: $(cat "$work/delta_changes.txt")"
+grep -q "^ddim-2+ref " "$work/delta_changes.txt" || fail "--delta --refine changes: no refined row"
+"$run" --task "$task" --oracle-tracks --control-steps 2 --refine none --no-align-goal --out "$work/plain" \
+  >"$work/plain.txt" 2>&1 || [ $? -eq 3 ] || fail "t2a-run --refine none failed: $(cat "$work/plain.txt")"
+! grep -q "^refinement\|^alignment" "$work/plain.txt" || fail "--refine none --no-align-goal still refines or aligns"
+"$run" --task "$task" --oracle-tracks --refine everything >"$work/bad14.txt" 2>&1; rc=$?
+[ $rc -eq 2 ] && grep -q "^t2a-run: --refine: everything not in {none,endpoints,groups,changes}" "$work/bad14.txt" \
+  || fail "--refine everything: exit $rc, $(cat "$work/bad14.txt")"
+"$run" --task "$task" --oracle-tracks --refine-changes >"$work/bad15.txt" 2>&1; rc=$?
+[ $rc -eq 2 ] && grep -q "refine-changes is now --refine changes" "$work/bad15.txt" \
+  || fail "a renamed flag: exit $rc, $(cat "$work/bad15.txt")"
 "$eval_" --tasks "$work/one_task" --oracle-tracks --first-seed -1 >"$work/bad12.txt" 2>&1; rc=$?
-[ $rc -eq 1 ] && grep -q "first-seed" "$work/bad12.txt" || fail "--first-seed -1: exit $rc, $(cat "$work/bad12.txt")"
+[ $rc -eq 2 ] && grep -q "first-seed" "$work/bad12.txt" || fail "--first-seed -1: exit $rc, $(cat "$work/bad12.txt")"
 
 # Bad input: clear errors, exit 1 or 2, never a crash.
 "$eval_" --tasks "$work/one_task" --oracle-tracks --skip-open-loop >"$work/bad11.txt" 2>&1; rc=$?
@@ -100,32 +106,32 @@ grep -q "^ddim-2+ref " "$work/delta_changes.txt" || fail "--delta --refine-chang
 "$eval_" --track-weights "$models/track_untrained.safetensors" --delta euler:5 >"$work/bad9.txt" 2>&1; rc=$?
 [ $rc -eq 1 ] && grep -q "unknown sampler" "$work/bad9.txt" || fail "--delta unknown sampler: exit $rc"
 "$run" --task "$work/missing.json" --oracle-tracks >"$work/bad1.txt" 2>&1; rc=$?
-[ $rc -eq 1 ] && grep -q "missing.json" "$work/bad1.txt" || fail "missing task: exit $rc, $(cat "$work/bad1.txt")"
+[ $rc -eq 2 ] && grep -q "missing.json" "$work/bad1.txt" || fail "missing task: exit $rc, $(cat "$work/bad1.txt")"
 "$run" --task "$task" --oracle-tracks --mode residual >"$work/bad2.txt" 2>&1; rc=$?
 [ $rc -eq 1 ] && grep -q "policy-weights" "$work/bad2.txt" || fail "residual without weights: exit $rc"
 "$run" --task "$task" >"$work/bad3.txt" 2>&1; rc=$?
 [ $rc -eq 1 ] && grep -q "exactly one of" "$work/bad3.txt" || fail "no plan source: exit $rc"
-"$run" --task "$task" --oracle-tracks --steps zero >"$work/bad4.txt" 2>&1; rc=$?
-[ $rc -eq 1 ] && grep -q "steps" "$work/bad4.txt" || fail "bad --steps: exit $rc"
+"$run" --task "$task" --oracle-tracks --control-steps zero >"$work/bad4.txt" 2>&1; rc=$?
+[ $rc -eq 2 ] && grep -q "control-steps" "$work/bad4.txt" || fail "bad --control-steps: exit $rc, $(cat "$work/bad4.txt")"
 "$run" --task "$task" --track-weights "$src/tests/data/policy/policy_small_ref.safetensors" >"$work/bad5.txt" 2>&1; rc=$?
 [ $rc -eq 1 ] || fail "a file that is not a track model: exit $rc, $(cat "$work/bad5.txt")"
 "$run" --task "$task" --oracle-tracks --queries everywhere >"$work/bad10.txt" 2>&1; rc=$?
-[ $rc -eq 1 ] && grep -q "grid or change" "$work/bad10.txt" || fail "bad --queries: exit $rc, $(cat "$work/bad10.txt")"
+[ $rc -eq 2 ] && grep -q "queries" "$work/bad10.txt" || fail "bad --queries: exit $rc, $(cat "$work/bad10.txt")"
 "$run" --task "$task" --oracle-tracks --frobnicate 1 >"$work/bad6.txt" 2>&1; rc=$?
 [ $rc -eq 2 ] || fail "unknown option: exit $rc"
 # --vary: a run under every factor at its realistic level names it; bad factors and levels are refused by name.
-"$run" --task "$task" --oracle-tracks --steps 3 --vary realistic,noise=3 >"$work/vary.txt" 2>&1 \
+"$run" --task "$task" --oracle-tracks --control-steps 3 --vary realistic,noise=3 >"$work/vary.txt" 2>&1 \
   || [ $? -eq 3 ] || fail "t2a-run --vary realistic failed: $(cat "$work/vary.txt")"
-"$eval_" --tasks "$work/one_task" --episodes 1 --oracle-tracks --steps 3 --vary camera-motion=2,depth \
+"$eval_" --tasks "$work/one_task" --episodes 1 --oracle-tracks --control-steps 3 --vary camera-motion=2,depth \
   >"$work/vary_eval.txt" 2>&1 || fail "t2a-eval --vary failed: $(cat "$work/vary_eval.txt")"
 grep -q "variation camera-motion=2,depth=1" "$work/vary_eval.txt" || fail "t2a-eval does not name its variation"
-# --align-goal: a goal from a moved camera is registered onto the start's view and t2a-run says so; from a still
+# --align-goal (the default): a goal from a moved camera is registered onto the start's view and t2a-run says so; from a still
 # camera the goal is used as it is.
-"$run" --task "$task" --oracle-tracks --steps 2 --vary camera-motion --align-goal --seed 1 --out "$work/align" \
+"$run" --task "$task" --oracle-tracks --control-steps 2 --vary camera-motion --align-goal --seed 1 --out "$work/align" \
   >"$work/align.txt" 2>&1 || [ $? -eq 3 ] || fail "t2a-run --align-goal failed: $(cat "$work/align.txt")"
 grep -q "^alignment   camera moved: .* px median shift" "$work/align.txt" && [ -f "$work/align/goal_aligned.png" ] \
   || fail "--align-goal under camera motion: $(cat "$work/align.txt")"
-"$run" --task "$task" --oracle-tracks --steps 2 --align-goal --out "$work/align_still" >"$work/align_still.txt" 2>&1 \
+"$run" --task "$task" --oracle-tracks --control-steps 2 --align-goal --out "$work/align_still" >"$work/align_still.txt" 2>&1 \
   || [ $? -eq 3 ] || fail "t2a-run --align-goal (still camera) failed: $(cat "$work/align_still.txt")"
 grep -q "^alignment .*the goal is used as it is" "$work/align_still.txt" && [ ! -f "$work/align_still/goal_aligned.png" ] \
   || fail "--align-goal with a still camera: $(cat "$work/align_still.txt")"
@@ -136,6 +142,8 @@ grep -q "^alignment .*the goal is used as it is" "$work/align_still.txt" && [ ! 
 "$eval_" --oracle-tracks --vary camera-motion=9 >"$work/bad13.txt" 2>&1; rc=$?
 [ $rc -eq 1 ] && grep -q "camera-motion = 9 outside 0..5" "$work/bad13.txt" || fail "--vary camera-motion=9: exit $rc"
 "$eval_" --help >"$work/help.txt" 2>&1 && grep -q "camera-motion" "$work/help.txt" || fail "t2a-eval --help lists no factors"
+"$run" --help >"$work/run_help.txt" 2>&1 && grep -q -- "--refine TEXT:{none,endpoints,groups,changes}=changes" "$work/run_help.txt" \
+  || fail "t2a-run --help does not show the recommended refinement: $(cat "$work/run_help.txt")"
 # The task files that once crashed t2a-run or were accepted (fuzz/corpus/task): exit 1 and the field named.
 corpus="$src/fuzz/corpus/task"
 check_bad_task() {

@@ -285,8 +285,8 @@ TEST(Variation, TheRobotsCapturesGoThroughTheSensor) {
 TEST(Variation, AnEpisodeRunsUnderEveryFactorAndIsRepeatable) {
   sim::EpisodeConfig c;
   c.plan_source = sim::PlanSource::kOracleTracks;
-  c.planner.planar_motion = true;
-  c.max_steps = 3;
+  c.pipeline.planner.planar_motion = true;
+  c.pipeline.executor.max_steps = 3;
   c.seed = 2;
   c.position_jitter = 0.02;
   c.variation = Variation::realistic();

@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <cmath>
 #include <memory>
+#include <random>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -74,7 +75,7 @@ class SlabRobot final : public t2a::robot::RobotInterface {
   bool is_active() const override { return active; }
   Observation capture() override {
     Observation o;
-    o.rgb = textured ? table_image(t2a::geometry::Se3d()) : Image(kSize, kSize, 3);
+    o.rgb = !rgb.empty() ? rgb : textured ? table_image(t2a::geometry::Se3d()) : Image(kSize, kSize, 3);
     o.depth = t2a::robot::DepthImage(kSize, kSize, 1);
     for (int y = 0; y < kSize; ++y) {
       for (int x = 0; x < kSize; ++x) {  // textured: the slab is painted on the table (the image and depth agree)
@@ -97,6 +98,7 @@ class SlabRobot final : public t2a::robot::RobotInterface {
 
   bool active = true;
   bool textured = false;  // the camera sees table_colour (else black)
+  Image rgb;              // set: what the camera sees instead
   int captures = 0;
   int sent = 0;
   Pose ee = Pose::Identity();
@@ -332,6 +334,63 @@ TEST(RunPipeline, MisuseIsRefusedBeforeTheEpisode) {
   EXPECT_THROW(t2a::pipeline::run_pipeline(f.robot, f.goal, TrackSource{}, {}, f.config), t2a::InvalidArgument);
   EXPECT_THROW(t2a::pipeline::run_pipeline(f.robot, Image{}, f.source, {}, f.config), t2a::InvalidArgument);
   EXPECT_EQ(f.sim.captures, 0);
+}
+
+// The main job's settings, in the library: the programs start from them, so a change here is a change of every
+// figure the project reports.
+TEST(RunPipeline, TheRecommendedConfigurationIsTheMainJobs) {
+  const PipelineConfig c = PipelineConfig::recommended();
+  EXPECT_TRUE(c.align_goal.has_value());
+  EXPECT_FALSE(c.change_queries.has_value());  // the reference's grid
+  ASSERT_TRUE(c.refine_endpoints.has_value());
+  EXPECT_TRUE(c.refine_endpoints->propagate_groups);
+  EXPECT_TRUE(c.refine_endpoints->adapt_to_images);
+  EXPECT_GT(c.refine_endpoints->changed_min_difference, 0.0);
+  EXPECT_TRUE(c.planner.planar_motion);
+  EXPECT_EQ(c.executor.mode, ControlMode::kResidual);
+  EXPECT_DOUBLE_EQ(c.executor.residual_limits.pre_grasp, 0.002);
+  EXPECT_DOUBLE_EQ(c.executor.residual_limits.grasp, 0.002);
+  EXPECT_DOUBLE_EQ(c.executor.residual_limits.move, 0.005);
+  EXPECT_NO_THROW(c.executor.validate());
+}
+
+// Every recommended stage runs on the slab robot with a corrector, the slab painted with noise on the textured
+// table and the goal showing the paint 12 px to the right: the still camera leaves the goal as it is, the
+// refinement finds the slab's points where the tracks put them, and the plan slides the slab.
+TEST(RunPipeline, TheRecommendedConfigurationRunsEveryStage) {
+  Fixture f;
+  f.sim.textured = true;
+  const Image table = table_image(t2a::geometry::Se3d());
+  Image start = table;
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<int> grey(40, 220);
+  for (int y = kSlabY0; y < kSlabY1; ++y)
+    for (int x = kSlabX0; x < kSlabX1; ++x)
+      for (int c = 0; c < 3; ++c) start.at(x, y, c) = static_cast<std::uint8_t>(grey(rng));
+  f.sim.rgb = start;
+  f.goal = table;
+  for (int y = kSlabY0; y < kSlabY1; ++y)
+    for (int x = kSlabX0; x < kSlabX1; ++x)
+      for (int c = 0; c < 3; ++c) f.goal.at(x + 12, y, c) = start.at(x, y, c);
+  const Pose first_ee = f.sim.ee;
+  f.config = PipelineConfig::recommended();
+  f.config.executor.max_steps = 12;
+  f.config.planner.plan.grasp_backoff = 0.05;
+  int made = 0, calls = 0;
+  const CorrectorFactory factory = [&made, &calls](const Image&,
+                                                   const Tracks&) -> std::unique_ptr<t2a::robot::Corrector> {
+    ++made;
+    return std::make_unique<ZeroCorrector>(calls);
+  };
+  const PipelineResult r = t2a::pipeline::run_pipeline(f.robot, f.goal, f.source, factory, f.config);
+  ASSERT_TRUE(r.ok()) << r.run.message;
+  EXPECT_EQ(made, 1);
+  EXPECT_EQ(calls, 12);
+  EXPECT_FALSE(r.alignment.applied) << r.alignment.message;
+  EXPECT_TRUE(r.aligned_goal.empty());
+  EXPECT_GT(r.refinement.refined, 0) << r.refinement.considered << " considered, " << r.refinement.held_still
+                                     << " held, " << r.refinement.changed << " changed, noise " << r.refinement.noise;
+  EXPECT_GT(r.run.plan.back().ee_in_base.translation().x() - first_ee.translation().x(), 0.01);
 }
 
 }  // namespace

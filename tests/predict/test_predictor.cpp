@@ -175,8 +175,8 @@ TEST(TrackPredictCli, WritesTracksAndOverlayFromTwoPngs) {
   const std::string d = t2a_test::temp_dir();
   t2a::io::save_png(t2a_test::test_image(160, 120, 50, 60), d + "/a.png");
   t2a::io::save_png(t2a_test::test_image(160, 120, 90, 50), d + "/b.png");
-  const std::string common = "--init " + d + "/a.png --goal " + d + "/b.png --weights " +
-                             t2a_test::predictor_weights() + " --threads 1 --steps 10 --points grid:5";
+  const std::string common = "--init " + d + "/a.png --goal " + d + "/b.png --track-weights " +
+                             t2a_test::predictor_weights() + " --threads 1 --sampling-steps 10 --points grid:5";
   const auto r = run_cli(common + " --seed 5 --out " + d + "/tracks.json --overlay " + d + "/tracks.png");
   ASSERT_EQ(r.status, 0) << r.err;
   const auto tracks = t2a::io::load_tracks_json(d + "/tracks.json");
@@ -230,7 +230,7 @@ TEST(TrackPredictCli, WritesTracksAndOverlayFromTwoPngs) {
   // The few-step samplers, an IDDPM spacing string, several samples.
   const auto ddim = run_cli(common + " --sampler ddim --spacing ddim10 --eta 0.5 --out " + d + "/t5.json");
   EXPECT_EQ(ddim.status, 0) << ddim.err;
-  const auto dpm = run_cli(common + " --sampler dpmpp --samples 2 --out " + d + "/t6.json");
+  const auto dpm = run_cli(common + " --sampler dpmpp --track-samples 2 --out " + d + "/t6.json");
   ASSERT_EQ(dpm.status, 0) << dpm.err;
   std::ifstream f6(d + "/t6.json");
   const auto j6 = nlohmann::json::parse(f6);
@@ -253,12 +253,14 @@ TEST(TrackPredictCli, BadInputGivesOneLineAndNonZeroExit) {
   const std::string w = t2a_test::predictor_weights();
   const std::string img = " --goal " + d + "/c.png --out " + d + "/x.json";
   const std::vector<std::string> cases = {
-      "--init " + d + "/missing.png" + img + " --weights " + w,
-      "--init " + d + "/notimage.png" + img + " --weights " + w,
-      "--init " + d + "/c.png" + img + " --weights " + std::string(T2A_TEST_DATA_DIR) + "/nn/resnet_ref.safetensors",
-      "--init " + d + "/c.png" + img + " --weights " + std::string(T2A_TEST_DATA_DIR) + "/nn/dit_small.safetensors",
-      "--init " + d + "/c.png" + img + " --weights " + w + " --points " + d + "/points.json --steps 2",
-      "--init " + d + "/c.png" + img + " --weights " + w + " --sampler euler",
+      "--init " + d + "/missing.png" + img + " --track-weights " + w,
+      "--init " + d + "/notimage.png" + img + " --track-weights " + w,
+      "--init " + d + "/c.png" + img + " --track-weights " + std::string(T2A_TEST_DATA_DIR) +
+          "/nn/resnet_ref.safetensors",
+      "--init " + d + "/c.png" + img + " --track-weights " + std::string(T2A_TEST_DATA_DIR) +
+          "/nn/dit_small.safetensors",
+      "--init " + d + "/c.png" + img + " --track-weights " + w + " --points " + d + "/points.json --sampling-steps 2",
+      "--init " + d + "/c.png" + img + " --track-weights " + w + " --sampler euler",
       "--init " + d + "/c.png" + img,
   };
   for (const auto& c : cases) {
@@ -280,7 +282,7 @@ TEST(TrackPredictCli, ImagesThatCrashedTheDecoderExitWithOneAndSayWhy) {
       {std::string(T2A_TEST_DATA_DIR) + "/io/bomb.png", "inflates past what the image needs"},
   };
   for (const auto& [file, message] : cases) {
-    const auto r = run_cli("--init " + file + " --goal " + d + "/c.png --out " + d + "/x.json --weights " +
+    const auto r = run_cli("--init " + file + " --goal " + d + "/c.png --out " + d + "/x.json --track-weights " +
                            t2a_test::predictor_weights());
     EXPECT_EQ(r.status, 1) << file << "\n" << r.err;
     EXPECT_NE(r.err.find(file + ": "), std::string::npos) << r.err;

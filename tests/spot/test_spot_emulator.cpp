@@ -72,17 +72,17 @@ struct Pair {
   t2a::sim::EpisodeOutcome direct;
 };
 
-// main_job: the main job's planner and trust region (--planar-motion --refine-changes --max-residual-cm
-// 0.2,0.2,0.5).
+// main_job: the main job's planner and trust region (PipelineConfig::recommended(), without the goal alignment:
+// one still camera).
 Pair run_both(const std::string& name, PlanSource source, bool residual, int max_steps = 50, bool main_job = false) {
   t2a::sim::EpisodeConfig d;
   d.plan_source = source;
-  d.max_steps = max_steps;
   if (main_job) {
-    d.planner.planar_motion = true;
-    d.refine_endpoints = t2a::predict::EndpointRefinementOptions::with_changes();
-    d.residual_limits = t2a::policy::parse_residual_limits_cm("0.2,0.2,0.5");
+    d.pipeline = t2a::pipeline::PipelineConfig::recommended();
+    d.pipeline.align_goal.reset();
   }
+  d.pipeline.executor.mode = t2a::policy::ControlMode::kOpenLoop;
+  d.pipeline.executor.max_steps = max_steps;
   if (source == PlanSource::kTrackModel) {
     d.predictor = &Models::shipped().predictor;
     d.predict_options.sampler.kind = t2a::diffusion::SamplerKind::kDPMSolverPP2M;
@@ -90,18 +90,10 @@ Pair run_both(const std::string& name, PlanSource source, bool residual, int max
   }
   if (residual) {
     d.policy = &Models::shipped().policy;
-    d.mode = t2a::policy::ControlMode::kResidual;
+    d.pipeline.executor.mode = t2a::policy::ControlMode::kResidual;
   }
   se::EmulatedEpisodeConfig e;
-  e.plan_source = d.plan_source;
-  e.predictor = d.predictor;
-  e.predict_options = d.predict_options;
-  e.policy = d.policy;
-  e.mode = d.mode;
-  e.max_steps = d.max_steps;
-  e.planner = d.planner;
-  e.refine_endpoints = d.refine_endpoints;
-  e.residual_limits = d.residual_limits;
+  e.episode = d;
   const auto t = task(name);
   Pair p{se::run_emulated_episode(t, e), {}};
   p.direct = t2a::sim::run_episode(t, d);
@@ -150,10 +142,10 @@ int limited_steps(const std::vector<t2a::robot::StepRecord>& steps) {
   return static_cast<int>(std::count_if(steps.begin(), steps.end(), [](const auto& s) { return s.residual_limited; }));
 }
 
-// t2a-spot --planar-motion --refine-changes --max-residual-cm 0.2,0.2,0.5: the refinement and the trust region act
-// on the adapter's path as on the simulated robot's. 90% of the tracks agree, not 95%: the adapter's images (start
-// and goal) are JPEGs and the direct path's are not, so the change rules see the coding's differences and a few
-// matches land elsewhere; the plan and the outcome are the same.
+// The recommended refinement and trust region (t2a-spot's defaults) act on the adapter's path as on the simulated
+// robot's. 90% of the tracks agree, not 95%: the adapter's images (start and goal) are JPEGs and the direct path's are
+// not, so the change rules see the coding's differences and a few matches land elsewhere; the plan and the outcome are
+// the same.
 TEST(SpotEmulator, TheMainJobsRefinementAndTrustRegionActThroughTheAdapterAsDirectly) {
   const Pair p = run_both("drawer_open", PlanSource::kTrackModel, true, 50, true);
   expect_same_episode(p, 3.0, 0.02, 0.9);
@@ -169,9 +161,30 @@ TEST(SpotEmulator, TheMainJobsRefinementAndTrustRegionActThroughTheAdapterAsDire
 
 se::EmulatedEpisodeConfig short_episode(int steps = 12) {
   se::EmulatedEpisodeConfig e;
-  e.plan_source = PlanSource::kOracleTracks;
-  e.max_steps = steps;
+  e.episode.plan_source = PlanSource::kOracleTracks;
+  e.episode.pipeline.executor.max_steps = steps;
   return e;
+}
+
+// One EpisodeConfig runs both paths, so what the emulator cannot do is refused by name rather than ignored.
+TEST(SpotEmulator, WhatTheEmulatorCannotRenderIsRefusedByName) {
+  const auto refused = [](const se::EmulatedEpisodeConfig& e, const std::string& words) {
+    try {
+      se::run_emulated_episode(task("drawer_open"), e);
+      ADD_FAILURE() << "accepted: " << words;
+    } catch (const t2a::InvalidArgument& error) {
+      EXPECT_NE(std::string(error.what()).find(words), std::string::npos) << error.what();
+    }
+  };
+  auto e = short_episode();
+  e.episode.variation = t2a::sim::Variation::realistic();
+  refused(e, "no variation");
+  e = short_episode();
+  e.episode.yaw_jitter = 0.1;
+  refused(e, "positions only");
+  e = short_episode();
+  e.episode.save_frames = true;
+  refused(e, "no frames");
 }
 
 TEST(SpotEmulator, ALeaseHeldByAnotherClientEndsTheEpisodeBeforeAnythingMoves) {

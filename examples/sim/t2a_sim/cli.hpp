@@ -1,99 +1,19 @@
-// Command-line pieces shared by t2a-run and t2a-eval: integer flags and the plan source
-// (--track-weights FILE | --oracle-tracks | --expert, with --sampler / --sampling-steps / --track-samples) and
-// --precision.
+// The simulator's command-line pieces, shared by t2a-run, t2a-eval and t2a-spot --emulated, over the programs'
+// common flags (t2a_cli.hpp): the plan source (--track-weights FILE | --oracle-tracks | --expert), the start
+// jitter and the scene and sensor variation (--vary).
 #pragma once
 
 #include "episode.hpp"
 
-#include <t2a_flags.hpp>
+#include <t2a_pipeline_flags.hpp>
 
-#include <track2act/diffusion/samplers.hpp>
-
-#include <algorithm>
 #include <cstdio>
-#include <cstdlib>
-#include <map>
 #include <memory>
 #include <string>
-#include <vector>
 
 namespace t2a::sim {
 
-inline long parse_int_flag(const std::string& flag, const std::string& v, long lo, long hi) {
-  char* end = nullptr;
-  const long x = std::strtol(v.c_str(), &end, 10);
-  if (v.empty() || *end != '\0' || x < lo || x > hi) {
-    throw InvalidArgument(flag + " must be an integer in " + std::to_string(lo) + ".." + std::to_string(hi) +
-                          ", got '" + v + "'");
-  }
-  return x;
-}
-
-// --track-samples K: the plan's tracks are the per-coordinate median of K samples (PredictOptions::samples).
-inline int track_samples_flag(std::map<std::string, std::string>& a) {
-  return a.count("--track-samples") ? static_cast<int>(parse_int_flag("--track-samples", a["--track-samples"], 1, 64))
-                                    : 1;
-}
-
-// --precision fp32|bf16|auto: the products of the track model and the policy (nn::Precision; default fp32).
-inline nn::Precision precision_flag(std::map<std::string, std::string>& a) {
-  return a.count("--precision") ? nn::parse_precision(a["--precision"]) : nn::Precision::fp32;
-}
-
-// Sets config.plan_source (and the predictor and its sampler for --track-weights) from the flags; the returned
-// predictor, if any, must outlive the episodes. Oracle tracks and untrained weights are announced on stderr.
-// --queries grid|change: where tracks are asked for (EpisodeConfig::change_queries); --planar-motion,
-// --refine-endpoints, --refine-groups, --refine-changes; --align-goal (EpisodeConfig::align_goal).
-inline std::unique_ptr<predict::TrackPredictor> choose_plan_source(std::map<std::string, std::string>& a,
-                                                                   EpisodeConfig& config, int threads,
-                                                                   const char* program) {
-  const int sources = static_cast<int>(a.count("--track-weights") + a.count("--oracle-tracks") + a.count("--expert"));
-  if (sources != 1) throw InvalidArgument("give exactly one of --track-weights FILE, --oracle-tracks, --expert");
-  std::unique_ptr<predict::TrackPredictor> predictor;
-  if (a.count("--track-weights")) {
-    config.plan_source = PlanSource::kTrackModel;
-    warn_if_untrained(a["--track-weights"], program);
-    nn::DiTOptions o;
-    o.num_threads = threads;
-    o.precision = precision_flag(a);
-    predictor = std::make_unique<predict::TrackPredictor>(predict::TrackPredictor::load(a["--track-weights"], o));
-    auto& s = config.predict_options.sampler;
-    s.kind = diffusion::parse_sampler(a.count("--sampler") ? a["--sampler"] : "ddim");
-    s.steps = a.count("--sampling-steps")
-                  ? static_cast<int>(parse_int_flag("--sampling-steps", a["--sampling-steps"], 1, 1000))
-                  : (s.kind == diffusion::SamplerKind::kDDPM ? 250 : 20);
-    config.predict_options.samples = track_samples_flag(a);
-    config.predictor = predictor.get();
-  } else if (a.count("--expert")) {
-    config.plan_source = PlanSource::kExpert;
-  } else {
-    config.plan_source = PlanSource::kOracleTracks;
-    std::fprintf(stderr,
-                 "%s: ORACLE TRACKS: plans are made from the simulator's exact tracks, not from a track model;\n"
-                 "         this checks everything after the track model (PnP, smoothing, plan, executor, robot).\n",
-                 program);
-  }
-  if (a.count("--track-samples") && !predictor) throw InvalidArgument("--track-samples needs --track-weights");
-  // --planar-motion: plans keep the objects on the table (TrackPlannerOptions::planar_motion).
-  config.planner.planar_motion = a.count("--planar-motion") > 0;
-  config.refine_endpoints = flags::refinement(a);  // --refine-endpoints | --refine-groups | --refine-changes
-  if (a.count("--align-goal")) config.align_goal = predict::GoalAlignmentOptions{};
-  if (a.count("--queries")) {
-    if (a["--queries"] == "change") {
-      config.change_queries = predict::ChangeQueryOptions{};
-    } else if (a["--queries"] != "grid") {
-      throw InvalidArgument("--queries must be grid or change, got '" + a["--queries"] + "'");
-    }
-  }
-  return predictor;
-}
-
-// --vary SPEC: scene and sensor variation (variation_spec.hpp parse_variation), over the task files' own.
-inline void variation_flag(const std::map<std::string, std::string>& a, EpisodeConfig& config) {
-  if (const auto it = a.find("--vary"); it != a.end()) config.variation = parse_variation(it->second, "--vary");
-}
-
-// The --vary lines of the programs' usage.
+// The lines of --help that list the --vary factors.
 inline std::string variation_usage() {
   std::string s =
       "--vary F[=L][,F[=L]...] | realistic: scene and sensor variation, seeded by the episode's seed, one stream per\n"
@@ -107,20 +27,66 @@ inline std::string variation_usage() {
   return s;
 }
 
-// --max-residual-cm X or X,Y,Z: the residual mode's trust region (flags::residual_limits). Without it: no limit.
-inline void residual_limit_flag(const std::map<std::string, std::string>& a, EpisodeConfig& config) {
-  if (const auto limits = flags::residual_limits(a)) config.residual_limits = *limits;
+// Sets config's plan source from the flags (and loads the predictor, which must outlive the episodes): exactly one
+// of the track model, the oracle tracks and the expert. Oracle tracks and untrained weights are announced on stderr.
+inline std::unique_ptr<predict::TrackPredictor> plan_source(const cli::TrackModelFlags& track,
+                                                            const cli::ComputeFlags& compute, bool oracle_tracks,
+                                                            bool expert, EpisodeConfig& config, const char* program) {
+  const int sources = (track.given() ? 1 : 0) + (oracle_tracks ? 1 : 0) + (expert ? 1 : 0);
+  if (sources != 1) throw InvalidArgument("give exactly one of --track-weights FILE, --oracle-tracks, --expert");
+  std::unique_ptr<predict::TrackPredictor> predictor;
+  if (track.given()) {
+    config.plan_source = PlanSource::kTrackModel;
+    warn_if_untrained(track.weights, program);
+    predictor =
+        std::make_unique<predict::TrackPredictor>(predict::TrackPredictor::load(track.weights, compute.dit_options()));
+    config.predict_options = track.predict_options();
+    config.predictor = predictor.get();
+  } else if (expert) {
+    config.plan_source = PlanSource::kExpert;
+  } else {
+    config.plan_source = PlanSource::kOracleTracks;
+    std::fprintf(stderr,
+                 "%s: ORACLE TRACKS: plans are made from the simulator's exact tracks, not from a track model;\n"
+                 "         this checks everything after the track model (PnP, smoothing, plan, executor, robot).\n",
+                 program);
+  }
+  return predictor;
 }
 
-// "pre-grasp 0.2 cm, grasp 0.2 cm, move none".
-inline std::string describe(const policy::ResidualLimits& limits) {
-  const auto cm = [](double m) {
-    if (!(m < policy::ResidualLimits::kNone)) return std::string("none");
-    char buf[32];
-    std::snprintf(buf, sizeof buf, "%g cm", m * 100.0);
-    return std::string(buf);
-  };
-  return "pre-grasp " + cm(limits.pre_grasp) + ", grasp " + cm(limits.grasp) + ", move " + cm(limits.move);
-}
+// Where an episode's plan comes from, the pipeline's settings and the scene: every flag that t2a-run and t2a-eval
+// share. add_to() binds them; apply() fills an EpisodeConfig once the command line is parsed.
+struct EpisodeFlags {
+  cli::TrackModelFlags track;
+  cli::ComputeFlags compute;
+  cli::PipelineFlags pipeline;
+  bool oracle_tracks = false;
+  bool expert = false;
+  double jitter = 0.02;  // m
+  std::string vary;
+
+  void add_to(CLI::App& app) {
+    track.add_to(app);
+    app.add_flag("--oracle-tracks", oracle_tracks,
+                 "plan from the simulator's exact tracks (checks everything after the track model)");
+    app.add_flag("--expert", expert, "the scripted expert's plan from the true object state");
+    compute.add_to(app);
+    pipeline.add_to(app);
+    app.add_option("--jitter", jitter, "each object's start moved by up to this on each axis, m")
+        ->check(CLI::Range(0.0, 0.1))
+        ->capture_default_str();
+    app.add_option("--vary", vary, "scene and sensor variation (the factors are listed below)");
+    app.footer(variation_usage());
+  }
+
+  // The plan source (plan_source()), the pipeline and the variation.
+  std::unique_ptr<predict::TrackPredictor> apply(EpisodeConfig& config, const char* program) {
+    pipeline.finish();
+    config.pipeline = pipeline.config;
+    config.position_jitter = jitter;
+    if (!vary.empty()) config.variation = parse_variation(vary, "--vary");
+    return plan_source(track, compute, oracle_tracks, expert, config, program);
+  }
+};
 
 }  // namespace t2a::sim

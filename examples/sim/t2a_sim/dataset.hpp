@@ -423,7 +423,7 @@ struct DemoOptions {
   // episode falls back to a degradation. Drawn from a stream of its own: fraction 0 changes nothing.
   PredictTracksFn predict_tracks;
   double predicted_fraction = 0.0;
-  // The main job's planner options (t2a-eval --planar-motion --refine-endpoints): every plan, the label's and the
+  // The main job's planner options (t2a-eval --planar-motion --refine endpoints): every plan, the label's and the
   // policy's, refit as planar motions; the predicted tracks' ends refined against the goal image. Off: as before.
   bool planar_motion = false;
   std::optional<predict::EndpointRefinementOptions> refine_endpoints;

@@ -19,10 +19,7 @@ namespace {
 
 robot::ExecutorOptions executor_options(const EpisodeConfig& config) {
   namespace fs = std::filesystem;
-  robot::ExecutorOptions eo;
-  eo.mode = config.mode;
-  eo.max_steps = config.max_steps;
-  eo.residual_limits = config.residual_limits;
+  robot::ExecutorOptions eo = config.pipeline.executor;
   if (!config.out_dir.empty()) {
     fs::create_directories(config.out_dir);
     eo.log_path = config.out_dir + "/log.jsonl";
@@ -47,17 +44,17 @@ EpisodeOutcome run_episode(const TaskSpec& task_in, const EpisodeConfig& config)
   if (config.plan_source == PlanSource::kTrackModel && config.predictor == nullptr) {
     throw InvalidArgument("run_episode: the track-model plan source needs a TrackPredictor");
   }
-  if (config.mode != policy::ControlMode::kOpenLoop && config.policy == nullptr) {
-    throw InvalidArgument(std::string("run_episode: the ") + policy::to_string(config.mode) +
+  const policy::ControlMode mode = config.pipeline.executor.mode;
+  if (mode != policy::ControlMode::kOpenLoop && config.policy == nullptr) {
+    throw InvalidArgument(std::string("run_episode: the ") + policy::to_string(mode) +
                           " mode needs residual-policy weights");
   }
-  if (config.plan_source == PlanSource::kExpert && config.mode != policy::ControlMode::kOpenLoop) {
+  if (config.plan_source == PlanSource::kExpert && mode != policy::ControlMode::kOpenLoop) {
     throw InvalidArgument("run_episode: the residual policy needs predicted or oracle tracks (not the expert plan)");
   }
-  if (config.policy != nullptr && config.mode != policy::ControlMode::kOpenLoop &&
-      config.policy->mode() != config.mode) {
+  if (config.policy != nullptr && mode != policy::ControlMode::kOpenLoop && config.policy->mode() != mode) {
     throw InvalidArgument(std::string("run_episode: the policy weights were trained for the ") +
-                          policy::to_string(config.policy->mode()) + " mode, not " + policy::to_string(config.mode));
+                          policy::to_string(config.policy->mode()) + " mode, not " + policy::to_string(mode));
   }
   SimWorld world(task.scene);
   CameraSensor sensor(variation, config.seed);
@@ -80,19 +77,15 @@ EpisodeOutcome run_episode(const TaskSpec& task_in, const EpisodeConfig& config)
       outcome.start_rgb = first.rgb;
       const auto t0 = std::chrono::steady_clock::now();
       auto steps = policy::densify_plan(expert_waypoints(world, task, first.ee_in_base), first.ee_in_base,
-                                        first.gripper_opening, config.planner.densify);
+                                        first.gripper_opening, config.pipeline.planner.densify);
       outcome.plan_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       return steps;
     };
     robot::Executor executor(robot, executor_options(config));
     outcome.run = executor.run(expert, nullptr);
   } else {
-    pipeline::PipelineConfig pc;
-    pc.change_queries = config.change_queries;
-    pc.refine_endpoints = config.refine_endpoints;
-    pc.align_goal = config.align_goal;
+    pipeline::PipelineConfig pc = config.pipeline;
     if (pc.change_queries) pc.change_queries->seed = config.seed;
-    pc.planner = config.planner;
     pc.planner.plan.grasp_backoff = pinch_in_gripper(world).z();  // the pinch point, not the wrist, at the object
     pc.executor = executor_options(config);
     pipeline::TrackSource source;

@@ -13,13 +13,9 @@
 
 #include <track2act/io/image.hpp>
 #include <track2act/io/safetensors.hpp>
+#include <track2act/pipeline/pipeline_config.hpp>
 #include <track2act/policy/residual_policy.hpp>
-#include <track2act/policy/track_planner_options.hpp>
-#include <track2act/predict/endpoint_refinement.hpp>
-#include <track2act/predict/goal_alignment.hpp>
-#include <track2act/predict/query_points.hpp>
 #include <track2act/predict/track_predictor.hpp>
-#include <track2act/robot/executor.hpp>
 #include <track2act/robot/safety.hpp>
 
 #include <cstdio>
@@ -48,11 +44,12 @@ inline const char* to_string(PlanSource s) {
 struct EpisodeConfig {
   PlanSource plan_source = PlanSource::kOracleTracks;
   predict::TrackPredictor* predictor = nullptr;  // for kTrackModel
-  predict::PredictOptions predict_options;
-  policy::ResidualPolicy* policy = nullptr;  // for the residual and actions modes
-  policy::ControlMode mode = policy::ControlMode::kOpenLoop;
-  policy::ResidualLimits residual_limits;  // robot::ExecutorOptions'
-  int max_steps = 50;
+  predict::PredictOptions predict_options;       // its seed is set to `seed`
+  policy::ResidualPolicy* policy = nullptr;      // for the residual and actions modes
+  // The pipeline's stages and the executor (mode, control steps, trust region); its grasp_backoff is replaced by the
+  // simulated gripper's, its log and frame callback by out_dir's, the change queries' seed by `seed`. Default: open
+  // loop, the reference's grid, no refinement; the programs start from PipelineConfig::recommended().
+  pipeline::PipelineConfig pipeline;
   unsigned seed = 0;             // start-state jitter (and the sampler's seed)
   double position_jitter = 0.0;  // m, uniform on each axis of every object's table position
   double yaw_jitter = 0.0;       // rad
@@ -60,12 +57,6 @@ struct EpisodeConfig {
   // Scene and sensor variation (variation.hpp), drawn from the seed; the task file's own variation is overridden
   // by the factors this sets.
   Variation variation;
-  // Where tracks are asked for (predicted and oracle alike): empty, the reference's 20x20 grid; set, a quarter of
-  // the points where the goal image differs from the first observation (predict::change_focused_queries).
-  std::optional<predict::ChangeQueryOptions> change_queries;
-  std::optional<predict::EndpointRefinementOptions> refine_endpoints;  // pipeline::PipelineConfig's
-  std::optional<predict::GoalAlignmentOptions> align_goal;             // pipeline::PipelineConfig's
-  policy::TrackPlannerOptions planner;
   robot::SafetyLimits limits = default_limits();
   std::string out_dir;       // empty: write nothing
   bool save_frames = false;  // every step's RGB as PNG under out_dir/frames

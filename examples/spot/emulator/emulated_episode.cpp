@@ -53,22 +53,39 @@ StepLatency median_latency(const TimedRobot& robot) {
   return l;
 }
 
-EmulatedEpisodeResult run_emulated_episode(const sim::TaskSpec& task, const EmulatedEpisodeConfig& config) {
-  if (config.plan_source == sim::PlanSource::kTrackModel && config.predictor == nullptr) {
+namespace {
+
+// What the emulator cannot do as sim::run_episode does is refused by name.
+void check_supported(const sim::EpisodeConfig& c) {
+  if (c.plan_source == sim::PlanSource::kTrackModel && c.predictor == nullptr) {
     throw InvalidArgument("run_emulated_episode: the track-model plan source needs a TrackPredictor");
   }
-  if (config.plan_source == sim::PlanSource::kExpert) {
+  if (c.plan_source == sim::PlanSource::kExpert) {
     throw InvalidArgument("run_emulated_episode: the expert plan source is not a pipeline (use tracks)");
   }
+  if (c.variation.any()) {
+    throw InvalidArgument("run_emulated_episode: the emulator renders the task as written (no variation: " +
+                          to_string(c.variation) + ")");
+  }
+  if (c.yaw_jitter != 0.0) throw InvalidArgument("run_emulated_episode: the emulator jitters positions only");
+  if (c.save_frames) throw InvalidArgument("run_emulated_episode: the emulator saves no frames");
+}
+
+}  // namespace
+
+EmulatedEpisodeResult run_emulated_episode(const sim::TaskSpec& task, const EmulatedEpisodeConfig& emulated) {
+  const sim::EpisodeConfig& config = emulated.episode;
+  check_supported(config);
   const TestCertificate cert = make_test_certificate();
   SpotEmulatorOptions eo;
   eo.certificate_pem = cert.server_pem;
   eo.private_key_pem = cert.key_pem;
-  eo.time_scale = config.time_scale;
+  eo.time_scale = emulated.time_scale;
   eo.seed = config.seed;
   eo.position_jitter = config.position_jitter;
+  eo.track_horizon = config.track_horizon;
   SpotEmulator emulator(task, eo);
-  if (config.before_connect) config.before_connect(emulator);
+  if (emulated.before_connect) emulated.before_connect(emulator);
 
   EmulatedEpisodeResult result;
   spot::SpotRobotOptions so;
@@ -88,22 +105,17 @@ EmulatedEpisodeResult run_emulated_episode(const sim::TaskSpec& task, const Emul
     return result;
   }
   TimedRobot timed(*spot);
-  robot::SafeRobot safe(timed, sim::default_sim_limits());
+  robot::SafeRobot safe(timed, config.limits);
 
-  pipeline::PipelineConfig pc;
-  pc.refine_endpoints = config.refine_endpoints;
-  pc.align_goal = config.align_goal;
-  pc.planner = config.planner;
+  pipeline::PipelineConfig pc = config.pipeline;
+  if (pc.change_queries) pc.change_queries->seed = config.seed;
   pc.planner.plan.grasp_backoff = emulator.grasp_backoff();
-  pc.executor.mode = config.mode;
-  pc.executor.max_steps = config.max_steps;
-  pc.executor.residual_limits = config.residual_limits;
   if (!config.out_dir.empty()) {
     std::filesystem::create_directories(config.out_dir);
     pc.executor.log_path = config.out_dir + "/log.jsonl";
   }
-  if (config.on_step) {
-    pc.executor.on_frame = [&](int step, const robot::Observation&) { config.on_step(emulator, step); };
+  if (emulated.on_step) {
+    pc.executor.on_frame = [&](int step, const robot::Observation&) { emulated.on_step(emulator, step); };
   }
   pipeline::TrackSource source;
   if (config.plan_source == sim::PlanSource::kTrackModel) {
@@ -129,7 +141,7 @@ EmulatedEpisodeResult run_emulated_episode(const sim::TaskSpec& task, const Emul
     result.pipeline.run.message +=
         std::string(result.pipeline.run.message.empty() ? "" : "; ") + "deactivate: " + e.what();
   }
-  if (config.after_episode) config.after_episode(emulator);
+  if (emulated.after_episode) emulated.after_episode(emulator);
   result.success = emulator.evaluate();
   result.emulator = emulator.stats();
   if (!config.out_dir.empty()) {

@@ -49,27 +49,18 @@ struct StepLatency {
 StepLatency median_latency(const TimedRobot& robot);
 
 struct EmulatedEpisodeConfig {
-  sim::PlanSource plan_source = sim::PlanSource::kOracleTracks;  // kTrackModel or kOracleTracks
-  predict::TrackPredictor* predictor = nullptr;                  // for kTrackModel
-  predict::PredictOptions predict_options;                       // its seed is set to `seed`, as in run_episode
-  policy::ResidualPolicy* policy = nullptr;                      // for the residual and actions modes
-  policy::ControlMode mode = policy::ControlMode::kOpenLoop;
-  policy::ResidualLimits residual_limits;  // the residual mode's trust region (default: none)
-  // As sim::EpisodeConfig's: the goal-image refinement of the tracks' ends, and the planner's options (its
-  // grasp_backoff is replaced by the emulated gripper's).
-  std::optional<predict::EndpointRefinementOptions> refine_endpoints;
-  std::optional<predict::GoalAlignmentOptions> align_goal;  // pipeline::PipelineConfig's
-  policy::TrackPlannerOptions planner;
-  int max_steps = 50;
-  unsigned seed = 0;
-  double position_jitter = 0.0;
+  // The episode as sim::run_episode takes it, so that one config runs both paths: the plan source (kTrackModel or
+  // kOracleTracks), the models, the pipeline (its grasp_backoff is replaced by the emulated gripper's, its log by
+  // out_dir's and its frame callback by on_step), the seed, the start jitter, the oracle tracks' horizon, the safety
+  // limits and out_dir (the log, the start and goal images and the tracks). The emulator renders the task as
+  // written: a variation, a yaw jitter or saved frames are refused, not ignored.
+  sim::EpisodeConfig episode;
   double time_scale = 1.0;  // of the emulator's physics
   // Called with the emulator before the adapter connects, and at every captured observation (step 0 is the first);
   // tests inject failures here.
   std::function<void(SpotEmulator&)> before_connect;
   std::function<void(SpotEmulator&, int step)> on_step;
   std::function<void(SpotEmulator&)> after_episode;  // after the adapter let go, before the task is judged
-  std::string out_dir;  // empty: write nothing; else the log, start/goal/final images and the tracks
 };
 
 struct EmulatedEpisodeResult {

@@ -14,6 +14,7 @@
 #include <track2act/core/error.hpp>
 #include <track2act/core/image.hpp>
 #include <track2act/core/tracks.hpp>
+#include <track2act/pipeline/pipeline_config.hpp>
 #include <track2act/pipeline/policy_corrector.hpp>
 #include <track2act/policy/plan_from_tracks.hpp>
 #include <track2act/policy/residual_policy.hpp>
@@ -54,19 +55,6 @@ inline CorrectorFactory policy_corrector(policy::ResidualPolicy& policy) {
     return std::make_unique<PolicyCorrector>(policy, goal, tracks);
   };
 }
-
-struct PipelineConfig {
-  // Set: the goal image is first registered onto o_0's view of the still scene (the camera's motion measured from
-  // the two images and o_0's depth, predict::align_goal_to_start); the queries, the track source, the refinement
-  // and the corrector all take the aligned goal. Where the camera did not move, the goal stays as it is.
-  std::optional<predict::GoalAlignmentOptions> align_goal;
-  // Empty: the reference's 20 x 20 grid; set: a share of the points where the goal differs from o_0.
-  std::optional<predict::ChangeQueryOptions> change_queries;
-  // Set: the tracks' ends are refined against the goal image where the source moves them (refine_endpoints).
-  std::optional<predict::EndpointRefinementOptions> refine_endpoints;
-  policy::TrackPlannerOptions planner;  // set planner.plan.grasp_backoff to the robot's gripper
-  robot::ExecutorOptions executor;      // the mode (open loop, residual, actions), rate, steps, log, on_frame
-};
 
 struct PipelineResult {
   robot::EpisodeResult run;                      // status, message, the plan and every step

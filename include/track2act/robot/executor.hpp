@@ -60,7 +60,7 @@ using EpisodePlanner = std::function<EpisodePlan(const Observation& first)>;
 struct ExecutorOptions {
   double control_rate_hz = 5.0;  // one command per period; command duration = 1 / rate
   int max_steps = 50;            // control steps (the paper's horizon 50); the plan is padded with its last step / cut
-  policy::ControlMode mode = policy::ControlMode::kResidual;
+  policy::ControlMode mode = policy::ControlMode::kOpenLoop;  // residual and actions need a corrector
   std::string log_path;  // JSON lines, one per step; empty: no file (records are always returned)
   std::function<void(int step, const Observation&)> on_frame;  // optional: called with every captured observation
   bool stop_on_rejected_command = true;    // false: a rejected step is logged, nothing is sent, the episode goes on

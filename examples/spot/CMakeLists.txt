@@ -3,7 +3,6 @@
 # the SDK must be installed as the CMake package `bosdyn` (tools/build-spot-sdk.sh builds and installs it from a
 # checkout with Debian's gRPC and Protobuf; the SDK's own install works too) with the targets bosdyn::bosdyn_client
 # (or bosdyn::bosdyn_client_static) and, for the emulator, bosdyn::bosdyn_api.
-include_guard(GLOBAL)
 option(TRACK2ACT_BUILD_SPOT "Build the Spot adapter example t2a-spot and the Spot emulator (needs the Spot C++ SDK)" OFF)
 if(TRACK2ACT_BUILD_SPOT)
   find_package(bosdyn CONFIG QUIET)
@@ -21,7 +20,7 @@ if(TRACK2ACT_BUILD_SPOT)
     set(t2a_bosdyn_client bosdyn::bosdyn_client_static)
   endif()
   t2a_add_example(t2a-spot ${CMAKE_CURRENT_LIST_DIR}/t2a_spot_main.cpp)
-  target_include_directories(t2a-spot PRIVATE "${CMAKE_CURRENT_LIST_DIR}" "${CMAKE_CURRENT_LIST_DIR}/../common")
+  target_include_directories(t2a-spot PRIVATE "${CMAKE_CURRENT_LIST_DIR}")
   target_link_libraries(t2a-spot PRIVATE ${t2a_bosdyn_client})
   message(STATUS "track2act: building t2a-spot against the Spot C++ SDK ${bosdyn_VERSION} (${bosdyn_DIR})")
 

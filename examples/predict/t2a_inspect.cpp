@@ -5,6 +5,8 @@
 #include <track2act/io/safetensors.hpp>
 #include <track2act/io/tracks_io.hpp>
 
+#include <t2a_cli.hpp>
+
 #include <cstdio>
 #include <cstdlib>
 #include <string>
@@ -43,13 +45,12 @@ int inspect_tracks(const std::string& path) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc < 2 || std::string(argv[1]) == "--help") {
-    std::fprintf(stderr, "usage: t2a-inspect FILE.safetensors [--values N] | TRACKS.json\n");
-    return 2;
-  }
-  const std::string path = argv[1];
+  CLI::App app{"Lists a safetensors file's tensors (and their first values), or a tracks file's shape.", "t2a-inspect"};
+  std::string path;
   int values = 0;
-  if (argc == 4 && std::string(argv[2]) == "--values") values = std::atoi(argv[3]);
+  app.add_option("FILE", path, "FILE.safetensors or TRACKS.json")->required()->check(CLI::ExistingFile);
+  app.add_option("--values", values, "print each tensor's first N values")->check(CLI::Range(0, 1000000));
+  if (const int rc = t2a::cli::parse(app, argc, argv); rc >= 0) return rc;
   try {
     if (path.size() > 5 && path.substr(path.size() - 5) == ".json") return inspect_tracks(path);
     return inspect_safetensors(path, values);

@@ -1,0 +1,44 @@
+// pipeline::PipelineConfig: the settings of one run_pipeline episode, and the recommended ones (what the main job
+// runs). Options only: configuration code includes this without the planner's solvers (run_pipeline.hpp).
+#pragma once
+
+#include <track2act/policy/track_planner_options.hpp>
+#include <track2act/predict/endpoint_refinement.hpp>
+#include <track2act/predict/goal_alignment.hpp>
+#include <track2act/predict/query_points.hpp>
+#include <track2act/robot/executor.hpp>
+
+#include <optional>
+
+namespace t2a::pipeline {
+
+struct PipelineConfig {
+  // Set: the goal image is first registered onto o_0's view of the still scene (the camera's motion measured from
+  // the two images and o_0's depth, predict::align_goal_to_start); the queries, the track source, the refinement
+  // and the corrector all take the aligned goal. Where the camera did not move, the goal stays as it is.
+  std::optional<predict::GoalAlignmentOptions> align_goal;
+  // Empty: the reference's 20 x 20 grid; set: a share of the points where the goal differs from o_0.
+  std::optional<predict::ChangeQueryOptions> change_queries;
+  // Set: the tracks' ends are refined against the goal image where the source moves them (refine_endpoints).
+  std::optional<predict::EndpointRefinementOptions> refine_endpoints;
+  policy::TrackPlannerOptions planner;  // set planner.plan.grasp_backoff to the robot's gripper
+  robot::ExecutorOptions executor;      // the mode (open loop, residual, actions), rate, steps, log, on_frame
+
+  // What the main job runs, and what every example program starts from (docs/results.md measures it): the goal
+  // aligned onto o_0's view, the tracks' ends refined against the goal with its changes ("changes"), plans that
+  // keep the objects on the table, and the residual mode with its trust region (2 mm through the approach and the
+  // grasp, 5 mm in the move). Set planner.plan.grasp_backoff to the robot's gripper; track it with the predictor's
+  // default PredictOptions (DDPM, 250 steps). Objects that leave the table need planner.planar_motion = false.
+  static constexpr const char* kRecommendedRefinement = "changes";  // predict::EndpointRefinementOptions::preset's
+  static PipelineConfig recommended() {
+    PipelineConfig c;
+    c.align_goal = predict::GoalAlignmentOptions{};
+    c.refine_endpoints = predict::EndpointRefinementOptions::preset(kRecommendedRefinement);
+    c.planner.planar_motion = true;
+    c.executor.mode = policy::ControlMode::kResidual;
+    c.executor.residual_limits = {0.002, 0.002, 0.005};
+    return c;
+  }
+};
+
+}  // namespace t2a::pipeline
