@@ -43,7 +43,12 @@ TEST(SupportPlane, FindsTheTableNotTheWallNorTheBoxTop) {
     ASSERT_TRUE(plane.found);
     EXPECT_GE(plane.inliers, 390);
     EXPECT_LE(plane.inliers, 420);  // the table's 400 and a few wall points at its height
-    EXPECT_NEAR(plane.normal.dot(Eigen::Vector3d(0, -std::sin(tilt), std::cos(tilt))), 1.0, 1e-4);
+    // The reweighted refit over 400 points with 1 mm noise: within 0.08 degrees of the table's normal (0.03 here).
+    // Mutations it catches: the best RANSAC triple alone (0.27 and 0.49 degrees off; the earlier code kept it
+    // wherever its refit counted fewer inliers than the triple, here both times) and a plain least-squares refit
+    // (0.095), which the wall's foot pulls: its points within 5 mm of the table's height, 0.5 m beside it.
+    const Eigen::Vector3d truth(0, -std::sin(tilt), std::cos(tilt));
+    EXPECT_LT(std::atan2(plane.normal.cross(truth).norm(), plane.normal.dot(truth)) * 180.0 / M_PI, 0.08);
     EXPECT_NEAR(plane.height(Eigen::Vector3d(0.5, 0.0, 0.02)), 0.0, 5e-4);
     EXPECT_NEAR(plane.height(Eigen::Vector3d(0.5, 0.0, 0.08)), 0.06, 1e-3);
   }

@@ -1,6 +1,6 @@
 // The support plane: the table (or floor) the objects stand on, found as the near-horizontal plane that most of a
-// point cloud lies on (RANSAC over point triples, then a least-squares refit to its inliers). The planner uses it to
-// tell an object's points from the table's: a track model that moves the table around an object with it puts
+// point cloud lies on (RANSAC over point triples, then a reweighted least-squares refit to its inliers). The planner
+// uses it to tell an object's points from the table's: a track model that moves the table around an object with it puts
 // table points into the object's rigid group (a pushed object and the table beside it move alike, as far as PnP
 // can tell), and their centroid, the grasp point, then lies beside the object.
 // Points and the plane are in a frame whose +z points up (the robot's base frame). Deterministic: a fixed seed.
@@ -12,7 +12,9 @@
 #include <Eigen/Core>
 #include <Eigen/Eigenvalues>
 
+#include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <random>
 #include <vector>
@@ -28,6 +30,61 @@ struct SupportPlane {
   // Signed distance above the plane (m).
   double height(const Eigen::Vector3d& X) const { return normal.dot(X) + offset; }
 };
+
+namespace detail {
+
+struct WeightedPlane {
+  bool ok = false;
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  // upwards
+  double offset = 0.0;
+};
+
+// Iteratively reweighted least squares from the plane (normal, offset) over the points within `band` of it: Tukey's
+// biweight at 4.685 robust sigmas of the residuals (1.4826 times their median absolute deviation, at least 1 % of
+// the band), the plane through the weighted centroid along the weighted covariance's smallest axis.
+inline WeightedPlane refit_plane(const std::vector<Eigen::Vector3d>& points, Eigen::Vector3d normal, double offset,
+                                 double band, int iterations = 5) {
+  WeightedPlane out;
+  std::vector<const Eigen::Vector3d*> in;
+  for (const auto& p : points)
+    if (std::abs(normal.dot(p) + offset) <= band) in.push_back(&p);
+  if (in.size() < 3) return out;
+  std::vector<double> residual(in.size()), absolute(in.size());
+  for (int it = 0; it < iterations; ++it) {
+    for (size_t i = 0; i < in.size(); ++i) {
+      residual[i] = normal.dot(*in[i]) + offset;
+      absolute[i] = std::abs(residual[i]);
+    }
+    const auto middle = absolute.begin() + static_cast<std::ptrdiff_t>(absolute.size() / 2);
+    std::nth_element(absolute.begin(), middle, absolute.end());
+    const double c = 4.685 * std::max(1.4826 * *middle, 0.01 * band);
+    double total = 0.0;
+    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+    std::vector<double> weight(in.size(), 0.0);
+    for (size_t i = 0; i < in.size(); ++i) {
+      const double u = residual[i] / c;
+      if (std::abs(u) < 1.0) weight[i] = (1.0 - u * u) * (1.0 - u * u);
+      total += weight[i];
+      mean += weight[i] * *in[i];
+    }
+    if (!(total > 0.0)) return out;
+    mean /= total;
+    Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+    for (size_t i = 0; i < in.size(); ++i) cov += weight[i] * (*in[i] - mean) * (*in[i] - mean).transpose();
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+    Eigen::Vector3d n = eig.eigenvectors().col(0);
+    if (eig.info() != Eigen::Success || !n.allFinite()) return out;
+    if (n.z() < 0) n = -n;
+    normal = n;
+    offset = -n.dot(mean);
+  }
+  out.ok = true;
+  out.normal = normal;
+  out.offset = offset;
+  return out;
+}
+
+}  // namespace detail
 
 // The near-horizontal plane with the most points within inlier_distance. Not found when fewer than min_inliers
 // points (or fewer than 3) support any such plane.
@@ -62,21 +119,12 @@ inline SupportPlane fit_support_plane(const std::vector<Eigen::Vector3d>& points
     if (k > best.inliers) best.normal = n, best.offset = d, best.inliers = k;
   }
   if (best.inliers < o.min_inliers) return SupportPlane{};
-  // Least squares over the inliers: through their centroid, normal along their covariance's smallest axis.
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  std::vector<const Eigen::Vector3d*> in;
-  for (const auto& p : points)
-    if (std::abs(best.height(p)) <= o.inlier_distance) in.push_back(&p), mean += p;
-  mean /= static_cast<double>(in.size());
-  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-  for (const auto* p : in) cov += (*p - mean) * (*p - mean).transpose();
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
-  Eigen::Vector3d n = eig.eigenvectors().col(0);
-  if (n.z() < 0) n = -n;
-  if (eig.info() == Eigen::Success && n.allFinite() && n.z() >= min_normal_z) {
-    const double d = -n.dot(mean);
-    const int k = count(n, d);  // the refit is kept where it keeps at least the triple's support
-    if (k >= best.inliers) best.normal = n, best.offset = d, best.inliers = k;
+  // Least squares over the triple's inliers, reweighted: points of other surfaces that pass within inlier_distance
+  // of the plane (a wall's foot, far from the table's centre) would pull a plain fit by half a degree.
+  const detail::WeightedPlane refit = detail::refit_plane(points, best.normal, best.offset, o.inlier_distance);
+  if (refit.ok && refit.normal.z() >= min_normal_z) {
+    const int k = count(refit.normal, refit.offset);
+    if (k >= o.min_inliers) best.normal = refit.normal, best.offset = refit.offset, best.inliers = k;
   }
   best.found = true;
   return best;
