@@ -62,6 +62,8 @@ int main(int argc, char** argv) {
       if (f.changed > 0) std::printf(" (%d that the tracks keep still where the goal shows a change)", f.changed);
       std::printf(": %d matched in the goal", f.refined);
       if (f.held_still > 0) std::printf(", %d held still (their place unchanged)", f.held_still);
+      if (f.undecided > 0)
+        std::printf(", %d undecided (unchanged, but the goal shows them at the model's end too)", f.undecided);
       std::printf("; %d group%s, %d end%s moved to a group's map\n", f.groups, f.groups == 1 ? "" : "s", f.propagated,
                   f.propagated == 1 ? "" : "s");
       if (f.still_threshold > 0.0 || f.changed_threshold > 0.0) {

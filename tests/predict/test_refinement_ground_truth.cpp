@@ -507,12 +507,48 @@ TEST(RefinementGroundTruth, PresetsHoldTheDocumentedValues) {
   EXPECT_EQ(g.still_max_difference, 0.0);
   EXPECT_EQ(g.changed_min_difference, 0.0);
   EXPECT_FALSE(g.adapt_to_images);
+  EXPECT_FALSE(g.still_needs_contrast);
+  EXPECT_FALSE(e.still_needs_contrast);
   const EndpointRefinementOptions c = EndpointRefinementOptions::preset("changes");
   EXPECT_EQ(c.still_max_difference, 2.0);
   EXPECT_EQ(c.changed_min_difference, 20.0);
   EXPECT_TRUE(c.adapt_to_images);
   EXPECT_EQ(c.still_noise_factor, 1.0);
   EXPECT_EQ(c.changed_noise_factor, 3.0);
+  EXPECT_TRUE(c.still_needs_contrast);
+}
+
+// ---- The still rule on a plain object
+
+// A plain (one-colour) 40 px square that moves 12 px to the right: its interior points' places are still covered by
+// it in the goal, so the goal shows them unchanged, and shows the same colour at their true ends. The still rule
+// alone makes them still (the fault that cost the plain-texture episodes); with still_needs_contrast it cannot
+// decide there and keeps the model's tracks, while a background point that the model moves by mistake onto a
+// different-looking place is still made still. Mutation caught (checked): decides_still always true (the interior
+// points are held still again).
+TEST(RefinementGroundTruth, APlainObjectsPointsAreNotHeldStillWhereTheGoalCannotTellTheAnswersApart) {
+  constexpr int kSide = 128;
+  const auto plain = [](double, double, int c) { return 60.0 + 50.0 * c; };
+  const Image start = render(kSide, kSide, {{plain, 30, 40, 40, 40}});
+  const Image goal = render(kSide, kSide, {{plain, 42, 40, 40, 40}});
+  std::vector<Guess> points;
+  for (double v : {50.0, 60.0, 70.0})
+    for (double u : {48.0, 54.0, 60.0}) points.push_back({u, v, 12.0, 0.0});  // inside, the model exact
+  const int background_point = static_cast<int>(points.size());
+  points.push_back({100.0, 60.0, -30.0, 0.0});  // the background, moved by mistake onto the square
+  for (const bool needs_contrast : {false, true}) {
+    EndpointRefinementOptions o = EndpointRefinementOptions::with_changes();
+    o.still_needs_contrast = needs_contrast;
+    Tracks t = guessed_tracks(points, kSide, kSide);
+    const EndpointRefinementReport report = refine_endpoints(start, goal, t, o);
+    const int last = t.horizon() - 1;
+    int kept = 0;
+    for (int p = 0; p < background_point; ++p) kept += std::abs(t.x(p, last) - (points[p].x + 12.0)) < 1e-4;
+    EXPECT_EQ(kept, needs_contrast ? background_point : 0) << "still_needs_contrast " << needs_contrast;
+    EXPECT_EQ(report.undecided, needs_contrast ? background_point : 0);
+    EXPECT_EQ(t.x(background_point, last), t.x(background_point, 0)) << "still_needs_contrast " << needs_contrast;
+    EXPECT_EQ(report.held_still, needs_contrast ? 1 : background_point + 1);
+  }
 }
 
 }  // namespace refinement_ground_truth_test

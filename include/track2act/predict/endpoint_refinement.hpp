@@ -56,6 +56,11 @@ struct EndpointRefinementOptions {
   //   takes its own match only, not a group's map, and only where the goal has changed as much there too.
   double still_max_difference = 0.0;
   double changed_min_difference = 0.0;
+  // The still rule needs the goal to tell the two answers apart: a point is held still only where the goal at the
+  // model's end does not show the start patch as well (a plain object that moved by less than its size still covers
+  // its points' places, and shows the same there as at the model's ends). Where both look unchanged the rule cannot
+  // decide, and the model's track stays (counted as undecided).
+  bool still_needs_contrast = false;
   // The change rules measured against the images, not the renderer: the goal's gain per channel against the start
   // (exposure and white balance: the median ratio over the image, whose most pixels are the still scene) is divided
   // out before the differences are taken, and both thresholds grow by still_noise_factor and changed_noise_factor
@@ -83,6 +88,7 @@ struct EndpointRefinementOptions {
     EndpointRefinementOptions r = with_groups();
     r.still_max_difference = 2.0;
     r.changed_min_difference = 20.0;
+    r.still_needs_contrast = true;
     r.adapt_to_images = true;
     return r;
   }
@@ -104,6 +110,7 @@ struct EndpointRefinementReport {
   int propagated = 0;  // points whose end was farther than group_outlier_px from its group's map and went there
   int held_still = 0;  // still_max_difference: points the model moves whose place the goal shows unchanged, made still
   int changed = 0;     // changed_min_difference: points the model keeps still whose place changed, looked for
+  int undecided = 0;   // still_needs_contrast: places unchanged, but the goal shows the patch at the model's end too
   // adapt_to_images: what the images showed, and the thresholds used (grey levels).
   double gain[3] = {1.0, 1.0, 1.0};  // goal / start, per channel
   double noise = 0.0;                // sigma of the difference of the two images where the scene is still
@@ -164,6 +171,27 @@ inline double mean_abs_difference(const io::Image& a, const io::Image& b, int x,
     }
   }
   return count > 0 ? total / static_cast<double>(count) : INFINITY;
+}
+
+// The mean absolute difference of `a`'s (2r + 1)^2 window at (ax, ay) and `b`'s at (bx, by), every channel, `a`'s
+// channel c scaled by gain[c] (null: 1); infinity where either window leaves its image.
+inline double patch_difference(const io::Image& a, int ax, int ay, const io::Image& b, int bx, int by, int r,
+                               const double* gain = nullptr) {
+  const auto inside = [r](const io::Image& im, int x, int y) {
+    return x - r >= 0 && y - r >= 0 && x + r < im.width && y + r < im.height;
+  };
+  if (!inside(a, ax, ay) || !inside(b, bx, by)) return INFINITY;
+  double total = 0.0;
+  for (int dy = -r; dy <= r; ++dy) {
+    for (int dx = -r; dx <= r; ++dx) {
+      for (int c = 0; c < a.channels; ++c) {
+        const double g = gain != nullptr && c < 3 ? gain[c] : 1.0;
+        total += std::abs(g * static_cast<double>(a.at(ax + dx, ay + dy, c)) -
+                          static_cast<double>(b.at(bx + dx, by + dy, c)));
+      }
+    }
+  }
+  return total / static_cast<double>((2 * r + 1) * (2 * r + 1) * a.channels);
 }
 
 // The median of `v` (reordered); 0 when empty.
@@ -418,6 +446,14 @@ struct ChangeRules {
   double change(const io::Image& start, const io::Image& goal, int x, int y, int r) const {
     return mean_abs_difference(start, goal, x, y, r, gain);
   }
+  // The still rule's verdict on a point the model moves from (x, y) to (ex, ey) and whose place looks unchanged:
+  // true (hold it still) unless still_needs_contrast finds the start patch at the model's end as well.
+  bool decides_still(const io::Image& start, const io::Image& goal, int x, int y, double ex, double ey, int r,
+                     bool needs_contrast) const {
+    if (!needs_contrast) return true;
+    const int bx = static_cast<int>(std::lround(ex)), by = static_cast<int>(std::lround(ey));
+    return !(patch_difference(start, x, y, goal, bx, by, r, gain) <= still_max);
+  }
 };
 
 // The search of one start patch in the goal by normalised cross-correlation: the goal as floats and the integral
@@ -573,9 +609,12 @@ inline EndpointRefinementReport refine_endpoints(const io::Image& start, const i
     }
     ++report.considered;
     if (rules.still_max > 0.0 && change <= rules.still_max) {
-      for (int t = 1; t <= last; ++t) tracks.x(p, t) = tracks.x(p, 0), tracks.y(p, t) = tracks.y(p, 0);
-      ++report.held_still;
-      continue;
+      if (rules.decides_still(start, goal, qx, qy, ex, ey, r, options.still_needs_contrast)) {
+        for (int t = 1; t <= last; ++t) tracks.x(p, t) = tracks.x(p, 0), tracks.y(p, t) = tracks.y(p, 0);
+        ++report.held_still;
+        continue;
+      }
+      ++report.undecided;  // the model's track stays; a textured patch is still looked for below
     }
     // A point the model keeps still joins the moving ones (and so can take a group's map) only once its own patch
     // has matched: a place can change because something arrived there (a background point that the object now
