@@ -6,6 +6,8 @@ function(t2a_add_example name)
   add_executable(${name} ${ARGN})
   target_include_directories(${name} PRIVATE "${t2a_examples_common}")
   target_link_libraries(${name} PRIVATE track2act::track2act CLI11::CLI11 track2act_dev_flags)
+  # Every program in one folder of the build, build/examples/, where the scripts and docs run them from.
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/examples")
   install(TARGETS ${name} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endfunction()
 

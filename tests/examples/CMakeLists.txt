@@ -14,6 +14,9 @@ if(TRACK2ACT_BUILD_EXAMPLES)
            COMMAND /bin/sh ${CMAKE_CURRENT_SOURCE_DIR}/test_run_cli.sh ${PROJECT_SOURCE_DIR} $<TARGET_FILE:t2a-run>
                    $<TARGET_FILE:t2a-eval> ${CMAKE_CURRENT_BINARY_DIR}/run_cli)
   set_tests_properties(examples_run_cli PROPERTIES TIMEOUT 600)
+  # The programs that tools/*.sh and the docs run from build/examples/ are there.
+  add_test(NAME examples_program_paths
+           COMMAND /bin/sh ${CMAKE_CURRENT_SOURCE_DIR}/test_program_paths.sh ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
   # The README's simulated-robot program, cut out of README.md (between <!-- readme_episode --> markers), built and
   # run against t2a-run's output for the same episode.
   set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${PROJECT_SOURCE_DIR}/README.md")
