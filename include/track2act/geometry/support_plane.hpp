@@ -49,7 +49,7 @@ inline WeightedPlane refit_plane(const std::vector<Eigen::Vector3d>& points, Eig
   for (const auto& p : points)
     if (std::abs(normal.dot(p) + offset) <= band) in.push_back(&p);
   if (in.size() < 3) return out;
-  std::vector<double> residual(in.size()), absolute(in.size());
+  std::vector<double> residual(in.size()), absolute(in.size()), weight(in.size());
   for (int it = 0; it < iterations; ++it) {
     for (size_t i = 0; i < in.size(); ++i) {
       residual[i] = normal.dot(*in[i]) + offset;
@@ -60,10 +60,9 @@ inline WeightedPlane refit_plane(const std::vector<Eigen::Vector3d>& points, Eig
     const double c = 4.685 * std::max(1.4826 * *middle, 0.01 * band);
     double total = 0.0;
     Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-    std::vector<double> weight(in.size(), 0.0);
     for (size_t i = 0; i < in.size(); ++i) {
       const double u = residual[i] / c;
-      if (std::abs(u) < 1.0) weight[i] = (1.0 - u * u) * (1.0 - u * u);
+      weight[i] = std::abs(u) < 1.0 ? (1.0 - u * u) * (1.0 - u * u) : 0.0;
       total += weight[i];
       mean += weight[i] * *in[i];
     }

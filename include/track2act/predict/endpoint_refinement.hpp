@@ -155,17 +155,21 @@ inline bool zero_mean_patch(const io::Image& image, int x, int y, int r, double 
   return true;
 }
 
-// The mean absolute difference of the two images over the (2r + 1)^2 window at (x, y), every channel (the window
-// clipped to the images), `a`'s channel c scaled by gain[c] (null: 1); infinity where none of it lies inside.
-inline double mean_abs_difference(const io::Image& a, const io::Image& b, int x, int y, int r,
-                                  const double* gain = nullptr) {
+// The mean absolute difference of `a`'s (2r + 1)^2 window at (ax, ay) and `b`'s at (bx, by), every channel, over
+// the window offsets that lie inside both images, `a`'s channel c scaled by gain[c] (null: 1); infinity where none
+// does.
+inline double window_difference(const io::Image& a, int ax, int ay, const io::Image& b, int bx, int by, int r,
+                                const double* gain = nullptr) {
+  const int dx0 = std::max({-r, -ax, -bx}), dx1 = std::min({r, a.width - 1 - ax, b.width - 1 - bx});
+  const int dy0 = std::max({-r, -ay, -by}), dy1 = std::min({r, a.height - 1 - ay, b.height - 1 - by});
   double total = 0.0;
   long count = 0;
-  for (int yy = std::max(0, y - r); yy <= std::min(a.height - 1, y + r); ++yy) {
-    for (int xx = std::max(0, x - r); xx <= std::min(a.width - 1, x + r); ++xx) {
+  for (int dy = dy0; dy <= dy1; ++dy) {
+    for (int dx = dx0; dx <= dx1; ++dx) {
       for (int c = 0; c < a.channels; ++c) {
         const double g = gain != nullptr && c < 3 ? gain[c] : 1.0;
-        total += std::abs(g * static_cast<double>(a.at(xx, yy, c)) - static_cast<double>(b.at(xx, yy, c)));
+        total += std::abs(g * static_cast<double>(a.at(ax + dx, ay + dy, c)) -
+                          static_cast<double>(b.at(bx + dx, by + dy, c)));
         ++count;
       }
     }
@@ -173,25 +177,9 @@ inline double mean_abs_difference(const io::Image& a, const io::Image& b, int x,
   return count > 0 ? total / static_cast<double>(count) : INFINITY;
 }
 
-// The mean absolute difference of `a`'s (2r + 1)^2 window at (ax, ay) and `b`'s at (bx, by), every channel, `a`'s
-// channel c scaled by gain[c] (null: 1); infinity where either window leaves its image.
-inline double patch_difference(const io::Image& a, int ax, int ay, const io::Image& b, int bx, int by, int r,
-                               const double* gain = nullptr) {
-  const auto inside = [r](const io::Image& im, int x, int y) {
-    return x - r >= 0 && y - r >= 0 && x + r < im.width && y + r < im.height;
-  };
-  if (!inside(a, ax, ay) || !inside(b, bx, by)) return INFINITY;
-  double total = 0.0;
-  for (int dy = -r; dy <= r; ++dy) {
-    for (int dx = -r; dx <= r; ++dx) {
-      for (int c = 0; c < a.channels; ++c) {
-        const double g = gain != nullptr && c < 3 ? gain[c] : 1.0;
-        total += std::abs(g * static_cast<double>(a.at(ax + dx, ay + dy, c)) -
-                          static_cast<double>(b.at(bx + dx, by + dy, c)));
-      }
-    }
-  }
-  return total / static_cast<double>((2 * r + 1) * (2 * r + 1) * a.channels);
+// Whether the (2r + 1)^2 window at (x, y) lies wholly inside `image`.
+inline bool window_inside(const io::Image& image, int x, int y, int r) {
+  return x - r >= 0 && y - r >= 0 && x + r < image.width && y + r < image.height;
 }
 
 // The median of `v` (reordered); 0 when empty.
@@ -444,7 +432,7 @@ struct ChangeRules {
   }
   // The goal's change over the patch of radius r at (x, y).
   double change(const io::Image& start, const io::Image& goal, int x, int y, int r) const {
-    return mean_abs_difference(start, goal, x, y, r, gain);
+    return window_difference(start, x, y, goal, x, y, r, gain);
   }
   // The still rule's verdict on a point the model moves from (x, y) to (ex, ey) and whose place looks unchanged:
   // true (hold it still) unless still_needs_contrast finds the start patch at the model's end as well.
@@ -452,7 +440,9 @@ struct ChangeRules {
                      bool needs_contrast) const {
     if (!needs_contrast) return true;
     const int bx = static_cast<int>(std::lround(ex)), by = static_cast<int>(std::lround(ey));
-    return !(patch_difference(start, x, y, goal, bx, by, r, gain) <= still_max);
+    // Only whole windows compare the two answers: a clipped one at the border decides nothing either way.
+    if (!window_inside(start, x, y, r) || !window_inside(goal, bx, by, r)) return true;
+    return !(window_difference(start, x, y, goal, bx, by, r, gain) <= still_max);
   }
 };
 
