@@ -1,13 +1,32 @@
-// Robust PnP benchmark (issue 4). Problems: 256x256 image, fx = fy = 256, cx = cy = 128; N object points uniform in
-// a 0.3 m cube whose centre is 0.6 to 1.2 m in front of the camera (object frame = camera frame before the motion);
-// a random object motion about the cube's centre (rotation up to 30 deg about a random axis, translation up to
-// 0.15 m); 1 px Gaussian pixel noise; a fraction of the pixels replaced by outliers uniform in the image; seeded,
-// 200 problems per case. Success: rotation error < 1 deg and translation error < 1 cm.
-// Methods: t2a (solve_pnp_ransac, defaults), oracle (refine_pnp from the true pose on the true inliers), and with
-// OpenCV solvePnPRansac + solvePnPRefineLM on its inliers: opencv_ap3p / opencv_sqpnp with OpenCV's defaults
-// (100 iterations, 8 px, confidence 0.99: the configuration the issue measured), and opencv_ap3p_matched with
-// t2a's settings (up to 10000 iterations, 4 px, confidence 0.9999).
-// Each benchmark solves all 200 problems per iteration; per-solve times give the median / p90 counters.
+// Robust PnP benchmark (issues 4 and 43): solve_pnp_ransac against the oracle and the peers, case by case.
+//
+// Problems: a 256x256 image, fx = fy = 256, cx = cy = 128 (the simulator's camera). Each problem places an object
+// in the camera frame after its motion, then moves it back by a random rigid motion (rotation up to 30 degrees
+// about a random axis through the object's centre, translation up to 0.15 m) to get the object points; the solvers
+// recover that motion. Geometries:
+//   cube   N points uniform in a 0.3 m cube 0.6..1.2 m in front of the camera;
+//   plane  N points uniform on a 0.3 m square 0.6..1.2 m away whose normal is tilted 0..60 degrees from the
+//          optical axis (all object points coplanar: P3P's and the DLT's weak case);
+//   far    N points in a 0.5 m cube 3..4 m away (about 35 px wide: a near-affine projection).
+// Gaussian pixel noise (sigma per axis, 1..3 px) on every inlier; a fraction of the pixels replaced by outliers
+// uniform in the image. Seeded; 200 problems per case. Success: rotation error < 1 degree and translation error
+// < 1 cm (far: < 5 degrees and < 10 cm). The inlier threshold is 4 px for every method (t2a's default).
+//
+// Methods:
+//   t2a                solve_pnp_ransac with its defaults;
+//   oracle             refine_pnp (least squares) from the true pose on the true inliers: the accuracy bound;
+//   poselib_tuned      PoseLib's estimate_absolute_pose (LO-RANSAC + its final bundle adjustment) with RANSAC at
+//                      p = 0.99 and no minimum iteration count: its fastest good configuration;
+//   poselib_tuned_ls   the same with its final bundle adjustment as least squares on its inliers (a truncated loss
+//                      at the threshold) instead of its default Cauchy loss at 1 px: on these problems PoseLib's
+//                      most accurate and fastest configuration;
+//   poselib_defaults   PoseLib's defaults (RANSAC p = 0.9999, at least 1000 iterations, 3x trials; Cauchy at 1 px);
+//   opencv_*           solvePnPRansac + solvePnPRefineLM on its inliers: AP3P / SQPnP with OpenCV's defaults
+//                      (100 iterations, 8 px, confidence 0.99) and AP3P with t2a's settings (up to 10000
+//                      iterations, 4 px, confidence 0.9999).
+// The peers are optional: PoseLib when configured with -DCMAKE_PREFIX_PATH pointing at tools/build-poselib.sh's
+// prefix, OpenCV when its calib3d package is installed; the table says which were skipped.
+// Each benchmark solves all problems of its case per iteration; the per-solve times give the median / p90.
 #include <track2act/geometry/p3p.hpp>
 #include <track2act/geometry/pnp.hpp>
 
@@ -17,11 +36,15 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 #endif
+#ifdef T2A_HAVE_POSELIB
+#include <PoseLib/robust.h>
+#endif
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <functional>
 #include <map>
 #include <random>
@@ -33,6 +56,7 @@ namespace {
 using namespace t2a::geometry;
 constexpr double kPi = 3.14159265358979323846;
 constexpr int kProblemsPerCase = 200;
+constexpr double kThresholdPx = 4.0;  // t2a's default (PnpRansacOptions); every method uses it but opencv_ap3p/sqpnp
 
 struct Problem {
   std::vector<Eigen::Vector3d> points;
@@ -41,42 +65,98 @@ struct Problem {
   Se3d truth;
 };
 
+enum class Geometry { kCube, kPlane, kFar };
+
 struct Case {
+  Geometry geometry;
   int n;
   double outliers;
+  double noise_px;
+
   std::string name() const {
-    return "N" + std::to_string(n) + "_out" + std::to_string(static_cast<int>(std::lround(outliers * 100)));
+    const char* g = geometry == Geometry::kCube ? "cube" : geometry == Geometry::kPlane ? "plane" : "far";
+    return std::string(g) + "_N" + std::to_string(n) + "_out" +
+           std::to_string(static_cast<int>(std::lround(outliers * 100))) + "_px" +
+           std::to_string(static_cast<int>(std::lround(noise_px)));
   }
+  double max_rotation_deg() const { return geometry == Geometry::kFar ? 5.0 : 1.0; }
+  double max_translation_m() const { return geometry == Geometry::kFar ? 0.10 : 0.01; }
 };
 
-const std::vector<Case> kCases = {{400, 0.0}, {400, 0.3}, {400, 0.6}, {50, 0.3}};
+// clang-format off
+const std::vector<Case> kCases = {
+    // the common case, and outliers up to 80 %
+    {Geometry::kCube, 400, 0.0, 1.0}, {Geometry::kCube, 400, 0.3, 1.0}, {Geometry::kCube, 400, 0.6, 1.0},
+    {Geometry::kCube, 400, 0.8, 1.0}, {Geometry::kCube, 100, 0.8, 1.0}, {Geometry::kCube, 50, 0.3, 1.0},
+    // few points
+    {Geometry::kCube, 8, 0.0, 1.0}, {Geometry::kCube, 12, 0.0, 1.0}, {Geometry::kCube, 16, 0.0, 1.0},
+    {Geometry::kCube, 12, 0.25, 1.0}, {Geometry::kCube, 16, 0.25, 1.0},
+    // pixel noise
+    {Geometry::kCube, 400, 0.3, 2.0}, {Geometry::kCube, 400, 0.3, 3.0},
+    // planar targets
+    {Geometry::kPlane, 400, 0.0, 1.0}, {Geometry::kPlane, 400, 0.3, 1.0}, {Geometry::kPlane, 100, 0.6, 1.0},
+    {Geometry::kPlane, 12, 0.0, 1.0}, {Geometry::kPlane, 400, 0.3, 3.0},
+    // distant objects
+    {Geometry::kFar, 400, 0.0, 1.0}, {Geometry::kFar, 400, 0.3, 1.0}, {Geometry::kFar, 50, 0.3, 1.0},
+};
+// clang-format on
 
 PinholeCamera bench_camera() { return PinholeCamera(256.0, 256.0, 128.0, 128.0); }
 
-Problem make_problem(std::mt19937_64& rng, int n, double outlier_ratio) {
+// A unit vector at `tilt` radians from +z, in a random direction.
+Eigen::Vector3d tilted_normal(std::mt19937_64& rng, double tilt) {
+  std::uniform_real_distribution<double> U(0.0, 1.0);
+  const double phi = 2.0 * kPi * U(rng);
+  return Eigen::Vector3d(std::sin(tilt) * std::cos(phi), std::sin(tilt) * std::sin(phi), std::cos(tilt));
+}
+
+// The object's points in the camera frame after the motion.
+std::vector<Eigen::Vector3d> camera_points(std::mt19937_64& rng, const Case& c, Eigen::Vector3d* centre) {
+  std::uniform_real_distribution<double> U(0.0, 1.0);
+  std::vector<Eigen::Vector3d> out;
+  if (c.geometry == Geometry::kPlane) {
+    *centre = Eigen::Vector3d(0.0, 0.0, 0.6 + 0.6 * U(rng));
+    const Eigen::Vector3d normal = tilted_normal(rng, U(rng) * 60.0 * kPi / 180.0);
+    const Eigen::Vector3d e1 = normal.unitOrthogonal(), e2 = normal.cross(e1);
+    for (int i = 0; i < c.n; ++i) out.push_back(*centre + 0.3 * ((U(rng) - 0.5) * e1 + (U(rng) - 0.5) * e2));
+    return out;
+  }
+  const bool far = c.geometry == Geometry::kFar;
+  const double size = far ? 0.5 : 0.3;
+  *centre = far ? Eigen::Vector3d(0.0, 0.0, 3.0 + U(rng)) : Eigen::Vector3d(0.0, 0.0, 0.6 + 0.6 * U(rng));
+  for (int i = 0; i < c.n; ++i) {
+    out.push_back(*centre + size * Eigen::Vector3d(U(rng) - 0.5, U(rng) - 0.5, U(rng) - 0.5));
+  }
+  return out;
+}
+
+Problem make_problem(std::mt19937_64& rng, const Case& c) {
   std::uniform_real_distribution<double> U(0.0, 1.0);
   std::normal_distribution<double> G(0.0, 1.0);
   const PinholeCamera cam = bench_camera();
-  Problem p;
-  const Eigen::Vector3d centre(0.0, 0.0, 0.6 + 0.6 * U(rng));
+  Eigen::Vector3d centre;
+  const std::vector<Eigen::Vector3d> seen = camera_points(rng, c, &centre);
   const Eigen::Vector3d axis = Eigen::Vector3d(G(rng), G(rng), G(rng)).normalized();
   const Eigen::Matrix3d R = so3_exp<double>(Eigen::Vector3d(axis * (U(rng) * 30.0 * kPi / 180.0)));
   const Eigen::Vector3d shift = Eigen::Vector3d(G(rng), G(rng), G(rng)).normalized() * (U(rng) * 0.15);
-  p.truth = Se3d(R, shift + centre - R * centre);  // rotate about the cube's centre, then translate
-  for (int i = 0; i < n; ++i) {
-    const Eigen::Vector3d X = centre + 0.3 * Eigen::Vector3d(U(rng) - 0.5, U(rng) - 0.5, U(rng) - 0.5);
-    p.points.push_back(X);
-    p.pixels.push_back(cam.project<double>(p.truth * X) + Eigen::Vector2d(G(rng), G(rng)));
+  Problem p;
+  // The motion rotates about the object's centre, then translates: truth * (its points before) = seen.
+  const Eigen::Vector3d before = centre - shift;
+  p.truth = Se3d(R, centre - R * before);
+  const Se3d inverse = p.truth.inverse();
+  for (const Eigen::Vector3d& Xc : seen) {
+    p.points.push_back(inverse * Xc);
+    p.pixels.push_back(cam.project<double>(Xc) + c.noise_px * Eigen::Vector2d(G(rng), G(rng)));
     p.is_inlier.push_back(1);
   }
-  const int outliers = static_cast<int>(std::lround(outlier_ratio * n));
+  const int outliers = static_cast<int>(std::lround(c.outliers * c.n));
   for (int i = 0; i < outliers; ++i) {
     p.pixels[i] = Eigen::Vector2d(256.0 * U(rng), 256.0 * U(rng));
     p.is_inlier[i] = 0;
   }
   // Outliers are the first ones by construction; shuffle so no method can profit from the order.
-  std::vector<int> order(n);
-  for (int i = 0; i < n; ++i) order[i] = i;
+  std::vector<int> order(c.n);
+  for (int i = 0; i < c.n; ++i) order[i] = i;
   std::shuffle(order.begin(), order.end(), rng);
   Problem s;
   s.truth = p.truth;
@@ -90,12 +170,18 @@ Problem make_problem(std::mt19937_64& rng, int n, double outlier_ratio) {
 
 const std::vector<Problem>& problems(const Case& c) {
   static std::map<std::string, std::vector<Problem>> cache;
-  auto it = cache.find(c.name());
+  const std::string name = c.name();
+  auto it = cache.find(name);
   if (it != cache.end()) return it->second;
-  std::mt19937_64 rng(20240 + static_cast<std::uint64_t>(c.n) * 1000 + static_cast<std::uint64_t>(c.outliers * 100));
+  // Each case its own stream, whatever the list's order; BENCH_PNP_SEED=k draws another set of problems (a
+  // held-out check of anything tuned on the default set).
+  const char* extra = std::getenv("BENCH_PNP_SEED");
+  const std::string key = name + (extra ? std::string("/") + extra : std::string());
+  std::seed_seq seed(key.begin(), key.end());
+  std::mt19937_64 rng(seed);
   std::vector<Problem> out;
-  for (int k = 0; k < kProblemsPerCase; ++k) out.push_back(make_problem(rng, c.n, c.outliers));
-  return cache.emplace(c.name(), std::move(out)).first->second;
+  for (int k = 0; k < kProblemsPerCase; ++k) out.push_back(make_problem(rng, c));
+  return cache.emplace(name, std::move(out)).first->second;
 }
 
 using Solver = std::function<Se3d(const Problem&)>;
@@ -121,9 +207,30 @@ Se3d solve_oracle(const Problem& p) {
   return pose;
 }
 
-#ifdef T2A_HAVE_OPENCV
-constexpr double kThresholdPx = 4.0;  // t2a default (PnpRansacOptions); the matched OpenCV row uses it
+#ifdef T2A_HAVE_POSELIB
+enum class PoseLibConfig { kDefaults, kTuned, kTunedLeastSquares };
 
+Se3d solve_poselib(const Problem& p, PoseLibConfig config) {
+  poselib::AbsolutePoseOptions opt;
+  opt.max_error = kThresholdPx;
+  if (config != PoseLibConfig::kDefaults) {
+    opt.ransac.success_prob = 0.99;
+    opt.ransac.min_iterations = 0;
+  }
+  if (config == PoseLibConfig::kTunedLeastSquares) {
+    opt.bundle.loss_type = poselib::BundleOptions::LossType::TRUNCATED;
+    opt.bundle.loss_scale = kThresholdPx;
+  }
+  poselib::Image image;
+  image.camera = poselib::Camera("PINHOLE", {256.0, 256.0, 128.0, 128.0}, 256, 256);
+  std::vector<char> inliers;
+  const poselib::RansacStats stats = poselib::estimate_absolute_pose(p.pixels, p.points, opt, &image, &inliers);
+  if (stats.num_inliers < 4) return Se3d();
+  return Se3d(image.pose.R(), image.pose.t);
+}
+#endif
+
+#ifdef T2A_HAVE_OPENCV
 struct OpenCvRansac {
   int iterations = 100;
   float threshold_px = 8.0f;
@@ -140,8 +247,13 @@ Se3d solve_opencv(const Problem& p, int flags, const OpenCvRansac& cfg) {
   const cv::Matx33d K(256.0, 0.0, 128.0, 0.0, 256.0, 128.0, 0.0, 0.0, 1.0);
   cv::Mat rvec, tvec;
   std::vector<int> inliers;
-  const bool ok = cv::solvePnPRansac(X, x, K, cv::noArray(), rvec, tvec, false, cfg.iterations, cfg.threshold_px,
-                                     cfg.confidence, inliers, flags);
+  bool ok = false;
+  try {
+    ok = cv::solvePnPRansac(X, x, K, cv::noArray(), rvec, tvec, false, cfg.iterations, cfg.threshold_px, cfg.confidence,
+                            inliers, flags);
+  } catch (const cv::Exception&) {
+    ok = false;  // e.g. too few points for the method: a failure
+  }
   if (!ok || inliers.size() < 4) return Se3d();
   std::vector<cv::Point3d> Xi;
   std::vector<cv::Point2d> xi;
@@ -188,7 +300,7 @@ void run_method(benchmark::State& state, const Case& c, const std::string& metho
         const double te = (pose.translation() - p.truth.translation()).norm();
         rot.push_back(re);
         trans.push_back(te * 1000.0);
-        success += (re < 1.0 && te < 0.01);
+        success += (re < c.max_rotation_deg() && te < c.max_translation_m());
       }
     }
     first = false;
@@ -238,20 +350,30 @@ void BM_P3P(benchmark::State& state) {
 }
 BENCHMARK(BM_P3P);
 
+const char* const kMethods[] = {
+    "t2a",         "oracle",       "poselib_tuned",      "poselib_tuned_ls", "poselib_defaults",
+    "opencv_ap3p", "opencv_sqpnp", "opencv_ap3p_matched"};
+
 void register_all() {
   for (const Case& c : kCases) {
-    auto add = [&](const std::string& method, Solver solver) {
+    auto add = [&](const std::string& method, int passes, Solver solver) {
       benchmark::RegisterBenchmark(("BM_PnP/" + c.name() + "/" + method).c_str(),
                                    [c, method, solver](benchmark::State& st) { run_method(st, c, method, solver); })
-          ->Iterations(method.rfind("opencv", 0) == 0 ? 1 : 5)  // OpenCV is slow: one pass of 200 solves
+          ->Iterations(passes)
           ->Unit(benchmark::kMillisecond);
     };
-    add("t2a", solve_t2a);
-    add("oracle", solve_oracle);
+    add("t2a", 5, solve_t2a);
+    add("oracle", 5, solve_oracle);
+#ifdef T2A_HAVE_POSELIB
+    add("poselib_tuned", 3, [](const Problem& p) { return solve_poselib(p, PoseLibConfig::kTuned); });
+    add("poselib_tuned_ls", 3, [](const Problem& p) { return solve_poselib(p, PoseLibConfig::kTunedLeastSquares); });
+    add("poselib_defaults", 1, [](const Problem& p) { return solve_poselib(p, PoseLibConfig::kDefaults); });
+#endif
 #ifdef T2A_HAVE_OPENCV
-    add("opencv_ap3p", [](const Problem& p) { return solve_opencv(p, cv::SOLVEPNP_AP3P, OpenCvRansac()); });
-    add("opencv_sqpnp", [](const Problem& p) { return solve_opencv(p, cv::SOLVEPNP_SQPNP, OpenCvRansac()); });
-    add("opencv_ap3p_matched", [](const Problem& p) {
+    // OpenCV is slow: one pass of the problems.
+    add("opencv_ap3p", 1, [](const Problem& p) { return solve_opencv(p, cv::SOLVEPNP_AP3P, OpenCvRansac()); });
+    add("opencv_sqpnp", 1, [](const Problem& p) { return solve_opencv(p, cv::SOLVEPNP_SQPNP, OpenCvRansac()); });
+    add("opencv_ap3p_matched", 1, [](const Problem& p) {
       return solve_opencv(p, cv::SOLVEPNP_AP3P, OpenCvRansac{10000, static_cast<float>(kThresholdPx), 0.9999});
     });
 #endif
@@ -261,25 +383,58 @@ void register_all() {
 void print_table() {
   std::printf("\nRobust PnP, %d problems per case, one thread (time: per solve, wall clock)\n", kProblemsPerCase);
   std::printf(
-      "time/t2a: median time over t2a's; rot/oracle: median rotation error over the oracle's; "
-      "succ-orcl: success points above the oracle\n");
-  std::printf("%-12s %-20s %10s %10s %9s %9s %8s | %10s %10s %10s\n", "case", "method", "median_us", "p90_us",
-              "rot_deg", "trans_mm", "succ_%", "time/t2a", "rot/oracle", "succ-orcl");
+      "x_t2a: median time over t2a's; rot/orcl: median rotation error over the oracle's; "
+      "succ-orcl: success points above the oracle's\n");
+  std::printf("%-20s %-20s %10s %10s %9s %9s %7s | %8s %8s %9s\n", "case", "method", "median_us", "p90_us", "rot_deg",
+              "trans_mm", "succ_%", "x_t2a", "rot/orcl", "succ-orcl");
   for (const Case& c : kCases) {
     const auto& rows = g_table[c.name()];
     if (!rows.count("t2a") || !rows.count("oracle")) continue;
     const Row& ours = rows.at("t2a");
     const Row& orc = rows.at("oracle");
-    for (const char* m : {"t2a", "oracle", "opencv_ap3p", "opencv_sqpnp", "opencv_ap3p_matched"}) {
+    for (const char* m : kMethods) {
       if (!rows.count(m)) continue;
       const Row& r = rows.at(m);
-      std::printf("%-12s %-20s %10.1f %10.1f %9.3f %9.2f %8.1f | %10.2f %10.3f %+10.1f\n", c.name().c_str(), m,
+      std::printf("%-20s %-20s %10.1f %10.1f %9.3f %9.2f %7.1f | %8.2f %8.3f %+9.1f\n", c.name().c_str(), m,
                   r.median_us, r.p90_us, r.rot_med_deg, r.trans_med_mm, r.success_pct, r.median_us / ours.median_us,
                   r.rot_med_deg / orc.rot_med_deg, r.success_pct - orc.success_pct);
     }
   }
+#ifdef T2A_HAVE_POSELIB
+  // Issue 43's targets, case by case: median rotation error at most PoseLib tuned's, success at least PoseLib
+  // defaults', speed at least 10x PoseLib tuned's at 400 points and 3x at 12 points and at 80 % outliers.
+  std::printf(
+      "\nt2a against PoseLib (issue 43's targets: rot <= tuned's, success >= defaults', speed >= 10x tuned's at 400 "
+      "points, 3x at 12 points and 80 %% outliers; beside them the same ratios against tuned_ls)\n");
+  std::printf("%-20s %10s %10s %8s %7s %5s | %10s %9s\n", "case", "rot/tuned", "succ-dflt", "speedup", "target", "met",
+              "rot/tun_ls", "speedup");
+  int met = 0, cases = 0;
+  for (const Case& c : kCases) {
+    const auto& rows = g_table[c.name()];
+    if (!rows.count("t2a") || !rows.count("poselib_tuned") || !rows.count("poselib_defaults") ||
+        !rows.count("poselib_tuned_ls")) {
+      continue;
+    }
+    const Row& ours = rows.at("t2a");
+    const Row& tuned = rows.at("poselib_tuned");
+    const Row& ls = rows.at("poselib_tuned_ls");
+    const Row& dflt = rows.at("poselib_defaults");
+    const double speedup = tuned.median_us / ours.median_us;
+    const double speed_target = c.n >= 400 && c.outliers < 0.8 ? 10.0 : (c.n == 12 || c.outliers >= 0.8) ? 3.0 : 0.0;
+    const bool ok =
+        ours.rot_med_deg <= tuned.rot_med_deg && ours.success_pct >= dflt.success_pct && speedup >= speed_target;
+    met += ok;
+    ++cases;
+    std::printf("%-20s %10.3f %+10.1f %8.2f %7.1f %5s | %10.3f %9.2f\n", c.name().c_str(),
+                ours.rot_med_deg / tuned.rot_med_deg, ours.success_pct - dflt.success_pct, speedup, speed_target,
+                ok ? "yes" : "no", ours.rot_med_deg / ls.rot_med_deg, ls.median_us / ours.median_us);
+  }
+  std::printf("targets met on %d of %d cases\n", met, cases);
+#else
+  std::printf("(PoseLib not found at configure time: its rows are skipped; build it with tools/build-poselib.sh)\n");
+#endif
 #ifndef T2A_HAVE_OPENCV
-  std::printf("(OpenCV not found at configure time: no OpenCV rows)\n");
+  std::printf("(OpenCV not found at configure time: its rows are skipped)\n");
 #endif
 }
 

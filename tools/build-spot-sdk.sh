@@ -36,18 +36,9 @@ if [ ! -f "$sdk/cpp/CMakeLists.txt" ] || [ ! -d "$sdk/protos/bosdyn/api" ]; then
 fi
 
 packages="cmake g++ libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler libeigen3-dev libcli11-dev"
-missing=
-for p in $packages; do
-  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"
-done
-if [ -n "$missing" ]; then
-  if [ "$(id -u)" = 0 ]; then
-    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $missing >/dev/null
-  else
-    echo "$0: missing Debian packages:$missing (run as root, or apt-get install them)" >&2
-    exit 1
-  fi
-fi
+# shellcheck source=tools/debian-packages.sh
+. "$(dirname "$0")/debian-packages.sh"
+ensure_debian_packages $packages
 
 cmake -S "$here/spot-sdk" -B "$build_dir" -DSPOT_SDK_DIR="$sdk" -DCMAKE_BUILD_TYPE=Release \
   -DCMAKE_INSTALL_PREFIX="$prefix" -DBOSDYN_BUILD_ALL="$build_all" >/dev/null

@@ -3,6 +3,11 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdio>
+#include <random>
+#include <vector>
+
 #include "../test_random.hpp"
 #include "pnp_problems.hpp"
 
@@ -314,3 +319,121 @@ TEST(SolvePnp, GeneralPlanarAndTinyScenesWithoutOutliers) {
 }
 
 }  // namespace
+
+namespace noise_adaptive {
+
+using namespace t2a::geometry;
+using namespace t2a::geometry::testing;
+
+// Squared norms of 2D Gaussian residuals (sigma per axis) kept below threshold, as the final stage sees them.
+std::vector<double> truncated_squared_residuals(std::mt19937_64& rng, double sigma, double threshold, int n) {
+  std::normal_distribution<double> G(0.0, sigma);
+  std::vector<double> kept;
+  while (static_cast<int>(kept.size()) < n) {
+    const double s = t2a_test::draw2(G, rng).squaredNorm();
+    if (s < threshold * threshold) kept.push_back(s);
+  }
+  return kept;
+}
+
+TEST(PnpNoiseEstimate, RecoversSigmaFromResidualsCutByTheThreshold) {
+  std::mt19937_64 rng(41);
+  // From barely cut (0.5 px under a 4 px threshold) to cut at 1.3 sigma (3 px: the plain mean would say 1.9 px).
+  for (double sigma : {0.5, 1.0, 2.0, 3.0}) {
+    const std::vector<double> s = truncated_squared_residuals(rng, sigma, 4.0, 4000);
+    const double estimate = detail::truncated_gaussian_noise_sigma(s.data(), s.size(), 4.0);
+    EXPECT_NEAR(estimate, sigma, 0.05 * sigma) << "sigma " << sigma;
+  }
+  // Residuals spread evenly over the disc: no Gaussian explains them, the threshold cuts the noise anywhere.
+  std::uniform_real_distribution<double> U(0.0, 1.0);
+  std::vector<double> even(2000);
+  for (double& s : even) s = 16.0 * U(rng);  // r^2 uniform in [0, T^2): r uniform over the disc's area
+  EXPECT_TRUE(std::isinf(detail::truncated_gaussian_noise_sigma(even.data(), even.size(), 4.0)));
+  EXPECT_EQ(detail::truncated_gaussian_noise_sigma(nullptr, 0, 4.0), 0.0);
+  // The adapted threshold: the caller's at low noise, 3 sigma above it, at most 2.5 times the caller's.
+  EXPECT_EQ(detail::noise_adapted_threshold(1.0, 4.0), 4.0);
+  EXPECT_DOUBLE_EQ(detail::noise_adapted_threshold(2.0, 4.0), 6.0);
+  EXPECT_EQ(detail::noise_adapted_threshold(HUGE_VAL, 4.0), 10.0);
+}
+
+// Mean rotation error over seeded problems with 3 px noise and 30 % outliers: the 4 px threshold keeps only 59 %
+// of the inliers' residuals, and the kept ones are biased towards the pose that fits them.
+struct NoisyRun {
+  double error_deg = 0.0, oracle_deg = 0.0, noise_px = 0.0;
+};
+NoisyRun run_noisy(bool adapt) {
+  std::mt19937_64 rng(43);
+  PnpRansacOptions options;
+  options.adapt_to_noise = adapt;
+  NoisyRun run;
+  const int trials = 30;
+  for (int k = 0; k < trials; ++k) {
+    const Problem p = make_problem(rng, 400, 0.3, 3.0);
+    const PnpResult r = solve_pnp_ransac(p.points, p.pixels, test_camera(), options);
+    EXPECT_TRUE(r.ok()) << r.message;
+    run.error_deg += rotation_error_deg(r.pose, p.truth) / trials;
+    run.oracle_deg += rotation_error_deg(oracle(p), p.truth) / trials;
+    run.noise_px += r.noise_px / trials;
+  }
+  return run;
+}
+
+TEST(SolvePnpRansac, TheFinalStageAdaptsToThePixelNoise) {
+  const NoisyRun fixed = run_noisy(false), adapted = run_noisy(true);
+  EXPECT_EQ(fixed.noise_px, 0.0);            // not estimated unless asked
+  EXPECT_NEAR(adapted.noise_px, 3.0, 0.45);  // from the residuals of a fitted pose: a little low
+  EXPECT_LT(adapted.error_deg, 1.25 * adapted.oracle_deg);
+  EXPECT_GT(fixed.error_deg, 1.4 * fixed.oracle_deg);  // what the fixed threshold costs: the test can tell
+  std::printf("mean rotation error: adapted %.3f, fixed %.3f, oracle %.3f deg; noise %.2f px\n", adapted.error_deg,
+              fixed.error_deg, adapted.oracle_deg, adapted.noise_px);
+}
+
+TEST(SolvePnpRansac, FewPointsKeepEveryInlierNearTheThreshold) {
+  // With 12 points each one moves the fit: a pose fitted to 11 can leave the 12th just beyond 4 px although the
+  // pose fitted to all 12 explains it. Counted over seeded problems without outliers.
+  std::mt19937_64 rng(47);
+  int lost = 0;
+  const int trials = 200;
+  for (int k = 0; k < trials; ++k) {
+    const Problem p = make_problem(rng, 12, 0.0);
+    const PnpResult r = solve_pnp_ransac(p.points, p.pixels, test_camera());
+    ASSERT_TRUE(r.ok()) << r.message;
+    lost += r.num_inliers < 12;
+  }
+  std::printf("problems that lost a true inlier: %d of %d\n", lost, trials);
+  EXPECT_LE(lost, 3);  // without the re-admission: 7
+}
+
+}  // namespace noise_adaptive
+
+namespace sequential_test {
+
+using namespace t2a::geometry;
+using namespace t2a::geometry::testing;
+
+TEST(SolvePnpRansac, TheSequentialTestTurnsDownWrongModelsAndKeepsThePose) {
+  std::mt19937_64 rng(53);
+  PnpRansacOptions off;
+  off.sequential_test = false;
+  std::size_t models = 0, rejected = 0;
+  int same = 0;
+  const int trials = 20;
+  for (int k = 0; k < trials; ++k) {
+    const Problem p = make_problem(rng, 400, 0.6);
+    const PnpResult with = solve_pnp_ransac(p.points, p.pixels, test_camera());
+    const PnpResult without = solve_pnp_ransac(p.points, p.pixels, test_camera(), off);
+    ASSERT_TRUE(with.ok() && without.ok()) << with.message << without.message;
+    EXPECT_LT(rotation_error_deg(with.pose, p.truth), 1.0);
+    EXPECT_EQ(without.ransac.num_rejected_early, 0u);
+    models += with.ransac.num_models;
+    rejected += with.ransac.num_rejected_early;
+    same += rotation_error_deg(with.pose, without.pose) < 1e-3;
+  }
+  EXPECT_GT(rejected, models / 2) << rejected << " of " << models << " models turned down early";
+  EXPECT_GE(same, trials - 1);  // a wrong model can only be spared a full score, a good one is kept
+  // Few correspondences: the MSAC bound is as quick, the test stays out of the way.
+  const Problem small = make_problem(rng, 12, 0.25);
+  EXPECT_EQ(solve_pnp_ransac(small.points, small.pixels, test_camera()).ransac.num_rejected_early, 0u);
+}
+
+}  // namespace sequential_test

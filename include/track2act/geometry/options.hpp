@@ -16,12 +16,16 @@ namespace t2a::geometry {
 
 // solve_pnp_ransac (pnp.hpp).
 struct PnpRansacOptions {
-  double max_reprojection_error = 4.0;  // pixels: MSAC threshold and final inlier threshold
+  double max_reprojection_error = 4.0;  // pixels: MSAC threshold and final inlier threshold (the final one grows
+                                        // with the inliers' noise where adapt_to_noise, up to 2.5 times this)
   RansacOptions ransac;
   int local_optimization_iterations = 2;  // Gauss-Newton steps per LO (truncated loss on the inliers)
   int final_refinement_passes = 2;        // inlier reselection + refinement rounds after RANSAC
   RefineOptions refine;                   // final refinement
-  double loss_scale = 2.0;                // pixels: scale of the final robust loss
+  double loss_scale = 2.0;                // pixels: scale of the final robust loss (at least)
+  bool sequential_test = true;            // SPRT pre-test of each RANSAC model before its exact MSAC score
+  bool adapt_to_noise = true;             // after the first final pass: the inlier threshold and the loss scale
+                                          // grow to 3 sigma of the inliers' pixel noise (PnpResult::noise_px)
   std::size_t min_num_inliers = 6;        // fewer is NoConsensus (clamped to [4, N]); the bar is raised to
                                           // what random pixels could not reach (a contrario, 1% risk)
 };

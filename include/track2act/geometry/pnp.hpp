@@ -1,5 +1,6 @@
-// solve_pnp_ransac(): robust absolute pose from 3D-2D correspondences (P3P in LO-RANSAC with MSAC scoring,
-// then inlier reselection and robust LM refinement on SE(3)); solve_pnp(): the same without outliers.
+// solve_pnp_ransac(): robust absolute pose from 3D-2D correspondences (P3P in LO-RANSAC with an SPRT pre-test and
+// MSAC scoring, then inlier reselection and robust LM refinement on SE(3) at a threshold that follows the pixel
+// noise, and the re-admission of points near it); solve_pnp(): the same without outliers.
 // Convention: pixels x ~ K (R X + t), the pose maps object/world points X into the camera frame. Eigen only.
 #pragma once
 
@@ -21,6 +22,7 @@
 #include <cstdint>
 #include <limits>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace t2a::geometry {
@@ -52,6 +54,7 @@ struct PnpResult {
   std::size_t num_inliers = 0;
   std::size_t num_ignored = 0;  // correspondences with non-finite coordinates, never used
   double rms_error = 0.0;       // pixels, over the final inliers
+  double noise_px = 0.0;        // estimated pixel noise (sigma per axis) of the inliers; 0 unless adapt_to_noise
   RansacStats ransac;
   RefineStats refine;
 
@@ -67,7 +70,7 @@ class AbsolutePoseEstimator {
   static constexpr std::size_t max_models = 4;
 
   AbsolutePoseEstimator(const PnpData& data, double threshold_px, int lo_iterations)
-      : data_(data), t2_(threshold_px * threshold_px), lo_iterations_(lo_iterations) {
+      : data_(data), t2_(threshold_px * threshold_px), collect_t2_(t2_), lo_iterations_(lo_iterations) {
     const std::size_t n = data.size();
     bx_.resize(n);
     by_.resize(n);
@@ -86,6 +89,15 @@ class AbsolutePoseEstimator {
 
   std::size_t num_data() const { return data_.size(); }
 
+  // The inlier threshold of collect_inliers() and gather_inliers() after RANSAC (which uses the one constructed).
+  void set_inlier_threshold(double threshold_px) { collect_t2_ = threshold_px * threshold_px; }
+
+  // MSAC cost of pose over all correspondences at the threshold of collect_inliers(): sum_i min(e_i^2, t^2).
+  double truncated_cost(const Se3d& pose) const {
+    std::size_t unused = 0;
+    return msac_score(pose, std::numeric_limits<double>::infinity(), &unused, collect_t2_);
+  }
+
   int generate_models(const std::uint32_t* sample, std::vector<Model>* models) const {
     std::array<Eigen::Vector3d, 3> x, X;
     for (int k = 0; k < 3; ++k) {
@@ -97,7 +109,31 @@ class AbsolutePoseEstimator {
   }
 
   double score_model(const Model& model, double bound, std::size_t* num_inliers) const {
-    return msac_score(model, bound, num_inliers);
+    if (bound < std::numeric_limits<double>::infinity() && sequential_test_rejects(model)) return HUGE_VAL;
+    const double score = msac_score(model, bound, num_inliers, t2_);
+    if (score < bound)
+      best_inlier_ratio_ = std::max(best_inlier_ratio_, static_cast<double>(*num_inliers) / num_data());
+    return score;
+  }
+
+  // Wald's sequential probability ratio test before the exact score (Chum and Matas, "Optimal Randomized RANSAC",
+  // 2008): a model is checked on a shuffled probe of the correspondences, 8 at a time, and rejected once the
+  // likelihood ratio of "a model no better than chance" over "as good as the best so far" exceeds A. A model as
+  // good as the best is rejected with probability below 1 / A (A = 1000 here, so the number of samples that
+  // RANSAC's stopping rule asks for holds within 0.1 %), while a wrong one is rejected after a few dozen
+  // correspondences instead of the MSAC bound's hundreds. Off until enabled; the probe is drawn from seed.
+  std::size_t num_rejected_early() const { return static_cast<std::size_t>(rejected_); }
+  void enable_sequential_test(std::uint64_t seed) {
+    const std::size_t n = data_.size();
+    std::vector<std::uint32_t> order(n);
+    for (std::size_t i = 0; i < n; ++i) order[i] = static_cast<std::uint32_t>(i);
+    SplitMix64 rng(seed ^ 0x5350525454455354ULL);
+    for (std::size_t i = n; i > 1; --i) std::swap(order[i - 1], order[rng.below(static_cast<std::uint32_t>(i))]);
+    probe_.resize(std::min<std::size_t>(n - n % 8, kProbeSize));
+    for (std::size_t k = 0; k < probe_.size(); ++k)
+      probe_.set(k, data_.point(order[k]), {data_.u[order[k]], data_.v[order[k]]});
+    probe_.fx = data_.fx;
+    probe_.fy = data_.fy;
   }
 
   void refine_model(Model* model) {
@@ -135,20 +171,35 @@ class AbsolutePoseEstimator {
       const double px = R(0, 0) * data_.X[i] + R(0, 1) * data_.Y[i] + R(0, 2) * data_.Z[i] + t(0);
       const double py = R(1, 0) * data_.X[i] + R(1, 1) * data_.Y[i] + R(1, 2) * data_.Z[i] + t(1);
       const double ex = data_.fx * (px - data_.u[i] * pz), ey = data_.fy * (py - data_.v[i] * pz);
-      // e^2 < t^2 z^2 without the division; z > 0 required.
-      if (pz > 0.0 && ex * ex + ey * ey < t2_ * pz * pz) idx_[count++] = static_cast<std::uint32_t>(i);
+      // e^2 < t^2 z^2 without the division; z > 0 required. Written without a branch (a third to two thirds of
+      // the correspondences are outliers: a branch would be mispredicted all the time).
+      idx_[count] = static_cast<std::uint32_t>(i);
+      count += static_cast<std::size_t>((pz > 0.0) & (ex * ex + ey * ey < collect_t2_ * pz * pz));
     }
     return count;
   }
   const std::vector<std::uint32_t>& inlier_indices() const { return idx_; }
 
  private:
-  double msac_score(const Se3d& pose, double bound, std::size_t* num_inliers) const {
+  // Squared reprojection errors (px^2) of correspondences i..i+7 of d. Behind the camera: a huge error, so that
+  // min(s, t2) charges t2 and no threshold counts it (no select(): not SIMD in Eigen 3.4).
+  EIGEN_ALWAYS_INLINE static Eigen::Array<double, 8, 1> squared_errors8(const PnpData& d, std::size_t i,
+                                                                        const Se3d& pose) {
     using A8 = Eigen::Array<double, 8, 1>;
     using M8 = Eigen::Map<const A8>;
     const Matrix3<double>& R = pose.rotation();
     const Vector3<double>& t = pose.translation();
-    const double fx = data_.fx, fy = data_.fy, t2 = t2_;
+    const M8 X(&d.X[i]), Y(&d.Y[i]), Z(&d.Z[i]), u(&d.u[i]), v(&d.v[i]);
+    const A8 pz = R(2, 0) * X + R(2, 1) * Y + R(2, 2) * Z + t(2);
+    const A8 px = R(0, 0) * X + R(0, 1) * Y + R(0, 2) * Z + t(0);
+    const A8 py = R(1, 0) * X + R(1, 1) * Y + R(1, 2) * Z + t(1);
+    const A8 iz = pz.max(1e-12).inverse();
+    const A8 ex = d.fx * (px * iz - u), ey = d.fy * (py * iz - v);
+    return ex * ex + ey * ey + (1e-9 - pz).max(0.0) * 1e30;
+  }
+
+  double msac_score(const Se3d& pose, double bound, std::size_t* num_inliers, double t2) const {
+    using A8 = Eigen::Array<double, 8, 1>;
     const std::size_t n = data_.size();
     A8 acc = A8::Zero();
     A8 cnt = A8::Zero();
@@ -158,14 +209,7 @@ class AbsolutePoseEstimator {
     while (i + 8 <= n) {
       const std::size_t block_end = std::min(n - n % 8, i + 32);
       for (; i < block_end; i += 8) {
-        const M8 X(&data_.X[i]), Y(&data_.Y[i]), Z(&data_.Z[i]), u(&data_.u[i]), v(&data_.v[i]);
-        const A8 pz = R(2, 0) * X + R(2, 1) * Y + R(2, 2) * Z + t(2);
-        const A8 px = R(0, 0) * X + R(0, 1) * Y + R(0, 2) * Z + t(0);
-        const A8 py = R(1, 0) * X + R(1, 1) * Y + R(1, 2) * Z + t(1);
-        // Behind the camera: a huge squared error, so min(s, t2) charges t2 (no select(): not SIMD in 3.4).
-        const A8 iz = pz.max(1e-12).inverse();
-        const A8 ex = fx * (px * iz - u), ey = fy * (py * iz - v);
-        const A8 s = ex * ex + ey * ey + (1e-9 - pz).max(0.0) * 1e30;
+        const A8 s = squared_errors8(data_, i, pose);
         acc += s.min(t2);
         cnt += detail::positive_indicator<8>(t2 - s);
       }
@@ -186,12 +230,60 @@ class AbsolutePoseEstimator {
     return score;
   }
 
+  static constexpr std::size_t kProbeSize = 128;
+  static constexpr double kLogA = 6.907755278982137;  // log(1000)
+
+  bool sequential_test_rejects(const Se3d& pose) const {
+    if (probe_.size() == 0 || !sequential_test_applies()) return false;
+    using A8 = Eigen::Array<double, 8, 1>;
+    double log_lambda = 0.0, consistent = 0.0;
+    for (std::size_t i = 0; i < probe_.size(); i += 8) {
+      const A8 s = squared_errors8(probe_, i, pose);
+      const double c = detail::lane_sum(detail::positive_indicator<8>(t2_ - s));
+      consistent += c;
+      log_lambda += c * log_consistent_ + (8.0 - c) * log_inconsistent_;
+      if (log_lambda > kLogA) {
+        // Rejected: its consistent fraction is a sample of chance's (a running mean over the rejected models).
+        ++rejected_;
+        chance_consistent_ += (consistent / static_cast<double>(i + 8) - chance_consistent_) / rejected_;
+        return true;
+      }
+    }
+    return false;
+  }
+
+  // Whether the test runs for the current best inlier ratio eps and chance rate delta (recomputed only when they
+  // change: most models meet the same ones). Only once a best model says what "good" is, and only where it and
+  // chance can be told apart. A wrong model explains almost nothing: the test rejects it after about
+  // log(A) / log_inconsistent probes, the MSAC bound after the (1 - eps) n correspondences that the best model's
+  // score charges in full; the test's bookkeeping costs about as much again per correspondence, so it runs where it
+  // needs under a quarter as many.
+  bool sequential_test_applies() const {
+    const double eps = best_inlier_ratio_, delta = std::clamp(chance_consistent_, 0.01, 0.5);
+    if (eps == cached_eps_ && delta == cached_delta_) return test_applies_;
+    cached_eps_ = eps;
+    cached_delta_ = delta;
+    test_applies_ = false;
+    if (!(eps > 2.0 * delta) || eps >= 1.0) return false;
+    log_consistent_ = std::log(delta / eps);
+    log_inconsistent_ = std::log((1.0 - delta) / (1.0 - eps));
+    test_applies_ = kLogA / log_inconsistent_ <= 0.25 * (1.0 - eps) * static_cast<double>(data_.size());
+    return test_applies_;
+  }
+
   const PnpData& data_;
-  double t2_;
+  double t2_;          // RANSAC's inlier threshold, squared
+  double collect_t2_;  // collect_inliers()'s
   int lo_iterations_;
   std::vector<double> bx_, by_, bz_;
   std::vector<std::uint32_t> idx_;
   PnpData compact_;
+  PnpData probe_;                            // shuffled correspondences of the sequential test (empty: off)
+  mutable double best_inlier_ratio_ = 0;     // of the best model scored so far
+  mutable double chance_consistent_ = 0.05;  // fraction of correspondences that a wrong model explains
+  mutable double rejected_ = 0;
+  mutable double cached_eps_ = -1, cached_delta_ = -1, log_consistent_ = 0, log_inconsistent_ = 0;
+  mutable bool test_applies_ = false;
 };
 
 namespace detail {
@@ -296,6 +388,50 @@ inline double chance_inlier_probability(const PnpData& data, double threshold) {
   return std::min(1.0, 3.14159265358979323846 * threshold * threshold / area);
 }
 
+// Pixel noise (sigma per axis) of the inliers of a pose: the maximum-likelihood sigma of a 2D Gaussian whose
+// residual norms were kept only below `threshold` (a truncated Rayleigh distribution). squared[] holds the kept
+// squared residuals (< threshold^2). With m = mean(r^2) / 2 the likelihood is stationary where
+// s = m + (T^2 / 2) / (exp(T^2 / (2 s)) - 1), s = sigma^2: solved by bisection on log s. Residuals spread as if
+// uniform over the disc (m >= T^2 / 4) mean that the threshold cuts the noise anywhere: the result is +inf.
+inline double truncated_gaussian_noise_sigma(const double* squared, std::size_t count, double threshold) {
+  if (count == 0) return 0.0;
+  double m = 0.0;
+  for (std::size_t k = 0; k < count; ++k) m += squared[k];
+  m /= 2.0 * static_cast<double>(count);
+  const double T2 = threshold * threshold;
+  if (!(m > 0.0)) return 0.0;
+  if (m >= 0.25 * T2) return std::numeric_limits<double>::infinity();
+  auto excess = [&](double s) {  // increasing in s: < 0 below the solution, > 0 above
+    const double a = 0.5 * T2 / s;
+    return s - m - (a > 700.0 ? 0.0 : 0.5 * T2 / std::expm1(a));
+  };
+  double lo = std::log(m), hi = std::log(m) + 1.0;  // the solution is >= m
+  while (excess(std::exp(hi)) < 0.0 && hi < std::log(m) + 60.0) hi += 1.0;
+  for (int it = 0; it < 60; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    (excess(std::exp(mid)) < 0.0 ? lo : hi) = mid;
+  }
+  return std::sqrt(std::exp(0.5 * (lo + hi)));
+}
+
+// The final stage's threshold and loss scale follow the inliers' noise to kNoiseSigmas of it (3 sigma keeps 98.9 %
+// of 2D Gaussian noise), never below the caller's threshold and never above kMaxThresholdGrowth times it (beyond,
+// the noise estimate would be the outliers').
+inline constexpr double kNoiseSigmas = 3.0;
+inline constexpr double kMaxThresholdGrowth = 2.5;
+
+inline double noise_adapted_threshold(double noise_px, double threshold) {
+  return std::min(std::max(threshold, kNoiseSigmas * noise_px), kMaxThresholdGrowth * threshold);
+}
+
+// truncated_gaussian_noise_sigma() over the correspondences idx[0..count) of pose (squared: scratch).
+inline double inlier_noise_px(const PnpData& data, const Se3d& pose, const std::vector<std::uint32_t>& idx,
+                              std::size_t count, double threshold, std::vector<double>* squared) {
+  squared->resize(count);
+  for (std::size_t k = 0; k < count; ++k) (*squared)[k] = data.squared_error(pose, idx[k]);
+  return truncated_gaussian_noise_sigma(squared->data(), count, threshold);
+}
+
 inline void pnp_fill_data(const std::vector<Eigen::Vector3d>& points3d, const std::vector<Eigen::Vector2d>& pixels,
                           const PinholeCamera& camera, const std::vector<std::uint32_t>& usable, PnpData* data) {
   data->resize(usable.size());
@@ -326,8 +462,12 @@ PnpResult solve_pnp_ransac(const std::vector<Eigen::Vector3d>& points3d, const s
   const std::size_t n = data.size();
 
   AbsolutePoseEstimator estimator(data, options.max_reprojection_error, options.local_optimization_iterations);
+  if (options.sequential_test) estimator.enable_sequential_test(options.ransac.seed);
+  double final_threshold = options.max_reprojection_error;
+  std::vector<double> squared;
   Se3d pose;
   result.ransac = lo_ransac(estimator, options.ransac, &pose);
+  result.ransac.num_rejected_early = estimator.num_rejected_early();
   // At least min_num_inliers (clamped to [4, N]) and more than random pixels would explain.
   const std::size_t min_inliers = std::max<std::size_t>(
       std::max<std::size_t>(4, std::min(options.min_num_inliers, n)),
@@ -350,8 +490,19 @@ PnpResult solve_pnp_ransac(const std::vector<Eigen::Vector3d>& points3d, const s
                 " px (need " + std::to_string(min_inliers) + "; fewer could be chance)");
   }
 
-  // Final inlier reselection and robust refinement.
-  const Loss loss(options.loss_scale);
+  // Final inlier reselection and robust refinement, at the threshold and loss scale that the inliers' pixel noise
+  // asks for: a 4 px threshold keeps only 59 % of 3 px noise, so the threshold widens to 3 sigma of the noise and
+  // the loss's scale grows with it, so that the refinement weighs good points as least squares would. A pass that
+  // keeps the inlier count ends the passes.
+  Loss loss(options.loss_scale);
+  if (options.adapt_to_noise) {
+    const std::size_t kept = estimator.collect_inliers(pose);
+    result.noise_px =
+        detail::inlier_noise_px(data, pose, estimator.inlier_indices(), kept, options.max_reprojection_error, &squared);
+    final_threshold = detail::noise_adapted_threshold(result.noise_px, options.max_reprojection_error);
+    loss = Loss(std::max(options.loss_scale, std::min(detail::kNoiseSigmas * result.noise_px, final_threshold)));
+    estimator.set_inlier_threshold(final_threshold);
+  }
   std::size_t count = estimator.gather_inliers(pose);
   for (int pass = 0; pass < options.final_refinement_passes && count >= 4; ++pass) {
     Se3d refined = pose;
@@ -363,7 +514,29 @@ PnpResult solve_pnp_ransac(const std::vector<Eigen::Vector3d>& points3d, const s
       break;
     }
     pose = refined;
+    const bool settled = new_count == count;
     count = new_count;
+    if (settled) break;
+  }
+  // Re-admission: with few points each one moves the fit, so a point just beyond the threshold of the pose fitted
+  // without it can be well within it of the pose fitted with it. Refit on the points within 1.5 thresholds and
+  // keep that pose where its MSAC cost (at the final threshold) is lower.
+  if (count >= 4 && options.final_refinement_passes > 0) {
+    estimator.set_inlier_threshold(1.5 * final_threshold);
+    const std::size_t wide = estimator.collect_inliers(pose);
+    if (wide > count) {
+      estimator.gather_inliers(pose);
+      estimator.set_inlier_threshold(final_threshold);
+      Se3d candidate = pose;
+      const RefineStats stats = refine_pnp(estimator.inlier_data(), nullptr, wide, loss, &candidate, options.refine);
+      if (candidate.rotation().allFinite() && candidate.translation().allFinite() &&
+          estimator.truncated_cost(candidate) < estimator.truncated_cost(pose)) {
+        pose = candidate;
+        result.refine = stats;
+      }
+    }
+    estimator.set_inlier_threshold(final_threshold);
+    count = estimator.collect_inliers(pose);
   }
   result.ransac.refinement_cost = result.refine.final_cost;
   if (count < min_inliers || !pose.rotation().allFinite() || !pose.translation().allFinite()) {

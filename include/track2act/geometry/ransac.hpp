@@ -25,7 +25,8 @@ namespace t2a::geometry {
 //   double score_model(const Model& model, double bound, std::size_t* num_inliers) const;
 //       // MSAC score, lower is better: sum_i min(e_i^2, threshold^2). Sets *num_inliers (e_i < threshold).
 //       // May stop early and return any value > bound once the partial sum exceeds bound (*num_inliers is
-//       // then meaningless); with bound = +inf it must score every point.
+//       // then meaningless), or once a sequential test says that the model is very likely no better than
+//       // bound (PnP's SPRT: wrong with probability below 0.1 %); with bound = +inf it must score every point.
 //   void refine_model(Model* model);             // local optimisation: a few iterations on the inliers of
 //                                                // *model; may leave it unchanged. lo_ransac rescores it.
 //
@@ -49,6 +50,8 @@ struct RansacStats {
   std::size_t iterations = 0;  // samples drawn
   std::size_t num_models = 0;  // models scored
   std::size_t num_local_optimizations = 0;
+  std::size_t num_rejected_early =
+      0;                        // models that the estimator's pre-test turned down (filled by callers: PnP's SPRT)
   std::size_t num_inliers = 0;  // of the best model
   double inlier_ratio = 0.0;
   double score = std::numeric_limits<double>::infinity();  // MSAC score of the best model
