@@ -392,16 +392,20 @@ TEST(SolvePnpRansac, FewPointsKeepEveryInlierNearTheThreshold) {
   // With 12 points each one moves the fit: a pose fitted to 11 can leave the 12th just beyond 4 px although the
   // pose fitted to all 12 explains it. Counted over seeded problems without outliers.
   std::mt19937_64 rng(47);
-  int lost = 0;
+  PnpRansacOptions without;
+  without.readmit_near_threshold = false;
+  int lost = 0, lost_without = 0;
   const int trials = 200;
   for (int k = 0; k < trials; ++k) {
     const Problem p = make_problem(rng, 12, 0.0);
     const PnpResult r = solve_pnp_ransac(p.points, p.pixels, test_camera());
     ASSERT_TRUE(r.ok()) << r.message;
     lost += r.num_inliers < 12;
+    lost_without += solve_pnp_ransac(p.points, p.pixels, test_camera(), without).num_inliers < 12;
   }
-  std::printf("problems that lost a true inlier: %d of %d\n", lost, trials);
-  EXPECT_LE(lost, 3);  // without the re-admission: 7
+  std::printf("problems that lost a true inlier: %d of %d (%d without the re-admission)\n", lost, trials, lost_without);
+  EXPECT_LE(lost, 3);
+  EXPECT_GE(lost_without, 5);
 }
 
 }  // namespace noise_adaptive

@@ -24,11 +24,27 @@ struct PnpRansacOptions {
   RefineOptions refine;                   // final refinement
   double loss_scale = 2.0;                // pixels: scale of the final robust loss (at least)
   bool sequential_test = true;            // SPRT pre-test of each RANSAC model before its exact MSAC score
+  bool readmit_near_threshold = true;     // refit with the points within 1.5 thresholds where that lowers the cost
   bool adapt_to_noise = true;             // after the first final pass: the inlier threshold and the loss scale
                                           // grow to 3 sigma of the inliers' pixel noise (PnpResult::noise_px)
   std::size_t min_num_inliers = 6;        // fewer is NoConsensus (clamped to [4, N]); the bar is raised to
                                           // what random pixels could not reach (a contrario, 1% risk)
 };
+
+// PnP with a fixed final threshold, no re-admission and no SPRT: the planner's choice for predicted tracks and for
+// the goal camera's matches. Their errors are not Gaussian: where the track model under-turns an object, the points
+// that follow it are off in the same direction, and a threshold that widens with the measured noise (or takes back
+// the points near it) admits them. The SPRT only saves time; it is off so that the plans stay those measured. Measured
+// with the main job (t2a-eval, 10 episodes per task): with the library's defaults, 83/90 open loop and 84/90 with the
+// residual policy on seeds 100..109 and 85/90 and 88/90 on 0..9, where these settings give 85/90, 85/90, 85/90 and
+// 89/90 (box_move_turn's turn is what changes).
+inline PnpRansacOptions strict_pnp_options() {
+  PnpRansacOptions o;
+  o.adapt_to_noise = false;
+  o.readmit_near_threshold = false;
+  o.sequential_test = false;
+  return o;
+}
 
 // rigid_transforms_from_tracks (rigid_transforms.hpp).
 struct RigidTransformOptions {
@@ -38,7 +54,7 @@ struct RigidTransformOptions {
   int max_groups = 4;
   int num_seeds = 12;  // image neighbourhoods tried as seeds for each group
   DepthOptions depth;
-  PnpRansacOptions pnp;
+  PnpRansacOptions pnp = strict_pnp_options();
 };
 
 // smooth_trajectory, smooth_rigid_transforms (trajectory_smoothing.hpp, Ceres).

@@ -521,7 +521,7 @@ PnpResult solve_pnp_ransac(const std::vector<Eigen::Vector3d>& points3d, const s
   // Re-admission: with few points each one moves the fit, so a point just beyond the threshold of the pose fitted
   // without it can be well within it of the pose fitted with it. Refit on the points within 1.5 thresholds and
   // keep that pose where its MSAC cost (at the final threshold) is lower.
-  if (count >= 4 && options.final_refinement_passes > 0) {
+  if (options.readmit_near_threshold && count >= 4 && options.final_refinement_passes > 0) {
     estimator.set_inlier_threshold(1.5 * final_threshold);
     const std::size_t wide = estimator.collect_inliers(pose);
     if (wide > count) {

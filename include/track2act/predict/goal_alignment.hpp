@@ -330,7 +330,7 @@ GoalAlignment align_goal_to_start(const io::Image& start, const io::BasicImage<T
     return fail("too few textured matches to measure the camera's motion (" + std::to_string(report.coarse_matches) +
                 " coarse)");
   }
-  geometry::PnpRansacOptions pnp;
+  geometry::PnpRansacOptions pnp = geometry::strict_pnp_options();  // as the planner's (geometry/options.hpp)
   pnp.max_reprojection_error = 2.0 * s;
   pnp.min_num_inliers = static_cast<std::size_t>(options.min_inliers);
   const geometry::PnpResult rough = geometry::solve_pnp_ransac(coarse.points, coarse.goal, camera, pnp);
