@@ -187,7 +187,9 @@ const std::vector<Problem>& problems(const Case& c) {
 using Solver = std::function<Se3d(const Problem&)>;
 
 Se3d solve_t2a(const Problem& p) {
-  const PnpResult r = solve_pnp_ransac(p.points, p.pixels, bench_camera());
+  PnpRansacOptions options;  // the defaults
+  options.max_reprojection_error = kThresholdPx;
+  const PnpResult r = solve_pnp_ransac(p.points, p.pixels, bench_camera(), options);
   return r.pose;  // identity on failure: counts as a failure
 }
 
