@@ -116,13 +116,14 @@ class AbsolutePoseEstimator {
     return score;
   }
 
+  std::size_t num_rejected_early() const { return static_cast<std::size_t>(rejected_); }
+
   // Wald's sequential probability ratio test before the exact score (Chum and Matas, "Optimal Randomized RANSAC",
   // 2008): a model is checked on a shuffled probe of the correspondences, 8 at a time, and rejected once the
   // likelihood ratio of "a model no better than chance" over "as good as the best so far" exceeds A. A model as
   // good as the best is rejected with probability below 1 / A (A = 1000 here, so the number of samples that
   // RANSAC's stopping rule asks for holds within 0.1 %), while a wrong one is rejected after a few dozen
   // correspondences instead of the MSAC bound's hundreds. Off until enabled; the probe is drawn from seed.
-  std::size_t num_rejected_early() const { return static_cast<std::size_t>(rejected_); }
   void enable_sequential_test(std::uint64_t seed) {
     const std::size_t n = data_.size();
     std::vector<std::uint32_t> order(n);
