@@ -1,9 +1,12 @@
 // Network benchmarks at the released size (random weights made in memory, no file needed):
 //   BM_Gemm            400x1024 @ 1024x4096, the dominant GEMM shape (the sgemm throughput of the linear layers)
-//   BM_AttentionCore   softmax(QK^T/sqrt(d))V over all heads: 400 tokens x 16 heads x 64, 404 x 8 x 64 (policy)
+//   BM_BlockGemm       the four GEMM shapes of a released-size DiT block (k, n as arguments)
+//   BM_AttentionCore   softmax(QK^T/sqrt(d))V over all heads: 400 tokens x 16 heads x 64, 404 x 8 x 64 (policy);
+//                      at bf16 from and to bf16 rows, as the blocks run it (attention_core_bf16)
 //   BM_DiTBlock        one DiT block (hidden 1024, 16 heads, 400 tokens; a depth-1 DiT, embed + final included)
 //   BM_DiTForward      the whole released DiT forward (24 blocks)
-//   BM_Encoder         ResNet18-GN on two 128x128 images
+//   BM_Encoder         ResNet18-GN on two 128x128 images (forward_batch, as TrackNetwork::encode)
+//   BM_EncoderOneImage ResNet18-GN on one 128x128 image (forward: each layer split over the threads)
 //   BM_PeakFp32        the machine's fp32 peak: independent vfmadd231ps chains in registers, per thread
 //   BM_PeakBf16        the machine's bf16 peak: independent vdpbf16ps chains in registers, per thread
 //   BM_DiTForwardBf16Error  not a speed: the released DiT forward (random weights) at bf16 against fp32, every
@@ -13,6 +16,7 @@
 // benchmarks/compare_pytorch.py runs this binary and the same shapes in PyTorch.
 #include <benchmark/benchmark.h>
 
+#include "bench_peak.hpp"
 #include "bench_precision.hpp"
 
 #include <algorithm>
@@ -122,15 +126,10 @@ std::vector<TensorSpec> resnet_specs() {
   return s;
 }
 
-void set_gflops(benchmark::State& state, double flops) {
-  state.counters["GFLOP/s"] = benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
-}
+using t2a_bench::set_gflops;
 
-void BM_Gemm(benchmark::State& state) {
-  const int threads = static_cast<int>(state.range(0));
-  Precision precision;
-  if (!precision_arg(state, 1, &precision)) return;
-  const int m = 400, k = 1024, n = 4096;
+// C (m, n) = A (m, k) W^T + bias through Linear::forward (A packed on each call, as the layers do).
+void run_gemm(benchmark::State& state, int threads, Precision precision, int m, int k, int n) {
   ThreadPool pool(threads);
   std::vector<float> a(static_cast<std::size_t>(m) * k), w(static_cast<std::size_t>(n) * k), bias(n),
       c(static_cast<std::size_t>(m) * n);
@@ -148,6 +147,21 @@ void BM_Gemm(benchmark::State& state) {
   set_gflops(state, 2.0 * m * k * n);
 }
 
+void BM_Gemm(benchmark::State& state) {
+  Precision precision;
+  if (!precision_arg(state, 1, &precision)) return;
+  run_gemm(state, static_cast<int>(state.range(0)), precision, 400, 1024, 4096);
+}
+
+// The four products of a released-size DiT block (400 tokens): k, n = 1024, 3072 (qkv), 1024, 1024 (proj),
+// 1024, 4096 (fc1), 4096, 1024 (fc2).
+void BM_BlockGemm(benchmark::State& state) {
+  Precision precision;
+  if (!precision_arg(state, 1, &precision)) return;
+  run_gemm(state, static_cast<int>(state.range(0)), precision, 400, static_cast<int>(state.range(2)),
+           static_cast<int>(state.range(3)));
+}
+
 void BM_AttentionCore(benchmark::State& state) {
   const int threads = static_cast<int>(state.range(0));
   const int p = static_cast<int>(state.range(1));
@@ -159,9 +173,21 @@ void BM_AttentionCore(benchmark::State& state) {
   std::vector<float> qkv(static_cast<std::size_t>(p) * 3 * d), out(static_cast<std::size_t>(p) * d);
   fill(qkv.data(), qkv.size(), 4, 2.f);
   std::vector<t2a::nn::AttentionScratch> scratch;
-  for (auto _ : state) {
-    t2a::nn::attention_core(qkv.data(), p, d, heads, out.data(), false, scratch, &pool, precision);
-    benchmark::DoNotOptimize(out.data());
+  if (precision == Precision::bf16) {
+    // The blocks' bf16 path: qkv and the output as bf16 rows (attention_core_bf16).
+    const std::size_t rows = t2a::nn::gemm_strips(p) * t2a::nn::kGemmMR;
+    const std::size_t ldq = t2a::nn::bf16_kpad(3 * d), ldo = t2a::nn::bf16_kpad(d);
+    t2a::nn::Bf16Buffer qkv16(rows * ldq), out16(rows * ldo);
+    t2a::nn::bf16_rows_from_float(qkv.data(), p, 3 * d, static_cast<std::size_t>(3 * d), qkv16.data(), ldq);
+    for (auto _ : state) {
+      t2a::nn::attention_core_bf16(qkv16.data(), ldq, p, d, heads, out16.data(), ldo, scratch, &pool);
+      benchmark::DoNotOptimize(out16.data());
+    }
+  } else {
+    for (auto _ : state) {
+      t2a::nn::attention_core(qkv.data(), p, d, heads, out.data(), false, scratch, &pool, precision);
+      benchmark::DoNotOptimize(out.data());
+    }
   }
   set_gflops(state, 4.0 * heads * static_cast<double>(p) * p * 64);
 }
@@ -260,86 +286,53 @@ void BM_Encoder(benchmark::State& state) {
   std::vector<float> img(3 * 128 * 128 * 2), z(1024);
   fill(img.data(), img.size(), 7, 127.f);
   for (float& v : img) v += 128.f;
-  net.forward(img.data(), 128, 128, z.data());
+  const t2a::nn::EncoderImage images[2] = {{img.data(), z.data()}, {img.data() + 3 * 128 * 128, z.data() + 512}};
+  net.forward_batch(images, 2, 128, 128);
   for (auto _ : state) {
-    net.forward(img.data(), 128, 128, z.data());
-    net.forward(img.data() + 3 * 128 * 128, 128, 128, z.data() + 512);
+    net.forward_batch(images, 2, 128, 128);
     benchmark::DoNotOptimize(z.data());
   }
   set_gflops(state, 2 * encoder_flops(128));
 }
 
-// Peak throughput: kChains independent accumulator chains per thread, so that latency never limits.
-constexpr int kChains = 16;
-constexpr long kPeakIterations = 1 << 20;
-
-#if T2A_NN_BF16_KERNEL
-T2A_NN_BF16_TARGET double peak_bf16_loop() {
-  __m512 acc[kChains];
-  for (auto& a : acc) a = _mm512_setzero_ps();
-  const __m512bh x = reinterpret_cast<__m512bh>(_mm512_set1_epi32(0x3f803f80));  // (1, 1)
-  const __m512bh y = reinterpret_cast<__m512bh>(_mm512_set1_epi32(0x00010001));  // tiny, so nothing overflows
-  for (long i = 0; i < kPeakIterations; ++i) {
-    for (auto& a : acc) a = _mm512_dpbf16_ps(a, x, y);
-  }
-  __m512 s = _mm512_setzero_ps();
-  for (auto& a : acc) s = _mm512_add_ps(s, a);
-  return _mm512_reduce_add_ps(s);
-}
-#endif
-
-#if defined(__AVX512F__)
-double peak_fp32_loop() {
-  __m512 acc[kChains];
-  for (auto& a : acc) a = _mm512_setzero_ps();
-  const __m512 x = _mm512_set1_ps(1.f), y = _mm512_set1_ps(1e-30f);
-  for (long i = 0; i < kPeakIterations; ++i) {
-    for (auto& a : acc) a = _mm512_fmadd_ps(x, y, a);
-  }
-  __m512 s = _mm512_setzero_ps();
-  for (auto& a : acc) s = _mm512_add_ps(s, a);
-  return _mm512_reduce_add_ps(s);
-}
-#endif
-
-// Runs `loop` on every worker of a pool of `threads`; flops per thread per call: kPeakIterations kChains `per_op`.
-template <class Loop>
-void run_peak(benchmark::State& state, Loop loop, double flops_per_op) {
+void BM_EncoderOneImage(benchmark::State& state) {
   const int threads = static_cast<int>(state.range(0));
-  ThreadPool pool(threads);
-  std::vector<double> sink(static_cast<std::size_t>(threads));
+  Precision precision;
+  if (!precision_arg(state, 1, &precision)) return;
+  const auto file = random_weights(resnet_specs(), {});
+  auto net = t2a::nn::ResNet18GN::load(file, "", false, std::make_shared<ThreadPool>(threads));
+  net.set_precision(precision);
+  std::vector<float> img(3 * 128 * 128), z(512);
+  fill(img.data(), img.size(), 7, 127.f);
+  for (float& v : img) v += 128.f;
+  net.forward(img.data(), 128, 128, z.data());
   for (auto _ : state) {
-    pool.on_each_worker([&](int worker, int) { sink[static_cast<std::size_t>(worker)] = loop(); });
-    benchmark::DoNotOptimize(sink.data());
+    net.forward(img.data(), 128, 128, z.data());
+    benchmark::DoNotOptimize(z.data());
   }
-  set_gflops(state, static_cast<double>(threads) * kPeakIterations * kChains * flops_per_op);
+  set_gflops(state, encoder_flops(128));
 }
 
-void BM_PeakFp32(benchmark::State& state) {
-#if defined(__AVX512F__)
-  run_peak(state, peak_fp32_loop, 32.0);  // 16 lanes x multiply-add
-#else
-  state.SkipWithError("the fp32 peak kernel is written for AVX-512");
-#endif
-}
-
-void BM_PeakBf16(benchmark::State& state) {
-#if T2A_NN_BF16_KERNEL
-  if (!t2a::nn::cpu_supports_bf16()) {
-    state.SkipWithError(("bf16 needs " + t2a::nn::bf16_missing_features()).c_str());
-    return;
-  }
-  run_peak(state, peak_bf16_loop, 64.0);  // 16 lanes x two multiply-adds
-#else
-  state.SkipWithError(("bf16 needs " + t2a::nn::bf16_missing_features()).c_str());
-#endif
-}
+void BM_PeakFp32(benchmark::State& state) { t2a_bench::peak_fp32(state); }
+void BM_PeakBf16(benchmark::State& state) { t2a_bench::peak_bf16(state); }
 
 }  // namespace
 
 BENCHMARK(BM_Gemm)
     ->ArgNames({"threads", "bf16"})
     ->ArgsProduct({{1, 2}, {0, 1}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_BlockGemm)
+    ->ArgNames({"threads", "bf16", "k", "n"})
+    ->Args({2, 1, 1024, 3072})
+    ->Args({2, 1, 1024, 1024})
+    ->Args({2, 1, 1024, 4096})
+    ->Args({2, 1, 4096, 1024})
+    ->Args({1, 1, 1024, 3072})
+    ->Args({1, 1, 1024, 1024})
+    ->Args({1, 1, 1024, 4096})
+    ->Args({1, 1, 4096, 1024})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK(BM_AttentionCore)
@@ -366,6 +359,11 @@ BENCHMARK(BM_DiTForward)
     ->UseRealTime()
     ->MinTime(3.0);
 BENCHMARK(BM_Encoder)
+    ->ArgNames({"threads", "bf16"})
+    ->ArgsProduct({{1, 2}, {0, 1}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_EncoderOneImage)
     ->ArgNames({"threads", "bf16"})
     ->ArgsProduct({{1, 2}, {0, 1}})
     ->Unit(benchmark::kMillisecond)

@@ -1,16 +1,20 @@
 // Whole predictions at the released size (DiT-L/2-NoPosEmb: depth 24, hidden 1024, 16 heads, H = 8, 400 points,
 // plus the ResNet18-GN encoder), random weights made in memory:
-//   BM_Step      one sampling step (condition + DiT forward + update) after the encoder, per thread count
+//   BM_Step      one sampling step (condition + DiT forward) after the encoder, per thread count, with its
+//                condition prepared (DiT::prepare_timesteps, as the predictor does) or not
 //   BM_Predict   one prediction: two 256x192 images resized and encoded once, then N steps of the sampler
-//                (DDPM-250, DDIM-50, DDIM-20, DPM-Solver++-20, DPM-Solver++-10)
+//                (DDPM-250, DDIM-50, DDIM-20, DPM-Solver++-20, DPM-Solver++-10), after a two-step warm-up
+//                (counter GFLOP/s: the DiT forwards' work per second, for the fraction of BM_PeakBf16 in the same run)
 //   BM_PredictShipped  one prediction of the shipped small track model (models/track_small_mw.safetensors, or the file
 //                named by T2A_TRACK_WEIGHTS) on two 512x384 images, 400 grid points
+//   BM_PeakBf16  the machine's bf16 peak (bench_peak.hpp), per thread count
 // Arguments: sampler (0 ddpm, 1 ddim, 2 dpmpp), steps, threads, bf16 (1: the bf16 path, skipped without
 // AVX512_BF16). Time per iteration = seconds per prediction.
 // The reference's cost (250 steps, the encoder on both images at every step) is measured in PyTorch by
 // benchmarks/compare_predict.py.
 #include <benchmark/benchmark.h>
 
+#include "bench_peak.hpp"
 #include "bench_precision.hpp"
 
 #include <cmath>
@@ -136,12 +140,17 @@ void BM_Predict(benchmark::State& state) {
   const auto query = t2a::default_query_grid(a.size(), 20);
   t2a::predict::PredictOptions o;
   o.sampler.kind = kind;
+  // Warm-up: a two-step prediction sizes every buffer (the first call's page faults are not a prediction's cost).
+  o.sampler.steps = 2;
+  predictor->predict(a, b, query, o);
   o.sampler.steps = steps;
   for (auto _ : state) {
     auto t = predictor->predict(a, b, query, o);
     benchmark::DoNotOptimize(t.data().data());
   }
   state.SetLabel(std::string(t2a::diffusion::sampler_name(kind)) + "-" + std::to_string(steps));
+  // The DiT forwards' work (the encoder's, once per prediction, is not counted), for the fraction of BM_PeakBf16.
+  t2a_bench::set_gflops(state, steps * predictor->network().dit().flops(static_cast<int>(query.rows())));
 }
 
 void BM_PredictShipped(benchmark::State& state) {
@@ -187,17 +196,21 @@ void BM_Step(benchmark::State& state) {
   fill(fill_x, 3, 1.0f);
   x = fill_x;
   const auto model = t2a::predict::dit_denoiser(dit, y.data());
+  const float t = 500.0f;
+  if (state.range(2) != 0) dit.prepare_timesteps(&t, 1, y.data());  // as the predictor does for its steps
   for (auto _ : state) {
-    model(500.0f, 1, 400, x.data(), out.data());
+    model(t, 1, 400, x.data(), out.data());
     benchmark::DoNotOptimize(out.data());
   }
 }
 
+void BM_PeakBf16(benchmark::State& state) { t2a_bench::peak_bf16(state); }
+
 }  // namespace
 
 BENCHMARK(BM_Step)
-    ->ArgNames({"threads", "bf16"})
-    ->ArgsProduct({{1, 2}, {0, 1}})
+    ->ArgNames({"threads", "bf16", "prepared"})
+    ->ArgsProduct({{1, 2}, {0, 1}, {0, 1}})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK(BM_Predict)
@@ -222,4 +235,5 @@ BENCHMARK(BM_PredictShipped)
     ->Args({0, 250, 1, 1})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
+BENCHMARK(BM_PeakBf16)->ArgName("threads")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK_MAIN();

@@ -88,9 +88,13 @@ TEST(NoAllocation, EncoderForwardAfterTheFirstAllocatesNothing) {
     auto net = t2a::nn::ResNet18GN::load(file, "", false, std::make_shared<t2a::ThreadPool>(2));
     net.set_precision(precision);
     std::vector<float> img(3 * 128 * 128, 100.f), emb(512);
+    std::vector<float> batch_emb(2 * 512);
+    const t2a::nn::EncoderImage batch[2] = {{img.data(), batch_emb.data()}, {img.data(), batch_emb.data() + 512}};
     net.forward(img.data(), 128, 128, emb.data());
+    net.forward_batch(batch, 2, 128, 128);
     const long before = g_allocations.load();
     net.forward(img.data(), 128, 128, emb.data());
+    net.forward_batch(batch, 2, 128, 128);
     EXPECT_EQ(g_allocations.load() - before, 0) << t2a::nn::to_string(precision);
   }
 }

@@ -4,12 +4,14 @@
 // skip on processors without AVX512_BF16; the errors for asking anyway are checked in test_bf16_unsupported.cpp.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <limits>
 #include <random>
 #include <string>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -251,6 +253,73 @@ TEST(AttentionBf16, CoreIsWithin1e2OfFp32) {
   for (int i = 0; i < p; i += 17)
     for (int c = 0; c < d; c += 5)
       EXPECT_EQ(packed.data()[packed_a_index(i, c, d)], o16[static_cast<std::size_t>(i) * d + c]);
+}
+
+// From bf16 operands (the qkv product's bf16 rows, bf16 rows out): bit for bit attention_core at bf16 from the fp32
+// qkv that rounds to them, rounded once; the rows past P zeroed for the next product.
+TEST(AttentionBf16, CoreFromBf16RowsEqualsTheFp32InputPathBitForBit) {
+  SKIP_WITHOUT_BF16();
+  t2a::ThreadPool pool(2);
+  for (const auto& [p, heads, hd] : {std::tuple{130, 4, 64}, std::tuple{37, 3, 20}}) {
+    const int d = heads * hd;
+    const std::size_t ld3 = static_cast<std::size_t>(3 * d) + 6;  // a leading dimension wider than the row
+    const auto qkv = normal_vector(static_cast<std::size_t>(p) * 3 * d, 17, 1.5f);
+    const std::size_t padded = gemm_strips(p) * kGemmMR;
+    std::vector<std::uint16_t> qkv16(padded * ld3, 0);
+    std::vector<float> rounded(qkv.size());
+    for (int i = 0; i < p; ++i) {
+      for (int c = 0; c < 3 * d; ++c) {
+        const std::size_t src = static_cast<std::size_t>(i) * 3 * d + c;
+        qkv16[static_cast<std::size_t>(i) * ld3 + c] = float_to_bf16(qkv[src]);
+        rounded[src] = round_to_bf16(qkv[src]);
+      }
+    }
+    std::vector<float> expected(static_cast<std::size_t>(p) * d);
+    std::vector<AttentionScratch> s_ref, s_new;
+    attention_core(rounded.data(), p, d, heads, expected.data(), false, s_ref, &pool, Precision::bf16);
+    const std::size_t ldo = bf16_kpad(d) + 4;
+    std::vector<std::uint16_t> out(padded * ldo, 0xffff);  // NaN everywhere: the rows past P must be rewritten
+    attention_core_bf16(qkv16.data(), ld3, p, d, heads, out.data(), ldo, s_new, &pool);
+    for (int i = 0; i < p; ++i) {
+      for (int c = 0; c < d; ++c) {
+        ASSERT_EQ(out[static_cast<std::size_t>(i) * ldo + c],
+                  float_to_bf16(expected[static_cast<std::size_t>(i) * d + c]))
+            << "token " << i << " column " << c << " (P " << p << ", head size " << hd << ")";
+      }
+    }
+    for (std::size_t i = static_cast<std::size_t>(p); i < padded; ++i) {
+      for (std::size_t c = 0; c < bf16_kpad(d); ++c) ASSERT_EQ(out[i * ldo + c], 0) << "padding row " << i;
+    }
+  }
+}
+
+// The packers from bf16 values give the same operand as the fp32 packers from those values widened.
+TEST(Bf16Packing, FromBf16RowsEqualsFromTheirFloatValues) {
+  SKIP_WITHOUT_BF16();
+  for (const auto& [k, n] : {std::pair{64, 130}, std::pair{37, 45}, std::pair{130, 64}}) {
+    const std::size_t ld = static_cast<std::size_t>(std::max(k, n)) + 3;
+    const auto w = normal_vector(static_cast<std::size_t>(std::max(k, n)) * ld, 23);
+    std::vector<std::uint16_t> w16(w.size());
+    std::vector<float> wr(w.size());
+    for (std::size_t i = 0; i < w.size(); ++i) {
+      w16[i] = float_to_bf16(w[i]);
+      wr[i] = bf16_to_float(w16[i]);
+    }
+    PackedBBf16 from_float, from_bf16;
+    from_float.pack_transposed(wr.data(), n, k, ld);  // B = W^T, W (n, k)
+    from_bf16.pack_transposed_bf16(w16.data(), n, k, ld);
+    PackedBBf16 b_float, b_bf16;
+    b_float.pack(wr.data(), k, n, ld);  // B (k, n)
+    b_bf16.pack_bf16(w16.data(), k, n, ld);
+    const int kp = static_cast<int>(bf16_kpad(k));
+    const int np = static_cast<int>(gemm_panels(n)) * kGemmNR;
+    for (int kk = 0; kk < kp; ++kk) {
+      for (int j = 0; j < np; ++j) {
+        ASSERT_EQ(from_bf16.at(kk, j), from_float.at(kk, j)) << "W^T (" << kk << ", " << j << "), k " << k;
+        ASSERT_EQ(b_bf16.at(kk, j), b_float.at(kk, j)) << "B (" << kk << ", " << j << "), k " << k;
+      }
+    }
+  }
 }
 
 // The DiT at bf16 against the PyTorch fp32 reference: the condition exactly as at fp32 (those layers stay fp32),

@@ -85,6 +85,46 @@ TEST(DiT, SmallConfigurationSingleThreadedGivesTheSameNumbers) {
   check_samples(model, ref, "");
 }
 
+// Prepared timesteps (one adaLN product per layer for a sampler's steps) give the outputs of unprepared forwards
+// bit for bit, at every precision this processor runs; the prepared conditions are found, others computed.
+TEST(DiT, PreparedTimestepsGiveTheSameOutputsBitForBit) {
+  const auto weights = SafeTensors::open(nn_data("dit_small.safetensors"));
+  const auto ref = SafeTensors::open(nn_data("dit_small_ref.safetensors"));
+  std::vector<t2a::nn::Precision> precisions{t2a::nn::Precision::fp32};
+  if (t2a::nn::cpu_supports_bf16()) precisions.push_back(t2a::nn::Precision::bf16);
+  for (const auto precision : precisions) {
+    DiTOptions opt;
+    opt.num_threads = 2;
+    opt.precision = precision;
+    DiT model = DiT::load(weights, opt);
+    const int p = static_cast<int>(ref.info("x").shape[2]);
+    const auto x = ref.to_float("x");
+    const auto z = ref.to_float("z");
+    std::vector<float> y(static_cast<std::size_t>(model.hidden_size()));
+    model.embed_label(z.data(), y.data());
+    const std::vector<float> prepared_steps{999.f, 500.f, 3.f};
+    const std::vector<float> all_steps{999.f, 500.f, 3.f, 250.f};  // the last one is not prepared
+    std::vector<std::vector<float>> expected;
+    for (const float t : all_steps) {
+      expected.emplace_back(static_cast<std::size_t>(model.out_channels() * p));
+      model.forward(x.data(), p, t, y.data(), expected.back().data());
+    }
+    model.prepare_timesteps(prepared_steps.data(), 3, y.data());
+    ASSERT_EQ(model.num_prepared_timesteps(), 3);
+    std::vector<float> cond(y.size()), out(expected[0].size());
+    for (std::size_t i = 0; i < all_steps.size(); ++i) {
+      model.condition(all_steps[i], y.data(), cond.data());
+      EXPECT_EQ(model.prepared_index(cond.data()), i < 3 ? static_cast<int>(i) : -1) << all_steps[i];
+      model.forward(x.data(), p, all_steps[i], y.data(), out.data());
+      EXPECT_EQ(out, expected[i]) << "t " << all_steps[i] << " at " << t2a::nn::to_string(precision);
+    }
+    model.prepare_timesteps(nullptr, 0, nullptr);
+    EXPECT_EQ(model.num_prepared_timesteps(), 0);
+    model.condition(999.f, y.data(), cond.data());
+    EXPECT_EQ(model.prepared_index(cond.data()), -1);
+  }
+}
+
 TEST(DiT, PositionEmbeddingVariantMatchesPyTorch) {
   const auto weights = SafeTensors::open(nn_data("dit_small.safetensors"));
   const auto ref = SafeTensors::open(nn_data("dit_small_ref.safetensors"));

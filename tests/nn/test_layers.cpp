@@ -2,6 +2,9 @@
 // norms, convolution and pooling.
 #include <gtest/gtest.h>
 
+#include <chrono>
+#include <thread>
+
 #include <atomic>
 #include <cmath>
 #include <random>
@@ -45,6 +48,22 @@ TEST(ThreadPool, RunsEveryItemOnceAndRethrows) {
   std::atomic<int> count{0};
   pool.parallel_for(4, [&](std::size_t, int) { pool.parallel_for(3, [&](std::size_t, int) { count++; }); });
   EXPECT_EQ(count.load(), 12);
+}
+
+// Many small jobs in quick succession, some after the workers have gone to sleep: every item runs once, and a
+// job returns only when its items are done (the results are read right after).
+TEST(ThreadPool, SmallJobsBetweenSleepsRunEveryItemOnce) {
+  for (const int threads : {2, 3}) {
+    t2a::ThreadPool pool(threads);
+    std::vector<int> hits(5);  // plain ints: a job that returned early would leave a count behind
+    for (int rep = 0; rep < 3000; ++rep) {
+      if (rep % 500 == 0) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      const std::size_t n = 1 + static_cast<std::size_t>(rep % 5);
+      pool.parallel_for(n, [&](std::size_t i, int) { hits[i] += 1; });
+      for (std::size_t i = 0; i < n; ++i) ASSERT_EQ(hits[i], 1) << "job " << rep << " item " << i;
+      std::fill(hits.begin(), hits.end(), 0);
+    }
+  }
 }
 
 void check_gemm(int m, int k, int n, t2a::ThreadPool* pool) {

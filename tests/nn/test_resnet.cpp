@@ -53,6 +53,40 @@ TEST(ResNet18GN, MatchesPyTorchAtEveryStage) {
   }
 }
 
+// forward_batch (both images side by side, or one after another where the pool has more threads than images) gives
+// the reference embeddings and keeps the same stage maps as forward.
+TEST(ResNet18GN, BatchOfTwoImagesMatchesPyTorchAndKeepsTheMaps) {
+  const auto ref = SafeTensors::open(t2a_test::nn_data("resnet_ref.safetensors"));
+  SafeTensorsWriter w;
+  t2a_test::add_generated_weights(ref, w, "vision_encoder.");
+  const auto file = t2a_test::to_file(w, "resnet(generated)");
+  const auto images = ref.to_float("images");
+  ASSERT_EQ(images.size(), 2u * 3 * 128 * 128);
+  const auto expected = ref.to_float("embedding");
+  for (const int threads : {1, 2, 3}) {
+    ResNet18GN net = ResNet18GN::load(file, "vision_encoder.", false, std::make_shared<t2a::ThreadPool>(threads));
+    std::vector<float> emb(2 * 512);
+    t2a::nn::StageMaps keep[2];
+    for (auto& k : keep) k.wanted = {false, true, false, true};
+    const t2a::nn::EncoderImage batch[2] = {{images.data(), emb.data(), &keep[0]},
+                                            {images.data() + 3 * 128 * 128, emb.data() + 512, &keep[1]}};
+    for (int rep = 0; rep < 2; ++rep) net.forward_batch(batch, 2, 128, 128);
+    expect_parity("resnet.batch" + std::to_string(threads), emb.data(), expected);
+    t2a::nn::StageMaps single;
+    single.wanted = keep[1].wanted;
+    std::vector<float> one(512);
+    net.forward(images.data() + 3 * 128 * 128, 128, 128, one.data(), nullptr, &single);
+    for (int stage : {1, 3}) {
+      const auto& a = keep[1].maps[static_cast<std::size_t>(stage)];
+      const auto& b = single.maps[static_cast<std::size_t>(stage)];
+      ASSERT_EQ(a.height, b.height);
+      ASSERT_EQ(a.channels, b.channels);
+      const std::size_t n = static_cast<std::size_t>(a.height) * a.width * a.channels;
+      for (std::size_t i = 0; i < n; ++i) ASSERT_NEAR(a.values.data()[i], b.values.data()[i], 1e-5f) << stage;
+    }
+  }
+}
+
 TEST(ResNet18GN, NarrowWidthMatchesPyTorch) {
   const auto ref = SafeTensors::open(t2a_test::nn_data("resnet16_ref.safetensors"));
   SafeTensorsWriter w;

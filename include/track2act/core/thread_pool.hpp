@@ -35,7 +35,7 @@ class ThreadPool {
   ~ThreadPool() {
     {
       std::lock_guard<std::mutex> lock(mutex_);
-      stop_ = true;
+      stop_.store(true, std::memory_order_relaxed);
       generation_.fetch_add(1, std::memory_order_release);
     }
     wake_.notify_all();
@@ -75,8 +75,7 @@ class ThreadPool {
     std::size_t n = 0;
     void* ctx = nullptr;
     void (*call)(void*, std::size_t, int) = nullptr;
-    std::atomic<std::size_t> next{0};
-    std::atomic<int> active{0};
+    alignas(64) std::atomic<std::size_t> next{0};  // its own cache line: the fields above are read by every item
     std::exception_ptr error;
     std::mutex error_mutex;
   };
@@ -114,27 +113,26 @@ class ThreadPool {
     current_worker() = 0;
   }
 
+  // A worker enters a job by counting itself in `entered_` before it reads `job_`; the caller closes the job by
+  // clearing `job_` once every item is handed out, then waits only for the workers that entered (they finish their
+  // current item). A worker still asleep or waking up when the items run out is not waited for: with small jobs the
+  // caller often does all the items itself, and waiting for a wake-up would cost more than the job.
   void run(Job& job) {
     std::lock_guard<std::mutex> serial(run_mutex_);  // one job at a time (nested calls run inline, see below)
-    job.active.store(num_threads_ - 1, std::memory_order_relaxed);
     {
       std::lock_guard<std::mutex> lock(mutex_);
-      job_ = &job;
+      job_.store(&job, std::memory_order_seq_cst);
       generation_.fetch_add(1, std::memory_order_release);
     }
     wake_.notify_all();
     work_on(job, 0);
-    // Wait for the other workers to leave the job (they finish their current item).
-    for (int spin = 0; job.active.load(std::memory_order_acquire) != 0; ++spin) {
+    job_.store(nullptr, std::memory_order_seq_cst);
+    for (int spin = 0; entered_.load(std::memory_order_seq_cst) != 0; ++spin) {
       if (spin < 20000) {
         cpu_relax();
       } else {
         std::this_thread::yield();
       }
-    }
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      job_ = nullptr;
     }
     if (job.error) std::rethrow_exception(job.error);
   }
@@ -151,17 +149,18 @@ class ThreadPool {
         }
         cpu_relax();
       }
-      Job* job = nullptr;
-      {
+      if (!ready) {
         std::unique_lock<std::mutex> lock(mutex_);
-        if (!ready) wake_.wait(lock, [&] { return generation_.load(std::memory_order_acquire) != seen; });
-        seen = generation_.load(std::memory_order_acquire);
-        if (stop_) return;
-        job = job_;
+        wake_.wait(lock, [&] { return generation_.load(std::memory_order_acquire) != seen; });
       }
-      if (job == nullptr) continue;  // a generation whose job is already finished
-      work_on(*job, worker);
-      job->active.fetch_sub(1, std::memory_order_acq_rel);
+      seen = generation_.load(std::memory_order_acquire);
+      if (stop_.load(std::memory_order_relaxed)) return;
+      // Seq-cst with the caller's close and check: either it sees this worker entered, or this worker sees the job
+      // closed (null) or a newer one, which is as open as any.
+      entered_.fetch_add(1, std::memory_order_seq_cst);
+      Job* job = job_.load(std::memory_order_seq_cst);
+      if (job != nullptr) work_on(*job, worker);
+      entered_.fetch_sub(1, std::memory_order_seq_cst);
     }
   }
 
@@ -171,8 +170,9 @@ class ThreadPool {
   std::mutex mutex_;
   std::condition_variable wake_;
   std::atomic<std::size_t> generation_{0};
-  Job* job_ = nullptr;
-  bool stop_ = false;
+  std::atomic<Job*> job_{nullptr};
+  std::atomic<int> entered_{0};
+  std::atomic<bool> stop_{false};
 };
 
 }  // namespace t2a

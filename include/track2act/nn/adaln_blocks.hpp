@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <string>
 #include <utility>
 #include <vector>
@@ -71,24 +72,63 @@ class AdaLnBlocks {
     precision_ = p;
   }
 
+  // Stores every block's modulation for n conditions known in advance (a sampler's steps), one product per block
+  // for all of them: each adaLN weight (6 D x D, the largest of a block, and read for a single row) is then read
+  // once for the n steps instead of once per step. forward() takes a stored modulation when its SiLU(c) is one of
+  // these bit for bit and computes it otherwise, with the same sums, so the outputs do not depend on whether the
+  // conditions were prepared (Linear::forward_vectors). n = 0 clears them. Allocates (the forwards do not).
+  void prepare_modulations(const float* silu_cs, int n, ThreadPool* pool) {
+    const std::size_t ds = static_cast<std::size_t>(hidden_), ns = static_cast<std::size_t>(std::max(n, 0));
+    prepared_ = static_cast<int>(ns);
+    prepared_silu_.assign(silu_cs, silu_cs + ns * ds);
+    prepared_mod_.assign(blocks_.size() * ns * 6 * ds, 0.f);
+    if (ns == 0) return;
+    for (std::size_t b = 0; b < blocks_.size(); ++b) {
+      blocks_[b].ada.forward_vectors(silu_cs, n, ds, prepared_mod_.data() + b * ns * 6 * ds, 6 * ds, pool);
+    }
+  }
+  int num_prepared_modulations() const { return prepared_; }
+  // The index of silu_c among the prepared conditions (bit for bit), or -1.
+  int find_prepared(const float* silu_c) const {
+    const std::size_t ds = static_cast<std::size_t>(hidden_);
+    for (int i = 0; i < prepared_; ++i) {
+      if (std::memcmp(prepared_silu_.data() + static_cast<std::size_t>(i) * ds, silu_c, ds * sizeof(float)) == 0) {
+        return i;
+      }
+    }
+    return -1;
+  }
+
   // Runs every block on x (P, D) row-major, in place; silu_c = SiLU(c) (D). With `trace`, x after every block.
   void forward(float* xs, int p, const float* silu_c, ThreadPool* pool, std::vector<MatrixRowF>* trace = nullptr) {
     const int d = hidden_;
     const std::size_t ds = static_cast<std::size_t>(d);
     const std::size_t ps = static_cast<std::size_t>(p);
+    const bool bf16 = precision_ == Precision::bf16;
     float* a = a_.reserve(packed_a_size(p, d));
     float* hbuf = precision_ == Precision::fp32 ? h_.reserve(packed_a_size(p, mlp_hidden_)) : nullptr;
-    float* qkv = qkv_.reserve(ps * 3 * ds);
-    float* mod = mod_.reserve(6 * ds);
+    float* qkv = bf16 ? nullptr : qkv_.reserve(ps * 3 * ds);
+    float* const mod_own = mod_.reserve(6 * ds);
+    float* mod = mod_own;
     if (trace) trace->clear();
-    const bool bf16 = precision_ == Precision::bf16;
     // At bf16 the norms and the MLP's GELU write bf16 rows that the next product reads without a packing pass.
     const std::size_t ld16 = bf16_kpad(d), ldh16 = bf16_kpad(mlp_hidden_);
     const std::size_t padded_rows = gemm_strips(p) * kGemmMR;
     std::uint16_t* rows16 = bf16 ? rows16_.reserve(padded_rows * ld16) : nullptr;
     std::uint16_t* h16 = bf16 ? h16_.reserve(padded_rows * ldh16) : nullptr;
-    for (auto& blk : blocks_) {
-      blk.ada.forward_vector(silu_c, mod, pool);
+    const std::size_t ldq16 = bf16_kpad(3 * d);
+    std::uint16_t* qkv16 = bf16 ? qkv16_.reserve(padded_rows * ldq16) : nullptr;
+    if (bf16) std::fill(qkv16 + ps * ldq16, qkv16 + padded_rows * ldq16, std::uint16_t{0});  // rows past P: finite
+    const int prepared = find_prepared(silu_c);
+    for (std::size_t bi = 0; bi < blocks_.size(); ++bi) {
+      Block& blk = blocks_[bi];
+      mod = mod_own;
+      if (prepared >= 0) {
+        mod = prepared_mod_.data() +
+              (bi * static_cast<std::size_t>(prepared_) + static_cast<std::size_t>(prepared)) * 6 * ds;
+      } else {
+        blk.ada.forward_vector(silu_c, mod, pool);
+      }
       const float* shift_msa = mod;
       const float* scale_msa = mod + ds;
       const float* gate_msa = mod + 2 * ds;
@@ -96,16 +136,19 @@ class AdaLnBlocks {
       const float* scale_mlp = mod + 4 * ds;
       const float* gate_mlp = mod + 5 * ds;
       // x += gate_msa * attn(modulate(norm1(x)))
-      const StoreBias store_qkv{qkv, 3 * ds, blk.qkv.bias()};
+      // At bf16, qkv and the attention's output are bf16 rows: each value is rounded once, as it leaves its product.
+      const GatedResidual residual_msa{xs, ds, blk.proj.bias(), gate_msa};
       if (bf16) {
         layer_norm_modulate_bf16_rows(xs, p, d, 1e-6f, shift_msa, scale_msa, rows16, ld16, pool);
-        blk.qkv.gemm_rows(rows16, ld16, p, store_qkv, pool);
+        blk.qkv.gemm_rows(rows16, ld16, p, StoreBiasBf16{qkv16, ldq16, blk.qkv.bias()}, pool);
+        attention_core_bf16(qkv16, ldq16, p, d, heads_, rows16, ld16, attn_scratch_, pool);
+        blk.proj.gemm_rows(rows16, ld16, p, residual_msa, pool);
       } else {
         layer_norm_modulate_packed(xs, p, d, 1e-6f, shift_msa, scale_msa, a, pool);
-        blk.qkv.gemm(a, p, store_qkv, pool, a16_);
+        blk.qkv.gemm(a, p, StoreBias{qkv, 3 * ds, blk.qkv.bias()}, pool, a16_);
+        attention_core(qkv, p, d, heads_, a, true, attn_scratch_, pool, precision_);
+        blk.proj.gemm(a, p, residual_msa, pool, a16_);
       }
-      attention_core(qkv, p, d, heads_, a, true, attn_scratch_, pool, precision_);
-      blk.proj.gemm(a, p, GatedResidual{xs, ds, blk.proj.bias(), gate_msa}, pool, a16_);
       // x += gate_mlp * mlp(modulate(norm2(x)))
       const int hidden = mlp_hidden_;
       const float* b1 = blk.fc1.bias();
@@ -178,7 +221,10 @@ class AdaLnBlocks {
   std::vector<Block> blocks_;
   Precision precision_ = Precision::fp32;
   FloatBuffer a_, h_, qkv_, mod_;  // workspace, sized on the first forward
-  Bf16Buffer a16_, rows16_, h16_;
+  int prepared_ = 0;
+  std::vector<float> prepared_silu_;  // (prepared_, D)
+  std::vector<float> prepared_mod_;   // (depth, prepared_, 6 D)
+  Bf16Buffer a16_, rows16_, h16_, qkv16_;
   std::vector<AttentionScratch> attn_scratch_;
 };
 

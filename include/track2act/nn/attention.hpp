@@ -143,6 +143,75 @@ inline void attention_core(const float* qkv, int p, int d, int heads, float* out
   if (packed_out) zero_packed_a_padding(out, p, d);
 }
 
+// The bf16 path of attention_core from bf16 operands: qkv (P, 3D) as bf16 rows of leading dimension ldq >= 3D, with
+// zero (or finite) rows up to a whole strip (the rows gemm_rows_bf16 reads past P), as the qkv product writes them
+// (StoreBiasBf16); out (P, D) as bf16 rows of leading dimension ldo >= bf16_kpad(D), the rows up to a whole strip
+// zeroed, ready for the next product's gemm_rows. Each head's Q is the A operand in place, K and V are packed from
+// their bf16 rows, so nothing is rounded twice: the same numbers as attention_core at bf16 from the fp32 qkv that
+// rounds to these values.
+inline void attention_core_bf16(const std::uint16_t* qkv, std::size_t ldq, int p, int d, int heads, std::uint16_t* out,
+                                std::size_t ldo, std::vector<AttentionScratch>& scratch, ThreadPool* pool) {
+  if (heads <= 0 || d % heads != 0) {
+    throw InvalidArgument("attention: hidden size " + std::to_string(d) + " does not split into " +
+                          std::to_string(heads) + " heads");
+  }
+  resolve_precision(Precision::bf16);  // UnsupportedError where the kernel cannot run
+  const int hd = d / heads;
+  const std::size_t ps = static_cast<std::size_t>(p);
+  const float scale = 1.f / std::sqrt(static_cast<float>(hd));
+  const std::size_t workers = pool ? static_cast<std::size_t>(pool->num_threads()) : 1;
+  if (scratch.size() < workers) scratch.resize(workers);
+  for (auto& ws : scratch) ws.reserve(p, hd, Precision::bf16);  // no later call allocates
+  const std::size_t p_pad = bf16_kpad(p);
+  auto head = [&](std::size_t h, int worker) {
+    AttentionScratch& ws = scratch[static_cast<std::size_t>(worker)];
+    const std::uint16_t* q = qkv + h * static_cast<std::size_t>(hd);
+    const std::uint16_t* k = q + static_cast<std::size_t>(d);
+    const std::uint16_t* v = k + static_cast<std::size_t>(d);
+    float* s = ws.s.data();
+    float* inv = ws.inv_sum.data();
+    ws.k16.pack_transposed_bf16(k, p, hd, ldq);
+    gemm_rows_bf16(q, ldq, p, ws.k16, [&](int i0, int rows, int j0, int cols, const float* tile) {
+      for (int r = 0; r < rows; ++r) {
+        float* dst = s + static_cast<std::size_t>(i0 + r) * ps + static_cast<std::size_t>(j0);
+        const float* t = tile + r * kGemmNR;
+        for (int c = 0; c < cols; ++c) dst[c] = t[c] * scale;
+      }
+    });
+    for (std::size_t i = 0; i < ps; ++i) {
+      Eigen::Map<Eigen::ArrayXf> row(s + i * ps, p);
+      const float mx = row.maxCoeff();
+      row = (row - mx).exp();
+      inv[i] = 1.f / row.sum();
+      detail::bf16_row(s + i * ps, p, ws.s16.data() + i * p_pad);
+    }
+    std::uint16_t* pad_rows = ws.s16.data() + ps * p_pad;
+    std::fill(pad_rows, pad_rows + (gemm_strips(p) * kGemmMR - ps) * p_pad, std::uint16_t{0});
+    ws.v16.pack_bf16(v, p, hd, ldq);
+    const std::size_t col0 = h * static_cast<std::size_t>(hd);
+    gemm_rows_bf16(ws.s16.data(), p_pad, p, ws.v16, [&](int i0, int rows, int j0, int cols, const float* tile) {
+      alignas(64) float o[kGemmNR < 16 ? 16 : kGemmNR];
+      for (int r = 0; r < rows; ++r) {
+        const int i = i0 + r;
+        const float* t = tile + r * kGemmNR;
+        for (int c = 0; c < cols; ++c) o[c] = t[c] * inv[i];
+        detail::bf16_values(o, cols, out + static_cast<std::size_t>(i) * ldo + col0 + static_cast<std::size_t>(j0));
+      }
+    });
+  };
+  if (pool != nullptr) {
+    pool->parallel_for(static_cast<std::size_t>(heads), head);
+  } else {
+    for (std::size_t h = 0; h < static_cast<std::size_t>(heads); ++h) head(h, 0);
+  }
+  const std::size_t padded_rows = gemm_strips(p) * kGemmMR;
+  for (std::size_t i = ps; i < padded_rows; ++i)
+    std::fill(out + i * ldo, out + i * ldo + bf16_kpad(d), std::uint16_t{0});
+  if (d & 1) {
+    for (std::size_t i = 0; i < ps; ++i) out[i * ldo + static_cast<std::size_t>(d)] = 0;
+  }
+}
+
 // timm's Attention: `prefix.qkv` Linear(D -> 3D) with bias, `prefix.proj` Linear(D -> D).
 class MultiHeadSelfAttention {
  public:

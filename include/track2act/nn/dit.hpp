@@ -163,6 +163,36 @@ class DiT {
     for (int j = 0; j < hidden_; ++j) c[j] += y[j];
   }
 
+  // Prepares the adaLN modulations of every block and of the final layer for the conditions
+  // c = t_embedder(t) + y of n timesteps (a sampler's steps), one product per layer for all of them (see
+  // AdaLnBlocks::prepare_modulations): at the released size those weights are 300 MB per forward, a third of a
+  // forward's memory traffic, read once per prediction instead of once per step. The forwards whose condition is
+  // one of these bit for bit use them, with the same outputs as unprepared. n = 0 clears them. Allocates.
+  void prepare_timesteps(const float* timesteps, int n, const float* y) {
+    const std::size_t ds = static_cast<std::size_t>(hidden_), ns = static_cast<std::size_t>(std::max(n, 0));
+    std::vector<float> silu(ns * ds);
+    float* c = cond_.reserve(ds);
+    float* sc = silu_c_.reserve(ds);
+    for (std::size_t i = 0; i < ns; ++i) {
+      // In forward()'s buffers: Eigen's vectorised exp may round a value differently at another alignment.
+      condition(timesteps[i], y, c);
+      std::copy(c, c + ds, sc);
+      silu_inplace(sc, ds);
+      std::copy(sc, sc + ds, silu.data() + i * ds);
+    }
+    blocks_.prepare_modulations(silu.data(), static_cast<int>(ns), pool_.get());
+    prepared_final_.assign(ns * 2 * ds, 0.f);
+    final_ada_.forward_vectors(silu.data(), static_cast<int>(ns), ds, prepared_final_.data(), 2 * ds, pool_.get());
+  }
+  int num_prepared_timesteps() const { return blocks_.num_prepared_modulations(); }
+  // The index of condition c (D) among the prepared ones (the order of prepare_timesteps), or -1.
+  int prepared_index(const float* c) {
+    float* sc = silu_c_.reserve(static_cast<std::size_t>(hidden_));
+    std::copy(c, c + hidden_, sc);
+    silu_inplace(sc, static_cast<std::size_t>(hidden_));
+    return blocks_.find_prepared(sc);
+  }
+
   // out (out_channels, P) = DiT(x (C, P), c (D)), with the extensions' token inputs when given.
   void forward(const float* x, int p, const float* c, float* out, DiTTrace* trace = nullptr,
                const TokenInputs& extra = {}) {
@@ -226,7 +256,12 @@ class DiT {
     blocks_.forward(xs, rows, sc, pool, trace ? &trace->blocks : nullptr);
 
     // Final layer: linear(modulate(norm_final(x), shift, scale)), written transposed to (out_channels, P).
-    final_ada_.forward_vector(sc, mod, pool);
+    const int prepared = blocks_.find_prepared(sc);
+    if (prepared >= 0) {
+      mod = prepared_final_.data() + static_cast<std::size_t>(prepared) * 2 * ds;
+    } else {
+      final_ada_.forward_vector(sc, mod, pool);
+    }
     layer_norm_modulate_packed(xs, p, d, 1e-6f, mod, mod + ds, a, pool);
     const float* fb = final_linear_.bias();
     gemm_packed(
@@ -276,6 +311,7 @@ class DiT {
 
   // Workspace, sized on the first forward.
   FloatBuffer x_, a_, silu_c_, mod_, tokens_, freq_, cond_hidden_, cond_;
+  std::vector<float> prepared_final_;  // (prepared timesteps, 2 D): the final layer's modulations
 };
 
 }  // namespace t2a::nn

@@ -287,7 +287,9 @@ inline void micro_kernel(const float* a, const float* b, int k, float* tile, boo
 }
 
 // Calls run_panel(p, s0, s1) over every panel p and strip range: the panels (column blocks) spread over the pool's
-// workers, and the strips split too when there are few panels, so that every worker gets several items.
+// workers, and the strips split too when there are few panels, so that every worker gets several items. The last
+// 2 x threads items are cut into up to 4 strip ranges each: the workers then finish within a quarter of an item of
+// each other, where a worker that took the last whole panel would keep the others waiting up to a panel's time.
 template <class RunPanel>
 void for_each_panel_block(std::size_t panels, std::size_t strips, ThreadPool* pool, RunPanel&& run_panel) {
   const int threads = pool == nullptr ? 1 : pool->num_threads();
@@ -298,10 +300,25 @@ void for_each_panel_block(std::size_t panels, std::size_t strips, ThreadPool* po
   std::size_t row_chunks = 1;
   while (panels * row_chunks < static_cast<std::size_t>(4 * threads) && row_chunks * 2 <= strips) row_chunks *= 2;
   const std::size_t strips_per_chunk = (strips + row_chunks - 1) / row_chunks;
-  pool->parallel_for(panels * row_chunks, [&](std::size_t item, int) {
-    const std::size_t p = item / row_chunks;
-    const std::size_t s0 = (item % row_chunks) * strips_per_chunk;
-    run_panel(p, s0, std::min(strips, s0 + strips_per_chunk));
+  const std::size_t blocks = panels * row_chunks;
+  const std::size_t tail = std::min(blocks, static_cast<std::size_t>(2 * threads));
+  const std::size_t cuts = std::min<std::size_t>(4, strips_per_chunk);
+  const std::size_t whole = blocks - tail;
+  auto run_block = [&](std::size_t block, std::size_t cut, std::size_t num_cuts) {
+    const std::size_t p = block / row_chunks;
+    const std::size_t b0 = (block % row_chunks) * strips_per_chunk;
+    const std::size_t b1 = std::min(strips, b0 + strips_per_chunk);
+    if (b0 >= b1) return;
+    const std::size_t per_cut = (b1 - b0 + num_cuts - 1) / num_cuts;
+    const std::size_t s0 = b0 + cut * per_cut;
+    if (s0 < b1) run_panel(p, s0, std::min(b1, s0 + per_cut));
+  };
+  pool->parallel_for(whole + tail * cuts, [&](std::size_t item, int) {
+    if (item < whole) {
+      run_block(item, 0, 1);
+    } else {
+      run_block(whole + (item - whole) / cuts, (item - whole) % cuts, cuts);
+    }
   });
 }
 

@@ -18,6 +18,7 @@
 #include <cstring>
 #include <string>
 #include <utility>
+#include <vector>
 
 #include <track2act/core/error.hpp>
 #include <track2act/core/thread_pool.hpp>
@@ -239,6 +240,46 @@ class PackedBBf16 {
     }
   }
 
+  // B = W^T, W (n, k) already bf16 (row-major, leading dimension ldw): the pairs are copied, nothing is rounded.
+  void pack_transposed_bf16(const std::uint16_t* w, int n, int k, std::size_t ldw) {
+    resize(k, n);
+    const std::size_t kpairs = bf16_kpad(k) / 2;
+    const std::size_t n_padded = gemm_panels(n) * kGemmNR;
+    for (std::size_t j = 0; j < n_padded; ++j) {
+      auto* dst = reinterpret_cast<std::uint32_t*>(mutable_panel(j / kGemmNR)) + j % kGemmNR;
+      if (j >= static_cast<std::size_t>(n)) {
+        for (std::size_t q = 0; q < kpairs; ++q) dst[q * kGemmNR] = 0;
+        continue;
+      }
+      const std::uint16_t* row = w + j * ldw;
+      for (std::size_t q = 0; q < kpairs; ++q) {
+        const std::uint32_t lo = row[2 * q];
+        const std::uint32_t hi = 2 * q + 1 < static_cast<std::size_t>(k) ? row[2 * q + 1] : 0u;
+        dst[q * kGemmNR] = lo | (hi << 16);
+      }
+    }
+  }
+
+  // B (k, n) already bf16 (row-major, leading dimension ldb): rows kk and kk + 1 interleaved, nothing rounded.
+  void pack_bf16(const std::uint16_t* b, int k, int n, std::size_t ldb) {
+    resize(k, n);
+    const std::size_t kp = bf16_kpad(k);
+    for (std::size_t p = 0; p < gemm_panels(n); ++p) {
+      auto* dst = reinterpret_cast<std::uint32_t*>(mutable_panel(p));
+      const std::size_t j0 = p * kGemmNR;
+      const int cols = std::min(kGemmNR, n - static_cast<int>(j0));
+      for (std::size_t kk = 0; kk < kp; kk += 2, dst += kGemmNR) {
+        const std::uint16_t* r0 = b + kk * ldb + j0;
+        const std::uint16_t* r1 = kk + 1 < static_cast<std::size_t>(k) ? r0 + ldb : nullptr;
+        for (int c = 0; c < cols; ++c) {
+          const std::uint32_t hi = r1 ? r1[c] : 0u;
+          dst[c] = static_cast<std::uint32_t>(r0[c]) | (hi << 16);
+        }
+        for (int c = cols; c < kGemmNR; ++c) dst[c] = 0;
+      }
+    }
+  }
+
   // The same operand as an fp32 PackedB (a layer switching to bf16 at load).
   void from_packed(const PackedB& f) {
     resize(f.k(), f.n());
@@ -454,6 +495,18 @@ T2A_NN_BF16_TARGET inline void bf16_row(const float* src, int k, std::uint16_t* 
   if (k & 1) dst[k] = 0;
 }
 
+// dst[0 .. n) = src[0 .. n) rounded to bf16 (no padding written).
+T2A_NN_BF16_TARGET inline void bf16_values(const float* src, int n, std::uint16_t* dst) {
+  int i = 0;
+#if T2A_NN_BF16_KERNEL
+  for (; i + 16 <= n; i += 16) {
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst + i),
+                        reinterpret_cast<__m256i>(_mm512_cvtneps_pbh(_mm512_loadu_ps(src + i))));
+  }
+#endif
+  for (; i < n; ++i) dst[i] = float_to_bf16(src[i]);
+}
+
 }  // namespace detail
 
 // Rounds the row-major (m, k) fp32 matrix x (leading dimension ldx) into row-major bf16 rows of ldo values for
@@ -476,39 +529,97 @@ inline void bf16_rows_from_float(const float* x, int m, int k, std::size_t ldx, 
   }
 }
 
+// C[i, j] = bf16(v + bias[j]) into row-major bf16 rows (leading dimension ldc): a product whose result is the next
+// product's bf16 operand, rounded once as the tile leaves the kernel.
+struct StoreBiasBf16 {
+  std::uint16_t* c;
+  std::size_t ldc;
+  const float* bias;  // may be null
+  void operator()(int i0, int rows, int j0, int cols, const float* tile) const {
+    alignas(64) float v[kGemmNR < 16 ? 16 : kGemmNR];
+    for (int r = 0; r < rows; ++r) {
+      const float* t = tile + r * kGemmNR;
+      for (int q = 0; q < cols; ++q) v[q] = t[q] + (bias != nullptr ? bias[j0 + q] : 0.f);
+      detail::bf16_values(v, cols, c + static_cast<std::size_t>(i0 + r) * ldc + static_cast<std::size_t>(j0));
+    }
+  }
+};
+
 // Size (values) of the row-major bf16 A of gemm_rows_bf16 for (m, k) with lda = bf16_kpad(k).
 inline std::size_t rows_bf16_size(int m, int k) { return gemm_strips(m) * kGemmMR * bf16_kpad(k); }
+
+namespace detail {
+
+// Rows [0, count) of ys (leading dimension ldy) += xs' pairs (count rows of kpairs at pair_stride) times the pairs
+// [q0, q0 + kpairs) of B, panel by panel over the pool. Each row's sums are the same whatever count is: a panel's
+// B block is read once for all rows (from memory for the first, from cache for the others).
+inline void gemv_bf16_block(const PackedBBf16& b, const std::uint32_t* pairs, std::size_t pair_stride, int count,
+                            int q0, int kpairs, float* ys, std::size_t ldy, ThreadPool* pool) {
+  const int n = b.n();
+  const std::size_t panels = gemm_panels(n);
+  auto run = [&](std::size_t p, int) {
+    alignas(64) float acc[kGemmNR];
+    const int j0 = static_cast<int>(p) * kGemmNR;
+    const int cols = std::min(kGemmNR, n - j0);
+    for (int r = 0; r < count; ++r) {
+      gemv_panel_bf16(b.panel(p) + static_cast<std::size_t>(q0) * 2 * kGemmNR,
+                      pairs + static_cast<std::size_t>(r) * pair_stride, kpairs, acc);
+      float* y = ys + static_cast<std::size_t>(r) * ldy;
+      for (int c = 0; c < cols; ++c) y[j0 + c] += acc[c];
+    }
+  };
+  if (pool != nullptr && panels >= 8) {
+    pool->parallel_for(panels, run);
+  } else {
+    for (std::size_t p = 0; p < panels; ++p) run(p, 0);
+  }
+}
+
+// x's values [2 q0, 2 (q0 + kpairs)) of a row of k, rounded to bf16 pairs.
+inline void bf16_pairs(const float* x, int k, int q0, int kpairs, std::uint32_t* pairs) {
+  for (int q = 0; q < kpairs; ++q) {
+    const int kk = 2 * (q0 + q);
+    const std::uint32_t lo = float_to_bf16(x[kk]);
+    const std::uint32_t hi = kk + 1 < k ? float_to_bf16(x[kk + 1]) : 0u;
+    pairs[q] = lo | (hi << 16);
+  }
+}
+
+constexpr int kGemvBlockPairs = 4096;  // k in blocks of 8192 values
+
+}  // namespace detail
 
 // y (n) = x (k) B (+ bias) for one row, straight from a bf16 packed B (memory bound; panels over the pool). x is
 // rounded to bf16 pairs on the stack, k in blocks of 8192.
 inline void gemv_bf16(const PackedBBf16& b, const float* x, const float* bias, float* y, ThreadPool* pool = nullptr) {
   const int k = b.k();
-  const int n = b.n();
-  const std::size_t panels = gemm_panels(n);
-  constexpr int kBlockPairs = 4096;
-  alignas(64) std::uint32_t pairs[kBlockPairs];
-  for (int j = 0; j < n; ++j) y[j] = bias ? bias[j] : 0.f;
+  alignas(64) std::uint32_t pairs[detail::kGemvBlockPairs];
+  for (int j = 0; j < b.n(); ++j) y[j] = bias ? bias[j] : 0.f;
   const int kpairs_all = static_cast<int>(bf16_kpad(k) / 2);
-  for (int q0 = 0; q0 < kpairs_all; q0 += kBlockPairs) {
-    const int kpairs = std::min(kBlockPairs, kpairs_all - q0);
-    for (int q = 0; q < kpairs; ++q) {
-      const int kk = 2 * (q0 + q);
-      const std::uint32_t lo = float_to_bf16(x[kk]);
-      const std::uint32_t hi = kk + 1 < k ? float_to_bf16(x[kk + 1]) : 0u;
-      pairs[q] = lo | (hi << 16);
-    }
-    auto run = [&](std::size_t p, int) {
-      alignas(64) float acc[kGemmNR];
-      detail::gemv_panel_bf16(b.panel(p) + static_cast<std::size_t>(q0) * 2 * kGemmNR, pairs, kpairs, acc);
-      const int j0 = static_cast<int>(p) * kGemmNR;
-      const int cols = std::min(kGemmNR, n - j0);
-      for (int c = 0; c < cols; ++c) y[j0 + c] += acc[c];
-    };
-    if (pool != nullptr && panels >= 8) {
-      pool->parallel_for(panels, run);
-    } else {
-      for (std::size_t p = 0; p < panels; ++p) run(p, 0);
-    }
+  for (int q0 = 0; q0 < kpairs_all; q0 += detail::kGemvBlockPairs) {
+    const int kpairs = std::min(detail::kGemvBlockPairs, kpairs_all - q0);
+    detail::bf16_pairs(x, k, q0, kpairs, pairs);
+    detail::gemv_bf16_block(b, pairs, 0, 1, q0, kpairs, y, 0, pool);
+  }
+}
+
+// gemv_bf16 of `count` rows xs (leading dimension ldx) into ys (leading dimension ldy), each row bit for bit what
+// gemv_bf16 gives it, with B read from memory once for all of them. Allocates the rows' pairs.
+inline void gemv_bf16_rows(const PackedBBf16& b, const float* xs, int count, std::size_t ldx, const float* bias,
+                           float* ys, std::size_t ldy, ThreadPool* pool = nullptr) {
+  if (count <= 0) return;
+  const int k = b.k();
+  const std::size_t rows = static_cast<std::size_t>(count);
+  for (std::size_t r = 0; r < rows; ++r) {
+    for (int j = 0; j < b.n(); ++j) ys[r * ldy + static_cast<std::size_t>(j)] = bias ? bias[j] : 0.f;
+  }
+  const int kpairs_all = static_cast<int>(bf16_kpad(k) / 2);
+  const std::size_t stride = static_cast<std::size_t>(std::min(detail::kGemvBlockPairs, kpairs_all));
+  std::vector<std::uint32_t> pairs(rows * stride);
+  for (int q0 = 0; q0 < kpairs_all; q0 += detail::kGemvBlockPairs) {
+    const int kpairs = std::min(detail::kGemvBlockPairs, kpairs_all - q0);
+    for (std::size_t r = 0; r < rows; ++r) detail::bf16_pairs(xs + r * ldx, k, q0, kpairs, pairs.data() + r * stride);
+    detail::gemv_bf16_block(b, pairs.data(), stride, count, q0, kpairs, ys, ldy, pool);
   }
 }
 

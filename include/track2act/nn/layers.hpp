@@ -133,32 +133,47 @@ class Linear {
 
   // y (out) = W x + b for one row, straight from the packed weight (memory bound; panels over the pool).
   void forward_vector(const float* x, float* y, ThreadPool* pool = nullptr) const {
+    forward_vectors(x, 1, static_cast<std::size_t>(in_), y, static_cast<std::size_t>(out_), pool);
+  }
+
+  // forward_vector of `count` rows xs (leading dimension ldx) into ys (leading dimension ldy): each row bit for bit
+  // what forward_vector gives it, with the weight read from memory once for all of them (a panel at a time).
+  void forward_vectors(const float* xs, int count, std::size_t ldx, float* ys, std::size_t ldy,
+                       ThreadPool* pool = nullptr) const {
     if (precision_ == Precision::bf16) {
-      gemv_bf16(packed16_, x, bias(), y, pool);
+      if (count == 1) {
+        gemv_bf16(packed16_, xs, bias(), ys, pool);
+      } else {
+        gemv_bf16_rows(packed16_, xs, count, ldx, bias(), ys, ldy, pool);
+      }
       return;
     }
     const std::size_t panels = gemm_panels(out_);
     const std::size_t ks = static_cast<std::size_t>(in_);
     auto run = [&](std::size_t p, int) {
       const float* b = packed_.panel(p);
-      float acc[4][kGemmNR] = {};
-      std::size_t kk = 0;
-      for (; kk + 4 <= ks; kk += 4) {
-        for (int u = 0; u < 4; ++u) {
-          const float xv = x[kk + static_cast<std::size_t>(u)];
-          const float* row = b + (kk + static_cast<std::size_t>(u)) * kGemmNR;
-          for (int c = 0; c < kGemmNR; ++c) acc[u][c] += xv * row[c];
-        }
-      }
-      for (; kk < ks; ++kk) {
-        const float* row = b + kk * kGemmNR;
-        for (int c = 0; c < kGemmNR; ++c) acc[0][c] += x[kk] * row[c];
-      }
       const int j0 = static_cast<int>(p) * kGemmNR;
       const int cols = std::min(kGemmNR, out_ - j0);
-      for (int c = 0; c < cols; ++c) {
-        const float v = (acc[0][c] + acc[1][c]) + (acc[2][c] + acc[3][c]);
-        y[j0 + c] = v + (bias_.empty() ? 0.f : bias_[static_cast<std::size_t>(j0 + c)]);
+      for (int r = 0; r < count; ++r) {
+        const float* x = xs + static_cast<std::size_t>(r) * ldx;
+        float acc[4][kGemmNR] = {};
+        std::size_t kk = 0;
+        for (; kk + 4 <= ks; kk += 4) {
+          for (int u = 0; u < 4; ++u) {
+            const float xv = x[kk + static_cast<std::size_t>(u)];
+            const float* row = b + (kk + static_cast<std::size_t>(u)) * kGemmNR;
+            for (int c = 0; c < kGemmNR; ++c) acc[u][c] += xv * row[c];
+          }
+        }
+        for (; kk < ks; ++kk) {
+          const float* row = b + kk * kGemmNR;
+          for (int c = 0; c < kGemmNR; ++c) acc[0][c] += x[kk] * row[c];
+        }
+        float* y = ys + static_cast<std::size_t>(r) * ldy;
+        for (int c = 0; c < cols; ++c) {
+          const float v = (acc[0][c] + acc[1][c]) + (acc[2][c] + acc[3][c]);
+          y[j0 + c] = v + (bias_.empty() ? 0.f : bias_[static_cast<std::size_t>(j0 + c)]);
+        }
       }
     };
     if (pool != nullptr && panels >= 8) {
@@ -292,7 +307,10 @@ inline void layer_norm_modulate_bf16_rows(const float* x, int rows, int d, float
     }
   };
   if (pool != nullptr && rows > 1) {
-    pool->parallel_for(padded_rows, row);
+    // A strip of rows per item: one row is too little work for the pool's hand-out.
+    pool->parallel_for(padded_rows / kGemmMR, [&](std::size_t s, int worker) {
+      for (std::size_t i = s * kGemmMR; i < (s + 1) * kGemmMR; ++i) row(i, worker);
+    });
   } else {
     for (std::size_t i = 0; i < padded_rows; ++i) row(i, 0);
   }
@@ -327,27 +345,41 @@ class GroupNorm {
     const int cpg = c / groups_;
     float* a = scratch;       // per-channel scale
     float* b = scratch + cs;  // per-channel shift
-    // Group means, then variances around them (double accumulation).
-    auto group = [&](std::size_t gi, int) {
-      const int g = static_cast<int>(gi);
-      double s = 0.0;
+    // Group means, then variances around them (double accumulation). Each channel of a lane block has its own
+    // accumulator, so that the loop over a pixel's channels vectorises (one running sum would serialise the adds).
+    constexpr int kLanes = 16;
+    auto sum_over_pixels = [&](int c0, int lanes, auto&& term) {
+      double acc[kLanes] = {};
       for (int p = 0; p < pixels; ++p) {
-        const float* row = x + static_cast<std::size_t>(p) * cs + static_cast<std::size_t>(g * cpg);
-        for (int q = 0; q < cpg; ++q) s += row[q];
+        const float* row = x + static_cast<std::size_t>(p) * cs + static_cast<std::size_t>(c0);
+        if (lanes == kLanes) {
+          for (int q = 0; q < kLanes; ++q) acc[q] += term(row[q]);
+        } else {
+          for (int q = 0; q < lanes; ++q) acc[q] += term(row[q]);
+        }
       }
+      double s = 0.0;
+      for (int q = 0; q < lanes; ++q) s += acc[q];
+      return s;
+    };
+    auto group = [&](std::size_t gi, int) {
+      const int g0 = static_cast<int>(gi) * cpg;
       const double count = static_cast<double>(pixels) * cpg;
+      double s = 0.0;
+      for (int q0 = 0; q0 < cpg; q0 += kLanes) {
+        s += sum_over_pixels(g0 + q0, std::min(kLanes, cpg - q0), [](float v) { return static_cast<double>(v); });
+      }
       const double mu = s / count;
       double v = 0.0;
-      for (int p = 0; p < pixels; ++p) {
-        const float* row = x + static_cast<std::size_t>(p) * cs + static_cast<std::size_t>(g * cpg);
-        for (int q = 0; q < cpg; ++q) {
-          const double e = row[q] - mu;
-          v += e * e;
-        }
+      for (int q0 = 0; q0 < cpg; q0 += kLanes) {
+        v += sum_over_pixels(g0 + q0, std::min(kLanes, cpg - q0), [mu](float x) {
+          const double e = x - mu;
+          return e * e;
+        });
       }
       const double rstd = 1.0 / std::sqrt(v / count + static_cast<double>(eps_));
       for (int q = 0; q < cpg; ++q) {
-        const std::size_t ch = static_cast<std::size_t>(g * cpg + q);
+        const std::size_t ch = static_cast<std::size_t>(g0 + q);
         a[ch] = static_cast<float>(rstd * weight_[ch]);
         b[ch] = static_cast<float>(bias_[ch] - mu * rstd * weight_[ch]);
       }

@@ -95,6 +95,14 @@ class BasicBlock {
   GroupNorm down_gn_;
 };
 
+// One image of ResNet18GN::forward_batch: (3, h, w) planar in, embedding_size() values out, and the stage maps
+// to keep (null: none).
+struct EncoderImage {
+  const float* image_chw = nullptr;
+  float* embedding = nullptr;
+  StageMaps* keep = nullptr;
+};
+
 // Channel-last outputs of the stages of one forward, for tests (row = y*W + x).
 struct ResNetTrace {
   MatrixRowF stem;                 // after conv1, bn1, relu, maxpool: (H/4*W/4, 64)
@@ -192,13 +200,57 @@ class ResNet18GN {
 
   // embedding (embedding_size()) = encoder(image (3, h, w) planar, values 0..255). With `keep`, the outputs of the
   // stages it wants are copied into it (point features); nothing is allocated once its maps have their size.
+  // Each layer is split over the pool.
   void forward(const float* image_chw, int h, int w, float* embedding, ResNetTrace* trace = nullptr,
                StageMaps* keep = nullptr) {
+    check_image_size(h, w);
+    forward_one(image_chw, h, w, embedding, trace, keep, workspace(0), pool_.get());
+  }
+
+  // Encodes `count` images of one size (each as forward()). With a pool of at least two and at most `count`
+  // threads, the images run side by side, each on one thread with its layers unsplit: the small layers of this
+  // network split badly (the workers wait at every layer's end), whole images do not. With more threads than
+  // images they run one after another, each layer split over the pool.
+  void forward_batch(const EncoderImage* images, int count, int h, int w) {
+    check_image_size(h, w);
+    if (count <= 0) return;
+    ThreadPool* pool = pool_.get();
+    const int threads = pool == nullptr ? 1 : pool->num_threads();
+    if (threads < 2 || threads > count) {
+      for (int i = 0; i < count; ++i) {
+        const EncoderImage& im = images[i];
+        forward_one(im.image_chw, h, w, im.embedding, nullptr, im.keep, workspace(0), pool);
+      }
+      return;
+    }
+    for (int t = 0; t < threads; ++t) workspace(t);  // made here, not by the workers
+    pool->parallel_for(static_cast<std::size_t>(count), [&](std::size_t i, int worker) {
+      const EncoderImage& im = images[i];
+      forward_one(im.image_chw, h, w, im.embedding, nullptr, im.keep, workspace(worker), nullptr);
+    });
+  }
+
+ private:
+  // The buffers of one image's forward.
+  struct Workspace {
+    FloatBuffer input, act_a, act_b, scratch;
+  };
+
+  static void check_image_size(int h, int w) {
     if (h < 32 || w < 32) {
       throw InvalidArgument("ResNet18GN: image of " + std::to_string(w) + "x" + std::to_string(h) +
                             " is too small (at least 32x32)");
     }
-    ThreadPool* pool = pool_.get();
+  }
+
+  Workspace& workspace(int worker) {
+    const auto i = static_cast<std::size_t>(worker);
+    if (workspaces_.size() <= i) workspaces_.resize(i + 1);
+    return workspaces_[i];
+  }
+
+  void forward_one(const float* image_chw, int h, int w, float* embedding, ResNetTrace* trace, StageMaps* keep,
+                   Workspace& ws, ThreadPool* pool) const {
     const int h1 = conv1_.out_size(h);
     const int w1 = conv1_.out_size(w);
     const int h2 = pool_out_size(h1, 3, 2, 1);
@@ -218,10 +270,10 @@ class ResNet18GN {
         ww = wo;
       }
     }
-    float* input = input_.reserve(static_cast<std::size_t>(h) * w * 3);
-    float* a = act_a_.reserve(act);
-    float* b = act_b_.reserve(act);
-    float* s = scratch_.reserve(scratch);
+    float* input = ws.input.reserve(static_cast<std::size_t>(h) * w * 3);
+    float* a = ws.act_a.reserve(act);
+    float* b = ws.act_b.reserve(act);
+    float* s = ws.scratch.reserve(scratch);
     chw_to_hwc(image_chw, 3, h, w, input);
     conv1_.forward(input, h, w, a, s, pool);
     bn1_.forward(a, h1 * w1, a, nullptr, true, s, pool);
@@ -260,7 +312,6 @@ class ResNet18GN {
     }
   }
 
- private:
   int width_ = 64;
   int pool_grid_ = 1;
   Precision precision_ = Precision::fp32;
@@ -268,7 +319,7 @@ class ResNet18GN {
   GroupNorm bn1_;
   BasicBlock blocks_[8];
   std::shared_ptr<ThreadPool> pool_ = nullptr;
-  FloatBuffer input_, act_a_, act_b_, scratch_;
+  std::vector<Workspace> workspaces_;  // one per worker of forward_batch; [0] for forward
 };
 
 }  // namespace t2a::nn

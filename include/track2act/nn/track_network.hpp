@@ -77,8 +77,9 @@ class TrackNetwork {
     const std::size_t e = static_cast<std::size_t>(encoder_.embedding_size());
     z_.resize(2 * e);
     const bool keep = has_point_inputs() || has_context_tokens();
-    encoder_.forward(image0_chw, h, w, z_.data(), nullptr, keep ? &maps_[0] : nullptr);
-    encoder_.forward(goal_chw, h, w, z_.data() + e, nullptr, keep ? &maps_[1] : nullptr);
+    const EncoderImage images[2] = {{image0_chw, z_.data(), keep ? &maps_[0] : nullptr},
+                                    {goal_chw, z_.data() + e, keep ? &maps_[1] : nullptr}};
+    encoder_.forward_batch(images, 2, h, w);
     encoded_size_ = keep ? h : 0;
     encoded_width_ = w;
     for (std::size_t k = 0; k < correlation_stages_.size(); ++k) {

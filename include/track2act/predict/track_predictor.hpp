@@ -84,6 +84,7 @@ struct StepEncoding {
 class TrackPredictor {
  public:
   static constexpr int kModelImageSize = 128;
+  static constexpr int kMaxPreparedSteps = 64;  // samplers of at most this many steps prepare their conditions
 
   // Loads encoder + DiT from one safetensors file (tools/convert_checkpoint.py); refuses a file without encoder.
   static TrackPredictor load(const std::string& weights_path, int num_threads = 0) {
@@ -189,6 +190,18 @@ class TrackPredictor {
       extra.point_offsets = offsets.data();
     }
     const auto model = dit_denoiser(dit, y.data(), extra, P);
+    // The steps' conditions are known now: their adaLN modulations in one product per layer (DiT::prepare_timesteps),
+    // cleared again when sampling ends, however it ends. Up to kMaxPreparedSteps steps (the stored modulations take
+    // 0.6 MB per step at the released size); longer schedules compute them step by step, with the same outputs.
+    const diffusion::Schedule schedule = options.sampler.schedule();
+    std::vector<float> timesteps;
+    if (schedule.size() <= kMaxPreparedSteps)
+      timesteps.assign(schedule.timestep_map.begin(), schedule.timestep_map.end());
+    dit.prepare_timesteps(timesteps.data(), static_cast<int>(timesteps.size()), y.data());
+    struct ClearPrepared {
+      nn::DiT& dit;
+      ~ClearPrepared() { dit.prepare_timesteps(nullptr, 0, nullptr); }
+    } clear_prepared{dit};
     const auto xs = diffusion::sample(model, problem, options.sampler, noise, options.progress);
     std::vector<Tracks> out;
     for (const auto& x : xs) {
