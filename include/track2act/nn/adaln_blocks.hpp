@@ -105,11 +105,10 @@ class AdaLnBlocks {
     const std::size_t ds = static_cast<std::size_t>(d);
     const std::size_t ps = static_cast<std::size_t>(p);
     const bool bf16 = precision_ == Precision::bf16;
-    float* a = a_.reserve(packed_a_size(p, d));
-    float* hbuf = precision_ == Precision::fp32 ? h_.reserve(packed_a_size(p, mlp_hidden_)) : nullptr;
+    float* a = bf16 ? nullptr : a_.reserve(packed_a_size(p, d));
+    float* hbuf = bf16 ? nullptr : h_.reserve(packed_a_size(p, mlp_hidden_));
     float* qkv = bf16 ? nullptr : qkv_.reserve(ps * 3 * ds);
-    float* const mod_own = mod_.reserve(6 * ds);
-    float* mod = mod_own;
+    float* const computed_mod = mod_.reserve(6 * ds);
     if (trace) trace->clear();
     // At bf16 the norms and the MLP's GELU write bf16 rows that the next product reads without a packing pass.
     const std::size_t ld16 = bf16_kpad(d), ldh16 = bf16_kpad(mlp_hidden_);
@@ -122,12 +121,12 @@ class AdaLnBlocks {
     const int prepared = find_prepared(silu_c);
     for (std::size_t bi = 0; bi < blocks_.size(); ++bi) {
       Block& blk = blocks_[bi];
-      mod = mod_own;
+      const float* mod = computed_mod;
       if (prepared >= 0) {
         mod = prepared_mod_.data() +
               (bi * static_cast<std::size_t>(prepared_) + static_cast<std::size_t>(prepared)) * 6 * ds;
       } else {
-        blk.ada.forward_vector(silu_c, mod, pool);
+        blk.ada.forward_vector(silu_c, computed_mod, pool);
       }
       const float* shift_msa = mod;
       const float* scale_msa = mod + ds;

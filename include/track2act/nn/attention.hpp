@@ -55,24 +55,76 @@ struct AttentionScratch {
   }
 };
 
+namespace detail {
+
+inline void check_heads(int d, int heads) {
+  if (heads <= 0 || d % heads != 0) {
+    throw InvalidArgument("attention: hidden size " + std::to_string(d) + " does not split into " +
+                          std::to_string(heads) + " heads");
+  }
+}
+
+// One scratch per pool worker, every buffer sized now, so that no later call allocates.
+inline void reserve_attention_scratch(std::vector<AttentionScratch>& scratch, ThreadPool* pool, int p, int hd,
+                                      Precision precision) {
+  const std::size_t workers = pool ? static_cast<std::size_t>(pool->num_threads()) : 1;
+  if (scratch.size() < workers) scratch.resize(workers);
+  for (auto& ws : scratch) ws.reserve(p, hd, precision);
+}
+
+// Epilogue of Q K^T: the scores s (P, P) row-major, times the softmax scale.
+struct StoreScaledScores {
+  float* s;
+  std::size_t ld;
+  float scale;
+  void operator()(int i0, int rows, int j0, int cols, const float* tile) const {
+    for (int r = 0; r < rows; ++r) {
+      float* dst = s + static_cast<std::size_t>(i0 + r) * ld + static_cast<std::size_t>(j0);
+      const float* t = tile + r * kGemmNR;
+      for (int c = 0; c < cols; ++c) dst[c] = t[c] * scale;
+    }
+  }
+};
+
+// Softmax numerators of the score rows in place and their 1 / sum in inv (applied to P V's rows). With s16, each
+// row is also rounded into bf16 rows of p_pad values while in cache, and the rows up to a whole strip are zeroed.
+inline void softmax_numerators(float* s, int p, float* inv, std::uint16_t* s16, std::size_t p_pad) {
+  const std::size_t ps = static_cast<std::size_t>(p);
+  for (std::size_t i = 0; i < ps; ++i) {
+    Eigen::Map<Eigen::ArrayXf> row(s + i * ps, p);
+    const float mx = row.maxCoeff();
+    row = (row - mx).exp();
+    inv[i] = 1.f / row.sum();
+    if (s16) detail::bf16_row(s + i * ps, p, s16 + i * p_pad);
+  }
+  if (s16) std::fill(s16 + ps * p_pad, s16 + gemm_strips(p) * kGemmMR * p_pad, std::uint16_t{0});
+}
+
+// head(h, worker) for every head, over the pool when there is one.
+template <class Head>
+void for_each_head(int heads, ThreadPool* pool, Head&& head) {
+  if (pool != nullptr) {
+    pool->parallel_for(static_cast<std::size_t>(heads), head);
+  } else {
+    for (std::size_t h = 0; h < static_cast<std::size_t>(heads); ++h) head(h, 0);
+  }
+}
+
+}  // namespace detail
+
 // softmax(Q K^T / sqrt(hd)) V for every head of qkv (P, 3D) into out (P, D): row-major when `packed_out` is false,
 // packed-A layout (the input of the next Linear) when true. `scratch` has one entry per pool worker. At bf16 the
 // two products round their operands (Q, K, the probabilities, V) to bf16; the softmax stays fp32.
 inline void attention_core(const float* qkv, int p, int d, int heads, float* out, bool packed_out,
                            std::vector<AttentionScratch>& scratch, ThreadPool* pool,
                            Precision precision = Precision::fp32) {
-  if (heads <= 0 || d % heads != 0) {
-    throw InvalidArgument("attention: hidden size " + std::to_string(d) + " does not split into " +
-                          std::to_string(heads) + " heads");
-  }
+  detail::check_heads(d, heads);
   const int hd = d / heads;
   const std::size_t ld = 3 * static_cast<std::size_t>(d);
   const std::size_t ps = static_cast<std::size_t>(p);
   const float scale = 1.f / std::sqrt(static_cast<float>(hd));
-  const std::size_t workers = pool ? static_cast<std::size_t>(pool->num_threads()) : 1;
-  if (scratch.size() < workers) scratch.resize(workers);
   const bool bf16 = resolve_precision(precision) == Precision::bf16;
-  for (auto& ws : scratch) ws.reserve(p, hd, bf16 ? Precision::bf16 : Precision::fp32);  // no later call allocates
+  detail::reserve_attention_scratch(scratch, pool, p, hd, bf16 ? Precision::bf16 : Precision::fp32);
   auto head = [&](std::size_t h, int worker) {
     AttentionScratch& ws = scratch[static_cast<std::size_t>(worker)];
     const float* q = qkv + h * static_cast<std::size_t>(hd);
@@ -82,13 +134,7 @@ inline void attention_core(const float* qkv, int p, int d, int heads, float* out
     float* s = ws.s.data();
     float* sp = ws.s_packed.data();
     float* inv = ws.inv_sum.data();
-    auto store_scores = [&](int i0, int rows, int j0, int cols, const float* tile) {
-      for (int r = 0; r < rows; ++r) {
-        float* dst = s + static_cast<std::size_t>(i0 + r) * ps + static_cast<std::size_t>(j0);
-        const float* t = tile + r * kGemmNR;
-        for (int c = 0; c < cols; ++c) dst[c] = t[c] * scale;
-      }
-    };
+    const detail::StoreScaledScores store_scores{s, ps, scale};
     const std::size_t hd_pad = bf16_kpad(hd), p_pad = bf16_kpad(p);
     if (bf16) {
       bf16_rows_from_float(q, p, hd, ld, ws.q16.data(), hd_pad);
@@ -99,18 +145,7 @@ inline void attention_core(const float* qkv, int p, int d, int heads, float* out
       ws.k.pack_transposed(k, p, hd, ld);
       gemm_packed(qp, p, ws.k, store_scores);
     }
-    // Softmax numerators (the 1/sum is applied to P V's rows); at bf16 each row is rounded while in cache.
-    for (std::size_t i = 0; i < ps; ++i) {
-      Eigen::Map<Eigen::ArrayXf> row(s + i * ps, p);
-      const float mx = row.maxCoeff();
-      row = (row - mx).exp();
-      inv[i] = 1.f / row.sum();
-      if (bf16) detail::bf16_row(s + i * ps, p, ws.s16.data() + i * p_pad);
-    }
-    if (bf16) {
-      std::uint16_t* pad_rows = ws.s16.data() + ps * p_pad;
-      std::fill(pad_rows, pad_rows + (gemm_strips(p) * kGemmMR - ps) * p_pad, std::uint16_t{0});
-    }
+    detail::softmax_numerators(s, p, inv, bf16 ? ws.s16.data() : nullptr, p_pad);
     const std::size_t col0 = h * static_cast<std::size_t>(hd);
     auto store_out = [&](int i0, int rows, int j0, int cols, const float* tile) {
       for (int r = 0; r < rows; ++r) {
@@ -135,11 +170,7 @@ inline void attention_core(const float* qkv, int p, int d, int heads, float* out
       gemm_packed(sp, p, ws.v, store_out);
     }
   };
-  if (pool != nullptr) {
-    pool->parallel_for(static_cast<std::size_t>(heads), head);
-  } else {
-    for (std::size_t h = 0; h < static_cast<std::size_t>(heads); ++h) head(h, 0);
-  }
+  detail::for_each_head(heads, pool, head);
   if (packed_out) zero_packed_a_padding(out, p, d);
 }
 
@@ -151,17 +182,12 @@ inline void attention_core(const float* qkv, int p, int d, int heads, float* out
 // rounds to these values.
 inline void attention_core_bf16(const std::uint16_t* qkv, std::size_t ldq, int p, int d, int heads, std::uint16_t* out,
                                 std::size_t ldo, std::vector<AttentionScratch>& scratch, ThreadPool* pool) {
-  if (heads <= 0 || d % heads != 0) {
-    throw InvalidArgument("attention: hidden size " + std::to_string(d) + " does not split into " +
-                          std::to_string(heads) + " heads");
-  }
+  detail::check_heads(d, heads);
   resolve_precision(Precision::bf16);  // UnsupportedError where the kernel cannot run
   const int hd = d / heads;
   const std::size_t ps = static_cast<std::size_t>(p);
   const float scale = 1.f / std::sqrt(static_cast<float>(hd));
-  const std::size_t workers = pool ? static_cast<std::size_t>(pool->num_threads()) : 1;
-  if (scratch.size() < workers) scratch.resize(workers);
-  for (auto& ws : scratch) ws.reserve(p, hd, Precision::bf16);  // no later call allocates
+  detail::reserve_attention_scratch(scratch, pool, p, hd, Precision::bf16);
   const std::size_t p_pad = bf16_kpad(p);
   auto head = [&](std::size_t h, int worker) {
     AttentionScratch& ws = scratch[static_cast<std::size_t>(worker)];
@@ -171,22 +197,8 @@ inline void attention_core_bf16(const std::uint16_t* qkv, std::size_t ldq, int p
     float* s = ws.s.data();
     float* inv = ws.inv_sum.data();
     ws.k16.pack_transposed_bf16(k, p, hd, ldq);
-    gemm_rows_bf16(q, ldq, p, ws.k16, [&](int i0, int rows, int j0, int cols, const float* tile) {
-      for (int r = 0; r < rows; ++r) {
-        float* dst = s + static_cast<std::size_t>(i0 + r) * ps + static_cast<std::size_t>(j0);
-        const float* t = tile + r * kGemmNR;
-        for (int c = 0; c < cols; ++c) dst[c] = t[c] * scale;
-      }
-    });
-    for (std::size_t i = 0; i < ps; ++i) {
-      Eigen::Map<Eigen::ArrayXf> row(s + i * ps, p);
-      const float mx = row.maxCoeff();
-      row = (row - mx).exp();
-      inv[i] = 1.f / row.sum();
-      detail::bf16_row(s + i * ps, p, ws.s16.data() + i * p_pad);
-    }
-    std::uint16_t* pad_rows = ws.s16.data() + ps * p_pad;
-    std::fill(pad_rows, pad_rows + (gemm_strips(p) * kGemmMR - ps) * p_pad, std::uint16_t{0});
+    gemm_rows_bf16(q, ldq, p, ws.k16, detail::StoreScaledScores{s, ps, scale});
+    detail::softmax_numerators(s, p, inv, ws.s16.data(), p_pad);
     ws.v16.pack_bf16(v, p, hd, ldq);
     const std::size_t col0 = h * static_cast<std::size_t>(hd);
     gemm_rows_bf16(ws.s16.data(), p_pad, p, ws.v16, [&](int i0, int rows, int j0, int cols, const float* tile) {
@@ -199,11 +211,7 @@ inline void attention_core_bf16(const std::uint16_t* qkv, std::size_t ldq, int p
       }
     });
   };
-  if (pool != nullptr) {
-    pool->parallel_for(static_cast<std::size_t>(heads), head);
-  } else {
-    for (std::size_t h = 0; h < static_cast<std::size_t>(heads); ++h) head(h, 0);
-  }
+  detail::for_each_head(heads, pool, head);
   const std::size_t padded_rows = gemm_strips(p) * kGemmMR;
   for (std::size_t i = ps; i < padded_rows; ++i)
     std::fill(out + i * ldo, out + i * ldo + bf16_kpad(d), std::uint16_t{0});

@@ -482,19 +482,6 @@ void gemm_rows_bf16(const std::uint16_t* a, std::size_t lda, int m, const Packed
 
 namespace detail {
 
-// dst[0 .. kpad) = src[0 .. k) rounded to bf16, then a zero when k is odd.
-T2A_NN_BF16_TARGET inline void bf16_row(const float* src, int k, std::uint16_t* dst) {
-  int i = 0;
-#if T2A_NN_BF16_KERNEL
-  for (; i + 16 <= k; i += 16) {
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(dst + i),
-                        reinterpret_cast<__m256i>(_mm512_cvtneps_pbh(_mm512_loadu_ps(src + i))));
-  }
-#endif
-  for (; i < k; ++i) dst[i] = float_to_bf16(src[i]);
-  if (k & 1) dst[k] = 0;
-}
-
 // dst[0 .. n) = src[0 .. n) rounded to bf16 (no padding written).
 T2A_NN_BF16_TARGET inline void bf16_values(const float* src, int n, std::uint16_t* dst) {
   int i = 0;
@@ -505,6 +492,12 @@ T2A_NN_BF16_TARGET inline void bf16_values(const float* src, int n, std::uint16_
   }
 #endif
   for (; i < n; ++i) dst[i] = float_to_bf16(src[i]);
+}
+
+// dst[0 .. kpad) = src[0 .. k) rounded to bf16, then a zero when k is odd.
+inline void bf16_row(const float* src, int k, std::uint16_t* dst) {
+  bf16_values(src, k, dst);
+  if (k & 1) dst[k] = 0;
 }
 
 }  // namespace detail
