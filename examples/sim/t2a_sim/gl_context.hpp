@@ -15,10 +15,12 @@ namespace t2a::sim {
 
 class GlContext {
  public:
-  // The process-wide context, created on first call; throws t2a::Error when no EGL/OpenGL is available.
+  // The process-wide context, created on first call; throws t2a::Error when no EGL/OpenGL is available. It lives
+  // until the process ends and is never terminated: eglTerminate unloads Mesa's driver, which leaves two blocks of
+  // its own behind (LeakSanitizer reports them against an unloaded module), and the process's end frees it all.
   static GlContext& instance() {
-    static GlContext context;
-    return context;
+    static GlContext* context = new GlContext();
+    return *context;
   }
   // Makes the context current on the calling thread (the renderer calls this before drawing).
   void make_current() {
@@ -76,10 +78,6 @@ class GlContext {
     if (context_ == EGL_NO_CONTEXT) throw Error("EGL: cannot create an OpenGL context (0x" + hex(eglGetError()) + ")");
     make_current();
     release();
-  }
-  ~GlContext() {
-    if (context_ != EGL_NO_CONTEXT) eglDestroyContext(display_, context_);
-    if (display_ != EGL_NO_DISPLAY) eglTerminate(display_);
   }
   static std::string hex(EGLint v) {
     static const char digits[] = "0123456789abcdef";

@@ -133,7 +133,7 @@ inline Eigen::Vector3d background_colour(VariationRng& r) {
 // of every object, path and joint's sweep by 4 cm, on the table and in the camera's view. Fewer when no place is
 // free in 200 draws.
 inline void add_distractors(TaskSpec& task, int count, bool lookalike, VariationRng& r) {
-  const ObjectSpec& goal = task.scene.object(task.goal.object);
+  const ObjectSpec goal = task.scene.object(task.goal.object);  // a copy: adding objects moves the scene's
   for (int k = 0; k < count; ++k) {
     ObjectSpec d;
     d.name = std::string(lookalike ? "lookalike_" : "distractor_") + std::to_string(k);
