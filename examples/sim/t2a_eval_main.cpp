@@ -255,10 +255,16 @@ int main(int argc, char** argv) {
                              {"policy_seconds", out.policy_seconds}});
           if (out.alignment) {
             const t2a::predict::GoalAlignmentReport& g = *out.alignment;
-            records.back()["alignment"] = {{"applied", g.applied}, {"shift_px", g.shift_px},
-                                           {"inliers", g.inliers}, {"matches", g.matches},
-                                           {"cells", g.cells},     {"rms_px", g.rms_px},
-                                           {"message", g.message}, {"seconds", out.align_seconds}};
+            records.back()["alignment"] = {{"applied", g.applied},
+                                           {"shift_px", g.shift_px},
+                                           {"inliers", g.inliers},
+                                           {"matches", g.matches},
+                                           {"cells", g.cells},
+                                           {"rms_px", g.rms_px},
+                                           {"message", g.message},
+                                           {"seconds", out.align_seconds},
+                                           {"parallax_points", out.parallax_points},
+                                           {"parallax_px", out.parallax_px}};
           }
         }
       }

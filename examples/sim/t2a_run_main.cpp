@@ -56,6 +56,9 @@ int main(int argc, char** argv) {
                 out.plan_message.empty() ? "" : "; ", out.plan_message.c_str());
     if (out.alignment)
       std::printf("alignment   %s (%.0f ms)\n", out.alignment->message.c_str(), 1e3 * out.align_seconds);
+    if (out.parallax_points > 0)
+      std::printf("parallax    %d object ends moved by %.2f px (median) to the start camera's view, planned again\n",
+                  out.parallax_points, out.parallax_px);
     if (out.refinement) {  // what the goal-image refinement did to the tracks
       const t2a::predict::EndpointRefinementReport& f = *out.refinement;
       std::printf("refinement  %d points", f.considered);

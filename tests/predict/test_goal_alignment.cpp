@@ -193,6 +193,70 @@ TEST(GoalAlignment, RecoversTheCameraMotionAndRegistersTheStillScene) {
   EXPECT_LT(mean_difference(goal_from_start, a.goal, interior), 4.0);
 }
 
+TEST(GoalAlignment, TheMapSaysWhereEachAlignedPixelCameFrom) {
+  const t2a::geometry::Se3d motion = camera_motion(2.0, Eigen::Vector3d(0.015, -0.008, 0.01));
+  const auto [start, goal, depth] = moved_camera_pair(motion);
+  const auto a = align_goal_to_start(start, depth, kCamera, goal);
+  ASSERT_TRUE(a.report.applied) << a.report.message;
+  ASSERT_EQ(a.map.goal_pixels.size(), static_cast<size_t>(kSize) * kSize);
+  int checked = 0;
+  for (int y = 12; y < kSize - 12; y += 7) {
+    for (int x = 12; x < kSize - 12; x += 5) {
+      const Eigen::Vector2d u = a.map.goal_pixel(Eigen::Vector2d(x + 0.5, y + 0.5));
+      ASSERT_TRUE(u.allFinite()) << x << ", " << y;
+      for (int c = 0; c < 3; ++c) {
+        double v = 0.0;
+        ASSERT_TRUE(t2a::predict::detail::sample_bilinear(goal, u.x(), u.y(), c, v));
+        EXPECT_NEAR(a.goal.at(x, y, c), v, 0.5) << x << ", " << y;
+      }
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 500);
+  EXPECT_FALSE(a.map.goal_pixel(Eigen::Vector2d(-1.0, 5.0)).allFinite());
+  // Nothing applied: no map.
+  EXPECT_TRUE(align_goal_to_start(start, depth, kCamera, start).map.empty());
+}
+
+// A start camera over a plane at z = 0.8 m and a goal camera moved by 2 cm and 1.5 degrees: the aligned goal maps
+// every start pixel through the plane's depth. A point 20 cm above the plane at the goal is shown by the aligned
+// goal 1.4 px from where the start camera sees it; moved_point_in_start_view puts it back.
+TEST(GoalAlignment, AMovedPointAboveTheStartsDepthIsPutWhereTheStartCameraSeesIt) {
+  const t2a::geometry::Se3d motion = camera_motion(1.5, Eigen::Vector3d(0.02, 0.005, 0.0));
+  t2a::predict::GoalAlignment a;
+  a.report.applied = true;
+  a.report.start_to_goal = motion;
+  a.map.width = a.map.height = kSize;
+  for (int y = 0; y < kSize; ++y)
+    for (int x = 0; x < kSize; ++x) {
+      const Eigen::Vector2d xn = kCamera.normalize(Eigen::Vector2d(x + 0.5, y + 0.5));
+      a.map.goal_pixels.push_back(
+          kCamera.project(Eigen::Vector3d(motion * (0.8 * Eigen::Vector3d(xn.x(), xn.y(), 1.0)))).cast<float>());
+    }
+  // Where the aligned goal shows a goal-camera pixel: the map inverted by fixed-point steps (it is near a shift).
+  auto aligned_of = [&](const Eigen::Vector2d& goal_pixel) {
+    Eigen::Vector2d p = goal_pixel;
+    for (int i = 0; i < 50; ++i) p += goal_pixel - a.map.goal_pixel(p);
+    return p;
+  };
+  double largest_parallax = 0.0;
+  for (const Eigen::Vector3d& at_goal :
+       {Eigen::Vector3d(0.05, -0.03, 0.6), Eigen::Vector3d(-0.08, 0.06, 0.62), Eigen::Vector3d(0.0, 0.0, 0.8)}) {
+    const Eigen::Vector2d truth = kCamera.project(at_goal);
+    const Eigen::Vector2d shown = aligned_of(kCamera.project(Eigen::Vector3d(motion * at_goal)));
+    const Eigen::Vector2d put = t2a::predict::moved_point_in_start_view(a, kCamera, shown, at_goal);
+    EXPECT_LT((put - truth).norm(), 0.02) << at_goal.transpose();
+    largest_parallax = std::max(largest_parallax, (shown - truth).norm());
+    if (at_goal.z() == 0.8) {
+      EXPECT_LT((shown - truth).norm(), 0.02);  // on the plane: no parallax
+    }
+  }
+  EXPECT_GT(largest_parallax, 1.0);
+  EXPECT_FALSE(
+      t2a::predict::moved_point_in_start_view(a, kCamera, Eigen::Vector2d(-5.0, 3.0), Eigen::Vector3d(0.0, 0.0, 0.6))
+          .allFinite());
+}
+
 TEST(GoalAlignment, AStillCameraLeavesTheGoalAsItIs) {
   const auto [start, goal, depth] = moved_camera_pair(t2a::geometry::Se3d());
   const auto a = align_goal_to_start(start, depth, kCamera, goal);

@@ -108,6 +108,8 @@ EpisodeOutcome run_episode(const TaskSpec& task_in, const EpisodeConfig& config)
     if (pc.align_goal && outcome.tracks) outcome.alignment = r.alignment;
     outcome.aligned_goal_rgb = std::move(r.aligned_goal);
     outcome.align_seconds = r.align_seconds;
+    outcome.parallax_points = r.parallax_points;
+    outcome.parallax_px = r.parallax_px;
     outcome.plan_message = std::move(r.plan_message);
     outcome.plan_seconds = r.track_seconds + r.plan_seconds;
     outcome.policy_seconds = r.policy_seconds;

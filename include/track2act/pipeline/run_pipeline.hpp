@@ -4,7 +4,8 @@
 //   -> query points (the 20 x 20 grid, or a share where the goal differs: change_focused_queries)
 //   -> tracks from o_0's image to the goal image (a TrackSource: the track model, or any other source), their
 //      ends optionally refined against the goal image (predict/endpoint_refinement.hpp)
-//   -> rigid motions, SE(3) smoothing, open-loop plan from o_0's depth (policy::plan_from_tracks)
+//   -> rigid motions, SE(3) smoothing, open-loop plan from o_0's depth (policy::plan_from_tracks); where the goal
+//      was aligned, planned again with the object's ends seen through the goal camera (correct_parallax)
 //   -> Executor: open loop, or closed loop with the corrector a CorrectorFactory makes from the goal and the tracks.
 // Images and tracks are in pixels of the robot's camera image; poses in the robot base frame. Failures of the
 // robot, the track source, the planner or the corrector end the episode with a status (PipelineResult::run), as
@@ -65,6 +66,8 @@ struct PipelineResult {
   predict::EndpointRefinementReport refinement;  // with PipelineConfig::refine_endpoints
   predict::GoalAlignmentReport alignment;        // with PipelineConfig::align_goal
   io::Image aligned_goal;                        // the goal every stage took, where alignment changed it
+  int parallax_points = 0;                       // object ends moved by the alignment's correct_parallax
+  double parallax_px = 0.0;                      // their median move
   double track_seconds = 0.0;                    // wall time of the alignment, the track source and the refinement
   double align_seconds = 0.0;                    // of which the goal alignment
   double plan_seconds = 0.0;                     // of plan_from_tracks
@@ -98,6 +101,28 @@ inline double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// GoalAlignmentOptions::correct_parallax: each of the plan's object points ends where the start camera would see it
+// at the plan's last motion (predict::moved_point_in_start_view), its earlier steps moved in proportion. Returns the
+// moves in px (the ends the map has no value for stay).
+inline std::vector<double> correct_object_ends(const predict::GoalAlignment& alignment,
+                                               const geometry::PinholeCamera& camera, const policy::TrackPlan& plan,
+                                               Tracks& tracks) {
+  std::vector<double> moves;
+  if (!alignment.report.applied || plan.motions.empty()) return moves;
+  const geometry::Se3d& motion = plan.motions.back();
+  const int last = tracks.horizon() - 1;
+  for (size_t k = 0; k < plan.rigid.object_points.size(); ++k) {
+    const int p = plan.rigid.object_points[k];
+    const Eigen::Vector2d end(tracks.x(p, last), tracks.y(p, last));
+    const Eigen::Vector2d u =
+        predict::moved_point_in_start_view(alignment, camera, end, motion * plan.rigid.object_points_3d[k]);
+    if (!u.allFinite()) continue;
+    predict::detail::move_end(tracks, p, u.x(), u.y());
+    moves.push_back((u - end).norm());
+  }
+  return moves;
+}
+
 }  // namespace detail
 
 // One episode towards `goal` (an image of the camera's view of the goal state). `corrector` may be empty only in
@@ -120,11 +145,11 @@ inline PipelineResult run_pipeline(robot::SafeRobot& robot, const io::Image& goa
                             std::to_string(first.rgb.height));
     }
     auto t0 = std::chrono::steady_clock::now();
+    predict::GoalAlignment alignment;
     if (config.align_goal) {
-      predict::GoalAlignment a =
-          predict::align_goal_to_start(first.rgb, first.depth, first.intrinsics, goal, *config.align_goal);
-      result.alignment = std::move(a.report);
-      if (result.alignment.applied) result.aligned_goal = std::move(a.goal);
+      alignment = predict::align_goal_to_start(first.rgb, first.depth, first.intrinsics, goal, *config.align_goal);
+      result.alignment = alignment.report;
+      if (result.alignment.applied) result.aligned_goal = std::move(alignment.goal);
       result.align_seconds = detail::seconds_since(t0);
     }
     const io::Image& target = result.alignment.applied ? result.aligned_goal : goal;
@@ -137,8 +162,22 @@ inline PipelineResult run_pipeline(robot::SafeRobot& robot, const io::Image& goa
     }
     result.track_seconds = detail::seconds_since(t0);
     t0 = std::chrono::steady_clock::now();
-    const auto plan = policy::plan_from_tracks(*result.tracks, first.depth, first.intrinsics, first.camera_to_base,
-                                               first.ee_in_base, first.gripper_opening, config.planner);
+    auto plan = policy::plan_from_tracks(*result.tracks, first.depth, first.intrinsics, first.camera_to_base,
+                                         first.ee_in_base, first.gripper_opening, config.planner);
+    if (plan.ok && config.align_goal && config.align_goal->correct_parallax && result.alignment.applied) {
+      Tracks corrected = *result.tracks;
+      std::vector<double> moves = detail::correct_object_ends(alignment, first.intrinsics, plan, corrected);
+      if (!moves.empty()) {
+        auto again = policy::plan_from_tracks(corrected, first.depth, first.intrinsics, first.camera_to_base,
+                                              first.ee_in_base, first.gripper_opening, config.planner);
+        if (again.ok) {  // else the first plan stands, with its tracks
+          result.parallax_points = static_cast<int>(moves.size());
+          result.parallax_px = predict::detail::median_of(moves);
+          result.tracks = std::move(corrected);
+          plan = std::move(again);
+        }
+      }
+    }
     result.plan_seconds = detail::seconds_since(t0);
     result.plan_message = plan.message;
     if (!plan.ok) throw Error(plan.message);

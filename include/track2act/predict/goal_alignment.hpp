@@ -31,6 +31,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdio>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -60,6 +61,9 @@ struct GoalAlignmentOptions {
   double min_shift_px = 0.5;         // the median inlier moves less: the camera stood still, the goal is left as it is
   int depth_search_radius = 8;       // px: a start pixel without depth takes the nearest within this, else the median
   double metres_per_unit = 1.0;      // of the depth image: 1 for float metres, 0.001 for uint16 millimetres
+  // Where the goal was resampled, the pipeline plans twice: the object's track ends moved to where the start camera
+  // would see them at the first plan's motion (moved_point_in_start_view), then the plan made again from them.
+  bool correct_parallax = true;
 };
 
 struct GoalAlignmentReport {
@@ -74,10 +78,55 @@ struct GoalAlignmentReport {
   std::string message;            // what was found, or why nothing was applied
 };
 
+// Where each pixel of the aligned goal was taken from in the goal image: the start pixel lifted with the start's
+// depth and seen from the goal camera. The start's depth is the scene's at the start, so a point of the moved object
+// that the aligned goal shows at p is at goal_pixel(p) in the goal but, where the object now stands higher or lower
+// than what stood there at the start, not at p in the start camera's view (moved_point_in_start_view).
+struct AlignmentMap {
+  int width = 0, height = 0;
+  std::vector<Eigen::Vector2f> goal_pixels;  // width x height, row-major; NaN where the goal camera does not see it
+
+  bool empty() const { return goal_pixels.empty(); }
+  // Bilinear in the map at a continuous position of the aligned goal (pixel centres at + 0.5); NaN outside the
+  // image or next to a pixel the goal camera does not see.
+  Eigen::Vector2d goal_pixel(const Eigen::Vector2d& p) const {
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    const double x = std::clamp(p.x() - 0.5, 0.0, width - 1.0), y = std::clamp(p.y() - 0.5, 0.0, height - 1.0);
+    if (empty() || !(p.x() >= 0.0 && p.y() >= 0.0 && p.x() <= width && p.y() <= height)) return {nan, nan};
+    const int ix = std::min(static_cast<int>(x), std::max(width - 2, 0));
+    const int iy = std::min(static_cast<int>(y), std::max(height - 2, 0));
+    const int jx = std::min(ix + 1, width - 1), jy = std::min(iy + 1, height - 1);
+    const double fx = x - ix, fy = y - iy;
+    auto at = [&](int u, int v) { return goal_pixels[static_cast<size_t>(v) * width + u].cast<double>(); };
+    return (1 - fx) * (1 - fy) * at(ix, iy) + fx * (1 - fy) * at(jx, iy) + (1 - fx) * fy * at(ix, jy) +
+           fx * fy * at(jx, jy);
+  }
+};
+
 struct GoalAlignment {
   io::Image goal;  // the goal as the start camera would have seen it (the input itself when nothing was applied)
   GoalAlignmentReport report;
+  AlignmentMap map;  // where `applied`: where each pixel of `goal` came from in the input goal
 };
+
+// Where the start camera would see a point of the moved object that the aligned goal shows at `aligned`: on the goal
+// camera's ray through the goal pixel it came from (`alignment.map`), at the depth that `at_goal` (the point's
+// position at the goal, in the start camera's frame: the object's motion applied to its start position) has in the
+// goal camera. The aligned goal placed it with the depth of what stood at `aligned` at the start, which for a 15 cm
+// jug on a table seen from 0.6 m, the camera moved by 2 cm, is up to 4 px off. NaN where the map has no value or
+// the point is behind either camera.
+inline Eigen::Vector2d moved_point_in_start_view(const GoalAlignment& alignment, const geometry::PinholeCamera& camera,
+                                                 const Eigen::Vector2d& aligned, const Eigen::Vector3d& at_goal) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const Eigen::Vector2d u = alignment.map.goal_pixel(aligned);
+  const geometry::Se3d& to_goal = alignment.report.start_to_goal;
+  const double z = (to_goal * at_goal).z();
+  if (!u.allFinite() || !(z > 0.0)) return {nan, nan};
+  const Eigen::Vector2d xn = camera.normalize(u);
+  const Eigen::Vector3d X = to_goal.inverse() * Eigen::Vector3d(xn.x() * z, xn.y() * z, z);
+  if (!(X.z() > 0.0)) return {nan, nan};
+  return camera.project(X);
+}
 
 namespace detail {
 
@@ -401,6 +450,9 @@ GoalAlignment align_goal_to_start(const io::Image& start, const io::BasicImage<T
   lookup.neighbourhood = 0;  // an edge pixel's depth is the near or the far side's: either serves
   const geometry::Se3d& to_goal = motion.pose;
   long outside = 0;
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  out.map.width = start.width, out.map.height = start.height;
+  out.map.goal_pixels.assign(static_cast<size_t>(start.width) * start.height, Eigen::Vector2f(nan, nan));
   for (int y = 0; y < start.height; ++y) {
     for (int x = 0; x < start.width; ++x) {
       const Eigen::Vector2d p(x + 0.5, y + 0.5);
@@ -418,7 +470,9 @@ GoalAlignment align_goal_to_start(const io::Image& start, const io::BasicImage<T
         seen = detail::sample_bilinear(goal, u.x(), u.y(), c, v);
         if (seen) out.goal.at(x, y, c) = static_cast<std::uint8_t>(std::clamp(std::lround(v), 0L, 255L));
       }
-      if (!seen) {
+      if (seen) {
+        out.map.goal_pixels[static_cast<size_t>(y) * start.width + x] = u.cast<float>();
+      } else {
         ++outside;
         for (int c = 0; c < start.channels; ++c) out.goal.at(x, y, c) = start.at(x, y, c);
       }
