@@ -19,8 +19,8 @@ function(t2a_add_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600)
 endfunction()
 
-# The simulated-robot tests (tests/examples: MuJoCo, the whole pipeline) can be left out, as CI's sanitizer build
-# does: they compile everything at once, and the library code they run has its own unit tests.
+# The simulated-robot tests (tests/examples: MuJoCo, the whole pipeline) can be left out: they compile the planner
+# twice more, and the library code they run has its own unit tests.
 option(TRACK2ACT_TEST_SIM "Build and run the simulated-robot and pipeline tests (tests/examples)" ON)
 set(t2a_test_folders core io geometry geometry_heavy motion nn diffusion predict policy robot pipeline tools sim_tasks)
 if(TRACK2ACT_TEST_SIM AND TRACK2ACT_BUILD_SIM)
