@@ -276,7 +276,12 @@ TEST(RunPipeline, TheGoalIsAlignedOntoTheStartsViewWhereTheCameraMoved) {
       EXPECT_TRUE(r.alignment.applied) << r.alignment.message;
       EXPECT_EQ(to_source.pixels, r.aligned_goal.pixels);
       EXPECT_LT(mean_difference(to_source, r.start_rgb), 3.0) << r.alignment.message;
+      // Planned again from the slab's ends seen through the goal camera; painted on the table, the slab has no
+      // parallax to take out, so they stay where they were.
+      EXPECT_GT(r.parallax_points, 10);
+      EXPECT_LT(r.parallax_px, 0.05);
     } else {
+      EXPECT_EQ(r.parallax_points, 0);
       EXPECT_FALSE(r.alignment.applied);
       EXPECT_TRUE(r.aligned_goal.empty());
       EXPECT_EQ(to_source.pixels, f.goal.pixels);
