@@ -189,6 +189,17 @@ inline Tracks rescaled(const Tracks& tracks, ImageSize to) {
   return out;
 }
 
+// Moves track p's end to (x, y) and its steps after the query in proportion to their index (the query stays).
+inline void move_track_end(Tracks& tracks, int p, double x, double y) {
+  const int last = tracks.horizon() - 1;
+  const double dx = x - tracks.x(p, last), dy = y - tracks.y(p, last);
+  for (int t = 1; t <= last; ++t) {
+    const double s = static_cast<double>(t) / last;
+    tracks.x(p, t) = static_cast<float>(tracks.x(p, t) + s * dx);
+    tracks.y(p, t) = static_cast<float>(tracks.y(p, t) + s * dy);
+  }
+}
+
 // The reference's default query points: a g x g grid with a margin s = width / 64 on every side,
 // x_i = s + i/(g-1) (W - 2s), y_j = s + j/(g-1) (H - 2s); point index j*g + i (x varies fastest).
 inline Points2f default_query_grid(ImageSize size, int grid = 20) {

@@ -117,7 +117,7 @@ inline std::vector<double> correct_object_ends(const predict::GoalAlignment& ali
     const Eigen::Vector2d u =
         predict::moved_point_in_start_view(alignment, camera, end, motion * plan.rigid.object_points_3d[k]);
     if (!u.allFinite()) continue;
-    predict::detail::move_end(tracks, p, u.x(), u.y());
+    move_track_end(tracks, p, u.x(), u.y());
     moves.push_back((u - end).norm());
   }
   return moves;

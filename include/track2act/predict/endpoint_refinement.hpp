@@ -319,17 +319,6 @@ inline std::vector<int> largest_affine_group(const std::vector<Match>& m, const 
   return best;
 }
 
-// Moves track p's end to (ux, uy) and its earlier steps in proportion.
-inline void move_end(Tracks& tracks, int p, double ux, double uy) {
-  const int last = tracks.horizon() - 1;
-  const double dx = ux - tracks.x(p, last), dy = uy - tracks.y(p, last);
-  for (int t = 1; t <= last; ++t) {
-    const double s = static_cast<double>(t) / last;
-    tracks.x(p, t) = static_cast<float>(tracks.x(p, t) + s * dx);
-    tracks.y(p, t) = static_cast<float>(tracks.y(p, t) + s * dy);
-  }
-}
-
 // Group propagation (EndpointRefinementOptions::propagate_groups): the largest affine group of the matches, then
 // the next among the rest, up to max_groups; every moving point within a group's extent takes the group's map.
 inline void propagate_groups(Tracks& tracks, const std::vector<Match>& matches, const std::vector<int>& moving,
@@ -364,7 +353,7 @@ inline void propagate_groups(Tracks& tracks, const std::vector<Match>& matches, 
           options.group_outlier_px) {
         continue;
       }
-      move_end(tracks, p, u, v);
+      move_track_end(tracks, p, u, v);
       ++report.propagated;
     }
     std::vector<int> rest;
@@ -617,7 +606,7 @@ inline EndpointRefinementReport refine_endpoints(const io::Image& start, const i
     if (!model_moves && !(rules.change(start, goal, found->bx, found->by, r) >= rules.changed_min)) continue;
     // The patch is centred on the query's nearest pixel (qx, qy): the query's own fraction goes along with it.
     const double ux = found->x + (x0 - qx), uy = found->y + (y0 - qy);
-    detail::move_end(tracks, p, ux, uy);
+    move_track_end(tracks, p, ux, uy);
     matches.push_back({p, x0, y0, ux, uy});
     if (!model_moves) moving.push_back(p);
     ++report.refined;

@@ -78,6 +78,33 @@ struct GoalAlignmentReport {
   std::string message;            // what was found, or why nothing was applied
 };
 
+namespace detail {
+
+// The 2 x 2 pixels around a continuous position (u, v) of a width x height grid (pixel centres at + 0.5) and the
+// weights of the far column and row.
+struct BilinearCell {
+  int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+  double fx = 0.0, fy = 0.0;
+  template <class At>  // at(x, y): the value at a pixel
+  auto blend(At at) const {
+    return (1 - fx) * (1 - fy) * at(x0, y0) + fx * (1 - fy) * at(x1, y0) + (1 - fx) * fy * at(x0, y1) +
+           fx * fy * at(x1, y1);
+  }
+};
+
+// False outside the hull of the pixel centres.
+inline bool bilinear_cell(double u, double v, int width, int height, BilinearCell& c) {
+  const double x = u - 0.5, y = v - 0.5;
+  if (!(x >= 0.0 && y >= 0.0 && x <= width - 1 && y <= height - 1)) return false;
+  c.x0 = std::min(static_cast<int>(x), std::max(width - 2, 0));
+  c.y0 = std::min(static_cast<int>(y), std::max(height - 2, 0));
+  c.x1 = std::min(c.x0 + 1, width - 1), c.y1 = std::min(c.y0 + 1, height - 1);
+  c.fx = x - c.x0, c.fy = y - c.y0;
+  return true;
+}
+
+}  // namespace detail
+
 // Where each pixel of the aligned goal was taken from in the goal image: the start pixel lifted with the start's
 // depth and seen from the goal camera. The start's depth is the scene's at the start, so a point of the moved object
 // that the aligned goal shows at p is at goal_pixel(p) in the goal but, where the object now stands higher or lower
@@ -87,19 +114,18 @@ struct AlignmentMap {
   std::vector<Eigen::Vector2f> goal_pixels;  // width x height, row-major; NaN where the goal camera does not see it
 
   bool empty() const { return goal_pixels.empty(); }
-  // Bilinear in the map at a continuous position of the aligned goal (pixel centres at + 0.5); NaN outside the
-  // image or next to a pixel the goal camera does not see.
+  // Bilinear in the map at a continuous position of the aligned goal (pixel centres at + 0.5; within the image's
+  // outer half pixel, the border's value); NaN outside the image or next to a pixel the goal camera does not see.
   Eigen::Vector2d goal_pixel(const Eigen::Vector2d& p) const {
     const double nan = std::numeric_limits<double>::quiet_NaN();
-    const double x = std::clamp(p.x() - 0.5, 0.0, width - 1.0), y = std::clamp(p.y() - 0.5, 0.0, height - 1.0);
-    if (empty() || !(p.x() >= 0.0 && p.y() >= 0.0 && p.x() <= width && p.y() <= height)) return {nan, nan};
-    const int ix = std::min(static_cast<int>(x), std::max(width - 2, 0));
-    const int iy = std::min(static_cast<int>(y), std::max(height - 2, 0));
-    const int jx = std::min(ix + 1, width - 1), jy = std::min(iy + 1, height - 1);
-    const double fx = x - ix, fy = y - iy;
+    detail::BilinearCell c;
+    if (empty() || !(p.x() >= 0.0 && p.y() >= 0.0 && p.x() <= width && p.y() <= height) ||
+        !detail::bilinear_cell(std::clamp(p.x(), 0.5, width - 0.5), std::clamp(p.y(), 0.5, height - 0.5), width, height,
+                               c)) {
+      return {nan, nan};
+    }
     auto at = [&](int u, int v) { return goal_pixels[static_cast<size_t>(v) * width + u].cast<double>(); };
-    return (1 - fx) * (1 - fy) * at(ix, iy) + fx * (1 - fy) * at(jx, iy) + (1 - fx) * fy * at(ix, jy) +
-           fx * fy * at(jx, jy);
+    return c.blend(at);
   }
 };
 
@@ -289,14 +315,9 @@ inline int inlier_cells(const ViewMatches& m, const std::vector<char>& inliers, 
 
 // Bilinear sample of `image` channel c at the continuous position (u, v) (pixel centres at + 0.5); false outside.
 inline bool sample_bilinear(const io::Image& image, double u, double v, int c, double& out) {
-  const double x = u - 0.5, y = v - 0.5;
-  if (!(x >= 0.0 && y >= 0.0 && x <= image.width - 1 && y <= image.height - 1)) return false;
-  const int ix = std::min(static_cast<int>(x), image.width - 2 < 0 ? 0 : image.width - 2);
-  const int iy = std::min(static_cast<int>(y), image.height - 2 < 0 ? 0 : image.height - 2);
-  const double fx = x - ix, fy = y - iy;
-  const int jx = std::min(ix + 1, image.width - 1), jy = std::min(iy + 1, image.height - 1);
-  out = (1 - fx) * (1 - fy) * image.at(ix, iy, c) + fx * (1 - fy) * image.at(jx, iy, c) +
-        (1 - fx) * fy * image.at(ix, jy, c) + fx * fy * image.at(jx, jy, c);
+  BilinearCell cell;
+  if (!bilinear_cell(u, v, image.width, image.height, cell)) return false;
+  out = cell.blend([&](int x, int y) { return static_cast<double>(image.at(x, y, c)); });
   return true;
 }
 
