@@ -20,9 +20,9 @@ cat <<'BANNER'
  they are refined against the goal image (ends moved to their patch's match, patches
  turned where needed, each object's matched points lending their motion to its other
  points; points whose place the goal shows unchanged stay, points whose place changed
- are looked for); Algorithm 1 (robust PnP), SE(3) smoothing (Ceres), a planar refit (the
- objects stay on the table), the grasp at the object's points off the table and the
- open-loop plan follow; the residual policy corrects the plan in closed loop (its
+ are looked for); Algorithm 1 (robust PnP), SE(3) smoothing (Ceres), a planar refit (unless
+ the tracks show the object leaving the table), the grasp at the object's points off the
+ table and the open-loop plan follow; the residual policy corrects the plan in closed loop (its
  translation held to 2 mm through the approach and the grasp, 5 mm in the move),
  through the safety layer, on the MuJoCo-simulated robot. Measured (10 episodes per
  task, docs/results.md): 85 of 90 episodes solved open loop and 89 of 90 with the
@@ -35,9 +35,10 @@ cat <<'BANNER'
 ==========================================================================================
 BANNER
 # Every program's defaults are the main job's configuration (pipeline::PipelineConfig::recommended(): the goal
-# aligned, the tracks refined against it, planar motion, the residual's trust region of 2 mm through the approach
-# and the grasp and 5 mm in the move; DDPM-250), so only the models and where to write are passed. One thread: the
-# tables were measured so, and the sampler's sums then come out bit for bit the same.
+# aligned, the tracks refined against it, planar motion unless the tracks leave the table, the residual's trust
+# region of 2 mm through the approach and the grasp and 5 mm in the move; DDPM-250), so only the models and where
+# to write are passed. One thread: the tables were measured so, and the sampler's sums then come out bit for bit
+# the same.
 track=(--track-weights "$model" --threads 1)
 # Exact tracks need no refinement: the oracle rows plan from them as they are.
 oracle=(--oracle-tracks --refine none)

@@ -119,7 +119,8 @@ inline std::string residual_limits_cm(const policy::ResidualLimits& limits) {
 }
 
 // The pipeline's stages and the executor's steps and trust region, over `config` (which starts as the
-// recommended configuration): --align-goal / --no-align-goal, --refine, --planar-motion / --no-planar-motion,
+// recommended configuration): --align-goal / --no-align-goal, --refine, --motion (and its old forms --planar-motion /
+// --no-planar-motion),
 // --queries, --max-residual-cm, --control-steps. Call finish() after parsing.
 class PipelineFlags {
  public:
@@ -138,9 +139,17 @@ class PipelineFlags {
                    "its other points); changes (groups, and the goal's changes say which points move)")
         ->check(CLI::IsMember({"none", "endpoints", "groups", "changes"}))
         ->capture_default_str();
-    app.add_flag("--planar-motion,!--no-planar-motion", config.planner.planar_motion,
-                 "plans keep the objects on the table: the horizontal part of each motion, turns about the vertical "
-                 "(default: on; off for tasks that lift or tilt)");
+    motion_ = policy::to_string(config.planner.motion);
+    app.add_option("--motion", motion_,
+                   "how plans model the object's motion: planar (kept on the table: turns about the vertical and "
+                   "horizontal shifts), full (SE(3): lifts, tilts, flips) or auto (planar unless the tracks show "
+                   "the object leaving the table)")
+        ->check(CLI::IsMember({"auto", "planar", "full"}))
+        ->capture_default_str();
+    app.add_flag_callback(
+        "--planar-motion", [this] { motion_ = "planar"; }, "the same as --motion planar");
+    app.add_flag_callback(
+        "--no-planar-motion", [this] { motion_ = "full"; }, "the same as --motion full");
     app.add_option("--queries", queries_,
                    "where tracks are asked for: grid (the reference's 20 x 20) or change (where the goal differs)")
         ->check(CLI::IsMember({"grid", "change"}))
@@ -160,6 +169,7 @@ class PipelineFlags {
     if (align_ && !config.align_goal) config.align_goal = predict::GoalAlignmentOptions{};
     config.refine_endpoints.reset();
     if (refine_ != "none") config.refine_endpoints = predict::EndpointRefinementOptions::preset(refine_);
+    config.planner.motion = policy::motion_model_from_string(motion_);
     config.change_queries.reset();
     if (queries_ == "change") config.change_queries = predict::ChangeQueryOptions{};
     try {
@@ -175,6 +185,7 @@ class PipelineFlags {
   bool align_ = true;
   std::string refine_;
   std::string queries_ = "grid";
+  std::string motion_;
   std::string limits_;
 };
 

@@ -15,6 +15,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -240,9 +241,13 @@ int main(int argc, char** argv) {
           ++cell.episodes;
           cell.successes += out.success.success ? 1 : 0;
           cell.error_sum += error;
-          std::fprintf(stderr, "%-18s %-4s %-9s #%-3u %-8s %-15s error %.3f\n", task.name.c_str(), task.level.c_str(),
+          const bool free_object = !t2a::sim::is_articulated(kind);
+          const double rotation_deg = out.success.rotation_error * 180.0 / M_PI;
+          std::fprintf(stderr, "%-18s %-4s %-9s #%-3u %-8s %-15s error %.3f", task.name.c_str(), task.level.c_str(),
                        t2a::policy::to_string(mode), c.seed, out.success.success ? "success" : "fail",
                        t2a::robot::to_string(out.run.status), error);
+          if (free_object) std::fprintf(stderr, " rotation %.1f deg", rotation_deg);
+          std::fprintf(stderr, "\n");
           records.push_back({{"task", task.name},
                              {"level", task.level},
                              {"mode", t2a::policy::to_string(mode)},
@@ -253,6 +258,20 @@ int main(int argc, char** argv) {
                              {"error", error},
                              {"plan_seconds", out.plan_seconds},
                              {"policy_seconds", out.policy_seconds}});
+          if (free_object) records.back()["rotation_error_deg"] = rotation_deg;
+          if (out.tracks && !out.run.plan.empty()) {  // planned from tracks: what the plan's motions are
+            const t2a::policy::MotionModelEvidence& m = out.motion_evidence;
+            records.back()["motion"] = {{"model", t2a::policy::to_string(out.motion_model)}};
+            if (m.tested) {
+              records.back()["motion"].update({{"leaves_support", m.leaves_support},
+                                               {"step", m.step},
+                                               {"lift_m", m.lift},
+                                               {"tilt_deg", m.tilt * 180.0 / M_PI},
+                                               {"full_rms_px", m.full_rms_px},
+                                               {"planar_rms_px", m.planar_rms_px},
+                                               {"lowest_m", m.lowest}});
+            }
+          }
           if (out.alignment) {
             const t2a::predict::GoalAlignmentReport& g = *out.alignment;
             records.back()["alignment"] = {{"applied", g.applied},

@@ -54,6 +54,19 @@ int main(int argc, char** argv) {
     std::printf("task        %s (%s): %s\n", task.name.c_str(), task.level.c_str(), task.description.c_str());
     std::printf("plan        %s, %zu control steps%s%s\n", t2a::sim::to_string(config.plan_source), out.run.plan.size(),
                 out.plan_message.empty() ? "" : "; ", out.plan_message.c_str());
+    if (out.tracks && !out.run.plan.empty()) {
+      std::printf("motion      %s", t2a::policy::to_string(out.motion_model));
+      const t2a::policy::MotionModelEvidence& m = out.motion_evidence;
+      if (m.tested) {
+        std::printf(
+            " (auto: %s; at step %d the full motion lifts the object %.1f cm and tilts it %.1f deg,\n"
+            "            its lowest points %.1f cm above the table, its tracks %.2f px from it and %.2f px\n"
+            "            from the planar refit)",
+            m.leaves_support ? "it leaves the table" : "it stays on the table", m.step, 100.0 * m.lift,
+            m.tilt * 180.0 / M_PI, 100.0 * m.lowest, m.full_rms_px, m.planar_rms_px);
+      }
+      std::printf("\n");
+    }
     if (out.alignment)
       std::printf("alignment   %s (%.0f ms)\n", out.alignment->message.c_str(), 1e3 * out.align_seconds);
     if (out.parallax_points > 0)
@@ -88,9 +101,9 @@ int main(int argc, char** argv) {
         task.scene.object(task.goal.object).kind == t2a::sim::ObjectKind::kDoor) {
       std::printf("object      joint error %.3f (tolerance %.3f)\n", s.joint_error, task.success.joint_tolerance);
     } else {
-      std::printf("object      position error %.3f m (tolerance %.3f), yaw error %.1f deg (tolerance %.1f)\n",
-                  s.position_error, task.success.position_tolerance, s.yaw_error * 180 / M_PI,
-                  task.success.yaw_tolerance * 180 / M_PI);
+      std::printf("object      position error %.3f m (tolerance %.3f), rotation error %.1f deg (tolerance %.1f)\n",
+                  s.position_error, task.success.position_tolerance, s.rotation_error * 180 / M_PI,
+                  task.success.rotation_tolerance * 180 / M_PI);
     }
     std::printf("success     %s\n", s.success ? "yes" : "no");
     std::printf("wrote       %s/ (log.jsonl, start.png, goal.png, final.png%s%s)\n", config.out_dir.c_str(),

@@ -12,7 +12,7 @@
 //       simulated robot), then directly on the simulated robot, and compares tracks, plans, success and latency.
 // CONNECTION: [--port P] [--root-cert CA.pem] [--own-estop] [--take-lease]; credentials from BOSDYN_CLIENT_USERNAME
 // and BOSDYN_CLIENT_PASSWORD. PIPELINE: the flags of t2a-run (t2a_cli.hpp): the sampler, the goal alignment, the
-// refinement, planar motion, the trust region, the control steps.
+// refinement, the motion model, the trust region, the control steps.
 #include "spot_robot.hpp"
 
 #include <t2a_pipeline_flags.hpp>

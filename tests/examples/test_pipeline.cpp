@@ -39,7 +39,7 @@ TEST(Pipeline, TheScriptedExpertSolvesEveryShippedTask) {
     const auto out = t2a::sim::run_episode(task, c);
     EXPECT_TRUE(out.run.ok()) << task.name << ": " << out.run.message;
     EXPECT_TRUE(out.success.success) << task.name << ": joint error " << out.success.joint_error << ", position error "
-                                     << out.success.position_error << ", yaw error " << out.success.yaw_error;
+                                     << out.success.position_error << ", rotation error " << out.success.rotation_error;
     // The plan fits the episode: the last steps hold still at the goal.
     EXPECT_LT(out.run.plan.size(), static_cast<size_t>(c.pipeline.executor.max_steps)) << task.name;
   }
@@ -53,7 +53,7 @@ TEST(Pipeline, OracleTracksThroughGeometryAndPlanSolveTasks) {
     const auto out = t2a::sim::run_episode(task, c);
     EXPECT_TRUE(out.run.ok()) << name << ": " << out.run.message;
     EXPECT_TRUE(out.success.success) << name << ": joint error " << out.success.joint_error << ", position error "
-                                     << out.success.position_error << ", yaw error " << out.success.yaw_error;
+                                     << out.success.position_error << ", rotation error " << out.success.rotation_error;
   }
 }
 

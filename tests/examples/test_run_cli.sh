@@ -25,6 +25,18 @@ grep -q "^success " "$work/run.txt" || fail "no success line"
 "$run" --task "$task" --oracle-tracks --control-steps 40 --out "$work/oracle" >"$work/oracle.txt" 2>&1 || fail "oracle run failed: $(cat "$work/oracle.txt")"
 grep -q "ORACLE" "$work/oracle.txt" || fail "the oracle run does not say so"
 [ "$(wc -l < "$work/oracle/log.jsonl")" -eq 40 ] || fail "log.jsonl does not hold 40 lines"
+# The planner says how it modelled the motion (the default, auto: a slide stays on the table), and the whole pose
+# is judged.
+grep -q "^motion      planar (auto: it stays on the table" "$work/oracle.txt" || fail "no motion line: $(cat "$work/oracle.txt")"
+grep -q "rotation error .* deg" "$work/oracle.txt" || fail "no rotation error: $(cat "$work/oracle.txt")"
+"$run" --task "$task" --oracle-tracks --control-steps 2 --motion full >"$work/full.txt" 2>&1 || [ $? -eq 3 ] \
+  || fail "--motion full failed: $(cat "$work/full.txt")"
+grep -q "^motion      full$" "$work/full.txt" || fail "--motion full: $(cat "$work/full.txt")"
+"$run" --task "$task" --oracle-tracks --control-steps 2 --planar-motion >"$work/planar.txt" 2>&1 || [ $? -eq 3 ] \
+  || fail "--planar-motion failed: $(cat "$work/planar.txt")"
+grep -q "^motion      planar$" "$work/planar.txt" || fail "--planar-motion: $(cat "$work/planar.txt")"
+"$run" --task "$task" --oracle-tracks --motion sideways >"$work/bad_motion.txt" 2>&1; rc=$?
+[ $rc -eq 2 ] && grep -q "sideways" "$work/bad_motion.txt" || fail "--motion sideways: exit $rc, $(cat "$work/bad_motion.txt")"
 # ... and so it does from change-focused queries.
 "$run" --task "$task" --oracle-tracks --queries change --out "$work/change" >"$work/change.txt" 2>&1 \
   || fail "oracle run at change-focused queries failed: $(cat "$work/change.txt")"

@@ -253,6 +253,85 @@ TEST(SimTasks, EveryShippedTaskLoadsAndItsGoalSatisfiesItsOwnTestButItsStartDoes
     EXPECT_NE(std::find(kinds.begin(), kinds.end(), kind), kinds.end()) << t2a::sim::to_string(kind);
 }
 
+namespace {
+
+// A task on top_down_box_scene's box (or a cylinder in its place) with the given goal, validated.
+t2a::sim::TaskSpec free_object_task(ObjectKind kind, const Eigen::Vector3d& translation, double yaw) {
+  t2a::sim::TaskSpec task;
+  task.name = "whole_pose";
+  task.level = "MG";
+  task.scene = top_down_box_scene();
+  task.scene.objects[0].kind = kind;
+  task.goal.object = "box";
+  task.goal.translation = translation;
+  task.goal.yaw = yaw;
+  t2a::sim::validate_task(task, "whole_pose");
+  return task;
+}
+
+t2a::robot::Pose turned(const t2a::robot::Pose& pose, const Eigen::Vector3d& axis, double angle) {
+  t2a::robot::Pose p = pose;
+  p.linear() = Eigen::AngleAxisd(angle, axis.normalized()).toRotationMatrix() * pose.linear();
+  return p;
+}
+
+}  // namespace
+
+TEST(SimTasks, ALiftIsNotSolvedByAnObjectLeftOnTheTable) {
+  const auto task = free_object_task(ObjectKind::kBox, {0.0, 0.0, 0.10}, 0.0);
+  SimWorld world(task.scene);
+  world.step(50);
+  const t2a::robot::Pose start = world.body_pose("box");
+  const auto left = t2a::sim::evaluate(world, task, start);
+  EXPECT_FALSE(left.success);
+  EXPECT_NEAR(left.position_error, 0.10, 1e-6);
+  EXPECT_NEAR(left.rotation_error, 0.0, 1e-9);
+  t2a::sim::apply_goal(world, task, start);  // held in the air: the goal pose itself
+  const auto lifted = t2a::sim::evaluate(world, task, start);
+  EXPECT_TRUE(lifted.success);
+  EXPECT_NEAR(lifted.position_error, 0.0, 1e-6);
+}
+
+TEST(SimTasks, SuccessJudgesTheWholeRotationAndACylindersSymmetry) {
+  const Eigen::Vector3d push(0.08, 0.0, 0.0);
+  for (const ObjectKind kind : {ObjectKind::kBox, ObjectKind::kCylinder}) {
+    SCOPED_TRACE(t2a::sim::to_string(kind));
+    const auto task = free_object_task(kind, push, 0.3);
+    SimWorld world(task.scene);
+    world.step(50);
+    const t2a::robot::Pose start = world.body_pose("box");
+    const t2a::robot::Pose goal = t2a::sim::goal_pose(start, task.goal);
+    const auto error_at = [&](const t2a::robot::Pose& pose) {
+      world.set_free_pose("box", pose);
+      return t2a::sim::evaluate(world, task, start);
+    };
+    // At the goal place, knocked onto its side (a turn about a horizontal axis): never upright.
+    const auto side = error_at(turned(goal, Eigen::Vector3d::UnitX(), M_PI / 2));
+    EXPECT_FALSE(side.success);
+    EXPECT_NEAR(side.rotation_error, M_PI / 2, 1e-6);
+    // Turned about its own upright axis by 10 degrees more than the goal: within 15 degrees, and exactly 10
+    // for a box; a cylinder turned about its own axis is the same cylinder.
+    const Eigen::Vector3d upright = goal.linear().col(2);
+    const auto yawed = error_at(turned(goal, upright, 10 * M_PI / 180));
+    EXPECT_TRUE(yawed.success);
+    EXPECT_NEAR(yawed.rotation_error, kind == ObjectKind::kCylinder ? 0.0 : 10 * M_PI / 180, 1e-6);
+    const auto half_turn = error_at(turned(goal, upright, M_PI));
+    EXPECT_EQ(half_turn.success, kind == ObjectKind::kCylinder);
+    // Tilted by 20 degrees about a diagonal axis: the angle on SO(3), whatever the axis.
+    const auto tilted = error_at(turned(goal, Eigen::Vector3d(1, 1, 0), 20 * M_PI / 180));
+    EXPECT_FALSE(tilted.success);
+    EXPECT_NEAR(tilted.rotation_error, 20 * M_PI / 180, 1e-6);
+    // 2 cm above the goal place and 2 cm beside it: 2.8 cm in 3D, within the 3 cm; 3 cm above it is not.
+    t2a::robot::Pose off = goal;
+    off.translation() += Eigen::Vector3d(0.02, 0.0, 0.02);
+    EXPECT_TRUE(error_at(off).success);
+    EXPECT_NEAR(error_at(off).position_error, std::sqrt(0.0008), 1e-9);
+    off = goal;
+    off.translation().z() += 0.031;
+    EXPECT_FALSE(error_at(off).success);
+  }
+}
+
 TEST(SimTasks, BadTaskFilesNameTheProblem) {
   auto error_of = [](const std::string& text) -> std::string {
     try {

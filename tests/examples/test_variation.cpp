@@ -285,7 +285,7 @@ TEST(Variation, TheRobotsCapturesGoThroughTheSensor) {
 TEST(Variation, AnEpisodeRunsUnderEveryFactorAndIsRepeatable) {
   sim::EpisodeConfig c;
   c.plan_source = sim::PlanSource::kOracleTracks;
-  c.pipeline.planner.planar_motion = true;
+  c.pipeline.planner.motion = t2a::policy::MotionModel::kPlanar;
   c.pipeline.executor.max_steps = 3;
   c.seed = 2;
   c.position_jitter = 0.02;

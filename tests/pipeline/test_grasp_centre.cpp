@@ -1,4 +1,4 @@
-// plan_from_tracks' grasp centre with planar_motion: a track model that moves the table beside an object along with
+// plan_from_tracks' grasp centre with planar motion: a track model that moves the table beside an object along with
 // it puts table points into the object's rigid group (a translation moves both alike); the centre leaves out the
 // group's points on the support plane, which it fits to the depth of the points that stay still.
 #include "tabletop_scene.hpp"
@@ -25,7 +25,7 @@ TabletopScene pushed_box(bool drag_table) {
 
 Eigen::Vector3d grasp_centre(const TabletopScene& scene, double support_margin) {
   t2a::policy::TrackPlannerOptions o;
-  o.planar_motion = true;
+  o.motion = t2a::policy::MotionModel::kPlanar;
   o.support_margin = support_margin;
   const auto plan = t2a::policy::plan_from_tracks(scene.tracks(), scene.depth(), scene.camera, scene.camera_to_base,
                                                   TabletopScene::e0(), 1.0, o);

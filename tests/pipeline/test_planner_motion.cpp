@@ -13,6 +13,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <string>
 
 namespace planner_motion_test {  // named: the tests build as one unity translation unit
 
@@ -21,9 +22,11 @@ using t2a_test::TabletopScene;
 
 constexpr double kDeg = M_PI / 180.0;
 
-t2a::policy::TrackPlan plan(const TabletopScene& scene, bool planar_motion) {
+using t2a::policy::MotionModel;
+
+t2a::policy::TrackPlan plan(const TabletopScene& scene, MotionModel motion) {
   t2a::policy::TrackPlannerOptions o;
-  o.planar_motion = planar_motion;
+  o.motion = motion;
   // A point counts as moving from 1.8 px (default 7 px): near the turning box's centre a sub-centimetre shift moves
   // the top's points by 2 to 3 px.
   o.rigid.min_motion = 0.005;
@@ -64,6 +67,25 @@ void expect_plan_carries_the_grasp(const t2a::policy::TrackPlan& p, const Pose& 
   EXPECT_GT(p.steps.size(), p.waypoints.size());  // densified from e0
 }
 
+// A lift of `lift` m with a tilt of 12 degrees about x and a turn of 10 degrees about z, about the box's centre,
+// which also moves 1 cm along x.
+Pose lift_tilt_turn(const TabletopScene& scene, double lift) {
+  Pose m = Pose::Identity();
+  m.linear() = (Eigen::AngleAxisd(10.0 * kDeg, Eigen::Vector3d::UnitZ()) *
+                Eigen::AngleAxisd(12.0 * kDeg, Eigen::Vector3d::UnitX()))
+                   .toRotationMatrix();
+  m.translation() = scene.box_centre - m.linear() * scene.box_centre + Eigen::Vector3d(0.01, 0.0, lift);
+  return m;
+}
+
+// kAuto's evidence, for failure messages.
+std::string describe(const t2a::policy::MotionModelEvidence& e) {
+  return "step " + std::to_string(e.step) + ", lift " + std::to_string(e.lift) + " m, tilt " +
+         std::to_string(e.tilt / kDeg) + " deg, lowest " + std::to_string(e.lowest) + " m, tracks " +
+         std::to_string(e.full_rms_px) + " px from the full motion and " + std::to_string(e.planar_rms_px) +
+         " px from the planar refit";
+}
+
 }  // namespace planner_motion_test
 
 using planner_motion_test::angle_deg;
@@ -72,6 +94,7 @@ using planner_motion_test::motion_in_base;
 using planner_motion_test::plan;
 using planner_motion_test::planar;
 using t2a::Pose;
+using t2a::policy::MotionModel;
 using t2a_test::TabletopScene;
 
 TEST(PlannerMotion, APlanarTurnAndASubCentimetreShiftAreRecoveredByThePlanarRefit) {
@@ -79,7 +102,7 @@ TEST(PlannerMotion, APlanarTurnAndASubCentimetreShiftAreRecoveredByThePlanarRefi
   scene.box_half = 0.05;  // 10 cm: 30 px across, about fifty queries on its top
   scene.box_motion = planar(20.0, 0.007, -0.004);
   scene.track_noise_px = 0.3;
-  const auto p = plan(scene, true);
+  const auto p = plan(scene, MotionModel::kPlanar);
   ASSERT_TRUE(p.ok) << p.message;
   ASSERT_EQ(p.motions.size(), static_cast<size_t>(scene.steps));
   const Eigen::Vector3d centre = scene.camera_to_base * p.object_centre_in_camera;
@@ -108,13 +131,9 @@ TEST(PlannerMotion, APlanarTurnAndASubCentimetreShiftAreRecoveredByThePlanarRefi
 TEST(PlannerMotion, ALiftAndTiltAreFollowedInFullSe3AndDroppedByThePlanarRefit) {
   TabletopScene scene;
   scene.box_half = 0.05;
-  Pose motion = Pose::Identity();  // lift 4 cm, tilt 12 degrees about x and turn 10 degrees about z
-  motion.linear() = (Eigen::AngleAxisd(10.0 * kDeg, Eigen::Vector3d::UnitZ()) *
-                     Eigen::AngleAxisd(12.0 * kDeg, Eigen::Vector3d::UnitX()))
-                        .toRotationMatrix();
-  motion.translation() = scene.box_centre - motion.linear() * scene.box_centre + Eigen::Vector3d(0.01, 0.0, 0.04);
+  const Pose motion = planner_motion_test::lift_tilt_turn(scene, 0.04);
   scene.box_motion = motion;
-  const auto full = plan(scene, false);
+  const auto full = plan(scene, MotionModel::kFull);
   ASSERT_TRUE(full.ok) << full.message;
   for (size_t t = 1; t < full.motions.size(); ++t) {
     const Pose truth = scene.motion_at(static_cast<double>(t) / (scene.steps - 1));
@@ -127,13 +146,109 @@ TEST(PlannerMotion, ALiftAndTiltAreFollowedInFullSe3AndDroppedByThePlanarRefit) 
 
   // The planar refit keeps the turn about the vertical and the horizontal shift, and drops the lift and the tilt:
   // the end effector stays at the grasp's height (what #40's planner must decide instead of the user).
-  const auto flat = plan(scene, true);
+  const auto flat = plan(scene, MotionModel::kPlanar);
   ASSERT_TRUE(flat.ok) << flat.message;
   const Pose grasp = flat.waypoints[2].ee_in_base, last = flat.steps.back().ee_in_base;
   EXPECT_NEAR(last.translation().z(), grasp.translation().z(), 1e-9);
   EXPECT_GT(full.steps.back().ee_in_base.translation().z() - grasp.translation().z(), 0.03);
   const auto yaw = t2a::geometry::planar_part(flat.motions.back(), scene.camera_to_base, flat.object_centre_in_camera);
   EXPECT_NEAR(yaw.yaw / kDeg, 10.0, 1.5);
+  EXPECT_EQ(full.motion_model, MotionModel::kFull);
+  EXPECT_EQ(flat.motion_model, MotionModel::kPlanar);
+  EXPECT_FALSE(full.motion_evidence.tested || flat.motion_evidence.tested);  // only kAuto tests
+}
+
+TEST(PlannerMotion, AutoKeepsTheFullMotionOfALiftAndTheRefitOfASlide) {
+  // A lift of 8 cm with the tilt and turn of the test above, from exact tracks: seen from straight above only as
+  // the box's top growing and foreshortening (about a pixel at its edges), which the planar refit cannot follow
+  // and the full motion can.
+  TabletopScene lift;
+  lift.box_half = 0.05;
+  lift.box_motion = planner_motion_test::lift_tilt_turn(lift, 0.08);
+  const auto lifted = plan(lift, MotionModel::kAuto);
+  ASSERT_TRUE(lifted.ok) << lifted.message;
+  const auto& e = lifted.motion_evidence;
+  ASSERT_TRUE(e.tested);
+  EXPECT_TRUE(e.leaves_support) << planner_motion_test::describe(e);
+  EXPECT_EQ(lifted.motion_model, MotionModel::kFull);
+  const auto full = plan(lift, MotionModel::kFull);
+  ASSERT_EQ(lifted.motions.size(), full.motions.size());
+  for (size_t t = 0; t < full.motions.size(); ++t)
+    EXPECT_LT((lifted.motions[t].isometry().matrix() - full.motions[t].isometry().matrix()).norm(), 1e-12);
+  EXPECT_GT(lifted.steps.back().ee_in_base.translation().z() - lifted.waypoints[2].ee_in_base.translation().z(), 0.07);
+
+  // A pour: the box tipped 40 degrees about its bottom edge (its +x side rises), which keeps its footprint on the
+  // table at the edge and above it elsewhere.
+  TabletopScene pour;
+  pour.box_half = 0.05;
+  const Eigen::Vector3d edge(0.5 - pour.box_half, 0.0, 0.0);
+  Pose tip = Pose::Identity();
+  tip.linear() = Eigen::AngleAxisd(-40.0 * kDeg, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  tip.translation() = edge - tip.linear() * edge;
+  pour.box_motion = tip;
+  const auto poured = plan(pour, MotionModel::kAuto);
+  ASSERT_TRUE(poured.ok) << poured.message;
+  const auto& pe = poured.motion_evidence;
+  EXPECT_TRUE(pe.leaves_support) << planner_motion_test::describe(pe);
+  EXPECT_EQ(poured.motion_model, MotionModel::kFull);
+  EXPECT_GT(pe.lowest, -0.01);
+
+  // A turn and a slide with track noise of 0.3 and 1.5 px: whatever lift PnP reads into the noise, the planar refit
+  // explains the tracks as well, and auto plans what kPlanar plans.
+  for (const double noise : {0.3, 1.5}) {
+    SCOPED_TRACE(noise);
+    TabletopScene slide;
+    slide.box_half = 0.05;
+    slide.box_motion = planar(20.0, 0.03, -0.02);
+    slide.track_noise_px = noise;
+    const auto slid = plan(slide, MotionModel::kAuto);
+    ASSERT_TRUE(slid.ok) << slid.message;
+    const auto& s = slid.motion_evidence;
+    EXPECT_TRUE(s.tested);
+    EXPECT_FALSE(s.leaves_support) << planner_motion_test::describe(s);
+    EXPECT_EQ(slid.motion_model, MotionModel::kPlanar);
+    const auto flat = plan(slide, MotionModel::kPlanar);
+    ASSERT_EQ(slid.steps.size(), flat.steps.size());
+    EXPECT_LT((slid.steps.back().ee_in_base.matrix() - flat.steps.back().ee_in_base.matrix()).norm(), 1e-12);
+  }
+}
+
+TEST(PlannerMotion, AutoDoesNotFollowAMotionIntoTheTable) {
+  // Exact tracks of the box sinking 8 cm while it slides: its footprint ends 8 cm below the table, its top 2 cm. The
+  // full motion fits them and the refit does not, but no object goes through its support: the error is the
+  // tracks', and auto plans the planar motion.
+  TabletopScene scene;
+  scene.box_half = 0.05;
+  Pose motion = Pose::Identity();
+  motion.translation() = Eigen::Vector3d(0.03, 0.0, -0.08);
+  scene.box_motion = motion;
+  const auto p = plan(scene, MotionModel::kAuto);
+  ASSERT_TRUE(p.ok) << p.message;
+  const auto& e = p.motion_evidence;
+  EXPECT_FALSE(e.leaves_support);
+  EXPECT_EQ(p.motion_model, MotionModel::kPlanar);
+  EXPECT_LT(e.lowest, -0.01);  // the step it reports: the deepest into the table, the last
+  EXPECT_EQ(e.step, scene.steps - 1);
+  EXPECT_LT(e.lift, -0.07);
+  EXPECT_GT(e.planar_rms_px, 1.5 * e.full_rms_px + 0.25);
+  // Without the support test it would have kept the dive.
+  t2a::policy::TrackPlannerOptions o;
+  o.motion = MotionModel::kAuto;
+  o.rigid.min_motion = 0.005;
+  o.motion_test.max_sink = 1.0;
+  const auto dive = t2a::policy::plan_from_tracks(scene.tracks(), scene.depth(), scene.camera, scene.camera_to_base,
+                                                  TabletopScene::e0(), 1.0, o);
+  EXPECT_EQ(dive.motion_model, MotionModel::kFull);
+}
+
+TEST(PlannerMotion, AutoRefusesATestThatCannotDecide) {
+  TabletopScene scene;
+  t2a::policy::TrackPlannerOptions o;
+  o.motion = MotionModel::kAuto;
+  o.motion_test.min_gain_ratio = 0.5;  // a planar refit "worse" than the full motion by less than nothing
+  EXPECT_THROW(t2a::policy::plan_from_tracks(scene.tracks(), scene.depth(), scene.camera, scene.camera_to_base,
+                                             TabletopScene::e0(), 1.0, o),
+               t2a::InvalidArgument);
 }
 
 TEST(PlannerMotion, WithoutAStillTableInViewTheGraspCentreKeepsTheWholeGroup) {
@@ -146,7 +261,7 @@ TEST(PlannerMotion, WithoutAStillTableInViewTheGraspCentreKeepsTheWholeGroup) {
   scene.query_min = 120;
   scene.query_max = 144;  // 6 x 6 queries: the box's top (5 x 5), the band (5) and one row of table (6)
   t2a::policy::TrackPlannerOptions o;
-  o.planar_motion = true;
+  o.motion = t2a::policy::MotionModel::kPlanar;
   const auto tracks = scene.tracks();
   const auto depth = scene.depth();
   const auto p =

@@ -180,7 +180,7 @@ TEST(RunPipeline, OpenLoopPlansFromTheTracksAndCarriesThePlanOut) {
 }
 
 // The slab's tracks also spread by 6% about its centre, which PnP reads as the slab coming 5 cm nearer the camera
-// (here along the base frame's z). With planar_motion the plan keeps the grasp's height throughout.
+// (here along the base frame's z). With planar motion the plan keeps the grasp's height throughout.
 TEST(RunPipeline, PlanarMotionKeepsTheObjectOnItsSupport) {
   auto spreading = [](const Points2f& queries) {
     Tracks t = slab_tracks(queries);
@@ -198,7 +198,7 @@ TEST(RunPipeline, PlanarMotionKeepsTheObjectOnItsSupport) {
   auto height_change = [&](bool planar) {
     Fixture f;
     f.source = [&](const Image&, const Image&, const Points2f& queries) { return spreading(queries); };
-    f.config.planner.planar_motion = planar;
+    f.config.planner.motion = planar ? t2a::policy::MotionModel::kPlanar : t2a::policy::MotionModel::kFull;
     const PipelineResult r = t2a::pipeline::run_pipeline(f.robot, f.goal, f.source, {}, f.config);
     EXPECT_TRUE(r.ok()) << r.run.message << " / " << r.plan_message;
     double grasp_z = NAN, worst = 0.0;
@@ -351,7 +351,7 @@ TEST(RunPipeline, TheRecommendedConfigurationIsTheMainJobs) {
   EXPECT_TRUE(c.refine_endpoints->propagate_groups);
   EXPECT_TRUE(c.refine_endpoints->adapt_to_images);
   EXPECT_GT(c.refine_endpoints->changed_min_difference, 0.0);
-  EXPECT_TRUE(c.planner.planar_motion);
+  EXPECT_EQ(c.planner.motion, t2a::policy::MotionModel::kAuto);
   EXPECT_EQ(c.executor.mode, ControlMode::kResidual);
   EXPECT_DOUBLE_EQ(c.executor.residual_limits.pre_grasp, 0.002);
   EXPECT_DOUBLE_EQ(c.executor.residual_limits.grasp, 0.002);

@@ -115,8 +115,12 @@ TEST(TaskFiles, ScenesAndGoalsOutsideTheRobotsWorldAreRefusedWithTheLimit) {
             "task.json: goal.yaw_deg: outside -180..180");
   EXPECT_EQ(error_of(box_task(kBox, kPush, R"(, "success": {"position_tolerance": 0})")),
             "task.json: success.position_tolerance: 0.000000 m outside (0, 0.5]");
-  EXPECT_EQ(error_of(box_task(kBox, kPush, R"(, "success": {"yaw_tolerance_deg": -5})")),
-            "task.json: success.yaw_tolerance_deg: -5.000000 outside (0, 180]");
+  EXPECT_EQ(error_of(box_task(kBox, kPush, R"(, "success": {"rotation_tolerance_deg": -5})")),
+            "task.json: success.rotation_tolerance_deg: -5.000000 outside (0, 180]");
+  // The yaw-only tolerance of older task files is refused by name, not read as the whole rotation's.
+  EXPECT_EQ(error_of(box_task(kBox, kPush, R"(, "success": {"yaw_tolerance_deg": 20})")),
+            "task.json: success.yaw_tolerance_deg: renamed rotation_tolerance_deg: the whole rotation is judged (its "
+            "angle on SO(3))");
   const std::string drawer =
       R"({"name": "d", "kind": "drawer", "position": [0.72, -0.05], "size": [0.12, 0.15, 0.08]})";
   EXPECT_EQ(error_of(box_task(drawer, R"({"object": "d", "joint": 0.3})")),

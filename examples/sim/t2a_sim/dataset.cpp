@@ -52,7 +52,7 @@ DemoEpisode make_demo_episode(std::uint32_t seed, const DemoOptions& options, in
     const Tracks grid_tracks = world.ground_truth_tracks(default_query_grid(obs.rgb.size()), states);
     policy::TrackPlannerOptions po;
     po.plan.grasp_backoff = pinch_in_gripper(world).z();
-    po.planar_motion = options.planar_motion;
+    po.motion = options.planar_motion ? policy::MotionModel::kPlanar : policy::MotionModel::kFull;
     const auto plan_of = [&](const Tracks& tracks) {
       return policy::plan_from_tracks(tracks, obs.depth, obs.intrinsics, obs.camera_to_base, obs.ee_in_base,
                                       obs.gripper_opening, po);
@@ -178,8 +178,9 @@ DemoEpisode make_demo_episode(std::uint32_t seed, const DemoOptions& options, in
     ep.meta["demonstrator_steps"] = dense.size();
     ep.meta["track_scale"] = ep.track_scale;
     ep.meta["plan_source"] = ep.plan_source;
-    ep.meta["final_error"] = {
-        {"joint", ep.report.joint_error}, {"position", ep.report.position_error}, {"yaw", ep.report.yaw_error}};
+    ep.meta["final_error"] = {{"joint", ep.report.joint_error},
+                              {"position", ep.report.position_error},
+                              {"rotation", ep.report.rotation_error}};
     if (!plan.message.empty()) ep.meta["plan_message"] = plan.message;
     return ep;
   }

@@ -186,7 +186,7 @@ inline TaskSpec random_task(std::uint32_t seed, double block_fraction = 0.0) {
     }
     t.goal.yaw = uniform(rng, -detail::deg(45), detail::deg(45));
     t.success.position_tolerance = 0.03;
-    t.success.yaw_tolerance = detail::deg(20);
+    t.success.rotation_tolerance = detail::deg(20);
   } else if (o.kind == ObjectKind::kDrawer) {
     o.position = {uniform(rng, 0.68, 0.78), uniform(rng, -0.10, 0.10)};
     o.yaw = uniform(rng, -detail::deg(12), detail::deg(12));

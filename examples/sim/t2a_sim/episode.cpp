@@ -111,6 +111,8 @@ EpisodeOutcome run_episode(const TaskSpec& task_in, const EpisodeConfig& config)
     outcome.parallax_points = r.parallax_points;
     outcome.parallax_px = r.parallax_px;
     outcome.plan_message = std::move(r.plan_message);
+    outcome.motion_model = r.motion_model;
+    outcome.motion_evidence = r.motion_evidence;
     outcome.plan_seconds = r.track_seconds + r.plan_seconds;
     outcome.policy_seconds = r.policy_seconds;
   }

@@ -72,9 +72,11 @@ struct EpisodeOutcome {
   std::optional<predict::GoalAlignmentReport> alignment;        // what the goal alignment found, where it ran
   io::Image aligned_goal_rgb;                                   // the goal the stages took, where alignment changed it
   double align_seconds = 0.0;                                   // wall time of the goal alignment
-  int parallax_points = 0;      // object ends moved by the alignment's parallax correction (PipelineResult)
-  double parallax_px = 0.0;     // their median move
-  std::string plan_message;     // the planner's note or failure
+  int parallax_points = 0;   // object ends moved by the alignment's parallax correction (PipelineResult)
+  double parallax_px = 0.0;  // their median move
+  std::string plan_message;  // the planner's note or failure
+  policy::MotionModel motion_model = policy::MotionModel::kFull;  // of the plan (PipelineResult)
+  policy::MotionModelEvidence motion_evidence;                    // what the planner's kAuto weighed
   double plan_seconds = 0.0;    // wall time of the first-step planning (tracks + geometry)
   double policy_seconds = 0.0;  // wall time of all corrector calls
   io::Image start_rgb, goal_rgb, final_rgb;

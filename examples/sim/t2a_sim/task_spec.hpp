@@ -29,8 +29,8 @@ struct GoalSpec {
 
 struct SuccessSpec {
   double joint_tolerance = 0.03;     // m or rad
-  double position_tolerance = 0.03;  // m
-  double yaw_tolerance = 0.26;       // rad (15 deg)
+  double position_tolerance = 0.03;  // m, in 3D
+  double rotation_tolerance = 0.26;  // rad (15 deg), the angle on SO(3) (tasks.hpp: rotation_error)
 };
 
 struct TaskSpec {
@@ -90,8 +90,9 @@ inline void validate_task(const TaskSpec& t, const std::string& source) {
   if (!(t.success.position_tolerance > 0.0 && t.success.position_tolerance <= 0.5)) {
     fail("success.position_tolerance", std::to_string(t.success.position_tolerance) + " m outside (0, 0.5]");
   }
-  if (!(t.success.yaw_tolerance > 0.0 && t.success.yaw_tolerance <= M_PI)) {
-    fail("success.yaw_tolerance_deg", std::to_string(t.success.yaw_tolerance * 180.0 / M_PI) + " outside (0, 180]");
+  if (!(t.success.rotation_tolerance > 0.0 && t.success.rotation_tolerance <= M_PI)) {
+    fail("success.rotation_tolerance_deg",
+         std::to_string(t.success.rotation_tolerance * 180.0 / M_PI) + " outside (0, 180]");
   }
 }
 
@@ -128,7 +129,12 @@ inline TaskSpec task_from_json(const nlohmann::json& json, const std::string& so
     const io::JsonField s = j["success"].expect_object();
     t.success.joint_tolerance = s.number_or("joint_tolerance", t.success.joint_tolerance);
     t.success.position_tolerance = s.number_or("position_tolerance", t.success.position_tolerance);
-    t.success.yaw_tolerance = s.number_or("yaw_tolerance_deg", t.success.yaw_tolerance * 180 / M_PI) * M_PI / 180;
+    // Success was once judged on the yaw alone; a file that still says so is told what the key means now.
+    if (s.has("yaw_tolerance_deg")) {
+      s["yaw_tolerance_deg"].fail("renamed rotation_tolerance_deg: the whole rotation is judged (its angle on SO(3))");
+    }
+    t.success.rotation_tolerance =
+        s.number_or("rotation_tolerance_deg", t.success.rotation_tolerance * 180 / M_PI) * M_PI / 180;
   }
   if (j.has("variation")) t.variation = variation_from_json(j["variation"]);
   validate_task(t, source);

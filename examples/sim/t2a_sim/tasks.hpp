@@ -60,10 +60,25 @@ inline std::vector<SimState> interpolated_states(SimWorld& world, const TaskSpec
 
 struct SuccessReport {
   bool success = false;
-  double joint_error = 0.0, position_error = 0.0, yaw_error = 0.0;
+  double joint_error = 0.0;     // articulated objects: |joint - goal| (m or rad)
+  double position_error = 0.0;  // free objects: distance of the body's origin from its goal place, in 3D (m)
+  double rotation_error = 0.0;  // free objects: the angle between its rotation and the goal's on SO(3) (rad)
 };
 
-// Compares the world's current state with the goal; `start_pose` is the object's pose at the start.
+// The angle (0..pi) of the rotation between a free object's orientation now and its goal orientation, its
+// symmetry respected: a cylinder turned about its own axis is the same cylinder, so only the angle between
+// the two axes counts. A block's step and a jug's handle tell every turn apart; a box is held to the same
+// rule (a half turn counts, as it would for a labelled box).
+inline double rotation_error(ObjectKind kind, const Eigen::Matrix3d& now, const Eigen::Matrix3d& goal) {
+  if (kind == ObjectKind::kCylinder)
+    return std::atan2(now.col(2).cross(goal.col(2)).norm(), now.col(2).dot(goal.col(2)));
+  const Eigen::Quaterniond q(now * goal.transpose());
+  return 2.0 * std::atan2(q.vec().norm(), std::abs(q.w()));
+}
+
+// Compares the world's current state with the goal; `start_pose` is the object's pose at the start. A free
+// object is judged on its whole pose: a goal above the table is not reached by an object left on it, nor
+// an upright goal by an object knocked onto its side.
 inline SuccessReport evaluate(const SimWorld& world, const TaskSpec& task, const Pose& start_pose) {
   const ObjectSpec& o = task.scene.object(task.goal.object);
   SuccessReport r;
@@ -74,11 +89,10 @@ inline SuccessReport evaluate(const SimWorld& world, const TaskSpec& task, const
   }
   const Pose goal = goal_pose(start_pose, task.goal);
   const Pose now = world.body_pose(o.name);
-  r.position_error = (now.translation() - goal.translation()).head<2>().norm();
-  // Yaw error about the vertical; a cylinder's yaw is irrelevant (it is symmetric).
-  const Eigen::Matrix3d delta = now.linear() * goal.linear().transpose();
-  r.yaw_error = o.kind == ObjectKind::kCylinder ? 0.0 : std::abs(std::atan2(delta(1, 0), delta(0, 0)));
-  r.success = r.position_error <= task.success.position_tolerance && r.yaw_error <= task.success.yaw_tolerance;
+  r.position_error = (now.translation() - goal.translation()).norm();
+  r.rotation_error = rotation_error(o.kind, now.linear(), goal.linear());
+  r.success =
+      r.position_error <= task.success.position_tolerance && r.rotation_error <= task.success.rotation_tolerance;
   return r;
 }
 

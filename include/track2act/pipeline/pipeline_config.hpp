@@ -26,15 +26,16 @@ struct PipelineConfig {
 
   // What the main job runs, and what every example program starts from (docs/results.md measures it): the goal
   // aligned onto o_0's view, the tracks' ends refined against the goal with its changes ("changes"), plans that
-  // keep the objects on the table, and the residual mode with its trust region (2 mm through the approach and the
-  // grasp, 5 mm in the move). Set planner.plan.grasp_backoff to the robot's gripper; track it with the predictor's
-  // default PredictOptions (DDPM, 250 steps). Objects that leave the table need planner.planar_motion = false.
+  // keep the objects on the table unless their tracks show them leaving it (MotionModel::kAuto), and the residual
+  // mode with its trust region (2 mm through the approach and the grasp, 5 mm in the move). Set
+  // planner.plan.grasp_backoff to the robot's gripper; track it with the predictor's default PredictOptions (DDPM,
+  // 250 steps).
   static constexpr const char* kRecommendedRefinement = "changes";  // predict::EndpointRefinementOptions::preset's
   static PipelineConfig recommended() {
     PipelineConfig c;
     c.align_goal = predict::GoalAlignmentOptions{};
     c.refine_endpoints = predict::EndpointRefinementOptions::preset(kRecommendedRefinement);
-    c.planner.planar_motion = true;
+    c.planner.motion = policy::MotionModel::kAuto;
     c.executor.mode = policy::ControlMode::kResidual;
     c.executor.residual_limits = {0.002, 0.002, 0.005};
     return c;

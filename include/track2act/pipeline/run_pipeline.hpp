@@ -58,20 +58,22 @@ inline CorrectorFactory policy_corrector(policy::ResidualPolicy& policy) {
 }
 
 struct PipelineResult {
-  robot::EpisodeResult run;                      // status, message, the plan and every step
-  io::Image start_rgb;                           // o_0's image
-  Points2f queries;                              // where tracks were asked for (empty when the episode ended before)
-  std::optional<Tracks> tracks;                  // the tracks the plan was made from
-  std::string plan_message;                      // plan_from_tracks' note or failure
-  predict::EndpointRefinementReport refinement;  // with PipelineConfig::refine_endpoints
-  predict::GoalAlignmentReport alignment;        // with PipelineConfig::align_goal
-  io::Image aligned_goal;                        // the goal every stage took, where alignment changed it
-  int parallax_points = 0;                       // object ends moved by the alignment's correct_parallax
-  double parallax_px = 0.0;                      // their median move
-  double track_seconds = 0.0;                    // wall time of the alignment, the track source and the refinement
-  double align_seconds = 0.0;                    // of which the goal alignment
-  double plan_seconds = 0.0;                     // of plan_from_tracks
-  double policy_seconds = 0.0;                   // of all corrector calls
+  robot::EpisodeResult run;      // status, message, the plan and every step
+  io::Image start_rgb;           // o_0's image
+  Points2f queries;              // where tracks were asked for (empty when the episode ended before)
+  std::optional<Tracks> tracks;  // the tracks the plan was made from
+  std::string plan_message;      // plan_from_tracks' note or failure
+  policy::MotionModel motion_model = policy::MotionModel::kFull;  // of the plan's motions (TrackPlan's)
+  policy::MotionModelEvidence motion_evidence;                    // what MotionModel::kAuto weighed
+  predict::EndpointRefinementReport refinement;                   // with PipelineConfig::refine_endpoints
+  predict::GoalAlignmentReport alignment;                         // with PipelineConfig::align_goal
+  io::Image aligned_goal;       // the goal every stage took, where alignment changed it
+  int parallax_points = 0;      // object ends moved by the alignment's correct_parallax
+  double parallax_px = 0.0;     // their median move
+  double track_seconds = 0.0;   // wall time of the alignment, the track source and the refinement
+  double align_seconds = 0.0;   // of which the goal alignment
+  double plan_seconds = 0.0;    // of plan_from_tracks
+  double policy_seconds = 0.0;  // of all corrector calls
 
   bool ok() const { return run.ok(); }
 };
@@ -180,6 +182,8 @@ inline PipelineResult run_pipeline(robot::SafeRobot& robot, const io::Image& goa
     }
     result.plan_seconds = detail::seconds_since(t0);
     result.plan_message = plan.message;
+    result.motion_model = plan.motion_model;
+    result.motion_evidence = plan.motion_evidence;
     if (!plan.ok) throw Error(plan.message);
     robot::EpisodePlan out;
     out.steps = plan.steps;
