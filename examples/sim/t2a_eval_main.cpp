@@ -309,7 +309,7 @@ int main(int argc, char** argv) {
       std::printf("  %3d%% (%d/%d) %12.3f\n", all.episodes ? 100 * all.successes / all.episodes : 0, all.successes,
                   all.episodes, all.episodes ? all.error_sum / all.episodes : 0.0);
     }
-    std::printf("(error: metres for free objects and drawers, radians for doors)\n");
+    std::printf("(error: metres for free objects and drawers, radians for doors and lids)\n");
     if (!json_path.empty()) {
       std::ofstream f(json_path);
       if (!f) throw t2a::IoError(json_path + ": cannot open for writing");

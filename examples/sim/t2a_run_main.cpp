@@ -97,8 +97,7 @@ int main(int argc, char** argv) {
     std::printf("episode     %s: %s\n", t2a::robot::to_string(out.run.status), out.run.message.c_str());
     std::printf("timing      planning %.2f s, policy %.2f s over %zu steps\n", out.plan_seconds, out.policy_seconds,
                 out.run.steps.size());
-    if (task.scene.object(task.goal.object).kind == t2a::sim::ObjectKind::kDrawer ||
-        task.scene.object(task.goal.object).kind == t2a::sim::ObjectKind::kDoor) {
+    if (t2a::sim::is_articulated(task.scene.object(task.goal.object).kind)) {
       std::printf("object      joint error %.3f (tolerance %.3f)\n", s.joint_error, task.success.joint_tolerance);
     } else {
       std::printf("object      position error %.3f m (tolerance %.3f), rotation error %.1f deg (tolerance %.1f)\n",

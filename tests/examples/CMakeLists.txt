@@ -7,6 +7,7 @@ target_compile_definitions(t2a_tests_sim PRIVATE T2A_TASK_DIR="${PROJECT_SOURCE_
 t2a_add_test(t2a_tests_pipeline test_pipeline.cpp)
 target_link_libraries(t2a_tests_pipeline PRIVATE track2act_sim)
 target_compile_definitions(t2a_tests_pipeline PRIVATE T2A_TASK_DIR="${PROJECT_SOURCE_DIR}/examples/sim/tasks"
+                                                      T2A_TASK_3D_DIR="${PROJECT_SOURCE_DIR}/examples/sim/tasks_3d"
                                                       T2A_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")
 # t2a-run and t2a-eval end to end (with the untrained weights in tests/data/models) and their bad input.
 if(TRACK2ACT_BUILD_EXAMPLES)

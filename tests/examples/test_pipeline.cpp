@@ -2,7 +2,8 @@
 //  - the scripted expert, which knows the true object state, solves every shipped task through the executor and
 //    SafeRobot (this checks the simulator and the executor, not the learned parts);
 //  - the geometry half of the pipeline, from the simulator's exact tracks (oracle) to the open-loop plan, solves
-//    a free-object and an articulated task;
+//    a free-object and an articulated task, and every task that leaves the table (lift, place, pour, lid) with the
+//    full SE(3) motion that the planner chooses itself;
 //  - change-focused queries put more tracks on the object and the geometry still solves the task from them;
 //  - the shipped track model opens the drawer of the main job's episode;
 //  - an untrained residual policy (zero output layer) reproduces the open-loop episode exactly;
@@ -54,6 +55,39 @@ TEST(Pipeline, OracleTracksThroughGeometryAndPlanSolveTasks) {
     EXPECT_TRUE(out.run.ok()) << name << ": " << out.run.message;
     EXPECT_TRUE(out.success.success) << name << ": joint error " << out.success.joint_error << ", position error "
                                      << out.success.position_error << ", rotation error " << out.success.rotation_error;
+  }
+}
+
+// The tasks that leave the table (examples/sim/tasks_3d: a lift, two places on a stand, a pour, a lid): the expert
+// solves each, and so do exact tracks through the planner's own choice of motion, which must be the full SE(3) motion;
+// the planar refit, which keeps the object on the table, must fail the lift.
+TEST(Pipeline, EveryTaskThatLeavesTheTableIsSolvedFromExactTracksWithTheFullMotion) {
+  std::vector<std::string> files;
+  for (const auto& e : fs::directory_iterator(T2A_TASK_3D_DIR))
+    if (e.path().extension() == ".json") files.push_back(e.path().string());
+  std::sort(files.begin(), files.end());
+  ASSERT_GE(files.size(), 4u);
+  for (const auto& file : files) {
+    const auto task = t2a::sim::load_task(file);
+    SCOPED_TRACE(task.name);
+    t2a::sim::EpisodeConfig expert;
+    expert.plan_source = t2a::sim::PlanSource::kExpert;
+    const auto by_expert = t2a::sim::run_episode(task, expert);
+    EXPECT_TRUE(by_expert.success.success)
+        << by_expert.success.position_error << " m, " << by_expert.success.rotation_error << " rad";
+    t2a::sim::EpisodeConfig oracle;
+    oracle.plan_source = t2a::sim::PlanSource::kOracleTracks;
+    oracle.pipeline.planner.motion = t2a::policy::MotionModel::kAuto;
+    const auto out = t2a::sim::run_episode(task, oracle);
+    EXPECT_TRUE(out.run.ok()) << out.run.message;
+    EXPECT_EQ(out.motion_model, t2a::policy::MotionModel::kFull) << out.plan_message;
+    EXPECT_TRUE(out.success.success) << out.success.position_error << " m, " << out.success.rotation_error << " rad";
+    if (task.name == "box_lift") {
+      oracle.pipeline.planner.motion = t2a::policy::MotionModel::kPlanar;
+      const auto planar = t2a::sim::run_episode(task, oracle);
+      EXPECT_FALSE(planar.success.success);
+      EXPECT_GT(planar.success.position_error, 0.07);
+    }
   }
 }
 

@@ -300,7 +300,7 @@ TEST(SimTasks, SuccessJudgesTheWholeRotationAndACylindersSymmetry) {
     SimWorld world(task.scene);
     world.step(50);
     const t2a::robot::Pose start = world.body_pose("box");
-    const t2a::robot::Pose goal = t2a::sim::goal_pose(start, task.goal);
+    const t2a::robot::Pose goal = t2a::sim::goal_pose(start, task);
     const auto error_at = [&](const t2a::robot::Pose& pose) {
       world.set_free_pose("box", pose);
       return t2a::sim::evaluate(world, task, start);
@@ -354,4 +354,86 @@ TEST(SimTasks, BadTaskFilesNameTheProblem) {
           R"({"name": "x", "level": "MG", "scene": {"objects": [{"name": "d", "kind": "sofa", "position": [0, 0], "size": [1, 1, 1]}]}})")
           .find("unknown object kind 'sofa'"),
       std::string::npos);
+}
+
+namespace {
+
+// box_onto_stand's scene: a 5 cm stand and a 6 cm box beside it, seen from the default camera.
+t2a::sim::TaskSpec onto_stand_task() {
+  t2a::sim::TaskSpec task;
+  task.name = "onto_stand";
+  task.level = "CG";
+  task.scene.objects = {object("stand", ObjectKind::kStand, {0.52, 0.08}, {0.05, 0.05, 0.025}),
+                        object("box", ObjectKind::kBox, {0.48, -0.1}, {0.03, 0.03, 0.03})};
+  task.goal.object = "box";
+  task.goal.onto = "stand";
+  task.goal.clearance = 0.05;
+  t2a::sim::validate_task(task, "onto_stand");
+  return task;
+}
+
+}  // namespace
+
+// A stand is furniture: an object put on its top stays there, and the gripper closing on it welds nothing.
+TEST(SimTasks, AnObjectRestsOnAStandAndAStandIsNeverGrasped) {
+  const auto task = onto_stand_task();
+  SimWorld world(task.scene);
+  world.step(50);
+  const t2a::robot::Pose start = world.body_pose("box");
+  t2a::sim::apply_goal(world, task, start);
+  world.step(500);  // a second of simulated time: it would have fallen by now
+  const auto r = t2a::sim::evaluate(world, task, start);
+  EXPECT_TRUE(r.success) << r.position_error << " m, " << r.rotation_error << " rad";
+  EXPECT_NEAR(world.body_pose("box").translation().z(), 0.05 + 0.03, 0.003);
+  EXPECT_NEAR(world.body_pose("stand").translation().z(), 0.025, 1e-9);
+
+  SimWorld bare(task.scene);
+  SimRobot robot(bare);
+  robot.activate();
+  move(robot, at(0.52, 0.08, 0.25), 1.0);
+  move(robot, at(0.52, 0.08, 0.128), 1.0);  // the pinch point (6 cm below) 1.8 cm above the stand's top
+  robot.set_gripper(0.0);
+  robot.run_for(0.5);
+  EXPECT_FALSE(robot.grasped().has_value()) << *robot.grasped();
+}
+
+// The way to the stand rises over its edge: no corner of the box is ever inside the stand, though the straight line
+// to the top would take it through the stand's side.
+TEST(SimTasks, TheWayOntoAStandClearsItsEdge) {
+  auto task = onto_stand_task();
+  const auto corners_inside = [&](int steps) {
+    SimWorld world(task.scene);
+    world.step(50);
+    int inside = 0;
+    for (const auto& state : t2a::sim::interpolated_states(world, task, steps)) {
+      world.restore(state);
+      const t2a::robot::Pose box = world.body_pose("box");
+      for (int c = 0; c < 8; ++c) {
+        const Eigen::Vector3d corner(c & 1 ? 0.03 : -0.03, c & 2 ? 0.03 : -0.03, c & 4 ? 0.03 : -0.03);
+        inside +=
+            t2a::sim::detail::inside_stand(task.scene.object("stand"), box * corner + Eigen::Vector3d(0, 0, 1e-3));
+      }
+    }
+    return inside;
+  };
+  EXPECT_EQ(corners_inside(40), 0);
+  task.goal.clearance = 0.0;
+  EXPECT_GT(corners_inside(40), 0);
+}
+
+// A pour's goal: the translation, then the tilt about the task's horizontal axis; half way there, half of each.
+TEST(SimTasks, APoursGoalTiltsAboutItsAxisAndTheWayThereTiltsByHalfAtTheMiddle) {
+  auto task = free_object_task(ObjectKind::kBox, {0.0, 0.0, 0.08}, 0.0);
+  task.goal.tilt = M_PI / 3;
+  task.goal.tilt_axis = Eigen::Vector3d::UnitX();
+  task.goal.clearance = 0.02;
+  const t2a::robot::Pose start = t2a::robot::Pose(Eigen::Translation3d(0.5, 0.0, 0.03));
+  const t2a::robot::Pose goal = t2a::sim::goal_pose(start, task);
+  const Eigen::AngleAxisd turn(goal.linear() * start.linear().transpose());
+  EXPECT_NEAR(turn.angle(), M_PI / 3, 1e-9);
+  EXPECT_TRUE(turn.axis().isApprox(Eigen::Vector3d::UnitX(), 1e-9));
+  EXPECT_TRUE(goal.translation().isApprox(Eigen::Vector3d(0.5, 0.0, 0.11), 1e-12));  // no clearance at the end
+  const t2a::robot::Pose half = t2a::sim::pose_along_goal(start, task, 0.5);
+  EXPECT_NEAR(Eigen::AngleAxisd(half.linear() * start.linear().transpose()).angle(), M_PI / 6, 1e-9);
+  EXPECT_NEAR(half.translation().z(), 0.03 + 0.04 + 0.02, 1e-12);  // half the lift and all the clearance
 }

@@ -47,6 +47,85 @@ TEST(TaskFiles, EveryShippedTaskLoadsAndValidates) {
   }
   EXPECT_GE(count, 9);
   EXPECT_EQ(error_of(box_task(kBox, kPush)), "");
+  int lifts = 0;  // the tasks that leave the table: lift, place on a stand, pour
+  for (const auto& entry : std::filesystem::directory_iterator(T2A_TASK_3D_DIR)) {
+    if (entry.path().extension() != ".json") continue;
+    SCOPED_TRACE(entry.path().string());
+    EXPECT_EQ(error_of_file(entry.path().string()), "");
+    ++lifts;
+  }
+  EXPECT_GE(lifts, 4);
+}
+
+namespace {
+
+const std::string kStand =
+    R"({"name": "stand", "kind": "stand", "position": [0.52, 0.08], "size": [0.05, 0.05, 0.025]})";
+
+t2a::sim::TaskSpec task_of(const std::string& text) {
+  return t2a::sim::task_from_json(nlohmann::json::parse(text), "task.json");
+}
+
+}  // namespace
+
+TEST(TaskFiles, APlaceOnAStandPutsTheObjectUprightOnItsTop) {
+  const auto t = task_of(box_task(kStand + ", " + kBox, R"({"object": "box", "onto": "stand"})"));
+  EXPECT_EQ(t.goal.onto, "stand");
+  EXPECT_DOUBLE_EQ(t.goal.clearance, 0.05);  // over the edge by default
+  // The box's origin (3 cm above its bottom) on the 5 cm top at the stand's centre: from (0.5, -0.1, 0.03).
+  const Eigen::Vector3d d = t2a::sim::goal_translation(t);
+  EXPECT_NEAR(d.x(), 0.02, 1e-12);
+  EXPECT_NEAR(d.y(), 0.18, 1e-12);
+  EXPECT_NEAR(d.z(), 0.05, 1e-12);
+  const auto offset =
+      task_of(box_task(kStand + ", " + kBox, R"({"object": "box", "onto": "stand", "place_offset": [0.02, -0.01]})"));
+  EXPECT_NEAR(t2a::sim::goal_translation(offset).x(), 0.04, 1e-12);
+  EXPECT_NEAR(t2a::sim::goal_translation(offset).y(), 0.17, 1e-12);
+  // A pour: tilted about a horizontal axis, given as any non-zero multiple of it.
+  const auto pour = task_of(box_task(kBox, R"({"object": "box", "translation": [0, 0, 0.1], "tilt_deg": 60,
+                                               "tilt_axis": [0, 2, 0]})"));
+  EXPECT_NEAR(pour.goal.tilt, M_PI / 3, 1e-12);
+  EXPECT_TRUE(pour.goal.tilt_axis.isApprox(Eigen::Vector3d::UnitY()));
+}
+
+TEST(TaskFiles, GoalsOnOrInsideStandsAndBadTiltsAreRefusedByName) {
+  const std::string scene = kStand + ", " + kBox;
+  EXPECT_EQ(error_of(box_task(scene, R"({"object": "box", "onto": "ghost"})")),
+            "task.json: goal.onto: 'ghost' is not in the scene");
+  EXPECT_EQ(error_of(box_task(kBox + R"(, {"name": "b2", "kind": "box", "position": [0.6, 0.1], "size": [0.03, 0.03,
+            0.03]})",
+                              R"({"object": "box", "onto": "b2"})")),
+            "task.json: goal.onto: 'b2' is a box, not a stand");
+  EXPECT_EQ(error_of(box_task(scene, R"({"object": "box", "onto": "stand", "translation": [0, 0.1, 0]})")),
+            "task.json: goal.translation: a place on a stand ('onto') takes no translation");
+  EXPECT_EQ(error_of(box_task(scene, R"({"object": "box", "onto": "stand", "place_offset": [0.08, 0]})")),
+            "task.json: goal.place_offset: (0.08, 0) m is off the stand's top (half extents (0.05, 0.05) m)");
+  // A translation that ends inside the stand (the box's goal at table height over its footprint).
+  EXPECT_EQ(error_of(box_task(scene, R"({"object": "box", "translation": [0.02, 0.18, 0]})")),
+            "task.json: goal.translation: moves the box to (0.52, 0.08) m, inside the stand 'stand' (place it on the "
+            "top with goal.onto)");
+  // The same place lifted above the top is a place in all but name: accepted.
+  EXPECT_EQ(error_of(box_task(scene, R"({"object": "box", "translation": [0.02, 0.18, 0.05]})")), "");
+  EXPECT_EQ(error_of(box_task(scene, R"({"object": "stand", "translation": [0, 0.1, 0]})")),
+            "task.json: goal.object: 'stand' is a stand, fixed to the table");
+  EXPECT_EQ(error_of(box_task(kBox, R"({"object": "box", "tilt_deg": 30, "tilt_axis": [0, 0, 1]})")),
+            "task.json: goal.tilt_axis: must be a horizontal direction (x, y, 0)");
+  EXPECT_EQ(error_of(box_task(kBox, R"({"object": "box", "tilt_deg": 30, "tilt_axis": [0, 0, 0]})")),
+            "task.json: goal.tilt_axis: must not be zero");
+  EXPECT_EQ(error_of(box_task(kBox, R"({"object": "box", "tilt_deg": 190})")),
+            "task.json: goal.tilt_deg: outside -180..180");
+  EXPECT_EQ(error_of(box_task(kBox, R"({"object": "box", "translation": [0, 0.1, 0], "clearance": -0.1})")),
+            "task.json: goal.clearance: -0.100000 m outside 0..0.3");
+}
+
+// Only the goal object and its goal must be in view: a distractor may stand partly or wholly outside it (a door
+// beside a drawer, at the edge of the table), as in a real scene.
+TEST(TaskFiles, ADistractorOutsideTheViewIsAcceptedTheGoalObjectIsNot) {
+  const std::string door_outside =
+      R"({"name": "door", "kind": "door", "position": [0.25, -0.5], "size": [0.1, 0.01, 0.15]})";
+  EXPECT_EQ(error_of(box_task(kBox + ", " + door_outside, kPush)), "");
+  EXPECT_EQ(error_of(box_task(door_outside + ", " + kBox, R"({"object": "door", "joint": 0.5})")),
+            "task.json: scene.objects[0].position: the door 'door' at (0.25, -0.5) m is outside the camera's view");
 }
 
 TEST(TaskFileRegressions, TheFilesThatCrashedOrWereAcceptedAreRefusedByName) {

@@ -58,6 +58,7 @@ inline std::vector<policy::PlanStep> expert_waypoints(SimWorld& world, const Tas
   extended.goal.joint = task.goal.joint * (1.0 + options.overshoot);
   extended.goal.translation = task.goal.translation * (1.0 + options.overshoot);
   extended.goal.yaw = task.goal.yaw * (1.0 + options.overshoot);
+  extended.goal.tilt = task.goal.tilt * (1.0 + options.overshoot);
   const auto states = interpolated_states(world, extended, options.path_steps + 1);
   const SimState now = world.save();
   const Pose o0 = world.body_pose(o.name);

@@ -1,8 +1,8 @@
 // Scenes for the simulated robot: a table in front of the robot base, walls, rigid objects on free
-// joints (box, cylinder, jug), articulated ones (drawer on a slide joint, door on a hinge) with
-// limits and damping, a mocap-driven two-finger gripper and a fixed RGB-D camera. A SceneSpec
-// (readable from JSON) becomes MJCF text, which MuJoCo compiles.
-// World frame = robot base frame: x forward (towards the table), y left, z up; the table top is z = 0.
+// joints (box, cylinder, jug), articulated ones (drawer on a slide joint, door and lid on hinges) with
+// limits and damping, static stands (a raised surface to place things on), a mocap-driven two-finger gripper and a
+// fixed RGB-D camera. A SceneSpec (readable from JSON) becomes MJCF text, which MuJoCo compiles. World frame = robot
+// base frame: x forward (towards the table), y left, z up; the table top is z = 0.
 #pragma once
 
 #include <track2act/core/error.hpp>
@@ -20,7 +20,7 @@
 
 namespace t2a::sim {
 
-enum class ObjectKind { kBox, kCylinder, kJug, kDrawer, kDoor, kBlock };
+enum class ObjectKind { kBox, kCylinder, kJug, kDrawer, kDoor, kBlock, kStand, kLid };
 
 inline const char* to_string(ObjectKind k) {
   switch (k) {
@@ -30,6 +30,8 @@ inline const char* to_string(ObjectKind k) {
     case ObjectKind::kDrawer: return "drawer";
     case ObjectKind::kDoor: return "door";
     case ObjectKind::kBlock: return "block";
+    case ObjectKind::kStand: return "stand";
+    case ObjectKind::kLid: return "lid";
   }
   return "?";
 }
@@ -52,7 +54,11 @@ inline const char* to_string(Pattern p) {
   return "?";
 }
 
-inline bool is_articulated(ObjectKind k) { return k == ObjectKind::kDrawer || k == ObjectKind::kDoor; }
+inline bool is_articulated(ObjectKind k) {
+  return k == ObjectKind::kDrawer || k == ObjectKind::kDoor || k == ObjectKind::kLid;
+}
+// A stand is part of the furniture: fixed to the table, never grasped, a surface a task may place an object on.
+inline bool is_free(ObjectKind k) { return !is_articulated(k) && k != ObjectKind::kStand; }
 
 struct ObjectSpec {
   std::string name;
@@ -61,7 +67,9 @@ struct ObjectSpec {
   double yaw = 0.0;                     // rad about z; articulated objects face -x (the robot) at yaw 0
   // Box: half extents. Cylinder and jug: (radius, unused, half height). Drawer: cabinet half extents.
   // Door: (half width, half thickness, half height). Block (a stepped block, training data's extra kind): the base
-  // box's half extents; a box of 0.55 of its width and depth and of its height stands on its +x end.
+  // box's half extents; a box of 0.55 of its width and depth and of its height stands on its +x end. Stand: half
+  // extents of a box fixed to the table (its top 2 size.z above it). Lid: a chest's half extents, its lid hinged
+  // along the top's back (+x) edge.
   Eigen::Vector3d size{0.03, 0.03, 0.03};
   Eigen::Vector3d color{0.8, 0.2, 0.2};  // checker colours: texture makes point tracks well defined
   Eigen::Vector3d color2{0.95, 0.9, 0.3};
@@ -106,9 +114,10 @@ struct SceneSpec {
   }
 };
 
-// Limits of the articulated joints (metres for the drawer slide, radians for the door hinge).
+// Limits of the articulated joints (metres for the drawer slide, radians for the door's and the lid's hinges).
 constexpr double kDrawerTravel = 0.25;
 constexpr double kDoorMaxAngle = 1.75;
+constexpr double kLidMaxAngle = 1.9;
 // Finger travel of the gripper: 0 = open, kFingerTravel = closed.
 constexpr double kFingerTravel = 0.035;
 
@@ -144,6 +153,13 @@ inline Eigen::Vector3d object_centre(const ObjectSpec& o) {
   return {o.position.x(), o.position.y(), o.kind == ObjectKind::kBlock ? 2.0 * o.size.z() : o.size.z()};
 }
 
+// Whether every object's centre is in the camera's view.
+inline bool all_objects_in_view(const SceneSpec& s) {
+  for (const auto& o : s.objects)
+    if (!camera_sees(s.camera, object_centre(o))) return false;
+  return true;
+}
+
 namespace detail {
 
 inline std::string xy_text(const Eigen::Vector2d& p) {
@@ -165,8 +181,9 @@ inline std::string table_text() {
 
 }  // namespace detail
 
-// A scene the simulator can build and the camera can see: the camera looks somewhere sensible, every
-// object stands on the table inside the camera's view, the gripper starts inside the workspace.
+// A scene the simulator can build: the camera looks somewhere sensible, every object stands on the table, the
+// gripper starts inside the workspace. Objects may stand partly or wholly outside the view (a task asks only that
+// its goal object and its goal be seen: validate_task).
 // `where` names the scene in errors ("task.json: scene").
 inline void validate_scene(const SceneSpec& s, const std::string& where) {
   const auto fail = [&](const std::string& field, const std::string& what) {
@@ -186,10 +203,6 @@ inline void validate_scene(const SceneSpec& s, const std::string& where) {
       fail(field + ".position", "the " + std::string(to_string(o.kind)) + " '" + o.name + "' at " +
                                     detail::xy_text(o.position) + " m is not on the table (" + detail::table_text() +
                                     ")");
-    }
-    if (!camera_sees(c, object_centre(o))) {
-      fail(field + ".position", "the " + std::string(to_string(o.kind)) + " '" + o.name + "' at " +
-                                    detail::xy_text(o.position) + " m is outside the camera's view");
     }
     if (!(std::abs(o.yaw) <= 2 * M_PI)) fail(field + ".yaw_deg", "outside -360..360");
   }
@@ -232,8 +245,12 @@ inline ObjectSpec object_from_json(const io::JsonField& j) {
     o.kind = ObjectKind::kDoor;
   else if (kind == "block")
     o.kind = ObjectKind::kBlock;
+  else if (kind == "stand")
+    o.kind = ObjectKind::kStand;
+  else if (kind == "lid")
+    o.kind = ObjectKind::kLid;
   else
-    j["kind"].fail("unknown object kind '" + kind + "' (box, cylinder, jug, drawer, door, block)");
+    j["kind"].fail("unknown object kind '" + kind + "' (box, cylinder, jug, drawer, door, block, stand, lid)");
   o.position = detail::json_vector(j["position"], 2);
   o.yaw = j.number_or("yaw_deg", 0.0) * M_PI / 180.0;
   o.size = detail::json_vector(j["size"], 3);
@@ -368,6 +385,19 @@ inline std::string free_object(const ObjectSpec& o) {
   return s.str();
 }
 
+// A stand: a box fixed to the table (no joint, never welded), with the general contact class so that free
+// objects rest on it and the gripper meets it.
+inline std::string stand(const ObjectSpec& o) {
+  std::ostringstream s;
+  s.precision(9);
+  s << "    <body name=\"" << o.name << "\" pos=\"" << o.position.x() << " " << o.position.y() << " " << o.size.z()
+    << "\" euler=\"0 0 " << o.yaw << "\">\n"
+    << "      <geom type=\"box\" size=\"" << vec(o.size) << "\" " << kStatic << " material=\"" << o.name
+    << "_mat\" friction=\"1.2 0.01 0.001\"/>\n"
+    << "    </body>\n";
+  return s.str();
+}
+
 // A cabinet (top, bottom, sides, back) whose drawer slides out towards -x of the cabinet frame.
 inline std::string drawer(const ObjectSpec& o) {
   const double hx = o.size.x(), hy = o.size.y(), hz = o.size.z(), w = 0.008;
@@ -439,6 +469,35 @@ inline std::string door(const ObjectSpec& o) {
   return s.str();
 }
 
+// A chest whose lid is hinged along the top's back (+x) edge, about the chest's y axis, so that opening it lifts the
+// front edge (its handle, a bar along the front) up and over towards +x: a flip about a horizontal axis.
+inline std::string lid(const ObjectSpec& o) {
+  const double hx = o.size.x(), hy = o.size.y(), hz = o.size.z(), t = 0.006;
+  std::ostringstream s;
+  s.precision(9);
+  s << "    <body name=\"" << o.name << "_chest\" pos=\"" << o.position.x() << " " << o.position.y() << " " << hz
+    << "\" euler=\"0 0 " << o.yaw << "\">\n"
+    << "      <geom type=\"box\" size=\"" << hx << " " << hy << " " << hz - t << "\" pos=\"0 0 " << -t
+    << "\" material=\"" << o.name << "_mat\" " << kFrame << "/>\n"
+    << "      <body name=\"" << o.name << "\" pos=\"" << hx << " 0 " << hz - 2 * t << "\">\n"
+    << "        <joint name=\"" << o.name << "_hinge\" type=\"hinge\" axis=\"0 1 0\" range=\"0 " << kLidMaxAngle
+    << "\" limited=\"true\" damping=\"0.5\" frictionloss=\"0.03\"/>\n"
+    << "        <geom type=\"box\" pos=\"" << -hx << " 0 " << t << "\" size=\"" << hx << " " << hy << " " << t
+    << "\" mass=\"0.2\" material=\"" << o.name << "_mat\" " << kMoving << "/>\n"
+    << "        <geom type=\"capsule\" fromto=\"" << -2 * hx - 0.02 << " " << -0.5 * hy << " " << t << " "
+    << -2 * hx - 0.02 << " " << 0.5 * hy << " " << t << "\" size=\"0.008\" mass=\"0.03\" rgba=\"0.2 0.2 0.2 1\" "
+    << kMoving << "/>\n"
+    << "        <geom type=\"box\" pos=\"" << -2 * hx - 0.01 << " " << -0.5 * hy << " " << t
+    << "\" size=\"0.01 0.005 0.005\" rgba=\"0.2 0.2 0.2 1\" " << kMoving << "/>\n"
+    << "        <geom type=\"box\" pos=\"" << -2 * hx - 0.01 << " " << 0.5 * hy << " " << t
+    << "\" size=\"0.01 0.005 0.005\" rgba=\"0.2 0.2 0.2 1\" " << kMoving << "/>\n"
+    << "        <site name=\"" << o.name << "_handle\" pos=\"" << -2 * hx - 0.02 << " 0 " << t
+    << "\" size=\"0.005\"/>\n"
+    << "      </body>\n"
+    << "    </body>\n";
+  return s.str();
+}
+
 // MuJoCo camera axes (x right, y up; it looks along -z) for a camera at `position` looking at `target`.
 inline std::string camera_xyaxes(const CameraSpec& c) {
   const Eigen::Matrix3d axes = camera_axes(c);
@@ -490,6 +549,10 @@ inline std::string to_mjcf(const SceneSpec& scene) {
       s << detail::drawer(o);
     else if (o.kind == ObjectKind::kDoor)
       s << detail::door(o);
+    else if (o.kind == ObjectKind::kStand)
+      s << detail::stand(o);
+    else if (o.kind == ObjectKind::kLid)
+      s << detail::lid(o);
     else
       s << detail::free_object(o);
   }
@@ -518,6 +581,7 @@ inline std::string to_mjcf(const SceneSpec& scene) {
     << "  </worldbody>\n"
     << "  <equality>\n";
   for (const auto& o : scene.objects) {
+    if (o.kind == ObjectKind::kStand) continue;  // furniture
     s << "    <weld name=\"grasp_" << o.name << "\" body1=\"gripper\" body2=\"" << o.name
       << "\" active=\"false\" solref=\"0.01 1\"/>\n";
   }

@@ -180,6 +180,7 @@ class SimRobot final : public robot::RobotInterface {
     double best = std::numeric_limits<double>::infinity();
     const ObjectSpec* chosen = nullptr;
     for (const auto& o : world_.scene().objects) {
+      if (o.kind == ObjectKind::kStand) continue;  // fixed to the table
       const double to_handle = (world_.site_position(o.name + "_handle") - pinch).norm();
       const double to_surface = distance_to_body(world_.id(mjOBJ_BODY, o.name), pinch);
       // Rank by how far inside its reach each object is.

@@ -14,13 +14,26 @@ inline std::string joint_name(const ObjectSpec& o) {
   return o.name + (o.kind == ObjectKind::kDrawer ? "_slide" : "_hinge");
 }
 
-// The goal pose of a free object from its start pose: translated, then turned about the vertical.
-inline Pose goal_pose(const Pose& start, const GoalSpec& goal) {
+// The pose of a free object a fraction `s` (0..1) of the way from its start pose to its goal: the translation
+// (to the stand's top for a place on a stand) and a rise of `clearance` at the middle, the turn about the vertical
+// and the tilt, each scaled by s, about the object's origin. At s = 1 the goal pose itself.
+inline Pose pose_along_goal(const Pose& start, const TaskSpec& task, double s) {
+  const GoalSpec& goal = task.goal;
+  Eigen::Vector3d translation = goal.translation;
+  if (!goal.onto.empty()) {
+    translation = place_on_stand(task.scene.object(goal.object), task.scene.object(goal.onto), goal.place_offset) -
+                  start.translation();
+  }
   Pose p = start;
-  p.translation() += goal.translation;
-  p.linear() = Eigen::AngleAxisd(goal.yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix() * start.linear();
+  p.translation() += s * translation + Eigen::Vector3d(0, 0, goal.clearance * 4.0 * s * (1.0 - s));
+  p.linear() =
+      (Eigen::AngleAxisd(s * goal.tilt, goal.tilt_axis) * Eigen::AngleAxisd(s * goal.yaw, Eigen::Vector3d::UnitZ()))
+          .toRotationMatrix() *
+      start.linear();
   return p;
 }
+
+inline Pose goal_pose(const Pose& start, const TaskSpec& task) { return pose_along_goal(start, task, 1.0); }
 
 // Puts the world in the task's goal state (from the start state it is in now).
 inline void apply_goal(SimWorld& world, const TaskSpec& task, const Pose& start_pose) {
@@ -28,12 +41,12 @@ inline void apply_goal(SimWorld& world, const TaskSpec& task, const Pose& start_
   if (is_articulated(o.kind)) {
     world.set_joint_value(joint_name(o), task.goal.joint);
   } else {
-    world.set_free_pose(o.name, goal_pose(start_pose, task.goal));
+    world.set_free_pose(o.name, goal_pose(start_pose, task));
   }
 }
 
-// H states from the start state (the world's current one) to the goal, the object's joint value or
-// pose interpolated linearly (slerp for the turn); for ground-truth tracks. Restores the start state.
+// H states from the start state (the world's current one) to the goal, the object's joint value interpolated
+// linearly or its pose along pose_along_goal; for ground-truth tracks. Restores the start state.
 inline std::vector<SimState> interpolated_states(SimWorld& world, const TaskSpec& task, int H) {
   if (H < 2) throw InvalidArgument("interpolated_states: need H >= 2");
   const SimState start = world.save();
@@ -47,10 +60,7 @@ inline std::vector<SimState> interpolated_states(SimWorld& world, const TaskSpec
     if (is_articulated(o.kind)) {
       world.set_joint_value(joint_name(o), (1 - s) * start_joint + s * task.goal.joint);
     } else {
-      GoalSpec partial = task.goal;
-      partial.translation *= s;
-      partial.yaw *= s;
-      world.set_free_pose(o.name, goal_pose(start_pose, partial));
+      world.set_free_pose(o.name, pose_along_goal(start_pose, task, s));
     }
     states.push_back(world.save());
   }
@@ -87,7 +97,7 @@ inline SuccessReport evaluate(const SimWorld& world, const TaskSpec& task, const
     r.success = r.joint_error <= task.success.joint_tolerance;
     return r;
   }
-  const Pose goal = goal_pose(start_pose, task.goal);
+  const Pose goal = goal_pose(start_pose, task);
   const Pose now = world.body_pose(o.name);
   r.position_error = (now.translation() - goal.translation()).norm();
   r.rotation_error = rotation_error(o.kind, now.linear(), goal.linear());

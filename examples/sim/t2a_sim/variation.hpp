@@ -103,11 +103,13 @@ inline std::vector<KeepOut> keep_out_zones(const TaskSpec& task) {
         zones.push_back({o.position + yaw * Eigen::Vector2d(-o.size.x() - s, 0.0), o.size.y()});
     } else if (o.kind == ObjectKind::kDoor) {  // hinged at its +y edge, swings towards -x
       zones.push_back({o.position + yaw * Eigen::Vector2d(0.0, o.size.x()), 2.0 * o.size.x() + 0.04});
+    } else if (o.kind == ObjectKind::kLid) {  // hinged at its back (+x) edge, flips over towards +x
+      zones.push_back({o.position + yaw * Eigen::Vector2d(o.size.x(), 0.0), 2.0 * o.size.x() + 0.04});
     }
   }
-  if (const ObjectSpec* g = task.scene.find(task.goal.object); g && !is_articulated(g->kind)) {
-    for (int i = 1; i <= 10; ++i)
-      zones.push_back({g->position + 0.1 * i * task.goal.translation.head<2>(), footprint_radius(*g) + 0.03});
+  if (const ObjectSpec* g = task.scene.find(task.goal.object); g && is_free(g->kind)) {
+    const Eigen::Vector2d path = goal_translation(task).head<2>();
+    for (int i = 1; i <= 10; ++i) zones.push_back({g->position + 0.1 * i * path, footprint_radius(*g) + 0.03});
   }
   return zones;
 }
@@ -173,7 +175,7 @@ inline void move_scene_camera(TaskSpec& task, double cm, VariationRng& r) {
     task.scene.camera.target += r.in_ball(0.01 * cm);
     try {
       validate_task(task, "camera variation");
-      return;
+      if (all_objects_in_view(task.scene)) return;
     } catch (const FormatError&) {
     }
   }
