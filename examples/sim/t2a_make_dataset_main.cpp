@@ -84,6 +84,10 @@ int main(int argc, char** argv) {
                  "track samples that move a stepped block (a kind no evaluation task holds)")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
+  app.add_option("--lift-fraction", o.lift_fraction,
+                 "box and block track samples whose goal leaves the table: lifted, half of them also tilted")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
   app.add_option("--vary", vary, "the track samples' scene and sensor variation (as t2a-eval --vary)");
   app.add_option("--seed", o.seed, "the dataset's seed")->check(CLI::Range(0ULL, 4294967295ULL))->capture_default_str();
   app.add_option("--demonstrator", demonstrator, "who labels the demos: oracle-plan or expert (dataset.hpp)")

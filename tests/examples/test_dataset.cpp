@@ -270,6 +270,89 @@ TEST(Dataset, StepBlocksAppearOnlyWhereAskedAndLeaveTheOtherTasksAsTheyWere) {
   EXPECT_THROW(ds::write_dataset(o), t2a::InvalidArgument);
 }
 
+// --lift-fraction: its own streams pick and shape the lift, so the other tasks and every task at fraction 0 are
+// those of old; a lifted box or block rises 4 to 12 cm, half of them also tilt about a horizontal axis, and no
+// corner of the base box ever passes through the table on the way; drawers and doors are never lifted.
+TEST(Dataset, LiftsAndTiltsAppearOnlyWhereAskedAndNeverGoThroughTheTable) {
+  int lifted = 0, tilted = 0, free_objects = 0;
+  for (std::uint32_t i = 0; i < 200; ++i) {
+    const std::uint32_t seed = ds::derived_seed(5, 2, i);
+    const auto plain = ds::random_task(seed), none = ds::random_task(seed, 0.0, 0.0);
+    const auto all = ds::random_task(seed, 0.3, 1.0), with_blocks = ds::random_task(seed, 0.3);
+    EXPECT_EQ(none.name, plain.name);
+    EXPECT_EQ(none.goal.translation, plain.goal.translation);
+    const auto& o = all.scene.objects[0];
+    EXPECT_EQ(o.kind, with_blocks.scene.objects[0].kind);
+    EXPECT_EQ(all.goal.translation.head<2>(), with_blocks.goal.translation.head<2>());
+    EXPECT_EQ(all.goal.yaw, with_blocks.goal.yaw);
+    if (!t2a::sim::is_free(o.kind)) {
+      EXPECT_EQ(all.goal.translation, with_blocks.goal.translation);
+      EXPECT_EQ(all.goal.tilt, 0.0);
+      continue;
+    }
+    ++free_objects;
+    const Eigen::Vector3d d = all.goal.translation;
+    EXPECT_GE(d.z(), 0.04 - 1e-12);
+    EXPECT_LE(d.z(), 0.12 + 1e-12);
+    lifted += d.z() > 0.0;
+    EXPECT_NE(all.name.find("_lift_"), std::string::npos) << all.name;
+    if (all.goal.tilt != 0.0) {
+      ++tilted;
+      EXPECT_GE(all.goal.tilt, 20 * M_PI / 180 - 1e-12);
+      EXPECT_LE(all.goal.tilt, 75 * M_PI / 180 + 1e-12);
+      EXPECT_NEAR(all.goal.tilt_axis.norm(), 1.0, 1e-12);
+      EXPECT_EQ(all.goal.tilt_axis.z(), 0.0);
+    }
+    // The base box's corners along the way, from the object's rest pose.
+    t2a::robot::Pose start = t2a::robot::Pose::Identity();
+    start.translation() = Eigen::Vector3d(o.position.x(), o.position.y(), o.size.z());
+    start.linear() = Eigen::AngleAxisd(o.yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    double lowest = 1.0;
+    for (int k = 0; k <= 50; ++k) {
+      const t2a::robot::Pose p = t2a::sim::pose_along_goal(start, all, k / 50.0);
+      for (int c = 0; c < 8; ++c) {
+        const Eigen::Vector3d corner((c & 1 ? 1 : -1) * o.size.x(), (c & 2 ? 1 : -1) * o.size.y(),
+                                     (c & 4 ? 1 : -1) * o.size.z());
+        lowest = std::min(lowest, (p * corner).z());
+      }
+    }
+    EXPECT_GE(lowest, -1e-3) << all.name;
+  }
+  EXPECT_EQ(lifted, free_objects);
+  EXPECT_GT(tilted, free_objects / 3);
+  EXPECT_LT(tilted, 2 * free_objects / 3);
+  EXPECT_GT(free_objects, 40);
+
+  // A lifted box's points end higher in the image than the same box's slide.
+  for (std::uint32_t i = 0;; ++i) {
+    ASSERT_LT(i, 50u);
+    const std::uint32_t seed = ds::derived_seed(13, 0, i);
+    const auto task = ds::random_task(seed, 0.0, 1.0);
+    if (task.scene.objects[0].kind != t2a::sim::ObjectKind::kBox || task.goal.tilt != 0.0) continue;
+    const auto slide = ds::make_track_sample(seed, ds::QueryLayout::kGrid);
+    const auto lift = ds::make_track_sample(seed, ds::QueryLayout::kGrid, 0.0, {}, 1.0);
+    if (lift.seed != seed || slide.seed != seed) continue;  // a redrawn scene
+    const auto moved = t2a::max_displacement(slide.tracks);
+    double rise = 0.0;
+    int n = 0;
+    for (int p = 0; p < 400; ++p) {
+      if (moved[p] < 1.0f) continue;
+      rise += slide.tracks.point(p, 7).y() - lift.tracks.point(p, 7).y();
+      ++n;
+    }
+    ASSERT_GT(n, 5);
+    EXPECT_GT(rise / n, 5.0) << "pixels of the 128-px image, " << task.goal.translation.z() << " m lift";
+    break;
+  }
+  ds::DatasetOptions o = small(temp_dir("lifts"), 7, 0);
+  o.track_samples = 2;
+  o.lift_fraction = 1.0;
+  EXPECT_EQ(ds::write_dataset(o).manifest["lift_fraction"], 1.0);
+  fs::remove_all(o.out_dir);
+  o.lift_fraction = -0.5;
+  EXPECT_THROW(ds::write_dataset(o), t2a::InvalidArgument);
+}
+
 // A block's track sample: its points move with it, the step's points as well (they lie above the base's top).
 TEST(Dataset, ABlocksPointsMoveWithIt) {
   const auto s = ds::make_track_sample(ds::derived_seed(12, 0, 0), ds::QueryLayout::kObjectQuarter, 1.0);

@@ -141,8 +141,11 @@ inline constexpr double deg(double d) { return d * M_PI / 180.0; }
 // A random single-object task of a trained kind (box, drawer or door), with random size, colours, pose, goal,
 // light and camera jitter. Rejection-samples until the held-out rules hold. A fraction `block_fraction` of the
 // seeds (drawn from a stream of their own, so 0 gives the tasks of old) holds a stepped block instead, moved as
-// a box is: 2 to 4.5 cm half extents, 2.4 to 6 cm half height in all.
-inline TaskSpec random_task(std::uint32_t seed, double block_fraction = 0.0) {
+// a box is: 2 to 4.5 cm half extents, 2.4 to 6 cm half height in all. A fraction `lift_fraction` of the box and
+// block tasks (streams of their own again) leaves the table: the goal is also lifted 4 to 12 cm, and in half of
+// them tilted 20 to 75 degrees about a random horizontal axis (lifted at least 6 cm, the way there raised 3 cm
+// more, so that no corner passes through the table). Places on stands and lids are not drawn: they stay unseen.
+inline TaskSpec random_task(std::uint32_t seed, double block_fraction = 0.0, double lift_fraction = 0.0) {
   using detail::uniform;
   std::mt19937 rng(seed);
   TaskSpec t;
@@ -187,6 +190,17 @@ inline TaskSpec random_task(std::uint32_t seed, double block_fraction = 0.0) {
     t.goal.yaw = uniform(rng, -detail::deg(45), detail::deg(45));
     t.success.position_tolerance = 0.03;
     t.success.rotation_tolerance = detail::deg(20);
+    if (static_cast<double>(derived_seed(seed, 301, 0)) < lift_fraction * 4294967296.0) {
+      std::mt19937 lift_rng(derived_seed(seed, 302, 0));
+      const bool tilted = uniform(lift_rng, 0, 1) < 0.5;
+      t.goal.translation.z() = uniform(lift_rng, tilted ? 0.06 : 0.04, 0.12);
+      if (tilted) {
+        t.goal.tilt = uniform(lift_rng, detail::deg(20), detail::deg(75));
+        const double axis = uniform(lift_rng, -M_PI, M_PI);
+        t.goal.tilt_axis = Eigen::Vector3d(std::cos(axis), std::sin(axis), 0.0);
+        t.goal.clearance = 0.03;
+      }
+    }
   } else if (o.kind == ObjectKind::kDrawer) {
     o.position = {uniform(rng, 0.68, 0.78), uniform(rng, -0.10, 0.10)};
     o.yaw = uniform(rng, -detail::deg(12), detail::deg(12));
@@ -205,7 +219,7 @@ inline TaskSpec random_task(std::uint32_t seed, double block_fraction = 0.0) {
       Eigen::Vector3d(uniform(rng, -0.08, 0.08), uniform(rng, -0.08, 0.08), uniform(rng, -0.08, 0.08));
   for (int i = 0; i < 3; ++i) t.scene.camera.position[i] += uniform(rng, -0.02, 0.02);
   for (int i = 0; i < 3; ++i) t.scene.camera.target[i] += uniform(rng, -0.02, 0.02);
-  t.name = std::string(to_string(o.kind)) + "_" + std::to_string(seed);
+  t.name = std::string(to_string(o.kind)) + (t.goal.translation.z() > 0.0 ? "_lift_" : "_") + std::to_string(seed);
   return t;
 }
 
@@ -223,6 +237,10 @@ inline nlohmann::json task_json(const TaskSpec& t, std::uint32_t seed) {
     goal = {{"joint", t.goal.joint}, {"unit", o.kind == ObjectKind::kDrawer ? "m" : "rad"}};
   } else {
     goal = {{"translation", vec_json(t.goal.translation)}, {"yaw_deg", t.goal.yaw * 180.0 / M_PI}};
+    if (t.goal.tilt != 0.0) {
+      goal["tilt_deg"] = t.goal.tilt * 180.0 / M_PI;
+      goal["tilt_axis"] = vec_json(t.goal.tilt_axis);
+    }
   }
   return {{"kind", to_string(o.kind)},
           {"level", t.level},
@@ -339,17 +357,18 @@ inline std::optional<SampleQueries> object_quarter_queries(const SimWorld& world
 
 // One track sample from its seed. A scene whose object is barely visible (kGrid: hit by fewer than 6 grid points)
 // is re-drawn (derived seeds).
-// `block_fraction`: random_task's.
+// `block_fraction`, `lift_fraction`: random_task's.
 // `variation`: scene and sensor variation (variation.hpp), drawn from a stream of the scene's own (none: the samples
 // of old, bit for bit). The tracks stay the object's motion in the start camera, also where the goal camera moved:
 // the model learns the scene-relative motion that the planner needs.
 inline TrackSample make_track_sample(std::uint32_t seed, QueryLayout layout = QueryLayout::kObjectQuarter,
-                                     double block_fraction = 0.0, const Variation& variation = {}) {
+                                     double block_fraction = 0.0, const Variation& variation = {},
+                                     double lift_fraction = 0.0) {
   for (std::uint32_t attempt = 0;; ++attempt) {
     if (attempt > 50) throw Error("make_track_sample: no scene with an object the queries can hit after 50 draws");
     const std::uint32_t scene_seed = attempt == 0 ? seed : derived_seed(seed, 100, attempt);
     const unsigned variation_seed = derived_seed(scene_seed, 400, 0);
-    TaskSpec task = random_task(scene_seed, block_fraction);
+    TaskSpec task = random_task(scene_seed, block_fraction, lift_fraction);
     if (variation.any_scene()) task = varied_task(task, variation, variation_seed);
     SimWorld world(task.scene);
     world.step(50);  // free objects settle on the table
@@ -616,6 +635,7 @@ struct DatasetOptions {
   int demo_steps = kDemoSteps;  // T
   double grid_fraction = 0.0;   // fraction of track samples with QueryLayout::kGrid (drawn per sample)
   double block_fraction = 0.0;  // fraction of track samples whose object is a stepped block (random_task)
+  double lift_fraction = 0.0;   // fraction of box and block track samples lifted and tilted (random_task)
   Variation variation;          // scene and sensor variation of the track samples (make_track_sample)
   Demonstrator demonstrator = Demonstrator::kOraclePlan;
   double demo_track_scale_min = DemoOptions().track_scale_min;  // the demonstrations' degradation (DemoOptions)
@@ -658,6 +678,9 @@ inline DatasetSummary write_dataset(const DatasetOptions& o) {
   if (!(o.block_fraction >= 0.0 && o.block_fraction <= 1.0)) {
     throw InvalidArgument("write_dataset: block_fraction must be in [0, 1], got " + std::to_string(o.block_fraction));
   }
+  if (!(o.lift_fraction >= 0.0 && o.lift_fraction <= 1.0)) {
+    throw InvalidArgument("write_dataset: lift_fraction must be in [0, 1], got " + std::to_string(o.lift_fraction));
+  }
   fs::create_directories(o.out_dir);
   using clock = std::chrono::steady_clock;
   auto say = [&](const std::string& s) {
@@ -675,7 +698,7 @@ inline DatasetSummary write_dataset(const DatasetOptions& o) {
       const bool grid = static_cast<double>(derived_seed(o.seed, 2, u)) < o.grid_fraction * 4294967296.0;
       samples.push_back(make_track_sample(derived_seed(o.seed, 0, u),
                                           grid ? QueryLayout::kGrid : QueryLayout::kObjectQuarter, o.block_fraction,
-                                          o.variation));
+                                          o.variation, o.lift_fraction));
       if ((i + 1) % 25 == 0 || i + 1 == o.track_samples) {
         char line[128];
         std::snprintf(line, sizeof line, "tracks %d/%d (%.1f s)", i + 1, o.track_samples, seconds_since(t0));
@@ -731,6 +754,7 @@ inline DatasetSummary write_dataset(const DatasetOptions& o) {
   m["seed"] = o.seed;
   m["grid_fraction"] = o.grid_fraction;
   if (o.block_fraction > 0.0) m["block_fraction"] = o.block_fraction;
+  if (o.lift_fraction > 0.0) m["lift_fraction"] = o.lift_fraction;
   if (o.variation.any()) m["variation"] = to_string(o.variation);
   m["command"] = o.command;
   m["points"] = kPoints;
