@@ -288,8 +288,9 @@ int main(int argc, char** argv) {
         }
       }
     }
-    std::printf("\nsuccess rate by level (%d episodes per task and mode, plans from %s, variation %s)\n", episodes,
-                t2a::sim::to_string(base.plan_source), to_string(base.variation).c_str());
+    std::printf("\nsuccess rate by level (%d episodes per task and mode, plans from %s, variation %s, %s grasp)\n",
+                episodes, t2a::sim::to_string(base.plan_source), to_string(base.variation).c_str(),
+                t2a::sim::to_string(base.grasp));
     std::printf("%-10s", "mode");
     for (const auto& l : levels) std::printf(" %12s", l.c_str());
     std::printf(" %12s %14s\n", "all", "mean error");

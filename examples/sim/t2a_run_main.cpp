@@ -89,6 +89,7 @@ int main(int argc, char** argv) {
             f.gain[0], f.gain[1], f.gain[2], f.noise, f.still_threshold, f.changed_threshold);
       }
     }
+    if (config.grasp != t2a::sim::GraspModel::kWeld) std::printf("grasp       %s\n", t2a::sim::to_string(config.grasp));
     std::printf("mode        %s", t2a::policy::to_string(executor.mode));
     if (executor.mode == t2a::policy::ControlMode::kResidual && executor.residual_limits.any()) {
       std::printf(" (residual translation at most %s)", t2a::cli::describe(executor.residual_limits).c_str());

@@ -37,6 +37,13 @@ grep -q "^motion      full$" "$work/full.txt" || fail "--motion full: $(cat "$wo
 grep -q "^motion      planar$" "$work/planar.txt" || fail "--planar-motion: $(cat "$work/planar.txt")"
 "$run" --task "$task" --oracle-tracks --motion sideways >"$work/bad_motion.txt" 2>&1; rc=$?
 [ $rc -eq 2 ] && grep -q "sideways" "$work/bad_motion.txt" || fail "--motion sideways: exit $rc, $(cat "$work/bad_motion.txt")"
+# The grasp: a weld by default (no line), the fingers' friction alone with --grasp contact; nothing else.
+"$run" --task "$task" --oracle-tracks --control-steps 2 --grasp contact >"$work/contact.txt" 2>&1 || [ $? -eq 3 ] \
+  || fail "--grasp contact failed: $(cat "$work/contact.txt")"
+grep -q "^grasp       contact$" "$work/contact.txt" || fail "--grasp contact: $(cat "$work/contact.txt")"
+grep -q "^grasp" "$work/oracle.txt" && fail "a weld grasp printed a grasp line: $(cat "$work/oracle.txt")"
+"$run" --task "$task" --oracle-tracks --grasp glue >"$work/bad_grasp.txt" 2>&1; rc=$?
+[ $rc -eq 2 ] && grep -q "glue" "$work/bad_grasp.txt" || fail "--grasp glue: exit $rc, $(cat "$work/bad_grasp.txt")"
 # ... and so it does from change-focused queries.
 "$run" --task "$task" --oracle-tracks --queries change --out "$work/change" >"$work/change.txt" 2>&1 \
   || fail "oracle run at change-focused queries failed: $(cat "$work/change.txt")"

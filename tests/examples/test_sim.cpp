@@ -175,6 +175,40 @@ TEST(SimRobot, GraspHoldsOnlyWithinReachAndAReleasedObjectFallsAndRests) {
   EXPECT_LT(std::abs(world.data()->qvel[0]) + std::abs(world.data()->qvel[2]), 0.01);
 }
 
+// A contact grasp: no weld, the fingers' friction alone lifts the box (the gripper a dynamic body on a weld to its
+// mocap target, so that its fingers carry a velocity); opened, the box falls. On the mocap gripper, whose fingers'
+// friction lets a box slip out, a contact grasp is refused.
+TEST(SimRobot, AContactGraspLiftsByFrictionAloneAndNeedsTheGripperOnAWeld) {
+  SceneSpec scene = top_down_box_scene();
+  {
+    SimWorld mocap_world(scene);
+    EXPECT_EQ(t2a::sim::to_mjcf(scene).find("gripper_target"), std::string::npos);  // the weld grasp's MJCF of old
+    t2a::sim::SimRobotOptions contact;
+    contact.grasp = t2a::sim::GraspModel::kContact;
+    EXPECT_THROW(SimRobot(mocap_world, contact), t2a::InvalidArgument);
+  }
+  scene.gripper_on_weld = true;
+  SimWorld world(scene);
+  t2a::sim::SimRobotOptions options;
+  options.grasp = t2a::sim::GraspModel::kContact;
+  SimRobot robot(world, options);
+  robot.activate();
+  robot.set_gripper(1.0);
+  move(robot, at(0.5, 0.0, 0.15), 0.8);
+  move(robot, at(0.5, 0.0, 0.09), 0.5);
+  robot.set_gripper(0.0);
+  robot.run_for(0.5);
+  EXPECT_GT(robot.gripper_opening(), 0.3);  // the fingers stop at the box's sides
+  EXPECT_FALSE(robot.grasped());
+  move(robot, at(0.5, 0.0, 0.19), 0.8);
+  robot.run_for(0.3);
+  EXPECT_NEAR(world.body_pose("box").translation().z(), 0.13, 0.02);
+  EXPECT_NEAR(robot.ee_pose().translation().z(), 0.19, 0.005);  // the weld to the target holds the gripper up
+  robot.set_gripper(1.0);
+  robot.run_for(1.5);
+  EXPECT_NEAR(world.body_pose("box").translation().z(), 0.03, 0.005);
+}
+
 TEST(SimRobot, ADrawerSlidesOnlyAlongItsJoint) {
   SceneSpec scene;
   scene.objects = {object("drawer", ObjectKind::kDrawer, {0.72, 0.0}, {0.12, 0.15, 0.08})};

@@ -64,6 +64,7 @@ struct EpisodeFlags {
   bool expert = false;
   double jitter = 0.02;  // m
   std::string vary;
+  std::string grasp = "weld";
 
   void add_to(CLI::App& app) {
     track.add_to(app);
@@ -76,6 +77,11 @@ struct EpisodeFlags {
         ->check(CLI::Range(0.0, 0.1))
         ->capture_default_str();
     app.add_option("--vary", vary, "scene and sensor variation (the factors are listed below)");
+    app.add_option("--grasp", grasp,
+                   "weld (a weld made when the closing fingers reach the object) or contact (the fingers' friction "
+                   "alone holds it)")
+        ->check(CLI::IsMember({"weld", "contact"}))
+        ->capture_default_str();
     app.footer(variation_usage());
   }
 
@@ -84,6 +90,7 @@ struct EpisodeFlags {
     pipeline.finish();
     config.pipeline = pipeline.config;
     config.position_jitter = jitter;
+    config.grasp = grasp == "contact" ? GraspModel::kContact : GraspModel::kWeld;
     if (!vary.empty()) config.variation = parse_variation(vary, "--vary");
     return plan_source(track, compute, oracle_tracks, expert, config, program);
   }

@@ -56,7 +56,9 @@ EpisodeOutcome run_episode(const TaskSpec& task_in, const EpisodeConfig& config)
     throw InvalidArgument(std::string("run_episode: the policy weights were trained for the ") +
                           policy::to_string(config.policy->mode()) + " mode, not " + policy::to_string(mode));
   }
-  SimWorld world(task.scene);
+  SceneSpec scene = task.scene;
+  scene.gripper_on_weld = config.grasp == GraspModel::kContact;
+  SimWorld world(scene);
   CameraSensor sensor(variation, config.seed);
   EpisodeStart start = prepare_episode(world, task, config.track_horizon, variation, config.seed, &sensor);
   const Pose start_pose = start.object_start;
@@ -64,7 +66,9 @@ EpisodeOutcome run_episode(const TaskSpec& task_in, const EpisodeConfig& config)
   EpisodeOutcome outcome;
   outcome.goal_rgb = std::move(start.goal_rgb);
 
-  SimRobot sim_robot(world);
+  SimRobotOptions robot_options;
+  robot_options.grasp = config.grasp;
+  SimRobot sim_robot(world, robot_options);
   if (variation.any_sensor()) {
     sim_robot.set_sensor([&sensor](RgbdFrame& frame) {
       sensor.depth(frame.depth, frame.rgb);  // before the colour noise: dark surfaces as the scene has them

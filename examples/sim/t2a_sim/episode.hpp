@@ -57,6 +57,7 @@ struct EpisodeConfig {
   // Scene and sensor variation (variation.hpp), drawn from the seed; the task file's own variation is overridden
   // by the factors this sets.
   Variation variation;
+  GraspModel grasp = GraspModel::kWeld;  // the simulated gripper's (SimRobotOptions::grasp)
   robot::SafetyLimits limits = default_limits();
   std::string out_dir;       // empty: write nothing
   bool save_frames = false;  // every step's RGB as PNG under out_dir/frames

@@ -101,6 +101,10 @@ struct SceneSpec {
   Eigen::Vector3d table_color{0.55, 0.45, 0.35};
   Pattern table_pattern = Pattern::kChecker;
   Eigen::Vector3d wall_color{0.75, 0.78, 0.8}, wall_color2{0.55, 0.6, 0.65};  // a vertical gradient
+  // The gripper as a dynamic body that a stiff weld pulls to a mocap target ("gripper_target"), instead of the mocap
+  // body itself: a mocap body moves without a velocity, so the friction of its fingers cannot hold what they close on.
+  // Contact grasps need it (SimRobotOptions::grasp); off, the MJCF is the weld grasp's of old, byte for byte.
+  bool gripper_on_weld = false;
 
   // The object named `name`, or null.
   const ObjectSpec* find(const std::string& name) const {
@@ -556,10 +560,16 @@ inline std::string to_mjcf(const SceneSpec& scene) {
     else
       s << detail::free_object(o);
   }
-  // The gripper: a mocap body (z = approach axis, pointing down at the start) with two slide fingers.
+  // The gripper: a mocap body (z = approach axis, pointing down at the start) with two slide fingers; or a free body
+  // of the same shape that a weld to a mocap target drives (gripper_on_weld).
   const double ft = kFingerTravel;
-  s << "    <body name=\"gripper\" mocap=\"true\" pos=\"" << detail::vec(scene.gripper_start)
-    << "\" quat=\"0 1 0 0\">\n"
+  if (scene.gripper_on_weld) {
+    s << "    <body name=\"gripper_target\" mocap=\"true\" pos=\"" << detail::vec(scene.gripper_start)
+      << "\" quat=\"0 1 0 0\"/>\n";
+  }
+  s << "    <body name=\"gripper\"" << (scene.gripper_on_weld ? "" : " mocap=\"true\"") << " pos=\""
+    << detail::vec(scene.gripper_start) << "\" quat=\"0 1 0 0\">\n"
+    << (scene.gripper_on_weld ? "      <freejoint name=\"gripper_free\"/>\n" : "")
     << "      <geom name=\"palm\" type=\"box\" size=\"0.012 0.055 0.02\" rgba=\"0.25 0.25 0.28 1\" " << detail::kGripper
     << "/>\n"
     << "      <geom name=\"wrist\" type=\"cylinder\" pos=\"0 0 -0.06\" size=\"0.02 0.04\" rgba=\"0.35 0.35 0.38 1\" "
@@ -580,6 +590,8 @@ inline std::string to_mjcf(const SceneSpec& scene) {
     << "    </body>\n"
     << "  </worldbody>\n"
     << "  <equality>\n";
+  if (scene.gripper_on_weld)
+    s << "    <weld name=\"gripper_drive\" body1=\"gripper_target\" body2=\"gripper\" solref=\"0.004 1\"/>\n";
   for (const auto& o : scene.objects) {
     if (o.kind == ObjectKind::kStand) continue;  // furniture
     s << "    <weld name=\"grasp_" << o.name << "\" body1=\"gripper\" body2=\"" << o.name

@@ -1,9 +1,11 @@
 // SimRobot: track2act's RobotInterface over a SimWorld. The end effector is the scene's mocap
 // gripper: each command moves it on a straight line (and a slerp) from where it is to the target,
 // arriving after the command's duration or later when the speed limits demand it, while physics
-// steps at the model's 2 ms. Grasping switches on a weld constraint between gripper and object when
-// the gripper closes with the pinch point within reach of the object's surface or its handle site (so a drawer still
-// slides and a door still swings only along their joints: the weld pulls, the joints constrain), and off when it opens.
+// steps at the model's 2 ms. Grasping (GraspModel::kWeld, the default) switches on a weld constraint between gripper
+// and object when the gripper closes with the pinch point within reach of the object's surface or its handle site (so
+// a drawer still slides and a door still swings only along their joints: the weld pulls, the joints constrain), and
+// off when it opens. GraspModel::kContact makes no weld: the fingers close on their position actuators and only
+// MuJoCo's contacts (the fingers' friction, the squeeze of the actuators) hold what they close on.
 #pragma once
 
 #include "sim_world.hpp"
@@ -20,7 +22,12 @@
 
 namespace t2a::sim {
 
+enum class GraspModel { kWeld, kContact };
+
+inline const char* to_string(GraspModel g) { return g == GraspModel::kWeld ? "weld" : "contact"; }
+
 struct SimRobotOptions {
+  GraspModel grasp = GraspModel::kWeld;
   double max_speed = 0.5;          // m/s of the gripper
   double max_angular_speed = 2.0;  // rad/s
   double grasp_reach = 0.05;       // m between the pinch site and an object's handle site
@@ -29,9 +36,17 @@ struct SimRobotOptions {
 
 class SimRobot final : public robot::RobotInterface {
  public:
+  // A contact grasp needs the scene's gripper on a weld (SceneSpec::gripper_on_weld): refused otherwise.
   explicit SimRobot(SimWorld& world, SimRobotOptions options = {})
-      : world_(world), options_(options), mocap_(world.model()->body_mocapid[world.id(mjOBJ_BODY, "gripper")]) {
+      : world_(world),
+        options_(options),
+        mocap_(world.model()
+                   ->body_mocapid[world.id(mjOBJ_BODY, world.scene().gripper_on_weld ? "gripper_target" : "gripper")]) {
     gripper_body_ = world.id(mjOBJ_BODY, "gripper");
+    if (options_.grasp == GraspModel::kContact && !world.scene().gripper_on_weld) {
+      throw InvalidArgument(
+          "SimRobot: a contact grasp needs the scene's gripper on a weld (SceneSpec::gripper_on_weld)");
+    }
   }
 
   SimWorld& world() { return world_; }
@@ -91,6 +106,7 @@ class SimRobot final : public robot::RobotInterface {
     const double q = (1.0 - opening) * kFingerTravel;
     world_.data()->ctrl[0] = q;
     world_.data()->ctrl[1] = q;
+    if (options_.grasp == GraspModel::kContact) return;  // the fingers alone
     if (opening < 0.5) {
       if (!grasped_) try_grasp();
     } else {
@@ -126,7 +142,7 @@ class SimRobot final : public robot::RobotInterface {
     const double q = 0.5 * (world_.joint_value("finger_left") + world_.joint_value("finger_right"));
     return std::clamp(1.0 - q / kFingerTravel, 0.0, 1.0);
   }
-  // The object held by the weld, if any.
+  // The object held by the weld, if any (never under GraspModel::kContact).
   std::optional<std::string> grasped() const { return grasped_; }
   // The pose command still moving the gripper, if any (robots that report progress, e.g. the Spot emulator).
   std::optional<robot::CommandId> moving_command() const {
