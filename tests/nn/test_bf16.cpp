@@ -110,8 +110,10 @@ std::vector<double> exact_rounded_product(const std::vector<float>& a, const std
 TEST(GemmBf16, EqualsExactSumsOfTheRoundedOperandsOnOddShapes) {
   SKIP_WITHOUT_BF16();
   t2a::ThreadPool pool(2);
-  // m past a strip, k odd and past the k block (T2A_NN_GEMM_BF16_KC, 1024), n past a panel.
-  const int shapes[][3] = {{1, 1, 1}, {13, 7, 33}, {25, 2101, 65}, {12, 512, 32}, {40, 64, 100}};
+  // m past a strip (last strips of 1, 4, 7 and 8 rows: each of the kernel's row counts), k odd and past the k block
+  // (T2A_NN_GEMM_BF16_KC, 1024), n past a panel.
+  const int shapes[][3] = {{1, 1, 1},     {13, 7, 33},   {25, 2101, 65}, {12, 512, 32},
+                           {40, 64, 100}, {19, 300, 40}, {20, 1030, 64}};
   for (const auto& s : shapes) {
     const int m = s[0], k = s[1], n = s[2];
     const auto a = normal_vector(static_cast<std::size_t>(m) * k, 3);
@@ -138,6 +140,30 @@ TEST(GemmBf16, EqualsExactSumsOfTheRoundedOperandsOnOddShapes) {
       EXPECT_LT(worst, 1e-6) << m << "x" << k << "x" << n;
       EXPECT_EQ(c_rows, c) << "row-major A, " << m << "x" << k << "x" << n;
     }
+  }
+}
+
+// A row's results do not depend on how many rows the product has (the last strip's shorter kernels sum in the
+// same order), so a token's output is the same whatever the token count.
+TEST(GemmBf16, ARowsResultDoesNotDependOnTheRowCount) {
+  SKIP_WITHOUT_BF16();
+  const int k = 1100, n = 70, m_all = 36;
+  const auto a = normal_vector(static_cast<std::size_t>(m_all) * k, 5);
+  const auto w = normal_vector(static_cast<std::size_t>(n) * k, 6);
+  PackedBBf16 b;
+  b.pack_transposed(w.data(), n, k, static_cast<std::size_t>(k));
+  const std::size_t lda = bf16_kpad(k);
+  auto product = [&](int m) {
+    Bf16Buffer rows(gemm_strips(m) * kGemmMR * lda);
+    bf16_rows_from_float(a.data(), m, k, static_cast<std::size_t>(k), rows.data(), lda);
+    std::vector<float> c(static_cast<std::size_t>(m) * n, NAN);
+    gemm_rows_bf16(rows.data(), lda, m, b, StoreBias{c.data(), static_cast<std::size_t>(n), nullptr});
+    return c;
+  };
+  const auto all = product(m_all);
+  for (int m : {25, 28, 31, 32, 35}) {
+    const auto some = product(m);
+    for (std::size_t i = 0; i < some.size(); ++i) ASSERT_EQ(some[i], all[i]) << "m " << m << ", value " << i;
   }
 }
 

@@ -86,19 +86,30 @@ struct StoreScaledScores {
   }
 };
 
-// Softmax numerators of the score rows in place and their 1 / sum in inv (applied to P V's rows). With s16, each
-// row is also rounded into bf16 rows of p_pad values while in cache, and the rows up to a whole strip are zeroed.
-inline void softmax_numerators(float* s, int p, float* inv, std::uint16_t* s16, std::size_t p_pad) {
+// Softmax numerators of `rows` score rows of p values in place and their 1 / sum in inv (applied to P V's rows).
+// With s16, each row is also rounded into bf16 rows of p_pad values while in cache, and the rows up to a whole
+// strip are zeroed.
+inline void softmax_rows(float* s, int rows, int p, float* inv, std::uint16_t* s16, std::size_t p_pad) {
   const std::size_t ps = static_cast<std::size_t>(p);
-  for (std::size_t i = 0; i < ps; ++i) {
+  const std::size_t n = static_cast<std::size_t>(rows);
+  for (std::size_t i = 0; i < n; ++i) {
     Eigen::Map<Eigen::ArrayXf> row(s + i * ps, p);
     const float mx = row.maxCoeff();
     row = (row - mx).exp();
     inv[i] = 1.f / row.sum();
     if (s16) detail::bf16_row(s + i * ps, p, s16 + i * p_pad);
   }
-  if (s16) std::fill(s16 + ps * p_pad, s16 + gemm_strips(p) * kGemmMR * p_pad, std::uint16_t{0});
+  if (s16) std::fill(s16 + n * p_pad, s16 + gemm_strips(rows) * kGemmMR * p_pad, std::uint16_t{0});
 }
+
+// The same for the whole (P, P) score matrix.
+inline void softmax_numerators(float* s, int p, float* inv, std::uint16_t* s16, std::size_t p_pad) {
+  softmax_rows(s, p, p, inv, s16, p_pad);
+}
+
+// Query rows per pass of attention_core_bf16: a multiple of kGemmMR whose scores (fp32) and probabilities (bf16)
+// stay in a core's L2 beside K and V at the released size (96 x 400 tokens: 150 KB and 75 KB).
+constexpr int kAttentionRowBlock = 8 * kGemmMR;
 
 // head(h, worker) for every head, over the pool when there is one.
 template <class Head>
@@ -197,19 +208,27 @@ inline void attention_core_bf16(const std::uint16_t* qkv, std::size_t ldq, int p
     float* s = ws.s.data();
     float* inv = ws.inv_sum.data();
     ws.k16.pack_transposed_bf16(k, p, hd, ldq);
-    gemm_rows_bf16(q, ldq, p, ws.k16, detail::StoreScaledScores{s, ps, scale});
-    detail::softmax_numerators(s, p, inv, ws.s16.data(), p_pad);
     ws.v16.pack_bf16(v, p, hd, ldq);
     const std::size_t col0 = h * static_cast<std::size_t>(hd);
-    gemm_rows_bf16(ws.s16.data(), p_pad, p, ws.v16, [&](int i0, int rows, int j0, int cols, const float* tile) {
-      alignas(64) float o[kGemmNR < 16 ? 16 : kGemmNR];
-      for (int r = 0; r < rows; ++r) {
-        const int i = i0 + r;
-        const float* t = tile + r * kGemmNR;
-        for (int c = 0; c < cols; ++c) o[c] = t[c] * inv[i];
-        detail::bf16_values(o, cols, out + static_cast<std::size_t>(i) * ldo + col0 + static_cast<std::size_t>(j0));
-      }
-    });
+    // A block of query rows at a time, scores to output, so that the scores never leave the cache. Every value is
+    // what the whole-matrix order gives: each product's sums do not depend on how many rows it has.
+    for (int r0 = 0; r0 < p; r0 += detail::kAttentionRowBlock) {
+      const int rows_here = std::min(detail::kAttentionRowBlock, p - r0);
+      const std::size_t row0 = static_cast<std::size_t>(r0);
+      gemm_rows_bf16(q + row0 * ldq, ldq, rows_here, ws.k16, detail::StoreScaledScores{s, ps, scale});
+      detail::softmax_rows(s, rows_here, p, inv, ws.s16.data(), p_pad);
+      std::uint16_t* out_rows = out + row0 * ldo + col0;
+      gemm_rows_bf16(
+          ws.s16.data(), p_pad, rows_here, ws.v16, [&](int i0, int rows, int j0, int cols, const float* tile) {
+            alignas(64) float o[kGemmNR < 16 ? 16 : kGemmNR];
+            for (int r = 0; r < rows; ++r) {
+              const int i = i0 + r;
+              const float* t = tile + r * kGemmNR;
+              for (int c = 0; c < cols; ++c) o[c] = t[c] * inv[i];
+              detail::bf16_values(o, cols, out_rows + static_cast<std::size_t>(i) * ldo + static_cast<std::size_t>(j0));
+            }
+          });
+    }
   };
   detail::for_each_head(heads, pool, head);
   const std::size_t padded_rows = gemm_strips(p) * kGemmMR;

@@ -342,16 +342,20 @@ class PackedBBf16 {
 
 namespace detail {
 
-// tile (MR x NR fp32, row stride NR) (+)= A strip (kpairs pairs x MR) * B panel (kpairs pairs x NR). The strip is
-// bf16 packed-A (kRows false: row r's pair q at a + 2r + q 2MR) or row-major (kRows true: at a + r lda + 2q).
-template <bool kRows>
+// The first Rows rows of tile (MR x NR fp32, row stride NR) (+)= A strip (kpairs pairs x MR) * B panel (kpairs
+// pairs x NR); the others are left as they are. The strip is bf16 packed-A (kRows false: row r's pair q at
+// a + 2r + q 2MR) or row-major (kRows true: at a + r lda + 2q). Each row's sums are the same for every Rows (one
+// accumulator chain per row and half panel, in k order), so a strip's last rows cost only what they hold.
+template <bool kRows, int Rows = kGemmMR>
 T2A_NN_BF16_TARGET inline void micro_kernel_bf16(const std::uint16_t* a, std::size_t lda, const std::uint16_t* b,
                                                  int kpairs, float* tile, bool accumulate) {
 #if T2A_NN_BF16_KERNEL
   static_assert(kGemmNR == 32, "the bf16 kernel reads 32-column panels");
-  constexpr int MR = kGemmMR;
+  static_assert(Rows >= 1 && Rows <= kGemmMR, "a strip holds at most kGemmMR rows");
+  constexpr int MR = Rows;
+  constexpr int kPairStep = 2 * kGemmMR;  // packed-A strips are kGemmMR rows wide whatever Rows is
   const std::size_t row_step = kRows ? lda : 2;
-  const std::size_t pair_step = kRows ? 2 : 2 * MR;
+  const std::size_t pair_step = kRows ? 2 : kPairStep;
   __m512 c0[MR];
   __m512 c1[MR];
   for (int r = 0; r < MR; ++r) {
@@ -448,7 +452,16 @@ void gemm_bf16_driver(const std::uint16_t* a, std::size_t lda, int m, const Pack
       for (std::size_t k0 = 0; k0 < kp; k0 += kc_max) {
         const int kpairs = static_cast<int>(std::min(kc_max, kp - k0) / 2);
         for (std::size_t s = sb; s < se; ++s) {
-          micro_kernel_bf16<kRows>(strip_at(s, k0), lda, bp + k0 * kGemmNR, kpairs, tiles[s - sb], k0 > 0);
+          const std::uint16_t* as = strip_at(s, k0);
+          const std::uint16_t* bs = bp + k0 * kGemmNR;
+          const int rows = m - static_cast<int>(s) * kGemmMR;  // the last strip may hold fewer than kGemmMR
+          if (rows <= 4) {
+            micro_kernel_bf16<kRows, 4>(as, lda, bs, kpairs, tiles[s - sb], k0 > 0);
+          } else if (rows <= 8) {
+            micro_kernel_bf16<kRows, 8>(as, lda, bs, kpairs, tiles[s - sb], k0 > 0);
+          } else {
+            micro_kernel_bf16<kRows>(as, lda, bs, kpairs, tiles[s - sb], k0 > 0);
+          }
         }
       }
       for (std::size_t s = sb; s < se; ++s) {
