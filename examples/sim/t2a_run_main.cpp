@@ -89,7 +89,10 @@ int main(int argc, char** argv) {
             f.gain[0], f.gain[1], f.gain[2], f.noise, f.still_threshold, f.changed_threshold);
       }
     }
-    if (config.grasp != t2a::sim::GraspModel::kWeld) std::printf("grasp       %s\n", t2a::sim::to_string(config.grasp));
+    if (config.grasp == t2a::sim::GraspModel::kContact) {
+      std::printf("grasp       contact (at the centre of the object's footprint, carried %.0f cm above the table)\n",
+                  100.0 * t2a::sim::kContactCarryHeight);
+    }
     std::printf("mode        %s", t2a::policy::to_string(executor.mode));
     if (executor.mode == t2a::policy::ControlMode::kResidual && executor.residual_limits.any()) {
       std::printf(" (residual translation at most %s)", t2a::cli::describe(executor.residual_limits).c_str());

@@ -91,6 +91,23 @@ TEST(Pipeline, EveryTaskThatLeavesTheTableIsSolvedFromExactTracksWithTheFullMoti
   }
 }
 
+// Held by friction alone, a cylinder pinched off its axis and dragged along the table turns between the fingers and
+// tips over; pinched at the centre of its footprint and carried 1 cm up (contact_grasp_planner) it arrives upright.
+TEST(Pipeline, AContactGraspCarriesACylinderUprightFromItsFootprintsCentre) {
+  const auto task = t2a::sim::load_task(std::string(T2A_TASK_DIR) + "/cylinder_forward.json");
+  t2a::sim::EpisodeConfig c;
+  c.plan_source = t2a::sim::PlanSource::kOracleTracks;
+  c.position_jitter = 0.02;  // as the programs draw it
+  c.grasp = t2a::sim::GraspModel::kContact;
+  const auto carried = t2a::sim::run_episode(task, c);
+  EXPECT_TRUE(carried.success.success) << carried.success.position_error << " m, " << carried.success.rotation_error
+                                       << " rad";
+  c.contact_planner = false;  // the paper's grasp: the centroid of the seen points, the object slid
+  const auto slid = t2a::sim::run_episode(task, c);
+  EXPECT_FALSE(slid.success.success);
+  EXPECT_GT(slid.success.rotation_error, 0.5);  // tipped
+}
+
 // Change-focused queries (EpisodeConfig::change_queries) put several times more tracks on the pushed box than the
 // grid does, and the geometry still solves the task from them.
 TEST(Pipeline, ChangeFocusedQueriesPutMoreTracksOnTheObject) {

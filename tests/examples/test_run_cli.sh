@@ -40,7 +40,7 @@ grep -q "^motion      planar$" "$work/planar.txt" || fail "--planar-motion: $(ca
 # The grasp: a weld by default (no line), the fingers' friction alone with --grasp contact; nothing else.
 "$run" --task "$task" --oracle-tracks --control-steps 2 --grasp contact >"$work/contact.txt" 2>&1 || [ $? -eq 3 ] \
   || fail "--grasp contact failed: $(cat "$work/contact.txt")"
-grep -q "^grasp       contact$" "$work/contact.txt" || fail "--grasp contact: $(cat "$work/contact.txt")"
+grep -q "^grasp       contact (at the centre of the object's footprint, carried 1 cm above the table)$" "$work/contact.txt" || fail "--grasp contact: $(cat "$work/contact.txt")"
 grep -q "^grasp" "$work/oracle.txt" && fail "a weld grasp printed a grasp line: $(cat "$work/oracle.txt")"
 "$run" --task "$task" --oracle-tracks --grasp glue >"$work/bad_grasp.txt" 2>&1; rc=$?
 [ $rc -eq 2 ] && grep -q "glue" "$work/bad_grasp.txt" || fail "--grasp glue: exit $rc, $(cat "$work/bad_grasp.txt")"

@@ -64,6 +64,35 @@ TEST(OpenLoopPlan, RotatingObjectsRotateTheGripperWithThem) {
   EXPECT_TRUE(plan[2].ee_in_base.linear().isApprox(R, 1e-9));
 }
 
+// A carry raises the object right after the grasp, keeps every motion that high, and lowers it onto the last one.
+TEST(OpenLoopPlan, ACarryRaisesTheWholePathAndLowersOntoTheLastPose) {
+  const Pose C = Pose::Identity();
+  const Eigen::Vector3d centre(0.5, 0.0, 0.05);
+  std::vector<Se3d> motions(4);
+  for (int t = 1; t < 4; ++t) motions[t].translation() = Eigen::Vector3d(0.03 * t, 0.01 * t, 0.0);
+  t2a::policy::PlanOptions options;
+  options.pre_grasp_offset = 0.0;
+  const auto flat = t2a::policy::open_loop_plan(motions, C, Pose::Identity(), centre, options);
+  options.carry_height = 0.01;
+  const auto carried = t2a::policy::open_loop_plan(motions, C, Pose::Identity(), centre, options);
+  ASSERT_EQ(flat.size(), 5u);     // grasp open, grasp closed, three motions
+  ASSERT_EQ(carried.size(), 7u);  // and the lift after the grasp, the lowering at the end
+  const Eigen::Vector3d up(0.0, 0.0, 0.01);
+  EXPECT_TRUE(carried[2].ee_in_base.translation().isApprox(flat[1].ee_in_base.translation() + up, 1e-12));
+  EXPECT_EQ(carried[2].gripper_opening, 0.0);
+  for (int t = 0; t < 3; ++t) {
+    EXPECT_TRUE(carried[3 + t].ee_in_base.translation().isApprox(flat[2 + t].ee_in_base.translation() + up, 1e-12));
+    EXPECT_TRUE(carried[3 + t].ee_in_base.linear().isApprox(flat[2 + t].ee_in_base.linear(), 1e-12));
+  }
+  EXPECT_TRUE(carried.back().ee_in_base.isApprox(flat.back().ee_in_base, 1e-12));
+  EXPECT_EQ(carried.back().phase, t2a::policy::PlanPhase::kMove);
+  for (double bad : {-0.01, 1.0, static_cast<double>(NAN)}) {
+    options.carry_height = bad;
+    EXPECT_THROW(t2a::policy::open_loop_plan(motions, C, Pose::Identity(), centre, options), t2a::InvalidArgument)
+        << bad;
+  }
+}
+
 TEST(OpenLoopPlan, BadInputIsRefused) {
   EXPECT_THROW(t2a::policy::open_loop_plan({}, Pose::Identity(), Pose::Identity(), Eigen::Vector3d::Zero()),
                t2a::InvalidArgument);

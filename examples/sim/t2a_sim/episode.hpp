@@ -41,6 +41,15 @@ inline const char* to_string(PlanSource s) {
   return "?";
 }
 
+// The planner's grasp for a contact grasp: the centre of the object's footprint (a pinch off a cylinder's axis
+// tips it over) and the object carried kContactCarryHeight above the table (dragged along it, an object turns
+// between the fingers). Measured in docs/results.md ("Contact grasps").
+constexpr double kContactCarryHeight = 0.01;  // m
+inline void contact_grasp_planner(policy::TrackPlannerOptions& planner) {
+  planner.grasp_centre = policy::GraspCentre::kFootprint;
+  planner.plan.carry_height = kContactCarryHeight;
+}
+
 struct EpisodeConfig {
   PlanSource plan_source = PlanSource::kOracleTracks;
   predict::TrackPredictor* predictor = nullptr;  // for kTrackModel
@@ -57,7 +66,11 @@ struct EpisodeConfig {
   // Scene and sensor variation (variation.hpp), drawn from the seed; the task file's own variation is overridden
   // by the factors this sets.
   Variation variation;
-  GraspModel grasp = GraspModel::kWeld;  // the simulated gripper's (SimRobotOptions::grasp)
+  // The simulated gripper's (SimRobotOptions::grasp). A contact grasp also sets the planner's grasp to what a
+  // grasp held by friction needs (contact_grasp_planner: the footprint's centre, the object carried 1 cm up) unless
+  // contact_planner is false (the pipeline's planner as it is).
+  GraspModel grasp = GraspModel::kWeld;
+  bool contact_planner = true;
   robot::SafetyLimits limits = default_limits();
   std::string out_dir;       // empty: write nothing
   bool save_frames = false;  // every step's RGB as PNG under out_dir/frames

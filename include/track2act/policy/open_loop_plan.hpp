@@ -24,6 +24,10 @@ using t2a::Pose;  // core/pose.hpp
 struct PlanOptions {
   double grasp_backoff = 0.0;      // m back from the object centre along the approach axis
   double pre_grasp_offset = 0.08;  // m: a waypoint this far back along the approach axis before e1 (0: none)
+  // m: the object is carried this far above its predicted path, along the base's z axis (up): raised right after
+  // the grasp, lowered onto the last motion's pose at the end (0: the paper's plan, which slides it). What a grasp
+  // held by friction needs: dragged along the table, an object turns between the fingers.
+  double carry_height = 0.0;
 };
 
 enum class PlanPhase { kPreGrasp, kGrasp, kMove };
@@ -66,6 +70,10 @@ inline std::vector<PlanStep> open_loop_plan(const std::vector<geometry::Se3d>& m
     }
   }
   if (!camera_to_base.matrix().allFinite()) throw InvalidArgument("open_loop_plan: camera_to_base is not finite");
+  if (!(options.carry_height >= 0.0 && options.carry_height < 1.0)) {
+    throw InvalidArgument("open_loop_plan: carry_height must be in [0, 1) m, not " +
+                          std::to_string(options.carry_height));
+  }
   const Pose e1 = grasp_pose(e0_in_base, camera_to_base * object_centre_in_camera, options.grasp_backoff);
   std::vector<PlanStep> plan;
   if (options.pre_grasp_offset > 0.0) {
@@ -76,9 +84,20 @@ inline std::vector<PlanStep> open_loop_plan(const std::vector<geometry::Se3d>& m
   plan.push_back({e1, 1.0, PlanPhase::kGrasp});
   plan.push_back({e1, 0.0, PlanPhase::kGrasp});
   const Pose base_to_camera = camera_to_base.inverse();
+  const bool carry = options.carry_height > 0.0 && motions_in_camera.size() > 1;
+  auto raised = [&](Pose p) {
+    p.translation().z() += options.carry_height;
+    return p;
+  };
+  if (carry) plan.push_back({raised(e1), 0.0, PlanPhase::kMove});
   for (size_t t = 1; t < motions_in_camera.size(); ++t) {
     const Pose a = camera_to_base * motions_in_camera[t].isometry() * base_to_camera * e1;
-    plan.push_back({a, 0.0, PlanPhase::kMove});
+    plan.push_back({carry ? raised(a) : a, 0.0, PlanPhase::kMove});
+  }
+  if (carry) {
+    PlanStep last = plan.back();
+    last.ee_in_base.translation().z() -= options.carry_height;
+    plan.push_back(last);
   }
   return plan;
 }

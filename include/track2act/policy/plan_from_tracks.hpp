@@ -26,6 +26,7 @@
 #include <cmath>
 #include <cstddef>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace t2a::policy {
@@ -187,6 +188,85 @@ inline std::vector<Eigen::Vector3d> points_above_support(const std::vector<Eigen
   return kept.size() >= 3 ? kept : points_in_camera;
 }
 
+// The 5th and 95th percentiles of the object's points (camera frame) along the base direction `axis_in_base`:
+// where a view's stray points do not reach.
+inline std::pair<double, double> extent_along(const std::vector<Eigen::Vector3d>& points_in_camera,
+                                              const Pose& camera_to_base, const Eigen::Vector3d& axis_in_base) {
+  std::vector<double> v;
+  v.reserve(points_in_camera.size());
+  for (const auto& X : points_in_camera) v.push_back(axis_in_base.dot(camera_to_base * X));
+  std::sort(v.begin(), v.end());
+  const auto at = [&](double q) {
+    return v[static_cast<std::size_t>(std::lround(q * static_cast<double>(v.size() - 1)))];
+  };
+  return {at(0.05), at(0.95)};
+}
+
+// The grasp centre of the object's points (camera frame; at least one): GraspCentre's rule.
+inline Eigen::Vector3d grasp_centre(const std::vector<Eigen::Vector3d>& points_in_camera, const Pose& camera_to_base,
+                                    GraspCentre rule) {
+  const Eigen::Vector3d c = geometry::centroid(points_in_camera);
+  if (rule == GraspCentre::kCentroid) return c;
+  Eigen::Vector3d middle = camera_to_base * c;
+  for (int axis = 0; axis < 2; ++axis) {
+    const auto [lo, hi] = extent_along(points_in_camera, camera_to_base, Eigen::Vector3d::Unit(axis));
+    middle(axis) = 0.5 * (lo + hi);
+  }
+  return camera_to_base.inverse() * middle;
+}
+
+// The object's surface as the depth image shows it, from its tracked points `seeds_in_camera`: every pixel in the
+// box around their pixels (padded by their spacing) whose 3D point lies within their spacing of one of them and,
+// where `plane` was found, more than `margin` above it (camera frame; the seeds where fewer would come out). A grid
+// of track queries puts a dozen points on a small object, too few to tell its footprint from.
+template <class DepthT>
+std::vector<Eigen::Vector3d> object_surface_points(const io::BasicImage<DepthT>& depth,
+                                                   const geometry::PinholeCamera& camera, const Pose& camera_to_base,
+                                                   const std::vector<Eigen::Vector3d>& seeds_in_camera,
+                                                   const geometry::SupportPlane& plane, double margin,
+                                                   const geometry::DepthOptions& depth_options) {
+  const std::size_t n = seeds_in_camera.size();
+  if (n < 2) return seeds_in_camera;
+  // The seeds' spacing: the median distance to the nearest other seed, in metres and in pixels.
+  std::vector<Eigen::Vector2d> pixels;
+  for (const auto& X : seeds_in_camera) pixels.push_back(camera.project(X));
+  std::vector<double> near_m(n), near_px(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    double best_m = INFINITY, best_px = INFINITY;
+    for (std::size_t j = 0; j < n; ++j) {
+      if (j == i) continue;
+      best_m = std::min(best_m, (seeds_in_camera[i] - seeds_in_camera[j]).norm());
+      best_px = std::min(best_px, (pixels[i] - pixels[j]).norm());
+    }
+    near_m[i] = best_m, near_px[i] = best_px;
+  }
+  std::nth_element(near_m.begin(), near_m.begin() + static_cast<std::ptrdiff_t>(n / 2), near_m.end());
+  std::nth_element(near_px.begin(), near_px.begin() + static_cast<std::ptrdiff_t>(n / 2), near_px.end());
+  const double reach = near_m[n / 2], pad = near_px[n / 2];
+  if (!(reach > 0.0 && std::isfinite(reach) && std::isfinite(pad))) return seeds_in_camera;
+  Eigen::Vector2d lo = pixels[0], hi = pixels[0];
+  for (const auto& u : pixels) lo = lo.cwiseMin(u), hi = hi.cwiseMax(u);
+  const int x0 = std::max(0, static_cast<int>(std::floor(lo.x() - pad)));
+  const int y0 = std::max(0, static_cast<int>(std::floor(lo.y() - pad)));
+  const int x1 = std::min(depth.width - 1, static_cast<int>(std::ceil(hi.x() + pad)));
+  const int y1 = std::min(depth.height - 1, static_cast<int>(std::ceil(hi.y() + pad)));
+  const double reach2 = reach * reach;
+  std::vector<Eigen::Vector3d> surface;
+  for (int y = y0; y <= y1; ++y) {
+    for (int x = x0; x <= x1; ++x) {
+      const double d = geometry::detail::depth_sample(depth, x, y, depth_options);
+      if (d <= 0.0) continue;  // a hole
+      const Eigen::Vector2d xn = camera.normalize(Eigen::Vector2d(x + 0.5, y + 0.5));
+      const Eigen::Vector3d X(xn.x() * d, xn.y() * d, d);
+      if (plane.found && plane.height(camera_to_base * X) <= margin) continue;
+      bool near_seed = false;
+      for (std::size_t i = 0; i < n && !near_seed; ++i) near_seed = (X - seeds_in_camera[i]).squaredNorm() <= reach2;
+      if (near_seed) surface.push_back(X);
+    }
+  }
+  return surface.size() >= n ? surface : seeds_in_camera;
+}
+
 // `tracks` in pixels of `depth` (metres, same image), `e0_in_base` and `e0_opening` the end effector now.
 template <class DepthT>
 TrackPlan plan_from_tracks(const Tracks& tracks, const io::BasicImage<DepthT>& depth,
@@ -232,8 +312,18 @@ TrackPlan plan_from_tracks(const Tracks& tracks, const io::BasicImage<DepthT>& d
   const std::vector<Eigen::Vector3d> above_support =
       options.motion != MotionModel::kFull ? points_above_support(cleaned.inliers, plane, camera_to_base, margin)
                                            : std::vector<Eigen::Vector3d>{};
-  out.object_centre_in_camera = geometry::centroid(
-      options.motion != MotionModel::kFull && options.support_margin > 0.0 ? above_support : cleaned.inliers);
+  const std::vector<Eigen::Vector3d>& grasped =
+      options.motion != MotionModel::kFull && options.support_margin > 0.0 ? above_support : cleaned.inliers;
+  if (options.grasp_centre == GraspCentre::kFootprint) {
+    // The footprint from the depth image's pixels of the object; the height from its tracked points, as before.
+    const auto surface =
+        object_surface_points(depth, camera, camera_to_base, grasped, plane, margin, options.rigid.depth);
+    Eigen::Vector3d centre = camera_to_base * grasp_centre(surface, camera_to_base, GraspCentre::kFootprint);
+    centre.z() = (camera_to_base * geometry::centroid(grasped)).z();
+    out.object_centre_in_camera = camera_to_base.inverse() * centre;
+  } else {
+    out.object_centre_in_camera = geometry::centroid(grasped);
+  }
   if (options.motion != MotionModel::kFull) {
     const std::vector<geometry::Se3d> full = out.motions;
     const std::vector<double> planar_rms = refit_planar(tracks, camera, camera_to_base, options.planar, out);

@@ -69,6 +69,23 @@ struct MotionModelEvidence {
   double lowest = 0.0;         // m above the support plane: the lowest tenth of the moved probes (0: no plane)
 };
 
+// Where the grasp goes among the object's seen 3D points (their centre's height is the centroid's either way).
+enum class GraspCentre {
+  kCentroid,   // the paper's: the centroid of the points
+  kFootprint,  // the middle of their extent on the base's horizontal plane (between the 5th and 95th percentiles
+               // along base x and y): one view sees the top and the sides facing it, whose points pull the
+               // centroid toward the camera, off the axis of a cylinder or a jug, where a pinch pushes it over
+};
+
+inline const char* to_string(GraspCentre g) { return g == GraspCentre::kCentroid ? "centroid" : "footprint"; }
+
+// "centroid" or "footprint"; InvalidArgument naming the value otherwise.
+inline GraspCentre grasp_centre_from_string(const std::string& name) {
+  if (name == "centroid") return GraspCentre::kCentroid;
+  if (name == "footprint") return GraspCentre::kFootprint;
+  throw InvalidArgument("unknown grasp centre '" + name + "' (centroid or footprint)");
+}
+
 struct TrackPlannerOptions {
   geometry::RigidTransformOptions rigid;
   bool smooth = true;  // smooth the motions jointly (Ceres) before planning
@@ -83,6 +100,7 @@ struct TrackPlannerOptions {
   // or not finite: refused (plan_from_tracks throws InvalidArgument).
   double support_margin = 0.01;
   geometry::SupportPlaneOptions support;
+  GraspCentre grasp_centre = GraspCentre::kCentroid;
   PlanOptions plan;
   DensifyOptions densify;
 };
