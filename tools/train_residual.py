@@ -348,7 +348,10 @@ def run(args, par, w):
             "train_batch": args.batch, "train_points": n_pts, "train_lr": args.lr, "train_seed": args.seed,
             **({"train_ranks": par.world} if par.distributed else {}),
             "train_init": os.path.basename(args.init) if args.init else "",
-            "dataset": "; ".join(ds.generator_command(d) for d in args.data), "dataset_episodes": E}
+            "dataset": "; ".join(ds.generator_command(d) for d in args.data), "dataset_episodes": E,
+            # t2a-make-dataset's demonstrations are the simulated gripper's end-effector poses (its pinch site 6 cm
+            # along its approach axis z): the frame in which the C++ executor feeds this policy (core/tool_frame.hpp).
+            "tool_frame": "approach_along_z 0.06"}
     pol.export_safetensors(model, args.out, info)  # float32 on the CPU (write_safetensors moves them)
     print(f"wrote {args.out} (EMA weights, mode {args.mode}, {step} steps, {seen} samples, {seconds / 60:.1f} min)",
           flush=True)

@@ -1,7 +1,8 @@
 // SpotRobot: track2act's RobotInterface over the Boston Dynamics Spot C++ SDK (compiled against spot-cpp-sdk
 // 5.1.1 and tested through it against the Spot emulator, emulator/; not yet run on a robot, see README.md).
 // Frames: the base is the gravity-aligned body frame ("flat_body" in the SDK), poses are Eigen::Isometry3d in
-// metres; the end effector is the SDK's "hand" frame (the default ArmCartesianCommand tool frame); the camera is
+// metres; the end effector is the SDK's "hand" frame (the default ArmCartesianCommand tool frame), which approaches
+// along its x axis and closes its jaws along z (tool_frame(): ToolFrame::approach_along_x); the camera is
 // the hand colour camera's sensor frame (x right, y down, z forward). Depth arrives as uint16 aligned to the colour
 // image and is converted with the source's depth_scale (raw / depth_scale = metres). The gripper opening fraction
 // maps linearly to the claw angle.
@@ -212,6 +213,9 @@ struct SpotRobotOptions {
   double time_sync_timeout_s = 5.0;
   double feedback_poll_s = 0.05;     // wait(): RobotCommandFeedback polling period
   double claw_open_angle = -1.5708;  // rad at opening 1 (the SDK's ClawGripperOpenCommand)
+  // m from the hand frame's origin (just in front of the palm plate) to where the jaws close on an object, along the
+  // hand's x axis: the tool point that the planner puts at the object.
+  double tool_reach = 0.0;
 
   // Options for `address` with credentials from the environment (as the SDK's own examples expect).
   static SpotRobotOptions from_env(std::string address) {
@@ -228,6 +232,9 @@ class SpotRobot final : public robot::RobotInterface {
   // Connects, authenticates, creates the clients and starts time sync. Takes no lease and moves nothing.
   explicit SpotRobot(SpotRobotOptions options) : options_(std::move(options)) {
     if (options_.address.empty()) throw InvalidArgument("SpotRobot: no robot address");
+    if (!(options_.tool_reach >= 0.0 && options_.tool_reach <= 0.5)) {
+      throw InvalidArgument("SpotRobot: tool_reach must be in [0, 0.5] m, not " + std::to_string(options_.tool_reach));
+    }
     if (options_.username.empty() || options_.password.empty()) {
       throw InvalidArgument("SpotRobot: no credentials; set BOSDYN_CLIENT_USERNAME and BOSDYN_CLIENT_PASSWORD");
     }
@@ -348,6 +355,9 @@ class SpotRobot final : public robot::RobotInterface {
     std::lock_guard<std::mutex> lock(mutex_);
     return active_;
   }
+
+  // The hand frame approaches along x and its jaws close along z; the tool point is tool_reach along x.
+  ToolFrame tool_frame() const override { return ToolFrame::approach_along_x(options_.tool_reach); }
 
   // One GetImage call for colour + aligned depth, then one GetRobotState call for the hand pose and gripper.
   // camera_to_base comes from the image's own frame tree snapshot (at the image's acquisition time), ee_in_base

@@ -4,7 +4,7 @@
 //       connects, activates (lease, power, stand, arm ready), captures once from the hand camera and writes rgb.png,
 //       depth.png (8-bit, 0 = no reading) and depth_mm.pgm (16-bit millimetres), prints the intrinsics and poses;
 //       --move-test also moves the hand 3 cm forward (+x of flat_body) and back through SafeRobot.
-//   t2a-spot ROBOT --goal GOAL.png --track-weights M [--policy-weights R] --grasp-backoff M [PIPELINE] [CONNECTION]
+//   t2a-spot ROBOT --goal GOAL.png --track-weights M [--policy-weights R] --tool-reach M [PIPELINE] [CONNECTION]
 //       the whole pipeline on the robot: one episode towards the goal image (taken by the same camera).
 //   t2a-spot --emulated TASK.json (--track-weights M | --oracle-tracks) [--policy-weights R] [PIPELINE]
 //            [--seed S] [--time-scale X]
@@ -44,13 +44,13 @@ struct Flags {
   std::string address, out, goal, emulated, root_cert, policy_weights;
   bool move_test = false, own_estop = false, take_lease = false, oracle_tracks = false;
   int port = 0;
-  double grasp_backoff = 0.0;
+  double tool_reach = 0.0;
   unsigned seed = 0;
   double time_scale = 1.0;
   t2a::cli::TrackModelFlags track;
   t2a::cli::ComputeFlags compute;
   t2a::cli::PipelineFlags pipeline;
-  CLI::Option* grasp_backoff_option = nullptr;
+  CLI::Option* tool_reach_option = nullptr;
 
   void add_to(CLI::App& app) {
     app.add_option("ROBOT", address, "the robot's address (hostname or IP)");
@@ -62,9 +62,9 @@ struct Flags {
     app.add_flag("--take-lease", take_lease, "take the body lease from another client");
     app.add_option("--goal", goal, "the goal image (taken by the hand camera): run the pipeline on the robot")
         ->check(CLI::ExistingFile);
-    grasp_backoff_option =
-        app.add_option("--grasp-backoff", grasp_backoff,
-                       "m from the hand frame's origin to the gripper's pinch point along its z axis")
+    tool_reach_option =
+        app.add_option("--tool-reach", tool_reach,
+                       "m from the hand frame's origin to where the jaws close, along its x axis (the approach)")
             ->check(CLI::Range(0.0, 0.5));
     app.add_option("--emulated", emulated, "a task file: the episode against the Spot emulator, then directly")
         ->check(CLI::ExistingFile);
@@ -125,11 +125,19 @@ std::string read_file(const std::string& path) {
   return s.str();
 }
 
+// The pipeline's renamed flags, and --grasp-backoff (the distance is now the hand's tool point, along its x axis).
+std::vector<t2a::cli::Renamed> renames() {
+  std::vector<t2a::cli::Renamed> r = t2a::cli::pipeline_renames();
+  r.push_back({"--grasp-backoff", "--tool-reach"});
+  return r;
+}
+
 t2a::spot::SpotRobotOptions connection(const Flags& f) {
   t2a::spot::SpotRobotOptions options = t2a::spot::SpotRobotOptions::from_env(f.address);
   options.own_estop = f.own_estop;
   options.take_lease = f.take_lease;
   options.port = f.port;
+  options.tool_reach = f.tool_reach;
   if (!f.root_cert.empty()) options.root_certificate_pem = read_file(f.root_cert);
   return options;
 }
@@ -138,7 +146,7 @@ t2a::spot::SpotRobotOptions connection(const Flags& f) {
 // 4 cm and 0.1 rad per command, rejection (not clamping) of anything beyond.
 int move_test(t2a::spot::SpotRobot& spot, const t2a::robot::Observation& first) {
   t2a::robot::SafetyLimits limits;
-  const Eigen::Vector3d hand = first.ee_in_base.translation();
+  const Eigen::Vector3d hand = spot.tool_frame().tool_pose(first.ee_in_base).translation();  // its tool point
   limits.workspace =
       Eigen::AlignedBox3d(hand - Eigen::Vector3d::Constant(0.10), hand + Eigen::Vector3d::Constant(0.10));
   limits.max_translation_per_command = 0.04;
@@ -221,14 +229,13 @@ std::unique_ptr<t2a::policy::ResidualPolicy> load_policy(const Flags& f) {
 
 // One pipeline episode on a real robot towards the goal image.
 int pipeline_on_robot(Flags& f) {
-  if (!f.track.given() || f.grasp_backoff_option->count() == 0) {
+  if (!f.track.given() || f.tool_reach_option->count() == 0) {
     throw t2a::InvalidArgument(
-        "--goal needs --track-weights and --grasp-backoff (m from the hand frame's origin "
-        "to the gripper's pinch point along its z axis)");
+        "--goal needs --track-weights and --tool-reach (m from the hand frame's origin to where the jaws close, "
+        "along its x axis)");
   }
   f.pipeline.finish();  // every flag is checked before the robot is touched
   t2a::pipeline::PipelineConfig pc = f.pipeline.config;
-  pc.planner.plan.grasp_backoff = f.grasp_backoff;
   const t2a::io::Image goal = t2a::io::load_image(f.goal, 3);
   t2a::predict::TrackPredictor predictor = t2a::predict::TrackPredictor::load(f.track.weights, f.compute.dit_options());
   const auto policy = load_policy(f);
@@ -237,7 +244,7 @@ int pipeline_on_robot(Flags& f) {
   const t2a::robot::Observation first = spot.capture();
   // A 50 cm box around the hand's start, 5 cm and 0.3 rad per command, a watchdog on its own thread.
   t2a::robot::SafetyLimits limits;
-  const Eigen::Vector3d hand = first.ee_in_base.translation();
+  const Eigen::Vector3d hand = spot.tool_frame().tool_pose(first.ee_in_base).translation();  // its tool point
   limits.workspace = Eigen::AlignedBox3d(hand - Eigen::Vector3d::Constant(0.5), hand + Eigen::Vector3d::Constant(0.5));
   limits.max_translation_per_command = 0.05;
   limits.max_rotation_per_command = 0.3;
@@ -333,7 +340,7 @@ int main(int argc, char** argv) {
       "t2a-spot"};
   Flags f;
   f.add_to(app);
-  if (const int rc = t2a::cli::parse(app, argc, argv, t2a::cli::pipeline_renames()); rc >= 0) return rc;
+  if (const int rc = t2a::cli::parse(app, argc, argv, renames()); rc >= 0) return rc;
   try {
     if (!f.emulated.empty()) {
 #ifdef T2A_SPOT_EMULATOR

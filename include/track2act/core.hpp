@@ -6,5 +6,6 @@
 #include <track2act/core/pose.hpp>
 #include <track2act/core/random.hpp>
 #include <track2act/core/thread_pool.hpp>
+#include <track2act/core/tool_frame.hpp>
 #include <track2act/core/tracks.hpp>
 #include <track2act/core/types.hpp>

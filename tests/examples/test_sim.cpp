@@ -1,6 +1,8 @@
+#include <t2a_sim/expert.hpp>
 #include <t2a_sim/sim_robot.hpp>
 #include <t2a_sim/tasks.hpp>
 
+#include <track2act/policy/residual_policy.hpp>
 #include <track2act/robot/safety.hpp>
 
 #include <gtest/gtest.h>
@@ -144,6 +146,19 @@ TEST(SimRobot, ReachesACommandedPoseWithinItsSpeedLimit) {
   // Inactive robots do not move.
   robot.deactivate();
   EXPECT_EQ(robot.send_ee_pose(at(0.5, 0.0, 0.3), 0.5), t2a::robot::kNoCommand);
+}
+
+// The gripper's tool frame is its pinch site, and it is the one the shipped residual policies were trained with
+// (the executor composes their residuals in it: with this robot, nothing is converted).
+TEST(SimRobot, ItsToolFrameIsThePinchSiteTheShippedPoliciesKnow) {
+  SimWorld world(top_down_box_scene());
+  SimRobot robot(world);
+  const t2a::ToolFrame tool = robot.tool_frame();
+  EXPECT_TRUE(tool.point().isApprox(t2a::sim::pinch_in_gripper(world), 1e-9));
+  EXPECT_TRUE(tool.approach_axis().isApprox(Eigen::Vector3d::UnitZ()));
+  EXPECT_TRUE(tool.closing_axis().isApprox(Eigen::Vector3d::UnitY()));
+  const t2a::ToolFrame trained = t2a::parse_tool_frame(t2a::policy::kSimulatedGripperTool);
+  EXPECT_TRUE(t2a::end_effector_offset(tool, trained).matrix() == t2a::Pose::Identity().matrix());
 }
 
 TEST(SimRobot, GraspHoldsOnlyWithinReachAndAReleasedObjectFallsAndRests) {

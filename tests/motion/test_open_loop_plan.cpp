@@ -20,9 +20,43 @@ TEST(OpenLoopPlan, GraspKeepsTheOrientationAndSitsAtTheObjectCentre) {
   Pose e0 = Pose::Identity();
   e0.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();  // z down
   e0.translation() = Eigen::Vector3d(0.3, 0.1, 0.4);
-  const Pose e1 = t2a::policy::grasp_pose(e0, Eigen::Vector3d(0.5, 0.0, 0.05), 0.02);
+  const Pose e1 = t2a::policy::grasp_pose(e0, Eigen::Vector3d(0.5, 0.0, 0.05), t2a::ToolFrame::approach_along_z(0.02));
   EXPECT_TRUE(e1.linear().isApprox(e0.linear()));
   EXPECT_TRUE(e1.translation().isApprox(Eigen::Vector3d(0.5, 0.0, 0.07)));  // backed off against z (up)
+}
+
+// Spot's hand frame approaches along its x axis: pointing down (x = -z of the base), its tool point 0.2 m along x
+// goes to the object and the pre-grasp waits above it. A z-approach tool would put the pre-grasp beside the object,
+// across the jaws.
+TEST(OpenLoopPlan, AHandThatApproachesAlongXGraspsFromAbove) {
+  Pose e0 = Pose::Identity();
+  e0.linear() = Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitY()).toRotationMatrix();  // x down
+  ASSERT_TRUE((e0.linear() * Eigen::Vector3d::UnitX()).isApprox(-Eigen::Vector3d::UnitZ()));
+  e0.translation() = Eigen::Vector3d(0.3, 0.1, 0.5);
+  const Eigen::Vector3d centre(0.6, -0.1, 0.04);
+  std::vector<Se3d> motions(2);
+  motions[1].translation() = Eigen::Vector3d(0.1, 0.0, 0.0);
+  t2a::policy::PlanOptions options;
+  options.tool = t2a::ToolFrame::approach_along_x(0.2);
+  const auto plan = t2a::policy::open_loop_plan(motions, Pose::Identity(), e0, centre, options);
+  ASSERT_EQ(plan.size(), 4u);
+  EXPECT_TRUE(options.tool.tool_pose(plan[1].ee_in_base).translation().isApprox(centre, 1e-12));
+  EXPECT_TRUE(plan[1].ee_in_base.translation().isApprox(centre + Eigen::Vector3d(0, 0, 0.2), 1e-12));
+  EXPECT_TRUE(plan[0].ee_in_base.translation().isApprox(centre + Eigen::Vector3d(0, 0, 0.28), 1e-12));
+  EXPECT_TRUE(plan[3].ee_in_base.translation().isApprox(centre + Eigen::Vector3d(0.1, 0, 0.2), 1e-12));
+  options.tool = t2a::ToolFrame::approach_along_z(0.2);  // the wrong convention for this hand
+  const auto wrong = t2a::policy::open_loop_plan(motions, Pose::Identity(), e0, centre, options);
+  EXPECT_NEAR(wrong[0].ee_in_base.translation().z(), wrong[1].ee_in_base.translation().z(), 1e-12);
+  EXPECT_GT((wrong[1].ee_in_base.translation() - plan[1].ee_in_base.translation()).norm(), 0.25);
+}
+
+TEST(OpenLoopPlan, AnInvalidToolFrameIsRefused) {
+  std::vector<Se3d> motions(2);
+  t2a::policy::PlanOptions options;
+  options.tool.tool_in_ee.linear() = Eigen::Vector3d(1.0, 1.0, 2.0).asDiagonal();  // not a rotation
+  EXPECT_THROW(
+      t2a::policy::open_loop_plan(motions, Pose::Identity(), Pose::Identity(), Eigen::Vector3d::Zero(), options),
+      t2a::InvalidArgument);
 }
 
 TEST(OpenLoopPlan, CarriesTheGraspAlongTheObjectMotionInTheBaseFrame) {

@@ -73,6 +73,7 @@ class SlabRobot final : public t2a::robot::RobotInterface {
   void activate() override { active = true; }
   void deactivate() override { active = false; }
   bool is_active() const override { return active; }
+  t2a::ToolFrame tool_frame() const override { return tool; }
   Observation capture() override {
     Observation o;
     o.rgb = !rgb.empty() ? rgb : textured ? table_image(t2a::geometry::Se3d()) : Image(kSize, kSize, 3);
@@ -96,6 +97,7 @@ class SlabRobot final : public t2a::robot::RobotInterface {
   void set_gripper(double opening) override { gripper = opening; }
   void stop() override {}
 
+  t2a::ToolFrame tool;  // default: the end-effector origin, approaching along z
   bool active = true;
   bool textured = false;  // the camera sees table_colour (else black)
   Image rgb;              // set: what the camera sees instead
@@ -380,7 +382,6 @@ TEST(RunPipeline, TheRecommendedConfigurationRunsEveryStage) {
   const Pose first_ee = f.sim.ee;
   f.config = PipelineConfig::recommended();
   f.config.executor.max_steps = 12;
-  f.config.planner.plan.grasp_backoff = 0.05;
   int made = 0, calls = 0;
   const CorrectorFactory factory = [&made, &calls](const Image&,
                                                    const Tracks&) -> std::unique_ptr<t2a::robot::Corrector> {
@@ -407,6 +408,7 @@ namespace {
 TEST(RunPipeline, TheReadmeProgramRuns) {
   const std::string models = std::string(T2A_TEST_DATA_DIR) + "/../../models/";
   SlabRobot arm;
+  arm.tool = t2a::ToolFrame::approach_along_z(0.1);  // the wrist 10 cm behind where the jaws close
   t2a::robot::SafetyLimits limits;
   limits.watchdog_timeout = 0.0;
   t2a::robot::SafeRobot robot(arm, limits);
@@ -417,7 +419,6 @@ TEST(RunPipeline, TheReadmeProgramRuns) {
   t2a::pipeline::PipelineConfig config;
   config.executor.mode = t2a::policy::ControlMode::kResidual;
   config.executor.max_steps = 3;
-  config.planner.plan.grasp_backoff = 0.1;
   t2a::predict::PredictOptions fast;
   fast.sampler.kind = t2a::diffusion::SamplerKind::kDPMSolverPP2M;
   fast.sampler.steps = 10;

@@ -23,7 +23,8 @@ struct TinyPolicyConfig {
   bool with_encoder = false;  // random vision_encoder.* tensors too
   int encoder_width = 64;
   std::string mode = "residual";
-  std::set<std::string> skip;                                            // tensors to leave out (for load-error tests)
+  std::string tool_frame;      // metadata tool_frame; empty: none (the simulated gripper's)
+  std::set<std::string> skip;  // tensors to leave out (for load-error tests)
   std::vector<std::pair<std::string, std::vector<std::int64_t>>> extra;  // tensors to add
 };
 
@@ -48,6 +49,7 @@ inline t2a::io::SafeTensors tiny_policy_file(const TinyPolicyConfig& c, std::uin
   w.set_metadata("architecture", "track2act-residual-policy");
   w.set_metadata("num_heads", std::to_string(c.heads));
   w.set_metadata("mode", c.mode);
+  if (!c.tool_frame.empty()) w.set_metadata("tool_frame", c.tool_frame);
   return t2a::io::SafeTensors::from_bytes(w.serialize(), "tiny_policy");
 }
 

@@ -159,12 +159,28 @@ TEST(ResidualPolicy, LoadErrorsNameTheTensor) {
   c = {};
   c.heads = 5;  // 32 does not split into 5 heads
   expect_error(c, "heads");
+  for (const char* bad : {"approach_along_y 0.06", "approach_along_z", "approach_along_z 6cm", "approach_along_x 2"}) {
+    c = {};
+    c.tool_frame = bad;
+    expect_error(c, "tool_frame");
+  }
   // Extra tensors may be allowed.
   c = {};
   c.extra = {{"unexpected.weight", {3}}};
   t2a::policy::ResidualPolicyOptions o;
   o.allow_extra_tensors = true;
   EXPECT_NO_THROW(ResidualPolicy::load(t2a_test::tiny_policy_file(c), o));
+}
+
+// The gripper a policy was trained on: the metadata's, the simulated gripper's where it names none.
+TEST(ResidualPolicy, NamesTheToolFrameItWasTrainedOn) {
+  TinyPolicyConfig c;
+  const ResidualPolicy sim = ResidualPolicy::load(t2a_test::tiny_policy_file(c));
+  EXPECT_TRUE(sim.tool_frame().tool_in_ee.isApprox(t2a::ToolFrame::approach_along_z(0.06).tool_in_ee, 0.0));
+  c.tool_frame = "approach_along_x 0.15";
+  const ResidualPolicy spot = ResidualPolicy::load(t2a_test::tiny_policy_file(c));
+  EXPECT_TRUE(spot.tool_frame().approach_axis().isApprox(Eigen::Vector3d::UnitX()));
+  EXPECT_TRUE(spot.tool_frame().point().isApprox(Eigen::Vector3d(0.15, 0, 0)));
 }
 
 TEST(ResidualPolicy, BadCallsAreErrors) {

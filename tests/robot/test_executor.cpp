@@ -41,6 +41,7 @@ class FakeRobot final : public t2a::robot::RobotInterface {
   }
   void deactivate() override { active = false; }
   bool is_active() const override { return active; }
+  t2a::ToolFrame tool_frame() const override { return tool; }
   Observation capture() override {
     ++captures;
     if (captures == throw_on_capture) throw t2a::IoError("camera unplugged");
@@ -69,6 +70,7 @@ class FakeRobot final : public t2a::robot::RobotInterface {
   }
   void stop() override { ++stops; }
 
+  t2a::ToolFrame tool;  // default: the end-effector origin, approaching along z
   bool active = true;
   int activations = 0;
   int captures = 0;
@@ -125,6 +127,8 @@ class ScriptedCorrector final : public Corrector {
     seen_ee.push_back(now.ee_in_base);
     return script_(step, window);
   }
+  std::optional<t2a::ToolFrame> tool_frame() const override { return tool; }
+  std::optional<t2a::ToolFrame> tool;  // the gripper it was "trained" on; empty: the robot's own poses
   std::vector<int> steps;
   std::vector<std::vector<PlanStep>> windows;
   std::vector<Pose> seen_ee;
@@ -260,6 +264,55 @@ TEST_F(Executor, CorrectorIsCalledOncePerStepWithItsWindowAndOnlyItsFirstActionR
     EXPECT_TRUE(result.steps[i].commanded_pose.isApprox(want.ee_in_base, 0.0));
     EXPECT_TRUE(result.steps[i].events.empty()) << result.steps[i].message;
   }
+}
+
+// A policy trained on a z-approach gripper (tool 6 cm along z) driving a hand that approaches along x (tool 20 cm
+// along x): it sees the plan as its own gripper's poses for the same tool poses, and its residual is composed there.
+TEST_F(Executor, ACorrectorTrainedOnAnotherToolSeesThePlanInItsOwnFrame) {
+  fake.tool = t2a::ToolFrame::approach_along_x(0.2);
+  const t2a::ToolFrame trained = t2a::ToolFrame::approach_along_z(0.06);
+  const Pose offset = t2a::end_effector_offset(fake.tool, trained);
+  const auto plan = line_plan(3);
+  ActionDelta d;
+  d.translation = Eigen::Vector3d(0.004, 0.0, -0.002);
+  d.rotation = Eigen::Vector3d(0.0, 0.05, 0.0);
+  ScriptedCorrector corrector = constant(2, d);
+  corrector.tool = trained;
+  const ExecutorOptions o = options(ControlMode::kResidual, 3);
+  const auto result = run(o, returning(plan), &corrector);
+  ASSERT_TRUE(result.ok()) << result.message;
+  ASSERT_EQ(fake.sent.size(), 3u);
+  for (size_t t = 0; t < 3; ++t) {
+    const auto window = t2a::policy::plan_window(plan, static_cast<int>(t), 2);
+    for (size_t k = 0; k < 2; ++k) {
+      const PlanStep& seen = corrector.windows[t][k];
+      EXPECT_TRUE(seen.ee_in_base.isApprox(window[k].ee_in_base * offset, 1e-12)) << t << "," << k;
+      EXPECT_TRUE(trained.tool_pose(seen.ee_in_base).isApprox(fake.tool.tool_pose(window[k].ee_in_base), 1e-12));
+    }
+    // The residual moves and turns the trained gripper's frame; the hand follows so that the tool ends where that
+    // gripper's tool would.
+    const PlanStep in_trained{plan[t].ee_in_base * offset, plan[t].gripper_opening, plan[t].phase};
+    const Pose want = t2a::policy::compose(in_trained, d).ee_in_base * offset.inverse();
+    EXPECT_TRUE(fake.sent[t].isApprox(want, 1e-12)) << "step " << t;
+    EXPECT_FALSE(fake.sent[t].isApprox(t2a::policy::compose(plan[t], d).ee_in_base, 1e-6)) << "step " << t;
+  }
+  // Naming no tool frame, the same corrector reads the hand's own poses.
+  corrector.windows.clear();
+  fake.sent.clear();
+  corrector.tool.reset();
+  ASSERT_TRUE(run(o, returning(plan), &corrector).ok());
+  EXPECT_TRUE(same_step(corrector.windows[0][0], plan[0]));
+  EXPECT_TRUE(fake.sent[0].isApprox(t2a::policy::compose(plan[0], d).ee_in_base, 1e-12));
+}
+
+TEST_F(Executor, ACorrectorWithAnInvalidToolFrameIsAPolicyErrorBeforeAnythingMoves) {
+  ScriptedCorrector corrector = constant(2, ActionDelta{});
+  corrector.tool = t2a::ToolFrame{};
+  corrector.tool->tool_in_ee.translation().z() = 3.0;  // 3 m from the wrist
+  const auto result = run(options(ControlMode::kResidual, 3), returning(line_plan(3)), &corrector);
+  EXPECT_EQ(result.status, t2a::robot::EpisodeStatus::kPolicyError);
+  EXPECT_NE(result.message.find("tool frame"), std::string::npos) << result.message;
+  EXPECT_TRUE(fake.sent.empty());
 }
 
 TEST_F(Executor, ResidualLimitsShortenTheTranslationOnlyInTheirPhases) {

@@ -21,6 +21,7 @@ class JumpingRobot final : public t2a::robot::RobotInterface {
   void activate() override { active = true; }
   void deactivate() override { active = false; }
   bool is_active() const override { return active; }
+  t2a::ToolFrame tool_frame() const override { return tool; }
   t2a::robot::Observation capture() override {
     t2a::robot::Observation obs;
     obs.ee_in_base = ee;
@@ -36,6 +37,7 @@ class JumpingRobot final : public t2a::robot::RobotInterface {
   void set_gripper(double opening) override { gripper = opening; }
   void stop() override { ++stops; }
 
+  t2a::ToolFrame tool;  // default: the end-effector origin, approaching along z
   bool active = false;
   Pose ee = Pose::Identity();
   double gripper = 1.0;
@@ -114,6 +116,41 @@ TEST_F(Safety, ClampsTargetsIntoTheWorkspace) {
   EXPECT_TRUE(report.tripped(LimitEvent::kWorkspace));
   EXPECT_NE(report.message.find("workspace"), std::string::npos);
   EXPECT_NEAR(fake.sent.at(0).translation().y(), 0.2, 1e-12);
+}
+
+// The box bounds the tool point, not the wrist: a gripper pointing down whose jaws close 10 cm below its frame is
+// stopped with its jaws, not its wrist, at the table (z = 0); turned, the tool point moves with the turn.
+TEST_F(Safety, TheWorkspaceBoundsTheToolPoint) {
+  fake.tool = t2a::ToolFrame::approach_along_z(0.1);
+  fake.ee.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();  // z down
+  SafetyLimits limits;
+  limits.workspace = Eigen::AlignedBox3d(Eigen::Vector3d(0.3, -0.2, 0.0), Eigen::Vector3d(0.7, 0.2, 0.5));
+  limits.max_translation_per_command = 1.0;
+  limits.max_rotation_per_command = 4.0;
+  SafeRobot robot(fake, limits, clock);
+  EXPECT_TRUE(robot.tool_frame().tool_in_ee.isApprox(fake.tool.tool_in_ee));
+  robot.capture();
+  Pose target = fake.ee;
+  target.translation().z() = 0.05;  // the wrist 5 cm above the table, the jaws 5 cm into it
+  auto report = robot.command_ee_pose(target, 0.2);
+  EXPECT_TRUE(report.tripped(LimitEvent::kWorkspace)) << report.message;
+  EXPECT_NE(report.message.find("tool point"), std::string::npos) << report.message;
+  EXPECT_NEAR(fake.sent.at(0).translation().z(), 0.1, 1e-12);
+  EXPECT_TRUE(fake.sent.at(0).linear().isApprox(target.linear(), 1e-12));  // shifted, not turned
+  target.translation().z() = 0.15;
+  report = robot.command_ee_pose(target, 0.2);
+  EXPECT_FALSE(report.tripped(LimitEvent::kWorkspace)) << report.message;
+  // Pointing up at the box's top, the same wrist height puts the jaws above it.
+  target.linear().setIdentity();
+  target.translation().z() = 0.45;
+  report = robot.command_ee_pose(target, 0.2);
+  EXPECT_TRUE(report.tripped(LimitEvent::kWorkspace)) << report.message;
+  EXPECT_NEAR(fake.sent.back().translation().z(), 0.4, 1e-12);
+}
+
+TEST_F(Safety, ARobotWithAnInvalidToolFrameIsRefused) {
+  fake.tool.tool_in_ee.translation() = Eigen::Vector3d(0.0, 0.0, NAN);
+  EXPECT_THROW(SafeRobot(fake, SafetyLimits{}, clock), t2a::InvalidArgument);
 }
 
 TEST_F(Safety, LimitsTranslationPerCommand) {

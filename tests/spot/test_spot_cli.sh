@@ -35,13 +35,15 @@ expect_refused emulated_refine 2 "--refine: everything not in" --emulated "$task
 expect_refused emulated_limit 1 "max-residual-cm" --emulated "$task" --oracle-tracks --max-residual-cm 0
 expect_refused emulated_renamed 2 "--steps is now --control-steps" --emulated "$task" --oracle-tracks --steps 3
 touch "$work/none.png"
-robot="127.0.0.1 --port 9 --goal $work/none.png --track-weights $model --grasp-backoff 0.05"
+robot="127.0.0.1 --port 9 --goal $work/none.png --track-weights $model --tool-reach 0.05"
 # shellcheck disable=SC2086
 expect_refused robot_refine 2 "--refine: everything not in" $robot --refine everything
 # shellcheck disable=SC2086
 expect_refused robot_limit 1 "max-residual-cm: .*'1,2'" $robot --max-residual-cm 1,2
 # shellcheck disable=SC2086
 expect_refused robot_renamed 2 "--refine-changes is now --refine changes" $robot --refine-changes
+# shellcheck disable=SC2086
+expect_refused robot_backoff 2 "--grasp-backoff is now --tool-reach" $robot --grasp-backoff 0.05
 "$spot" --help >"$work/help.txt" 2>&1 && grep -q -- "--control-steps" "$work/help.txt" \
   || fail "t2a-spot --help: $(cat "$work/help.txt")"
 echo "t2a-spot pipeline flags: ok"

@@ -51,6 +51,22 @@ double largest_plan_difference(const std::vector<t2a::policy::PlanStep>& a,
   return worst;
 }
 
+// Spot's hand approaches along its x axis, the simulated gripper along its z: the largest angle (rad) between the
+// emulated plan's hand x axes and the direct plan's gripper z axes, and between their closing axes (hand z, gripper
+// y). A planner or an adapter that took the hand for the gripper would differ by a quarter turn.
+double largest_axis_difference(const std::vector<t2a::policy::PlanStep>& hand,
+                               const std::vector<t2a::policy::PlanStep>& gripper) {
+  double worst = 0.0;
+  const auto angle = [](const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+    return std::atan2(a.cross(b).norm(), a.dot(b));
+  };
+  for (size_t i = 0; i < std::min(hand.size(), gripper.size()); ++i) {
+    const Eigen::Matrix3d h = hand[i].ee_in_base.linear(), g = gripper[i].ee_in_base.linear();
+    worst = std::max({worst, angle(h.col(0), g.col(2)), angle(h.col(2), g.col(1))});
+  }
+  return worst;
+}
+
 struct Models {
   t2a::predict::TrackPredictor predictor;
   t2a::policy::ResidualPolicy policy;
@@ -114,6 +130,7 @@ void expect_same_episode(const Pair& p, double track_tolerance_px, double plan_t
   EXPECT_LE(track_difference(*p.spot.pipeline.tracks, *p.direct.tracks, 0.5), 0.2 * track_tolerance_px + 1e-3);
   EXPECT_EQ(p.spot.pipeline.run.plan.size(), p.direct.run.plan.size());
   EXPECT_LE(largest_plan_difference(p.spot.pipeline.run.plan, p.direct.run.plan), plan_tolerance_m);
+  EXPECT_LE(largest_axis_difference(p.spot.pipeline.run.plan, p.direct.run.plan), 0.05);
   EXPECT_GT(p.spot.emulator.arm_commands, 0);
   EXPECT_GT(p.spot.latency.steps, 0);
 }

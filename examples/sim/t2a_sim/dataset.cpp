@@ -51,7 +51,7 @@ DemoEpisode make_demo_episode(std::uint32_t seed, const DemoOptions& options, in
     // The exact-track plan (as episode.hpp's oracle source, default grid): scenes without one are re-drawn.
     const Tracks grid_tracks = world.ground_truth_tracks(default_query_grid(obs.rgb.size()), states);
     policy::TrackPlannerOptions po;
-    po.plan.grasp_backoff = pinch_in_gripper(world).z();
+    po.plan.tool = sim_robot.tool_frame();
     po.motion = options.planar_motion ? policy::MotionModel::kPlanar : policy::MotionModel::kFull;
     const auto plan_of = [&](const Tracks& tracks) {
       return policy::plan_from_tracks(tracks, obs.depth, obs.intrinsics, obs.camera_to_base, obs.ee_in_base,

@@ -90,7 +90,6 @@ EpisodeOutcome run_episode(const TaskSpec& task_in, const EpisodeConfig& config)
   } else {
     pipeline::PipelineConfig pc = config.pipeline;
     if (pc.change_queries) pc.change_queries->seed = config.seed;
-    pc.planner.plan.grasp_backoff = pinch_in_gripper(world).z();  // the pinch point, not the wrist, at the object
     if (config.grasp == GraspModel::kContact && config.contact_planner) contact_grasp_planner(pc.planner);
     pc.executor = executor_options(config);
     pipeline::TrackSource source;

@@ -55,9 +55,10 @@ struct EpisodeConfig {
   predict::TrackPredictor* predictor = nullptr;  // for kTrackModel
   predict::PredictOptions predict_options;       // its seed is set to `seed`
   policy::ResidualPolicy* policy = nullptr;      // for the residual and actions modes
-  // The pipeline's stages and the executor (mode, control steps, trust region); its grasp_backoff is replaced by the
-  // simulated gripper's, its log and frame callback by out_dir's, the change queries' seed by `seed`. Default: open
-  // loop, the reference's grid, no refinement; the programs start from PipelineConfig::recommended().
+  // The pipeline's stages and the executor (mode, control steps, trust region), the grasp planned for the simulated
+  // gripper's tool frame (its pinch site); its log and frame callback are replaced by out_dir's, the change queries'
+  // seed by `seed`. Default: open loop, the reference's grid, no refinement; the programs start from
+  // PipelineConfig::recommended().
   pipeline::PipelineConfig pipeline;
   unsigned seed = 0;             // start-state jitter (and the sampler's seed)
   double position_jitter = 0.0;  // m, uniform on each axis of every object's table position

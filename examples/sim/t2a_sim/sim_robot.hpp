@@ -43,6 +43,9 @@ class SimRobot final : public robot::RobotInterface {
         mocap_(world.model()
                    ->body_mocapid[world.id(mjOBJ_BODY, world.scene().gripper_on_weld ? "gripper_target" : "gripper")]) {
     gripper_body_ = world.id(mjOBJ_BODY, "gripper");
+    if (world.model()->site_bodyid[world.id(mjOBJ_SITE, "pinch")] != gripper_body_) {
+      throw InvalidArgument("SimRobot: the scene's \"pinch\" site is not on the gripper body");
+    }
     if (options_.grasp == GraspModel::kContact && !world.scene().gripper_on_weld) {
       throw InvalidArgument(
           "SimRobot: a contact grasp needs the scene's gripper on a weld (SceneSpec::gripper_on_weld)");
@@ -57,6 +60,15 @@ class SimRobot final : public robot::RobotInterface {
     active_ = false;
   }
   bool is_active() const override { return active_; }
+  // The gripper's frame: it approaches along z and closes along y; the tool point is the "pinch" site.
+  ToolFrame tool_frame() const override {
+    const mjModel* m = world_.model();
+    const int site = world_.id(mjOBJ_SITE, "pinch");
+    ToolFrame tool;  // the site's position in its body, as the scene file gives it
+    tool.tool_in_ee.translation() =
+        Eigen::Vector3d(m->site_pos[3 * site], m->site_pos[3 * site + 1], m->site_pos[3 * site + 2]);
+    return tool;
+  }
 
   // What the camera's sensor does to every capture (variation.hpp CameraSensor: noise, JPEG, a depth sensor); none:
   // the renderer's exact images.

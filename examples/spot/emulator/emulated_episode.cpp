@@ -96,6 +96,7 @@ EmulatedEpisodeResult run_emulated_episode(const sim::TaskSpec& task, const Emul
   so.root_certificate_pem = cert.ca_pem;
   so.client_name = "t2a-spot-emulated";
   so.own_estop = true;  // the emulated robot has no other E-Stop client
+  so.tool_reach = emulator.tool_reach();
   std::unique_ptr<spot::SpotRobot> spot;
   try {
     spot = std::make_unique<spot::SpotRobot>(so);
@@ -109,7 +110,6 @@ EmulatedEpisodeResult run_emulated_episode(const sim::TaskSpec& task, const Emul
 
   pipeline::PipelineConfig pc = config.pipeline;
   if (pc.change_queries) pc.change_queries->seed = config.seed;
-  pc.planner.plan.grasp_backoff = emulator.grasp_backoff();
   if (!config.out_dir.empty()) {
     std::filesystem::create_directories(config.out_dir);
     pc.executor.log_path = config.out_dir + "/log.jsonl";

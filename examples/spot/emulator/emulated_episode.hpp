@@ -26,6 +26,7 @@ class TimedRobot final : public robot::RobotInterface {
   void activate() override { inner_.activate(); }
   void deactivate() override { inner_.deactivate(); }
   bool is_active() const override { return inner_.is_active(); }
+  ToolFrame tool_frame() const override { return inner_.tool_frame(); }
   robot::Observation capture() override;
   robot::CommandId send_ee_pose(const robot::Pose& target, double duration_s) override;
   robot::WaitResult wait(robot::CommandId id, double timeout_s) override { return inner_.wait(id, timeout_s); }
@@ -50,7 +51,7 @@ StepLatency median_latency(const TimedRobot& robot);
 
 struct EmulatedEpisodeConfig {
   // The episode as sim::run_episode takes it, so that one config runs both paths: the plan source (kTrackModel or
-  // kOracleTracks), the models, the pipeline (its grasp_backoff is replaced by the emulated gripper's, its log by
+  // kOracleTracks), the models, the pipeline (its grasp is for the emulated hand's tool frame, its log by
   // out_dir's and its frame callback by on_step), the seed, the start jitter, the oracle tracks' horizon, the safety
   // limits and out_dir (the log, the start and goal images and the tracks). The emulator renders the task as
   // written: a variation, a yaw jitter or saved frames are refused, not ignored.

@@ -110,8 +110,30 @@ std::optional<Pose> from_proto(const api::SE3Pose& p) {
   return out;
 }
 
+// Spot's hand frame on the simulated gripper (docs/design.md, "Tool frames"): the hand's x axis is the gripper's
+// approach axis (its z), the hand's z axis the direction its jaws close (the gripper's y); the origins coincide.
+// hand = gripper * gripper_to_hand().
+Pose gripper_to_hand() {
+  Pose p = Pose::Identity();
+  p.linear().col(0) = Eigen::Vector3d::UnitZ();  // hand x
+  p.linear().col(1) = Eigen::Vector3d::UnitX();  // hand y
+  p.linear().col(2) = Eigen::Vector3d::UnitY();  // hand z
+  return p;
+}
+Pose hand_of(const Pose& gripper) { return gripper * gripper_to_hand(); }
+Pose gripper_of(const Pose& hand) { return hand * gripper_to_hand().inverse(); }
+
+// The SDK's default wrist_tform_tool (arm_command.proto), which is where the hand frame sits on the wrist link
+// arm0.link_wr1: 0.19557 m along the wrist's x axis, no turn.
+Pose wrist_to_hand() {
+  Pose p = Pose::Identity();
+  p.translation() = Eigen::Vector3d(0.19557, 0.0, 0.0);
+  return p;
+}
+
 // The emulated robot's frame tree: "body" is the root; "flat_body", "odom" and "vision" coincide with it (the robot
-// stands still on level ground); "hand" and the camera sensor hang off flat_body, the simulation's base frame.
+// stands still on level ground); "hand", the wrist link "arm0.link_wr1" and the camera sensor hang off flat_body,
+// the simulation's base frame. `hand` is Spot's hand frame (hand_of the simulated gripper's pose).
 void fill_frame_tree(api::FrameTreeSnapshot* tree, const Pose& hand, const Pose& camera) {
   auto& edges = *tree->mutable_child_to_parent_edge_map();
   edges["body"].set_parent_frame_name("");
@@ -122,6 +144,8 @@ void fill_frame_tree(api::FrameTreeSnapshot* tree, const Pose& hand, const Pose&
   }
   edges["hand"].set_parent_frame_name("flat_body");
   *edges["hand"].mutable_parent_tform_child() = pose_to_proto(hand);
+  edges["arm0.link_wr1"].set_parent_frame_name("flat_body");
+  *edges["arm0.link_wr1"].mutable_parent_tform_child() = pose_to_proto(hand * wrist_to_hand().inverse());
   edges[kSensorFrame].set_parent_frame_name("flat_body");
   *edges[kSensorFrame].mutable_parent_tform_child() = pose_to_proto(camera);
 }
@@ -758,7 +782,8 @@ class RobotStateService final : public api::RobotStateService::Service {
       bool holding;
     };
     const Now now = r_.sim.call([](SimThread::Sim& s) {
-      return Now{s.robot.ee_pose(), s.world.camera_to_base(), s.robot.gripper_opening(), s.robot.grasped().has_value()};
+      return Now{hand_of(s.robot.ee_pose()), s.world.camera_to_base(), s.robot.gripper_opening(),
+                 s.robot.grasped().has_value()};
     });
     ok_header(res, *req);
     api::RobotState* state = res->mutable_robot_state();
@@ -813,7 +838,7 @@ class ImageService final : public api::ImageService::Service {
       out.frame = s.world.render();
       out.intrinsics = s.world.intrinsics();
       out.camera = s.world.camera_to_base();
-      out.hand = s.robot.ee_pose();
+      out.hand = hand_of(s.robot.ee_pose());
       out.width = out.frame.rgb.width, out.height = out.frame.rgb.height;
       return out;
     });
@@ -1054,10 +1079,13 @@ class RobotCommandService final : public api::RobotCommandService::Service {
           const auto& last = c.pose_trajectory_in_task().points(c.pose_trajectory_in_task().points_size() - 1);
           std::optional<Pose> target = from_proto(last.pose());
           std::optional<Pose> task = c.has_root_tform_task() ? from_proto(c.root_tform_task()) : Pose::Identity();
-          if (!target || !task || (c.has_wrist_tform_tool() && !from_proto(c.wrist_tform_tool()))) {
+          std::optional<Pose> tool = c.has_wrist_tform_tool() ? from_proto(c.wrist_tform_tool()) : wrist_to_hand();
+          if (!target || !task || !tool) {
             return refuse(api::RobotCommandResponse::STATUS_INVALID_REQUEST, "a pose is not finite or not unit");
           }
-          const Pose goal = *task * *target;
+          // The trajectory is the tool's (wrist * wrist_tform_tool); the simulated gripper carries the hand.
+          const Pose hand = *task * *target * tool->inverse() * wrist_to_hand();
+          const Pose goal = gripper_of(hand);
           const double duration = std::max(seconds_of(last.time_since_reference()), 1e-3);
           rec.kind = Kind::kArmCartesian;
           rec.stalled = r_.state.arm_stalled;
@@ -1167,7 +1195,7 @@ struct SpotEmulator::Impl {
     task_spec = sim::jittered(task, options.seed, options.position_jitter, 0.0);
     sim.call([this](SimThread::Sim& s) {
       goal = s.start.goal_rgb;
-      grasp_backoff = sim::pinch_in_gripper(s.world).z();
+      tool_reach = (gripper_to_hand().inverse() * sim::pinch_in_gripper(s.world)).x();
     });
     grpc::SslServerCredentialsOptions tls;
     tls.pem_key_cert_pairs.push_back({options.private_key_pem, options.certificate_pem});
@@ -1247,7 +1275,7 @@ struct SpotEmulator::Impl {
   std::unique_ptr<grpc::Server> server;
   int bound_port = 0;
   io::Image goal;
-  double grasp_backoff = 0.0;
+  double tool_reach = 0.0;
   std::mutex watch_mutex;
   std::condition_variable watch_wake;
   bool watch_stop = false;
@@ -1262,7 +1290,7 @@ const std::string& SpotEmulator::host() const { return impl_->options.host; }
 int SpotEmulator::port() const { return impl_->bound_port; }
 const SpotEmulatorOptions& SpotEmulator::options() const { return impl_->options; }
 const io::Image& SpotEmulator::goal_image() const { return impl_->goal; }
-double SpotEmulator::grasp_backoff() const { return impl_->grasp_backoff; }
+double SpotEmulator::tool_reach() const { return impl_->tool_reach; }
 
 Tracks SpotEmulator::ground_truth_tracks(const Points2f& queries) {
   return impl_->sim.call([&](SimThread::Sim& s) { return s.world.ground_truth_tracks(queries, s.start.states); });
@@ -1275,8 +1303,8 @@ sim::SuccessReport SpotEmulator::evaluate() {
   });
 }
 
-Pose SpotEmulator::gripper_pose() {
-  return impl_->sim.call([](SimThread::Sim& s) { return s.robot.ee_pose(); });
+Pose SpotEmulator::hand_pose() {
+  return impl_->sim.call([](SimThread::Sim& s) { return hand_of(s.robot.ee_pose()); });
 }
 
 bool SpotEmulator::arm_moving() {

@@ -5,10 +5,11 @@
 // examples/sim stands behind it:
 //   - "hand_color_image" is the scene camera's image, as JPEG;
 //   - "hand_depth_in_hand_color_frame" is its depth, as RAW DEPTH_U16 with depth_scale 1000 (millimetres);
-//   - the frame tree puts the camera's sensor frame and "hand" (the simulated gripper) in "flat_body", which is the
-//     simulation's base frame;
-//   - arm Cartesian commands in flat_body move the gripper along the commanded trajectory, and
-//     arm_cartesian_feedback reports their progress;
+//   - the frame tree puts the camera's sensor frame, "hand" and the wrist link "arm0.link_wr1" in "flat_body", which
+//     is the simulation's base frame; "hand" follows Spot's convention on the simulated gripper (x out of the
+//     gripper, its approach; z the direction the jaws close), 0.19557 m along the wrist's x axis;
+//   - arm Cartesian commands in flat_body move the gripper along the commanded trajectory of the tool frame (the
+//     command's wrist_tform_tool, by default the hand), and arm_cartesian_feedback reports their progress;
 //   - the claw gripper opens and closes the simulated fingers.
 // Physics runs on the emulator's own thread in (scaled) real time. Every access to the simulation goes through
 // that thread, which is also the only one that renders.
@@ -71,14 +72,16 @@ class SpotEmulator {
 
   // The camera's image of the task's goal state (the pipeline's goal image).
   const io::Image& goal_image() const;
-  // Where the pinch point sits in the gripper frame, along z (the planner's grasp_backoff for this gripper).
-  double grasp_backoff() const;
+  // Where the emulated hand's jaws close (the gripper's pinch point): m along the hand frame's x axis, which is
+  // Spot's approach axis (SpotRobotOptions::tool_reach for this robot).
+  double tool_reach() const;
   // The simulator's exact tracks of `queries` from the start state to the goal state (an oracle track source).
   Tracks ground_truth_tracks(const Points2f& queries);
   // Lets the scene come to rest for 0.5 s of simulation, then judges the task as sim::run_episode does.
   sim::SuccessReport evaluate();
-  // The simulated gripper's pose in flat_body, and whether an arm command still moves it.
-  Pose gripper_pose();
+  // Spot's hand frame in flat_body (on the simulated gripper: x its approach axis, z its closing direction), and
+  // whether an arm command still moves it.
+  Pose hand_pose();
   bool arm_moving();
   SpotEmulatorStats stats() const;
 

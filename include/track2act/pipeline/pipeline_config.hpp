@@ -21,15 +21,14 @@ struct PipelineConfig {
   std::optional<predict::ChangeQueryOptions> change_queries;
   // Set: the tracks' ends are refined against the goal image where the source moves them (refine_endpoints).
   std::optional<predict::EndpointRefinementOptions> refine_endpoints;
-  policy::TrackPlannerOptions planner;  // set planner.plan.grasp_backoff to the robot's gripper
+  policy::TrackPlannerOptions planner;  // run_pipeline sets planner.plan.tool to the robot's tool frame
   robot::ExecutorOptions executor;      // the mode (open loop, residual, actions), rate, steps, log, on_frame
 
   // What the main job runs, and what every example program starts from (docs/results.md measures it): the goal
   // aligned onto o_0's view, the tracks' ends refined against the goal with its changes ("changes"), plans that
   // keep the objects on the table unless their tracks show them leaving it (MotionModel::kAuto), and the residual
-  // mode with its trust region (2 mm through the approach and the grasp, 5 mm in the move). Set
-  // planner.plan.grasp_backoff to the robot's gripper; track it with the predictor's default PredictOptions (DDPM,
-  // 250 steps).
+  // mode with its trust region (2 mm through the approach and the grasp, 5 mm in the move); track it with the
+  // predictor's default PredictOptions (DDPM, 250 steps).
   static constexpr const char* kRecommendedRefinement = "changes";  // predict::EndpointRefinementOptions::preset's
   static PipelineConfig recommended() {
     PipelineConfig c;

@@ -15,6 +15,7 @@
 #include <track2act/predict/resize.hpp>
 #include <track2act/robot/executor.hpp>
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -47,6 +48,8 @@ class PolicyCorrector final : public robot::Corrector {
   }
 
   int horizon() const override { return policy_.plan_horizon(); }
+  // The policy's plan tokens and actions are its training gripper's end-effector poses (metadata tool_frame).
+  std::optional<ToolFrame> tool_frame() const override { return policy_.tool_frame(); }
 
   std::vector<policy::ActionDelta> predict(const robot::Observation& now, int step,
                                            const std::vector<policy::PlanStep>& window) override {

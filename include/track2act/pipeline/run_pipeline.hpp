@@ -7,7 +7,8 @@
 //   -> rigid motions, SE(3) smoothing, open-loop plan from o_0's depth (policy::plan_from_tracks); where the goal
 //      was aligned, planned again with the object's ends seen through the goal camera (correct_parallax)
 //   -> Executor: open loop, or closed loop with the corrector a CorrectorFactory makes from the goal and the tracks.
-// Images and tracks are in pixels of the robot's camera image; poses in the robot base frame. Failures of the
+// Images and tracks are in pixels of the robot's camera image; poses in the robot base frame; the plan's grasp is
+// for the robot's own tool frame (RobotInterface::tool_frame(), in place of config.planner.plan.tool). Failures of the
 // robot, the track source, the planner or the corrector end the episode with a status (PipelineResult::run), as
 // the Executor's do; misuse (a residual mode without a factory) throws InvalidArgument before the robot moves.
 #pragma once
@@ -86,6 +87,7 @@ class TimedCorrector final : public robot::Corrector {
   TimedCorrector(std::unique_ptr<robot::Corrector> inner, double& seconds)
       : inner_(std::move(inner)), seconds_(seconds) {}
   int horizon() const override { return inner_->horizon(); }
+  std::optional<ToolFrame> tool_frame() const override { return inner_->tool_frame(); }
   std::vector<policy::ActionDelta> predict(const robot::Observation& now, int step,
                                            const std::vector<policy::PlanStep>& window) override {
     const auto t0 = std::chrono::steady_clock::now();
@@ -139,6 +141,8 @@ inline PipelineResult run_pipeline(robot::SafeRobot& robot, const io::Image& goa
                           " mode needs a corrector factory (e.g. policy_corrector(policy))");
   }
   PipelineResult result;
+  policy::TrackPlannerOptions planner_options = config.planner;
+  planner_options.plan.tool = robot.tool_frame();  // the grasp puts this robot's tool point at the object
   robot::EpisodePlanner planner = [&](const robot::Observation& first) {
     result.start_rgb = first.rgb;
     if (first.rgb.size() != goal.size()) {
@@ -165,13 +169,13 @@ inline PipelineResult run_pipeline(robot::SafeRobot& robot, const io::Image& goa
     result.track_seconds = detail::seconds_since(t0);
     t0 = std::chrono::steady_clock::now();
     auto plan = policy::plan_from_tracks(*result.tracks, first.depth, first.intrinsics, first.camera_to_base,
-                                         first.ee_in_base, first.gripper_opening, config.planner);
+                                         first.ee_in_base, first.gripper_opening, planner_options);
     if (plan.ok && config.align_goal && config.align_goal->correct_parallax && result.alignment.applied) {
       Tracks corrected = *result.tracks;
       std::vector<double> moves = detail::correct_object_ends(alignment, first.intrinsics, plan, corrected);
       if (!moves.empty()) {
         auto again = policy::plan_from_tracks(corrected, first.depth, first.intrinsics, first.camera_to_base,
-                                              first.ee_in_base, first.gripper_opening, config.planner);
+                                              first.ee_in_base, first.gripper_opening, planner_options);
         if (again.ok) {  // else the first plan stands, with its tracks
           result.parallax_points = static_cast<int>(moves.size());
           result.parallax_px = predict::detail::median_of(moves);

@@ -1,13 +1,15 @@
 // The open-loop plan: a grasp heuristic and end-effector targets that carry the grasp along the
-// object's predicted motion. e1 keeps the initial end-effector orientation e0 and sits at the centre
-// of the object's 3D points (optionally backed off along e0's approach axis, its z axis); then
-// a_t = T_t . e1 for the object motions T_t (camera frame), expressed in the robot base frame:
+// object's predicted motion. e1 keeps the initial end-effector orientation e0 and puts the robot's tool point
+// (PlanOptions::tool, core/tool_frame.hpp) at the centre of the object's 3D points; the pre-grasp waits back
+// along the tool's approach axis; then a_t = T_t . e1 for the object motions T_t (camera frame), expressed in the
+// robot base frame:
 //   a_t(base) = C T_t C^-1 e1(base),  C = camera_to_base.
 // The gripper is open on the way to e1, closes at e1 and stays closed along the motion.
 #pragma once
 
 #include <track2act/core/error.hpp>
 #include <track2act/core/pose.hpp>
+#include <track2act/core/tool_frame.hpp>
 #include <track2act/geometry/se3.hpp>
 
 #include <Eigen/Geometry>
@@ -22,8 +24,10 @@ namespace t2a::policy {
 using t2a::Pose;  // core/pose.hpp
 
 struct PlanOptions {
-  double grasp_backoff = 0.0;      // m back from the object centre along the approach axis
-  double pre_grasp_offset = 0.08;  // m: a waypoint this far back along the approach axis before e1 (0: none)
+  // The robot's tool in its end-effector frame (RobotInterface::tool_frame(); run_pipeline takes it from the robot).
+  // The default puts the end-effector frame's origin at the object and approaches along its z axis.
+  ToolFrame tool;
+  double pre_grasp_offset = 0.08;  // m: a waypoint this far back along the tool's approach axis before e1 (0: none)
   // m: the object is carried this far above its predicted path, along the base's z axis (up): raised right after
   // the grasp, lowered onto the last motion's pose at the end (0: the paper's plan, which slides it). What a grasp
   // held by friction needs: dragged along the table, an object turns between the fingers.
@@ -47,14 +51,20 @@ struct PlanStep {
   PlanPhase phase = PlanPhase::kMove;
 };
 
-// e1: the orientation of e0, at `object_centre_in_base`, backed off by `backoff` along e0's z axis.
-inline Pose grasp_pose(const Pose& e0_in_base, const Eigen::Vector3d& object_centre_in_base, double backoff = 0.0) {
+// e1: the orientation of e0, with the tool point at `object_centre_in_base`.
+inline Pose grasp_pose(const Pose& e0_in_base, const Eigen::Vector3d& object_centre_in_base,
+                       const ToolFrame& tool = {}) {
   if (!e0_in_base.matrix().allFinite() || !object_centre_in_base.allFinite()) {
     throw InvalidArgument("grasp_pose: the end-effector pose and the object centre must be finite");
   }
   Pose e1 = e0_in_base;
-  e1.translation() = object_centre_in_base - backoff * e0_in_base.linear().col(2);
+  e1.translation() = object_centre_in_base - e0_in_base.linear() * tool.point();
   return e1;
+}
+
+// The tool's approach direction at end-effector pose `ee_in_base`, in the base frame.
+inline Eigen::Vector3d approach_in_base(const Pose& ee_in_base, const ToolFrame& tool) {
+  return ee_in_base.linear() * tool.approach_axis();
 }
 
 // The plan: [pre-grasp (open)], e1 (open), e1 (closed), then a_t for every motion after the first.
@@ -74,11 +84,12 @@ inline std::vector<PlanStep> open_loop_plan(const std::vector<geometry::Se3d>& m
     throw InvalidArgument("open_loop_plan: carry_height must be in [0, 1) m, not " +
                           std::to_string(options.carry_height));
   }
-  const Pose e1 = grasp_pose(e0_in_base, camera_to_base * object_centre_in_camera, options.grasp_backoff);
+  options.tool.validate();
+  const Pose e1 = grasp_pose(e0_in_base, camera_to_base * object_centre_in_camera, options.tool);
   std::vector<PlanStep> plan;
   if (options.pre_grasp_offset > 0.0) {
     Pose pre = e1;
-    pre.translation() -= options.pre_grasp_offset * e1.linear().col(2);
+    pre.translation() -= options.pre_grasp_offset * approach_in_base(e1, options.tool);
     plan.push_back({pre, 1.0, PlanPhase::kPreGrasp});
   }
   plan.push_back({e1, 1.0, PlanPhase::kGrasp});

@@ -22,7 +22,9 @@
 //                                                    added to the track's token: it sees whether the object arrived
 // Condition c = t_embedder(t) + y_embedder(concat(z_t, z_g)). Metadata: architecture =
 // "track2act-residual-policy", num_heads, horizon (H), plan_horizon (h), mode ("residual" | "actions"),
-// coord_lo, coord_hi, optional point_features ("layer2,layer3"). Zero-initialised fc2 and adaLN layers (an untrained
+// coord_lo, coord_hi, optional point_features ("layer2,layer3"), optional tool_frame (the gripper whose end-effector
+// poses the plan tokens and the actions are: "approach_along_z 0.06", the simulated gripper, where absent; see
+// core/tool_frame.hpp and robot::Corrector::tool_frame). Zero-initialised fc2 and adaLN layers (an untrained
 // policy) return exactly zero.
 #pragma once
 
@@ -38,6 +40,7 @@
 
 #include <track2act/core/error.hpp>
 #include <track2act/core/thread_pool.hpp>
+#include <track2act/core/tool_frame.hpp>
 #include <track2act/core/tracks.hpp>
 #include <track2act/core/types.hpp>
 #include <track2act/io/safetensors.hpp>
@@ -87,6 +90,10 @@ struct ResidualPolicyTrace {
   MatrixRowF tokens;               // (P + h, D) after the embedders
   std::vector<MatrixRowF> blocks;  // (P + h, D) after every block
 };
+
+// The simulated gripper's tool frame (examples/sim: the pinch site 6 cm along its approach axis z), which every
+// policy without a tool_frame in its metadata was trained on.
+inline constexpr const char* kSimulatedGripperTool = "approach_along_z 0.06";
 
 class ResidualPolicy {
  public:
@@ -166,6 +173,9 @@ class ResidualPolicy {
   ControlMode mode() const { return mode_; }
   const CoordinateNormalization& normalization() const { return norm_; }
   bool has_encoder() const { return has_encoder_; }
+  // The tool frame of the gripper it was trained on (metadata tool_frame): its plan tokens and actions are that
+  // gripper's end-effector poses.
+  const ToolFrame& tool_frame() const { return tool_frame_; }
   bool has_point_features() const { return !point_stages_.empty(); }
   const std::vector<int>& point_feature_stages() const { return point_stages_; }  // 0-based: layer2 is 1
   nn::Precision precision() const { return blocks_.precision(); }
@@ -353,6 +363,11 @@ class ResidualPolicy {
       throw FormatError(src + ": metadata coord_lo / coord_hi are not numbers");
     }
     norm_.validate();
+    try {
+      tool_frame_ = parse_tool_frame(w.file().metadata_or("tool_frame", kSimulatedGripperTool));
+    } catch (const InvalidArgument& e) {
+      throw FormatError(src + ": metadata tool_frame: " + e.what());
+    }
     const auto& f0 = w.shape("t_embedder.mlp.0.weight");
     freq_dim_ = static_cast<int>(f0.at(1));
     if (freq_dim_ % 2 != 0) throw ShapeError(src + ": odd frequency embedding size");
@@ -403,6 +418,7 @@ class ResidualPolicy {
   int embedding_ = 512;
   ControlMode mode_ = ControlMode::kResidual;
   CoordinateNormalization norm_;
+  ToolFrame tool_frame_;
   bool has_encoder_ = false;
   nn::ResNet18GN encoder_;
   std::vector<int> point_stages_;

@@ -5,7 +5,8 @@
 //                 residual: â_t = ā_t ⊕ Δa_t;  actions: â_t = Δa_t read as an absolute pose;
 //                 open loop: â_t = ā_t (no corrector call),
 //               (in residual mode a translation longer than residual_limits' for the step's phase is first
-//               shortened to it),
+//               shortened to it; where the corrector names a tool frame, window and composition are in the
+//               end-effector frame of that gripper),
 //               then command_ee_pose(â_t, 1 / rate), command_gripper, and wait for the pose command to finish.
 // The plan is held at its last step past its end and cut at N = max_steps. Poses are in the robot base frame.
 // The corrector is either given to run() or made by the planner together with the plan (EpisodePlanner), for a
@@ -14,6 +15,7 @@
 #pragma once
 
 #include <track2act/core/error.hpp>
+#include <track2act/core/tool_frame.hpp>
 #include <track2act/policy/open_loop_plan.hpp>
 #include <track2act/policy/residual.hpp>
 #include <track2act/robot/robot_interface.hpp>
@@ -44,6 +46,11 @@ class Corrector {
   // `window` = plan_window(plan, step, h); must return exactly h finite actions.
   virtual std::vector<policy::ActionDelta> predict(const Observation& now, int step,
                                                    const std::vector<policy::PlanStep>& window) = 0;
+  // The tool frame of the gripper whose end-effector poses the corrector reads and returns (a policy's training
+  // gripper). Set: the executor gives it the window as that gripper's poses for the same tool poses, and composes
+  // its residual there (end_effector_offset), so that a policy trained on one gripper drives another robot's as it
+  // learnt. Empty: the robot's own end-effector poses.
+  virtual std::optional<ToolFrame> tool_frame() const { return std::nullopt; }
 };
 
 // First-step planning (track prediction, rigid transforms, open-loop plan), a function of the first observation.
@@ -285,6 +292,25 @@ class Executor {
                     "the corrector's horizon must be positive (got " + std::to_string(horizon) + ")");
       }
     }
+    Pose to_corrector = Pose::Identity();  // this robot's end-effector poses -> the corrector's
+    if (corrector != nullptr) {
+      std::optional<ToolFrame> trained;
+      try {
+        trained = corrector->tool_frame();
+        if (trained) trained->validate();
+      } catch (const std::exception& e) {
+        return fail(result, EpisodeStatus::kPolicyError, std::string("the corrector's tool frame: ") + e.what());
+      }
+      if (trained &&
+          !guard(result, "tool frame", [&] { to_corrector = end_effector_offset(robot_.tool_frame(), *trained); })) {
+        return;
+      }
+    }
+    const Pose from_corrector = to_corrector.inverse();
+    const auto in_frame = [](policy::PlanStep step, const Pose& offset) {
+      step.ee_in_base = step.ee_in_base * offset;
+      return step;
+    };
     size_t limit_log_seen = robot_.limit_log().size();
 
     for (int t = 0; t < options_.max_steps; ++t) {
@@ -308,7 +334,9 @@ class Executor {
       if (options_.mode != policy::ControlMode::kOpenLoop) {
         std::vector<policy::ActionDelta> out;
         try {
-          out = corrector->predict(obs, t, policy::plan_window(result.plan, t, horizon));
+          std::vector<policy::PlanStep> window = policy::plan_window(result.plan, t, horizon);
+          for (policy::PlanStep& step : window) step = in_frame(step, to_corrector);
+          out = corrector->predict(obs, t, window);
         } catch (const std::exception& e) {
           return fail(result, EpisodeStatus::kPolicyError, at + "corrector: " + e.what());
         }
@@ -328,9 +356,9 @@ class Executor {
           policy::ActionDelta applied = out.front();
           rec.residual_limited =
               policy::limit_translation(applied, options_.residual_limits.translation(planned.phase));
-          commanded = policy::compose(planned, applied);
+          commanded = in_frame(policy::compose(in_frame(planned, to_corrector), applied), from_corrector);
         } else {
-          commanded = policy::absolute_action(out.front(), planned.phase);
+          commanded = in_frame(policy::absolute_action(out.front(), planned.phase), from_corrector);
         }
       }
       rec.commanded_pose = commanded.ee_in_base;

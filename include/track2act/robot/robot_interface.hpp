@@ -1,11 +1,14 @@
 // RobotInterface: the only thing a robot adapter implements (simulated robot, Spot, ROS 2).
 // Frames: poses are Eigen::Isometry3d in metres; `ee_in_base` maps end-effector-frame points to the
-// robot base frame, `camera_to_base` maps camera-frame points (x right, y down, z forward) to the base.
+// robot base frame, `camera_to_base` maps camera-frame points (x right, y down, z forward) to the base. Each
+// adapter declares its tool frame in its end-effector frame (core/tool_frame.hpp: the tool point, the approach and
+// closing axes): the planner, the residual composition and SafeRobot's workspace go through it.
 // The library puts SafeRobot (safety.hpp) in front of every adapter; adapters need not re-check limits.
 #pragma once
 
 #include <track2act/core/image.hpp>
 #include <track2act/core/pose.hpp>
+#include <track2act/core/tool_frame.hpp>
 #include <track2act/geometry/camera.hpp>
 
 #include <Eigen/Geometry>
@@ -53,6 +56,9 @@ class RobotInterface {
   virtual void activate() = 0;
   virtual void deactivate() = 0;
   virtual bool is_active() const = 0;
+
+  // Where the gripper acts, in the end-effector frame of ee_in_base (fixed for the adapter's lifetime).
+  virtual ToolFrame tool_frame() const = 0;
 
   virtual Observation capture() = 0;
   // Moves the end effector to `target_in_base`, arriving after `duration_s`; returns at once.

@@ -1,7 +1,8 @@
 // SafeRobot: the safety layer the library puts in front of every RobotInterface adapter.
-// It rejects non-finite commands and commands while inactive, keeps targets inside a workspace box
-// (base frame), limits translation and rotation per command relative to the last measured
-// end-effector pose, and stops the robot when no new command arrives within a watchdog timeout.
+// It rejects non-finite commands and commands while inactive, keeps the robot's tool point (its tool frame's
+// origin, RobotInterface::tool_frame()) inside a workspace box (base frame), limits translation and rotation per
+// command relative to the last measured end-effector pose, and stops the robot when no new command arrives within a
+// watchdog timeout.
 // A violated limit clamps or rejects as configured and is always reported, never passed on silently.
 #pragma once
 
@@ -28,7 +29,7 @@ enum class LimitEvent {
   kNoObservation,    // command before any capture(): no reference pose, rejected
   kNonFinite,        // NaN or Inf in the target, duration or gripper value: rejected
   kBadDuration,      // duration <= 0: rejected
-  kWorkspace,        // target outside the workspace box
+  kWorkspace,        // the target's tool point outside the workspace box
   kTranslationStep,  // farther than max_translation_per_command from the measured pose
   kRotationStep,     // turned more than max_rotation_per_command from the measured pose
   kGripperRange,     // opening outside 0..1
@@ -53,7 +54,8 @@ inline const char* to_string(LimitEvent e) {
 struct SafetyLimits {
   enum class Action { kClamp, kReject };
 
-  Eigen::AlignedBox3d workspace{Eigen::Vector3d(-1.0, -1.0, -0.5), Eigen::Vector3d(1.0, 1.0, 1.5)};  // base frame, m
+  // Where the tool point may go (base frame, m): the fingers, not the wrist, are what meets the table.
+  Eigen::AlignedBox3d workspace{Eigen::Vector3d(-1.0, -1.0, -0.5), Eigen::Vector3d(1.0, 1.0, 1.5)};
   double max_translation_per_command = 0.05;  // m (0.25 m/s at 5 Hz)
   double max_rotation_per_command = 0.3;      // rad
   double watchdog_timeout = 1.0;              // s without a new command while moving; <= 0 disables
@@ -100,10 +102,12 @@ class SafeRobot final : public RobotInterface {
     return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
   }
 
-  // `robot` must outlive this object. `clock` drives the watchdog (pass the simulation's clock in a sim).
+  // `robot` must outlive this object. `clock` drives the watchdog (pass the simulation's clock in a sim). Throws
+  // InvalidArgument for invalid limits or an invalid tool frame of the robot.
   SafeRobot(RobotInterface& robot, SafetyLimits limits, Clock clock = &SafeRobot::wall_clock)
-      : robot_(robot), limits_(std::move(limits)), clock_(std::move(clock)) {
+      : robot_(robot), limits_(std::move(limits)), clock_(std::move(clock)), tool_(robot.tool_frame()) {
     limits_.validate();
+    tool_.validate();
     last_command_time_ = clock_();
     if (limits_.watchdog_thread && limits_.watchdog_timeout > 0.0) {
       watcher_ = std::thread([this] { watch(); });
@@ -199,6 +203,7 @@ class SafeRobot final : public RobotInterface {
     std::lock_guard<std::mutex> lock(mutex_);
     return robot_.is_active();
   }
+  ToolFrame tool_frame() const override { return tool_; }
   Observation capture() override {
     std::lock_guard<std::mutex> lock(mutex_);
     check_watchdog_locked();
@@ -239,16 +244,17 @@ class SafeRobot final : public RobotInterface {
     return report;
   }
 
+  // Shifts `pose` (without turning it) until its tool point lies in the workspace box.
   void clamp_to_workspace(Pose& pose, CommandReport& report) {
-    const Eigen::Vector3d t = pose.translation();
+    const Eigen::Vector3d t = pose * tool_.point();
     if (limits_.workspace.contains(t)) return;
     const Eigen::Vector3d clamped = t.cwiseMax(limits_.workspace.min()).cwiseMin(limits_.workspace.max());
     if (!report.tripped(LimitEvent::kWorkspace)) {
       note(report, LimitEvent::kWorkspace,
-           "target (" + std::to_string(t.x()) + ", " + std::to_string(t.y()) + ", " + std::to_string(t.z()) +
+           "tool point (" + std::to_string(t.x()) + ", " + std::to_string(t.y()) + ", " + std::to_string(t.z()) +
                ") m outside the workspace box");
     }
-    pose.translation() = clamped;
+    pose.translation() += clamped - t;
   }
 
   // Moves `pose` toward `reference` so that neither the translation nor the rotation step exceeds its limit.
@@ -295,6 +301,7 @@ class SafeRobot final : public RobotInterface {
   RobotInterface& robot_;
   SafetyLimits limits_;
   Clock clock_;
+  ToolFrame tool_;
   mutable std::mutex mutex_;
   std::optional<Pose> measured_;
   double last_command_time_ = 0.0;
