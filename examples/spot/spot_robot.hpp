@@ -428,7 +428,8 @@ class SpotRobot final : public robot::RobotInterface {
   }
 
   // Polls RobotCommandFeedback: done when the Cartesian trajectory completed (or a newer command replaced it),
-  // stopped after stop() or when the robot cancelled / timed out / froze it, timeout otherwise. A stalled
+  // stopped after stop() or when the trajectory was cancelled, timeout otherwise; an IoError naming the status when
+  // the robot timed the command out, froze it or cannot carry it out. A stalled
   // trajectory (goal out of reach) keeps the arm trying and reads as a timeout.
   robot::WaitResult wait(robot::CommandId id, double timeout_s) override {
     if (id == robot::kNoCommand) return robot::WaitResult::kStopped;
@@ -451,7 +452,9 @@ class SpotRobot final : public robot::RobotInterface {
           case ::bosdyn::api::RobotCommandFeedbackStatus::STATUS_COMMAND_TIMED_OUT:
           case ::bosdyn::api::RobotCommandFeedbackStatus::STATUS_ROBOT_FROZEN:
           case ::bosdyn::api::RobotCommandFeedbackStatus::STATUS_INCOMPATIBLE_HARDWARE:
-            return robot::WaitResult::kStopped;
+            // The robot ended the command itself: an error whose status the episode's message carries.
+            throw IoError("Spot: arm command " + std::to_string(id) + " ended by the robot: " +
+                          ::bosdyn::api::RobotCommandFeedbackStatus::Status_Name(arm.status()));
           default: break;
         }
         if (arm.has_arm_cartesian_feedback()) {

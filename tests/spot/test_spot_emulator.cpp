@@ -183,6 +183,25 @@ se::EmulatedEpisodeConfig short_episode(int steps = 12) {
   return e;
 }
 
+// Every failure below ends the same way: a status, an arm that no longer moves, the lease returned, and no arm
+// command after the one during which the fault could first be seen.
+struct Ending {
+  bool moving = true, lease_held = true;
+};
+
+se::EmulatedEpisodeConfig watched(se::EmulatedEpisodeConfig e, Ending& ending) {
+  e.after_episode = [&ending](se::SpotEmulator& emulator) {
+    ending.moving = emulator.arm_moving();
+    ending.lease_held = emulator.lease_held();
+  };
+  return e;
+}
+
+void expect_clean_ending(const Ending& ending) {
+  EXPECT_FALSE(ending.moving) << "the arm still moves after the episode";
+  EXPECT_FALSE(ending.lease_held) << "the adapter kept the lease";
+}
+
 // One EpisodeConfig runs both paths, so what the emulator cannot do is refused by name rather than ignored.
 TEST(SpotEmulator, WhatTheEmulatorCannotRenderIsRefusedByName) {
   const auto refused = [](const se::EmulatedEpisodeConfig& e, const std::string& words) {
@@ -248,7 +267,8 @@ TEST(SpotEmulator, AnEStopMidEpisodeStopsTheArmAndEndsTheEpisode) {
 }
 
 TEST(SpotEmulator, AStalledArmTimesOutEveryStepWithoutHanging) {
-  auto e = short_episode(8);
+  Ending ending;
+  auto e = watched(short_episode(8), ending);
   e.on_step = [](se::SpotEmulator& emulator, int step) {
     if (step == 2) emulator.stall_arm(true);
   };
@@ -259,6 +279,11 @@ TEST(SpotEmulator, AStalledArmTimesOutEveryStepWithoutHanging) {
   for (const auto& s : r.pipeline.run.steps) timeouts += s.wait && *s.wait == t2a::robot::WaitResult::kTimeout;
   EXPECT_GE(timeouts, 5) << r.pipeline.run.message;
   EXPECT_FALSE(r.success.success);
+  // The arm never followed: the episode ends on the safety layer's rejections or runs out its steps, and either way
+  // the arm is stopped and the lease returned.
+  EXPECT_TRUE(r.pipeline.run.status == EpisodeStatus::kCompleted || r.pipeline.run.status == EpisodeStatus::kSafetyStop)
+      << t2a::robot::to_string(r.pipeline.run.status) << ": " << r.pipeline.run.message;
+  expect_clean_ending(ending);
 }
 
 TEST(SpotEmulator, ADroppedConnectionEndsTheEpisodeAndTheRobotStopsTheArm) {
@@ -284,12 +309,85 @@ TEST(SpotEmulator, ADroppedConnectionEndsTheEpisodeAndTheRobotStopsTheArm) {
 TEST(SpotEmulator, AMalformedImageIsAnErrorThatNamesIt) {
   auto e = short_episode();
   e.on_step = [](se::SpotEmulator& emulator, int step) {
-    if (step == 2) emulator.corrupt_images(true);
+    if (step == 2) emulator.set_image_fault(se::ImageFault::kCorruptJpeg);
   };
   const auto r = se::run_emulated_episode(task("drawer_open"), e);
   EXPECT_EQ(r.pipeline.run.status, EpisodeStatus::kRobotError);
   EXPECT_NE(r.pipeline.run.message.find("step 3: capture"), std::string::npos) << r.pipeline.run.message;
   EXPECT_NE(r.pipeline.run.message.find("hand_color_image"), std::string::npos) << r.pipeline.run.message;
+}
+
+// depth_scale is the raw value of one metre; an adapter that took millimetres for granted would read this depth
+// four times too far and grasp 2 m behind the drawer.
+TEST(SpotEmulator, ADepthScaleOtherThanMillimetresIsReadAsTheSourceSaysIt) {
+  const auto plan_with_scale = [](double scale) {
+    auto e = short_episode();
+    e.before_connect = [scale](se::SpotEmulator& emulator) { emulator.set_depth_scale(scale); };
+    const auto r = se::run_emulated_episode(task("drawer_open"), e);
+    EXPECT_TRUE(r.pipeline.ok()) << r.pipeline.run.message;
+    return r.pipeline.run.plan;
+  };
+  const auto millimetres = plan_with_scale(1000.0), quarter_millimetres = plan_with_scale(4000.0);
+  ASSERT_FALSE(millimetres.empty());
+  EXPECT_EQ(millimetres.size(), quarter_millimetres.size());
+  EXPECT_LE(largest_plan_difference(millimetres, quarter_millimetres), 0.005);
+}
+
+// Images the adapter cannot use: the episode ends at the capture that got them, naming the source and the defect.
+TEST(SpotEmulator, ImagesTheAdapterCannotUseEndTheEpisodeNamingWhy) {
+  struct Case {
+    se::ImageFault fault;
+    std::vector<std::string> words;
+  };
+  const std::vector<Case> cases = {
+      {se::ImageFault::kMissingDepth, {"hand_depth_in_hand_color_frame", "STATUS_UNKNOWN_CAMERA"}},
+      {se::ImageFault::kNoPinhole, {"hand_color_image", "no pinhole camera model"}},
+      {se::ImageFault::kDepthSizeMismatch, {"is not the size of the colour image"}},
+  };
+  for (const Case& c : cases) {
+    Ending ending;
+    auto e = watched(short_episode(), ending);
+    e.on_step = [&c](se::SpotEmulator& emulator, int step) {
+      if (step == 2) emulator.set_image_fault(c.fault);
+    };
+    const auto r = se::run_emulated_episode(task("drawer_open"), e);
+    const std::string& message = r.pipeline.run.message;
+    EXPECT_EQ(r.pipeline.run.status, EpisodeStatus::kRobotError) << message;
+    EXPECT_NE(message.find("step 3: capture"), std::string::npos) << message;
+    for (const std::string& w : c.words) EXPECT_NE(message.find(w), std::string::npos) << w << " / " << message;
+    EXPECT_EQ(r.emulator.arm_commands, 3) << message;  // steps 0, 1 and 2; none after the bad capture
+    expect_clean_ending(ending);
+  }
+}
+
+// The robot answers an arm command with STATUS_COMMAND_TIMED_OUT: the episode ends there with that status's name.
+TEST(SpotEmulator, ACommandTheRobotTimedOutEndsTheEpisodeWithItsStatus) {
+  Ending ending;
+  auto e = watched(short_episode(), ending);
+  e.on_step = [](se::SpotEmulator& emulator, int step) {
+    if (step == 2) emulator.time_out_arm(true);
+  };
+  const auto r = se::run_emulated_episode(task("drawer_open"), e);
+  const std::string& message = r.pipeline.run.message;
+  EXPECT_EQ(r.pipeline.run.status, EpisodeStatus::kRobotError) << message;
+  EXPECT_NE(message.find("step 2"), std::string::npos) << message;
+  EXPECT_NE(message.find("STATUS_COMMAND_TIMED_OUT"), std::string::npos) << message;
+  EXPECT_EQ(r.emulator.arm_commands, 3) << message;
+  expect_clean_ending(ending);
+}
+
+// An E-Stop engaged before the program starts: activation fails, nothing moves, and the status says why.
+TEST(SpotEmulator, AnEStopBeforeActivationMovesNothingAndSaysSo) {
+  Ending ending;
+  auto e = watched(short_episode(), ending);
+  e.before_connect = [](se::SpotEmulator& emulator) { emulator.set_estop(true); };
+  const auto r = se::run_emulated_episode(task("drawer_open"), e);
+  const std::string& message = r.pipeline.run.message;
+  EXPECT_EQ(r.pipeline.run.status, EpisodeStatus::kRobotError) << message;
+  EXPECT_NE(message.find("activate"), std::string::npos) << message;
+  EXPECT_NE(message.find("E-stop"), std::string::npos) << message;
+  EXPECT_EQ(r.emulator.arm_commands, 0) << message;
+  expect_clean_ending(ending);
 }
 
 TEST(SpotEmulator, AWrongPasswordIsRefusedWithTheSdksMessage) {

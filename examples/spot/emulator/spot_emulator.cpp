@@ -57,7 +57,7 @@ constexpr const char* kColourSource = "hand_color_image";
 constexpr const char* kDepthSource = "hand_depth_in_hand_color_frame";
 constexpr const char* kSensorFrame = "hand_color_image_sensor";
 constexpr const char* kClockId = "t2a-spot-emulator";
-constexpr double kDepthScale = 1000.0;      // raw depth per metre
+constexpr double kDepthScale = 1000.0;      // raw depth per metre, unless set_depth_scale changed it
 constexpr double kClawOpenAngle = -1.5708;  // rad at a fully open claw (the SDK's ClawGripperOpenCommand)
 constexpr double kLeaseStaleSeconds = 5.0;  // a lease without RetainLease for this long may be acquired by others
 
@@ -265,6 +265,7 @@ struct RobotCommandRecord {
   robot::CommandId sim_id = robot::kNoCommand;  // the SimRobot command of an arm Cartesian move
   SteadyClock::time_point due;                  // when its trajectory ends (wall clock)
   bool stalled = false;                         // accepted while the arm was stalled: it never moves
+  bool timed_out = false;                       // accepted while time_out_arm: reported COMMAND_TIMED_OUT
   bool overridden = false;                      // a newer arm command replaced it
 };
 
@@ -297,7 +298,9 @@ struct RobotState {
   std::map<std::uint32_t, RobotCommandRecord> commands;
   std::uint32_t current_arm_command = 0;
   // Faults.
-  bool arm_stalled = false, images_corrupt = false;
+  bool arm_stalled = false, arm_times_out = false;
+  ImageFault image_fault = ImageFault::kNone;
+  double depth_scale = kDepthScale;
   SpotEmulatorStats stats;
 
   api::Lease root_lease() const {
@@ -827,11 +830,13 @@ class ImageService final : public api::ImageService::Service {
   grpc::Status GetImage(grpc::ServerContext* context, const api::GetImageRequest* req,
                         api::GetImageResponse* res) override {
     if (auto s = r_.authorise(context); !s.ok()) return s;
-    bool corrupt = false;
+    ImageFault fault = ImageFault::kNone;
+    double scale = kDepthScale;
     {
       std::lock_guard<std::mutex> lock(r_.state.mutex);
       ++r_.state.stats.images;
-      corrupt = r_.state.images_corrupt;
+      fault = r_.state.image_fault;
+      scale = r_.state.depth_scale;
     }
     Shot shot = r_.sim.call([](SimThread::Sim& s) {
       Shot out;
@@ -853,14 +858,21 @@ class ImageService final : public api::ImageService::Service {
         continue;
       }
       const bool depth = name == kDepthSource;
-      fill_source(r->mutable_source(), name, shot, depth);
+      if (depth && fault == ImageFault::kMissingDepth) {
+        r->mutable_source()->set_name(name);
+        r->set_status(api::ImageResponse::STATUS_UNKNOWN_CAMERA);
+        continue;
+      }
+      fill_source(r->mutable_source(), name, shot, depth, scale);
+      if (!depth && fault == ImageFault::kNoPinhole) r->mutable_source()->clear_pinhole();
+      const bool half = depth && fault == ImageFault::kDepthSizeMismatch;
       api::ImageCapture* capture = r->mutable_shot();
       set_timestamp(capture->mutable_acquisition_time(), taken);
       capture->set_frame_name_image_sensor(kSensorFrame);
       fill_frame_tree(capture->mutable_transforms_snapshot(), shot.hand, shot.camera);
       api::Image* image = capture->mutable_image();
-      image->set_cols(shot.width);
-      image->set_rows(shot.height);
+      image->set_cols(half ? shot.width / 2 : shot.width);
+      image->set_rows(half ? shot.height / 2 : shot.height);
       const api::Image::Format format = ir.image_format();
       if (depth) {
         if (format != api::Image::FORMAT_RAW && format != api::Image::FORMAT_UNKNOWN) {
@@ -869,7 +881,7 @@ class ImageService final : public api::ImageService::Service {
         }
         image->set_format(api::Image::FORMAT_RAW);
         image->set_pixel_format(api::Image::PIXEL_FORMAT_DEPTH_U16);
-        image->set_data(depth_u16(shot.frame.depth));
+        image->set_data(depth_u16(half ? every_other_pixel(shot.frame.depth) : shot.frame.depth, scale));
       } else if (format == api::Image::FORMAT_RAW) {
         image->set_format(api::Image::FORMAT_RAW);
         image->set_pixel_format(api::Image::PIXEL_FORMAT_RGB_U8);
@@ -879,7 +891,7 @@ class ImageService final : public api::ImageService::Service {
         image->set_format(api::Image::FORMAT_JPEG);
         image->set_pixel_format(api::Image::PIXEL_FORMAT_RGB_U8);
         std::string jpeg = encode_jpeg(shot.frame.rgb, quality);
-        if (corrupt) jpeg.assign(64, '\x5a');  // not a JPEG: no SOI marker
+        if (fault == ImageFault::kCorruptJpeg) jpeg.assign(64, '\x5a');  // not a JPEG: no SOI marker
         image->set_data(std::move(jpeg));
       } else {
         r->set_status(api::ImageResponse::STATUS_UNSUPPORTED_IMAGE_FORMAT_REQUESTED);
@@ -898,7 +910,8 @@ class ImageService final : public api::ImageService::Service {
     int width = 0, height = 0;
   };
 
-  static void fill_source(api::ImageSource* source, const std::string& name, const Shot& shot, bool depth) {
+  static void fill_source(api::ImageSource* source, const std::string& name, const Shot& shot, bool depth,
+                          double depth_scale = kDepthScale) {
     source->set_name(name);
     source->set_cols(shot.width);
     source->set_rows(shot.height);
@@ -908,7 +921,7 @@ class ImageService final : public api::ImageService::Service {
     k->mutable_principal_point()->set_x(shot.intrinsics.cx);
     k->mutable_principal_point()->set_y(shot.intrinsics.cy);
     if (depth) {
-      source->set_depth_scale(kDepthScale);
+      source->set_depth_scale(depth_scale);
       source->set_image_type(api::ImageSource::IMAGE_TYPE_DEPTH);
       source->add_pixel_formats(api::Image::PIXEL_FORMAT_DEPTH_U16);
       source->add_image_formats(api::Image::FORMAT_RAW);
@@ -920,12 +933,20 @@ class ImageService final : public api::ImageService::Service {
     }
   }
 
-  // Metres -> little-endian uint16 at depth_scale per metre; 0 (no reading) where nothing was hit or out of range.
-  static std::string depth_u16(const io::BasicImage<float>& depth) {
+  // Every other column and row (ImageFault::kDepthSizeMismatch).
+  static io::BasicImage<float> every_other_pixel(const io::BasicImage<float>& depth) {
+    io::BasicImage<float> out(depth.width / 2, depth.height / 2, 1);
+    for (int y = 0; y < out.height; ++y)
+      for (int x = 0; x < out.width; ++x) out.at(x, y) = depth.at(2 * x, 2 * y);
+    return out;
+  }
+
+  // Metres -> little-endian uint16 at `scale` per metre; 0 (no reading) where nothing was hit or out of range.
+  static std::string depth_u16(const io::BasicImage<float>& depth, double scale) {
     std::string out(depth.pixels.size() * 2, '\0');
     for (size_t i = 0; i < depth.pixels.size(); ++i) {
       const float d = depth.pixels[i];
-      const double raw = std::isfinite(d) && d > 0.0f ? std::round(d * kDepthScale) : 0.0;
+      const double raw = std::isfinite(d) && d > 0.0f ? std::round(d * scale) : 0.0;
       const auto v = static_cast<std::uint16_t>(raw >= 65535.0 ? 0.0 : raw);
       out[2 * i] = static_cast<char>(v & 0xff);
       out[2 * i + 1] = static_cast<char>(v >> 8);
@@ -977,7 +998,7 @@ class RobotCommandService final : public api::RobotCommandService::Service {
     switch (rec.kind) {
       case Kind::kArmCartesian: {
         api::ArmCommand::Feedback* arm = fb->mutable_synchronized_feedback()->mutable_arm_command_feedback();
-        arm->set_status(status);
+        arm->set_status(rec.timed_out && status == FS::STATUS_PROCESSING ? FS::STATUS_COMMAND_TIMED_OUT : status);
         const bool moving =
             !rec.stalled && r_.sim.call([&](SimThread::Sim& s) { return s.robot.moving_command() == rec.sim_id; });
         using CF = api::ArmCartesianCommand::Feedback;
@@ -1089,11 +1110,12 @@ class RobotCommandService final : public api::RobotCommandService::Service {
           const double duration = std::max(seconds_of(last.time_since_reference()), 1e-3);
           rec.kind = Kind::kArmCartesian;
           rec.stalled = r_.state.arm_stalled;
+          rec.timed_out = r_.state.arm_times_out;
           rec.due = SteadyClock::now() + std::chrono::duration_cast<SteadyClock::duration>(
                                              std::chrono::duration<double>(duration / r_.options.time_scale));
           ++r_.state.stats.arm_commands;
           steps.push_back([goal, duration](SimThread::Sim& s, RobotCommandRecord& r) {
-            if (r.stalled) {
+            if (r.stalled || r.timed_out) {
               s.robot.stop();
             } else {
               r.sim_id = s.robot.send_ee_pose(goal, duration);
@@ -1334,9 +1356,28 @@ void SpotEmulator::stall_arm(bool stalled) {
   impl_->state.arm_stalled = stalled;
 }
 
-void SpotEmulator::corrupt_images(bool corrupt) {
+void SpotEmulator::set_image_fault(ImageFault fault) {
   std::lock_guard<std::mutex> lock(impl_->state.mutex);
-  impl_->state.images_corrupt = corrupt;
+  impl_->state.image_fault = fault;
+}
+
+void SpotEmulator::set_depth_scale(double raw_per_metre) {
+  if (!(raw_per_metre >= 100.0 && raw_per_metre <= 10000.0)) {
+    throw InvalidArgument("SpotEmulator::set_depth_scale: " + std::to_string(raw_per_metre) +
+                          " raw units per metre is outside 100..10000");
+  }
+  std::lock_guard<std::mutex> lock(impl_->state.mutex);
+  impl_->state.depth_scale = raw_per_metre;
+}
+
+void SpotEmulator::time_out_arm(bool timed_out) {
+  std::lock_guard<std::mutex> lock(impl_->state.mutex);
+  impl_->state.arm_times_out = timed_out;
+}
+
+bool SpotEmulator::lease_held() const {
+  std::lock_guard<std::mutex> lock(impl_->state.mutex);
+  return impl_->state.lease_held;
 }
 
 void SpotEmulator::drop_connections() {

@@ -47,6 +47,15 @@ struct SpotEmulatorOptions {
   unsigned seed = 0;
 };
 
+// What GetImage does wrong (SpotEmulator::set_image_fault).
+enum class ImageFault {
+  kNone,
+  kCorruptJpeg,        // the colour image is not a JPEG (its bytes cut to 64)
+  kMissingDepth,       // the depth source answers STATUS_UNKNOWN_CAMERA, as for a camera the robot does not have
+  kNoPinhole,          // the colour source has no pinhole model (as a fisheye camera)
+  kDepthSizeMismatch,  // the depth image has half the colour image's columns and rows
+};
+
 // What the emulator has seen, for tests and the latency report.
 struct SpotEmulatorStats {
   std::int64_t rpcs = 0;              // every RPC received
@@ -94,8 +103,16 @@ class SpotEmulator {
   void set_estop(bool engaged);
   // Arm commands are accepted but the arm does not move; their feedback reports STALLED once their time is up.
   void stall_arm(bool stalled);
-  // GetImage answers with a colour image that is not a JPEG (its bytes cut to 64).
-  void corrupt_images(bool corrupt);
+  // How GetImage answers from now on (ImageFault).
+  void set_image_fault(ImageFault fault);
+  // The depth source's depth_scale (raw units per metre, 100..10000; 1000 by default: millimetres), which its
+  // DEPTH_U16 values then use.
+  void set_depth_scale(double raw_per_metre);
+  // Arm commands accepted from now on do not move the arm, and their feedback says STATUS_COMMAND_TIMED_OUT (as
+  // for a command whose end time passed before the robot could carry it out).
+  void time_out_arm(bool timed_out);
+  // Whether a client holds the body lease (after a clean episode the adapter has returned it).
+  bool lease_held() const;
   // The server stops at once: every connection drops, new ones are refused. Without check-ins from the lease holder
   // the robot stops the arm after comms_timeout_s, as a real robot stops on a lost connection.
   void drop_connections();
