@@ -34,6 +34,8 @@ if(TRACK2ACT_BUILD_SPOT)
                                             PRIVATE track2act_dev_flags)
     target_link_libraries(t2a-spot PRIVATE t2a_spot_emulator)
     target_compile_definitions(t2a-spot PRIVATE T2A_SPOT_EMULATOR=1)
+    t2a_add_example(t2a-spot-emulator ${CMAKE_CURRENT_LIST_DIR}/emulator/t2a_spot_emulator_main.cpp)
+    target_link_libraries(t2a-spot-emulator PRIVATE t2a_spot_emulator)
     if(TRACK2ACT_BUILD_TESTS AND COMMAND t2a_add_test)
       find_package(GTest REQUIRED)  # imported targets are scoped to the folder that finds them
       include(GoogleTest)
@@ -47,6 +49,10 @@ if(TRACK2ACT_BUILD_SPOT)
                COMMAND /bin/sh ${PROJECT_SOURCE_DIR}/tests/spot/test_spot_cli.sh ${PROJECT_SOURCE_DIR}
                        $<TARGET_FILE:t2a-spot> ${CMAKE_CURRENT_BINARY_DIR}/spot_cli_work)
       set_tests_properties(SpotEmulator.CliPipelineFlags PROPERTIES TIMEOUT 300)
+      add_test(NAME SpotEmulator.CliAgainstTheServerProcess
+               COMMAND /bin/sh ${PROJECT_SOURCE_DIR}/tests/spot/test_spot_server.sh ${PROJECT_SOURCE_DIR}
+                       $<TARGET_FILE:t2a-spot> $<TARGET_FILE:t2a-spot-emulator> ${CMAKE_CURRENT_BINARY_DIR}/spot_server_work)
+      set_tests_properties(SpotEmulator.CliAgainstTheServerProcess PROPERTIES TIMEOUT 300)
     endif()
   else()
     message(STATUS "track2act: the Spot emulator needs TRACK2ACT_BUILD_SIM=ON; building t2a-spot without it")
