@@ -390,6 +390,33 @@ TEST(SpotEmulator, AnEStopBeforeActivationMovesNothingAndSaysSo) {
   expect_clean_ending(ending);
 }
 
+// A stand, the arm's ready and its stow take time on a robot: activate() returns once the robot stands with its arm
+// at ready, deactivate() once the arm is stowed (0.6 s each in the emulator), not when the commands were sent.
+TEST(SpotEmulator, ActivationWaitsForTheStandAndTheArmsReadyPosition) {
+  const se::TestCertificate cert = se::make_test_certificate();
+  se::SpotEmulatorOptions eo;
+  eo.certificate_pem = cert.server_pem;
+  eo.private_key_pem = cert.key_pem;
+  se::SpotEmulator emulator(task("drawer_open"), eo);
+  t2a::spot::SpotRobotOptions so;
+  so.address = emulator.host();
+  so.port = emulator.port();
+  so.username = eo.username;
+  so.password = eo.password;
+  so.root_certificate_pem = cert.ca_pem;
+  so.own_estop = true;
+  t2a::spot::SpotRobot robot(so);
+  auto t0 = std::chrono::steady_clock::now();
+  robot.activate();
+  EXPECT_GE(seconds_since(t0), 0.6);
+  EXPECT_TRUE(robot.is_active());
+  EXPECT_TRUE(emulator.lease_held());
+  t0 = std::chrono::steady_clock::now();
+  robot.deactivate();
+  EXPECT_GE(seconds_since(t0), 0.6);
+  EXPECT_FALSE(emulator.lease_held());
+}
+
 TEST(SpotEmulator, AWrongPasswordIsRefusedWithTheSdksMessage) {
   const se::TestCertificate cert = se::make_test_certificate();
   se::SpotEmulatorOptions eo;

@@ -58,6 +58,7 @@ constexpr const char* kDepthSource = "hand_depth_in_hand_color_frame";
 constexpr const char* kSensorFrame = "hand_color_image_sensor";
 constexpr const char* kClockId = "t2a-spot-emulator";
 constexpr double kDepthScale = 1000.0;      // raw depth per metre, unless set_depth_scale changed it
+constexpr double kPostureSeconds = 0.6;     // emulated seconds of a stand and of the arm's ready / stow moves
 constexpr double kClawOpenAngle = -1.5708;  // rad at a fully open claw (the SDK's ClawGripperOpenCommand)
 constexpr double kLeaseStaleSeconds = 5.0;  // a lease without RetainLease for this long may be acquired by others
 
@@ -1011,7 +1012,8 @@ class RobotCommandService final : public api::RobotCommandService::Service {
         api::ArmCommand::Feedback* arm = fb->mutable_synchronized_feedback()->mutable_arm_command_feedback();
         arm->set_status(status);
         arm->mutable_named_arm_position_feedback()->set_status(
-            api::NamedArmPositionsCommand::Feedback::STATUS_COMPLETE);
+            SteadyClock::now() < rec.due ? api::NamedArmPositionsCommand::Feedback::STATUS_IN_PROGRESS
+                                         : api::NamedArmPositionsCommand::Feedback::STATUS_COMPLETE);
         break;
       }
       case Kind::kArmStop: {
@@ -1029,7 +1031,9 @@ class RobotCommandService final : public api::RobotCommandService::Service {
       case Kind::kMobility: {
         auto* m = fb->mutable_synchronized_feedback()->mutable_mobility_command_feedback();
         m->set_status(status);
-        m->mutable_stand_feedback()->set_status(api::StandCommand::Feedback::STATUS_IS_STANDING);
+        m->mutable_stand_feedback()->set_status(SteadyClock::now() < rec.due
+                                                    ? api::StandCommand::Feedback::STATUS_IN_PROGRESS
+                                                    : api::StandCommand::Feedback::STATUS_IS_STANDING);
         break;
       }
       case Kind::kSafePowerOff: {
@@ -1050,6 +1054,12 @@ class RobotCommandService final : public api::RobotCommandService::Service {
 
  private:
   // Checks and carries out one RobotCommand; returns why it was refused ("" when accepted).
+  // When a stand or a named arm move started now completes (wall clock, scaled as the physics).
+  SteadyClock::time_point posture_due() const {
+    return SteadyClock::now() + std::chrono::duration_cast<SteadyClock::duration>(
+                                    std::chrono::duration<double>(kPostureSeconds / r_.options.time_scale));
+  }
+
   std::string accept(const api::RobotCommandRequest& req, api::RobotCommandResponse* res) {
     using Kind = RobotCommandRecord::Kind;
     const api::RobotCommand& cmd = req.command();
@@ -1122,7 +1132,8 @@ class RobotCommandService final : public api::RobotCommandService::Service {
             }
           });
         } else if (arm.has_named_arm_position_command()) {
-          rec.kind = Kind::kArmNamed;  // ready / stow / carry: the emulated arm stays where it is
+          rec.kind = Kind::kArmNamed;  // ready / stow / carry: the emulated arm stays where it is, after a while
+          rec.due = posture_due();
           steps.push_back([](SimThread::Sim& s, RobotCommandRecord&) { s.robot.stop(); });
         } else if (arm.has_arm_stop_command()) {
           rec.kind = Kind::kArmStop;
@@ -1149,6 +1160,7 @@ class RobotCommandService final : public api::RobotCommandService::Service {
       if (sc.has_mobility_command()) {  // stand and the like: the emulated robot has no legs, it stands already
         RobotCommandRecord rec;
         rec.kind = Kind::kMobility;
+        rec.due = posture_due();
         records.push_back(rec);
       }
       if (records.empty()) return refuse(api::RobotCommandResponse::STATUS_INVALID_REQUEST, "an empty command");

@@ -14,10 +14,10 @@
 // Physics runs on the emulator's own thread in (scaled) real time. Every access to the simulation goes through
 // that thread, which is also the only one that renders.
 //
-// What is not emulated: the legs. Stand and the ready / stow positions are accepted and reported complete at once,
-// and the arm stays where it is. Body cameras, mobility, grasping APIs and the rest of the SDK's services are
-// absent. A method injects each failure the adapter must survive: another client holding the lease, an E-Stop,
-// an arm that stalls, malformed images, and a dropped connection.
+// What is not emulated: the legs and the arm's joints. A stand and the ready / stow positions take 0.6 s (scaled
+// as the physics; their feedback says in progress until then), and the arm stays where it is. Body cameras, mobility,
+// grasping APIs and the rest of the SDK's services are absent. A method injects each failure the adapter must survive:
+// another client holding the lease, an E-Stop, an arm that stalls, malformed images, and a dropped connection.
 #pragma once
 
 #include "t2a_sim/tasks.hpp"
