@@ -315,6 +315,16 @@ TEST_F(Executor, ACorrectorWithAnInvalidToolFrameIsAPolicyErrorBeforeAnythingMov
   EXPECT_TRUE(fake.sent.empty());
 }
 
+// In open loop the corrector is never asked: not for its actions, nor for its frame.
+TEST_F(Executor, OpenLoopNeverAsksTheCorrectorForItsToolFrame) {
+  ScriptedCorrector corrector = constant(2, ActionDelta{});
+  corrector.tool = t2a::ToolFrame{};
+  corrector.tool->tool_in_ee.translation().z() = 3.0;
+  const auto result = run(options(ControlMode::kOpenLoop, 3), returning(line_plan(3)), &corrector);
+  EXPECT_TRUE(result.ok()) << result.message;
+  EXPECT_EQ(fake.sent.size(), 3u);
+}
+
 TEST_F(Executor, ResidualLimitsShortenTheTranslationOnlyInTheirPhases) {
   // line_plan(6): step 0 pre-grasp, 1-2 grasp, 3-5 move. A 3 cm residual, limited to 1 cm at the grasp only
   // (every command stays within SafeRobot's 5 cm per command).

@@ -293,7 +293,7 @@ class Executor {
       }
     }
     Pose to_corrector = Pose::Identity();  // this robot's end-effector poses -> the corrector's
-    if (corrector != nullptr) {
+    if (options_.mode != policy::ControlMode::kOpenLoop && corrector != nullptr) {
       std::optional<ToolFrame> trained;
       try {
         trained = corrector->tool_frame();
