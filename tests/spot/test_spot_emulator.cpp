@@ -390,20 +390,30 @@ TEST(SpotEmulator, AnEStopBeforeActivationMovesNothingAndSaysSo) {
   expect_clean_ending(ending);
 }
 
+// A server with `cert`'s certificate, and a client of it that trusts `cert`'s authority with the right password.
+se::SpotEmulatorOptions server_options(const se::TestCertificate& cert) {
+  se::SpotEmulatorOptions eo;
+  eo.certificate_pem = cert.server_pem;
+  eo.private_key_pem = cert.key_pem;
+  return eo;
+}
+
+t2a::spot::SpotRobotOptions client_options(const se::SpotEmulator& emulator, const se::TestCertificate& cert) {
+  t2a::spot::SpotRobotOptions so;
+  so.address = emulator.host();
+  so.port = emulator.port();
+  so.username = emulator.options().username;
+  so.password = emulator.options().password;
+  so.root_certificate_pem = cert.ca_pem;
+  return so;
+}
+
 // A stand, the arm's ready and its stow take time on a robot: activate() returns once the robot stands with its arm
 // at ready, deactivate() once the arm is stowed (0.6 s each in the emulator), not when the commands were sent.
 TEST(SpotEmulator, ActivationWaitsForTheStandAndTheArmsReadyPosition) {
   const se::TestCertificate cert = se::make_test_certificate();
-  se::SpotEmulatorOptions eo;
-  eo.certificate_pem = cert.server_pem;
-  eo.private_key_pem = cert.key_pem;
-  se::SpotEmulator emulator(task("drawer_open"), eo);
-  t2a::spot::SpotRobotOptions so;
-  so.address = emulator.host();
-  so.port = emulator.port();
-  so.username = eo.username;
-  so.password = eo.password;
-  so.root_certificate_pem = cert.ca_pem;
+  se::SpotEmulator emulator(task("drawer_open"), server_options(cert));
+  t2a::spot::SpotRobotOptions so = client_options(emulator, cert);
   so.own_estop = true;
   t2a::spot::SpotRobot robot(so);
   auto t0 = std::chrono::steady_clock::now();
@@ -419,16 +429,9 @@ TEST(SpotEmulator, ActivationWaitsForTheStandAndTheArmsReadyPosition) {
 
 TEST(SpotEmulator, AWrongPasswordIsRefusedWithTheSdksMessage) {
   const se::TestCertificate cert = se::make_test_certificate();
-  se::SpotEmulatorOptions eo;
-  eo.certificate_pem = cert.server_pem;
-  eo.private_key_pem = cert.key_pem;
-  se::SpotEmulator emulator(task("drawer_open"), eo);
-  t2a::spot::SpotRobotOptions so;
-  so.address = emulator.host();
-  so.port = emulator.port();
-  so.username = eo.username;
+  se::SpotEmulator emulator(task("drawer_open"), server_options(cert));
+  t2a::spot::SpotRobotOptions so = client_options(emulator, cert);
   so.password = "not-the-password";
-  so.root_certificate_pem = cert.ca_pem;
   try {
     t2a::spot::SpotRobot robot(so);
     FAIL() << "connected with a wrong password";
@@ -439,16 +442,8 @@ TEST(SpotEmulator, AWrongPasswordIsRefusedWithTheSdksMessage) {
 
 TEST(SpotEmulator, AServerWhoseCertificateTheClientDoesNotTrustIsRefused) {
   const se::TestCertificate cert = se::make_test_certificate(), other = se::make_test_certificate();
-  se::SpotEmulatorOptions eo;
-  eo.certificate_pem = cert.server_pem;
-  eo.private_key_pem = cert.key_pem;
-  se::SpotEmulator emulator(task("drawer_open"), eo);
-  t2a::spot::SpotRobotOptions so;
-  so.address = emulator.host();
-  so.port = emulator.port();
-  so.username = eo.username;
-  so.password = eo.password;
-  so.root_certificate_pem = other.ca_pem;
+  se::SpotEmulator emulator(task("drawer_open"), server_options(cert));
+  const t2a::spot::SpotRobotOptions so = client_options(emulator, other);  // trusts another authority
   const auto t0 = std::chrono::steady_clock::now();
   EXPECT_THROW(t2a::spot::SpotRobot robot(so), t2a::IoError);
   EXPECT_LT(seconds_since(t0), 60.0);
