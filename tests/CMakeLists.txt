@@ -22,7 +22,8 @@ endfunction()
 # The simulated-robot tests (tests/examples: MuJoCo, the whole pipeline) can be left out: they compile the planner
 # twice more, and the library code they run has its own unit tests.
 option(TRACK2ACT_TEST_SIM "Build and run the simulated-robot and pipeline tests (tests/examples)" ON)
-set(t2a_test_folders core io geometry geometry_heavy motion nn diffusion predict policy robot pipeline tools sim_tasks)
+set(t2a_test_folders core io geometry geometry_heavy motion nn diffusion predict policy robot pipeline tools sim_tasks
+                     spot_arm)
 if(TRACK2ACT_TEST_SIM AND TRACK2ACT_BUILD_SIM)
   list(APPEND t2a_test_folders examples)
 endif()

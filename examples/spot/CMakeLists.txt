@@ -28,7 +28,8 @@ if(TRACK2ACT_BUILD_SPOT)
   if(TARGET track2act_sim)
     find_package(gRPC CONFIG REQUIRED)
     add_library(t2a_spot_emulator STATIC ${CMAKE_CURRENT_LIST_DIR}/emulator/spot_emulator.cpp
-                                         ${CMAKE_CURRENT_LIST_DIR}/emulator/emulated_episode.cpp)
+                                         ${CMAKE_CURRENT_LIST_DIR}/emulator/emulated_episode.cpp
+                                         ${CMAKE_CURRENT_LIST_DIR}/emulator/soak.cpp)
     target_include_directories(t2a_spot_emulator PUBLIC "${CMAKE_CURRENT_LIST_DIR}")
     target_link_libraries(t2a_spot_emulator PUBLIC track2act_sim ${t2a_bosdyn_client} gRPC::grpc++
                                             PRIVATE track2act_dev_flags)
@@ -36,6 +37,8 @@ if(TRACK2ACT_BUILD_SPOT)
     target_compile_definitions(t2a-spot PRIVATE T2A_SPOT_EMULATOR=1)
     t2a_add_example(t2a-spot-emulator ${CMAKE_CURRENT_LIST_DIR}/emulator/t2a_spot_emulator_main.cpp)
     target_link_libraries(t2a-spot-emulator PRIVATE t2a_spot_emulator)
+    t2a_add_example(t2a-spot-soak ${CMAKE_CURRENT_LIST_DIR}/emulator/t2a_spot_soak_main.cpp)
+    target_link_libraries(t2a-spot-soak PRIVATE t2a_spot_emulator)
     if(TRACK2ACT_BUILD_TESTS AND COMMAND t2a_add_test)
       find_package(GTest REQUIRED)  # imported targets are scoped to the folder that finds them
       include(GoogleTest)
@@ -53,6 +56,11 @@ if(TRACK2ACT_BUILD_SPOT)
                COMMAND /bin/sh ${PROJECT_SOURCE_DIR}/tests/spot/test_spot_server.sh ${PROJECT_SOURCE_DIR}
                        $<TARGET_FILE:t2a-spot> $<TARGET_FILE:t2a-spot-emulator> ${CMAKE_CURRENT_BINARY_DIR}/spot_server_work)
       set_tests_properties(SpotEmulator.CliAgainstTheServerProcess PROPERTIES TIMEOUT 300)
+      # The soak itself runs outside CI (docs/results.md); three of its episodes keep the program working.
+      add_test(NAME SpotEmulator.SoakProgram
+               COMMAND t2a-spot-soak --task ${PROJECT_SOURCE_DIR}/examples/sim/tasks/drawer_open.json
+                       --episodes 3 --seed 7 --fault none --fault hung_images --fault lease_taken)
+      set_tests_properties(SpotEmulator.SoakProgram PROPERTIES TIMEOUT 300)
     endif()
   else()
     message(STATUS "track2act: the Spot emulator needs TRACK2ACT_BUILD_SIM=ON; building t2a-spot without it")

@@ -13,6 +13,8 @@
 #include <track2act/io/image.hpp>
 #include <track2act/robot/robot_interface.hpp>
 
+#include "spot_arm_kinematics.hpp"
+
 // Spot C++ SDK (https://github.com/boston-dynamics/spot-cpp-sdk, cpp/bosdyn/...).
 #include <bosdyn/api/geometry.pb.h>
 #include <bosdyn/api/image.pb.h>
@@ -211,11 +213,18 @@ struct SpotRobotOptions {
   double power_timeout_s = 60.0;
   double arm_timeout_s = 10.0;  // ready / stow moves
   double time_sync_timeout_s = 5.0;
+  // Every RPC of the adapter's clients (the SDK's default is 30 s): a service that answers later than this (slow or
+  // hung) is an error naming the call, not a control loop that waits half a minute for one image.
+  double rpc_timeout_s = 5.0;
   double feedback_poll_s = 0.05;     // wait(): RobotCommandFeedback polling period
   double claw_open_angle = -1.5708;  // rad at opening 1 (the SDK's ClawGripperOpenCommand)
   // m from the hand frame's origin (just in front of the palm plate) to where the jaws close on an object, along the
   // hand's x axis: the tool point that the planner puts at the object.
   double tool_reach = 0.0;
+  // rad: why_unreachable() takes a plan's pose as reachable only with every joint this far inside its limits, so that
+  // the closed loop's corrections around the plan do not run the arm into a limit (on the emulated door, a plan just
+  // inside the wrist roll's limit stalled once the residual policy corrected it).
+  double reach_margin = 0.2;
 
   // Options for `address` with credentials from the environment (as the SDK's own examples expect).
   static SpotRobotOptions from_env(std::string address) {
@@ -234,6 +243,14 @@ class SpotRobot final : public robot::RobotInterface {
     if (options_.address.empty()) throw InvalidArgument("SpotRobot: no robot address");
     if (!(options_.tool_reach >= 0.0 && options_.tool_reach <= 0.5)) {
       throw InvalidArgument("SpotRobot: tool_reach must be in [0, 0.5] m, not " + std::to_string(options_.tool_reach));
+    }
+    if (!(options_.reach_margin >= 0.0 && options_.reach_margin <= 0.5)) {
+      throw InvalidArgument("SpotRobot: reach_margin must be in [0, 0.5] rad, not " +
+                            std::to_string(options_.reach_margin));
+    }
+    if (!(options_.rpc_timeout_s >= 0.1 && options_.rpc_timeout_s <= 60.0)) {
+      throw InvalidArgument("SpotRobot: rpc_timeout_s must be in [0.1, 60] s, not " +
+                            std::to_string(options_.rpc_timeout_s));
     }
     if (options_.username.empty() || options_.password.empty()) {
       throw InvalidArgument("SpotRobot: no credentials; set BOSDYN_CLIENT_USERNAME and BOSDYN_CLIENT_PASSWORD");
@@ -359,6 +376,20 @@ class SpotRobot final : public robot::RobotInterface {
   // The hand frame approaches along x and its jaws close along z; the tool point is tool_reach along x.
   ToolFrame tool_frame() const override { return ToolFrame::approach_along_x(options_.tool_reach); }
 
+  // SpotArm's kinematics (spot_arm_kinematics.hpp) from the body's pose at the last capture: out of reach, or only
+  // beyond a joint's limit. The body is taken to stand where it stood (the adapter does not walk).
+  std::optional<std::string> why_unreachable(const robot::Pose& hand_in_base) const override {
+    robot::Pose body;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      body = body_in_base_;
+    }
+    const SpotArmKinematics::Solution s =
+        SpotArmKinematics::inverse(body.inverse() * hand_in_base, SpotArmJoints{}, options_.reach_margin);
+    if (s.joints) return std::nullopt;
+    return "SpotArm: " + s.why_not;
+  }
+
   // One GetImage call for colour + aligned depth, then one GetRobotState call for the hand pose and gripper.
   // camera_to_base comes from the image's own frame tree snapshot (at the image's acquisition time), ee_in_base
   // and the gripper from the latest robot state; timestamp is the image acquisition time on the robot's clock.
@@ -409,6 +440,12 @@ class SpotRobot final : public robot::RobotInterface {
     obs.ee_in_base =
         a_tform_b(robot_state.kinematic_state().transforms_snapshot(), options_.base_frame, options_.hand_frame);
     obs.gripper_opening = std::clamp(robot_state.manipulator_state().gripper_open_percentage() / 100.0, 0.0, 1.0);
+    {
+      const robot::Pose body = a_tform_b(robot_state.kinematic_state().transforms_snapshot(), options_.base_frame,
+                                         ::bosdyn::api::kBodyFrame);
+      std::lock_guard<std::mutex> lock(mutex_);
+      body_in_base_ = body;
+    }
     return obs;
   }
 
@@ -429,8 +466,8 @@ class SpotRobot final : public robot::RobotInterface {
 
   // Polls RobotCommandFeedback: done when the Cartesian trajectory completed (or a newer command replaced it),
   // stopped after stop() or when the trajectory was cancelled, timeout otherwise; an IoError naming the status when
-  // the robot timed the command out, froze it or cannot carry it out. A stalled
-  // trajectory (goal out of reach) keeps the arm trying and reads as a timeout.
+  // the robot timed the command out, froze it or cannot carry it out, or when the trajectory stalled (the arm makes
+  // no progress towards its goal: an obstacle or a joint limit), which the next target would only push harder.
   robot::WaitResult wait(robot::CommandId id, double timeout_s) override {
     if (id == robot::kNoCommand) return robot::WaitResult::kStopped;
     using Clock = std::chrono::steady_clock;
@@ -464,6 +501,11 @@ class SpotRobot final : public robot::RobotInterface {
           }
           if (s == ::bosdyn::api::ArmCartesianCommand::Feedback::STATUS_TRAJECTORY_CANCELLED) {
             return robot::WaitResult::kStopped;
+          }
+          if (s == ::bosdyn::api::ArmCartesianCommand::Feedback::STATUS_TRAJECTORY_STALLED) {
+            throw IoError("Spot: arm command " + std::to_string(id) +
+                          " stalled: STATUS_TRAJECTORY_STALLED (no progress towards the goal: an obstacle or a joint "
+                          "limit)");
           }
         }
       } else if (feedback.status.code() != ::bosdyn::client::RPCErrorCode::TimedOutError) {
@@ -503,6 +545,11 @@ class SpotRobot final : public robot::RobotInterface {
     // robot.h: Robot::EnsureServiceClient<T>(const std::string& service_name, ...) -> Result<T*>.
     ::bosdyn::client::Result<Client*> r = robot_->EnsureServiceClient<Client>(Client::GetDefaultServiceName());
     check(r.status, "cannot create the " + what + " client");
+    // service_client.h: ServiceClient::SetRPCParameters(const RPCParameters&) sets the client's default deadline.
+    ::bosdyn::client::RPCParameters rpc;
+    rpc.timeout =
+        std::chrono::duration_cast<::bosdyn::common::Duration>(std::chrono::duration<double>(options_.rpc_timeout_s));
+    r.response->SetRPCParameters(rpc);
     return r.response;
   }
 
@@ -589,6 +636,7 @@ class SpotRobot final : public robot::RobotInterface {
   std::unique_ptr<::bosdyn::client::ClientSdk> sdk_;
   std::unique_ptr<::bosdyn::client::Robot> robot_;
   std::shared_ptr<::bosdyn::client::TimeSyncThread> time_sync_;     // also held by robot_
+  robot::Pose body_in_base_ = robot::Pose::Identity();              // from the last capture's robot state
   ::bosdyn::client::RobotCommandClient* command_client_ = nullptr;  // owned by robot_
   ::bosdyn::client::ImageClient* image_client_ = nullptr;
   ::bosdyn::client::RobotStateClient* state_client_ = nullptr;

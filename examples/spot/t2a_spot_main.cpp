@@ -45,6 +45,7 @@ struct Flags {
   bool move_test = false, own_estop = false, take_lease = false, oracle_tracks = false;
   int port = 0;
   double tool_reach = 0.0;
+  double rpc_timeout = t2a::spot::SpotRobotOptions{}.rpc_timeout_s;
   unsigned seed = 0;
   double time_scale = 1.0;
   t2a::cli::TrackModelFlags track;
@@ -60,6 +61,9 @@ struct Flags {
     app.add_option("--root-cert", root_cert, "the robot's root certificate (PEM)")->check(CLI::ExistingFile);
     app.add_flag("--own-estop", own_estop, "register this client's own software E-Stop");
     app.add_flag("--take-lease", take_lease, "take the body lease from another client");
+    app.add_option("--rpc-timeout", rpc_timeout, "s: a robot service that answers later than this is an error")
+        ->check(CLI::Range(0.1, 60.0))
+        ->capture_default_str();
     app.add_option("--goal", goal, "the goal image (taken by the hand camera): run the pipeline on the robot")
         ->check(CLI::ExistingFile);
     tool_reach_option =
@@ -138,6 +142,7 @@ t2a::spot::SpotRobotOptions connection(const Flags& f) {
   options.take_lease = f.take_lease;
   options.port = f.port;
   options.tool_reach = f.tool_reach;
+  options.rpc_timeout_s = f.rpc_timeout;
   if (!f.root_cert.empty()) options.root_certificate_pem = read_file(f.root_cert);
   return options;
 }
@@ -316,16 +321,19 @@ int emulated(Flags& f) {
   if (spot.pipeline.tracks && sim.tracks) {
     std::printf("tracks     largest difference %.3f px\n", track_difference(*spot.pipeline.tracks, *sim.tracks));
   }
-  std::printf("plan       largest difference %.4f m\n", plan_difference(spot.pipeline.run.plan, sim.run.plan));
+  std::printf("plan       largest difference %.4f m\n", plan_difference(se::plan_in_sim(spot), sim.run.plan));
   const se::StepLatency direct_latency = se::direct_latency(task, 20);
   std::printf("latency    capture %.1f ms, pose command %.1f ms (adapter + SDK + emulator, median of %d steps)\n",
               spot.latency.capture_ms, spot.latency.command_ms, spot.latency.steps);
   std::printf("           capture %.1f ms, pose command %.3f ms (simulated robot directly, median of %d)\n",
               direct_latency.capture_ms, direct_latency.command_ms, direct_latency.steps);
-  std::printf("emulator   %lld RPCs, %lld images, %lld arm commands, %lld refused\n",
+  std::printf("emulator   %lld RPCs, %lld images, %lld arm commands, %lld refused, %lld out of the arm's reach%s%s\n",
               static_cast<long long>(spot.emulator.rpcs), static_cast<long long>(spot.emulator.images),
               static_cast<long long>(spot.emulator.arm_commands),
-              static_cast<long long>(spot.emulator.refused_commands));
+              static_cast<long long>(spot.emulator.refused_commands),
+              static_cast<long long>(spot.emulator.unreachable_commands),
+              spot.emulator.last_unreachable.empty() ? "" : " (last: ",
+              spot.emulator.last_unreachable.empty() ? "" : (spot.emulator.last_unreachable + ")").c_str());
   std::printf("wrote      %s/ (log.jsonl, start.png, goal.png, tracks.json, tracks.png)\n", direct.out_dir.c_str());
   return spot.success.success ? 0 : 3;
 }

@@ -1,7 +1,7 @@
 #!/bin/sh
 # Every program that the scripts in tools/ and the docs run as build/examples/NAME is built there (examples/ once
 # moved into folders and its programs with it, and nothing failed until a user ran tools/run-demo.sh).
-# t2a-spot and t2a-spot-emulator are built only with the Spot SDK (their own CLI tests run them). Usage:
+# t2a-spot, t2a-spot-emulator and t2a-spot-soak are built only with the Spot SDK (their own CLI tests run them). Usage:
 # test_program_paths.sh SOURCE BUILD
 set -u
 src=$1 build=$2
@@ -10,7 +10,7 @@ names=$(grep -ho 'examples/t2a-[a-z-]*' "$src"/tools/*.sh "$src"/README.md "$src
 [ -n "$names" ] || { echo "no build/examples/ program named in the scripts or docs: the pattern is stale"; exit 1; }
 status=0
 for name in $names; do
-  case "$name" in t2a-spot | t2a-spot-emulator) continue ;; esac
+  case "$name" in t2a-spot | t2a-spot-emulator | t2a-spot-soak) continue ;; esac
   if [ -x "$build/examples/$name" ]; then
     echo "ok: build/examples/$name"
   else

@@ -10,7 +10,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <memory>
+#include <optional>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -74,6 +76,9 @@ class SlabRobot final : public t2a::robot::RobotInterface {
   void deactivate() override { active = false; }
   bool is_active() const override { return active; }
   t2a::ToolFrame tool_frame() const override { return tool; }
+  std::optional<std::string> why_unreachable(const Pose& pose) const override {
+    return reach ? reach(pose) : std::nullopt;
+  }
   Observation capture() override {
     Observation o;
     o.rgb = !rgb.empty() ? rgb : textured ? table_image(t2a::geometry::Se3d()) : Image(kSize, kSize, 3);
@@ -98,6 +103,7 @@ class SlabRobot final : public t2a::robot::RobotInterface {
   void stop() override {}
 
   t2a::ToolFrame tool;  // default: the end-effector origin, approaching along z
+  std::function<std::optional<std::string>(const Pose&)> reach;  // set: what the arm cannot take
   bool active = true;
   bool textured = false;  // the camera sees table_colour (else black)
   Image rgb;              // set: what the camera sees instead
@@ -331,6 +337,77 @@ TEST(RunPipeline, FailuresBecomeStatusesBeforeTheRobotMoves) {
     EXPECT_NE(r.run.message.find("made no corrector"), std::string::npos) << r.run.message;
     EXPECT_EQ(f.sim.sent, 0);
   }
+}
+
+// The closing axis's direction about the approach axis (the base's z here), in degrees.
+double closing_angle_deg(const t2a::ToolFrame& tool, const Pose& ee) {
+  const Eigen::Vector3d c = ee.linear() * tool.closing_axis();
+  return std::atan2(c.y(), c.x()) * 180.0 / 3.14159265358979323846;
+}
+
+// A wrist whose roll reaches -100..160 degrees (of the closing axis about the base's z): a plan that rolls the hand
+// past 160 is turned half a turn, and the hand first rolls there the way that stays within the range (down through
+// 90 and 0, not up through 180).
+TEST(FitPlanToReach, APlanBeyondTheWristsRollIsTurnedAndRolledTheWayThatStaysWithinIt) {
+  SlabRobot robot;
+  const t2a::ToolFrame tool = robot.tool;
+  robot.reach = [&tool](const Pose& p) -> std::optional<std::string> {
+    const double a = closing_angle_deg(tool, p);
+    if (a >= -100.0 && a <= 160.0) return std::nullopt;
+    return "the wrist rolls -100..160 degrees, not " + std::to_string(a);
+  };
+  const auto at = [](double deg) {
+    Pose p = Pose::Identity();
+    p.linear() = Eigen::Matrix3d(
+        Eigen::AngleAxisd(deg * 3.14159265358979323846 / 180.0 - 3.14159265358979323846 / 2, Eigen::Vector3d::UnitZ()));
+    return p;
+  };
+  ASSERT_NEAR(closing_angle_deg(tool, at(150.0)), 150.0, 1e-9);
+  std::vector<PlanStep> plan;
+  for (double a : {150.0, 160.0, 170.0}) plan.push_back({at(a), 1.0, t2a::policy::PlanPhase::kMove});
+  const std::vector<PlanStep> planned = plan;
+  bool turned = false;
+  int roll = 0;
+  const std::string note = t2a::pipeline::detail::fit_plan_to_reach(robot, plan, at(150.0), 0.27, true, turned, roll);
+  EXPECT_TRUE(turned);
+  EXPECT_EQ(roll, 12);  // ceil(pi / 0.27)
+  ASSERT_EQ(plan.size(), planned.size() + 12);
+  EXPECT_NE(note.find("step 2"), std::string::npos) << note;
+  double previous = 150.0;
+  for (int i = 0; i < roll; ++i) {  // 150 -> -30 through smaller angles
+    const double a = closing_angle_deg(tool, plan[static_cast<size_t>(i)].ee_in_base);
+    EXPECT_LT(a, previous) << "roll step " << i;
+    EXPECT_EQ(plan[static_cast<size_t>(i)].phase, t2a::policy::PlanPhase::kPreGrasp);
+    previous = a;
+  }
+  EXPECT_NEAR(previous, -30.0, 1e-6);
+  for (size_t k = 0; k < planned.size(); ++k) {
+    EXPECT_TRUE(plan[12 + k].ee_in_base.isApprox(tool.half_turned(planned[k].ee_in_base), 1e-12));
+  }
+  // Not allowed to turn, or nothing the arm can take: an error naming the step.
+  plan = planned;
+  EXPECT_THROW(t2a::pipeline::detail::fit_plan_to_reach(robot, plan, at(150.0), 0.27, false, turned, roll), t2a::Error);
+  robot.reach = [](const Pose&) -> std::optional<std::string> { return "out of reach"; };
+  try {
+    t2a::pipeline::detail::fit_plan_to_reach(robot, plan, at(150.0), 0.27, true, turned, roll);
+    ADD_FAILURE() << "no error";
+  } catch (const t2a::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("step 0: out of reach"), std::string::npos) << e.what();
+  }
+}
+
+// An arm that reaches nothing beyond 1 cm of where it is: the episode ends as a planning failure before it moves.
+TEST(RunPipeline, APlanTheArmCannotFollowEndsTheEpisodeBeforeItMoves) {
+  Fixture f;
+  const Eigen::Vector3d start = f.sim.ee.translation();
+  f.sim.reach = [start](const Pose& p) -> std::optional<std::string> {
+    if ((p.translation() - start).norm() <= 0.01) return std::nullopt;
+    return std::string("out of reach");
+  };
+  const PipelineResult r = t2a::pipeline::run_pipeline(f.robot, f.goal, f.source, {}, f.config);
+  EXPECT_EQ(r.run.status, EpisodeStatus::kPlanningFailed);
+  EXPECT_NE(r.run.message.find("the arm cannot follow the plan"), std::string::npos) << r.run.message;
+  EXPECT_EQ(f.sim.sent, 0);
 }
 
 TEST(RunPipeline, MisuseIsRefusedBeforeTheEpisode) {

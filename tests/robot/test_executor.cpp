@@ -305,6 +305,35 @@ TEST_F(Executor, ACorrectorTrainedOnAnotherToolSeesThePlanInItsOwnFrame) {
   EXPECT_TRUE(fake.sent[0].isApprox(t2a::policy::compose(plan[0], d).ee_in_base, 1e-12));
 }
 
+// A robot whose base frame is not the one the corrector was trained in (Spot's flat_body sits at its body, 35 cm
+// behind the simulator's base frame, and turned here by 0.3 rad to make the test see rotations): the corrector reads
+// the plan in its own base frame and its residual moves along that frame's axes.
+TEST_F(Executor, ACorrectorWithAnotherBaseFrameSeesThePlanInIt) {
+  Pose base = Pose::Identity();
+  base.linear() = Eigen::Matrix3d(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()));
+  base.translation() = Eigen::Vector3d(0.35, 0.0, 0.02);
+  const auto plan = line_plan(3);
+  ActionDelta d;
+  d.translation = Eigen::Vector3d(0.01, 0.0, 0.0);  // along the corrector's x
+  ScriptedCorrector corrector = constant(2, d);
+  ExecutorOptions o = options(ControlMode::kResidual, 3);
+  o.corrector_base = base;
+  const auto result = run(o, returning(plan), &corrector);
+  ASSERT_TRUE(result.ok()) << result.message;
+  ASSERT_EQ(fake.sent.size(), 3u);
+  for (size_t t = 0; t < 3; ++t) {
+    const auto window = t2a::policy::plan_window(plan, static_cast<int>(t), 2);
+    for (size_t k = 0; k < 2; ++k) {
+      EXPECT_TRUE(corrector.windows[t][k].ee_in_base.isApprox(base.inverse() * window[k].ee_in_base, 1e-12));
+    }
+    // 1 cm along the corrector's x is 1 cm along the turned axis in the robot's frame.
+    const Eigen::Vector3d moved = fake.sent[t].translation() - plan[t].ee_in_base.translation();
+    EXPECT_TRUE(moved.isApprox(base.linear() * d.translation, 1e-12)) << moved.transpose();
+  }
+  o.corrector_base.linear() *= 2.0;  // not a rigid transform
+  EXPECT_THROW(o.validate(), t2a::InvalidArgument);
+}
+
 TEST_F(Executor, ACorrectorWithAnInvalidToolFrameIsAPolicyErrorBeforeAnythingMoves) {
   ScriptedCorrector corrector = constant(2, ActionDelta{});
   corrector.tool = t2a::ToolFrame{};
@@ -720,6 +749,9 @@ TEST(ExecutorOptions, BadOptionsAreInvalidArgumentsNamingTheField) {
   EXPECT_NO_THROW(o.validate());
   o.residual_limits.pre_grasp = -1.0;
   expect_invalid(o, "pre_grasp");
+  o = ExecutorOptions{};
+  o.corrector_base.translation().x() = std::nan("");
+  expect_invalid(o, "corrector_base");
 
   FakeRobot fake;
   SafeRobot robot(fake, SafetyLimits{}, [] { return 0.0; });
@@ -759,6 +791,71 @@ TEST_F(Executor, APlannerCanMakeTheCorrectorWithThePlan) {
   EXPECT_EQ(window_sizes, (std::vector<std::size_t>{2, 2, 2}));  // its own horizon
   ASSERT_EQ(fake.sent.size(), 3u);
   EXPECT_NEAR(fake.sent[0].translation().z(), plan[0].ee_in_base.translation().z() + 0.01, 1e-12);
+}
+
+// Steps a planner adds for the robot (run_pipeline's roll into a reachable plan) come on top of max_steps.
+TEST_F(Executor, APlannersExtraStepsComeOnTopOfTheStepLimit) {
+  const auto plan = line_plan(6);
+  const t2a::robot::EpisodePlanner planner = [&](const Observation&) {
+    t2a::robot::EpisodePlan p{plan, nullptr};
+    p.extra_steps = 2;
+    return p;
+  };
+  t2a::robot::Executor executor(robot(), options(ControlMode::kOpenLoop, 3));
+  const auto result = executor.run(planner);
+  ASSERT_TRUE(result.ok()) << result.message;
+  EXPECT_EQ(result.steps.size(), 5u);
+  EXPECT_EQ(fake.sent.size(), 5u);
+  const t2a::robot::EpisodePlanner too_many = [&](const Observation&) {
+    t2a::robot::EpisodePlan p{plan, nullptr};
+    p.extra_steps = 7;  // more than the plan has
+    return p;
+  };
+  EXPECT_EQ(executor.run(too_many).status, EpisodeStatus::kPlanningFailed);
+}
+
+// The extra steps run open loop; after them the corrector counts its steps from 0 and sees the plan turned back
+// (corrector_turn), and its residual is composed in that frame.
+TEST_F(Executor, AfterTheExtraStepsTheCorrectorSeesThePlanAsPlanned) {
+  const auto plan = line_plan(6);
+  const Pose turn = t2a::ToolFrame::approach_along_z(0.06).half_turn();
+  ActionDelta d;
+  d.translation = Eigen::Vector3d(0.0, 0.0, 0.01);
+  d.rotation = Eigen::Vector3d(0.0, 0.0, 0.05);  // about the base's z
+  ScriptedCorrector corrector = constant(2, d);
+  const t2a::robot::EpisodePlanner planner = [&](const Observation&) {
+    t2a::robot::EpisodePlan p{plan, nullptr};
+    p.corrector = std::make_unique<ScriptedCorrector>(corrector);
+    p.extra_steps = 2;
+    p.corrector_turn = turn;
+    return p;
+  };
+  std::vector<int> seen_steps;
+  std::vector<Pose> seen_first;
+  const t2a::robot::EpisodePlanner recording = [&](const Observation& o) {
+    t2a::robot::EpisodePlan p = planner(o);
+    p.corrector = std::make_unique<ScriptedCorrector>(2, [&](int step, const std::vector<PlanStep>& window) {
+      seen_steps.push_back(step);
+      seen_first.push_back(window.front().ee_in_base);
+      return std::vector<ActionDelta>(2, d);
+    });
+    return p;
+  };
+  t2a::robot::Executor executor(robot(), options(ControlMode::kResidual, 3));
+  const auto result = executor.run(recording);
+  ASSERT_TRUE(result.ok()) << result.message;
+  ASSERT_EQ(fake.sent.size(), 5u);
+  EXPECT_EQ(seen_steps, (std::vector<int>{0, 1, 2}));
+  for (size_t t = 0; t < 2; ++t) {  // the roll: as planned, open loop
+    EXPECT_TRUE(fake.sent[t].isApprox(plan[t].ee_in_base, 1e-12));
+    EXPECT_EQ(result.steps[t].mode, ControlMode::kOpenLoop);
+  }
+  for (size_t k = 0; k < 3; ++k) {
+    const size_t t = k + 2;
+    EXPECT_TRUE(seen_first[k].isApprox(plan[t].ee_in_base * turn, 1e-12));
+    const PlanStep as_planned{plan[t].ee_in_base * turn, plan[t].gripper_opening, plan[t].phase};
+    EXPECT_TRUE(fake.sent[t].isApprox(t2a::policy::compose(as_planned, d).ee_in_base * turn, 1e-12)) << t;
+  }
 }
 
 TEST_F(Executor, APlannerThatMakesNoUsableCorrectorEndsTheEpisodeUnmoved) {

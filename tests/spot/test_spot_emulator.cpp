@@ -120,7 +120,8 @@ Pair run_both(const std::string& name, PlanSource source, bool residual, int max
 // diffusion sample of a few points elsewhere.
 void expect_same_episode(const Pair& p, double track_tolerance_px, double plan_tolerance_m, double within = 0.95) {
   ASSERT_TRUE(p.spot.connect_error.empty()) << p.spot.connect_error;
-  EXPECT_TRUE(p.spot.pipeline.ok()) << p.spot.pipeline.run.message << " / " << p.spot.pipeline.plan_message;
+  EXPECT_TRUE(p.spot.pipeline.ok()) << p.spot.pipeline.run.message << " / " << p.spot.pipeline.plan_message
+                                    << " / the emulator: " << p.spot.emulator.last_unreachable;
   EXPECT_TRUE(p.direct.run.ok()) << p.direct.run.message;
   EXPECT_TRUE(p.direct.success.success) << "the direct episode fails: the comparison needs a solved one";
   EXPECT_TRUE(p.spot.success.success) << "joint error " << p.spot.success.joint_error;
@@ -128,9 +129,10 @@ void expect_same_episode(const Pair& p, double track_tolerance_px, double plan_t
   EXPECT_EQ(p.spot.pipeline.tracks->num_points(), p.direct.tracks->num_points());
   EXPECT_LE(track_difference(*p.spot.pipeline.tracks, *p.direct.tracks, within), track_tolerance_px);
   EXPECT_LE(track_difference(*p.spot.pipeline.tracks, *p.direct.tracks, 0.5), 0.2 * track_tolerance_px + 1e-3);
-  EXPECT_EQ(p.spot.pipeline.run.plan.size(), p.direct.run.plan.size());
-  EXPECT_LE(largest_plan_difference(p.spot.pipeline.run.plan, p.direct.run.plan), plan_tolerance_m);
-  EXPECT_LE(largest_axis_difference(p.spot.pipeline.run.plan, p.direct.run.plan), 0.05);
+  const auto spot_plan = se::plan_in_sim(p.spot);  // as the simulated robot would have had it
+  EXPECT_EQ(spot_plan.size(), p.direct.run.plan.size());
+  EXPECT_LE(largest_plan_difference(spot_plan, p.direct.run.plan), plan_tolerance_m);
+  EXPECT_LE(largest_axis_difference(spot_plan, p.direct.run.plan), 0.05);
   EXPECT_GT(p.spot.emulator.arm_commands, 0);
   EXPECT_GT(p.spot.latency.steps, 0);
 }
@@ -183,8 +185,8 @@ se::EmulatedEpisodeConfig short_episode(int steps = 12) {
   return e;
 }
 
-// Every failure below ends the same way: a status, an arm that no longer moves, the lease returned, and no arm
-// command after the one during which the fault could first be seen.
+// Every failure below ends the same way: a status, an arm that no longer moves, the lease returned, and no motion
+// command after the fault first showed itself to the adapter (the emulator counts them).
 struct Ending {
   bool moving = true, lease_held = true;
 };
@@ -197,9 +199,11 @@ se::EmulatedEpisodeConfig watched(se::EmulatedEpisodeConfig e, Ending& ending) {
   return e;
 }
 
-void expect_clean_ending(const Ending& ending) {
+void expect_clean_ending(const Ending& ending, const se::EmulatedEpisodeResult& r) {
   EXPECT_FALSE(ending.moving) << "the arm still moves after the episode";
   EXPECT_FALSE(ending.lease_held) << "the adapter kept the lease";
+  EXPECT_TRUE(r.emulator.fault_shown) << "the fault never reached the adapter";
+  EXPECT_EQ(r.emulator.motion_commands_after_fault, 0) << r.pipeline.run.message;
 }
 
 // One EpisodeConfig runs both paths, so what the emulator cannot do is refused by name rather than ignored.
@@ -244,6 +248,8 @@ TEST(SpotEmulator, TheLeaseTakenMidEpisodeEndsItWithTheSdksMessage) {
   EXPECT_NE(r.pipeline.run.message.find("step 3"), std::string::npos) << r.pipeline.run.message;
   EXPECT_NE(r.pipeline.run.message.find("refused"), std::string::npos) << r.pipeline.run.message;
   EXPECT_LE(r.emulator.arm_commands, 3);
+  EXPECT_TRUE(r.emulator.fault_shown);
+  EXPECT_EQ(r.emulator.motion_commands_after_fault, 0) << r.pipeline.run.message;
 }
 
 TEST(SpotEmulator, AnEStopMidEpisodeStopsTheArmAndEndsTheEpisode) {
@@ -262,11 +268,14 @@ TEST(SpotEmulator, AnEStopMidEpisodeStopsTheArmAndEndsTheEpisode) {
       << t2a::robot::to_string(r.pipeline.run.status);
   EXPECT_LE(r.pipeline.run.steps.size(), 5u) << r.pipeline.run.message;
   EXPECT_TRUE(r.emulator.motors_cut_by_estop);
+  EXPECT_EQ(r.emulator.motion_commands_after_fault, 0) << r.pipeline.run.message;
   EXPECT_FALSE(moving_after);
   EXPECT_FALSE(r.success.success);
 }
 
-TEST(SpotEmulator, AStalledArmTimesOutEveryStepWithoutHanging) {
+// The arm accepts the command and makes no progress: the robot reports the trajectory stalled once its time is up,
+// and the episode ends there (the next target would only push harder against whatever holds the arm).
+TEST(SpotEmulator, AStalledArmEndsTheEpisodeWithItsStatus) {
   Ending ending;
   auto e = watched(short_episode(8), ending);
   e.on_step = [](se::SpotEmulator& emulator, int step) {
@@ -275,15 +284,32 @@ TEST(SpotEmulator, AStalledArmTimesOutEveryStepWithoutHanging) {
   const auto t0 = std::chrono::steady_clock::now();
   const auto r = se::run_emulated_episode(task("drawer_open"), e);
   EXPECT_LT(seconds_since(t0), 30.0);
-  int timeouts = 0;
-  for (const auto& s : r.pipeline.run.steps) timeouts += s.wait && *s.wait == t2a::robot::WaitResult::kTimeout;
-  EXPECT_GE(timeouts, 5) << r.pipeline.run.message;
+  const std::string& message = r.pipeline.run.message;
+  EXPECT_EQ(r.pipeline.run.status, EpisodeStatus::kRobotError) << message;
+  EXPECT_NE(message.find("step 2"), std::string::npos) << message;
+  EXPECT_NE(message.find("STATUS_TRAJECTORY_STALLED"), std::string::npos) << message;
+  EXPECT_EQ(r.emulator.arm_commands, 3) << message;
   EXPECT_FALSE(r.success.success);
-  // The arm never followed: the episode ends on the safety layer's rejections or runs out its steps, and either way
-  // the arm is stopped and the lease returned.
-  EXPECT_TRUE(r.pipeline.run.status == EpisodeStatus::kCompleted || r.pipeline.run.status == EpisodeStatus::kSafetyStop)
-      << t2a::robot::to_string(r.pipeline.run.status) << ": " << r.pipeline.run.message;
-  expect_clean_ending(ending);
+  expect_clean_ending(ending, r);
+}
+
+// An image service that answers later than the adapter's RPC deadline (a hung service): the capture that asked ends
+// the episode within the deadline, naming the call, instead of waiting for the SDK's default 30 s.
+TEST(SpotEmulator, AHungImageServiceEndsTheEpisodeWithinTheRpcDeadline) {
+  Ending ending;
+  auto e = watched(short_episode(), ending);
+  e.on_step = [](se::SpotEmulator& emulator, int step) {
+    if (step == 2) emulator.delay_images(60.0);
+  };
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto r = se::run_emulated_episode(task("drawer_open"), e);
+  EXPECT_LT(seconds_since(t0), 25.0);  // the 5 s deadline, not the SDK's 30 s, nor the 60 s delay
+  const std::string& message = r.pipeline.run.message;
+  EXPECT_EQ(r.pipeline.run.status, EpisodeStatus::kRobotError) << message;
+  EXPECT_NE(message.find("step 3: capture"), std::string::npos) << message;
+  EXPECT_NE(message.find("GetImage"), std::string::npos) << message;
+  EXPECT_EQ(r.emulator.arm_commands, 3) << message;
+  expect_clean_ending(ending, r);
 }
 
 TEST(SpotEmulator, ADroppedConnectionEndsTheEpisodeAndTheRobotStopsTheArm) {
@@ -356,7 +382,7 @@ TEST(SpotEmulator, ImagesTheAdapterCannotUseEndTheEpisodeNamingWhy) {
     EXPECT_NE(message.find("step 3: capture"), std::string::npos) << message;
     for (const std::string& w : c.words) EXPECT_NE(message.find(w), std::string::npos) << w << " / " << message;
     EXPECT_EQ(r.emulator.arm_commands, 3) << message;  // steps 0, 1 and 2; none after the bad capture
-    expect_clean_ending(ending);
+    expect_clean_ending(ending, r);
   }
 }
 
@@ -373,7 +399,7 @@ TEST(SpotEmulator, ACommandTheRobotTimedOutEndsTheEpisodeWithItsStatus) {
   EXPECT_NE(message.find("step 2"), std::string::npos) << message;
   EXPECT_NE(message.find("STATUS_COMMAND_TIMED_OUT"), std::string::npos) << message;
   EXPECT_EQ(r.emulator.arm_commands, 3) << message;
-  expect_clean_ending(ending);
+  expect_clean_ending(ending, r);
 }
 
 // An E-Stop engaged before the program starts: activation fails, nothing moves, and the status says why.
@@ -387,7 +413,9 @@ TEST(SpotEmulator, AnEStopBeforeActivationMovesNothingAndSaysSo) {
   EXPECT_NE(message.find("activate"), std::string::npos) << message;
   EXPECT_NE(message.find("E-stop"), std::string::npos) << message;
   EXPECT_EQ(r.emulator.arm_commands, 0) << message;
-  expect_clean_ending(ending);
+  EXPECT_FALSE(ending.moving);
+  EXPECT_FALSE(ending.lease_held);
+  EXPECT_EQ(r.emulator.motion_commands, 0) << message;
 }
 
 // A server with `cert`'s certificate, and a client of it that trusts `cert`'s authority with the right password.
@@ -425,6 +453,38 @@ TEST(SpotEmulator, ActivationWaitsForTheStandAndTheArmsReadyPosition) {
   robot.deactivate();
   EXPECT_GE(seconds_since(t0), 0.6);
   EXPECT_FALSE(emulator.lease_held());
+}
+
+// Spot's arm in the emulator: a hand pose 1.5 m ahead of the body is out of the arm's reach. The adapter says so
+// before sending it (why_unreachable, from SpotArm's kinematics); sent anyway, the robot accepts it, reports the
+// trajectory stalled, and the hand stays where it was.
+TEST(SpotEmulator, AHandPoseOutOfTheArmsReachIsSaidSoAndStallsWhenSent) {
+  const se::TestCertificate cert = se::make_test_certificate();
+  se::SpotEmulator emulator(task("drawer_open"), server_options(cert));
+  t2a::spot::SpotRobotOptions so = client_options(emulator, cert);
+  so.own_estop = true;
+  so.tool_reach = emulator.tool_reach();
+  t2a::spot::SpotRobot robot(so);
+  robot.activate();
+  const t2a::robot::Observation o = robot.capture();
+  EXPECT_FALSE(robot.why_unreachable(o.ee_in_base)) << "the hand's own pose";
+  t2a::robot::Pose far = o.ee_in_base;
+  far.translation() = Eigen::Vector3d(1.5, 0.0, 0.3);
+  const auto why = robot.why_unreachable(far);
+  ASSERT_TRUE(why);
+  EXPECT_NE(why->find("from the shoulder"), std::string::npos) << *why;
+  const t2a::Pose before = emulator.hand_pose();
+  const t2a::robot::CommandId id = robot.send_ee_pose(far, 0.3);
+  try {
+    robot.wait(id, 2.0);
+    ADD_FAILURE() << "no error for a stalled trajectory";
+  } catch (const t2a::IoError& e) {
+    EXPECT_NE(std::string(e.what()).find("STATUS_TRAJECTORY_STALLED"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(emulator.stats().unreachable_commands, 1);
+  EXPECT_NE(emulator.stats().last_unreachable.find("from the shoulder"), std::string::npos);
+  EXPECT_LT((emulator.hand_pose().translation() - before.translation()).norm(), 0.005);
+  robot.deactivate();
 }
 
 TEST(SpotEmulator, AWrongPasswordIsRefusedWithTheSdksMessage) {

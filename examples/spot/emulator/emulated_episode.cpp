@@ -105,10 +105,16 @@ EmulatedEpisodeResult run_emulated_episode(const sim::TaskSpec& task, const Emul
     result.emulator = emulator.stats();
     return result;
   }
+  result.hand_tool = spot->tool_frame();
   TimedRobot timed(*spot);
-  robot::SafeRobot safe(timed, config.limits);
+  // The robot's base frame is flat_body, at the emulated Spot's body: the sim's workspace box moves with it, and the
+  // residual policy (trained in the sim's base frame) gets its poses there.
+  robot::SafetyLimits limits = config.limits;
+  limits.workspace.translate(body_in_sim().inverse().translation());
+  robot::SafeRobot safe(timed, limits);
 
   pipeline::PipelineConfig pc = config.pipeline;
+  pc.executor.corrector_base = body_in_sim().inverse();
   if (pc.change_queries) pc.change_queries->seed = config.seed;
   if (!config.out_dir.empty()) {
     std::filesystem::create_directories(config.out_dir);
@@ -133,7 +139,13 @@ EmulatedEpisodeResult run_emulated_episode(const sim::TaskSpec& task, const Emul
   // (a user takes the goal with the same camera), so that the change rules compare two images of one sensor.
   io::Image goal = emulator.goal_image();
   sim::apply_jpeg(goal, static_cast<int>(std::lround(so.jpeg_quality)));
-  result.pipeline = pipeline::run_pipeline(safe, goal, source, corrector, pc);
+  try {
+    result.pipeline = pipeline::run_pipeline(safe, goal, source, corrector, pc);
+  } catch (...) {
+    // after_episode still runs while the emulator exists (a test's injector thread may need joining).
+    if (emulated.after_episode) emulated.after_episode(emulator);
+    throw;
+  }
   result.latency = median_latency(timed);
   try {
     spot->deactivate();
@@ -154,6 +166,18 @@ EmulatedEpisodeResult run_emulated_episode(const sim::TaskSpec& task, const Emul
     }
   }
   return result;
+}
+
+std::vector<policy::PlanStep> plan_in_sim(const EmulatedEpisodeResult& result) {
+  const std::vector<policy::PlanStep>& plan = result.pipeline.run.plan;
+  const size_t skip = std::min(plan.size(), static_cast<size_t>(std::max(result.pipeline.roll_steps, 0)));
+  std::vector<policy::PlanStep> out(plan.begin() + static_cast<std::ptrdiff_t>(skip), plan.end());
+  for (policy::PlanStep& s : out) {
+    if (result.pipeline.half_turned)
+      s.ee_in_base = result.hand_tool.half_turned(s.ee_in_base);  // a half turn undoes one
+    s.ee_in_base = body_in_sim() * s.ee_in_base;
+  }
+  return out;
 }
 
 StepLatency direct_latency(const sim::TaskSpec& task, int steps) {

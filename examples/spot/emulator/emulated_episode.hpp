@@ -27,6 +27,9 @@ class TimedRobot final : public robot::RobotInterface {
   void deactivate() override { inner_.deactivate(); }
   bool is_active() const override { return inner_.is_active(); }
   ToolFrame tool_frame() const override { return inner_.tool_frame(); }
+  std::optional<std::string> why_unreachable(const robot::Pose& ee) const override {
+    return inner_.why_unreachable(ee);
+  }
   robot::Observation capture() override;
   robot::CommandId send_ee_pose(const robot::Pose& target, double duration_s) override;
   robot::WaitResult wait(robot::CommandId id, double timeout_s) override { return inner_.wait(id, timeout_s); }
@@ -61,7 +64,8 @@ struct EmulatedEpisodeConfig {
   // tests inject failures here.
   std::function<void(SpotEmulator&)> before_connect;
   std::function<void(SpotEmulator&, int step)> on_step;
-  std::function<void(SpotEmulator&)> after_episode;  // after the adapter let go, before the task is judged
+  // After the adapter let go, before the task is judged; also (then rethrown) when the pipeline throws.
+  std::function<void(SpotEmulator&)> after_episode;
 };
 
 struct EmulatedEpisodeResult {
@@ -70,11 +74,19 @@ struct EmulatedEpisodeResult {
   StepLatency latency;                // of the adapter path
   SpotEmulatorStats emulator;
   std::string connect_error;  // set when the adapter could not connect (no episode ran)
+  ToolFrame hand_tool;        // the adapter's tool frame (Spot's hand, its reach the emulated gripper's)
 };
 
 // Runs the episode: starts an emulator for `task` on a loopback address with a fresh test certificate, connects a
-// SpotRobot to it through the SDK and runs pipeline::run_pipeline with the sim's safety limits.
+// SpotRobot to it through the SDK and runs pipeline::run_pipeline with the sim's safety limits, moved to flat_body
+// (body_in_sim()), and the residual policy given its poses in the sim's base frame (ExecutorOptions::corrector_base).
+// The result's plan and steps are in flat_body.
 EmulatedEpisodeResult run_emulated_episode(const sim::TaskSpec& task, const EmulatedEpisodeConfig& config);
+
+// The emulated episode's plan as the simulated robot would have had it: in the simulator's base frame
+// (body_in_sim()), without the roll in place and the half turn that made it reachable for Spot's arm
+// (PipelineResult::half_turned). Still the hand's poses, not the simulated gripper's.
+std::vector<policy::PlanStep> plan_in_sim(const EmulatedEpisodeResult& result);
 
 // The simulated robot's own per-step latency on `task`: `steps` captures and short pose commands, each waited for.
 StepLatency direct_latency(const sim::TaskSpec& task, int steps);

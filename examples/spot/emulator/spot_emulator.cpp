@@ -3,6 +3,7 @@
 // bookkeeping and reach the simulation only through SimThread::call, never while holding that mutex.
 #include "spot_emulator.hpp"
 
+#include "spot_arm_kinematics.hpp"
 #include "spot_robot.hpp"
 
 #include "t2a_sim/episode.hpp"
@@ -49,6 +50,12 @@ namespace t2a::spot_emulator {
 
 namespace api = ::bosdyn::api;
 using SteadyClock = std::chrono::steady_clock;
+
+Pose body_in_sim() {
+  Pose p = Pose::Identity();
+  p.translation() = Eigen::Vector3d(-0.2, 0.0, 0.15);
+  return p;
+}
 
 namespace {
 
@@ -132,17 +139,33 @@ Pose wrist_to_hand() {
   return p;
 }
 
-// The emulated robot's frame tree: "body" is the root; "flat_body", "odom" and "vision" coincide with it (the robot
-// stands still on level ground); "hand", the wrist link "arm0.link_wr1" and the camera sensor hang off flat_body,
-// the simulation's base frame. `hand` is Spot's hand frame (hand_of the simulated gripper's pose).
+// A pose of the simulation's base frame in flat_body (the frame the robot reports and takes poses in).
+Pose in_flat_body(const Pose& in_sim) { return body_in_sim().inverse() * in_sim; }
+
+// Where the standing robot's body is in its odometry frame and in its vision frame: fixed (it does not walk), and
+// other than identity so that an adapter that took one of them for flat_body would be seen to.
+Pose yawed(double x, double y, double z, double yaw) {
+  Pose p = Pose::Identity();
+  p.linear() = Eigen::Matrix3d(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()));
+  p.translation() = Eigen::Vector3d(x, y, z);
+  return p;
+}
+const Pose kBodyInOdom = yawed(1.2, -0.4, 0.52, 0.4);
+const Pose kBodyInVision = yawed(-0.3, 2.0, 0.52, -1.1);
+
+// The emulated robot's frame tree, as Spot's: "body" is the root; "flat_body" coincides with it (the body stands
+// level); "odom" and "vision" are where the world frames lie seen from the body; "hand", the wrist link
+// "arm0.link_wr1" and the camera sensor hang off flat_body. `hand` and `camera` are in flat_body.
 void fill_frame_tree(api::FrameTreeSnapshot* tree, const Pose& hand, const Pose& camera) {
   auto& edges = *tree->mutable_child_to_parent_edge_map();
   edges["body"].set_parent_frame_name("");
   edges["body"].mutable_parent_tform_child()->mutable_rotation()->set_w(1.0);
-  for (const char* f : {"flat_body", "odom", "vision"}) {
-    edges[f].set_parent_frame_name("body");
-    edges[f].mutable_parent_tform_child()->mutable_rotation()->set_w(1.0);
-  }
+  edges["flat_body"].set_parent_frame_name("body");
+  edges["flat_body"].mutable_parent_tform_child()->mutable_rotation()->set_w(1.0);
+  edges["odom"].set_parent_frame_name("body");
+  *edges["odom"].mutable_parent_tform_child() = pose_to_proto(kBodyInOdom.inverse());
+  edges["vision"].set_parent_frame_name("body");
+  *edges["vision"].mutable_parent_tform_child() = pose_to_proto(kBodyInVision.inverse());
   edges["hand"].set_parent_frame_name("flat_body");
   *edges["hand"].mutable_parent_tform_child() = pose_to_proto(hand);
   edges["arm0.link_wr1"].set_parent_frame_name("flat_body");
@@ -301,8 +324,14 @@ struct RobotState {
   // Faults.
   bool arm_stalled = false, arm_times_out = false;
   ImageFault image_fault = ImageFault::kNone;
+  double image_delay_s = 0.0;
+  // The arm's joint angles: the inverse kinematics of the hand's pose, each solution seeded by the one before.
+  spot::SpotArmJoints arm_joints;
   double depth_scale = kDepthScale;
   SpotEmulatorStats stats;
+  // Set when the server stops: a held-back answer (image_delay_s) returns at once.
+  bool stopping = false;
+  std::condition_variable stopping_changed;
 
   api::Lease root_lease() const {
     api::Lease l;
@@ -786,8 +815,8 @@ class RobotStateService final : public api::RobotStateService::Service {
       bool holding;
     };
     const Now now = r_.sim.call([](SimThread::Sim& s) {
-      return Now{hand_of(s.robot.ee_pose()), s.world.camera_to_base(), s.robot.gripper_opening(),
-                 s.robot.grasped().has_value()};
+      return Now{in_flat_body(hand_of(s.robot.ee_pose())), in_flat_body(s.world.camera_to_base()),
+                 s.robot.gripper_opening(), s.robot.grasped().has_value()};
     });
     ok_header(res, *req);
     api::RobotState* state = res->mutable_robot_state();
@@ -800,6 +829,16 @@ class RobotStateService final : public api::RobotStateService::Service {
     api::KinematicState* kin = state->mutable_kinematic_state();
     set_now(kin->mutable_acquisition_timestamp());
     fill_frame_tree(kin->mutable_transforms_snapshot(), now.hand, now.camera);
+    {
+      std::lock_guard<std::mutex> lock(r_.state.mutex);
+      const auto ik = spot::SpotArmKinematics::inverse(now.hand, r_.state.arm_joints);
+      if (ik.joints) r_.state.arm_joints = *ik.joints;
+      for (size_t i = 0; i < 6; ++i) {
+        api::JointState* j = kin->add_joint_states();
+        j->set_name(spot::SpotArmKinematics::kNames[i]);
+        j->mutable_position()->set_value(r_.state.arm_joints[i]);
+      }
+    }
     state->mutable_manipulator_state()->set_gripper_open_percentage(100.0 * now.opening);
     state->mutable_manipulator_state()->set_is_gripper_holding_item(now.holding);
     return grpc::Status::OK;
@@ -834,17 +873,21 @@ class ImageService final : public api::ImageService::Service {
     ImageFault fault = ImageFault::kNone;
     double scale = kDepthScale;
     {
-      std::lock_guard<std::mutex> lock(r_.state.mutex);
+      std::unique_lock<std::mutex> lock(r_.state.mutex);
       ++r_.state.stats.images;
       fault = r_.state.image_fault;
       scale = r_.state.depth_scale;
+      if (fault != ImageFault::kNone) r_.state.stats.fault_shown = true;
+      if (r_.state.image_delay_s > 0.0 && !hold_back(context, lock)) {
+        return {grpc::StatusCode::DEADLINE_EXCEEDED, "SpotEmulator: the image service answered too late"};
+      }
     }
     Shot shot = r_.sim.call([](SimThread::Sim& s) {
       Shot out;
       out.frame = s.world.render();
       out.intrinsics = s.world.intrinsics();
-      out.camera = s.world.camera_to_base();
-      out.hand = hand_of(s.robot.ee_pose());
+      out.camera = in_flat_body(s.world.camera_to_base());
+      out.hand = in_flat_body(hand_of(s.robot.ee_pose()));
       out.width = out.frame.rgb.width, out.height = out.frame.rgb.height;
       return out;
     });
@@ -904,6 +947,21 @@ class ImageService final : public api::ImageService::Service {
   }
 
  private:
+  // Holds the answer back by image_delay_s (a slow service). False when the client's deadline passed first: it has
+  // seen the service hang (a fault it can see), and no answer reaches it any more.
+  bool hold_back(grpc::ServerContext* context, std::unique_lock<std::mutex>& lock) {
+    const auto now = std::chrono::system_clock::now();
+    const auto answer = now + std::chrono::duration_cast<std::chrono::system_clock::duration>(
+                                  std::chrono::duration<double>(r_.state.image_delay_s));
+    const auto deadline = context->deadline();
+    r_.state.stopping_changed.wait_until(lock, std::min(answer, deadline), [this] { return r_.state.stopping; });
+    if (deadline <= answer && std::chrono::system_clock::now() >= deadline) {
+      r_.state.stats.fault_shown = true;
+      return false;
+    }
+    return true;
+  }
+
   struct Shot {
     sim::RgbdFrame frame;
     geometry::PinholeCamera intrinsics;
@@ -965,10 +1023,16 @@ class RobotCommandService final : public api::RobotCommandService::Service {
                             api::RobotCommandResponse* res) override {
     if (auto s = r_.authorise(context); !s.ok()) return s;
     ok_header(res, *req);
+    if (is_motion(req->command())) {
+      std::lock_guard<std::mutex> lock(r_.state.mutex);
+      ++r_.state.stats.motion_commands;
+      if (r_.state.stats.fault_shown) ++r_.state.stats.motion_commands_after_fault;
+    }
     const std::string refused = accept(*req, res);
     if (!refused.empty()) {
       std::lock_guard<std::mutex> lock(r_.state.mutex);
       ++r_.state.stats.refused_commands;
+      r_.state.stats.fault_shown = true;
       res->set_message(refused);
     }
     return grpc::Status::OK;
@@ -995,6 +1059,7 @@ class RobotCommandService final : public api::RobotCommandService::Service {
     const FS::Status status = rec.overridden ? FS::STATUS_COMMAND_OVERRIDDEN
                               : powered      ? FS::STATUS_PROCESSING
                                              : FS::STATUS_ROBOT_FROZEN;
+    if (status == FS::STATUS_ROBOT_FROZEN) shown();
     api::RobotCommandFeedback* fb = res->mutable_feedback();
     switch (rec.kind) {
       case Kind::kArmCartesian: {
@@ -1006,6 +1071,8 @@ class RobotCommandService final : public api::RobotCommandService::Service {
         CF::Status cs = moving ? CF::STATUS_IN_PROGRESS : CF::STATUS_TRAJECTORY_COMPLETE;
         if (rec.stalled) cs = SteadyClock::now() < rec.due ? CF::STATUS_IN_PROGRESS : CF::STATUS_TRAJECTORY_STALLED;
         arm->mutable_arm_cartesian_feedback()->set_status(cs);
+        if (arm->status() != FS::STATUS_PROCESSING && arm->status() != FS::STATUS_COMMAND_OVERRIDDEN) shown();
+        if (cs == CF::STATUS_TRAJECTORY_STALLED) shown();
         break;
       }
       case Kind::kArmNamed: {
@@ -1052,7 +1119,19 @@ class RobotCommandService final : public api::RobotCommandService::Service {
     return grpc::Status::OK;
   }
 
+  // An arm pose or a gripper move: what the soak counts after a fault (SpotEmulatorStats).
+  static bool is_motion(const api::RobotCommand& cmd) {
+    if (!cmd.has_synchronized_command()) return false;
+    const auto& sc = cmd.synchronized_command();
+    return sc.has_gripper_command() || (sc.has_arm_command() && sc.arm_command().has_arm_cartesian_command());
+  }
+
  private:
+  void shown() {
+    std::lock_guard<std::mutex> lock(r_.state.mutex);
+    r_.state.stats.fault_shown = true;
+  }
+
   // Checks and carries out one RobotCommand; returns why it was refused ("" when accepted).
   // When a stand or a named arm move started now completes (wall clock, scaled as the physics).
   SteadyClock::time_point posture_due() const {
@@ -1115,11 +1194,18 @@ class RobotCommandService final : public api::RobotCommandService::Service {
             return refuse(api::RobotCommandResponse::STATUS_INVALID_REQUEST, "a pose is not finite or not unit");
           }
           // The trajectory is the tool's (wrist * wrist_tform_tool); the simulated gripper carries the hand.
-          const Pose hand = *task * *target * tool->inverse() * wrist_to_hand();
-          const Pose goal = gripper_of(hand);
+          const Pose hand = *task * *target * tool->inverse() * wrist_to_hand();  // in flat_body
+          const Pose goal = gripper_of(body_in_sim() * hand);
           const double duration = std::max(seconds_of(last.time_since_reference()), 1e-3);
           rec.kind = Kind::kArmCartesian;
-          rec.stalled = r_.state.arm_stalled;
+          // A goal the arm cannot take (out of reach, or only beyond a joint's limit): Spot accepts the command and
+          // its feedback says the trajectory stalled; the emulated arm does not move.
+          const auto ik = spot::SpotArmKinematics::inverse(hand, r_.state.arm_joints);
+          if (!ik.joints) {
+            ++r_.state.stats.unreachable_commands;
+            r_.state.stats.last_unreachable = ik.why_not;
+          }
+          rec.stalled = r_.state.arm_stalled || !ik.joints;
           rec.timed_out = r_.state.arm_times_out;
           rec.due = SteadyClock::now() + std::chrono::duration_cast<SteadyClock::duration>(
                                              std::chrono::duration<double>(duration / r_.options.time_scale));
@@ -1259,6 +1345,7 @@ struct SpotEmulator::Impl {
     }
     watch_wake.notify_one();
     watchdog.join();
+    release_held_answers();
     if (server) {
       server->Shutdown(std::chrono::system_clock::now());
       server->Wait();
@@ -1289,6 +1376,14 @@ struct SpotEmulator::Impl {
       }
       if (stop_arm) sim.call([](SimThread::Sim& s) { s.robot.stop(); });
     }
+  }
+
+  void release_held_answers() {
+    {
+      std::lock_guard<std::mutex> lock(state.mutex);
+      state.stopping = true;
+    }
+    state.stopping_changed.notify_all();
   }
 
   SpotEmulatorOptions options;
@@ -1338,7 +1433,7 @@ sim::SuccessReport SpotEmulator::evaluate() {
 }
 
 Pose SpotEmulator::hand_pose() {
-  return impl_->sim.call([](SimThread::Sim& s) { return hand_of(s.robot.ee_pose()); });
+  return impl_->sim.call([](SimThread::Sim& s) { return in_flat_body(hand_of(s.robot.ee_pose())); });
 }
 
 bool SpotEmulator::arm_moving() {
@@ -1392,7 +1487,25 @@ bool SpotEmulator::lease_held() const {
   return impl_->state.lease_held;
 }
 
+std::string SpotEmulator::lease_holder() const {
+  std::lock_guard<std::mutex> lock(impl_->state.mutex);
+  return impl_->state.lease_held ? impl_->state.lease_owner : std::string();
+}
+
+void SpotEmulator::delay_images(double seconds) {
+  if (!(seconds >= 0.0 && seconds <= 3600.0)) {
+    throw InvalidArgument("SpotEmulator::delay_images: " + std::to_string(seconds) + " s is outside 0..3600");
+  }
+  std::lock_guard<std::mutex> lock(impl_->state.mutex);
+  impl_->state.image_delay_s = seconds;
+}
+
 void SpotEmulator::drop_connections() {
+  {
+    std::lock_guard<std::mutex> lock(impl_->state.mutex);
+    impl_->state.stats.fault_shown = true;  // nothing the client sends from now on arrives
+  }
+  impl_->release_held_answers();
   if (impl_->server) impl_->server->Shutdown(std::chrono::system_clock::now());
 }
 
@@ -1433,7 +1546,8 @@ TestCertificate make_test_certificate() {
       " -keyout server.key -out server.csr -subj '/CN=api.spot.robot'"
       " && openssl x509 -req -in server.csr -CA ca.pem -CAkey ca.key -CAcreateserial -out server.pem -days 2"
       " -extfile server.ext";
-  const int rc = std::system((commands + " >'" + d + "/openssl.log' 2>&1").c_str());
+  // Every command's output into the log (a redirection after the last && would catch the last one's only).
+  const int rc = std::system(("{ " + commands + "; } >'" + d + "/openssl.log' 2>&1").c_str());
   if (rc != 0) {
     std::string log;
     try {

@@ -5,19 +5,26 @@
 // examples/sim stands behind it:
 //   - "hand_color_image" is the scene camera's image, as JPEG;
 //   - "hand_depth_in_hand_color_frame" is its depth, as RAW DEPTH_U16 with depth_scale 1000 (millimetres);
-//   - the frame tree puts the camera's sensor frame, "hand" and the wrist link "arm0.link_wr1" in "flat_body", which
-//     is the simulation's base frame; "hand" follows Spot's convention on the simulated gripper (x out of the
-//     gripper, its approach; z the direction the jaws close), 0.19557 m along the wrist's x axis;
+//   - Spot's body stands behind the table (body_in_sim()); the frame tree puts the camera's sensor frame, "hand" and
+//     the wrist link "arm0.link_wr1" in "flat_body" (at the body), and "odom" and "vision" elsewhere; "hand" follows
+//     Spot's convention on the simulated gripper (x out of the gripper, its approach; z the direction the jaws
+//     close), 0.19557 m along the wrist's x axis;
 //   - arm Cartesian commands in flat_body move the gripper along the commanded trajectory of the tool frame (the
-//     command's wrist_tform_tool, by default the hand), and arm_cartesian_feedback reports their progress;
+//     command's wrist_tform_tool, by default the hand), and arm_cartesian_feedback reports their progress; a goal
+//     that Spot's arm cannot take (SpotArmKinematics: out of reach, or only beyond a joint's limit) is accepted and
+//     reported STALLED, as Spot does, and the gripper stays; the robot state reports the arm's six joint angles
+//     (the inverse kinematics of the hand's pose);
 //   - the claw gripper opens and closes the simulated fingers.
 // Physics runs on the emulator's own thread in (scaled) real time. Every access to the simulation goes through
 // that thread, which is also the only one that renders.
 //
-// What is not emulated: the legs and the arm's joints. A stand and the ready / stow positions take 0.6 s (scaled
-// as the physics; their feedback says in progress until then), and the arm stays where it is. Body cameras, mobility,
+// What is not emulated: the legs, walking, and the arm's dynamics (the gripper moves as the simulated one does; the
+// chain only decides what is reachable, checked at each command's goal, not along the way). A stand and the
+// ready / stow positions take 0.6 s (scaled as the physics; their feedback says in progress until then), and the
+// arm stays where it is. Body cameras, mobility,
 // grasping APIs and the rest of the SDK's services are absent. A method injects each failure the adapter must survive:
-// another client holding the lease, an E-Stop, an arm that stalls, malformed images, and a dropped connection.
+// another client holding the lease, an E-Stop, an arm that stalls or whose commands time out, malformed images, a
+// slow image service and a dropped connection; its stats count the motion commands received after a fault showed.
 #pragma once
 
 #include "t2a_sim/tasks.hpp"
@@ -32,6 +39,12 @@
 #include <string>
 
 namespace t2a::spot_emulator {
+
+// Where the emulated Spot stands: its body (and flat_body: the body stands level) in the simulation's base frame,
+// 0.35 m behind that frame's origin at the table top's height: the front of the body (0.55 m ahead of its centre) at
+// the table's near edge (x = 0.2 m), the table as high as a standing Spot's body. Every pose the emulator reports
+// or takes is in flat_body, so plans through it lie this far from the simulated robot's own.
+Pose body_in_sim();
 
 struct SpotEmulatorOptions {
   // Not 127.0.0.1, "localhost" or "::1": for those exact names the SDK bypasses its proxy and looks for services at
@@ -62,6 +75,17 @@ struct SpotEmulatorStats {
   std::int64_t images = 0;            // GetImage calls
   std::int64_t arm_commands = 0;      // arm Cartesian commands accepted
   std::int64_t refused_commands = 0;  // RobotCommand calls answered with an error status
+  // Motion commands (arm Cartesian poses and gripper moves) received, accepted or refused; and of them, those
+  // received after a fault had shown itself to the client: an image answer with the fault, a refused command,
+  // command feedback saying stalled, timed out or frozen, a dropped connection, an image answer held back past the
+  // client's deadline. Stops, stows, sits and power-offs are the way out of a fault and are not counted.
+  std::int64_t motion_commands = 0;
+  std::int64_t motion_commands_after_fault = 0;
+  bool fault_shown = false;
+  // Arm poses that Spot's arm cannot take (SpotArmKinematics: out of reach or beyond a joint limit), and why the
+  // last of them could not be taken.
+  std::int64_t unreachable_commands = 0;
+  std::string last_unreachable;
   bool arm_stopped_by_comms_loss = false;
   bool motors_cut_by_estop = false;
 };
@@ -111,8 +135,13 @@ class SpotEmulator {
   // Arm commands accepted from now on do not move the arm, and their feedback says STATUS_COMMAND_TIMED_OUT (as
   // for a command whose end time passed before the robot could carry it out).
   void time_out_arm(bool timed_out);
-  // Whether a client holds the body lease (after a clean episode the adapter has returned it).
+  // Every GetImage from now on answers `seconds` late (a slow service; longer than the client's RPC deadline: a hung
+  // one), until it is set to 0 again. A held-back answer is cut short when the server stops.
+  void delay_images(double seconds);
+  // Whether a client holds the body lease (after a clean episode the adapter has returned it), and which ("" when
+  // none; "tablet" after take_lease_elsewhere).
   bool lease_held() const;
+  std::string lease_holder() const;
   // The server stops at once: every connection drops, new ones are refused. Without check-ins from the lease holder
   // the robot stops the arm after comms_timeout_s, as a real robot stops on a lost connection.
   void drop_connections();

@@ -52,6 +52,17 @@ struct ToolFrame {
   Pose tool_pose(const Pose& ee_in_base) const { return ee_in_base * tool_in_ee; }
   Pose ee_pose(const Pose& tool_in_base) const { return tool_in_base * tool_in_ee.inverse(); }
 
+  // The end-effector pose that leaves the tool point and approach axis where `ee_in_base` puts them, turned half a
+  // turn about the approach axis: the jaws exchanged, which for a parallel-jaw gripper is the same grasp. (A wrist
+  // whose roll is limited may reach one and not the other.)
+  Pose half_turned(const Pose& ee_in_base) const { return ee_in_base * half_turn(); }
+  // That turn in the end-effector frame (its own inverse): half_turned(ee) = ee * half_turn().
+  Pose half_turn() const {
+    Pose turn = Pose::Identity();
+    turn.linear() = Eigen::Matrix3d(Eigen::AngleAxisd(3.14159265358979323846, Eigen::Vector3d::UnitZ()));
+    return tool_in_ee * turn * tool_in_ee.inverse();
+  }
+
   // A finite rigid transform whose tool point lies within 1 m of the end-effector frame's origin; InvalidArgument
   // naming what is wrong otherwise.
   void validate() const {

@@ -23,6 +23,12 @@ struct PipelineConfig {
   std::optional<predict::EndpointRefinementOptions> refine_endpoints;
   policy::TrackPlannerOptions planner;  // run_pipeline sets planner.plan.tool to the robot's tool frame
   robot::ExecutorOptions executor;      // the mode (open loop, residual, actions), rate, steps, log, on_frame
+  // Every plan step is asked of the robot (RobotInterface::why_unreachable) before anything moves. True: a plan with
+  // a step the arm cannot take is turned half a turn about the tool's approach axis (ToolFrame::half_turned: the
+  // jaws exchanged, the same grasp for a parallel-jaw gripper) when every step of that one can be taken; the hand
+  // first rolls there in place, at 0.9 of SafeRobot's rotation per command. A plan that still cannot be followed
+  // ends the episode as a planning failure naming the step.
+  bool half_turn_for_reach = true;
 
   // What the main job runs, and what every example program starts from (docs/results.md measures it): the goal
   // aligned onto o_0's view, the tracks' ends refined against the goal with its changes ("changes"), plans that

@@ -8,9 +8,10 @@
 //      was aligned, planned again with the object's ends seen through the goal camera (correct_parallax)
 //   -> Executor: open loop, or closed loop with the corrector a CorrectorFactory makes from the goal and the tracks.
 // Images and tracks are in pixels of the robot's camera image; poses in the robot base frame; the plan's grasp is
-// for the robot's own tool frame (RobotInterface::tool_frame(), in place of config.planner.plan.tool). Failures of the
-// robot, the track source, the planner or the corrector end the episode with a status (PipelineResult::run), as
-// the Executor's do; misuse (a residual mode without a factory) throws InvalidArgument before the robot moves.
+// for the robot's own tool frame (RobotInterface::tool_frame(), in place of config.planner.plan.tool), and every step
+// is one the robot's arm can take (RobotInterface::why_unreachable; PipelineConfig::half_turn_for_reach). Failures of
+// the robot, the track source, the planner or the corrector end the episode with a status (PipelineResult::run), as the
+// Executor's do; misuse (a residual mode without a factory) throws InvalidArgument before the robot moves.
 #pragma once
 
 #include <track2act/core/error.hpp>
@@ -28,7 +29,9 @@
 #include <track2act/robot/executor.hpp>
 #include <track2act/robot/safety.hpp>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <functional>
 #include <memory>
 #include <optional>
@@ -75,6 +78,10 @@ struct PipelineResult {
   double align_seconds = 0.0;   // of which the goal alignment
   double plan_seconds = 0.0;    // of plan_from_tracks
   double policy_seconds = 0.0;  // of all corrector calls
+  // The plan was turned half a turn about the tool's approach axis to be reachable, after `roll_steps` steps that
+  // roll the hand there (PipelineConfig::half_turn_for_reach).
+  bool half_turned = false;
+  int roll_steps = 0;
 
   bool ok() const { return run.ok(); }
 };
@@ -125,6 +132,53 @@ inline std::vector<double> correct_object_ends(const predict::GoalAlignment& ali
     moves.push_back((u - end).norm());
   }
   return moves;
+}
+
+// The first plan step that `robot` says its arm cannot take, as "step k: why"; empty when it can take them all.
+inline std::string first_unreachable(const robot::RobotInterface& robot, const std::vector<policy::PlanStep>& steps) {
+  for (size_t k = 0; k < steps.size(); ++k) {
+    if (auto why = robot.why_unreachable(steps[k].ee_in_base)) return "step " + std::to_string(k) + ": " + *why;
+  }
+  return {};
+}
+
+// The plan as the arm can follow it: as it is, or (`allow_turn`) turned half a turn about the tool's approach axis,
+// after as many steps as `max_rotation` needs to roll the hand there in place from `e0` (open, phase pre-grasp), in
+// the direction whose steps the arm can take. Returns the note for the plan's message; throws Error naming the step
+// when neither can be followed.
+inline std::string fit_plan_to_reach(const robot::RobotInterface& robot, std::vector<policy::PlanStep>& steps,
+                                     const Pose& e0, double max_rotation, bool allow_turn, bool& turned,
+                                     int& roll_steps) {
+  turned = false;
+  roll_steps = 0;
+  const std::string why = first_unreachable(robot, steps);
+  if (why.empty()) return {};
+  if (allow_turn && !steps.empty()) {
+    const ToolFrame tool = robot.tool_frame();
+    std::vector<policy::PlanStep> other = steps;
+    for (policy::PlanStep& s : other) s.ee_in_base = tool.half_turned(s.ee_in_base);
+    if (first_unreachable(robot, other).empty()) {
+      constexpr double kHalfTurn = 3.14159265358979323846;
+      const int n = std::max(1, static_cast<int>(std::ceil(kHalfTurn / max_rotation - 1e-9)));
+      for (const double sign : {1.0, -1.0}) {
+        std::vector<policy::PlanStep> roll;
+        for (int i = 1; i <= n; ++i) {
+          Pose turn = Pose::Identity();
+          turn.linear() = Eigen::Matrix3d(Eigen::AngleAxisd(sign * kHalfTurn * i / n, Eigen::Vector3d::UnitZ()));
+          roll.push_back(
+              {tool.ee_pose(tool.tool_pose(e0) * turn), steps.front().gripper_opening, policy::PlanPhase::kPreGrasp});
+        }
+        if (!first_unreachable(robot, roll).empty()) continue;
+        roll.insert(roll.end(), other.begin(), other.end());
+        steps = std::move(roll);
+        turned = true;
+        roll_steps = n;
+        return "turned half a turn about the tool's approach axis, rolled in place in " + std::to_string(n) +
+               " steps first (as planned, the arm cannot take " + why + ")";
+      }
+    }
+  }
+  throw Error("the arm cannot follow the plan: " + why + (allow_turn ? " (nor turned about the approach axis)" : ""));
 }
 
 }  // namespace detail
@@ -191,6 +245,12 @@ inline PipelineResult run_pipeline(robot::SafeRobot& robot, const io::Image& goa
     if (!plan.ok) throw Error(plan.message);
     robot::EpisodePlan out;
     out.steps = plan.steps;
+    const std::string reach =
+        detail::fit_plan_to_reach(robot, out.steps, first.ee_in_base, 0.9 * robot.limits().max_rotation_per_command,
+                                  config.half_turn_for_reach, result.half_turned, result.roll_steps);
+    if (!reach.empty()) result.plan_message += (result.plan_message.empty() ? "" : "; ") + reach;
+    out.extra_steps = result.roll_steps;  // the roll comes on top of the episode's steps, open loop
+    if (result.half_turned) out.corrector_turn = robot.tool_frame().half_turn();  // the corrector sees it as planned
     if (mode != policy::ControlMode::kOpenLoop) {
       std::unique_ptr<robot::Corrector> made =
           corrector(result.alignment.applied ? result.aligned_goal : goal, *result.tracks);

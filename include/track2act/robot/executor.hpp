@@ -6,9 +6,10 @@
 //                 open loop: â_t = ā_t (no corrector call),
 //               (in residual mode a translation longer than residual_limits' for the step's phase is first
 //               shortened to it; where the corrector names a tool frame, window and composition are in the
-//               end-effector frame of that gripper),
+//               end-effector frame of that gripper, and in the corrector's base frame where one is set),
 //               then command_ee_pose(â_t, 1 / rate), command_gripper, and wait for the pose command to finish.
-// The plan is held at its last step past its end and cut at N = max_steps. Poses are in the robot base frame.
+// The plan is held at its last step past its end and cut at N = max_steps (plus the steps a planner adds for the
+// robot: EpisodePlan::extra_steps). Poses are in the robot base frame.
 // The corrector is either given to run() or made by the planner together with the plan (EpisodePlanner), for a
 // corrector that needs what planning found (the residual policy needs the predicted tracks).
 // Robot, planner and corrector failures end the episode with a status and a stopped robot; they are not thrown.
@@ -61,6 +62,13 @@ using Planner = std::function<std::vector<policy::PlanStep>(const Observation& f
 struct EpisodePlan {
   std::vector<policy::PlanStep> steps;
   std::unique_ptr<Corrector> corrector;  // may be null in open loop
+  // Steps at the start of `steps` that the planner added for the robot (the roll that makes a plan reachable) and
+  // that do not count against ExecutorOptions::max_steps: the episode runs max_steps + extra_steps steps.
+  int extra_steps = 0;
+  // Those steps run open loop; after them the corrector sees the plan's end-effector poses times this (and its step
+  // index counts from there): run_pipeline's half turn about the tool's approach axis, so that a policy sees the plan
+  // as it was planned and its residual is composed there.
+  Pose corrector_turn = Pose::Identity();
 };
 using EpisodePlanner = std::function<EpisodePlan(const Observation& first)>;
 
@@ -72,6 +80,11 @@ struct ExecutorOptions {
   std::function<void(int step, const Observation&)> on_frame;  // optional: called with every captured observation
   bool stop_on_rejected_command = true;    // false: a rejected step is logged, nothing is sent, the episode goes on
   policy::ResidualLimits residual_limits;  // residual mode: the trust region around the plan (default: none)
+  // Where the corrector's base frame lies in the robot's base frame (a rigid transform). A policy reads the plan's
+  // poses as absolute positions in the base frame it was trained in (the simulator's: x towards the table, its
+  // top at z = 0); a robot whose base frame is elsewhere (Spot's flat_body, at its body) sets where that frame lies,
+  // and the executor gives the corrector the window in it and composes its residual there. Identity: the same frame.
+  Pose corrector_base = Pose::Identity();
 
   void validate() const {
     if (!(control_rate_hz > 0.0) || !std::isfinite(control_rate_hz)) {
@@ -82,6 +95,10 @@ struct ExecutorOptions {
       throw InvalidArgument("ExecutorOptions: max_steps must be positive (got " + std::to_string(max_steps) + ")");
     }
     residual_limits.validate();
+    const Eigen::Matrix3d r = corrector_base.linear();
+    if (!corrector_base.matrix().allFinite() || !(r.transpose() * r).isIdentity(1e-6) || !(r.determinant() > 0.0)) {
+      throw InvalidArgument("ExecutorOptions: corrector_base must be a finite rigid transform");
+    }
     if (mode != policy::ControlMode::kOpenLoop && mode != policy::ControlMode::kResidual &&
         mode != policy::ControlMode::kActions) {
       throw InvalidArgument("ExecutorOptions: mode is not a ControlMode value");
@@ -279,6 +296,16 @@ class Executor {
     if (const std::string why = check_plan(result.plan); !why.empty()) {
       return fail(result, EpisodeStatus::kPlanningFailed, why);
     }
+    if (plan.extra_steps < 0 || plan.extra_steps > static_cast<int>(result.plan.size())) {
+      return fail(result, EpisodeStatus::kPlanningFailed,
+                  "planner: " + std::to_string(plan.extra_steps) + " extra steps for a plan of " +
+                      std::to_string(result.plan.size()));
+    }
+    const int steps = options_.max_steps + plan.extra_steps;
+    const Pose turn = plan.corrector_turn;
+    if (!turn.matrix().allFinite() || !(turn.linear().transpose() * turn.linear()).isIdentity(1e-6)) {
+      return fail(result, EpisodeStatus::kPlanningFailed, "planner: corrector_turn is not a rigid transform");
+    }
     Corrector* corrector = plan.corrector ? plan.corrector.get() : given;
     int horizon = 0;
     if (options_.mode != policy::ControlMode::kOpenLoop) {
@@ -306,20 +333,27 @@ class Executor {
         return;
       }
     }
-    const Pose from_corrector = to_corrector.inverse();
-    const auto in_frame = [](policy::PlanStep step, const Pose& offset) {
-      step.ee_in_base = step.ee_in_base * offset;
+    // This robot's base and end effector -> the corrector's (its base frame, the plan as planned, its gripper), and
+    // back.
+    to_corrector = turn * to_corrector;
+    const Pose base_to_corrector = options_.corrector_base.inverse(), from_corrector = to_corrector.inverse();
+    const auto for_corrector = [&](policy::PlanStep step) {
+      step.ee_in_base = base_to_corrector * step.ee_in_base * to_corrector;
+      return step;
+    };
+    const auto for_robot = [&](policy::PlanStep step) {
+      step.ee_in_base = options_.corrector_base * step.ee_in_base * from_corrector;
       return step;
     };
     size_t limit_log_seen = robot_.limit_log().size();
 
-    for (int t = 0; t < options_.max_steps; ++t) {
+    for (int t = 0; t < steps; ++t) {
       const std::string at = "step " + std::to_string(t) + ": ";
       if (t > 0 && !guard(result, at + "capture", [&] { obs = robot_.capture(); })) return;
       StepRecord rec;
       rec.step = t;
       rec.time = obs.timestamp;
-      rec.mode = options_.mode;
+      rec.mode = t < plan.extra_steps ? policy::ControlMode::kOpenLoop : options_.mode;
       rec.measured_pose = obs.ee_in_base;
       rec.measured_gripper = obs.gripper_opening;
       note_watchdog(rec, limit_log_seen);
@@ -331,12 +365,12 @@ class Executor {
       rec.planned_gripper = planned.gripper_opening;
 
       policy::PlanStep commanded = planned;
-      if (options_.mode != policy::ControlMode::kOpenLoop) {
+      if (options_.mode != policy::ControlMode::kOpenLoop && t >= plan.extra_steps) {
         std::vector<policy::ActionDelta> out;
         try {
           std::vector<policy::PlanStep> window = policy::plan_window(result.plan, t, horizon);
-          for (policy::PlanStep& step : window) step = in_frame(step, to_corrector);
-          out = corrector->predict(obs, t, window);
+          for (policy::PlanStep& step : window) step = for_corrector(step);
+          out = corrector->predict(obs, t - plan.extra_steps, window);
         } catch (const std::exception& e) {
           return fail(result, EpisodeStatus::kPolicyError, at + "corrector: " + e.what());
         }
@@ -356,9 +390,9 @@ class Executor {
           policy::ActionDelta applied = out.front();
           rec.residual_limited =
               policy::limit_translation(applied, options_.residual_limits.translation(planned.phase));
-          commanded = in_frame(policy::compose(in_frame(planned, to_corrector), applied), from_corrector);
+          commanded = for_robot(policy::compose(for_corrector(planned), applied));
         } else {
-          commanded = in_frame(policy::absolute_action(out.front(), planned.phase), from_corrector);
+          commanded = for_robot(policy::absolute_action(out.front(), planned.phase));
         }
       }
       rec.commanded_pose = commanded.ee_in_base;
@@ -377,7 +411,7 @@ class Executor {
     }
     if (!guard(result, "stop at the end", [&] { robot_.stop(); })) return;
     result.status = EpisodeStatus::kCompleted;
-    result.message = std::to_string(options_.max_steps) + " steps";
+    result.message = std::to_string(steps) + " steps";
   }
 
   // Sends the step's pose and gripper commands and waits for the pose. Returns how the episode ends, if it does.

@@ -14,6 +14,8 @@
 #include <Eigen/Geometry>
 
 #include <cstdint>
+#include <optional>
+#include <string>
 
 namespace t2a::robot {
 
@@ -59,6 +61,13 @@ class RobotInterface {
 
   // Where the gripper acts, in the end-effector frame of ee_in_base (fixed for the adapter's lifetime).
   virtual ToolFrame tool_frame() const = 0;
+  // Why the end effector cannot take `ee_in_base` (out of the arm's reach, or only beyond a joint's limit), for an
+  // adapter that knows its arm's kinematics; nullopt when it can, or when the adapter cannot tell (the default). The
+  // pipeline asks it of every plan step before anything moves.
+  virtual std::optional<std::string> why_unreachable(const Pose& ee_in_base) const {
+    (void)ee_in_base;
+    return std::nullopt;
+  }
 
   virtual Observation capture() = 0;
   // Moves the end effector to `target_in_base`, arriving after `duration_s`; returns at once.

@@ -204,6 +204,9 @@ class SafeRobot final : public RobotInterface {
     return robot_.is_active();
   }
   ToolFrame tool_frame() const override { return tool_; }
+  std::optional<std::string> why_unreachable(const Pose& ee_in_base) const override {
+    return robot_.why_unreachable(ee_in_base);
+  }
   Observation capture() override {
     std::lock_guard<std::mutex> lock(mutex_);
     check_watchdog_locked();
