@@ -580,6 +580,8 @@ class LeaseService final : public api::LeaseService::Service {
     if (res->lease_use_result().status() == api::LeaseUseResult::STATUS_OK) {
       r_.state.last_retain = SteadyClock::now();
       r_.state.comms_stop_done = false;
+    } else {
+      r_.state.stats.fault_shown = true;  // the client's keep-alive learns that its lease is gone
     }
     return grpc::Status::OK;
   }

@@ -41,9 +41,10 @@
 namespace t2a::spot_emulator {
 
 // Where the emulated Spot stands: its body (and flat_body: the body stands level) in the simulation's base frame,
-// 0.35 m behind that frame's origin at the table top's height: the front of the body (0.55 m ahead of its centre) at
-// the table's near edge (x = 0.2 m), the table as high as a standing Spot's body. Every pose the emulator reports
-// or takes is in flat_body, so plans through it lie this far from the simulated robot's own.
+// 0.2 m behind that frame's origin and 0.15 m above the table top, its front legs before the table's near edge
+// (x = 0.2 m) and the front of its body over the table, so that the arm reaches the drawer's and the door's handles
+// with room to spare (chosen on the door, docs/results.md). Every pose the emulator reports or takes is in
+// flat_body, so plans through it lie this far from the simulated robot's own.
 Pose body_in_sim();
 
 struct SpotEmulatorOptions {
@@ -76,7 +77,8 @@ struct SpotEmulatorStats {
   std::int64_t arm_commands = 0;      // arm Cartesian commands accepted
   std::int64_t refused_commands = 0;  // RobotCommand calls answered with an error status
   // Motion commands (arm Cartesian poses and gripper moves) received, accepted or refused; and of them, those
-  // received after a fault had shown itself to the client: an image answer with the fault, a refused command,
+  // received after a fault had shown itself to the client: an image answer with the fault, a refused command or
+  // lease retention (the SDK's keep-alive then drops the lease, and refuses the client's next command itself),
   // command feedback saying stalled, timed out or frozen, a dropped connection, an image answer held back past the
   // client's deadline. Stops, stows, sits and power-offs are the way out of a fault and are not counted.
   std::int64_t motion_commands = 0;
