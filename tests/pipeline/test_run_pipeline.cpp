@@ -79,6 +79,7 @@ class SlabRobot final : public t2a::robot::RobotInterface {
   std::optional<std::string> why_unreachable(const Pose& pose) const override {
     return reach ? reach(pose) : std::nullopt;
   }
+  std::optional<Pose> capture_pose() const override { return capture_at; }
   Observation capture() override {
     Observation o;
     o.rgb = !rgb.empty() ? rgb : textured ? table_image(t2a::geometry::Se3d()) : Image(kSize, kSize, 3);
@@ -104,6 +105,7 @@ class SlabRobot final : public t2a::robot::RobotInterface {
 
   t2a::ToolFrame tool;  // default: the end-effector origin, approaching along z
   std::function<std::optional<std::string>(const Pose&)> reach;  // set: what the arm cannot take
+  std::optional<Pose> capture_at;                                // set: its camera rides on the arm
   bool active = true;
   bool textured = false;  // the camera sees table_colour (else black)
   Image rgb;              // set: what the camera sees instead
@@ -156,8 +158,9 @@ struct Fixture {
 // Returns zero residuals and counts its calls; records the tracks it was made with.
 class ZeroCorrector final : public t2a::robot::Corrector {
  public:
-  explicit ZeroCorrector(int& calls) : calls_(calls) {}
+  explicit ZeroCorrector(int& calls, bool arm_camera = false) : calls_(calls), arm_camera_(arm_camera) {}
   int horizon() const override { return 4; }
+  bool trained_on_arm_camera() const override { return arm_camera_; }
   std::vector<ActionDelta> predict(const Observation&, int, const std::vector<PlanStep>& window) override {
     ++calls_;
     return std::vector<ActionDelta>(window.size());
@@ -165,6 +168,7 @@ class ZeroCorrector final : public t2a::robot::Corrector {
 
  private:
   int& calls_;
+  bool arm_camera_;
 };
 
 TEST(RunPipeline, OpenLoopPlansFromTheTracksAndCarriesThePlanOut) {
@@ -244,6 +248,44 @@ TEST(RunPipeline, TheCorrectorIsMadeFromTheEpisodesTracksAndRunsEveryStep) {
   for (const auto& step : r.run.steps) {
     EXPECT_TRUE(step.commanded_pose.isApprox(step.planned_pose, 1e-12)) << "step " << step.step;
   }
+}
+
+// A robot whose camera rides on the arm: o_0's image is taken at its capture pose (visited first, in steps within
+// SafeRobot's limits; the plan starts where the hand was), and a corrector trained on a fixed camera is not run (open
+// loop, saying why) unless the configuration asks for it; one trained on an arm camera runs.
+TEST(RunPipeline, WithACameraOnTheArmTheStartIsTakenAtTheCapturePose) {
+  Pose capture = Pose::Identity();
+  capture.translation() = Eigen::Vector3d(0.08, 0.0, 0.55);
+  auto episode = [&](bool arm_trained, bool open_loop_on_arm_camera, int& calls) {
+    Fixture f;
+    f.sim.capture_at = capture;
+    f.config.executor.mode = ControlMode::kResidual;
+    f.config.open_loop_on_arm_camera = open_loop_on_arm_camera;
+    const CorrectorFactory factory = [&](const Image&, const Tracks&) -> std::unique_ptr<t2a::robot::Corrector> {
+      return std::make_unique<ZeroCorrector>(calls, arm_trained);
+    };
+    return t2a::pipeline::run_pipeline(f.robot, f.goal, f.source, factory, f.config);
+  };
+  int calls = 0;
+  PipelineResult r = episode(false, true, calls);
+  ASSERT_TRUE(r.ok()) << r.run.message;
+  EXPECT_EQ(r.run.capture_steps, 6);  // 9.4 cm there and back, at most 4.5 cm per command
+  ASSERT_FALSE(r.run.steps.empty());
+  EXPECT_TRUE(r.run.steps[0].measured_pose.translation().isApprox(Eigen::Vector3d(0.0, 0.0, 0.6), 1e-12));
+  EXPECT_EQ(calls, 0);
+  EXPECT_NE(r.run.open_loop_why.find("trained on a fixed camera"), std::string::npos) << r.run.open_loop_why;
+  for (const auto& step : r.run.steps) EXPECT_EQ(step.mode, ControlMode::kOpenLoop) << step.step;
+
+  calls = 0;
+  r = episode(true, true, calls);
+  ASSERT_TRUE(r.ok()) << r.run.message;
+  EXPECT_EQ(calls, 20);
+  EXPECT_TRUE(r.run.open_loop_why.empty());
+
+  calls = 0;
+  r = episode(false, false, calls);
+  ASSERT_TRUE(r.ok()) << r.run.message;
+  EXPECT_EQ(calls, 20);
 }
 
 // With align_goal, a goal taken by a camera turned by 1.5 degrees and moved by 1 cm reaches the track source and the

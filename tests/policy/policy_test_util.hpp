@@ -24,6 +24,7 @@ struct TinyPolicyConfig {
   int encoder_width = 64;
   std::string mode = "residual";
   std::string tool_frame;      // metadata tool_frame; empty: none (the simulated gripper's)
+  std::string camera;          // metadata camera; empty: none (a fixed camera)
   std::set<std::string> skip;  // tensors to leave out (for load-error tests)
   std::vector<std::pair<std::string, std::vector<std::int64_t>>> extra;  // tensors to add
 };
@@ -50,6 +51,7 @@ inline t2a::io::SafeTensors tiny_policy_file(const TinyPolicyConfig& c, std::uin
   w.set_metadata("num_heads", std::to_string(c.heads));
   w.set_metadata("mode", c.mode);
   if (!c.tool_frame.empty()) w.set_metadata("tool_frame", c.tool_frame);
+  if (!c.camera.empty()) w.set_metadata("camera", c.camera);
   return t2a::io::SafeTensors::from_bytes(w.serialize(), "tiny_policy");
 }
 

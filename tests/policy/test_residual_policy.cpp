@@ -183,6 +183,23 @@ TEST(ResidualPolicy, NamesTheToolFrameItWasTrainedOn) {
   EXPECT_TRUE(spot.tool_frame().point().isApprox(Eigen::Vector3d(0.15, 0, 0)));
 }
 
+// The camera its images came from in training: fixed where the metadata names none, "arm" for a hand camera.
+TEST(ResidualPolicy, NamesTheCameraItWasTrainedOn) {
+  TinyPolicyConfig c;
+  EXPECT_FALSE(ResidualPolicy::load(t2a_test::tiny_policy_file(c)).trained_on_arm_camera());
+  c.camera = "fixed";
+  EXPECT_FALSE(ResidualPolicy::load(t2a_test::tiny_policy_file(c)).trained_on_arm_camera());
+  c.camera = "arm";
+  EXPECT_TRUE(ResidualPolicy::load(t2a_test::tiny_policy_file(c)).trained_on_arm_camera());
+  c.camera = "wrist";
+  try {
+    ResidualPolicy::load(t2a_test::tiny_policy_file(c));
+    ADD_FAILURE() << "no error for camera 'wrist'";
+  } catch (const t2a::FormatError& e) {
+    EXPECT_NE(std::string(e.what()).find("metadata camera is 'wrist'"), std::string::npos) << e.what();
+  }
+}
+
 TEST(ResidualPolicy, BadCallsAreErrors) {
   auto m = ResidualPolicy::load(t2a_test::tiny_policy_file({}));
   const auto in = random_inputs(m, 4);

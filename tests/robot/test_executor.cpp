@@ -42,11 +42,15 @@ class FakeRobot final : public t2a::robot::RobotInterface {
   void deactivate() override { active = false; }
   bool is_active() const override { return active; }
   t2a::ToolFrame tool_frame() const override { return tool; }
+  std::optional<std::string> why_unreachable(const Pose& pose) const override {
+    return unreachable ? unreachable(pose) : std::nullopt;
+  }
   Observation capture() override {
     ++captures;
     if (captures == throw_on_capture) throw t2a::IoError("camera unplugged");
     Observation obs;
     obs.ee_in_base = ee;
+    if (camera_on_hand) obs.camera_to_base = ee;
     obs.gripper_opening = gripper;
     obs.timestamp = 0.2 * (captures - 1);
     return obs;
@@ -72,6 +76,7 @@ class FakeRobot final : public t2a::robot::RobotInterface {
 
   t2a::ToolFrame tool;  // default: the end-effector origin, approaching along z
   bool active = true;
+  bool camera_on_hand = false;  // the camera's pose is the end effector's
   int activations = 0;
   int captures = 0;
   int stops = 0;
@@ -79,6 +84,7 @@ class FakeRobot final : public t2a::robot::RobotInterface {
   int throw_on_send = -1;     // 0-based pose command that throws
   int stopped_at_wait = -1;   // 0-based wait that reports kStopped
   std::function<void(int)> on_wait;
+  std::function<std::optional<std::string>(const Pose&)> unreachable;  // empty: everything is reachable
   Pose ee = Pose::Identity();
   double gripper = 1.0;
   std::vector<Pose> sent;
@@ -305,9 +311,9 @@ TEST_F(Executor, ACorrectorTrainedOnAnotherToolSeesThePlanInItsOwnFrame) {
   EXPECT_TRUE(fake.sent[0].isApprox(t2a::policy::compose(plan[0], d).ee_in_base, 1e-12));
 }
 
-// A robot whose base frame is not the one the corrector was trained in (Spot's flat_body sits at its body, 35 cm
-// behind the simulator's base frame, and turned here by 0.3 rad to make the test see rotations): the corrector reads
-// the plan in its own base frame and its residual moves along that frame's axes.
+// A robot whose base frame is not the one the corrector was trained in (as Spot's flat_body, at its body, behind the
+// simulator's base frame; here 35 cm and turned by 0.3 rad, so that the test sees rotations): the corrector reads the
+// plan in its own base frame and its residual moves along that frame's axes.
 TEST_F(Executor, ACorrectorWithAnotherBaseFrameSeesThePlanInIt) {
   Pose base = Pose::Identity();
   base.linear() = Eigen::Matrix3d(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()));
@@ -750,6 +756,10 @@ TEST(ExecutorOptions, BadOptionsAreInvalidArgumentsNamingTheField) {
   o.residual_limits.pre_grasp = -1.0;
   expect_invalid(o, "pre_grasp");
   o = ExecutorOptions{};
+  o.capture_pose = Pose::Identity();
+  o.capture_pose->linear() *= 2.0;  // not a rotation
+  expect_invalid(o, "capture_pose");
+  o = ExecutorOptions{};
   o.corrector_base.translation().x() = std::nan("");
   expect_invalid(o, "corrector_base");
 
@@ -822,18 +832,12 @@ TEST_F(Executor, AfterTheExtraStepsTheCorrectorSeesThePlanAsPlanned) {
   ActionDelta d;
   d.translation = Eigen::Vector3d(0.0, 0.0, 0.01);
   d.rotation = Eigen::Vector3d(0.0, 0.0, 0.05);  // about the base's z
-  ScriptedCorrector corrector = constant(2, d);
-  const t2a::robot::EpisodePlanner planner = [&](const Observation&) {
-    t2a::robot::EpisodePlan p{plan, nullptr};
-    p.corrector = std::make_unique<ScriptedCorrector>(corrector);
-    p.extra_steps = 2;
-    p.corrector_turn = turn;
-    return p;
-  };
   std::vector<int> seen_steps;
   std::vector<Pose> seen_first;
-  const t2a::robot::EpisodePlanner recording = [&](const Observation& o) {
-    t2a::robot::EpisodePlan p = planner(o);
+  const t2a::robot::EpisodePlanner recording = [&](const Observation&) {
+    t2a::robot::EpisodePlan p{plan, nullptr};
+    p.extra_steps = 2;
+    p.corrector_turn = turn;
     p.corrector = std::make_unique<ScriptedCorrector>(2, [&](int step, const std::vector<PlanStep>& window) {
       seen_steps.push_back(step);
       seen_first.push_back(window.front().ee_in_base);
@@ -884,6 +888,84 @@ TEST_F(Executor, APlannerThatMakesNoUsableCorrectorEndsTheEpisodeUnmoved) {
   EXPECT_EQ(fake.sent.size(), 2u);  // only the open-loop episode moved
   t2a::robot::Executor executor(robot(), options(ControlMode::kOpenLoop, 2));
   EXPECT_THROW(executor.run(t2a::robot::EpisodePlanner{}), t2a::InvalidArgument);
+}
+
+// A camera on the arm: the end effector goes to the capture pose, in steps within 0.9 of SafeRobot's limits (5
+// here: 22 cm at 4.5 cm, 1 rad at 0.27 rad), the image is taken there and the hand comes back the same way; the
+// planner sees the capture pose's camera and the hand back at the start, the robot stopped.
+TEST_F(Executor, ACapturePoseIsVisitedInLimitedStepsForTheFirstImage) {
+  fake.camera_on_hand = true;
+  Pose target = translated(0.5, 0.2, 0.4);
+  target.linear() = Eigen::AngleAxisd(1.0, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  ExecutorOptions o = options(ControlMode::kOpenLoop, 3);
+  o.capture_pose = target;
+  Observation seen;
+  int stops_before_planning = -1;
+  const Planner planner = [&](const Observation& first) {
+    seen = first;
+    stops_before_planning = fake.stops;
+    return line_plan(3);
+  };
+  const auto result = run(o, planner, nullptr);
+  ASSERT_TRUE(result.ok()) << result.message;
+  EXPECT_EQ(result.capture_steps, 10);
+  ASSERT_EQ(fake.sent.size(), 10u + 3u);
+  Pose previous = kStart;
+  for (size_t k = 0; k < 10; ++k) {
+    EXPECT_LE((fake.sent[k].translation() - previous.translation()).norm(),
+              0.9 * limits.max_translation_per_command + 1e-9);
+    EXPECT_LE(Eigen::AngleAxisd(previous.linear().transpose() * fake.sent[k].linear()).angle(),
+              0.9 * limits.max_rotation_per_command + 1e-9);
+    previous = fake.sent[k];
+  }
+  EXPECT_TRUE(fake.sent[4].isApprox(target, 1e-12));
+  EXPECT_TRUE(fake.sent[9].isApprox(kStart, 1e-12));
+  EXPECT_TRUE(seen.camera_to_base.isApprox(target, 1e-12));  // the image of the capture pose
+  EXPECT_TRUE(seen.ee_in_base.isApprox(kStart, 1e-12));      // the hand where the plan starts
+  EXPECT_GE(stops_before_planning, 1);
+  EXPECT_EQ(result.steps.size(), 3u);  // the visit is not a control step
+}
+
+TEST_F(Executor, ACapturePoseThatCannotBeReachedEndsTheEpisodeBeforeAnythingMoves) {
+  ExecutorOptions o = options(ControlMode::kOpenLoop, 3);
+  o.capture_pose = translated(0.5, 0.2, 0.3);  // 20 cm: five steps of 4 cm
+  fake.unreachable = [](const Pose& p) -> std::optional<std::string> {
+    if (p.translation().y() > 0.1) return std::string("out of reach");
+    return std::nullopt;
+  };
+  auto result = run(o, returning(line_plan(3)), nullptr);
+  EXPECT_EQ(result.status, EpisodeStatus::kPlanningFailed);
+  EXPECT_NE(result.message.find("capture pose: step 3 of 5: out of reach"), std::string::npos) << result.message;
+  EXPECT_TRUE(fake.sent.empty());
+
+  fake.unreachable = nullptr;
+  fake.stopped_at_wait = 1;  // an E-Stop during the second step
+  result = run(o, returning(line_plan(3)), nullptr);
+  EXPECT_EQ(result.status, EpisodeStatus::kSafetyStop);
+  EXPECT_NE(result.message.find("capture pose: step 2 of 5: the robot was stopped"), std::string::npos)
+      << result.message;
+  EXPECT_EQ(fake.sent.size(), 2u);
+  EXPECT_EQ(result.capture_steps, 2);
+}
+
+// A planner can run a residual episode open loop, saying why (run_pipeline's corrector trained on a fixed camera
+// on a robot whose camera rides on the arm): no corrector is needed, every step is open loop.
+TEST_F(Executor, APlannerCanRunAResidualEpisodeOpenLoopSayingWhy) {
+  const auto plan = line_plan(3);
+  const t2a::robot::EpisodePlanner planner = [&](const Observation&) {
+    t2a::robot::EpisodePlan p{plan, nullptr};
+    p.open_loop_why = "the corrector cannot see this camera";
+    return p;
+  };
+  t2a::robot::Executor executor(robot(), options(ControlMode::kResidual, 3));
+  const auto result = executor.run(planner);
+  ASSERT_TRUE(result.ok()) << result.message;
+  EXPECT_EQ(result.open_loop_why, "the corrector cannot see this camera");
+  ASSERT_EQ(result.steps.size(), 3u);
+  for (size_t t = 0; t < 3; ++t) {
+    EXPECT_EQ(result.steps[t].mode, ControlMode::kOpenLoop);
+    EXPECT_TRUE(fake.sent[t].isApprox(plan[t].ee_in_base, 1e-12));
+  }
 }
 
 }  // namespace

@@ -29,6 +29,11 @@ struct PipelineConfig {
   // first rolls there in place, at 0.9 of SafeRobot's rotation per command. A plan that still cannot be followed
   // ends the episode as a planning failure naming the step.
   bool half_turn_for_reach = true;
+  // Where the robot's camera rides on the arm (RobotInterface::capture_pose, or executor.capture_pose set), the start
+  // image is taken at the capture pose, and every later image from wherever the hand is. True: a corrector trained
+  // on a fixed camera (Corrector::trained_on_arm_camera() false) is not run, and the episode goes open loop, saying
+  // why (EpisodeResult::open_loop_why); false: it is given the moving camera's images anyway.
+  bool open_loop_on_arm_camera = true;
 
   // What the main job runs, and what every example program starts from (docs/results.md measures it): the goal
   // aligned onto o_0's view, the tracks' ends refined against the goal with its changes ("changes"), plans that

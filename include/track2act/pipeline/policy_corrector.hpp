@@ -50,6 +50,7 @@ class PolicyCorrector final : public robot::Corrector {
   int horizon() const override { return policy_.plan_horizon(); }
   // The policy's plan tokens and actions are its training gripper's end-effector poses (metadata tool_frame).
   std::optional<ToolFrame> tool_frame() const override { return policy_.tool_frame(); }
+  bool trained_on_arm_camera() const override { return policy_.trained_on_arm_camera(); }
 
   std::vector<policy::ActionDelta> predict(const robot::Observation& now, int step,
                                            const std::vector<policy::PlanStep>& window) override {

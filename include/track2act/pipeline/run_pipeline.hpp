@@ -6,7 +6,10 @@
 //      ends optionally refined against the goal image (predict/endpoint_refinement.hpp)
 //   -> rigid motions, SE(3) smoothing, open-loop plan from o_0's depth (policy::plan_from_tracks); where the goal
 //      was aligned, planned again with the object's ends seen through the goal camera (correct_parallax)
-//   -> Executor: open loop, or closed loop with the corrector a CorrectorFactory makes from the goal and the tracks.
+//   -> Executor: open loop, or closed loop with the corrector a CorrectorFactory makes from the goal and the tracks
+//      (open loop where the robot's camera rides on the arm and the corrector was trained on a fixed one).
+// A robot whose camera rides on the arm names a capture pose (RobotInterface::capture_pose): o_0 is taken there, and
+// the goal image must be taken from there too.
 // Images and tracks are in pixels of the robot's camera image; poses in the robot base frame; the plan's grasp is
 // for the robot's own tool frame (RobotInterface::tool_frame(), in place of config.planner.plan.tool), and every step
 // is one the robot's arm can take (RobotInterface::why_unreachable; PipelineConfig::half_turn_for_reach). Failures of
@@ -95,6 +98,7 @@ class TimedCorrector final : public robot::Corrector {
       : inner_(std::move(inner)), seconds_(seconds) {}
   int horizon() const override { return inner_->horizon(); }
   std::optional<ToolFrame> tool_frame() const override { return inner_->tool_frame(); }
+  bool trained_on_arm_camera() const override { return inner_->trained_on_arm_camera(); }
   std::vector<policy::ActionDelta> predict(const robot::Observation& now, int step,
                                            const std::vector<policy::PlanStep>& window) override {
     const auto t0 = std::chrono::steady_clock::now();
@@ -195,6 +199,9 @@ inline PipelineResult run_pipeline(robot::SafeRobot& robot, const io::Image& goa
                           " mode needs a corrector factory (e.g. policy_corrector(policy))");
   }
   PipelineResult result;
+  robot::ExecutorOptions executor_options = config.executor;
+  if (!executor_options.capture_pose) executor_options.capture_pose = robot.capture_pose();
+  const bool arm_camera = executor_options.capture_pose.has_value();
   policy::TrackPlannerOptions planner_options = config.planner;
   planner_options.plan.tool = robot.tool_frame();  // the grasp puts this robot's tool point at the object
   robot::EpisodePlanner planner = [&](const robot::Observation& first) {
@@ -255,11 +262,17 @@ inline PipelineResult run_pipeline(robot::SafeRobot& robot, const io::Image& goa
       std::unique_ptr<robot::Corrector> made =
           corrector(result.alignment.applied ? result.aligned_goal : goal, *result.tracks);
       if (!made) throw Error("the corrector factory made no corrector");
-      out.corrector = std::make_unique<detail::TimedCorrector>(std::move(made), result.policy_seconds);
+      if (arm_camera && config.open_loop_on_arm_camera && !made->trained_on_arm_camera()) {
+        out.open_loop_why =
+            "the corrector was trained on a fixed camera, and this robot's camera rides on the arm (it would see "
+            "viewpoints it never saw): open loop";
+      } else {
+        out.corrector = std::make_unique<detail::TimedCorrector>(std::move(made), result.policy_seconds);
+      }
     }
     return out;
   };
-  robot::Executor executor(robot, config.executor);
+  robot::Executor executor(robot, executor_options);
   result.run = executor.run(planner);
   return result;
 }

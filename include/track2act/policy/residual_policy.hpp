@@ -24,8 +24,9 @@
 // "track2act-residual-policy", num_heads, horizon (H), plan_horizon (h), mode ("residual" | "actions"),
 // coord_lo, coord_hi, optional point_features ("layer2,layer3"), optional tool_frame (the gripper whose end-effector
 // poses the plan tokens and the actions are: "approach_along_z 0.06", the simulated gripper, where absent; see
-// core/tool_frame.hpp and robot::Corrector::tool_frame). Zero-initialised fc2 and adaLN layers (an untrained
-// policy) return exactly zero.
+// core/tool_frame.hpp and robot::Corrector::tool_frame), optional camera ("fixed", where absent, or "arm": the camera
+// its images came from in training; robot::Corrector::trained_on_arm_camera). Zero-initialised fc2 and adaLN layers (an
+// untrained policy) return exactly zero.
 #pragma once
 
 #include <algorithm>
@@ -176,6 +177,8 @@ class ResidualPolicy {
   // The tool frame of the gripper it was trained on (metadata tool_frame): its plan tokens and actions are that
   // gripper's end-effector poses.
   const ToolFrame& tool_frame() const { return tool_frame_; }
+  // Whether its training images came from a camera riding on the arm (metadata camera "arm"; "fixed" where absent).
+  bool trained_on_arm_camera() const { return arm_camera_; }
   bool has_point_features() const { return !point_stages_.empty(); }
   const std::vector<int>& point_feature_stages() const { return point_stages_; }  // 0-based: layer2 is 1
   nn::Precision precision() const { return blocks_.precision(); }
@@ -368,6 +371,11 @@ class ResidualPolicy {
     } catch (const InvalidArgument& e) {
       throw FormatError(src + ": metadata tool_frame: " + e.what());
     }
+    const std::string camera = w.file().metadata_or("camera", "fixed");
+    if (camera != "fixed" && camera != "arm") {
+      throw FormatError(src + ": metadata camera is '" + camera + "', expected 'fixed' or 'arm'");
+    }
+    arm_camera_ = camera == "arm";
     const auto& f0 = w.shape("t_embedder.mlp.0.weight");
     freq_dim_ = static_cast<int>(f0.at(1));
     if (freq_dim_ % 2 != 0) throw ShapeError(src + ": odd frequency embedding size");
@@ -419,6 +427,7 @@ class ResidualPolicy {
   ControlMode mode_ = ControlMode::kResidual;
   CoordinateNormalization norm_;
   ToolFrame tool_frame_;
+  bool arm_camera_ = false;
   bool has_encoder_ = false;
   nn::ResNet18GN encoder_;
   std::vector<int> point_stages_;

@@ -8,6 +8,8 @@
 //               shortened to it; where the corrector names a tool frame, window and composition are in the
 //               end-effector frame of that gripper, and in the corrector's base frame where one is set),
 //               then command_ee_pose(â_t, 1 / rate), command_gripper, and wait for the pose command to finish.
+// With a capture pose (a camera on the arm), o_0's image is taken there: the end effector goes there in straight
+// steps within SafeRobot's per-command limits and comes back before planning.
 // The plan is held at its last step past its end and cut at N = max_steps (plus the steps a planner adds for the
 // robot: EpisodePlan::extra_steps). Poses are in the robot base frame.
 // The corrector is either given to run() or made by the planner together with the plan (EpisodePlanner), for a
@@ -16,6 +18,7 @@
 #pragma once
 
 #include <track2act/core/error.hpp>
+#include <track2act/core/pose.hpp>
 #include <track2act/core/tool_frame.hpp>
 #include <track2act/policy/open_loop_plan.hpp>
 #include <track2act/policy/residual.hpp>
@@ -52,6 +55,10 @@ class Corrector {
   // its residual there (end_effector_offset), so that a policy trained on one gripper drives another robot's as it
   // learnt. Empty: the robot's own end-effector poses.
   virtual std::optional<ToolFrame> tool_frame() const { return std::nullopt; }
+  // Whether its images were, in training, from a camera that rides on the arm (and so moves every step). A
+  // corrector trained on a fixed camera would see viewpoints it never saw through a hand camera: run_pipeline runs
+  // such an episode open loop (PipelineConfig::open_loop_on_arm_camera).
+  virtual bool trained_on_arm_camera() const { return false; }
 };
 
 // First-step planning (track prediction, rigid transforms, open-loop plan), a function of the first observation.
@@ -69,6 +76,9 @@ struct EpisodePlan {
   // index counts from there): run_pipeline's half turn about the tool's approach axis, so that a policy sees the plan
   // as it was planned and its residual is composed there.
   Pose corrector_turn = Pose::Identity();
+  // Not empty: why this episode runs open loop although the mode is residual or actions (run_pipeline's: the
+  // corrector was trained on a fixed camera and this robot's camera rides on the arm). No corrector is needed then.
+  std::string open_loop_why{};
 };
 using EpisodePlanner = std::function<EpisodePlan(const Observation& first)>;
 
@@ -85,6 +95,11 @@ struct ExecutorOptions {
   // top at z = 0); a robot whose base frame is elsewhere (Spot's flat_body, at its body) sets where that frame lies,
   // and the executor gives the corrector the window in it and composes its residual there. Identity: the same frame.
   Pose corrector_base = Pose::Identity();
+  // Set (a camera that rides on the arm, RobotInterface::capture_pose): o_0's image is taken with the end effector
+  // at this pose (base frame). It goes there, and back to where it was before the plan starts, in straight steps of
+  // at most 0.9 of SafeRobot's translation and rotation per command, one per control period, each step asked of
+  // why_unreachable before the first is sent (move_in_steps). The goal image must be taken from the same pose.
+  std::optional<Pose> capture_pose;
 
   void validate() const {
     if (!(control_rate_hz > 0.0) || !std::isfinite(control_rate_hz)) {
@@ -95,9 +110,11 @@ struct ExecutorOptions {
       throw InvalidArgument("ExecutorOptions: max_steps must be positive (got " + std::to_string(max_steps) + ")");
     }
     residual_limits.validate();
-    const Eigen::Matrix3d r = corrector_base.linear();
-    if (!corrector_base.matrix().allFinite() || !(r.transpose() * r).isIdentity(1e-6) || !(r.determinant() > 0.0)) {
+    if (!t2a::is_rigid(corrector_base)) {
       throw InvalidArgument("ExecutorOptions: corrector_base must be a finite rigid transform");
+    }
+    if (capture_pose && !t2a::is_rigid(*capture_pose)) {
+      throw InvalidArgument("ExecutorOptions: capture_pose must be a finite rigid transform");
     }
     if (mode != policy::ControlMode::kOpenLoop && mode != policy::ControlMode::kResidual &&
         mode != policy::ControlMode::kActions) {
@@ -147,6 +164,8 @@ struct EpisodeResult {
   std::string message;  // why it ended (names the step and the limit or error)
   std::vector<policy::PlanStep> plan;
   std::vector<StepRecord> steps;  // one per step that got as far as computing a command
+  int capture_steps = 0;          // commands that took the end effector to ExecutorOptions::capture_pose and back
+  std::string open_loop_why;      // EpisodePlan::open_loop_why: why a residual or actions episode ran open loop
 
   bool ok() const { return status == EpisodeStatus::kCompleted; }
 };
@@ -214,10 +233,79 @@ inline nlohmann::json to_json(const StepRecord& r) {
 // nlohmann's conversion hook, so that `nlohmann::json j = result.steps;` works.
 inline void to_json(nlohmann::json& j, const StepRecord& r) { j = to_json(r); }
 
+// How move_in_steps ended: kCompleted at the target; kPlanningFailed when a step is out of the arm's reach (nothing
+// was sent) or the move needs more than its step limit; kSafetyStop when SafeRobot refused a step or the robot was
+// stopped; kRobotError when the robot threw.
+struct MoveResult {
+  EpisodeStatus status = EpisodeStatus::kCompleted;
+  std::string message;  // names the step ("step 3 of 5: ...")
+  int steps = 0;        // commands sent
+  bool ok() const { return status == EpisodeStatus::kCompleted; }
+};
+
+// Moves the end effector from its measured pose to `target` along the straight path (translation shared evenly,
+// rotation slerped) in as few steps as keep each within 0.9 of SafeRobot's per-command limits, one per `period`,
+// each waited for up to `wait_s`. Every step is asked of why_unreachable before the first is sent, and each is sent
+// after a capture (SafeRobot limits a step from the last measured pose). Leaves the robot where it got to.
+inline MoveResult move_in_steps(SafeRobot& robot, const Pose& target, double period, double wait_s, int max_steps) {
+  MoveResult out;
+  const auto end = [&out](EpisodeStatus status, std::string message) {
+    out.status = status;
+    out.message = std::move(message);
+    return out;
+  };
+  std::string at = "start";
+  try {
+    const Pose from = robot.capture().ee_in_base;
+    const SafetyLimits& limits = robot.limits();
+    const double distance = (target.translation() - from.translation()).norm();
+    const Eigen::Quaterniond q0(from.linear()), q1(target.linear());
+    const double angle = q0.angularDistance(q1);
+    const double n_real = std::ceil(std::max(distance / (0.9 * limits.max_translation_per_command),
+                                             angle / (0.9 * limits.max_rotation_per_command)));
+    if (!(n_real <= max_steps)) {
+      return end(EpisodeStatus::kPlanningFailed, std::to_string(distance) + " m and " + std::to_string(angle) +
+                                                     " rad away: more than " + std::to_string(max_steps) + " steps");
+    }
+    const int n = std::max(1, static_cast<int>(n_real));
+    std::vector<Pose> path(static_cast<size_t>(n), target);
+    for (int k = 1; k < n; ++k) {
+      const double s = static_cast<double>(k) / n;
+      Pose& p = path[static_cast<size_t>(k - 1)];
+      p.linear() = q0.slerp(s, q1).toRotationMatrix();
+      p.translation() = (1.0 - s) * from.translation() + s * target.translation();
+    }
+    const auto step_name = [n](int k) { return "step " + std::to_string(k + 1) + " of " + std::to_string(n); };
+    for (int k = 0; k < n; ++k) {
+      if (auto why = robot.why_unreachable(path[static_cast<size_t>(k)])) {
+        return end(EpisodeStatus::kPlanningFailed, step_name(k) + ": " + *why);
+      }
+    }
+    for (int k = 0; k < n; ++k) {
+      at = step_name(k);
+      if (k > 0) robot.capture();
+      const CommandReport report = robot.command_ee_pose(path[static_cast<size_t>(k)], period);
+      if (!report.sent) {
+        return end(EpisodeStatus::kSafetyStop,
+                   at + ": " + (report.message.empty() ? "the robot refused the pose command" : report.message));
+      }
+      ++out.steps;
+      if (robot.wait(report.id, wait_s) == WaitResult::kStopped) {
+        return end(EpisodeStatus::kSafetyStop, at + ": the robot was stopped during the step");
+      }
+    }
+  } catch (const std::exception& e) {
+    return end(EpisodeStatus::kRobotError, at + ": " + e.what());
+  }
+  return out;
+}
+
 class Executor {
  public:
   // A pose command may take this many periods before the loop moves on (the next command supersedes it).
   static constexpr double kWaitPeriods = 2.0;
+  // The most commands the move to a capture pose may take (at 5 Hz, 40 s).
+  static constexpr int kMaxCaptureSteps = 200;
 
   // `robot` must outlive the executor.
   explicit Executor(SafeRobot& robot, ExecutorOptions options = {}) : robot_(robot), options_(std::move(options)) {
@@ -285,7 +373,11 @@ class Executor {
         })) {
       return;
     }
-    if (!guard(result, "step 0: capture", [&] { obs = robot_.capture(); })) return;
+    if (options_.capture_pose) {
+      if (!capture_at(result, *options_.capture_pose, period, obs)) return;
+    } else if (!guard(result, "step 0: capture", [&] { obs = robot_.capture(); })) {
+      return;
+    }
     EpisodePlan plan;
     try {
       plan = planner(obs);
@@ -303,12 +395,14 @@ class Executor {
     }
     const int steps = options_.max_steps + plan.extra_steps;
     const Pose turn = plan.corrector_turn;
-    if (!turn.matrix().allFinite() || !(turn.linear().transpose() * turn.linear()).isIdentity(1e-6)) {
+    if (!t2a::is_rigid(turn)) {
       return fail(result, EpisodeStatus::kPlanningFailed, "planner: corrector_turn is not a rigid transform");
     }
     Corrector* corrector = plan.corrector ? plan.corrector.get() : given;
+    result.open_loop_why = plan.open_loop_why;
+    const policy::ControlMode mode = plan.open_loop_why.empty() ? options_.mode : policy::ControlMode::kOpenLoop;
     int horizon = 0;
-    if (options_.mode != policy::ControlMode::kOpenLoop) {
+    if (mode != policy::ControlMode::kOpenLoop) {
       if (corrector == nullptr) {
         return fail(result, EpisodeStatus::kPlanningFailed,
                     std::string("planner: made no corrector for the ") + policy::to_string(options_.mode) + " mode");
@@ -320,7 +414,7 @@ class Executor {
       }
     }
     Pose to_corrector = Pose::Identity();  // this robot's end-effector poses -> the corrector's
-    if (options_.mode != policy::ControlMode::kOpenLoop && corrector != nullptr) {
+    if (mode != policy::ControlMode::kOpenLoop && corrector != nullptr) {
       std::optional<ToolFrame> trained;
       try {
         trained = corrector->tool_frame();
@@ -353,7 +447,7 @@ class Executor {
       StepRecord rec;
       rec.step = t;
       rec.time = obs.timestamp;
-      rec.mode = t < plan.extra_steps ? policy::ControlMode::kOpenLoop : options_.mode;
+      rec.mode = t < plan.extra_steps ? policy::ControlMode::kOpenLoop : mode;
       rec.measured_pose = obs.ee_in_base;
       rec.measured_gripper = obs.gripper_opening;
       note_watchdog(rec, limit_log_seen);
@@ -365,7 +459,7 @@ class Executor {
       rec.planned_gripper = planned.gripper_opening;
 
       policy::PlanStep commanded = planned;
-      if (options_.mode != policy::ControlMode::kOpenLoop && t >= plan.extra_steps) {
+      if (mode != policy::ControlMode::kOpenLoop && t >= plan.extra_steps) {
         std::vector<policy::ActionDelta> out;
         try {
           std::vector<policy::PlanStep> window = policy::plan_window(result.plan, t, horizon);
@@ -386,7 +480,7 @@ class Executor {
           }
         }
         rec.residual = out.front();  // receding horizon: only the first of the h actions is carried out
-        if (options_.mode == policy::ControlMode::kResidual) {
+        if (mode == policy::ControlMode::kResidual) {
           policy::ActionDelta applied = out.front();
           rec.residual_limited =
               policy::limit_translation(applied, options_.residual_limits.translation(planned.phase));
@@ -444,6 +538,35 @@ class Executor {
       return std::make_pair(EpisodeStatus::kSafetyStop, std::string("the robot was stopped during the step"));
     }
     return std::nullopt;  // a timeout is logged; the next command supersedes the late one
+  }
+
+  // o_0 for a camera on the arm: the hand goes to the capture pose (move_in_steps), the image is taken there, and
+  // the hand comes back to where it was, so that the plan starts where it would have without the detour (the grasp
+  // keeps the starting orientation, open_loop_plan.hpp). `obs` gets the capture pose's images and camera pose and
+  // the end effector and gripper as measured back at the start. The robot is stopped there (holding the pose), so
+  // that planning time does not read as a hung loop to SafeRobot's watchdog. Returns false with the episode failed.
+  bool capture_at(EpisodeResult& result, const Pose& capture_pose, double period, Observation& obs) {
+    Pose start = Pose::Identity();
+    if (!guard(result, "capture pose: capture", [&] { start = robot_.capture().ee_in_base; })) return false;
+    for (const bool there : {true, false}) {
+      const MoveResult moved =
+          move_in_steps(robot_, there ? capture_pose : start, period, kWaitPeriods * period, kMaxCaptureSteps);
+      result.capture_steps += moved.steps;
+      if (!moved.ok()) {
+        fail(result, moved.status,
+             std::string(there ? "capture pose: " : "back from the capture pose: ") + moved.message);
+        return false;
+      }
+      if (there && !guard(result, "step 0: capture at the capture pose", [&] { obs = robot_.capture(); })) {
+        return false;
+      }
+    }
+    return guard(result, "step 0: capture back at the start", [&] {
+      const Observation back = robot_.capture();
+      obs.ee_in_base = back.ee_in_base;
+      obs.gripper_opening = back.gripper_opening;
+      robot_.stop();
+    });
   }
 
   static std::string check_plan(const std::vector<policy::PlanStep>& plan) {

@@ -68,6 +68,11 @@ class RobotInterface {
     (void)ee_in_base;
     return std::nullopt;
   }
+  // For a camera that rides on the arm (a hand camera): the end-effector pose from which it takes the pipeline's
+  // images. The executor moves there before it captures o_0 (ExecutorOptions::capture_pose), and the goal image
+  // must be taken from the same pose, so that start and goal show the scene from one viewpoint. nullopt: the camera
+  // does not move with the arm (the default).
+  virtual std::optional<Pose> capture_pose() const { return std::nullopt; }
 
   virtual Observation capture() = 0;
   // Moves the end effector to `target_in_base`, arriving after `duration_s`; returns at once.

@@ -207,6 +207,7 @@ class SafeRobot final : public RobotInterface {
   std::optional<std::string> why_unreachable(const Pose& ee_in_base) const override {
     return robot_.why_unreachable(ee_in_base);
   }
+  std::optional<Pose> capture_pose() const override { return robot_.capture_pose(); }
   Observation capture() override {
     std::lock_guard<std::mutex> lock(mutex_);
     check_watchdog_locked();
