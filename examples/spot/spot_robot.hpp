@@ -9,6 +9,7 @@
 #pragma once
 
 #include <track2act/core/error.hpp>
+#include <track2act/core/pose.hpp>
 #include <track2act/geometry/camera.hpp>
 #include <track2act/io/image.hpp>
 #include <track2act/robot/robot_interface.hpp>
@@ -44,6 +45,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstdlib>
 #include <exception>
 #include <memory>
@@ -225,6 +227,12 @@ struct SpotRobotOptions {
   // the closed loop's corrections around the plan do not run the arm into a limit (on the emulated door, a plan just
   // inside the wrist roll's limit stalled once the residual policy corrected it).
   double reach_margin = 0.2;
+  // The hand's pose in base_frame from which the hand camera (rgb_source rides on the hand) takes the pipeline's
+  // start image: RobotInterface::capture_pose, which the executor moves to before o_0. The goal image must be taken
+  // from this pose too (`t2a-spot ROBOT --capture-pose ...` moves there and captures). Choose it where the camera
+  // sees the workspace as the track model's training camera saw its scenes. Unset: the start image is taken
+  // wherever the hand is, and the pipeline treats the camera as fixed (the constructor says so on stderr).
+  std::optional<robot::Pose> capture_pose;
 
   // Options for `address` with credentials from the environment (as the SDK's own examples expect).
   static SpotRobotOptions from_env(std::string address) {
@@ -254,6 +262,15 @@ class SpotRobot final : public robot::RobotInterface {
     }
     if (options_.username.empty() || options_.password.empty()) {
       throw InvalidArgument("SpotRobot: no credentials; set BOSDYN_CLIENT_USERNAME and BOSDYN_CLIENT_PASSWORD");
+    }
+    if (options_.capture_pose && !t2a::is_rigid(*options_.capture_pose)) {
+      throw InvalidArgument("SpotRobot: capture_pose must be a finite rigid transform");
+    }
+    if (!options_.capture_pose && options_.rgb_source.rfind("hand", 0) == 0) {
+      std::fprintf(stderr,
+                   "SpotRobot: %s rides on the hand and no capture_pose is set: the start image is taken wherever "
+                   "the hand is, and a corrector trained on a fixed camera is given this moving camera's images\n",
+                   options_.rgb_source.c_str());
     }
     // bosdyn/client/sdk/client_sdk.h: CreateStandardSDK, ClientSdk::CreateRobot -> Result<unique_ptr<Robot>>.
     sdk_ = ::bosdyn::client::CreateStandardSDK(options_.client_name);
@@ -376,6 +393,8 @@ class SpotRobot final : public robot::RobotInterface {
   // The hand frame approaches along x and its jaws close along z; the tool point is tool_reach along x.
   ToolFrame tool_frame() const override { return ToolFrame::approach_along_x(options_.tool_reach); }
 
+  std::optional<robot::Pose> capture_pose() const override { return options_.capture_pose; }
+
   // SpotArm's kinematics (spot_arm_kinematics.hpp) from the body's pose at the last capture: out of reach, or only
   // beyond a joint's limit. The body is taken to stand where it stood (the adapter does not walk).
   std::optional<std::string> why_unreachable(const robot::Pose& hand_in_base) const override {
@@ -491,7 +510,7 @@ class SpotRobot final : public robot::RobotInterface {
           case ::bosdyn::api::RobotCommandFeedbackStatus::STATUS_INCOMPATIBLE_HARDWARE:
             // The robot ended the command itself: an error whose status the episode's message carries.
             throw IoError("Spot: arm command " + std::to_string(id) + " ended by the robot: " +
-                          ::bosdyn::api::RobotCommandFeedbackStatus::Status_Name(arm.status()));
+                          ::bosdyn::api::RobotCommandFeedbackStatus::Status_Name(arm.status()) + estop_note());
           default: break;
         }
         if (arm.has_arm_cartesian_feedback()) {
@@ -557,8 +576,24 @@ class SpotRobot final : public robot::RobotInterface {
   // the lease comes from the robot's lease wallet (filled by AcquireLease / TakeLease).
   std::uint32_t send(::bosdyn::api::RobotCommand& command, const std::string& what) {
     ::bosdyn::client::RobotCommandResultType r = command_client_->RobotCommand(command);
-    check(r.status, what + " refused", SdkCall::kRequest);
+    if (!r.status) check(r.status, what + " refused" + estop_note(), SdkCall::kRequest);
     return r.response.robot_command_id();
+  }
+
+  // " (the robot is E-stopped: ...)" when an E-Stop is engaged, so that a frozen arm or a refused command names its
+  // cause rather than only its symptom (ROBOT_FROZEN, NOT_POWERED_ON); empty when not, or when that cannot be read.
+  // estop_client.h: EstopClient::GetEstopStatus() -> Result<GetEstopSystemStatusResponse>, stop_level.
+  std::string estop_note() {
+    try {
+      if (estop_client_ == nullptr) estop_client_ = ensure_client<::bosdyn::client::EstopClient>("E-Stop");
+      const auto status = estop_client_->GetEstopStatus();
+      if (!status.status) return {};
+      const ::bosdyn::api::EstopStopLevel level = status.response.status().stop_level();
+      if (level == ::bosdyn::api::ESTOP_LEVEL_NONE) return {};
+      return std::string(" (the robot is E-stopped: ") + ::bosdyn::api::EstopStopLevel_Name(level) + ")";
+    } catch (const std::exception&) {
+      return {};
+    }
   }
 
   // robot_command_helpers.h: BlockUntilArmArrives(client, id, Duration timeout, Duration poll) (the int overload is

@@ -1,18 +1,23 @@
 // t2a-spot: the Spot adapter (spot_robot.hpp) over the Spot C++ SDK (t2a-spot --help lists the flags; every
 // pipeline default is the main job's, pipeline::PipelineConfig::recommended()).
-//   t2a-spot ROBOT [--out DIR] [--move-test] [CONNECTION]
-//       connects, activates (lease, power, stand, arm ready), captures once from the hand camera and writes rgb.png,
-//       depth.png (8-bit, 0 = no reading) and depth_mm.pgm (16-bit millimetres), prints the intrinsics and poses;
-//       --move-test also moves the hand 3 cm forward (+x of flat_body) and back through SafeRobot.
-//   t2a-spot ROBOT --goal GOAL.png --track-weights M [--policy-weights R] --tool-reach M [PIPELINE] [CONNECTION]
-//       the whole pipeline on the robot: one episode towards the goal image (taken by the same camera).
+//   t2a-spot ROBOT [--out DIR] [--capture-pose P] [--move-test] [CONNECTION]
+//       connects, activates (lease, power, stand, arm ready), moves the hand to the capture pose when one is given,
+//       captures once from the hand camera and writes rgb.png, depth.png (8-bit, 0 = no reading) and depth_mm.pgm
+//       (16-bit millimetres), prints the intrinsics and poses; --move-test also moves the hand 3 cm forward (+x of
+//       flat_body) and back through SafeRobot. With the goal state set up, this takes the goal image.
+//   t2a-spot ROBOT --goal GOAL.png --track-weights M [--policy-weights R] --tool-reach M [--capture-pose P]
+//            [--corrector-base B] [PIPELINE] [CONNECTION]
+//       the whole pipeline on the robot: one episode towards the goal image (taken by the same camera from the same
+//       capture pose; the start image is taken there).
 //   t2a-spot --emulated TASK.json (--track-weights M | --oracle-tracks) [--policy-weights R] [PIPELINE]
-//            [--seed S] [--time-scale X]
+//            [--seed S] [--time-scale X] [--fixed-camera]
 //       the same episode through the adapter and the SDK against the Spot emulator (a gRPC server backed by the
 //       simulated robot), then directly on the simulated robot, and compares tracks, plans, success and latency.
 // CONNECTION: [--port P] [--root-cert CA.pem] [--own-estop] [--take-lease]; credentials from BOSDYN_CLIENT_USERNAME
-// and BOSDYN_CLIENT_PASSWORD. PIPELINE: the flags of t2a-run (t2a_cli.hpp): the sampler, the goal alignment, the
-// refinement, the motion model, the trust region, the control steps.
+// and BOSDYN_CLIENT_PASSWORD. Poses (P, B) are "x,y,z,qw,qx,qy,qz" in flat_body (pose_flag.hpp). PIPELINE: the flags of
+// t2a-run (t2a_cli.hpp): the sampler, the goal alignment, the refinement, the motion model, the trust region, the
+// control steps.
+#include "pose_flag.hpp"
 #include "spot_robot.hpp"
 
 #include <t2a_pipeline_flags.hpp>
@@ -41,8 +46,9 @@ namespace {
 
 // Every flag of the three uses; the connection's only matter with ROBOT.
 struct Flags {
-  std::string address, out, goal, emulated, root_cert, policy_weights;
-  bool move_test = false, own_estop = false, take_lease = false, oracle_tracks = false;
+  std::string address, out, goal, emulated, root_cert, policy_weights, capture_pose, corrector_base;
+  bool move_test = false, own_estop = false, take_lease = false, oracle_tracks = false, fixed_camera = false,
+       policy_on_hand_camera = false;
   int port = 0;
   double tool_reach = 0.0;
   double rpc_timeout = t2a::spot::SpotRobotOptions{}.rpc_timeout_s;
@@ -66,13 +72,24 @@ struct Flags {
         ->capture_default_str();
     app.add_option("--goal", goal, "the goal image (taken by the hand camera): run the pipeline on the robot")
         ->check(CLI::ExistingFile);
+    app.add_option("--capture-pose", capture_pose,
+                   "x,y,z,qw,qx,qy,qz: the hand's pose (flat_body) from which the hand camera takes the start and "
+                   "the goal image");
+    app.add_option("--corrector-base", corrector_base,
+                   "x,y,z,qw,qx,qy,qz: where the residual policy's training base frame lies in flat_body "
+                   "(default: at flat_body)");
     tool_reach_option =
         app.add_option("--tool-reach", tool_reach,
                        "m from the hand frame's origin to where the jaws close, along its x axis (the approach)")
             ->check(CLI::Range(0.0, 0.5));
     app.add_option("--emulated", emulated, "a task file: the episode against the Spot emulator, then directly")
         ->check(CLI::ExistingFile);
+    app.add_flag("--policy-on-hand-camera", policy_on_hand_camera,
+                 "give a policy trained on a fixed camera the hand camera's images (default: such a policy is not "
+                 "run with the hand camera, the episode goes open loop)");
     app.add_flag("--oracle-tracks", oracle_tracks, "with --emulated: plan from the simulator's exact tracks");
+    app.add_flag("--fixed-camera", fixed_camera,
+                 "with --emulated: images from the scene's fixed camera, not from the camera on the hand");
     app.add_option("--seed", seed, "with --emulated: the episode's seed")->check(CLI::Range(0L, (1L << 31) - 1));
     app.add_option("--time-scale", time_scale, "with --emulated: of the emulator's physics")
         ->check(CLI::Range(0.1, 10.0))
@@ -144,7 +161,33 @@ t2a::spot::SpotRobotOptions connection(const Flags& f) {
   options.tool_reach = f.tool_reach;
   options.rpc_timeout_s = f.rpc_timeout;
   if (!f.root_cert.empty()) options.root_certificate_pem = read_file(f.root_cert);
+  if (!f.capture_pose.empty()) options.capture_pose = t2a::spot::parse_pose_flag("--capture-pose", f.capture_pose);
   return options;
+}
+
+// SafeRobot's limits for a hand whose tool point goes from `a` to `b` (its start and its capture pose): the box
+// spanning both, `margin` wider on every side, 5 cm and 0.3 rad per command, a watchdog on its own thread.
+t2a::robot::SafetyLimits limits_about(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double margin) {
+  t2a::robot::SafetyLimits limits;
+  limits.workspace = Eigen::AlignedBox3d(a.cwiseMin(b) - Eigen::Vector3d::Constant(margin),
+                                         a.cwiseMax(b) + Eigen::Vector3d::Constant(margin));
+  limits.max_translation_per_command = 0.05;
+  limits.max_rotation_per_command = 0.3;
+  limits.watchdog_timeout = 1.0;
+  limits.watchdog_thread = true;
+  return limits;
+}
+
+// To the capture pose in steps within SafeRobot's limits (robot::move_in_steps, at 5 Hz), stopped there.
+void go_to_capture_pose(t2a::spot::SpotRobot& spot, const t2a::robot::Pose& capture) {
+  const t2a::robot::Observation first = spot.capture();
+  const t2a::ToolFrame tool = spot.tool_frame();
+  t2a::robot::SafeRobot safe(
+      spot, limits_about(tool.tool_pose(first.ee_in_base).translation(), tool.tool_pose(capture).translation(), 0.1));
+  const t2a::robot::MoveResult moved = t2a::robot::move_in_steps(safe, capture, 0.2, 0.4, 200);
+  safe.stop();
+  if (!moved.ok()) throw t2a::Error("to the capture pose: " + moved.message);
+  std::printf("capture    at the capture pose (%d steps)\n", moved.steps);
 }
 
 // +3 cm along x of the base frame and back, each in 2 s, through SafeRobot: a 10 cm box around the hand,
@@ -192,6 +235,7 @@ int capture_once(const Flags& f) {
   spot.activate();
   int rc = 0;
   try {
+    if (options.capture_pose) go_to_capture_pose(spot, *options.capture_pose);
     const t2a::robot::Observation obs = spot.capture();
     fs::create_directories(out);
     t2a::io::save_png(obs.rgb, (fs::path(out) / "rgb.png").string());
@@ -223,6 +267,9 @@ void print_episode(const char* what, const t2a::pipeline::PipelineResult& r) {
               t2a::robot::to_string(r.run.status), r.run.message.c_str(), r.run.plan.size(), r.track_seconds,
               r.plan_seconds, r.policy_seconds);
   if (!r.alignment.message.empty()) std::printf("%-10s %s\n", "alignment", r.alignment.message.c_str());
+  if (r.run.capture_steps > 0)
+    std::printf("%-10s start image at the capture pose (%d steps there)\n", "camera", r.run.capture_steps);
+  if (!r.run.open_loop_why.empty()) std::printf("%-10s %s\n", "open loop", r.run.open_loop_why.c_str());
 }
 
 // --policy-weights R: the residual (or actions) policy; null without the flag.
@@ -241,21 +288,21 @@ int pipeline_on_robot(Flags& f) {
   }
   f.pipeline.finish();  // every flag is checked before the robot is touched
   t2a::pipeline::PipelineConfig pc = f.pipeline.config;
+  pc.open_loop_on_arm_camera = !f.policy_on_hand_camera;
   const t2a::io::Image goal = t2a::io::load_image(f.goal, 3);
   t2a::predict::TrackPredictor predictor = t2a::predict::TrackPredictor::load(f.track.weights, f.compute.dit_options());
   const auto policy = load_policy(f);
+  if (!f.corrector_base.empty()) {
+    pc.executor.corrector_base = t2a::spot::parse_pose_flag("--corrector-base", f.corrector_base);
+  }
   t2a::spot::SpotRobot spot(connection(f));
   spot.activate();
   const t2a::robot::Observation first = spot.capture();
-  // A 50 cm box around the hand's start, 5 cm and 0.3 rad per command, a watchdog on its own thread.
-  t2a::robot::SafetyLimits limits;
-  const Eigen::Vector3d hand = spot.tool_frame().tool_pose(first.ee_in_base).translation();  // its tool point
-  limits.workspace = Eigen::AlignedBox3d(hand - Eigen::Vector3d::Constant(0.5), hand + Eigen::Vector3d::Constant(0.5));
-  limits.max_translation_per_command = 0.05;
-  limits.max_rotation_per_command = 0.3;
-  limits.watchdog_timeout = 1.0;
-  limits.watchdog_thread = true;
-  t2a::robot::SafeRobot safe(spot, limits);
+  // A box 50 cm wider than the hand's start and its capture pose, 5 cm and 0.3 rad per command.
+  const t2a::ToolFrame tool = spot.tool_frame();
+  const t2a::robot::Pose capture = spot.capture_pose().value_or(first.ee_in_base);
+  t2a::robot::SafeRobot safe(
+      spot, limits_about(tool.tool_pose(first.ee_in_base).translation(), tool.tool_pose(capture).translation(), 0.5));
   pc.executor.mode = policy ? policy->mode() : t2a::policy::ControlMode::kOpenLoop;
   const std::string out = !f.out.empty() ? f.out : "t2a-spot-out";
   fs::create_directories(out);
@@ -297,6 +344,7 @@ int emulated(Flags& f) {
   t2a::sim::EpisodeConfig& direct = ec.episode;
   f.pipeline.finish();
   direct.pipeline = f.pipeline.config;
+  direct.pipeline.open_loop_on_arm_camera = !f.policy_on_hand_camera;
   const auto predictor = t2a::sim::plan_source(f.track, f.compute, f.oracle_tracks, false, direct, "t2a-spot");
   const auto policy = load_policy(f);
   direct.policy = policy.get();
@@ -304,6 +352,8 @@ int emulated(Flags& f) {
   direct.seed = f.seed;
   direct.out_dir = !f.out.empty() ? f.out : "t2a-spot-out/" + task.name;
   ec.time_scale = f.time_scale;
+  ec.hand_camera = !f.fixed_camera;
+  if (!f.capture_pose.empty()) ec.capture_pose = t2a::spot::parse_pose_flag("--capture-pose", f.capture_pose);
   std::printf("task       %s (%s): %s\n", task.name.c_str(), task.level.c_str(), task.description.c_str());
   const se::EmulatedEpisodeResult spot = se::run_emulated_episode(task, ec);
   if (!spot.connect_error.empty()) {

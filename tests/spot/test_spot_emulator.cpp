@@ -110,6 +110,7 @@ Pair run_both(const std::string& name, PlanSource source, bool residual, int max
   }
   se::EmulatedEpisodeConfig e;
   e.episode = d;
+  e.hand_camera = false;  // the scene camera on both paths, so that tracks and plans compare exactly
   const auto t = task(name);
   Pair p{se::run_emulated_episode(t, e), {}};
   p.direct = t2a::sim::run_episode(t, d);
@@ -178,8 +179,10 @@ TEST(SpotEmulator, TheMainJobsRefinementAndTrustRegionActThroughTheAdapterAsDire
 
 // ---- Failure paths: short oracle-track episodes on the drawer ----
 
+// The scene camera: no visit to the capture pose, so that a step's fault lands in the control loop.
 se::EmulatedEpisodeConfig short_episode(int steps = 12) {
   se::EmulatedEpisodeConfig e;
+  e.hand_camera = false;
   e.episode.plan_source = PlanSource::kOracleTracks;
   e.episode.pipeline.executor.max_steps = steps;
   return e;
@@ -267,6 +270,8 @@ TEST(SpotEmulator, AnEStopMidEpisodeStopsTheArmAndEndsTheEpisode) {
               r.pipeline.run.status == EpisodeStatus::kRobotError)
       << t2a::robot::to_string(r.pipeline.run.status);
   EXPECT_LE(r.pipeline.run.steps.size(), 5u) << r.pipeline.run.message;
+  EXPECT_NE(r.pipeline.run.message.find("the robot is E-stopped: ESTOP_LEVEL_CUT"), std::string::npos)
+      << r.pipeline.run.message;
   EXPECT_TRUE(r.emulator.motors_cut_by_estop);
   EXPECT_EQ(r.emulator.motion_commands_after_fault, 0) << r.pipeline.run.message;
   EXPECT_FALSE(moving_after);
@@ -485,6 +490,68 @@ TEST(SpotEmulator, AHandPoseOutOfTheArmsReachIsSaidSoAndStallsWhenSent) {
   EXPECT_NE(emulator.stats().last_unreachable.find("from the shoulder"), std::string::npos);
   EXPECT_LT((emulator.hand_pose().translation() - before.translation()).norm(), 0.005);
   robot.deactivate();
+}
+
+// The camera rides on the hand: its pose (from the image's frame tree) follows the hand, and at the emulator's
+// capture pose it is where the scene's fixed camera is, so that the track model sees the view it was trained on.
+TEST(SpotEmulator, TheHandCameraFollowsTheHandAndSeesAsTheSceneCameraAtTheCapturePose) {
+  const se::TestCertificate cert = se::make_test_certificate();
+  se::SpotEmulatorOptions fixed_options = server_options(cert);
+  fixed_options.hand_camera = false;
+  se::SpotEmulator on_hand(task("drawer_open"), server_options(cert)), fixed(task("drawer_open"), fixed_options);
+  t2a::spot::SpotRobotOptions so = client_options(fixed, cert);
+  so.own_estop = true;
+  t2a::robot::Pose scene_camera;
+  {
+    t2a::spot::SpotRobot robot(so);
+    robot.activate();
+    scene_camera = robot.capture().camera_to_base;
+    robot.deactivate();
+  }
+  so = client_options(on_hand, cert);
+  so.own_estop = true;
+  so.capture_pose = on_hand.capture_pose();
+  t2a::spot::SpotRobot robot(so);
+  robot.activate();
+  const t2a::robot::Observation start = robot.capture();
+  EXPECT_GT((start.camera_to_base.translation() - scene_camera.translation()).norm(), 0.1);
+  EXPECT_FALSE(robot.why_unreachable(*so.capture_pose)) << *robot.why_unreachable(*so.capture_pose);
+  t2a::robot::SafetyLimits limits;
+  limits.workspace = Eigen::AlignedBox3d(Eigen::Vector3d::Constant(-2.0), Eigen::Vector3d::Constant(2.0));
+  limits.watchdog_timeout = 0.0;
+  t2a::robot::SafeRobot safe(robot, limits);
+  const t2a::robot::MoveResult moved = t2a::robot::move_in_steps(safe, *so.capture_pose, 0.2, 0.4, 200);
+  ASSERT_TRUE(moved.ok()) << moved.message;
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // the last step's trajectory ends
+  const t2a::robot::Observation there = robot.capture();
+  EXPECT_LT((there.ee_in_base.translation() - so.capture_pose->translation()).norm(), 0.003);
+  EXPECT_LT((there.camera_to_base.translation() - scene_camera.translation()).norm(), 0.004);
+  EXPECT_LT(Eigen::AngleAxisd(there.camera_to_base.linear().transpose() * scene_camera.linear()).angle(), 0.01);
+  // The camera moves with the hand, 10 cm of hand motion about 10 cm of camera motion.
+  t2a::robot::Pose lower = there.ee_in_base;
+  lower.translation().z() -= 0.1;
+  ASSERT_TRUE(t2a::robot::move_in_steps(safe, lower, 0.2, 0.4, 200).ok());
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  EXPECT_NEAR((robot.capture().camera_to_base.translation() - there.camera_to_base.translation()).norm(), 0.1, 0.01);
+  robot.deactivate();
+}
+
+// A pipeline episode from the hand camera: its start image is taken at the capture pose (the hand goes there and
+// back), and the shipped policy, trained on a fixed camera, is not run: the episode goes open loop and says why.
+TEST(SpotEmulator, AHandCameraEpisodeVisitsTheCapturePoseAndRunsAFixedCameraPolicyOpenLoop) {
+  se::EmulatedEpisodeConfig e;
+  e.episode.plan_source = PlanSource::kOracleTracks;
+  e.episode.policy = &Models::shipped().policy;
+  e.episode.pipeline.executor.mode = t2a::policy::ControlMode::kResidual;
+  const auto r = se::run_emulated_episode(task("drawer_open"), e);
+  ASSERT_TRUE(r.connect_error.empty()) << r.connect_error;
+  EXPECT_TRUE(r.pipeline.ok()) << r.pipeline.run.message;
+  EXPECT_GT(r.pipeline.run.capture_steps, 10);
+  EXPECT_NE(r.pipeline.run.open_loop_why.find("trained on a fixed camera"), std::string::npos)
+      << r.pipeline.run.open_loop_why;
+  for (const auto& step : r.pipeline.run.steps) EXPECT_EQ(step.mode, t2a::policy::ControlMode::kOpenLoop);
+  EXPECT_EQ(r.pipeline.policy_seconds, 0.0);
+  EXPECT_TRUE(r.success.success) << "joint error " << r.success.joint_error;
 }
 
 TEST(SpotEmulator, AWrongPasswordIsRefusedWithTheSdksMessage) {

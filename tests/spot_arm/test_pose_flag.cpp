@@ -16,8 +16,8 @@ TEST(PoseFlag, ReadsBackWhatItWrites) {
   const t2a::Pose back = parse_pose_flag("--capture-pose", pose_flag_text(p));
   EXPECT_TRUE(back.translation().isApprox(p.translation(), 1e-6));
   EXPECT_LT(Eigen::AngleAxisd(back.linear().transpose() * p.linear()).angle(), 1e-6);
-  EXPECT_TRUE(parse_pose_flag("--corrector-base", "0.2,0,-0.15,1,0,0,0").isApprox(
-      t2a::Pose(Eigen::Translation3d(0.2, 0.0, -0.15)), 1e-12));
+  EXPECT_TRUE(parse_pose_flag("--corrector-base", "0.2,0,-0.15,1,0,0,0")
+                  .isApprox(t2a::Pose(Eigen::Translation3d(0.2, 0.0, -0.15)), 1e-12));
 }
 
 TEST(PoseFlag, BadValuesNameTheFlagAndTheFault) {

@@ -160,6 +160,18 @@ class SimWorld {
     p.linear() = mj * Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();  // MuJoCo's camera looks along -z, y up
     return p;
   }
+  // Puts the camera at `camera_to_base` (camera frame as camera_to_base()'s) until moved again: a camera that
+  // rides on the arm follows the hand this way. Only the camera's pose is recomputed (mj_camlight), not the physics.
+  void set_camera_pose(const Pose& camera_to_base) {
+    // The camera hangs from the world body, so its model pose is its pose in the base frame.
+    const Eigen::Matrix3d mj = camera_to_base.linear() * Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();
+    const Eigen::Quaterniond q(mj);
+    double* pos = model_->cam_pos + 3 * camera_id_;
+    double* quat = model_->cam_quat + 4 * camera_id_;
+    for (int i = 0; i < 3; ++i) pos[i] = camera_to_base.translation()[i];
+    quat[0] = q.w(), quat[1] = q.x(), quat[2] = q.y(), quat[3] = q.z();
+    mj_camlight(model_, data_);
+  }
 
   RgbdFrame render() {
     GlContext::Scope gl;

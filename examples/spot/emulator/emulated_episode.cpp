@@ -84,6 +84,7 @@ EmulatedEpisodeResult run_emulated_episode(const sim::TaskSpec& task, const Emul
   eo.seed = config.seed;
   eo.position_jitter = config.position_jitter;
   eo.track_horizon = config.track_horizon;
+  eo.hand_camera = emulated.hand_camera;
   SpotEmulator emulator(task, eo);
   if (emulated.before_connect) emulated.before_connect(emulator);
 
@@ -97,11 +98,17 @@ EmulatedEpisodeResult run_emulated_episode(const sim::TaskSpec& task, const Emul
   so.client_name = "t2a-spot-emulated";
   so.own_estop = true;  // the emulated robot has no other E-Stop client
   so.tool_reach = emulator.tool_reach();
+  if (emulated.capture_pose) {
+    so.capture_pose = *emulated.capture_pose;
+  } else if (emulated.hand_camera) {
+    so.capture_pose = emulator.capture_pose();
+  }
   std::unique_ptr<spot::SpotRobot> spot;
   try {
     spot = std::make_unique<spot::SpotRobot>(so);
   } catch (const std::exception& e) {
     result.connect_error = e.what();
+    if (emulated.after_episode) emulated.after_episode(emulator);
     result.emulator = emulator.stats();
     return result;
   }
@@ -129,8 +136,11 @@ EmulatedEpisodeResult run_emulated_episode(const sim::TaskSpec& task, const Emul
     o.seed = config.seed;
     source = pipeline::predicted_tracks(*config.predictor, o);
   } else {
-    source = [&emulator](const io::Image&, const io::Image&, const Points2f& queries) {
-      return emulator.ground_truth_tracks(queries);
+    // Seen from the capture pose, where the start image was taken (the hand came back since), or the scene camera.
+    std::optional<Pose> camera;
+    if (so.capture_pose && emulated.hand_camera) camera = *so.capture_pose * hand_to_camera();
+    source = [&emulator, camera](const io::Image&, const io::Image&, const Points2f& queries) {
+      return emulator.ground_truth_tracks(queries, camera);
     };
   }
   const pipeline::CorrectorFactory corrector =

@@ -30,6 +30,7 @@ class TimedRobot final : public robot::RobotInterface {
   std::optional<std::string> why_unreachable(const robot::Pose& ee) const override {
     return inner_.why_unreachable(ee);
   }
+  std::optional<robot::Pose> capture_pose() const override { return inner_.capture_pose(); }
   robot::Observation capture() override;
   robot::CommandId send_ee_pose(const robot::Pose& target, double duration_s) override;
   robot::WaitResult wait(robot::CommandId id, double timeout_s) override { return inner_.wait(id, timeout_s); }
@@ -60,11 +61,18 @@ struct EmulatedEpisodeConfig {
   // written: a variation, a yaw jitter or saved frames are refused, not ignored.
   sim::EpisodeConfig episode;
   double time_scale = 1.0;  // of the emulator's physics
+  // The images come from the camera on the emulated hand, the start image at the emulator's capture pose
+  // (SpotEmulator::capture_pose, given to the adapter as SpotRobotOptions::capture_pose); false: from the scene's
+  // fixed camera, wherever the hand is.
+  bool hand_camera = true;
+  // Set: the adapter's capture pose instead of the emulator's (flat_body), with either camera.
+  std::optional<Pose> capture_pose;
   // Called with the emulator before the adapter connects, and at every captured observation (step 0 is the first);
   // tests inject failures here.
   std::function<void(SpotEmulator&)> before_connect;
   std::function<void(SpotEmulator&, int step)> on_step;
-  // After the adapter let go, before the task is judged; also (then rethrown) when the pipeline throws.
+  // After the adapter let go, before the task is judged; also when the adapter could not connect, and (then
+  // rethrown) when the pipeline throws.
   std::function<void(SpotEmulator&)> after_episode;
 };
 

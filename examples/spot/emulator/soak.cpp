@@ -2,6 +2,7 @@
 #include "soak.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <thread>
 #include <utility>
@@ -113,6 +114,7 @@ SoakEpisodeReport run_soak_episode(const SoakEpisodeSpec& spec) {
   e.episode.seed = spec.seed;
   e.episode.position_jitter = 0.02;
   std::thread injector;
+  std::atomic<bool> ended{false};
   e.on_step = [&](SpotEmulator& emulator, int step) {
     if (step != spec.fault_step || spec.fault == SoakFault::kNone || injector.joinable()) return;
     injector = std::thread([&emulator, &spec] {
@@ -120,7 +122,21 @@ SoakEpisodeReport run_soak_episode(const SoakEpisodeSpec& spec) {
       inject(emulator, spec.fault);
     });
   };
+  if (spec.fault_step < 0 && spec.fault != SoakFault::kNone) {
+    // During the visit to the capture pose: once the emulator has taken -fault_step arm commands.
+    e.before_connect = [&](SpotEmulator& emulator) {
+      injector = std::thread([&emulator, &spec, &ended] {
+        while (!ended && emulator.stats().arm_commands < -spec.fault_step) {
+          std::this_thread::sleep_for(std::chrono::milliseconds(5));
+        }
+        if (ended) return;
+        std::this_thread::sleep_for(std::chrono::duration<double>(spec.fault_delay_s));
+        inject(emulator, spec.fault);
+      });
+    };
+  }
   e.after_episode = [&](SpotEmulator& emulator) {
+    ended = true;
     if (injector.joinable()) injector.join();
     if (spec.fault == SoakFault::kDroppedConnection) {
       // The robot stops the arm once the lease holder has been silent for its comms timeout.

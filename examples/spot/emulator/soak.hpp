@@ -31,7 +31,9 @@ std::string to_string(SoakFault fault);
 struct SoakEpisodeSpec {
   std::string task_path;  // a task file (drawer or door: the plan source is the emulator's exact tracks)
   SoakFault fault = SoakFault::kNone;
-  int fault_step = 0;          // injected this long after the capture of this step
+  // Injected this long after the capture of this control step; a negative step -k: once the emulator has taken k
+  // arm commands, during the hand's visit to the capture pose (before the first control step).
+  int fault_step = 0;
   double fault_delay_s = 0.0;  // (wall clock, on a thread of its own: during the command, the wait or the capture)
   unsigned seed = 0;           // the start jitter's
   int max_steps = 12;

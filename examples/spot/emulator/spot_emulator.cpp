@@ -57,6 +57,17 @@ Pose body_in_sim() {
   return p;
 }
 
+Pose hand_to_camera() {
+  Eigen::Matrix3d along_x;  // a camera looking along the hand's x axis, image up its z axis
+  along_x.col(0) = -Eigen::Vector3d::UnitY();
+  along_x.col(1) = -Eigen::Vector3d::UnitZ();
+  along_x.col(2) = Eigen::Vector3d::UnitX();
+  Pose p = Pose::Identity();
+  p.linear() = Eigen::AngleAxisd(-0.25 * M_PI, Eigen::Vector3d::UnitY()).toRotationMatrix() * along_x;
+  p.translation() = Eigen::Vector3d(0.03, 0.0, 0.07);
+  return p;
+}
+
 namespace {
 
 constexpr const char* kAuthority = "api.spot.robot";
@@ -202,6 +213,15 @@ class SimThread {
     sim::SimWorld world;
     sim::SimRobot robot;
     sim::EpisodeStart start;
+    bool hand_camera = false;              // the camera rides on the hand (SpotEmulatorOptions::hand_camera)
+    Pose image_camera = Pose::Identity();  // where the camera was for the last image sent (simulation frame)
+
+    // The camera's pose now (simulation frame), with the renderer's camera put there: on the hand where it rides
+    // there, else the scene's fixed camera.
+    Pose camera_now() {
+      if (hand_camera) world.set_camera_pose(hand_of(robot.ee_pose()) * hand_to_camera());
+      return world.camera_to_base();
+    }
   };
 
   SimThread(const sim::TaskSpec& task, double time_scale, int horizon) : time_scale_(time_scale) {
@@ -817,8 +837,8 @@ class RobotStateService final : public api::RobotStateService::Service {
       bool holding;
     };
     const Now now = r_.sim.call([](SimThread::Sim& s) {
-      return Now{in_flat_body(hand_of(s.robot.ee_pose())), in_flat_body(s.world.camera_to_base()),
-                 s.robot.gripper_opening(), s.robot.grasped().has_value()};
+      return Now{in_flat_body(hand_of(s.robot.ee_pose())), in_flat_body(s.camera_now()), s.robot.gripper_opening(),
+                 s.robot.grasped().has_value()};
     });
     ok_header(res, *req);
     api::RobotState* state = res->mutable_robot_state();
@@ -886,9 +906,10 @@ class ImageService final : public api::ImageService::Service {
     }
     Shot shot = r_.sim.call([](SimThread::Sim& s) {
       Shot out;
+      s.image_camera = s.camera_now();
+      out.camera = in_flat_body(s.image_camera);
       out.frame = s.world.render();
       out.intrinsics = s.world.intrinsics();
-      out.camera = in_flat_body(s.world.camera_to_base());
       out.hand = in_flat_body(hand_of(s.robot.ee_pose()));
       out.width = out.frame.rgb.width, out.height = out.frame.rgb.height;
       return out;
@@ -1316,8 +1337,11 @@ struct SpotEmulator::Impl {
     }
     task_spec = sim::jittered(task, options.seed, options.position_jitter, 0.0);
     sim.call([this](SimThread::Sim& s) {
-      goal = s.start.goal_rgb;
+      goal = s.start.goal_rgb;  // the scene camera's, which is the hand camera's at the capture pose
       tool_reach = (gripper_to_hand().inverse() * sim::pinch_in_gripper(s.world)).x();
+      s.image_camera = s.world.camera_to_base();
+      capture_pose = in_flat_body(s.image_camera) * hand_to_camera().inverse();
+      s.hand_camera = options.hand_camera;
     });
     grpc::SslServerCredentialsOptions tls;
     tls.pem_key_cert_pairs.push_back({options.private_key_pem, options.certificate_pem});
@@ -1407,6 +1431,7 @@ struct SpotEmulator::Impl {
   int bound_port = 0;
   io::Image goal;
   double tool_reach = 0.0;
+  Pose capture_pose = Pose::Identity();
   std::mutex watch_mutex;
   std::condition_variable watch_wake;
   bool watch_stop = false;
@@ -1422,9 +1447,13 @@ int SpotEmulator::port() const { return impl_->bound_port; }
 const SpotEmulatorOptions& SpotEmulator::options() const { return impl_->options; }
 const io::Image& SpotEmulator::goal_image() const { return impl_->goal; }
 double SpotEmulator::tool_reach() const { return impl_->tool_reach; }
+Pose SpotEmulator::capture_pose() const { return impl_->capture_pose; }
 
-Tracks SpotEmulator::ground_truth_tracks(const Points2f& queries) {
-  return impl_->sim.call([&](SimThread::Sim& s) { return s.world.ground_truth_tracks(queries, s.start.states); });
+Tracks SpotEmulator::ground_truth_tracks(const Points2f& queries, const std::optional<Pose>& camera) {
+  return impl_->sim.call([&](SimThread::Sim& s) {
+    s.world.set_camera_pose(camera ? body_in_sim() * *camera : s.image_camera);
+    return s.world.ground_truth_tracks(queries, s.start.states);
+  });
 }
 
 sim::SuccessReport SpotEmulator::evaluate() {

@@ -3,7 +3,9 @@
 // services are generated from the SDK's own .proto files (the SDK's bosdyn_api library): auth, directory, robot id,
 // time sync, lease, E-Stop, power, robot state, image and robot command. The MuJoCo simulated robot of
 // examples/sim stands behind it:
-//   - "hand_color_image" is the scene camera's image, as JPEG;
+//   - "hand_color_image" is the image of a camera on the hand (hand_camera, the default; or the scene's fixed
+//     camera), as JPEG; at capture_pose() the hand camera sees the scene as the scene camera does, and the goal
+//     image is that view of the goal state;
 //   - "hand_depth_in_hand_color_frame" is its depth, as RAW DEPTH_U16 with depth_scale 1000 (millimetres);
 //   - Spot's body stands behind the table (body_in_sim()); the frame tree puts the camera's sensor frame, "hand" and
 //     the wrist link "arm0.link_wr1" in "flat_body" (at the body), and "odom" and "vision" elsewhere; "hand" follows
@@ -36,6 +38,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 
 namespace t2a::spot_emulator {
@@ -46,6 +49,12 @@ namespace t2a::spot_emulator {
 // with room to spare (chosen on the door, docs/results.md). Every pose the emulator reports or takes is in
 // flat_body, so plans through it lie this far from the simulated robot's own.
 Pose body_in_sim();
+
+// The hand camera in the hand frame (camera frame: x right, y down, z forward). It sits on the jaws' side of the
+// hand, 7 cm out along z and 3 cm forward, clear of the fingers, and looks 45 degrees off the hand's x axis towards
+// its z axis; image x is the hand's -y. Spot's own hand camera looks along x: on this gripper that camera would have
+// to be where SpotArm cannot take it to see the scene as the scene camera does (its wrist pitch beyond 1.8 rad).
+Pose hand_to_camera();
 
 struct SpotEmulatorOptions {
   // Not 127.0.0.1, "localhost" or "::1": for those exact names the SDK bypasses its proxy and looks for services at
@@ -58,6 +67,8 @@ struct SpotEmulatorOptions {
   double comms_timeout_s = 3.0;  // no RetainLease from the lease holder for this long: the arm stops
   int track_horizon = 8;         // states of the exact tracks (ground_truth_tracks)
   double position_jitter = 0.0;  // m: the start jitter of sim::run_episode, seeded by `seed`
+  // The colour and depth images come from a camera riding on the hand (true) or from the scene's fixed camera.
+  bool hand_camera = true;
   unsigned seed = 0;
 };
 
@@ -110,8 +121,13 @@ class SpotEmulator {
   // Where the emulated hand's jaws close (the gripper's pinch point): m along the hand frame's x axis, which is
   // Spot's approach axis (SpotRobotOptions::tool_reach for this robot).
   double tool_reach() const;
-  // The simulator's exact tracks of `queries` from the start state to the goal state (an oracle track source).
-  Tracks ground_truth_tracks(const Points2f& queries);
+  // The hand's pose (flat_body) at which the hand camera sees the scene as the scene's camera does, so the view the
+  // track model was trained on and the goal image's (SpotRobotOptions::capture_pose for this robot). SpotArm takes it
+  // with every joint at least 0.35 rad inside its limits, and the straight path from the start there too.
+  Pose capture_pose() const;
+  // The simulator's exact tracks of `queries` from the start state to the goal state (an oracle track source), seen
+  // by a camera at `camera` (flat_body), or where the camera was for the last image sent.
+  Tracks ground_truth_tracks(const Points2f& queries, const std::optional<Pose>& camera = std::nullopt);
   // Lets the scene come to rest for 0.5 s of simulation, then judges the task as sim::run_episode does.
   sim::SuccessReport evaluate();
   // Spot's hand frame in flat_body (on the simulated gripper: x its approach axis, z its closing direction), and

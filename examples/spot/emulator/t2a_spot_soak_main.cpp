@@ -88,7 +88,10 @@ int main(int argc, char** argv) {
       spec.task_path = tasks[static_cast<size_t>(k) % tasks.size()];
       spec.fault = pool[std::uniform_int_distribution<size_t>(0, pool.size() - 1)(rng)];
       spec.max_steps = max_steps;
-      spec.fault_step = std::uniform_int_distribution<int>(0, max_steps - 3)(rng);  // the episode is still running
+      // A third during the visit to the capture pose (its 22 commands), the rest in the control loop while it runs.
+      const bool during_visit = std::uniform_int_distribution<int>(0, 2)(rng) == 0;
+      spec.fault_step = during_visit ? -std::uniform_int_distribution<int>(1, 20)(rng)
+                                     : std::uniform_int_distribution<int>(0, max_steps - 3)(rng);
       spec.fault_delay_s = std::uniform_real_distribution<double>(0.0, 0.3)(rng);
       spec.seed = static_cast<unsigned>(rng() & 0x7fffffff);
       const se::SoakEpisodeReport r = se::run_soak_episode(spec);
