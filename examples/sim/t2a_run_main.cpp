@@ -101,13 +101,7 @@ int main(int argc, char** argv) {
     std::printf("episode     %s: %s\n", t2a::robot::to_string(out.run.status), out.run.message.c_str());
     std::printf("timing      planning %.2f s, policy %.2f s over %zu steps\n", out.plan_seconds, out.policy_seconds,
                 out.run.steps.size());
-    if (t2a::sim::is_articulated(task.scene.object(task.goal.object).kind)) {
-      std::printf("object      joint error %.3f (tolerance %.3f)\n", s.joint_error, task.success.joint_tolerance);
-    } else {
-      std::printf("object      position error %.3f m (tolerance %.3f), rotation error %.1f deg (tolerance %.1f)\n",
-                  s.position_error, task.success.position_tolerance, s.rotation_error * 180 / M_PI,
-                  task.success.rotation_tolerance * 180 / M_PI);
-    }
+    std::printf("object      %s\n", t2a::sim::describe(s, task).c_str());
     std::printf("success     %s\n", s.success ? "yes" : "no");
     std::printf("wrote       %s/ (log.jsonl, start.png, goal.png, final.png%s%s)\n", config.out_dir.c_str(),
                 out.tracks ? ", tracks.json, tracks.png" : "", config.save_frames ? ", frames/" : "");

@@ -21,7 +21,9 @@ if(TRACK2ACT_BUILD_SPOT)
   endif()
   t2a_add_example(t2a-spot ${CMAKE_CURRENT_LIST_DIR}/t2a_spot_main.cpp)
   target_include_directories(t2a-spot PRIVATE "${CMAKE_CURRENT_LIST_DIR}")
-  target_link_libraries(t2a-spot PRIVATE ${t2a_bosdyn_client})
+  # openssl_at_exit.hpp calls OpenSSL itself (gRPC links it too, but not for us).
+  find_package(OpenSSL REQUIRED COMPONENTS Crypto)
+  target_link_libraries(t2a-spot PRIVATE ${t2a_bosdyn_client} OpenSSL::Crypto)
   message(STATUS "track2act: building t2a-spot against the Spot C++ SDK ${bosdyn_VERSION} (${bosdyn_DIR})")
 
   # The emulator needs the simulated robot (examples/sim) and the SDK's generated services (bosdyn_api).
@@ -31,7 +33,7 @@ if(TRACK2ACT_BUILD_SPOT)
                                          ${CMAKE_CURRENT_LIST_DIR}/emulator/emulated_episode.cpp
                                          ${CMAKE_CURRENT_LIST_DIR}/emulator/soak.cpp)
     target_include_directories(t2a_spot_emulator PUBLIC "${CMAKE_CURRENT_LIST_DIR}")
-    target_link_libraries(t2a_spot_emulator PUBLIC track2act_sim ${t2a_bosdyn_client} gRPC::grpc++
+    target_link_libraries(t2a_spot_emulator PUBLIC track2act_sim ${t2a_bosdyn_client} gRPC::grpc++ OpenSSL::Crypto
                                             PRIVATE track2act_dev_flags)
     target_link_libraries(t2a-spot PRIVATE t2a_spot_emulator)
     target_compile_definitions(t2a-spot PRIVATE T2A_SPOT_EMULATOR=1)

@@ -14,6 +14,7 @@
 #include <track2act/io/image.hpp>
 #include <track2act/robot/robot_interface.hpp>
 
+#include "openssl_at_exit.hpp"
 #include "spot_arm_kinematics.hpp"
 
 // Spot C++ SDK (https://github.com/boston-dynamics/spot-cpp-sdk, cpp/bosdyn/...).
@@ -248,6 +249,7 @@ class SpotRobot final : public robot::RobotInterface {
  public:
   // Connects, authenticates, creates the clients and starts time sync. Takes no lease and moves nothing.
   explicit SpotRobot(SpotRobotOptions options) : options_(std::move(options)) {
+    skip_openssl_cleanup_at_exit();  // before the SDK opens its first TLS channel
     if (options_.address.empty()) throw InvalidArgument("SpotRobot: no robot address");
     if (!(options_.tool_reach >= 0.0 && options_.tool_reach <= 0.5)) {
       throw InvalidArgument("SpotRobot: tool_reach must be in [0, 0.5] m, not " + std::to_string(options_.tool_reach));

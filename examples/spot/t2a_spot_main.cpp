@@ -6,11 +6,11 @@
 //       (16-bit millimetres), prints the intrinsics and poses; --move-test also moves the hand 3 cm forward (+x of
 //       flat_body) and back through SafeRobot. With the goal state set up, this takes the goal image.
 //   t2a-spot ROBOT --goal GOAL.png --track-weights M [--policy-weights R] --tool-reach M [--capture-pose P]
-//            [--corrector-base B] [PIPELINE] [CONNECTION]
+//            [--corrector-base B] [--seed S] [PIPELINE] [CONNECTION]
 //       the whole pipeline on the robot: one episode towards the goal image (taken by the same camera from the same
 //       capture pose; the start image is taken there).
 //   t2a-spot --emulated TASK.json (--track-weights M | --oracle-tracks) [--policy-weights R] [PIPELINE]
-//            [--seed S] [--time-scale X] [--fixed-camera]
+//            [--seed S] [--jitter M] [--time-scale X] [--fixed-camera]
 //       the same episode through the adapter and the SDK against the Spot emulator (a gRPC server backed by the
 //       simulated robot), then directly on the simulated robot, and compares tracks, plans, success and latency.
 // CONNECTION: [--port P] [--root-cert CA.pem] [--own-estop] [--take-lease]; credentials from BOSDYN_CLIENT_USERNAME
@@ -53,6 +53,7 @@ struct Flags {
   double tool_reach = 0.0;
   double rpc_timeout = t2a::spot::SpotRobotOptions{}.rpc_timeout_s;
   unsigned seed = 0;
+  double jitter = 0.0;
   double time_scale = 1.0;
   t2a::cli::TrackModelFlags track;
   t2a::cli::ComputeFlags compute;
@@ -90,7 +91,14 @@ struct Flags {
     app.add_flag("--oracle-tracks", oracle_tracks, "with --emulated: plan from the simulator's exact tracks");
     app.add_flag("--fixed-camera", fixed_camera,
                  "with --emulated: images from the scene's fixed camera, not from the camera on the hand");
-    app.add_option("--seed", seed, "with --emulated: the episode's seed")->check(CLI::Range(0L, (1L << 31) - 1));
+    app.add_option("--seed", seed,
+                   "the sampler's and the change queries' seed (with --emulated: also the start's jitter)")
+        ->check(CLI::Range(0L, (1L << 31) - 1));
+    app.add_option("--jitter", jitter,
+                   "with --emulated: each object's start moved by up to this on each axis, m (seeded by --seed; "
+                   "t2a-eval's and t2a-spot-emulator's is 0.02)")
+        ->check(CLI::Range(0.0, 0.05))
+        ->capture_default_str();
     app.add_option("--time-scale", time_scale, "with --emulated: of the emulator's physics")
         ->check(CLI::Range(0.1, 10.0))
         ->capture_default_str();
@@ -307,7 +315,10 @@ int pipeline_on_robot(Flags& f) {
   const std::string out = !f.out.empty() ? f.out : "t2a-spot-out";
   fs::create_directories(out);
   pc.executor.log_path = out + "/log.jsonl";
-  const auto r = t2a::pipeline::run_pipeline(safe, goal, predictor, policy.get(), pc, f.track.predict_options());
+  if (pc.change_queries) pc.change_queries->seed = f.seed;
+  t2a::predict::PredictOptions predict = f.track.predict_options();
+  predict.seed = f.seed;
+  const auto r = t2a::pipeline::run_pipeline(safe, goal, predictor, policy.get(), pc, predict);
   spot.deactivate();
   print_episode("episode", r);
   std::printf("wrote %s/log.jsonl\n", out.c_str());
@@ -350,6 +361,7 @@ int emulated(Flags& f) {
   direct.policy = policy.get();
   direct.pipeline.executor.mode = policy ? policy->mode() : t2a::policy::ControlMode::kOpenLoop;
   direct.seed = f.seed;
+  direct.position_jitter = f.jitter;
   direct.out_dir = !f.out.empty() ? f.out : "t2a-spot-out/" + task.name;
   ec.time_scale = f.time_scale;
   ec.hand_camera = !f.fixed_camera;
@@ -366,8 +378,9 @@ int emulated(Flags& f) {
   const auto sim = t2a::sim::run_episode(task, direct_only);
   std::printf("%-10s %s: %s (%zu plan steps)\n", "direct", t2a::robot::to_string(sim.run.status),
               sim.run.message.c_str(), sim.run.plan.size());
-  std::printf("success    emulated %s, direct %s\n", spot.success.success ? "yes" : "no",
-              sim.success.success ? "yes" : "no");
+  std::printf("success    emulated %s (%s), direct %s (%s)\n", spot.success.success ? "yes" : "no",
+              t2a::sim::describe(spot.success, task).c_str(), sim.success.success ? "yes" : "no",
+              t2a::sim::describe(sim.success, task).c_str());
   if (spot.pipeline.tracks && sim.tracks) {
     std::printf("tracks     largest difference %.3f px\n", track_difference(*spot.pipeline.tracks, *sim.tracks));
   }

@@ -6,10 +6,12 @@
 #include "spot_robot.hpp"
 
 #include <gtest/gtest.h>
+#include <openssl/crypto.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <string>
 #include <thread>
 #include <vector>
@@ -574,6 +576,24 @@ TEST(SpotEmulator, AServerWhoseCertificateTheClientDoesNotTrustIsRefused) {
   const auto t0 = std::chrono::steady_clock::now();
   EXPECT_THROW(t2a::spot::SpotRobot robot(so), t2a::IoError);
   EXPECT_LT(seconds_since(t0), 60.0);
+}
+
+// OpenSSL's atexit cleanup would free its state under gRPC's running threads (openssl_at_exit.hpp). In a child
+// process, a handler registered before anything touches OpenSSL runs after any handler that OpenSSL registers, and
+// finds OpenSSL still able to initialise only if no cleanup ran (after OPENSSL_cleanup it refuses).
+void exit_with_openssl_state() { std::_Exit(OPENSSL_init_crypto(0, nullptr) == 1 ? 0 : 1); }
+
+TEST(SpotEmulator, OpenSslIsNotCleanedUpAtExitUnderGrpcsThreads) {
+  GTEST_FLAG_SET(death_test_style, "threadsafe");  // the child runs this test alone, from main
+  EXPECT_EXIT(
+      {
+        std::atexit(exit_with_openssl_state);
+        const se::TestCertificate cert = se::make_test_certificate();
+        se::SpotEmulator emulator(task("drawer_open"), server_options(cert));
+        t2a::spot::SpotRobot robot(client_options(emulator, cert));
+        std::exit(0);  // with the server's and the client's threads running, as a program that returns from main
+      },
+      ::testing::ExitedWithCode(0), "");
 }
 
 }  // namespace

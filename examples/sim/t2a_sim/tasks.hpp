@@ -6,6 +6,7 @@
 #include "task_spec.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <string>
 
 namespace t2a::sim {
@@ -104,6 +105,21 @@ inline SuccessReport evaluate(const SimWorld& world, const TaskSpec& task, const
   r.success =
       r.position_error <= task.success.position_tolerance && r.rotation_error <= task.success.rotation_tolerance;
   return r;
+}
+
+// "joint error 0.012 (tolerance 0.030)" or "position error 0.012 m (tolerance 0.030), rotation error 3.1 deg
+// (tolerance 15.0)": what the success test measured, as the programs print it.
+inline std::string describe(const SuccessReport& report, const TaskSpec& task) {
+  char text[160];
+  if (is_articulated(task.scene.object(task.goal.object).kind)) {
+    std::snprintf(text, sizeof text, "joint error %.3f (tolerance %.3f)", report.joint_error,
+                  task.success.joint_tolerance);
+  } else {
+    std::snprintf(text, sizeof text, "position error %.3f m (tolerance %.3f), rotation error %.1f deg (tolerance %.1f)",
+                  report.position_error, task.success.position_tolerance, report.rotation_error * 180 / M_PI,
+                  task.success.rotation_tolerance * 180 / M_PI);
+  }
+  return text;
 }
 
 }  // namespace t2a::sim

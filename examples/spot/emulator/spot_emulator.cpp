@@ -1329,6 +1329,7 @@ struct SpotEmulator::Impl {
         robot_state(robot),
         image(robot),
         command(robot) {
+    spot::skip_openssl_cleanup_at_exit();  // before the server's first TLS handshake (openssl_at_exit.hpp)
     if (!(options.time_scale > 0.0) || !std::isfinite(options.time_scale)) {
       throw InvalidArgument("SpotEmulator: time_scale must be positive");
     }

@@ -118,7 +118,7 @@ int main(int argc, char** argv) {
                 static_cast<long long>(stats.rpcs), static_cast<long long>(stats.images),
                 static_cast<long long>(stats.arm_commands), static_cast<long long>(stats.refused_commands),
                 emulator.lease_held() ? "still held" : "free");
-    std::printf("success    %s\n", success.success ? "yes" : "no");
+    std::printf("success    %s: %s\n", success.success ? "yes" : "no", t2a::sim::describe(success, task).c_str());
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "t2a-spot-emulator: %s\n", e.what());
