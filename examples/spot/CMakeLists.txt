@@ -41,11 +41,16 @@ if(TRACK2ACT_BUILD_SPOT)
     target_link_libraries(t2a-spot-emulator PRIVATE t2a_spot_emulator)
     t2a_add_example(t2a-spot-soak ${CMAKE_CURRENT_LIST_DIR}/emulator/t2a_spot_soak_main.cpp)
     target_link_libraries(t2a-spot-soak PRIVATE t2a_spot_emulator)
+    # Every Spot program (and its tests, below) as one target: make builds several --target arguments one after
+    # another, one target at a time, and this target's dependencies side by side (CI's Spot stage).
+    add_custom_target(t2a_spot_all)
+    add_dependencies(t2a_spot_all t2a-spot t2a-spot-emulator t2a-spot-soak)
     if(TRACK2ACT_BUILD_TESTS AND COMMAND t2a_add_test)
       find_package(GTest REQUIRED)  # imported targets are scoped to the folder that finds them
       include(GoogleTest)
       t2a_add_test(t2a_tests_spot ${PROJECT_SOURCE_DIR}/tests/spot/test_spot_emulator.cpp)
       target_link_libraries(t2a_tests_spot PRIVATE t2a_spot_emulator)
+      add_dependencies(t2a_spot_all t2a_tests_spot)
       target_compile_definitions(t2a_tests_spot PRIVATE
                                  T2A_MODELS_DIR="${PROJECT_SOURCE_DIR}/models"
                                  T2A_TASKS_DIR="${PROJECT_SOURCE_DIR}/examples/sim/tasks")
