@@ -139,6 +139,11 @@ class PipelineFlags {
                    "its other points); changes (groups, and the goal's changes say which points move)")
         ->check(CLI::IsMember({"none", "endpoints", "groups", "changes"}))
         ->capture_default_str();
+    app.add_option("--refine-prior", prior_,
+                   "fraction of the image's larger side around the model's end: where a point's whole search is "
+                   "ambiguous, its match is decided again among the windows that close to where the model put it "
+                   "(0: off, the presets' default)")
+        ->check(CLI::Range(0.0, 1.0));
     motion_ = policy::to_string(config.planner.motion);
     app.add_option("--motion", motion_,
                    "how plans model the object's motion: planar (kept on the table: turns about the vertical and "
@@ -169,6 +174,10 @@ class PipelineFlags {
     if (align_ && !config.align_goal) config.align_goal = predict::GoalAlignmentOptions{};
     config.refine_endpoints.reset();
     if (refine_ != "none") config.refine_endpoints = predict::EndpointRefinementOptions::preset(refine_);
+    if (prior_ >= 0.0) {
+      if (!config.refine_endpoints) throw InvalidArgument("--refine-prior needs a refinement (--refine is none)");
+      config.refine_endpoints->prior_radius_fraction = prior_;
+    }
     config.planner.motion = policy::motion_model_from_string(motion_);
     config.change_queries.reset();
     if (queries_ == "change") config.change_queries = predict::ChangeQueryOptions{};
@@ -184,6 +193,7 @@ class PipelineFlags {
  private:
   bool align_ = true;
   std::string refine_;
+  double prior_ = -1.0;  // unset: the preset's
   std::string queries_ = "grid";
   std::string motion_;
   std::string limits_;

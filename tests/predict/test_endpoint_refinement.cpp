@@ -97,6 +97,45 @@ TEST(EndpointRefinement, LeavesAmbiguousAndFlatPatchesAlone) {
   EXPECT_EQ(bg.data(), bg_before.data());
 }
 
+// A look-alike: the goal shows the moved square twice, at its place and 26 px right, 36 px down of it. The whole
+// search cannot tell the copies apart; with the model's end as the prior, each point goes to the copy near where the
+// model put it, and where the model's end is near neither copy nothing moves.
+TEST(EndpointRefinement, TheModelsEndDecidesBetweenLookAlikesWithThePrior) {
+  const Image start = scene(kX0, kY0);
+  Image goal = scene(kX0 + kDx, kY0 + kDy);
+  const Image square = scene(kX0 + kDx, kY0 + kDy);
+  constexpr int kCopyDx = 26, kCopyDy = 36;
+  for (int y = 0; y < kSquare; ++y) {
+    for (int x = 0; x < kSquare; ++x) {
+      for (int c = 0; c < 3; ++c) {
+        goal.at(kX0 + kDx + kCopyDx + x, kY0 + kDy + kCopyDy + y, c) = square.at(kX0 + kDx + x, kY0 + kDy + y, c);
+      }
+    }
+  }
+  EndpointRefinementOptions o;
+  o.search_radius_fraction = 0.9;
+  Tracks near_true = tracks(kDx - 3.0, kDy + 2.0);
+  const Tracks before = near_true;
+  EXPECT_EQ(refine_endpoints(start, goal, near_true, o).refined, 0);
+  EXPECT_EQ(near_true.data(), before.data());
+  o.prior_radius_fraction = 0.1;  // 9.6 px
+  EXPECT_EQ(refine_endpoints(start, goal, near_true, o).refined, 3);
+  Tracks near_copy = tracks(kDx + kCopyDx + 2.0, kDy + kCopyDy - 3.0);
+  EXPECT_EQ(refine_endpoints(start, goal, near_copy, o).refined, 3);
+  for (int p = 0; p < 3; ++p) {
+    EXPECT_NEAR(near_true.x(p, 7), near_true.x(p, 0) + kDx, 0.51) << "point " << p;
+    EXPECT_NEAR(near_true.y(p, 7), near_true.y(p, 0) + kDy, 0.51) << "point " << p;
+    EXPECT_NEAR(near_copy.x(p, 7), near_copy.x(p, 0) + kDx + kCopyDx, 0.51) << "point " << p;
+    EXPECT_NEAR(near_copy.y(p, 7), near_copy.y(p, 0) + kDy + kCopyDy, 0.51) << "point " << p;
+  }
+  Tracks between = tracks(kDx + kCopyDx / 2.0, kDy + kCopyDy / 2.0);  // 22 px from either
+  const Tracks between_before = between;
+  EXPECT_EQ(refine_endpoints(start, goal, between, o).refined, 0);
+  EXPECT_EQ(between.data(), between_before.data());
+  o.prior_radius_fraction = 1.5;
+  EXPECT_THROW(refine_endpoints(start, goal, between, o), t2a::InvalidArgument);
+}
+
 // The model is wrong about which points move: it keeps the square's points still and moves a background point.
 // The goal image shows the square's places changed (it left them) and the background point's place unchanged.
 TEST(EndpointRefinement, TheGoalImagesChangesSayWhichPointsMove) {

@@ -19,6 +19,8 @@
 #include <track2act/core/image.hpp>
 #include <track2act/core/tracks.hpp>
 
+#include <Eigen/Core>
+
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
@@ -68,6 +70,11 @@ struct EndpointRefinementOptions {
   // read noise and compression, two images' worth). A noise-free pair with equal exposure (the clean simulator) has a
   // gain of 1 and a noise of 0, and so the thresholds as written.
   bool adapt_to_images = false;
+  // The model's end as the match's prior: where the whole search finds the best match weak or ambiguous (a
+  // repeated texture, a look-alike), the decision is taken again among the windows within prior_radius_fraction of
+  // the image's larger side of the model's end alone (a repeated copy farther away is not where the model put the
+  // point). 0 turns it off.
+  double prior_radius_fraction = 0.0;
   double still_noise_factor = 1.0;    // a still patch's mean absolute difference is 0.8 sigma (Gaussian noise)
   double changed_noise_factor = 3.0;  // a change must stand 3 sigma above the noise to count
 
@@ -378,6 +385,10 @@ inline void validate_refinement(const io::Image& start, const io::Image& goal, c
   if (options.patch_radius < 1 || !(options.search_radius_fraction > 0.0)) {
     throw InvalidArgument("refine_endpoints: patch_radius must be >= 1 and search_radius_fraction positive");
   }
+  if (!(options.prior_radius_fraction >= 0.0 && options.prior_radius_fraction <= 1.0)) {
+    throw InvalidArgument("refine_endpoints: prior_radius_fraction must be in [0, 1], not " +
+                          std::to_string(options.prior_radius_fraction));
+  }
   if (options.turn_steps < 0 || options.turn_steps > 12 || !(options.turn_step_deg > 0.0) ||
       options.min_group_matches < 3 || !(options.group_inlier_px > 0.0) || !(options.group_margin_px >= 0.0) ||
       !(options.group_outlier_px >= 0.0) || options.max_groups < 1) {
@@ -455,6 +466,7 @@ class PatchSearch {
         row_((2 * options.patch_radius + 1) * goal.channels),
         n_(static_cast<size_t>(2 * options.patch_radius + 1) * static_cast<size_t>(row_)),
         search_(static_cast<int>(std::lround(options.search_radius_fraction * std::max(goal.width, goal.height)))),
+        prior_radius_(static_cast<int>(std::lround(options.prior_radius_fraction * std::max(goal.width, goal.height)))),
         g_(goal.pixels.begin(), goal.pixels.end()),
         sum_(static_cast<size_t>(W_ + 1) * (H_ + 1), 0.0),
         sq_(sum_.size(), 0.0) {
@@ -477,7 +489,7 @@ class PatchSearch {
   // turn_steps x turn_step_deg only where the upright one finds no match. Empty where the patch does not fit the
   // image, is too flat (min_patch_std), or its best match is weak (min_ncc) or ambiguous (min_margin over the best
   // window farther than 2r from it).
-  std::optional<Found> find(const io::Image& start, int qx, int qy) {
+  std::optional<Found> find(const io::Image& start, int qx, int qy, const std::optional<Eigen::Vector2d>& prior = {}) {
     const int r = r_;
     float an = 0.0f;
     if (!zero_mean_patch(start, qx, qy, r, 0.0, a_, an)) return std::nullopt;
@@ -498,6 +510,7 @@ class PatchSearch {
       }
       if (k == options_.turn_steps) found = unambiguous();
     }
+    if (!found && prior && prior_radius_ > 0) found = unambiguous_near(prior->x(), prior->y());
     if (!found) return std::nullopt;
     // Sub-pixel: a parabola through the best score and its neighbours, along x and along y.
     const int bx = bx_, by = by_;
@@ -542,6 +555,29 @@ class PatchSearch {
     }
     return best_ >= options_.min_ncc && best_ - second >= options_.min_margin;
   }
+  // unambiguous() among the windows within prior_radius_ of (cx, cy) alone; the best moves to the best there.
+  bool unambiguous_near(double cx, double cy) {
+    const double r2 = static_cast<double>(prior_radius_) * prior_radius_;
+    auto near = [&](int x, int y) { return (x - cx) * (x - cx) + (y - cy) * (y - cy) <= r2; };
+    double best = -2.0;
+    int bx = 0, by = 0;
+    for (int y = y_lo_; y <= y_hi_; ++y) {
+      for (int x = x_lo_; x <= x_hi_; ++x) {
+        if (near(x, y) && at(x, y) > best) best = at(x, y), bx = x, by = y;
+      }
+    }
+    if (!(best >= options_.min_ncc)) return false;
+    double second = -2.0;
+    for (int y = y_lo_; y <= y_hi_; ++y) {
+      for (int x = x_lo_; x <= x_hi_; ++x) {
+        if (!near(x, y) || (std::abs(x - bx) <= 2 * r_ && std::abs(y - by) <= 2 * r_)) continue;
+        second = std::max(second, at(x, y));
+      }
+    }
+    if (!(best - second >= options_.min_margin)) return false;
+    best_ = best, bx_ = bx, by_ = by;
+    return true;
+  }
   double at(int x, int y) const {
     return static_cast<double>(scores_[static_cast<size_t>(y - y_lo_) * w_ + (x - x_lo_)]);
   }
@@ -555,7 +591,7 @@ class PatchSearch {
   const EndpointRefinementOptions& options_;
   int r_, W_, H_, C_, row_;
   size_t n_;
-  int search_;
+  int search_, prior_radius_;
   std::vector<float> g_;
   std::vector<double> sum_, sq_;
   std::vector<float> a_, scores_;
@@ -599,7 +635,10 @@ inline EndpointRefinementReport refine_endpoints(const io::Image& start, const i
     // has matched: a place can change because something arrived there (a background point that the object now
     // covers), and a group's map would carry such a point along with the object.
     if (model_moves) moving.push_back(p);
-    const std::optional<detail::PatchSearch::Found> found = search.find(start, qx, qy);
+    // The model's end is a prior only where the model moves the point (a changed place it keeps still says nothing).
+    const std::optional<Eigen::Vector2d> prior =
+        model_moves ? std::optional<Eigen::Vector2d>(Eigen::Vector2d(ex, ey)) : std::nullopt;
+    const std::optional<detail::PatchSearch::Found> found = search.find(start, qx, qy, prior);
     if (!found) continue;
     // Where a point the model keeps still went, the goal must have changed as well (the object arrived there): a
     // match in an unchanged place is the background matching itself.
