@@ -546,38 +546,41 @@ class PatchSearch {
   }
   // The best beats min_ncc, and the best window farther than 2r from it by min_margin (else a repeated texture).
   bool unambiguous() const {
-    double second = -2.0;
-    for (int y = y_lo_; y <= y_hi_; ++y) {
-      for (int x = x_lo_; x <= x_hi_; ++x) {
-        if (std::abs(x - bx_) <= 2 * r_ && std::abs(y - by_) <= 2 * r_) continue;
-        second = std::max(second, static_cast<double>(scores_[static_cast<size_t>(y - y_lo_) * w_ + (x - x_lo_)]));
-      }
-    }
-    return best_ >= options_.min_ncc && best_ - second >= options_.min_margin;
+    return unambiguous_in(x_lo_, x_hi_, y_lo_, y_hi_, [](int, int) { return true; });
   }
-  // unambiguous() among the windows within prior_radius_ of (cx, cy) alone; the best moves to the best there.
+  // unambiguous() among the windows within prior_radius_ of (cx, cy) alone; the best becomes the best there.
   bool unambiguous_near(double cx, double cy) {
     const double r2 = static_cast<double>(prior_radius_) * prior_radius_;
     auto near = [&](int x, int y) { return (x - cx) * (x - cx) + (y - cy) * (y - cy) <= r2; };
-    double best = -2.0;
-    int bx = 0, by = 0;
-    for (int y = y_lo_; y <= y_hi_; ++y) {
-      for (int x = x_lo_; x <= x_hi_; ++x) {
-        if (near(x, y) && at(x, y) > best) best = at(x, y), bx = x, by = y;
-      }
-    }
-    if (!(best >= options_.min_ncc)) return false;
-    double second = -2.0;
-    for (int y = y_lo_; y <= y_hi_; ++y) {
-      for (int x = x_lo_; x <= x_hi_; ++x) {
-        if (!near(x, y) || (std::abs(x - bx) <= 2 * r_ && std::abs(y - by) <= 2 * r_)) continue;
-        second = std::max(second, at(x, y));
-      }
-    }
-    if (!(best - second >= options_.min_margin)) return false;
-    best_ = best, bx_ = bx, by_ = by;
-    return true;
+    // The disc's box, within the search.
+    const int x0 = std::max(x_lo_, static_cast<int>(std::floor(cx)) - prior_radius_);
+    const int x1 = std::min(x_hi_, static_cast<int>(std::ceil(cx)) + prior_radius_);
+    const int y0 = std::max(y_lo_, static_cast<int>(std::floor(cy)) - prior_radius_);
+    const int y1 = std::min(y_hi_, static_cast<int>(std::ceil(cy)) + prior_radius_);
+    best_ = best_in(x0, x1, y0, y1, near, &bx_, &by_);  // find() drops the search when this fails
+    return unambiguous_in(x0, x1, y0, y1, near);
   }
+  // unambiguous() over the windows of [x0, x1] x [y0, y1] that `keep` keeps.
+  template <class Keep>
+  bool unambiguous_in(int x0, int x1, int y0, int y1, Keep keep) const {
+    const double second = best_in(x0, x1, y0, y1, [&](int x, int y) { return keep(x, y) && !close_to_best(x, y); });
+    return best_ >= options_.min_ncc && best_ - second >= options_.min_margin;
+  }
+  // The best score over the windows of [x0, x1] x [y0, y1] that `keep` keeps (-2 where none), and where it is.
+  template <class Keep>
+  double best_in(int x0, int x1, int y0, int y1, Keep keep, int* bx = nullptr, int* by = nullptr) const {
+    double best = -2.0;
+    for (int y = y0; y <= y1; ++y) {
+      for (int x = x0; x <= x1; ++x) {
+        if (!keep(x, y) || !(at(x, y) > best)) continue;
+        best = at(x, y);
+        if (bx != nullptr) *bx = x, *by = y;
+      }
+    }
+    return best;
+  }
+  // Within 2r of the best window on both axes: the same match, not a second one.
+  bool close_to_best(int x, int y) const { return std::abs(x - bx_) <= 2 * r_ && std::abs(y - by_) <= 2 * r_; }
   double at(int x, int y) const {
     return static_cast<double>(scores_[static_cast<size_t>(y - y_lo_) * w_ + (x - x_lo_)]);
   }
