@@ -18,6 +18,7 @@
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -144,6 +145,12 @@ class PipelineFlags {
                    "ambiguous, its match is decided again among the windows that close to where the model put it "
                    "(0: off, the presets' default)")
         ->check(CLI::Range(0.0, 1.0));
+    app.add_flag_callback(
+        "--refine-regions", [this] { regions_ = true; },
+        "where no patch of an object matches (a surface without texture), place its points by the motion that "
+        "explains the goal's changes over its region (predict/region_refinement.hpp; needs --refine changes)");
+    app.add_flag_callback(
+        "--no-refine-regions", [this] { regions_ = false; }, "the region stage off");
     motion_ = policy::to_string(config.planner.motion);
     app.add_option("--motion", motion_,
                    "how plans model the object's motion: planar (kept on the table: turns about the vertical and "
@@ -178,6 +185,10 @@ class PipelineFlags {
       if (!config.refine_endpoints) throw InvalidArgument("--refine-prior needs a refinement (--refine is none)");
       config.refine_endpoints->prior_radius_fraction = prior_;
     }
+    if (regions_) {
+      if (refine_ != "changes") throw InvalidArgument("--refine-regions needs --refine changes");
+      config.refine_endpoints->refine_regions = *regions_;
+    }
     config.planner.motion = policy::motion_model_from_string(motion_);
     config.change_queries.reset();
     if (queries_ == "change") config.change_queries = predict::ChangeQueryOptions{};
@@ -193,7 +204,8 @@ class PipelineFlags {
  private:
   bool align_ = true;
   std::string refine_;
-  double prior_ = -1.0;  // unset: the preset's
+  double prior_ = -1.0;          // unset: the preset's
+  std::optional<bool> regions_;  // unset: the preset's
   std::string queries_ = "grid";
   std::string motion_;
   std::string limits_;

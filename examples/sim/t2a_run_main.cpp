@@ -88,6 +88,17 @@ int main(int argc, char** argv) {
             "            changed at least %.1f\n",
             f.gain[0], f.gain[1], f.gain[2], f.noise, f.still_threshold, f.changed_threshold);
       }
+      for (const t2a::predict::RegionMotion& g : f.regions) {
+        std::printf(
+            "region      %d px at (%.0f, %.0f), %d unplaced points: shift (%.1f, %.1f) px, turn %.1f deg (squash "
+            "%.2f), scale %.3f, cost %.2f (no motion %.2f): ",
+            g.pixels, g.cx, g.cy, g.seeds, g.dx, g.dy, g.turn_deg, g.squash, g.scale, g.cost, g.still_cost);
+        if (g.found) {
+          std::printf("%d ends moved\n", g.points);
+        } else {
+          std::printf("not taken\n");
+        }
+      }
     }
     if (config.grasp == t2a::sim::GraspModel::kContact) {
       std::printf("grasp       contact (at the centre of the object's footprint, carried %.0f cm above the table)\n",

@@ -18,6 +18,7 @@
 #include <track2act/core/error.hpp>
 #include <track2act/core/image.hpp>
 #include <track2act/core/tracks.hpp>
+#include <track2act/predict/region_refinement.hpp>
 
 #include <Eigen/Core>
 
@@ -77,6 +78,11 @@ struct EndpointRefinementOptions {
   double prior_radius_fraction = 0.0;
   double still_noise_factor = 1.0;    // a still patch's mean absolute difference is 0.8 sigma (Gaussian noise)
   double changed_noise_factor = 3.0;  // a change must stand 3 sigma above the noise to count
+  // The region stage (predict/region_refinement.hpp): the points whose place changed and that no patch placed grow
+  // regions of the start by colour, and the motion that explains the goal's changes over a region places its points
+  // (an object with no texture). Needs changed_min_difference > 0.
+  bool refine_regions = false;
+  RegionRefinementOptions region;
 
   // Patches also turned by up to 45 degrees, a search radius of 0.4 of the image (a box that moves 80 px and more in
   // a 256-px image) and group propagation (the programs' --refine groups).
@@ -122,6 +128,7 @@ struct EndpointRefinementReport {
   double gain[3] = {1.0, 1.0, 1.0};  // goal / start, per channel
   double noise = 0.0;                // sigma of the difference of the two images where the scene is still
   double still_threshold = 0.0, changed_threshold = 0.0;
+  std::vector<RegionMotion> regions;  // refine_regions: what the region stage found, region by region
 };
 
 namespace detail {
@@ -329,7 +336,8 @@ inline std::vector<int> largest_affine_group(const std::vector<Match>& m, const 
 // Group propagation (EndpointRefinementOptions::propagate_groups): the largest affine group of the matches, then
 // the next among the rest, up to max_groups; every moving point within a group's extent takes the group's map.
 inline void propagate_groups(Tracks& tracks, const std::vector<Match>& matches, const std::vector<int>& moving,
-                             const EndpointRefinementOptions& options, EndpointRefinementReport& report) {
+                             const EndpointRefinementOptions& options, EndpointRefinementReport& report,
+                             std::vector<bool>& placed) {
   // Matches that stay where they started are points the model moved by mistake: they confirm that nothing moves
   // there and lend no motion.
   std::vector<int> pool;
@@ -354,6 +362,7 @@ inline void propagate_groups(Tracks& tracks, const std::vector<Match>& matches, 
       double u, v;
       map.apply(tracks.x(p, 0), tracks.y(p, 0), u, v);
       done[p] = true;
+      placed[static_cast<size_t>(p)] = true;
       // Ends that already agree with the map keep their own (exact tracks stay exact; the map is an affine
       // approximation of a rigid motion seen in perspective).
       if (std::hypot(u - tracks.x(p, tracks.horizon() - 1), v - tracks.y(p, tracks.horizon() - 1)) <=
@@ -405,6 +414,7 @@ inline void validate_refinement(const io::Image& start, const io::Image& goal, c
       !(options.changed_noise_factor >= 0.0 && options.changed_noise_factor <= 100.0)) {
     throw InvalidArgument("refine_endpoints: still_noise_factor and changed_noise_factor must lie in [0, 100]");
   }
+  if (options.refine_regions) validate_region_options(options.region);
 }
 
 // The change rules as they apply to one pair of images: the thresholds (grey levels; 0: the rule is off) grown by
@@ -615,6 +625,8 @@ inline EndpointRefinementReport refine_endpoints(const io::Image& start, const i
   detail::PatchSearch search(goal, options);
   std::vector<detail::Match> matches;
   std::vector<int> moving;  // points the model moves, and those whose place changed that matched
+  std::vector<bool> placed(static_cast<size_t>(tracks.num_points()), false);  // ends set by a match or a group
+  std::vector<int> unplaced;  // points the model moves whose place changed and whose patch found no match
   for (int p = 0; p < tracks.num_points() && last > 0; ++p) {
     const double x0 = tracks.x(p, 0), y0 = tracks.y(p, 0);
     const double ex = tracks.x(p, last), ey = tracks.y(p, last);
@@ -642,18 +654,34 @@ inline EndpointRefinementReport refine_endpoints(const io::Image& start, const i
     const std::optional<Eigen::Vector2d> prior =
         model_moves ? std::optional<Eigen::Vector2d>(Eigen::Vector2d(ex, ey)) : std::nullopt;
     const std::optional<detail::PatchSearch::Found> found = search.find(start, qx, qy, prior);
-    if (!found) continue;
+    if (!found) {
+      if (rules.changed_min > 0.0 && change >= rules.changed_min) unplaced.push_back(p);
+      continue;
+    }
     // Where a point the model keeps still went, the goal must have changed as well (the object arrived there): a
     // match in an unchanged place is the background matching itself.
-    if (!model_moves && !(rules.change(start, goal, found->bx, found->by, r) >= rules.changed_min)) continue;
+    if (!model_moves && !(rules.change(start, goal, found->bx, found->by, r) >= rules.changed_min)) {
+      unplaced.push_back(p);
+      continue;
+    }
     // The patch is centred on the query's nearest pixel (qx, qy): the query's own fraction goes along with it.
     const double ux = found->x + (x0 - qx), uy = found->y + (y0 - qy);
     move_track_end(tracks, p, ux, uy);
     matches.push_back({p, x0, y0, ux, uy});
+    placed[static_cast<size_t>(p)] = true;
     if (!model_moves) moving.push_back(p);
     ++report.refined;
   }
-  if (options.propagate_groups) detail::propagate_groups(tracks, matches, moving, options, report);
+  if (options.propagate_groups) detail::propagate_groups(tracks, matches, moving, options, report, placed);
+  if (options.refine_regions) {
+    std::vector<int> seeds;
+    for (int p : unplaced) {
+      if (!placed[static_cast<size_t>(p)]) seeds.push_back(p);
+    }
+    const double reach = options.search_radius_fraction * std::max(start.width, start.height);
+    report.regions =
+        refine_regions(start, goal, tracks, seeds, placed, rules.gain, rules.changed_min, reach, options.region);
+  }
   return report;
 }
 
