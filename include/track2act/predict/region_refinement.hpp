@@ -1,15 +1,17 @@
 // Region-level refinement: where an object's surface has no texture (a plain or smoothly shaded box), no patch of it
 // matches anywhere, yet the goal image still shows where the object went: its outline and colours arrived in a place
-// that changed, and left a place that changed too. This stage takes the start pixels of the object that the
-// patch-level stage could not place (its region, grown by colour from the points the model moves), and looks for
-// the image motion (a shift, a turn on the table seen at a slant, and a scale, about the region's centre) under which
+// that changed, and left a place that changed too. The points whose place changed and that the patch-level stage
+// could not place grow regions of the start by colour (an object's face, or the table around it), and each region is
+// searched for the image motion (a shift, a scale, and a turn on the table seen at a slant, about its centre) under
+// which
 // - the region's colours are what the goal shows at its new place,
 // - every new place that it covers, outside its old place, changed (an object arrives: a look-alike that was there
 //   already did not change),
-// - and every old place it leaves changed too (the object is gone from there).
-// The motion is searched near the model's own (the points' median displacement), coarse then fine, and taken only
-// where it explains the region well and far better than no motion. The points of the region that the patch-level
-// stage left unplaced take their end from it.
+// - every old place it leaves changed too (the object is gone from there),
+// - and its edge is where the motion puts it (the goal just outside it does not show its colour).
+// The search covers every shift within the patch search's radius, coarse then fine; a motion is taken only where it
+// explains the region well and far better than no motion (the table's regions never are: standing still explains
+// them). The unplaced points that start in a taken region end where its motion sends them.
 #pragma once
 
 #include <track2act/core/error.hpp>
