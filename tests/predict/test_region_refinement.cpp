@@ -130,8 +130,10 @@ TEST(RegionRefinement, ATurnOnATableSeenAtASlantIsFoundAsOne) {
 }
 
 TEST(RegionRefinement, ALookAlikeThatWasThereAlreadyIsNotWhereTheObjectWent) {
-  // A second square, the same colour and turn, stands still in both images, nearer the start than the goal's.
-  const Square twin{kCx + 14.0, kCy + 30.0, kTurn};
+  // A second square, the same colour, stands still in both images, within the search and matched by colour and
+  // outline as well as the goal's, on the coarse search's own grid of shifts and turns and turned less (so that it
+  // would win every tie): only that its place did not change tells it apart.
+  const Square twin{kCx - 12.0, kCy - 48.0, 15.0 * 3.14159265358979323846 / 180.0};
   const Image start = scene({{kCx, kCy, 0.0}, twin}), goal = scene({{kCx + kMoveX, kCy + kMoveY, kTurn}, twin});
   Tracks t = still_tracks();
   const auto report = refine_endpoints(start, goal, t, with_regions());
