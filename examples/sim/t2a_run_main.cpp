@@ -4,6 +4,7 @@
 #include <t2a_sim/cli.hpp>
 #include <t2a_sim/episode.hpp>
 
+#include <cmath>
 #include <cstdio>
 #include <memory>
 #include <string>
@@ -93,6 +94,9 @@ int main(int argc, char** argv) {
             "region      %d px at (%.0f, %.0f), %d unplaced points: shift (%.1f, %.1f) px, turn %.1f deg (squash "
             "%.2f), scale %.3f, cost %.2f (no motion %.2f): ",
             g.pixels, g.cx, g.cy, g.seeds, g.dx, g.dy, g.turn_deg, g.squash, g.scale, g.cost, g.still_cost);
+        if (std::isfinite(g.rival_cost)) {
+          std::printf("\n            rival at shift (%.1f, %.1f) px cost %.2f: ", g.rival_dx, g.rival_dy, g.rival_cost);
+        }
         if (g.found) {
           std::printf("%d ends moved\n", g.points);
         } else {

@@ -1,6 +1,7 @@
 // predict/region_refinement.hpp through refine_endpoints: a plain red square (no texture, so no patch of it
 // matches) moves and turns over a shaded background; the points on it, which the model keeps still, are placed by
-// the region stage where the square went, and not on a look-alike square that was in the goal's place already.
+// the region stage where the square went, and not on a look-alike square that was in the goal's place already; where
+// the goal shows two copies, it does not choose.
 #include <track2act/predict/endpoint_refinement.hpp>
 
 #include <gtest/gtest.h>
@@ -73,7 +74,9 @@ EndpointRefinementOptions with_regions() {
 TEST(RegionRefinement, PlacesThePointsOfAnObjectWithoutTextureWhereItsRegionWent) {
   const Image start = scene({{kCx, kCy, 0.0}}), goal = scene({{kCx + kMoveX, kCy + kMoveY, kTurn}});
   Tracks patches_only = still_tracks();
-  const auto without = refine_endpoints(start, goal, patches_only, EndpointRefinementOptions::with_changes());
+  EndpointRefinementOptions patches = EndpointRefinementOptions::with_changes();
+  patches.refine_regions = false;
+  const auto without = refine_endpoints(start, goal, patches_only, patches);
   EXPECT_EQ(without.refined, 0);  // a plain square: no patch matches
   EXPECT_TRUE(without.regions.empty());
   Tracks t = still_tracks();
@@ -147,6 +150,29 @@ TEST(RegionRefinement, ALookAlikeThatWasThereAlreadyIsNotWhereTheObjectWent) {
   }
 }
 
+TEST(RegionRefinement, TwoCopiesWhereOneWasLeaveTheRegionUndecided) {
+  // The goal shows the square twice, both places new: either explains the region as well, so the stage does not
+  // choose, and says that a rival was as good.
+  const Square copy{kCx - 4.0, kCy - 44.0, kTurn};
+  const Image start = scene({{kCx, kCy, 0.0}}), goal = scene({{kCx + kMoveX, kCy + kMoveY, kTurn}, copy});
+  Tracks t = still_tracks();
+  const auto report = refine_endpoints(start, goal, t, with_regions());
+  ASSERT_EQ(report.regions.size(), 1u);
+  const t2a::predict::RegionMotion& r = report.regions[0];
+  EXPECT_FALSE(r.found) << "cost " << r.cost << ", rival " << r.rival_cost;
+  ASSERT_TRUE(std::isfinite(r.rival_cost));
+  EXPECT_NEAR(r.rival_cost, r.cost, 0.05);
+  EXPECT_GT(std::hypot(r.rival_dx - r.dx, r.rival_dy - r.dy), 30.0);  // the other copy
+  for (int p = 0; p < kOnSquare; ++p) EXPECT_FLOAT_EQ(t.x(p, 7), t.x(p, 0));
+  // Without the rule, one copy is taken.
+  EndpointRefinementOptions o = with_regions();
+  o.region.min_rival_margin = 0.0;
+  Tracks chosen = still_tracks();
+  const auto either = refine_endpoints(start, goal, chosen, o);
+  ASSERT_EQ(either.regions.size(), 1u);
+  EXPECT_TRUE(either.regions[0].found);
+}
+
 TEST(RegionRefinement, NothingChangedNothingMoves) {
   const Image start = scene({{kCx, kCy, 0.0}});
   Tracks t = still_tracks();
@@ -188,6 +214,7 @@ TEST(RegionRefinement, RefusesBadRegionSettingsByName) {
   EXPECT_TRUE(refused([](Options& r) { r.max_region_fraction = 0.0; }));
   EXPECT_TRUE(refused([](Options& r) { r.max_cost = -1.0; }));
   EXPECT_TRUE(refused([](Options& r) { r.min_squash = 0.0; }));
+  EXPECT_TRUE(refused([](Options& r) { r.min_rival_margin = 1.5; }));
   EXPECT_FALSE(refused([](Options&) {}));
 }
 

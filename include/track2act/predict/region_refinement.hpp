@@ -11,7 +11,8 @@
 // - and its edge is where the motion puts it (the goal just outside it does not show its colour).
 // The search covers every shift within the patch search's radius, coarse then fine; a motion is taken only where it
 // explains the region well and far better than no motion (the table's regions never are: standing still explains
-// them). The unplaced points that start in a taken region end where its motion sends them.
+// them), and clearly better than any motion elsewhere (a region that looks like its neighbours, one square of a
+// checker, stays undecided). The unplaced points that start in a taken region end where its motion sends them.
 #pragma once
 
 #include <track2act/core/error.hpp>
@@ -43,6 +44,9 @@ struct RegionRefinementOptions {
   double max_cost = 0.35;            // the best motion's mean cost, as a fraction of the change threshold
   double max_cost_vs_still = 0.7;    // ... and at most this fraction of no motion's cost
   double turn_cost_per_deg = 0.002;  // of the threshold, per degree: ties (a round or square outline) turn least
+  // A motion is taken only where every rival (a motion a region's radius away) costs more by at least this fraction
+  // of what the motion gains over no motion: else the region could not be told from its look-alikes.
+  double min_rival_margin = 0.25;
 };
 
 // What the region stage found for one region (found false: no motion explained it).
@@ -54,7 +58,10 @@ struct RegionMotion {
   double turn_deg = 0.0, scale = 1.0;   // about the centre
   double squash = 1.0;                  // the foreshortening under which the turn is on the table
   double cost = 0.0, still_cost = 0.0;  // mean per pixel, as fractions of the change threshold
-  int points = 0;                       // track ends moved to the motion
+  // The best motion whose shift lies farther than the region's radius from this one's (INFINITY: none was found):
+  // a region that looks like its neighbours (one square of a checker) is explained almost as well elsewhere.
+  double rival_cost = INFINITY, rival_dx = 0.0, rival_dy = 0.0;
+  int points = 0;  // track ends moved to the motion
 };
 
 namespace detail {
@@ -65,13 +72,13 @@ inline void validate_region_options(const RegionRefinementOptions& o) {
   if (o.min_seeds < 1 || o.min_pixels < 1 || !in(o.max_turn_deg, 0.0, 90.0) || !in(o.max_scale_change, 0.0, 0.5) ||
       !in(o.min_squash, 0.1, 1.0) || !in(o.step_tolerance, 0.0, 255.0) || !in(o.colour_tolerance, 0.0, 255.0) ||
       !in(o.region_margin_px, 0.0, 1e4) || !in(o.max_region_fraction, 1e-6, 1.0) || !in(o.max_cost, 0.0, 10.0) ||
-      !in(o.max_cost_vs_still, 0.0, 1.0) || !in(o.turn_cost_per_deg, 0.0, 1.0)) {
+      !in(o.max_cost_vs_still, 0.0, 1.0) || !in(o.turn_cost_per_deg, 0.0, 1.0) || !in(o.min_rival_margin, 0.0, 1.0)) {
     throw InvalidArgument(
         "refine_endpoints: region settings need min_seeds >= 1, min_pixels >= 1, max_turn_deg in [0, 90], "
         "max_scale_change in [0, 0.5], min_squash in [0.1, 1], step_tolerance and colour_tolerance in [0, 255], "
         "region_margin_px >= 0, "
-        "max_region_fraction in (0, 1], max_cost in [0, 10], max_cost_vs_still in [0, 1] and turn_cost_per_deg in "
-        "[0, 1]");
+        "max_region_fraction in (0, 1], max_cost in [0, 10], max_cost_vs_still in [0, 1], turn_cost_per_deg in "
+        "[0, 1] and min_rival_margin in [0, 1]");
   }
 }
 
@@ -337,27 +344,35 @@ inline RegionMotion search_region_motion(const RegionScene& scene, const std::ve
   const int stride = std::max(1, static_cast<int>(std::ceil(std::sqrt(result.pixels / 150.0))));
   const RegionCost coarse(scene, labels, label, region_pixels(scene, labels, label, box, stride),
                           region_ring(scene, labels, label, box, stride));
+  // The refinement's first stages read at least about 300 pixels (a large region every other pixel or fewer), its
+  // last every pixel: fewer miss a small region's turn.
+  const int medium_stride = std::max(1, static_cast<int>(std::floor(std::sqrt(result.pixels / 300.0))));
+  const RegionCost medium(scene, labels, label, region_pixels(scene, labels, label, box, medium_stride),
+                          region_ring(scene, labels, label, box, medium_stride));
   const RegionCost fine(scene, labels, label, all, region_ring(scene, labels, label, box, 1));
   const double kDeg = 3.14159265358979323846 / 180.0, turn_cost = options.turn_cost_per_deg / kDeg;
   RegionTransform T;
   T.cx = result.cx, T.cy = result.cy;
   const double turns = options.max_turn_deg * kDeg;
+  const double radius = std::sqrt(result.pixels / 3.14159265358979323846);
   // Coarse: about 150 pixels, shifts every 4 px, turns every 15 degrees, two scales (an object that crosses the table
-  // changes its size in the image by a third and more).
-  std::vector<ScoredMotion> candidates = best_region_motions(
-      coarse, T, {0.0, 0.0, reach, 4.0, 0.0, turns, 15.0 * kDeg, {0.75, 1.0}, {1.0}}, turn_cost, 3, 8.0);
+  // changes its size in the image by a third and more); the candidates kept lie a radius apart, so that a rival
+  // explanation elsewhere is among them.
+  std::vector<ScoredMotion> candidates =
+      best_region_motions(coarse, T, {0.0, 0.0, reach, 4.0, 0.0, turns, 15.0 * kDeg, {0.75, 1.0}, {1.0}}, turn_cost, 3,
+                          std::max(8.0, radius));
   const int ns = static_cast<int>(std::floor(options.max_scale_change / 0.05 + 1e-9));
   std::vector<double> scales, squashes;
   for (int k = -ns; k <= ns; ++k) scales.push_back(1.0 + 0.05 * k);
   for (double q = 1.0; q >= options.min_squash - 1e-9; q -= 0.1) squashes.push_back(q);
   const double coarse_still = coarse(T);
-  ScoredMotion best;
+  std::vector<ScoredMotion> refined;
   for (const ScoredMotion& c : candidates) {
     if (!(c.cost < coarse_still)) continue;  // no better than no motion: not refined
-    // Every pixel, one or two parameters at a time: shifts and turns near the candidate; the scale; every turn under
-    // every squash; the scale again; then all of them finely.
+    // One or two parameters at a time: shifts and turns near the candidate; the scale; every turn under every
+    // squash; the scale again; then all of them finely, on every pixel.
     auto search = [&](const RegionTransform& from, const RegionGrid& grid) {
-      return best_region_motions(fine, from, grid, turn_cost, 1, 0.0)[0].T;
+      return best_region_motions(medium, from, grid, turn_cost, 1, 0.0)[0].T;
     };
     RegionTransform m = search(c.T, {c.T.dx, c.T.dy, 4.0, 1.0, c.T.turn, 15.0 * kDeg, 5.0 * kDeg, {c.T.scale}, {1.0}});
     m = search(m, {m.dx, m.dy, 1.0, 1.0, m.turn, 0.0, 0.0, scales, {1.0}});
@@ -373,9 +388,18 @@ inline RegionMotion search_region_motion(const RegionScene& scene, const std::ve
                              2.0 * kDeg,
                              1.0 * kDeg,
                              {m.scale - 0.025, m.scale, m.scale + 0.025},
-                             {std::min(1.0, m.squash + 0.05), m.squash, std::max(0.1, m.squash - 0.05)}},
+                             {std::min(1.0, m.squash + 0.05), m.squash, std::max(options.min_squash, m.squash - 0.05)}},
                             turn_cost, 1, 0.0)[0];
-    if (finest.cost < best.cost) best = finest;
+    refined.push_back(finest);
+  }
+  ScoredMotion best;
+  for (const ScoredMotion& r : refined) {
+    if (r.cost < best.cost) best = r;
+  }
+  for (const ScoredMotion& r : refined) {
+    if (std::hypot(r.T.dx - best.T.dx, r.T.dy - best.T.dy) > radius && r.cost < result.rival_cost) {
+      result.rival_cost = r.cost, result.rival_dx = r.T.dx, result.rival_dy = r.T.dy;
+    }
   }
   result.still_cost = fine(T);
   if (!std::isfinite(best.cost)) {  // nothing better than no motion
@@ -385,7 +409,8 @@ inline RegionMotion search_region_motion(const RegionScene& scene, const std::ve
   result.cost = best.cost;
   result.dx = best.T.dx, result.dy = best.T.dy, result.turn_deg = best.T.turn / kDeg, result.scale = best.T.scale;
   result.squash = best.T.squash;
-  result.found = result.cost <= options.max_cost && result.cost <= options.max_cost_vs_still * result.still_cost;
+  result.found = result.cost <= options.max_cost && result.cost <= options.max_cost_vs_still * result.still_cost &&
+                 !(result.rival_cost < result.cost + options.min_rival_margin * (result.still_cost - result.cost));
   return result;
 }
 
