@@ -137,7 +137,8 @@ class PipelineFlags {
     app.add_option("--refine", refine_,
                    "refine the tracks' ends against the goal image: none; endpoints (each moving point's patch "
                    "matched near its end); groups (patches also turned, each object's matches lend their motion to "
-                   "its other points); changes (groups, and the goal's changes say which points move)")
+                   "its other points); changes (groups, the goal's changes say which points move, and the points of an "
+                   "object without texture are placed by region)")
         ->check(CLI::IsMember({"none", "endpoints", "groups", "changes"}))
         ->capture_default_str();
     app.add_option("--refine-prior", prior_,
@@ -148,7 +149,8 @@ class PipelineFlags {
     app.add_flag_callback(
         "--refine-regions", [this] { regions_ = true; },
         "where no patch of an object matches (a surface without texture), place its points by the motion that "
-        "explains the goal's changes over its region (predict/region_refinement.hpp; needs --refine changes)");
+        "explains the goal's changes over its region (predict/region_refinement.hpp; needs --refine changes, "
+        "which has it on)");
     app.add_flag_callback(
         "--no-refine-regions", [this] { regions_ = false; }, "the region stage off");
     motion_ = policy::to_string(config.planner.motion);
@@ -185,10 +187,8 @@ class PipelineFlags {
       if (!config.refine_endpoints) throw InvalidArgument("--refine-prior needs a refinement (--refine is none)");
       config.refine_endpoints->prior_radius_fraction = prior_;
     }
-    if (regions_) {
-      if (refine_ != "changes") throw InvalidArgument("--refine-regions needs --refine changes");
-      config.refine_endpoints->refine_regions = *regions_;
-    }
+    if (regions_ && *regions_ && refine_ != "changes") throw InvalidArgument("--refine-regions needs --refine changes");
+    if (regions_ && config.refine_endpoints) config.refine_endpoints->refine_regions = *regions_;
     config.planner.motion = policy::motion_model_from_string(motion_);
     config.change_queries.reset();
     if (queries_ == "change") config.change_queries = predict::ChangeQueryOptions{};

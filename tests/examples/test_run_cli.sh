@@ -106,13 +106,19 @@ grep -q "^ddim-2+ref " "$work/delta_changes.txt" || fail "--delta --refine chang
 "$run" --task "$task" --oracle-tracks --control-steps 2 --refine none --no-align-goal --out "$work/plain" \
   >"$work/plain.txt" 2>&1 || [ $? -eq 3 ] || fail "t2a-run --refine none failed: $(cat "$work/plain.txt")"
 ! grep -q "^refinement\|^alignment" "$work/plain.txt" || fail "--refine none --no-align-goal still refines or aligns"
-# --refine-regions: the region stage, which needs the change rules; refused with another refinement, by name.
+# --refine-regions: the region stage (on in --refine changes), which needs the change rules; refused with another
+# refinement, by name.
 "$run" --task "$task" --oracle-tracks --control-steps 2 --refine-regions --out "$work/regions" >"$work/regions.txt" 2>&1
 rc=$?
 [ $rc -eq 0 ] || [ $rc -eq 3 ] || fail "t2a-run --refine-regions exited $rc: $(cat "$work/regions.txt")"
 "$run" --task "$task" --oracle-tracks --refine groups --refine-regions >"$work/bad15.txt" 2>&1; rc=$?
 [ $rc -eq 1 ] && grep -q "refine-regions needs --refine changes" "$work/bad15.txt" \
   || fail "--refine groups --refine-regions: exit $rc, $(cat "$work/bad15.txt")"
+# ... and turning it off is no request for it: --no-refine-regions goes with any refinement.
+"$run" --task "$task" --oracle-tracks --control-steps 2 --refine groups --no-refine-regions --out "$work/noregions" \
+  >"$work/noregions.txt" 2>&1
+rc=$?
+[ $rc -eq 0 ] || [ $rc -eq 3 ] || fail "--refine groups --no-refine-regions exited $rc: $(cat "$work/noregions.txt")"
 "$run" --task "$task" --oracle-tracks --refine everything >"$work/bad14.txt" 2>&1; rc=$?
 [ $rc -eq 2 ] && grep -q "^t2a-run: --refine: everything not in {none,endpoints,groups,changes}" "$work/bad14.txt" \
   || fail "--refine everything: exit $rc, $(cat "$work/bad14.txt")"

@@ -36,10 +36,10 @@ struct PipelineConfig {
   bool open_loop_on_arm_camera = true;
 
   // What the main job runs, and what every example program starts from (docs/results.md measures it): the goal
-  // aligned onto o_0's view, the tracks' ends refined against the goal with its changes ("changes"), plans that
-  // keep the objects on the table unless their tracks show them leaving it (MotionModel::kAuto), and the residual
-  // mode with its trust region (2 mm through the approach and the grasp, 5 mm in the move); track it with the
-  // predictor's default PredictOptions (DDPM, 250 steps).
+  // aligned onto o_0's view, the tracks' ends refined against the goal with its changes ("changes", its region stage
+  // included), plans that keep the objects on the table unless their tracks show them leaving it
+  // (MotionModel::kAuto), and the residual mode with its trust region (2 mm through the approach and the grasp, 5 mm
+  // in the move); track it with the predictor's default PredictOptions (DDPM, 250 steps).
   static constexpr const char* kRecommendedRefinement = "changes";  // predict::EndpointRefinementOptions::preset's
   static PipelineConfig recommended() {
     PipelineConfig c;

@@ -95,14 +95,16 @@ struct EndpointRefinementOptions {
   }
 
   // with_groups(), and the goal image's changes decide which points move where the model is wrong about it: the
-  // points whose place it shows unchanged stay, and those whose place it shows changed are looked for too. The main
-  // job's setting (pipeline::PipelineConfig::recommended(), the programs' default --refine changes).
+  // points whose place it shows unchanged stay, and those whose place it shows changed are looked for too, by patch
+  // and, where no patch placed them (an object without texture), by region. The main job's setting
+  // (pipeline::PipelineConfig::recommended(), the programs' default --refine changes).
   static EndpointRefinementOptions with_changes() {
     EndpointRefinementOptions r = with_groups();
     r.still_max_difference = 2.0;
     r.changed_min_difference = 20.0;
     r.still_needs_contrast = true;
     r.adapt_to_images = true;
+    r.refine_regions = true;
     return r;
   }
 
