@@ -103,6 +103,13 @@ int main(int argc, char** argv) {
           std::printf("not taken\n");
         }
       }
+      for (const t2a::predict::StillRegion& g : f.still_regions) {
+        std::printf(
+            "still test  %d px at (%.0f, %.0f), %d undecided points: no motion costs %.2f, the model's shift (%.1f, "
+            "%.1f) px %.2f: %s\n",
+            g.pixels, g.cx, g.cy, g.seeds, g.still_cost, g.model_dx, g.model_dy, g.model_cost,
+            g.held ? "held at their start" : "kept");
+      }
     }
     if (config.grasp == t2a::sim::GraspModel::kContact) {
       std::printf("grasp       contact (at the centre of the object's footprint, carried %.0f cm above the table)\n",

@@ -193,6 +193,59 @@ TEST(RegionRefinement, AnObjectThatLeftTheViewIsNotPlacedAnywhere) {
   for (int p = 0; p < kOnSquare; ++p) EXPECT_FLOAT_EQ(t.x(p, 7), t.x(p, 0));
 }
 
+// Six points of the square, two columns from x0 8 px apart, each moved by the model by (dx, 0). Where their patches
+// stay on the plain square, at their places and at the model's ends, the two show the same colour, and the still
+// rule cannot decide them.
+constexpr double kMoveAlong = 8.0;
+Tracks inner_tracks(double x0, double dx) {
+  Tracks t(6, 8, {kSize, kSize});
+  for (int p = 0; p < 6; ++p) {
+    const double x = x0 + 8.0 * (p % 2), y = kCy + 8.0 * (p / 2 - 1);
+    for (int s = 0; s < 8; ++s) t.x(p, s) = static_cast<float>(x + dx * s / 7.0), t.y(p, s) = static_cast<float>(y);
+  }
+  return t;
+}
+
+TEST(RegionRefinement, PointsThatTheModelMovesAlongAStillPlainSurfaceAreHeldAtTheirStart) {
+  // The square stands still; the model moves its points along it (as it moves a plain wall it takes for an object).
+  const Image start = scene({{kCx, kCy, 0.0}});
+  Tracks t = inner_tracks(kCx - 8.0, kMoveAlong);
+  const auto report = refine_endpoints(start, start, t, with_regions());
+  EXPECT_EQ(report.undecided, 6);
+  ASSERT_EQ(report.still_regions.size(), 1u);
+  const t2a::predict::StillRegion& r = report.still_regions[0];
+  EXPECT_TRUE(r.held) << "no motion " << r.still_cost << ", the model's " << r.model_cost;
+  EXPECT_EQ(r.seeds, 6);
+  EXPECT_NEAR(r.pixels, 625, 30);  // the 25 x 25 square alone
+  EXPECT_NEAR(r.model_dx, kMoveAlong, 1e-4);
+  EXPECT_LT(r.still_cost, 0.05);
+  for (int p = 0; p < 6; ++p) {
+    for (int s = 1; s < 8; ++s) EXPECT_FLOAT_EQ(t.x(p, s), t.x(p, 0)) << "point " << p << " step " << s;
+  }
+  EndpointRefinementOptions o = with_regions();
+  o.region.hold_still_regions = false;
+  Tracks kept = inner_tracks(kCx - 8.0, kMoveAlong);
+  const auto off = refine_endpoints(start, start, kept, o);
+  EXPECT_TRUE(off.still_regions.empty());
+  for (int p = 0; p < 6; ++p) EXPECT_NEAR(kept.x(p, 7), kept.x(p, 0) + kMoveAlong, 1e-4);
+}
+
+TEST(RegionRefinement, TheStillTestKeepsTheModelsMotionWhereItExplainsTheGoalBetter) {
+  // The square moved by less than its size, as the model says: its inner points' places still show the square (so
+  // they are undecided), but the goal is explained better by the model's shift than by no motion, and they keep it.
+  // Its points from the centre right: their places are on the square in the goal too.
+  const Image start = scene({{kCx, kCy, 0.0}}), goal = scene({{kCx + kMoveAlong, kCy, 0.0}});
+  Tracks t = inner_tracks(kCx, kMoveAlong);
+  const auto report = refine_endpoints(start, goal, t, with_regions());
+  EXPECT_EQ(report.undecided, 6);
+  ASSERT_EQ(report.still_regions.size(), 1u);
+  const t2a::predict::StillRegion& r = report.still_regions[0];
+  EXPECT_FALSE(r.held);
+  EXPECT_LT(r.model_cost, 0.05);
+  EXPECT_GT(r.still_cost, 0.2);  // the third of the square that it left shows the background
+  for (int p = 0; p < 6; ++p) EXPECT_NEAR(t.x(p, 7), t.x(p, 0) + kMoveAlong, 1e-4);
+}
+
 TEST(RegionRefinement, RefusesBadRegionSettingsByName) {
   const Image start = scene({{kCx, kCy, 0.0}});
   auto refused = [&](auto change) {
@@ -215,6 +268,7 @@ TEST(RegionRefinement, RefusesBadRegionSettingsByName) {
   EXPECT_TRUE(refused([](Options& r) { r.max_cost = -1.0; }));
   EXPECT_TRUE(refused([](Options& r) { r.min_squash = 0.0; }));
   EXPECT_TRUE(refused([](Options& r) { r.min_rival_margin = 1.5; }));
+  EXPECT_TRUE(refused([](Options& r) { r.max_still_samples = 0; }));
   EXPECT_FALSE(refused([](Options&) {}));
 }
 

@@ -131,6 +131,8 @@ struct EndpointRefinementReport {
   double noise = 0.0;                // sigma of the difference of the two images where the scene is still
   double still_threshold = 0.0, changed_threshold = 0.0;
   std::vector<RegionMotion> regions;  // refine_regions: what the region stage found, region by region
+  std::vector<StillRegion>
+      still_regions;  // refine_regions with region.hold_still_regions: the undecided points' regions
 };
 
 namespace detail {
@@ -628,7 +630,8 @@ inline EndpointRefinementReport refine_endpoints(const io::Image& start, const i
   std::vector<detail::Match> matches;
   std::vector<int> moving;  // points the model moves, and those whose place changed that matched
   std::vector<bool> placed(static_cast<size_t>(tracks.num_points()), false);  // ends set by a match or a group
-  std::vector<int> unplaced;  // points the model moves whose place changed and whose patch found no match
+  std::vector<int> unplaced;   // points the model moves whose place changed and whose patch found no match
+  std::vector<int> undecided;  // points the model moves whose place is unchanged, the still rule could not decide
   for (int p = 0; p < tracks.num_points() && last > 0; ++p) {
     const double x0 = tracks.x(p, 0), y0 = tracks.y(p, 0);
     const double ex = tracks.x(p, last), ey = tracks.y(p, last);
@@ -647,6 +650,7 @@ inline EndpointRefinementReport refine_endpoints(const io::Image& start, const i
         continue;
       }
       ++report.undecided;  // the model's track stays; a textured patch is still looked for below
+      undecided.push_back(p);
     }
     // A point the model keeps still joins the moving ones (and so can take a group's map) only once its own patch
     // has matched: a place can change because something arrived there (a background point that the object now
@@ -683,6 +687,10 @@ inline EndpointRefinementReport refine_endpoints(const io::Image& start, const i
     const double reach = options.search_radius_fraction * std::max(start.width, start.height);
     report.regions =
         refine_regions(start, goal, tracks, seeds, placed, rules.gain, rules.changed_min, reach, options.region);
+    if (options.region.hold_still_regions) {
+      report.still_regions =
+          hold_still_regions(start, goal, tracks, undecided, placed, rules.gain, rules.changed_min, options.region);
+    }
   }
   return report;
 }

@@ -13,6 +13,11 @@
 // explains the region well and far better than no motion (the table's regions never are: standing still explains
 // them), and clearly better than any motion elsewhere (a region that looks like its neighbours, one square of a
 // checker, stays undecided). The unplaced points that start in a taken region end where its motion sends them.
+//
+// A still test for the points that the patch stage could not decide (hold_still_regions): the model moves them, their
+// place is unchanged, and the goal shows their colour at the model's end too (a plain wall or door that the model
+// moves along itself). Their regions, of any size, are compared standing still against the model's shift of them;
+// where standing still explains one clearly better, its points stay at their start.
 #pragma once
 
 #include <track2act/core/error.hpp>
@@ -47,6 +52,22 @@ struct RegionRefinementOptions {
   // A motion is taken only where every rival (a motion a region's radius away) costs more by at least this fraction
   // of what the motion gains over no motion: else the region could not be told from its look-alikes.
   double min_rival_margin = 0.25;
+  // Undecided points (their place unchanged, the goal's colour at the model's end the same: a plain surface) grow
+  // regions of the whole start, of any size (the wall, the table); where standing still explains a region well (at
+  // most max_cost) and clearly better than the model's motion of its points (at most max_cost_vs_still of that
+  // motion's cost), its undecided points are held at their start. The model moves a plain wall or door along itself
+  // where it confuses a new background with an object; such points would be taken for the object.
+  bool hold_still_regions = true;
+  int max_still_samples = 2000;  // pixels read of a region for that test (every k-th on both axes)
+};
+
+// What the still test found for one region of undecided points (held true: they were made still).
+struct StillRegion {
+  int seeds = 0, pixels = 0;                  // the undecided points in it, its start pixels
+  double cx = 0.0, cy = 0.0;                  // px: its centre in the start
+  double model_dx = 0.0, model_dy = 0.0;      // px: the median of the model's motions of its undecided points
+  double still_cost = 0.0, model_cost = 0.0;  // mean per pixel, as fractions of the change threshold
+  bool held = false;
 };
 
 // What the region stage found for one region (found false: no motion explained it).
@@ -72,13 +93,14 @@ inline void validate_region_options(const RegionRefinementOptions& o) {
   if (o.min_seeds < 1 || o.min_pixels < 1 || !in(o.max_turn_deg, 0.0, 90.0) || !in(o.max_scale_change, 0.0, 0.5) ||
       !in(o.min_squash, 0.1, 1.0) || !in(o.step_tolerance, 0.0, 255.0) || !in(o.colour_tolerance, 0.0, 255.0) ||
       !in(o.region_margin_px, 0.0, 1e4) || !in(o.max_region_fraction, 1e-6, 1.0) || !in(o.max_cost, 0.0, 10.0) ||
-      !in(o.max_cost_vs_still, 0.0, 1.0) || !in(o.turn_cost_per_deg, 0.0, 1.0) || !in(o.min_rival_margin, 0.0, 1.0)) {
+      !in(o.max_cost_vs_still, 0.0, 1.0) || !in(o.turn_cost_per_deg, 0.0, 1.0) || !in(o.min_rival_margin, 0.0, 1.0) ||
+      o.max_still_samples < 1) {
     throw InvalidArgument(
         "refine_endpoints: region settings need min_seeds >= 1, min_pixels >= 1, max_turn_deg in [0, 90], "
         "max_scale_change in [0, 0.5], min_squash in [0.1, 1], step_tolerance and colour_tolerance in [0, 255], "
         "region_margin_px >= 0, "
         "max_region_fraction in (0, 1], max_cost in [0, 10], max_cost_vs_still in [0, 1], turn_cost_per_deg in "
-        "[0, 1] and min_rival_margin in [0, 1]");
+        "[0, 1], min_rival_margin in [0, 1] and max_still_samples >= 1");
   }
 }
 
@@ -197,12 +219,17 @@ inline int grow_region(const RegionScene& scene, std::array<int, 2> seed, const 
 // - a pixel just outside the region (its ring): the threshold less the goal's difference, at its new place, from the
 //   colour of the region pixel beside it (the object's edge must be where the motion puts it: a region shrunk or
 //   shifted inside the object's new place matches its colours everywhere but here);
-// the mean of the region's mean and the ring's, as a fraction of the threshold.
+// the region's mean and the ring's weighed 1 - edge_weight and edge_weight, as a fraction of the threshold.
 class RegionCost {
  public:
   RegionCost(const RegionScene& scene, const std::vector<std::uint16_t>& labels, std::uint16_t label,
-             std::vector<std::array<int, 2>> pixels, std::vector<std::array<int, 4>> ring)
-      : scene_(scene), labels_(labels), label_(label), pixels_(std::move(pixels)), ring_(std::move(ring)) {
+             std::vector<std::array<int, 2>> pixels, std::vector<std::array<int, 4>> ring, double edge_weight = 0.5)
+      : scene_(scene),
+        labels_(labels),
+        label_(label),
+        pixels_(std::move(pixels)),
+        ring_(std::move(ring)),
+        edge_weight_(edge_weight) {
     colours_.reserve(pixels_.size());
     for (const auto& p : pixels_) colours_.push_back(scene.start_colour(p[0], p[1]));
     for (const auto& r : ring_) ring_colours_.push_back(scene.start_colour(r[2], r[3]));
@@ -231,9 +258,8 @@ class RegionCost {
         edge += tau - std::min(scene_.goal_difference(qx, qy, ring_colours_[i]), tau);
       }
     }
-    // The edge weighs as much as the inside: it is what tells a region's size and turn apart.
-    return 0.5 * (total / (tau * static_cast<double>(std::max<size_t>(pixels_.size(), 1))) +
-                  edge / (tau * static_cast<double>(std::max<size_t>(ring_.size(), 1))));
+    return (1.0 - edge_weight_) * total / (tau * static_cast<double>(std::max<size_t>(pixels_.size(), 1))) +
+           edge_weight_ * edge / (tau * static_cast<double>(std::max<size_t>(ring_.size(), 1)));
   }
 
  private:
@@ -250,6 +276,7 @@ class RegionCost {
   std::vector<std::array<int, 2>> pixels_;
   std::vector<std::array<int, 4>> ring_;  // x, y outside the region; x, y of the region pixel beside it
   std::vector<std::array<double, 3>> colours_, ring_colours_;
+  double edge_weight_;
 };
 
 // The pixels just outside the region labelled `label` (4-neighbours of one of its pixels, in the image), each with
@@ -342,6 +369,7 @@ inline RegionMotion search_region_motion(const RegionScene& scene, const std::ve
   for (const auto& p : all) result.cx += p[0], result.cy += p[1];
   result.cx /= std::max(result.pixels, 1), result.cy /= std::max(result.pixels, 1);
   const int stride = std::max(1, static_cast<int>(std::ceil(std::sqrt(result.pixels / 150.0))));
+  // The edge weighs as much as the inside (RegionCost's default): it is what tells a region's size and turn apart.
   const RegionCost coarse(scene, labels, label, region_pixels(scene, labels, label, box, stride),
                           region_ring(scene, labels, label, box, stride));
   // The refinement's first stages read at least about 300 pixels (a large region every other pixel or fewer), its
@@ -417,12 +445,13 @@ inline RegionMotion search_region_motion(const RegionScene& scene, const std::ve
 }  // namespace detail
 
 // The region stage over `tracks` (pixels of `start`): `seeds` are the points whose place changed and whose end no
-// patch placed; `placed` marks the points whose end the patch stage set (they keep it). `gain` is the goal's gain per
+// patch placed; `placed` marks the points whose end the patch stage set (they keep it), and the stage marks there
+// the points that it moves. `gain` is the goal's gain per
 // channel (null: 1), `threshold` the change threshold in grey levels (> 0), `reach` the shifts searched (px). Each
 // seed not yet in a region grows one; each region of at most max_region_fraction of the image with min_seeds seeds
 // is searched, and where a motion explains it, the unplaced points that start in it take their end from it.
 inline std::vector<RegionMotion> refine_regions(const io::Image& start, const io::Image& goal, Tracks& tracks,
-                                                const std::vector<int>& seeds, const std::vector<bool>& placed,
+                                                const std::vector<int>& seeds, std::vector<bool>& placed,
                                                 const double* gain, double threshold, double reach,
                                                 const RegionRefinementOptions& options = {}) {
   std::vector<RegionMotion> out;
@@ -472,7 +501,87 @@ inline std::vector<RegionMotion> refine_regions(const io::Image& start, const io
         double u, v;
         T.apply(tracks.x(p, 0), tracks.y(p, 0), u, v);
         move_track_end(tracks, p, u, v);
+        placed[static_cast<size_t>(p)] = true;
         ++r.points;
+      }
+    }
+    out.push_back(r);
+  }
+  return out;
+}
+
+// The still test over `tracks` (pixels of `start`): `undecided` are the points that the model moves whose place is
+// unchanged while the goal shows their colour at the model's end too; those marked in `placed` are skipped. Each
+// grows a region of the whole start (any size: a wall, the table); a region with min_seeds of them and min_pixels is
+// compared standing still against the median of the model's motions of its points (a shift), and where standing
+// still explains it at most max_cost and at most max_cost_vs_still of that shift's cost, its undecided points are
+// made still. `gain` and `threshold` as for refine_regions.
+inline std::vector<StillRegion> hold_still_regions(const io::Image& start, const io::Image& goal, Tracks& tracks,
+                                                   const std::vector<int>& undecided, const std::vector<bool>& placed,
+                                                   const double* gain, double threshold,
+                                                   const RegionRefinementOptions& options = {}) {
+  std::vector<StillRegion> out;
+  std::vector<int> seeds;
+  for (int p : undecided) {
+    if (!placed[static_cast<size_t>(p)]) seeds.push_back(p);
+  }
+  if (static_cast<int>(seeds.size()) < options.min_seeds || !(threshold > 0.0) || tracks.horizon() < 2) return out;
+  const detail::RegionScene scene(start, goal, gain, threshold);
+  const detail::PixelBox box{0, scene.width() - 1, 0, scene.height() - 1};
+  auto pixel_of = [&](int p) -> std::array<int, 2> {
+    return {std::clamp(static_cast<int>(std::lround(tracks.x(p, 0))), 0, scene.width() - 1),
+            std::clamp(static_cast<int>(std::lround(tracks.y(p, 0))), 0, scene.height() - 1)};
+  };
+  std::vector<std::uint16_t> labels(static_cast<size_t>(scene.width()) * scene.height(), 0);
+  std::vector<std::array<int, 2>> stack;
+  std::vector<std::vector<int>> members(1);  // by label: its seeds
+  const int every_pixel = scene.width() * scene.height();
+  for (int p : seeds) {
+    const auto q = pixel_of(p);
+    std::uint16_t label = labels[scene.index(q[0], q[1])];
+    if (label == 0) {
+      if (members.size() >= 0xffff) continue;
+      label = static_cast<std::uint16_t>(members.size());
+      members.emplace_back();
+      detail::grow_region(scene, q, box, every_pixel, options, label, labels, stack);
+    }
+    members[label].push_back(p);
+  }
+  const int last = tracks.horizon() - 1;
+  for (size_t label = 1; label < members.size(); ++label) {
+    const std::vector<int>& in = members[label];
+    if (static_cast<int>(in.size()) < options.min_seeds) continue;
+    const auto l = static_cast<std::uint16_t>(label);
+    StillRegion r;
+    r.seeds = static_cast<int>(in.size());
+    const std::vector<std::array<int, 2>> all = detail::region_pixels(scene, labels, l, box, 1);
+    r.pixels = static_cast<int>(all.size());
+    if (r.pixels < options.min_pixels) continue;
+    for (const auto& q : all) r.cx += q[0], r.cy += q[1];
+    r.cx /= r.pixels, r.cy /= r.pixels;
+    std::vector<double> dx, dy;
+    for (int p : in) dx.push_back(tracks.x(p, last) - tracks.x(p, 0)), dy.push_back(tracks.y(p, last) - tracks.y(p, 0));
+    auto median = [](std::vector<double>& v) {
+      std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+      return v[v.size() / 2];
+    };
+    r.model_dx = median(dx), r.model_dy = median(dy);
+    const int stride =
+        std::max(1, static_cast<int>(std::ceil(std::sqrt(static_cast<double>(r.pixels) / options.max_still_samples))));
+    // Inside only: a region of the background meets its neighbours at soft edges (a speckle, a shade), where the
+    // edge term costs a still region about as much as a moved one; a shift is told from no motion by where its
+    // pixels arrive and what they leave.
+    const detail::RegionCost cost(scene, labels, l,
+                                  stride == 1 ? all : detail::region_pixels(scene, labels, l, box, stride), {}, 0.0);
+    detail::RegionTransform T;
+    T.cx = r.cx, T.cy = r.cy;
+    r.still_cost = cost(T);
+    T.dx = r.model_dx, T.dy = r.model_dy;
+    r.model_cost = cost(T);
+    r.held = r.still_cost <= options.max_cost && r.still_cost <= options.max_cost_vs_still * r.model_cost;
+    if (r.held) {
+      for (int p : in) {
+        for (int t = 1; t <= last; ++t) tracks.x(p, t) = tracks.x(p, 0), tracks.y(p, t) = tracks.y(p, 0);
       }
     }
     out.push_back(r);
