@@ -137,3 +137,22 @@ TEST(Tracks, AllFiniteDetectsNaN) {
   tracks.y(1, 1) = std::nanf("");
   EXPECT_FALSE(tracks.all_finite());
 }
+
+TEST(Tracks, MovingAnEndSpreadsTheChangeOverTheStepsAndMakingStillKeepsTheStart) {
+  t2a::Tracks tracks(2, 5, {64, 64});
+  for (int p = 0; p < 2; ++p) {
+    for (int t = 0; t < 5; ++t) tracks.set_point(p, t, Eigen::Vector2f(10.0f + p + 2.0f * t, 20.0f - t));
+  }
+  t2a::move_track_end(tracks, 0, 30.0, 8.0);  // the end (18, 16) moves by (12, -8)
+  EXPECT_FLOAT_EQ(tracks.x(0, 0), 10.0f);
+  EXPECT_FLOAT_EQ(tracks.x(0, 2), 14.0f + 6.0f);
+  EXPECT_FLOAT_EQ(tracks.y(0, 2), 18.0f - 4.0f);
+  EXPECT_FLOAT_EQ(tracks.x(0, 4), 30.0f);
+  EXPECT_FLOAT_EQ(tracks.y(0, 4), 8.0f);
+  t2a::make_track_still(tracks, 1);
+  for (int t = 0; t < 5; ++t) {
+    EXPECT_FLOAT_EQ(tracks.x(1, t), 11.0f) << t;
+    EXPECT_FLOAT_EQ(tracks.y(1, t), 20.0f) << t;
+  }
+  EXPECT_FLOAT_EQ(tracks.x(0, 1), 12.0f + 3.0f);  // the other track is left alone
+}

@@ -97,3 +97,49 @@ TEST(RigidTransforms, TracksLeavingTheImageDoNotBreakIt) {
   EXPECT_EQ(r.depth_status[static_cast<size_t>(scene.background[0])], t2a::geometry::DepthStatus::kOutside);
   EXPECT_LT(t2a::test::translation_error(r.steps[7].T, scene.truth[7]), 0.01);
 }
+
+// A small object: few moving points in a small box of the image, a third of them a track model's strays (each 8 px
+// off at the last step, in its own direction). Each image neighbourhood that seeds a group is then most of the points
+// in a box smaller still, where PnP's chance test asks for more inliers than a neighbourhood has; only the retry
+// seeded by all the moving points at once finds the object.
+TEST(RigidTransforms, ASmallObjectWithStrayTracksIsSeededByAllItsPoints) {
+  t2a::test::SceneOptions options;
+  options.motion = Motion::kLiftAndPour;
+  options.outlier_fraction = 0.0;
+  options.with_hand = false;
+  options.track_noise = 0.3;
+  auto scene = t2a::test::make_scene(options);
+  // The object is the points of a 28 x 42 px box of face A (0.6 m away); the rest of it keeps still.
+  std::vector<int> small;
+  for (int p : scene.object) {
+    const Eigen::Vector2f s = scene.tracks.point(p, 0);
+    if (s.x() >= 70 && s.x() < 98 && s.y() >= 100 && s.y() < 142) {
+      small.push_back(p);
+    } else {
+      for (int t = 1; t < 8; ++t) scene.tracks.set_point(p, t, s);
+    }
+  }
+  std::sort(small.begin(), small.end());
+  ASSERT_GE(small.size(), 15u);
+  std::vector<int> strays;
+  for (size_t i = 1; i < small.size(); i += 3) strays.push_back(small[i]);
+  for (size_t k = 0; k < strays.size(); ++k) {
+    const Eigen::Vector2f off(8.0f * std::cos(2.4f * k), 8.0f * std::sin(2.4f * k));
+    for (int t = 1; t < 8; ++t)
+      scene.tracks.set_point(strays[k], t, scene.tracks.point(strays[k], t) + off * (t / 7.0f));
+  }
+  t2a::geometry::RigidTransformOptions neighbourhoods_only;
+  neighbourhoods_only.whole_seed_retry = false;
+  const auto without = rigid_transforms_from_tracks(scene.tracks, scene.depth, scene.camera, neighbourhoods_only);
+  EXPECT_EQ(without.status, RigidTransformStatus::kNoRigidGroup) << without.message;
+
+  const auto r = rigid_transforms_from_tracks(scene.tracks, scene.depth, scene.camera);
+  ASSERT_TRUE(r.ok()) << to_string(r.status) << ": " << r.message;
+  EXPECT_TRUE(r.whole_seed);
+  EXPECT_NE(r.message.find("seeded by all the moving points"), std::string::npos) << r.message;
+  for (int p : strays) EXPECT_EQ(std::find(r.object_points.begin(), r.object_points.end(), p), r.object_points.end());
+  EXPECT_EQ(r.object_points.size(), small.size() - strays.size());
+  // The lift is 12 cm and the pour 50 degrees; twelve points in a 28 x 42 px box pin them to about a centimetre.
+  EXPECT_LT(t2a::test::translation_error(r.steps[7].T, scene.truth[7]), 0.02);
+  EXPECT_LT(t2a::test::rotation_error_deg(r.steps[7].T, scene.truth[7]), 2.5);
+}

@@ -200,6 +200,11 @@ inline void move_track_end(Tracks& tracks, int p, double x, double y) {
   }
 }
 
+// Track p made still: every step at its start.
+inline void make_track_still(Tracks& tracks, int p) {
+  for (int t = 1; t < tracks.horizon(); ++t) tracks.x(p, t) = tracks.x(p, 0), tracks.y(p, t) = tracks.y(p, 0);
+}
+
 // The reference's default query points: a g x g grid with a margin s = width / 64 on every side,
 // x_i = s + i/(g-1) (W - 2s), y_j = s + j/(g-1) (H - 2s); point index j*g + i (x varies fastest).
 inline Points2f default_query_grid(ImageSize size, int grid = 20) {

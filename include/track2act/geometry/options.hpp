@@ -52,7 +52,8 @@ struct RigidTransformOptions {
   double group_threshold = 4.0;      // px: reprojection error that still counts as moving with a group
   double min_group_fraction = 0.05;  // a group needs this fraction of the moving points (and >= 6 points)
   int max_groups = 4;
-  int num_seeds = 12;  // image neighbourhoods tried as seeds for each group
+  int num_seeds = 12;            // image neighbourhoods tried as seeds for each group
+  bool whole_seed_retry = true;  // where no neighbourhood seeds a group, all the moving points seed one (once)
   DepthOptions depth;
   PnpRansacOptions pnp = strict_pnp_options();
 };

@@ -63,6 +63,7 @@ struct RigidTransforms {
   std::vector<std::vector<int>> other_groups;     // further rigid groups, largest first
   std::vector<int> moving;                        // every track that moved
   std::vector<DepthStatus> depth_status;          // per track (kHole etc. for dropped ones; kValid if not moving)
+  bool whole_seed = false;  // no neighbourhood seeded a group: the groups were seeded by all the moving points
 
   bool ok() const { return status == RigidTransformStatus::kSuccess; }
   std::vector<Se3d> poses() const {
@@ -186,6 +187,96 @@ inline std::vector<size_t> nearest_in_image(const Tracks& tracks, const std::vec
   return out;
 }
 
+// The rigid groups among the points `ids` (step-0 points X), largest first: a group is the points whose tracks a
+// rigid motion explains within group_threshold px at every step. Each group is seeded by image neighbourhoods of
+// the points not yet in one, or (whole_seed) by all of them at once.
+struct RigidGroups {
+  std::vector<std::vector<int>> groups;
+  std::vector<std::vector<Eigen::Vector3d>> points;
+  std::vector<std::vector<StepTransform>> steps;
+};
+
+inline RigidGroups rigid_groups(const Tracks& tracks, const std::vector<int>& ids,
+                                const std::vector<Eigen::Vector3d>& X, const PinholeCamera& camera,
+                                const RigidTransformOptions& options, bool whole_seed) {
+  const double threshold = options.group_threshold;
+  const size_t min_group = std::max<size_t>(6, static_cast<size_t>(options.min_group_fraction * ids.size()));
+  RigidGroups found;
+  std::vector<int> rest_ids = ids;
+  std::vector<Eigen::Vector3d> rest_X = X;
+  while (static_cast<int>(found.groups.size()) < options.max_groups && rest_ids.size() >= min_group) {
+    // Seeds are image neighbourhoods (a rigid part is spatially coherent, and a sample drawn from two
+    // groups can fit both within noise when they move alike). Each seed's pose at the last step, where
+    // tracks moved most, is scored by the remaining points it explains there; the best seed's
+    // supporters are fitted over all steps, then the group grows by LM refits over the points
+    // consistent at every step.
+    const int num_seeds = whole_seed ? 1 : std::min<int>(options.num_seeds, static_cast<int>(rest_ids.size()));
+    // Neighbourhoods of a fifth of the moving points: small enough to stay inside one part, large
+    // enough for a well-conditioned pose.
+    const size_t seed_size = whole_seed ? rest_ids.size() : std::max(min_group + 4, ids.size() / 5);
+    const int last = tracks.horizon() - 1;
+    std::vector<Eigen::Vector2d> last_pixels;
+    for (int p : rest_ids) last_pixels.push_back(tracks.point(p, last).cast<double>());
+    const double thr2 = threshold * threshold;
+    std::vector<int> seed_ids;
+    std::vector<Eigen::Vector3d> seed_X;
+    for (int s = 0; s < num_seeds; ++s) {
+      const size_t centre = static_cast<size_t>(s) * rest_ids.size() / static_cast<size_t>(num_seeds);
+      const std::vector<size_t> local = nearest_in_image(tracks, rest_ids, centre, seed_size);
+      std::vector<Eigen::Vector3d> local_X;
+      std::vector<Eigen::Vector2d> local_px;
+      for (size_t k : local) local_X.push_back(rest_X[k]), local_px.push_back(last_pixels[k]);
+      const PnpResult r = solve_pnp_ransac(local_X, local_px, camera, options.pnp);
+      if (!r.ok()) continue;
+      std::vector<int> support_ids;
+      std::vector<Eigen::Vector3d> support_X;
+      for (size_t k = 0; k < rest_ids.size(); ++k) {
+        const Eigen::Vector3d Xc = r.pose * rest_X[k];
+        if (Xc.z() > 0 && (camera.project(Xc) - last_pixels[k]).squaredNorm() <= thr2) {
+          support_ids.push_back(rest_ids[k]), support_X.push_back(rest_X[k]);
+        }
+      }
+      if (support_ids.size() > seed_ids.size()) seed_ids.swap(support_ids), seed_X.swap(support_X);
+    }
+    std::vector<int> members;
+    std::vector<StepTransform> steps;
+    if (seed_ids.size() >= min_group && fit_group_steps(tracks, seed_ids, seed_X, camera, options.pnp, &steps)) {
+      members = consistent_points(tracks, rest_ids, rest_X, steps, camera, threshold);
+    }
+    for (int round = 0; round < 3 && members.size() >= min_group; ++round) {  // grow by refitting
+      std::vector<int> member_ids;
+      std::vector<Eigen::Vector3d> member_X;
+      for (int k : members)
+        member_ids.push_back(rest_ids[static_cast<size_t>(k)]), member_X.push_back(rest_X[static_cast<size_t>(k)]);
+      std::vector<StepTransform> refit = steps;
+      if (!refine_group_steps(tracks, member_ids, member_X, camera, options.pnp, &refit)) break;
+      std::vector<int> again = consistent_points(tracks, rest_ids, rest_X, refit, camera, threshold);
+      if (again.size() < members.size()) break;
+      const bool grew = again.size() > members.size();
+      members.swap(again);
+      steps.swap(refit);
+      if (!grew) break;
+    }
+    if (members.size() < min_group) break;
+    std::vector<int> g;
+    std::vector<Eigen::Vector3d> gX;
+    std::vector<char> taken(rest_ids.size(), 0);
+    for (int k : members)
+      g.push_back(rest_ids[static_cast<size_t>(k)]), gX.push_back(rest_X[static_cast<size_t>(k)]),
+          taken[static_cast<size_t>(k)] = 1;
+    std::vector<int> next_ids;
+    std::vector<Eigen::Vector3d> next_X;
+    for (size_t k = 0; k < rest_ids.size(); ++k)
+      if (!taken[k]) next_ids.push_back(rest_ids[k]), next_X.push_back(rest_X[k]);
+    rest_ids.swap(next_ids);
+    rest_X.swap(next_X);
+    found.groups.push_back(std::move(g));
+    found.points.push_back(std::move(gX));
+    found.steps.push_back(std::move(steps));
+  }
+  return found;
+}
+
 }  // namespace detail
 
 // Algorithm 1. `tracks` must refer to the depth image's pixels (rescale them first otherwise);
@@ -233,86 +324,18 @@ RigidTransforms rigid_transforms_from_tracks(const Tracks& tracks, const io::Bas
                 std::to_string(ids.size()) + " moving points with depth; PnP needs 4");
   }
 
-  // 3. Rigid groups, largest first: fit the remaining points, keep those consistent at every step.
-  const size_t min_group = std::max<size_t>(6, static_cast<size_t>(options.min_group_fraction * ids.size()));
-  std::vector<std::vector<int>> groups;
-  std::vector<std::vector<Eigen::Vector3d>> group_points;
-  std::vector<std::vector<StepTransform>> group_steps;
-  std::vector<int> rest_ids = ids;
-  std::vector<Eigen::Vector3d> rest_X = X;
-  while (static_cast<int>(groups.size()) < options.max_groups && rest_ids.size() >= min_group) {
-    // Seeds are image neighbourhoods (a rigid part is spatially coherent, and a sample drawn from two
-    // groups can fit both within noise when they move alike). Each seed's pose at the last step, where
-    // tracks moved most, is scored by the remaining points it explains there; the best seed's
-    // supporters are fitted over all steps, then the group grows by LM refits over the points
-    // consistent at every step.
-    const int num_seeds = std::min<int>(options.num_seeds, static_cast<int>(rest_ids.size()));
-    // Neighbourhoods of a fifth of the moving points: small enough to stay inside one part, large
-    // enough for a well-conditioned pose.
-    const size_t seed_size = std::max(min_group + 4, ids.size() / 5);
-    const int last = tracks.horizon() - 1;
-    std::vector<Eigen::Vector2d> last_pixels;
-    for (int p : rest_ids) last_pixels.push_back(tracks.point(p, last).cast<double>());
-    const double thr2 = options.group_threshold * options.group_threshold;
-    std::vector<int> seed_ids;
-    std::vector<Eigen::Vector3d> seed_X;
-    for (int s = 0; s < num_seeds; ++s) {
-      const size_t centre = static_cast<size_t>(s) * rest_ids.size() / static_cast<size_t>(num_seeds);
-      const std::vector<size_t> local = detail::nearest_in_image(tracks, rest_ids, centre, seed_size);
-      std::vector<Eigen::Vector3d> local_X;
-      std::vector<Eigen::Vector2d> local_px;
-      for (size_t k : local) local_X.push_back(rest_X[k]), local_px.push_back(last_pixels[k]);
-      const PnpResult r = solve_pnp_ransac(local_X, local_px, camera, options.pnp);
-      if (!r.ok()) continue;
-      std::vector<int> support_ids;
-      std::vector<Eigen::Vector3d> support_X;
-      for (size_t k = 0; k < rest_ids.size(); ++k) {
-        const Eigen::Vector3d Xc = r.pose * rest_X[k];
-        if (Xc.z() > 0 && (camera.project(Xc) - last_pixels[k]).squaredNorm() <= thr2) {
-          support_ids.push_back(rest_ids[k]), support_X.push_back(rest_X[k]);
-        }
-      }
-      if (support_ids.size() > seed_ids.size()) seed_ids.swap(support_ids), seed_X.swap(support_X);
-    }
-    std::vector<int> members;
-    std::vector<StepTransform> steps;
-    if (seed_ids.size() >= min_group &&
-        detail::fit_group_steps(tracks, seed_ids, seed_X, camera, options.pnp, &steps)) {
-      members = detail::consistent_points(tracks, rest_ids, rest_X, steps, camera, options.group_threshold);
-    }
-    for (int round = 0; round < 3 && members.size() >= min_group; ++round) {  // grow by refitting
-      std::vector<int> member_ids;
-      std::vector<Eigen::Vector3d> member_X;
-      for (int k : members)
-        member_ids.push_back(rest_ids[static_cast<size_t>(k)]), member_X.push_back(rest_X[static_cast<size_t>(k)]);
-      std::vector<StepTransform> refit = steps;
-      if (!detail::refine_group_steps(tracks, member_ids, member_X, camera, options.pnp, &refit)) break;
-      std::vector<int> again =
-          detail::consistent_points(tracks, rest_ids, rest_X, refit, camera, options.group_threshold);
-      if (again.size() < members.size()) break;
-      const bool grew = again.size() > members.size();
-      members.swap(again);
-      steps.swap(refit);
-      if (!grew) break;
-    }
-    if (members.size() < min_group) break;
-    std::vector<int> g;
-    std::vector<Eigen::Vector3d> gX;
-    std::vector<char> taken(rest_ids.size(), 0);
-    for (int k : members)
-      g.push_back(rest_ids[static_cast<size_t>(k)]), gX.push_back(rest_X[static_cast<size_t>(k)]),
-          taken[static_cast<size_t>(k)] = 1;
-    std::vector<int> next_ids;
-    std::vector<Eigen::Vector3d> next_X;
-    for (size_t k = 0; k < rest_ids.size(); ++k)
-      if (!taken[k]) next_ids.push_back(rest_ids[k]), next_X.push_back(rest_X[k]);
-    rest_ids.swap(next_ids);
-    rest_X.swap(next_X);
-    groups.push_back(std::move(g));
-    group_points.push_back(std::move(gX));
-    group_steps.push_back(std::move(steps));
-  }
+  // 3. Rigid groups, largest first: fit the remaining points, keep those consistent at every step. Where no image
+  // neighbourhood seeds one, once more seeded by all the moving points at once: on a small object a neighbourhood
+  // is most of its points in a small box, where PnP's chance test asks for nearly all of them (8 of 10), and a track
+  // model's few stray points then leave no plan at all.
+  detail::RigidGroups found = detail::rigid_groups(tracks, ids, X, camera, options, false);
+  const bool whole = found.groups.empty() && options.whole_seed_retry;
+  if (whole) found = detail::rigid_groups(tracks, ids, X, camera, options, true);
+  const std::vector<std::vector<int>>& groups = found.groups;
+  const std::vector<std::vector<Eigen::Vector3d>>& group_points = found.points;
+  const std::vector<std::vector<StepTransform>>& group_steps = found.steps;
   if (groups.empty()) return fail(RigidTransformStatus::kNoRigidGroup, "no group of moving points moves rigidly");
+  out.whole_seed = whole;
   std::vector<size_t> order(groups.size());
   std::iota(order.begin(), order.end(), 0);
   std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return groups[a].size() > groups[b].size(); });
@@ -328,7 +351,8 @@ RigidTransforms rigid_transforms_from_tracks(const Tracks& tracks, const io::Bas
   out.status = all_steps ? RigidTransformStatus::kSuccess : RigidTransformStatus::kPartial;
   out.message = std::to_string(out.moving.size()) + " moving tracks, " + std::to_string(ids.size()) +
                 " with depth, object group of " + std::to_string(out.object_points.size()) + ", " +
-                std::to_string(out.other_groups.size()) + " other group(s)";
+                std::to_string(out.other_groups.size()) + " other group(s)" +
+                (out.whole_seed ? " (seeded by all the moving points: no neighbourhood of them seeded a group)" : "");
   return out;
 }
 

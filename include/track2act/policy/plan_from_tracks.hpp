@@ -295,6 +295,10 @@ TrackPlan plan_from_tracks(const Tracks& tracks, const io::BasicImage<DepthT>& d
     return out;
   }
   if (status == geometry::RigidTransformStatus::kPartial) out.message = "partial: " + out.rigid.message;
+  if (out.rigid.whole_seed) {
+    out.message += std::string(out.message.empty() ? "" : "; ") +
+                   "the object's group was seeded by all the moving points (no image neighbourhood of them seeded one)";
+  }
   out.motions = out.rigid.poses();
   if (options.smooth) {
     const auto smoothed = geometry::smooth_rigid_transforms(out.rigid, tracks, camera, options.smoothing);

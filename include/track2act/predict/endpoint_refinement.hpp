@@ -645,7 +645,7 @@ inline EndpointRefinementReport refine_endpoints(const io::Image& start, const i
     ++report.considered;
     if (rules.still_max > 0.0 && change <= rules.still_max) {
       if (rules.decides_still(start, goal, qx, qy, ex, ey, r, options.still_needs_contrast)) {
-        for (int t = 1; t <= last; ++t) tracks.x(p, t) = tracks.x(p, 0), tracks.y(p, t) = tracks.y(p, 0);
+        make_track_still(tracks, p);
         ++report.held_still;
         continue;
       }

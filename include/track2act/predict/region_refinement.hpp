@@ -580,9 +580,7 @@ inline std::vector<StillRegion> hold_still_regions(const io::Image& start, const
     r.model_cost = cost(T);
     r.held = r.still_cost <= options.max_cost && r.still_cost <= options.max_cost_vs_still * r.model_cost;
     if (r.held) {
-      for (int p : in) {
-        for (int t = 1; t <= last; ++t) tracks.x(p, t) = tracks.x(p, 0), tracks.y(p, t) = tracks.y(p, 0);
-      }
+      for (int p : in) make_track_still(tracks, p);
     }
     out.push_back(r);
   }
