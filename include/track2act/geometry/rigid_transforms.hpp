@@ -187,9 +187,9 @@ inline std::vector<size_t> nearest_in_image(const Tracks& tracks, const std::vec
   return out;
 }
 
-// The rigid groups among the points `ids` (step-0 points X), largest first: a group is the points whose tracks a
-// rigid motion explains within group_threshold px at every step. Each group is seeded by image neighbourhoods of
-// the points not yet in one, or (whole_seed) by all of them at once.
+// The rigid groups among the points `ids` (step-0 points X), in the order found (the caller sorts them by size): a
+// group is the points whose tracks a rigid motion explains within group_threshold px at every step. Each group is
+// seeded by image neighbourhoods of the points not yet in one, or (whole_seed) by all of them at once.
 struct RigidGroups {
   std::vector<std::vector<int>> groups;
   std::vector<std::vector<Eigen::Vector3d>> points;
@@ -199,7 +199,6 @@ struct RigidGroups {
 inline RigidGroups rigid_groups(const Tracks& tracks, const std::vector<int>& ids,
                                 const std::vector<Eigen::Vector3d>& X, const PinholeCamera& camera,
                                 const RigidTransformOptions& options, bool whole_seed) {
-  const double threshold = options.group_threshold;
   const size_t min_group = std::max<size_t>(6, static_cast<size_t>(options.min_group_fraction * ids.size()));
   RigidGroups found;
   std::vector<int> rest_ids = ids;
@@ -217,7 +216,7 @@ inline RigidGroups rigid_groups(const Tracks& tracks, const std::vector<int>& id
     const int last = tracks.horizon() - 1;
     std::vector<Eigen::Vector2d> last_pixels;
     for (int p : rest_ids) last_pixels.push_back(tracks.point(p, last).cast<double>());
-    const double thr2 = threshold * threshold;
+    const double thr2 = options.group_threshold * options.group_threshold;
     std::vector<int> seed_ids;
     std::vector<Eigen::Vector3d> seed_X;
     for (int s = 0; s < num_seeds; ++s) {
@@ -241,7 +240,7 @@ inline RigidGroups rigid_groups(const Tracks& tracks, const std::vector<int>& id
     std::vector<int> members;
     std::vector<StepTransform> steps;
     if (seed_ids.size() >= min_group && fit_group_steps(tracks, seed_ids, seed_X, camera, options.pnp, &steps)) {
-      members = consistent_points(tracks, rest_ids, rest_X, steps, camera, threshold);
+      members = consistent_points(tracks, rest_ids, rest_X, steps, camera, options.group_threshold);
     }
     for (int round = 0; round < 3 && members.size() >= min_group; ++round) {  // grow by refitting
       std::vector<int> member_ids;
@@ -250,7 +249,7 @@ inline RigidGroups rigid_groups(const Tracks& tracks, const std::vector<int>& id
         member_ids.push_back(rest_ids[static_cast<size_t>(k)]), member_X.push_back(rest_X[static_cast<size_t>(k)]);
       std::vector<StepTransform> refit = steps;
       if (!refine_group_steps(tracks, member_ids, member_X, camera, options.pnp, &refit)) break;
-      std::vector<int> again = consistent_points(tracks, rest_ids, rest_X, refit, camera, threshold);
+      std::vector<int> again = consistent_points(tracks, rest_ids, rest_X, refit, camera, options.group_threshold);
       if (again.size() < members.size()) break;
       const bool grew = again.size() > members.size();
       members.swap(again);
